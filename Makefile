@@ -1,0 +1,32 @@
+# shaketest: every target works alone on a fresh machine (each depends on `install`).
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: install test demo bench lint clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+test: install
+	$(BIN)/python -m pytest
+
+demo: install
+	$(BIN)/shaketest iterate --record elcentro --pga 0.26 --controller backstepping \
+	    --plant paper --iterations 5 --output demo-out/elcentro.h5
+
+bench: install
+	$(BIN)/shaketest bench
+
+lint: install
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) demo-out .pytest_cache .ruff_cache
+	find . -name __pycache__ -prune -exec rm -rf {} +

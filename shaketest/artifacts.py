@@ -1,0 +1,260 @@
+"""HDF5 artifacts: the only way stages talk to each other.
+
+Every artifact has root attributes ``kind``, ``schema_version``, ``created``,
+``shaketest_version``, ``command``, ``status`` (``complete`` or ``incomplete``), ``fs`` (Hz) where
+it holds time series, plus stage-specific attributes (``parameters``, ``source`` ...). Every
+dataset has a ``units`` attribute. Files are written to a temporary name and renamed, so a file
+that exists under its final name is always a consistent snapshot; stages that measure in steps
+(iterate) rewrite the snapshot after each step with ``status = "incomplete"``.
+
+Dict and list attributes are stored as JSON strings. See ``docs/artifacts.md`` for the schema of
+each kind.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import ArtifactError
+from .trace import Trace
+
+#: kind -> (schema version written and read, command that makes it)
+KINDS: dict[str, tuple[int, str]] = {
+    "sine": (1, "shaketest sine"),
+    "pretest": (1, "shaketest pretest"),
+    "impedance": (1, "shaketest identify"),
+    "inverse": (1, "shaketest invert"),
+    "drive": (1, "shaketest drive"),
+    "iterate": (1, "shaketest iterate"),
+    "campaign-summary": (1, "shaketest campaign summary"),
+}
+
+@dataclass
+class Dataset:
+    """An array with its units (SI) and optional extra attributes."""
+
+    data: np.ndarray
+    units: str
+    attrs: dict = field(default_factory=dict)
+
+
+@dataclass
+class Artifact:
+    """In-memory image of one artifact file.
+
+    ``datasets`` maps slash paths (``"response/acceleration"``) to :class:`Dataset`.
+    """
+
+    kind: str
+    datasets: dict[str, Dataset] = field(default_factory=dict)
+    attrs: dict = field(default_factory=dict)
+    status: str = "complete"
+    path: Path | None = None
+
+    def add(self, key: str, data, units: str, **attrs) -> None:
+        self.datasets[key] = Dataset(np.asarray(data), units, attrs)
+
+    def add_trace(self, key: str, trace: Trace) -> None:
+        """Store a trace; its ``fs`` must agree with the artifact's root ``fs``."""
+        fs = self.attrs.setdefault("fs", float(trace.fs))
+        if not np.isclose(fs, trace.fs):
+            raise ValueError(f"trace {key!r} has fs={trace.fs} Hz, artifact has fs={fs} Hz")
+        self.add(key, trace.data, trace.units)
+
+    def array(self, key: str) -> np.ndarray:
+        try:
+            return self.datasets[key].data
+        except KeyError:
+            raise ArtifactError(
+                f"{self.path}: {self.kind} artifact has no dataset '{key}' "
+                f"(re-make it with `{KINDS[self.kind][1]}`)"
+            ) from None
+
+    def trace(self, key: str, name: str | None = None) -> Trace:
+        """A time-series dataset as a :class:`Trace` at the artifact's ``fs``."""
+        ds = self.datasets.get(key)
+        if ds is None:
+            self.array(key)  # raises the standard message
+        if "fs" not in self.attrs:
+            raise ArtifactError(f"{self.path}: root attribute 'fs' is missing")
+        return Trace(ds.data, float(self.attrs["fs"]), ds.units, name or key)
+
+    def has(self, key: str) -> bool:
+        return key in self.datasets
+
+    def keys_under(self, prefix: str) -> list[str]:
+        """Dataset keys below a group, e.g. ``keys_under("iterations")``."""
+        p = prefix.rstrip("/") + "/"
+        return sorted(k for k in self.datasets if k.startswith(p))
+
+
+def command_line() -> str:
+    """The command that is running, for provenance."""
+    return " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
+
+
+def _encode_attr(value):
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(value, sort_keys=True, default=_json_default)
+    if value is None:
+        return "null"
+    return value
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"cannot store {type(obj).__name__} in an artifact attribute")
+
+
+def _decode_attr(value):
+    if isinstance(value, bytes):
+        value = value.decode()
+    if isinstance(value, str) and value[:1] in "{[" or value == "null":
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError:
+            return value
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path:
+    """Write ``artifact`` to ``path`` atomically (temporary file, then rename).
+
+    Raises
+    ------
+    ArtifactError
+        If the directory cannot be created or written.
+    """
+    import h5py
+
+    path = Path(path)
+    if artifact.kind not in KINDS:
+        raise ValueError(f"unknown artifact kind {artifact.kind!r}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ArtifactError(f"{path.parent}: cannot create output directory "
+                            f"({exc.strerror})") from None
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["kind"] = artifact.kind
+            f.attrs["schema_version"] = KINDS[artifact.kind][0]
+            f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+            f.attrs["shaketest_version"] = __version__
+            f.attrs["command"] = command if command is not None else command_line()
+            f.attrs["status"] = artifact.status
+            for key, value in artifact.attrs.items():
+                f.attrs[key] = _encode_attr(value)
+            for key, ds in artifact.datasets.items():
+                d = f.create_dataset(key, data=ds.data, track_times=False)
+                d.attrs["units"] = ds.units
+                for k, v in ds.attrs.items():
+                    d.attrs[k] = _encode_attr(v)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ArtifactError(f"{path}: cannot write artifact ({exc})") from exc
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    artifact.path = path
+    return path
+
+
+def read_artifact(path, kind: str | tuple[str, ...] | None = None,
+                  allow_incomplete: bool = False) -> Artifact:
+    """Read and validate an artifact.
+
+    Parameters
+    ----------
+    path : path-like
+    kind : str or tuple of str, optional
+        Accepted kind(s); anything else is refused with a message naming the command that makes
+        the right one.
+    allow_incomplete : bool
+        Accept an artifact whose run was interrupted (``status = "incomplete"``).
+
+    Raises
+    ------
+    ArtifactError
+        Missing, not HDF5, truncated, foreign, wrong kind or version, incomplete, or holding
+        NaN/inf values.
+    """
+    import h5py
+
+    path = Path(path)
+    wanted = (kind,) if isinstance(kind, str) else kind
+    hint = f" (make one with `{KINDS[wanted[0]][1]}`)" if wanted else ""
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such artifact file{hint}")
+    if not h5py.is_hdf5(path):
+        raise ArtifactError(f"{path}: not an HDF5 file (truncated or not a shaketest artifact)")
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = {k: _decode_attr(v) for k, v in f.attrs.items()}
+            datasets: dict[str, Dataset] = {}
+
+            def visit(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    dattrs = {k: _decode_attr(v) for k, v in obj.attrs.items()}
+                    units = dattrs.pop("units", None)
+                    datasets[name] = Dataset(obj[()], units, dattrs)
+
+            f.visititems(visit)
+    except (OSError, RuntimeError, KeyError) as exc:
+        raise ArtifactError(f"{path}: corrupt or truncated HDF5 file ({exc})") from exc
+    art_kind = attrs.get("kind")
+    if art_kind not in KINDS:
+        raise ArtifactError(f"{path}: not a shaketest artifact (no known 'kind' attribute){hint}")
+    if wanted and art_kind not in wanted:
+        raise ArtifactError(
+            f"{path}: is a '{art_kind}' artifact, expected '{' or '.join(wanted)}'{hint}"
+        )
+    version = attrs.get("schema_version")
+    if version != KINDS[art_kind][0]:
+        raise ArtifactError(
+            f"{path}: schema_version {version} of '{art_kind}' is not supported "
+            f"(this shaketest reads {KINDS[art_kind][0]}); re-make it with `{KINDS[art_kind][1]}`"
+        )
+    status = attrs.get("status", "complete")
+    if status != "complete" and not allow_incomplete:
+        reason = attrs.get("incomplete_reason", "interrupted")
+        raise ArtifactError(f"{path}: artifact is incomplete ({reason}); re-run or --resume it")
+    for key, ds in datasets.items():
+        if ds.units is None:
+            raise ArtifactError(f"{path}: dataset '{key}' has no 'units' attribute")
+        if np.issubdtype(np.asarray(ds.data).dtype, np.number) and not np.all(
+            np.isfinite(ds.data)
+        ):
+            raise ArtifactError(
+                f"{path}: dataset '{key}' contains NaN or inf; re-make it with "
+                f"`{KINDS[art_kind][1]}`"
+            )
+    extra = {k: v for k, v in attrs.items() if k not in ("kind", "status")}
+    return Artifact(art_kind, datasets, extra, status, path)
+
+
+def file_digest(path) -> str:
+    """SHA-256 of a file, hex (for provenance and campaign verification)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -1,0 +1,175 @@
+"""The small interface every table sits behind: the simulator, a rig over TCP, file exchange.
+
+A stage opens a session, plays drive frames (displacement command, m, at the backend's data
+rate) and gets back the measured response of each frame; the state of the table carries over from
+one frame to the next. ``ramp_down`` brings the table smoothly back to rest (used on abort).
+Use :func:`play_drive` rather than calling ``play`` by hand: it checks the whole drive against
+the limits first and keeps every frame already measured if something fails.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import BackendError
+from ..limits import TableLimits, require_within_limits
+from ..trace import Trace
+
+#: Channels every backend measures (name -> SI units).
+REQUIRED_CHANNELS = {"acceleration": "m/s^2", "displacement": "m"}
+
+
+@dataclass(frozen=True)
+class BackendInfo:
+    """What a backend declares when a session opens.
+
+    Parameters
+    ----------
+    name : str
+        Human-readable identity, e.g. ``"sim:paper/backstepping"`` or ``"rig://lab:5020"``.
+    fs : float
+        Data rate of drive and response frames, Hz.
+    channels : dict
+        Measured channel name -> SI units. Always includes :data:`REQUIRED_CHANNELS`.
+    limits : TableLimits
+        The envelope any drive must stay within.
+    moving_mass : float
+        Mass the actuator moves (table + payload), kg: used to estimate the force of a drive.
+    friction_force : float
+        Largest expected friction force, N (added to the force estimate).
+    provenance : dict
+        Everything needed to say where measurements came from (preset, controller, seed ...).
+    """
+
+    name: str
+    fs: float
+    channels: dict
+    limits: TableLimits
+    moving_mass: float
+    friction_force: float = 0.0
+    provenance: dict = field(default_factory=dict)
+
+
+@dataclass
+class Response:
+    """Measured channels over one or more frames, all at ``fs``."""
+
+    channels: dict
+    fs: float
+    units: dict
+
+    @property
+    def npts(self) -> int:
+        return len(next(iter(self.channels.values()))) if self.channels else 0
+
+    def trace(self, name: str) -> Trace:
+        return Trace(self.channels[name], self.fs, self.units[name], name)
+
+    @property
+    def acceleration(self) -> Trace:
+        return self.trace("acceleration")
+
+    @property
+    def displacement(self) -> Trace:
+        return self.trace("displacement")
+
+    @staticmethod
+    def concatenate(parts: list[Response]) -> Response:
+        if not parts:
+            raise ValueError("no frames to concatenate")
+        names = parts[0].channels.keys()
+        return Response({n: np.concatenate([p.channels[n] for p in parts]) for n in names},
+                        parts[0].fs, dict(parts[0].units))
+
+
+class PlaybackInterrupted(BackendError):
+    """Playback stopped early; ``partial`` holds every frame measured before it stopped."""
+
+    def __init__(self, message: str, partial: Response | None, frames_done: int):
+        super().__init__(message)
+        self.partial = partial
+        self.frames_done = frames_done
+
+
+class Backend(ABC):
+    """A shaking table, real or simulated, seen as a session of drive frames."""
+
+    info: BackendInfo
+
+    @abstractmethod
+    def open(self) -> BackendInfo:
+        """Start a session with the table at rest; return what the table declares."""
+
+    @abstractmethod
+    def play(self, drive: np.ndarray) -> Response:
+        """Play one frame of displacement command (m, at ``info.fs``); return its response."""
+
+    @abstractmethod
+    def ramp_down(self) -> None:
+        """Bring the table smoothly to rest from wherever it is (abort path)."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """End the session; safe to call twice."""
+
+    def __enter__(self) -> Backend:
+        self.open()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is not None:
+                self.ramp_down()
+        finally:
+            self.close()
+
+
+def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
+               on_frame: Callable[[int, int, Response], None] | None = None) -> Response:
+    """Check ``drive`` against the table's limits, then play it frame by frame.
+
+    Parameters
+    ----------
+    backend : Backend
+        An open session.
+    drive : Trace
+        Displacement command, m, at ``backend.info.fs``.
+    frame_samples : int, optional
+        Samples per frame (default: 5 s of data).
+    on_frame : callable, optional
+        Called as ``on_frame(index, n_frames, response)`` after each frame.
+
+    Raises
+    ------
+    LimitError
+        Before anything moves, if the drive would exceed a limit.
+    PlaybackInterrupted
+        If the backend fails or the user interrupts; carries the frames already measured.
+    """
+    info = backend.info
+    if not np.isclose(drive.fs, info.fs):
+        raise BackendError(f"drive is sampled at {drive.fs} Hz but {info.name} runs at "
+                           f"{info.fs} Hz; resample the drive")
+    require_within_limits(drive, info.limits, info.moving_mass, info.friction_force)
+    n = frame_samples or int(round(5.0 * info.fs))
+    starts = list(range(0, drive.npts, n))
+    parts: list[Response] = []
+    try:
+        for i, s in enumerate(starts):
+            parts.append(backend.play(drive.data[s:s + n]))
+            if on_frame is not None:
+                on_frame(i, len(starts), parts[-1])
+    except (Exception, KeyboardInterrupt) as exc:
+        try:
+            backend.ramp_down()
+        except Exception:  # the original failure is the one to report
+            pass
+        partial = Response.concatenate(parts) if parts else None
+        why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        raise PlaybackInterrupted(f"playback stopped after {len(parts)} of {len(starts)} "
+                                  f"frames: {why}", partial, len(parts)) from exc
+    return Response.concatenate(parts)

@@ -1,0 +1,201 @@
+"""The simulated friction table behind the :class:`~shaketest.backends.interface.Backend` API."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..control import backstepping, pid, tvc
+from ..errors import InputError
+from ..plant import kernel as K
+from ..plant.model import PlantParams
+from ..plant.presets import load_preset
+from .interface import Backend, BackendInfo, Response
+
+CONTROLLERS = {"pid": (K.PID, pid), "backstepping": (K.BACKSTEPPING, backstepping),
+               "tvc": (K.TVC, tvc)}
+
+#: recorded channel -> (kernel column, SI units)
+CHANNELS = {
+    "acceleration": (K.CH_ACC, "m/s^2"),
+    "displacement": (K.CH_DISP, "m"),
+    "velocity": (K.CH_VEL, "m/s"),
+    "pressure": (K.CH_PRESSURE, "Pa"),
+    "voltage": (K.CH_VOLTAGE, "V"),
+    "friction": (K.CH_FRICTION, "N"),
+    "bristle": (K.CH_Z, "m"),
+    "reference": (K.CH_REF, "m"),
+}
+OBSERVER_CHANNELS = {"observer_z0": (K.CH_ZH0, "m"), "observer_z1": (K.CH_ZH1, "m")}
+SPECIMEN_CHANNELS = {"specimen_acceleration": (K.CH_SPEC_ACC, "m/s^2")}
+VALVE_KINDS = {"ideal": K.VALVE_IDEAL, "first-order": K.VALVE_FIRST,
+               "second-order": K.VALVE_SECOND}
+RAMP_DOWN_SECONDS = 1.0
+
+
+def plant_vector(plant: PlantParams) -> np.ndarray:
+    """Pack a :class:`PlantParams` into the kernel's parameter layout (``kernel.P_*``)."""
+    h, f, pl, s = plant.hydraulics, plant.friction, plant.payload, plant.sensors
+    pp = np.zeros(K.N_PLANT_PARAMS)
+    pp[K.P_AREA] = h.piston_area
+    pp[K.P_KQ] = h.flow_gain
+    pp[K.P_STIFF] = 4.0 * h.bulk_modulus / h.volume
+    pp[K.P_KCE] = h.flow_pressure_coeff + h.leakage
+    pp[K.P_BP] = h.viscous_damping
+    pp[K.P_UMAX] = h.max_voltage
+    pp[K.P_VALVE] = VALVE_KINDS[plant.valve.model]
+    wv = 2 * math.pi * plant.valve.bandwidth
+    pp[K.P_WV] = wv
+    pp[K.P_ZV] = plant.valve.damping
+    pp[K.P_FRICTION] = 1.0 if f.enabled else 0.0
+    pp[K.P_S0], pp[K.P_S1], pp[K.P_S2] = f.sigma0, f.sigma1, f.sigma2
+    pp[K.P_FC], pp[K.P_FS], pp[K.P_VS] = f.coulomb, f.static, f.stribeck_velocity
+    if pl.type == "sdof":
+        wn = 2 * math.pi * pl.specimen_frequency
+        pp[K.P_SDOF] = 1.0
+        pp[K.P_MASS] = pl.table_mass
+        pp[K.P_MS] = pl.specimen_mass
+        pp[K.P_KS] = pl.specimen_mass * wn**2
+        pp[K.P_CS] = 2 * pl.specimen_damping * pl.specimen_mass * wn
+    else:
+        pp[K.P_MASS] = pl.mass
+        pp[K.P_MS] = 1.0
+    pp[K.P_NY], pp[K.P_NV] = s.displacement_noise, s.velocity_noise
+    pp[K.P_NP], pp[K.P_NA] = s.pressure_noise, s.acceleration_noise
+    pp[K.P_DELAY] = 1.0 if s.computation_delay else 0.0
+    pp[K.P_LEAD_B0], pp[K.P_LEAD_B1], pp[K.P_LEAD_A1] = valve_lead(
+        plant.model_valve_lag, 1.0 / plant.timing.control_rate)
+    return pp
+
+
+#: the lead's filter pole sits this many times faster than the valve lag it cancels
+LEAD_RATIO = 5.0
+
+
+def valve_lead(tau: float, dt: float) -> tuple[float, float, float]:
+    """Tustin coefficients (b0, b1, a1) of (τs + 1)/(τs/LEAD_RATIO + 1); identity for τ = 0.
+
+    The controller's own estimate τ of the valve lag (``controller_model.valve_lag``, s) is
+    cancelled so that the flow follows the control law instead of lagging it.
+    """
+    if tau <= 0.0:
+        return 1.0, 0.0, 0.0
+    tf = tau / LEAD_RATIO
+    c = 2.0 / dt
+    den = tf * c + 1.0
+    return (tau * c + 1.0) / den, (1.0 - tau * c) / den, (1.0 - tf * c) / den
+
+
+def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation of the critically damped 4th-order command filter.
+
+    ω⁴/(s+ω)⁴ from the drive d to y*, with states (y*, y*′, y*″, y*‴) so the backstepping law
+    gets the command's derivatives (ERRATA B.5 requires y* up to y*‴).
+    """
+    from scipy.linalg import expm
+
+    w = 2 * math.pi * pole_hz
+    a = np.zeros((5, 5))
+    a[0, 1] = a[1, 2] = a[2, 3] = 1.0
+    a[3, :4] = [-w**4, -4 * w**3, -6 * w**2, -4 * w]
+    a[3, 4] = w**4
+    m = expm(a * dt)
+    return np.ascontiguousarray(m[:4, :4]), np.ascontiguousarray(m[:4, 4])
+
+
+class SimBackend(Backend):
+    """The simulated table: servo-hydraulic plant + LuGre friction + an inner-loop controller.
+
+    Parameters
+    ----------
+    plant : PlantParams or str
+        A preset name/path or loaded parameters.
+    controller : str
+        ``pid``, ``backstepping`` or ``tvc``.
+    seed : int
+        Seed of the sensor-noise generator (only used when the preset has noise).
+    """
+
+    def __init__(self, plant: PlantParams | str = "paper", controller: str = "backstepping",
+                 seed: int = 0):
+        self.plant = load_preset(plant) if isinstance(plant, str) else plant
+        if controller not in CONTROLLERS:
+            raise InputError(f"unknown controller '{controller}' (choose from "
+                             f"{', '.join(CONTROLLERS)})")
+        self.controller = controller
+        self.seed = seed
+        t = self.plant.timing
+        self.n_ctrl = int(round(t.control_rate / t.data_rate))
+        self.dt = 1.0 / t.control_rate
+        kind, module = CONTROLLERS[controller]
+        self._kind = kind
+        self._cp = module.parameter_vector(self.plant.gains[controller], self.plant)
+        self._state_size = module.STATE_SIZE
+        self._pp = plant_vector(self.plant)
+        self._ad, self._bd = command_filter(t.reference_filter, self.dt)
+        self._channels = dict(CHANNELS)
+        if controller == "backstepping":
+            self._channels.update(OBSERVER_CHANNELS)
+        if self.plant.payload.type == "sdof":
+            self._channels.update(SPECIMEN_CHANNELS)
+        self._noisy = any(v > 0 for v in (self.plant.sensors.displacement_noise,
+                                           self.plant.sensors.velocity_noise,
+                                           self.plant.sensors.pressure_noise,
+                                           self.plant.sensors.acceleration_noise))
+        self.info = BackendInfo(
+            name=f"sim:{self.plant.name}/{controller}", fs=t.data_rate,
+            channels={n: u for n, (_, u) in self._channels.items()},
+            limits=self.plant.limits, moving_mass=self.plant.payload.total_mass,
+            friction_force=self.plant.friction.static if self.plant.friction.enabled else 0.0,
+            provenance={"backend": "sim", "plant": self.plant.name,
+                        "plant_source": self.plant.source, "controller": controller,
+                        "seed": seed, "control_rate_hz": t.control_rate,
+                        "substeps": t.substeps})
+        self._open = False
+
+    def open(self) -> BackendInfo:
+        self._x = np.zeros(K.N_STATES)
+        self._cs = np.zeros(max(self._state_size, 1))
+        self._rf = np.zeros(4)
+        self._loop = np.zeros(K.N_LOOP)
+        self._rng = np.random.default_rng(self.seed)
+        self._open = True
+        return self.info
+
+    def _run(self, cmd: np.ndarray) -> np.ndarray:
+        cmd = np.ascontiguousarray(cmd, dtype=float)
+        n = cmd.size
+        if self._noisy:
+            noise = self._rng.standard_normal((n * self.n_ctrl, 4))
+        else:
+            noise = np.zeros((0, 4))
+        out = np.empty((n, K.N_CHANNELS))
+        K.run_frame(cmd, self.n_ctrl, self.plant.timing.substeps, self.dt, self._pp,
+                    self._kind, self._cp, self._x, self._cs, self._rf, self._ad, self._bd,
+                    noise, self._loop, out)
+        return out
+
+    def play(self, drive: np.ndarray) -> Response:
+        if not self._open:
+            self.open()
+        out = self._run(drive)
+        return Response({n: out[:, col].copy() for n, (col, _) in self._channels.items()},
+                        self.info.fs, dict(self.info.channels))
+
+    def ramp_down(self) -> None:
+        """Cosine ramp of the command from where it is to zero, then a short settle."""
+        if not self._open:
+            return
+        n = int(RAMP_DOWN_SECONDS * self.info.fs)
+        start = self._loop[K.L_DPREV]
+        ramp = start * 0.5 * (1 + np.cos(np.linspace(0, np.pi, n)))
+        self._run(np.concatenate([ramp, np.zeros(n // 4)]))
+
+    def close(self) -> None:
+        self._open = False
+
+    @property
+    def at_rest(self) -> bool:
+        """True when the table is still (|v| < 1 mm/s) and its command is zero."""
+        return bool(abs(self._x[K.X_V]) < 1e-3 and self._loop[K.L_DPREV] == 0.0)

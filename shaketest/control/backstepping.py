@@ -1,0 +1,83 @@
+"""Backstepping integral control with dual LuGre observers (ERRATA Part B, not paper Eqs. 18–29).
+
+The paper's printed law cannot run (ERRATA A.4–A.19); this is the corrected, Lyapunov-proven
+design of ERRATA B.3–B.4, sampled per B.6. The controller knows only its own model: mass m,
+hydraulic k2, k4, k5, k6 and LuGre σ0, σ1, σ2, F_c, F_s, v_s, which may differ from the plant's.
+
+    e1 = y − y*,  α1 = y*′ − c1 e1 − c2 χ,  e2 = v − α1
+    φ1 = −(1+c2) e1 − c3 e2 − β0 ẑ0 − β1 v + β2 ψ ẑ1 − c1 (v − y*′) + y*″,   e3 = k2 p − φ1
+    W  = e2 − (∂φ1/∂v) e3/λ²,   ι0 = −μ0 W,   ι1 = μ1 ψ W
+    u  = [−c4 e3 − λ² e2 − k2 k4 v − k2 k5 p + φ2 + (∂φ1/∂v) v̂′] / (k2 k6)
+
+with β0 = −σ0/m, β1 = −(σ1 + σ2 + B_p)/m, β2 = −σ1/m (ERRATA notation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..plant.lugre import psi, psi_prime, relax
+
+STATE_SIZE = 3  # [χ (m·s), ẑ0 (m), ẑ1 (m)]
+ZH0, ZH1 = 1, 2
+
+
+@dataclass(frozen=True)
+class BacksteppingGains:
+    """Gains of ERRATA B.5: the paper's c1..c4 plus λ² and the observer gains μ0, μ1."""
+
+    c1: float = 400.0      # 1/s
+    c2: float = 500.0      # 1/s²
+    c3: float = 300.0      # 1/s
+    c4: float = 200.0      # 1/s
+    lambda2: float = 3e5   # 1/s², λ² (e3 weight)
+    mu0: float = 1.0       # observer gain ẑ0
+    mu1: float = 1e-3      # observer gain ẑ1
+
+
+def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
+    """Packed gains and the controller's own model for :func:`backstepping_step`."""
+    m = plant.controller_mass
+    k = plant.k_coefficients(mass=m)
+    f = plant.controller_friction
+    s0, s1, s2 = (f.sigma0, f.sigma1, f.sigma2) if f.enabled else (0.0, 0.0, 0.0)
+    bp = plant.hydraulics.viscous_damping
+    return np.array([gains.c1, gains.c2, gains.c3, gains.c4, gains.lambda2, gains.mu0,
+                     gains.mu1, k["k2"], k["k4"], k["k5"], k["k6"],
+                     -s0 / m, -(s1 + s2 + bp) / m, -s1 / m,
+                     max(s0, 1e-300), f.coulomb, f.static, f.stribeck_velocity,
+                     plant.hydraulics.max_voltage])
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def backstepping_step(y, v, p, r0, r1, r2, r3, cp, cs, dt):
+    """One control sample (ERRATA B.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``."""
+    c1, c2, c3, c4, lam2, mu0, mu1 = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6]
+    k2, k4, k5, k6 = cp[7], cp[8], cp[9], cp[10]
+    b0, b1, b2 = cp[11], cp[12], cp[13]
+    s0, fc, fs, vs, umax = cp[14], cp[15], cp[16], cp[17], cp[18]
+    chi, zh0, zh1 = cs[0], cs[1], cs[2]
+
+    e1 = y - r0
+    e2 = v - (r1 - c1 * e1 - c2 * chi)
+    ps = psi(v, s0, fc, fs, vs)
+    phi1 = -(1.0 + c2) * e1 - c3 * e2 - b0 * zh0 - b1 * v + b2 * ps * zh1 - c1 * (v - r1) + r2
+    e3 = k2 * p - phi1
+    dphi = -(b1 + c1 + c3) + b2 * zh1 * psi_prime(v, s0, fc, fs, vs)
+    w = e2 - dphi * e3 / lam2
+    iota0 = -mu0 * w
+    iota1 = mu1 * ps * w
+    zh0_dot = v - ps * zh0 + iota0
+    zh1_dot = v - ps * zh1 + iota1
+    phi2 = (-(1.0 + c2 + c1 * c3) * (v - r1) - c2 * c3 * e1 + (c1 + c3) * r2 + r3
+            - b0 * zh0_dot + b2 * ps * zh1_dot)
+    vhat_dot = k2 * p + b0 * zh0 + b1 * v - b2 * ps * zh1
+    u = (-c4 * e3 - lam2 * e2 - k2 * k4 * v - k2 * k5 * p + phi2 + dphi * vhat_dot) / (k2 * k6)
+
+    cs[0] = chi + e1 * dt
+    cs[1] = relax(zh0, v + iota0, ps, dt)
+    cs[2] = relax(zh1, v + iota1, ps, dt)
+    return min(max(u, -umax), umax)

@@ -1,0 +1,44 @@
+"""PID displacement loop without friction compensation (the paper's comparison controller).
+
+Units (the paper does not state them; these give the velocity constant ~165 1/s and ~61° phase
+margin on the paper's table, see shared/README):
+
+* P = 2.5 V/mm  → ``kp = 2500`` V/m
+* I = 0.05 V/(mm·s) → ``ki = 50`` V/(m·s)
+* D = 0.1 V·ms/mm → ``kd = 0.1`` V·s/m (D read as V·s/mm would leave only ~9° of margin)
+
+The derivative acts on the measured velocity error (r' − v), so a step in the command does not
+kick the valve; the integrator stops while the valve is saturated (anti-windup).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+STATE_SIZE = 1  # [integral of e, m·s]
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    kp: float = 2500.0   # V/m
+    ki: float = 50.0     # V/(m·s)
+    kd: float = 0.1      # V·s/m
+
+
+def parameter_vector(gains: PIDGains, plant) -> np.ndarray:
+    """Packed parameters for :func:`pid_step`."""
+    return np.array([gains.kp, gains.ki, gains.kd, plant.hydraulics.max_voltage])
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def pid_step(y, v, r0, r1, cp, cs, dt):
+    """Valve command u, V, from measured y (m), v (m/s) and command r0 (m), r1 (m/s)."""
+    kp, ki, kd, umax = cp[0], cp[1], cp[2], cp[3]
+    e = r0 - y
+    u = kp * e + ki * cs[0] + kd * (r1 - v)
+    if abs(u) < umax or u * e < 0.0:
+        cs[0] += e * dt
+    return min(max(u, -umax), umax)

@@ -1,0 +1,36 @@
+"""Errors that reach the user as one line and a non-zero exit code.
+
+Every message should name the file (if any), the field, and the fix.
+"""
+
+
+class ShaketestError(Exception):
+    """Base class: the CLI prints ``error: <message>`` and exits with :attr:`exit_code`."""
+
+    exit_code = 2
+
+
+class InputError(ShaketestError):
+    """A user-supplied value, file or record is invalid."""
+
+
+class PresetError(InputError):
+    """A plant preset is missing, malformed or non-physical."""
+
+
+class ArtifactError(ShaketestError):
+    """An HDF5 artifact is missing, foreign, of the wrong kind or version, or corrupt."""
+
+
+class LimitError(ShaketestError):
+    """A drive would exceed the table's stroke, velocity, acceleration or force limits."""
+
+    def __init__(self, message: str, exceedances=()):
+        super().__init__(message)
+        self.exceedances = list(exceedances)
+
+
+class BackendError(ShaketestError):
+    """The backend (simulator, rig, file exchange) failed or was interrupted."""
+
+    exit_code = 3

@@ -1,0 +1,101 @@
+"""The table's performance envelope and the check every drive passes before it is played."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import LimitError
+from .trace import Trace
+from .units import G
+
+
+@dataclass(frozen=True)
+class TableLimits:
+    """Peak values the table may reach (all SI, symmetric ±).
+
+    Parameters
+    ----------
+    stroke : float
+        Displacement, m.
+    velocity : float
+        m/s.
+    acceleration : float
+        m/s².
+    force : float
+        Actuator force, N.
+    """
+
+    stroke: float
+    velocity: float
+    acceleration: float
+    force: float
+
+    def as_dict(self) -> dict:
+        return {"stroke": self.stroke, "velocity": self.velocity,
+                "acceleration": self.acceleration, "force": self.force}
+
+
+@dataclass(frozen=True)
+class Exceedance:
+    """One limit a signal would break: which, by how much, and when."""
+
+    quantity: str
+    peak: float
+    limit: float
+    units: str
+    time: float
+
+    def __str__(self) -> str:
+        over = 100.0 * (self.peak / self.limit - 1.0)
+        if self.units == "m/s^2":
+            peak, limit, units = self.peak / G, self.limit / G, "g"
+        elif self.units == "m":
+            peak, limit, units = self.peak * 1e3, self.limit * 1e3, "mm"
+        else:
+            peak, limit, units = self.peak, self.limit, self.units
+        return (f"{self.quantity} {peak:.4g} {units} exceeds {limit:.4g} {units} "
+                f"by {over:.1f} % at t = {self.time:.3f} s")
+
+
+def _peak(x: np.ndarray, dt: float) -> tuple[float, float]:
+    i = int(np.argmax(np.abs(x)))
+    return float(abs(x[i])), i * dt
+
+
+def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
+                      friction_force: float = 0.0) -> list[Exceedance]:
+    """Exceedances of a displacement drive (m) against the table's limits.
+
+    Velocity and acceleration are estimated by central differences of the drive; the actuator
+    force is estimated as ``moving_mass * |a| + friction_force`` (N), the rigid-body demand.
+    """
+    x = drive.data
+    if x.size == 0:
+        return []
+    if not np.all(np.isfinite(x)):
+        return [Exceedance("drive (NaN/inf samples)", float("inf"), 0.0, "m", 0.0)]
+    dt = drive.dt
+    v = np.gradient(x, dt) if x.size > 1 else np.zeros_like(x)
+    a = np.gradient(v, dt) if x.size > 1 else np.zeros_like(x)
+    found = []
+    for name, sig, lim, units in (
+        ("displacement", x, limits.stroke, "m"),
+        ("velocity", v, limits.velocity, "m/s"),
+        ("acceleration", a, limits.acceleration, "m/s^2"),
+        ("force", moving_mass * np.abs(a) + friction_force, limits.force, "N"),
+    ):
+        peak, t = _peak(sig, dt)
+        if peak > lim:
+            found.append(Exceedance(name, peak, lim, units, t))
+    return found
+
+
+def require_within_limits(drive: Trace, limits: TableLimits, moving_mass: float,
+                          friction_force: float = 0.0, what: str = "drive") -> None:
+    """Raise :class:`LimitError` listing every exceedance, before anything is played."""
+    found = drive_exceedances(drive, limits, moving_mass, friction_force)
+    if found:
+        raise LimitError(f"{what} refused, it would exceed the table's limits: "
+                         + "; ".join(str(e) for e in found), found)

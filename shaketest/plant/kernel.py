@@ -1,0 +1,214 @@
+"""The fixed-step simulation kernel: plant + inner-loop controller, frame by frame (numba).
+
+One control sample: measure (with optional noise), compute u with the selected controller, apply
+it (optionally one sample late) over the control interval, advance the plant ``substeps`` times
+and the command filter once. The plant step is Strang-split: the stiff LuGre bristle state z takes
+exact exponential half-steps (stable for any |v|/g(v), ERRATA B.5) around an RK4 step of the
+hydraulic/mechanical states with z frozen. Every array argument is state carried across frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..control.backstepping import ZH0, ZH1, backstepping_step
+from ..control.pid import pid_step
+from ..control.tvc import tvc_step
+from .lugre import psi, relax
+
+# controller kinds
+PID, BACKSTEPPING, TVC = 0, 1, 2
+# valve models
+VALVE_IDEAL, VALVE_FIRST, VALVE_SECOND = 0, 1, 2
+
+# plant parameter vector layout
+(P_AREA, P_KQ, P_STIFF, P_KCE, P_BP, P_UMAX, P_VALVE, P_WV, P_ZV, P_FRICTION, P_S0, P_S1,
+ P_S2, P_FC, P_FS, P_VS, P_SDOF, P_MASS, P_MS, P_KS, P_CS, P_NY, P_NV, P_NP, P_NA,
+ P_DELAY, P_LEAD_B0, P_LEAD_B1, P_LEAD_A1) = range(29)
+N_PLANT_PARAMS = 29
+
+# plant state layout
+X_Y, X_V, X_P, X_Z, X_XV1, X_XV2, X_XS, X_VS = range(8)
+N_STATES = 8
+
+# loop state: previous data-rate command, delayed u, last acceleration, valve-lead filter memory
+L_DPREV, L_UPREV, L_ACC, L_LEAD_IN, L_LEAD_OUT = range(5)
+N_LOOP = 5
+
+# recorded channels (columns of ``out``)
+(CH_ACC, CH_DISP, CH_VEL, CH_PRESSURE, CH_VOLTAGE, CH_FRICTION, CH_Z, CH_ZH0, CH_ZH1, CH_REF,
+ CH_SPEC_ACC) = range(11)
+N_CHANNELS = 11
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _friction_force(v, z, pp):
+    """LuGre F_f = σ0 z + σ1 ż + σ2 v (ERRATA A.1), N, with ż = v − ψ(v) z."""
+    if pp[P_FRICTION] == 0.0:
+        return 0.0
+    zdot = v - psi(v, pp[P_S0], pp[P_FC], pp[P_FS], pp[P_VS]) * z
+    return pp[P_S0] * z + pp[P_S1] * zdot + pp[P_S2] * v
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _rates(x, u, pp, dx):
+    """Time derivatives of the non-bristle states (z frozen); returns table acceleration."""
+    kind = pp[P_VALVE]
+    if kind == VALVE_IDEAL:
+        uv = u
+        dx[X_XV1] = 0.0
+        dx[X_XV2] = 0.0
+    elif kind == VALVE_FIRST:
+        uv = x[X_XV1]
+        dx[X_XV1] = pp[P_WV] * (u - uv)
+        dx[X_XV2] = 0.0
+    else:
+        uv = x[X_XV1]
+        dx[X_XV1] = x[X_XV2]
+        dx[X_XV2] = pp[P_WV] ** 2 * (u - uv) - 2.0 * pp[P_ZV] * pp[P_WV] * x[X_XV2]
+    v = x[X_V]
+    p = x[X_P]
+    force = pp[P_AREA] * p - _friction_force(v, x[X_Z], pp) - pp[P_BP] * v
+    if pp[P_SDOF] != 0.0:
+        spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - v)
+        force += spring
+        dx[X_XS] = x[X_VS]
+        dx[X_VS] = -spring / pp[P_MS]
+    else:
+        dx[X_XS] = 0.0
+        dx[X_VS] = 0.0
+    acc = force / pp[P_MASS]
+    dx[X_Y] = v
+    dx[X_V] = acc
+    dx[X_P] = pp[P_STIFF] * (pp[P_KQ] * uv - pp[P_AREA] * v - pp[P_KCE] * p)
+    dx[X_Z] = 0.0
+    return acc
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _relax_bristles(x, pp, h, cache):
+    """Exact bristle step over ``h`` at frozen v; ``cache`` = [v, ψ(v)] saves one exp per step."""
+    if pp[P_FRICTION] != 0.0:
+        v = x[X_V]
+        if v != cache[0]:
+            cache[0] = v
+            cache[1] = psi(v, pp[P_S0], pp[P_FC], pp[P_FS], pp[P_VS])
+        x[X_Z] = relax(x[X_Z], v, cache[1], h)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def plant_step(x, u, pp, h, work):
+    """Advance the plant state ``x`` by ``h`` s with valve command ``u`` V (Strang split).
+
+    ``work`` is a (6, N_STATES) scratch array whose last row caches ψ between steps.
+    """
+    cache = work[5]
+    _relax_bristles(x, pp, 0.5 * h, cache)
+    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    _rates(x, u, pp, k1)
+    for i in range(N_STATES):
+        xt[i] = x[i] + 0.5 * h * k1[i]
+    _rates(xt, u, pp, k2)
+    for i in range(N_STATES):
+        xt[i] = x[i] + 0.5 * h * k2[i]
+    _rates(xt, u, pp, k3)
+    for i in range(N_STATES):
+        xt[i] = x[i] + h * k3[i]
+    _rates(xt, u, pp, k4)
+    for i in range(N_STATES):
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    _relax_bristles(x, pp, 0.5 * h, cache)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _valve_lead(u, pp, loop):
+    """Lead–lag (τs+1)/(τ_f s+1) cancelling a known valve lag τ; identity when τ = 0."""
+    y = pp[P_LEAD_B0] * u + pp[P_LEAD_B1] * loop[L_LEAD_IN] - pp[P_LEAD_A1] * loop[L_LEAD_OUT]
+    loop[L_LEAD_IN] = u
+    loop[L_LEAD_OUT] = y
+    return min(max(y, -pp[P_UMAX]), pp[P_UMAX])
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, loop, out):
+    """Play one frame of data-rate displacement command ``cmd`` (m) through the closed loop.
+
+    Parameters
+    ----------
+    cmd : (N,) float64
+        Displacement command at the data rate, m; linearly interpolated to the control rate.
+    n_ctrl, n_sub : int
+        Control samples per data sample; plant steps per control sample.
+    dt : float
+        Control interval, s.
+    pp, cp : float64 arrays
+        Plant parameters (layout ``P_*``) and controller parameters (see ``control``).
+    kind : int
+        ``PID``, ``BACKSTEPPING`` or ``TVC``.
+    x, cs, rf, loop : float64 arrays
+        Plant, controller, command-filter and loop state, updated in place.
+    ad, bd : float64 arrays
+        Exact discretisation of the 4th-order command filter at the control rate.
+    noise : (N * n_ctrl, 4) float64
+        Standard-normal samples for the y, v, p, a sensors (may have zero rows: no noise).
+    out : (N, N_CHANNELS) float64
+        Response at the data rate, filled in place.
+    """
+    h = dt / n_sub
+    work = np.empty((6, N_STATES))
+    work[5, 0] = 1e300  # no cached velocity yet
+    noisy = noise.shape[0] > 0
+    rnew = np.empty(4)
+    ny = nv = npr = na = 0.0
+    u_applied = 0.0
+    j = 0
+    for k in range(cmd.shape[0]):
+        d0 = loop[L_DPREV]
+        for i in range(n_ctrl):
+            if noisy:
+                ny = pp[P_NY] * noise[j, 0]
+                nv = pp[P_NV] * noise[j, 1]
+                npr = pp[P_NP] * noise[j, 2]
+                na = pp[P_NA] * noise[j, 3]
+            ym, vm, pm, am = x[X_Y] + ny, x[X_V] + nv, x[X_P] + npr, loop[L_ACC] + na
+            if kind == PID:
+                u = pid_step(ym, vm, rf[0], rf[1], cp, cs, dt)
+            elif kind == BACKSTEPPING:
+                u = backstepping_step(ym, vm, pm, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
+            else:
+                u = tvc_step(ym, vm, am, rf[0], rf[1], rf[2], rf[3], cp)
+            u = _valve_lead(u, pp, loop)
+            u_applied = u
+            if pp[P_DELAY] != 0.0:
+                u_applied = loop[L_UPREV]
+            loop[L_UPREV] = u
+            for _ in range(n_sub):
+                plant_step(x, u_applied, pp, h, work)
+            if kind == TVC or i == n_ctrl - 1:
+                loop[L_ACC] = _rates(x, u_applied, pp, work[0])
+            d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
+            for r in range(4):
+                acc_r = bd[r] * d
+                for c in range(4):
+                    acc_r += ad[r, c] * rf[c]
+                rnew[r] = acc_r
+            for r in range(4):
+                rf[r] = rnew[r]
+            j += 1
+        loop[L_DPREV] = cmd[k]
+        out[k, CH_ACC] = loop[L_ACC] + na
+        out[k, CH_DISP] = x[X_Y] + ny
+        out[k, CH_VEL] = x[X_V] + nv
+        out[k, CH_PRESSURE] = x[X_P] + npr
+        out[k, CH_VOLTAGE] = u_applied
+        out[k, CH_FRICTION] = _friction_force(x[X_V], x[X_Z], pp)
+        out[k, CH_Z] = x[X_Z]
+        out[k, CH_ZH0] = cs[ZH0] if kind == BACKSTEPPING else 0.0
+        out[k, CH_ZH1] = cs[ZH1] if kind == BACKSTEPPING else 0.0
+        out[k, CH_REF] = rf[0]
+        if pp[P_SDOF] != 0.0:
+            spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - x[X_V])
+            out[k, CH_SPEC_ACC] = -spring / pp[P_MS]
+        else:
+            out[k, CH_SPEC_ACC] = loop[L_ACC]

@@ -1,0 +1,58 @@
+"""LuGre friction, paper Eqs. 1–3 as corrected in ERRATA A.1–A.2.
+
+    dz/dt = v − ψ(v) z,   ψ(v) = σ0 |v| / G(v),   G(v) = σ0 g(v) = F_c + (F_s − F_c) e^{−(v/v_s)²}
+    F_f   = σ0 z + σ1 dz/dt + σ2 v
+
+All functions are numba-compiled scalars so the simulation kernel and the controllers' observers
+share one implementation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stribeck(v, f_c, f_s, v_s):
+    """G(v) = F_c + (F_s − F_c) exp(−(v/v_s)²), N (Eq. 3 times σ0)."""
+    r = v / v_s
+    return f_c + (f_s - f_c) * math.exp(-r * r)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def psi(v, sigma0, f_c, f_s, v_s):
+    """ψ(v) = σ0 |v| / G(v), 1/s: the bristle relaxation rate of Eq. 1."""
+    return sigma0 * abs(v) / stribeck(v, f_c, f_s, v_s)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def psi_prime(v, sigma0, f_c, f_s, v_s):
+    """dψ/dv = σ0 [sgn(v) G − |v| G′] / G², s/m² (ERRATA B.3), with sgn(0) = 0."""
+    e = math.exp(-(v / v_s) ** 2)
+    g = f_c + (f_s - f_c) * e
+    dg = -2.0 * (f_s - f_c) * v / (v_s * v_s) * e
+    sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+    return sigma0 * (sgn * g - abs(v) * dg) / (g * g)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def relax(x, drive, rate, dt):
+    """Exact step of dx/dt = drive − rate·x over ``dt`` for frozen drive and rate (ERRATA B.5).
+
+    ``x+ = x e^{−rate dt} + drive dt (1 − e^{−rate dt})/(rate dt)``; stable for any rate ≥ 0.
+    """
+    a = rate * dt
+    if a < 1e-9:
+        return x + drive * dt * (1.0 - 0.5 * a)
+    e = math.exp(-a)
+    return x * e + drive * dt * (1.0 - e) / a
+
+
+def steady_state_friction(v, sigma2, f_c, f_s, v_s):
+    """Closed-form LuGre steady state F_ss(v) = sgn(v) G(v) + σ2 v, N (numpy, vectorised)."""
+    v = np.asarray(v, dtype=float)
+    g = f_c + (f_s - f_c) * np.exp(-(v / v_s) ** 2)
+    return np.sign(v) * g + sigma2 * v

@@ -1,0 +1,158 @@
+"""Parameters of the simulated servo-hydraulic shaking table (paper Eqs. 4–8, section 4).
+
+The model (ERRATA A.3, B.1): linearised valve q = K_q x_v − K_c p_L, compressibility and
+optional leakage C_tc, one viscous term, LuGre friction, ±u_max valve saturation, optional
+valve dynamics, a rigid payload or a single-degree-of-freedom specimen, optional sensor noise and
+one-sample computation delay. All values SI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+from ..limits import TableLimits
+
+
+@dataclass(frozen=True)
+class Hydraulics:
+    """Valve-controlled cylinder (paper section 4)."""
+
+    bulk_modulus: float = 7e8          # Pa, β_e
+    piston_area: float = 15.9e-4       # m², A_p
+    volume: float = 1.75e-4            # m³, V_t (total compressed volume)
+    flow_pressure_coeff: float = 3.5e-11  # m³/(Pa·s), K_c
+    leakage: float = 0.0               # m³/(Pa·s), C_tc
+    valve_flow_gain: float = 26.2e-3   # m³/(s·A), K_sv
+    amplifier_gain: float = 4e-3       # A/V, K_a
+    viscous_damping: float = 0.0       # N·s/m, B_p
+    max_voltage: float = 10.0          # V, valve command saturation
+    supply_pressure: float = 21e6      # Pa (stall force only; the valve is linearised)
+
+    @property
+    def flow_gain(self) -> float:
+        """K_q = K_sv K_a, m³/(s·V)."""
+        return self.valve_flow_gain * self.amplifier_gain
+
+
+@dataclass(frozen=True)
+class Valve:
+    """Servo-valve spool dynamics between command and flow."""
+
+    model: str = "ideal"     # ideal | first-order | second-order
+    bandwidth: float = 100.0  # Hz (−3 dB for first order, natural frequency for second)
+    damping: float = 0.7      # second order only
+
+
+@dataclass(frozen=True)
+class Friction:
+    """LuGre parameters (Eqs. 1–3, ERRATA A.2, A.18)."""
+
+    enabled: bool = True
+    sigma0: float = 6e6             # N/m, bristle stiffness
+    sigma1: float = 6e3             # N·s/m, bristle damping
+    sigma2: float = 10.0            # N·s/m, viscous
+    coulomb: float = 300.0          # N, F_c
+    static: float = 500.0           # N, F_s
+    stribeck_velocity: float = 0.05  # m/s, v_s
+
+
+@dataclass(frozen=True)
+class Payload:
+    """Rigid mass, or a table carrying an SDOF specimen."""
+
+    type: str = "rigid"               # rigid | sdof
+    mass: float = 200.0               # kg, total moving mass when rigid (table + piston + load)
+    table_mass: float = 100.0         # kg, sdof: table + piston
+    specimen_mass: float = 100.0      # kg, sdof
+    specimen_frequency: float = 5.0   # Hz, sdof (fixed-base)
+    specimen_damping: float = 0.05    # sdof, ratio of critical
+
+    @property
+    def total_mass(self) -> float:
+        return self.mass if self.type == "rigid" else self.table_mass + self.specimen_mass
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Measurement noise (RMS, SI) and the controller's computation delay."""
+
+    displacement_noise: float = 0.0   # m
+    velocity_noise: float = 0.0       # m/s
+    pressure_noise: float = 0.0       # Pa
+    acceleration_noise: float = 0.0   # m/s²
+    computation_delay: bool = False   # u applied one control sample late
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Rates of the simulated controller."""
+
+    control_rate: float = 10000.0     # Hz
+    data_rate: float = 1000.0         # Hz, drive and response frames
+    substeps: int = 1                 # plant integration steps per control sample
+    reference_filter: float = 150.0   # Hz, pole of the 4th-order command filter (gives y*…y*''')
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Everything the simulator needs to know about the table."""
+
+    name: str
+    hydraulics: Hydraulics = field(default_factory=Hydraulics)
+    valve: Valve = field(default_factory=Valve)
+    friction: Friction = field(default_factory=Friction)
+    payload: Payload = field(default_factory=Payload)
+    sensors: Sensors = field(default_factory=Sensors)
+    timing: Timing = field(default_factory=Timing)
+    limits: TableLimits = field(default_factory=lambda: TableLimits(0.05, 0.6, 6 * 9.80665,
+                                                                    22.2e3))
+    #: what the controllers believe (their own model); defaults to the plant itself
+    model_friction: Friction | None = None
+    model_mass: float | None = None
+    #: valve lag the controllers cancel with a lead–lag, s (0 = none)
+    model_valve_lag: float = 0.0
+    #: tuned gains of each inner-loop controller, by name (pid, backstepping, tvc)
+    gains: dict = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def controller_friction(self) -> Friction:
+        return self.model_friction if self.model_friction is not None else self.friction
+
+    @property
+    def controller_mass(self) -> float:
+        return self.model_mass if self.model_mass is not None else self.payload.total_mass
+
+    def k_coefficients(self, mass: float | None = None) -> dict:
+        """k1..k6 of Eq. 8 (k5 includes leakage C_tc)."""
+        h = self.hydraulics
+        m = self.payload.total_mass if mass is None else mass
+        c = 4.0 * h.bulk_modulus / h.volume
+        return {"k1": -h.viscous_damping / m, "k2": h.piston_area / m, "k3": -1.0 / m,
+                "k4": -c * h.piston_area, "k5": -c * (h.flow_pressure_coeff + h.leakage),
+                "k6": c * h.flow_gain}
+
+    def derived(self) -> dict:
+        """Derived physical quantities, SI (see :meth:`derived_table` for units)."""
+        return {k: v for k, (v, _) in self.derived_table().items()}
+
+    def derived_table(self) -> dict:
+        h, m = self.hydraulics, self.payload.total_mass
+        k = self.k_coefficients()
+        omega_h = math.sqrt(4 * h.bulk_modulus * h.piston_area**2 / (h.volume * m))
+        kce = h.flow_pressure_coeff + h.leakage
+        zeta_h = kce / h.piston_area * math.sqrt(h.bulk_modulus * m / h.volume)
+        units = {"k1": "1/s", "k2": "m²/kg", "k3": "1/kg", "k4": "Pa/m", "k5": "1/s",
+                 "k6": "Pa/(s·V)"}
+        out = {name: (value, units[name]) for name, value in k.items()}
+        out["oil-column frequency"] = (omega_h / (2 * math.pi), "Hz")
+        out["oil-column damping ratio"] = (zeta_h, "-")
+        out["max velocity at u_max"] = (h.flow_gain * h.max_voltage / h.piston_area, "m/s")
+        out["stall force at supply pressure"] = (h.piston_area * h.supply_pressure, "N")
+        out["moving mass"] = (m, "kg")
+        return out
+
+    def as_dict(self) -> dict:
+        """Plain dict for provenance in artifacts."""
+        return asdict(self)

@@ -1,0 +1,198 @@
+"""Plant presets: TOML files shipped in ``plant/presets/`` or given by path.
+
+A preset may name a ``base`` preset whose values it overrides. Every key is checked: an unknown
+key, a wrong type or a non-physical value is refused with the file and the key named.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+from ..control.backstepping import BacksteppingGains
+from ..control.pid import PIDGains
+from ..control.tvc import TVCGains
+from ..errors import PresetError
+from ..limits import TableLimits
+from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
+
+PRESET_DIR = Path(__file__).with_name("presets")
+
+SECTIONS = {"hydraulics": Hydraulics, "valve": Valve, "friction": Friction,
+            "payload": Payload, "sensors": Sensors, "timing": Timing, "limits": TableLimits}
+CONTROLLER_GAINS = {"pid": PIDGains, "backstepping": BacksteppingGains, "tvc": TVCGains}
+CHOICES = {("valve", "model"): ("ideal", "first-order", "second-order"),
+           ("payload", "type"): ("rigid", "sdof")}
+#: keys that may be zero (everything else numeric must be > 0)
+MAY_BE_ZERO = {"leakage", "viscous_damping", "displacement_noise", "velocity_noise",
+               "pressure_noise", "acceleration_noise", "ki", "kd", "kv", "ka", "sigma2",
+               "specimen_damping"}
+TOP_LEVEL = {"base", "description", "controllers", "controller_model", *SECTIONS}
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+
+
+def _locate(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise PresetError(f"{p}: no such preset file")
+        return p
+    candidate = PRESET_DIR / f"{name_or_path}.toml"
+    if not candidate.is_file():
+        raise PresetError(f"unknown plant preset '{name_or_path}' (known: "
+                          f"{', '.join(preset_names())}; or give a path to a .toml file)")
+    return candidate
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise PresetError(f"{path}: not valid TOML ({exc})") from None
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _raw(name_or_path: str, seen: tuple = ()) -> tuple[dict, Path]:
+    path = _locate(name_or_path)
+    if path.resolve() in seen:
+        raise PresetError(f"{path}: 'base' presets form a cycle")
+    data = _read_toml(path)
+    base = data.pop("base", None)
+    if base is not None:
+        parent, _ = _raw(str(base) if Path(str(base)).suffix else str(base),
+                         (*seen, path.resolve()))
+        data = _merge(parent, data)
+    return data, path
+
+
+def _build(cls, table: dict, where: str, path: Path):
+    if not isinstance(table, dict):
+        raise PresetError(f"{path}: '{where}' must be a table")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(fields))
+    missing = [k for k, f in fields.items() if k not in table
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise PresetError(f"{path}: key '{where}.{missing[0]}' is required")
+    if unknown:
+        raise PresetError(f"{path}: unknown key '{where}.{unknown[0]}' "
+                          f"(known: {', '.join(fields)})")
+    values = {}
+    for key, value in table.items():
+        default = fields[key].default
+        full = f"{where}.{key}"
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise PresetError(f"{path}: '{full}' must be true or false, got {value!r}")
+        elif isinstance(default, str) or fields[key].type == "str":
+            choices = CHOICES.get((where, key))
+            if not isinstance(value, str) or (choices and value not in choices):
+                raise PresetError(f"{path}: '{full}' must be one of {choices}, got {value!r}")
+        elif isinstance(default, int) and not isinstance(default, bool) and key == "substeps":
+            if not isinstance(value, int) or value < 1:
+                raise PresetError(f"{path}: '{full}' must be a whole number >= 1, got {value!r}")
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise PresetError(f"{path}: '{full}' must be a number, got {value!r}")
+            value = float(value)
+            if not (value == value and abs(value) != float("inf")):
+                raise PresetError(f"{path}: '{full}' must be finite, got {value!r}")
+            if value < 0 or (value == 0 and key not in MAY_BE_ZERO):
+                raise PresetError(f"{path}: '{full}' must be positive, got {value!r}")
+        values[key] = value
+    return cls(**values)
+
+
+def _check_physics(plant: PlantParams, path: Path) -> None:
+    for name, fr in (("friction", plant.friction),
+                     ("controller_model.friction", plant.model_friction)):
+        if fr is not None and fr.static < fr.coulomb:
+            raise PresetError(f"{path}: '{name}.static' ({fr.static} N) must be >= "
+                              f"'{name}.coulomb' ({fr.coulomb} N)")
+    t = plant.timing
+    ratio = t.control_rate / t.data_rate
+    if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+        raise PresetError(f"{path}: 'timing.control_rate' ({t.control_rate} Hz) must be a "
+                          f"whole multiple of 'timing.data_rate' ({t.data_rate} Hz)")
+    if t.reference_filter >= 0.5 * t.control_rate:
+        raise PresetError(f"{path}: 'timing.reference_filter' must be below half the control "
+                          f"rate ({0.5 * t.control_rate} Hz)")
+
+
+def apply_overrides(raw: dict, overrides: dict) -> dict:
+    """Set dotted keys (``{"friction.coulomb": 600}``) in a raw preset dict."""
+    out = _merge(raw, {})
+    for dotted, value in overrides.items():
+        node = out
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise PresetError(f"override '{dotted}': '{part}' is not a table")
+        node[parts[-1]] = value
+    return out
+
+
+def load_preset(name_or_path: str = "paper", overrides: dict | None = None) -> PlantParams:
+    """Load and validate a preset by name (``paper``, ``linear``, ``lab``) or TOML path.
+
+    Parameters
+    ----------
+    name_or_path : str
+    overrides : dict, optional
+        Dotted keys to change after loading, e.g. ``{"friction.coulomb": 600.0}``.
+
+    Raises
+    ------
+    PresetError
+        Naming the file and the key that is wrong.
+    """
+    raw, path = _raw(name_or_path)
+    if overrides:
+        raw = apply_overrides(raw, overrides)
+    unknown = sorted(set(raw) - TOP_LEVEL)
+    if unknown:
+        raise PresetError(f"{path}: unknown key '{unknown[0]}' (known: {', '.join(TOP_LEVEL)})")
+    kwargs = {sec: _build(cls, raw.get(sec, {}), sec, path) for sec, cls in SECTIONS.items()}
+    if "limits" not in raw:
+        raise PresetError(f"{path}: the [limits] table is required (stroke, velocity, "
+                          f"acceleration, force)")
+    gains = {}
+    ctrl = raw.get("controllers", {})
+    for key in ctrl:
+        if key not in CONTROLLER_GAINS:
+            raise PresetError(f"{path}: unknown controller 'controllers.{key}' "
+                              f"(known: {', '.join(CONTROLLER_GAINS)})")
+    for key, cls in CONTROLLER_GAINS.items():
+        gains[key] = _build(cls, ctrl.get(key, {}), f"controllers.{key}", path)
+    model = raw.get("controller_model", {})
+    extra = sorted(set(model) - {"friction", "mass", "valve_lag"})
+    if extra:
+        raise PresetError(f"{path}: unknown key 'controller_model.{extra[0]}' "
+                          f"(known: friction, mass, valve_lag)")
+    valve_lag = model.get("valve_lag", 0.0)
+    if isinstance(valve_lag, bool) or not isinstance(valve_lag, (int, float)) or valve_lag < 0:
+        raise PresetError(f"{path}: 'controller_model.valve_lag' must be a time >= 0 s")
+    model_friction = (_build(Friction, model["friction"], "controller_model.friction", path)
+                      if "friction" in model else None)
+    model_mass = model.get("mass")
+    if model_mass is not None and (not isinstance(model_mass, (int, float)) or model_mass <= 0):
+        raise PresetError(f"{path}: 'controller_model.mass' must be a positive number of kg")
+    name = path.stem if path.parent == PRESET_DIR else str(path)
+    plant = PlantParams(name=name, model_friction=model_friction,
+                        model_mass=None if model_mass is None else float(model_mass),
+                        model_valve_lag=float(valve_lag),
+                        gains=gains, source=str(path), **kwargs)
+    _check_physics(plant, path)
+    return plant
