@@ -53,6 +53,8 @@ class Exceedance:
             peak, limit, units = self.peak / G, self.limit / G, "g"
         elif self.units == "m":
             peak, limit, units = self.peak * 1e3, self.limit * 1e3, "mm"
+        elif self.units == "N":
+            peak, limit, units = self.peak / 1e3, self.limit / 1e3, "kN"
         else:
             peak, limit, units = self.peak, self.limit, self.units
         return (f"{self.quantity} {peak:.4g} {units} exceeds {limit:.4g} {units} "

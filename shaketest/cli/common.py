@@ -1,0 +1,33 @@
+"""Options and helpers shared by the CLI commands (kept free of heavy imports)."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import typer
+
+PLANT = typer.Option("paper", "--plant", help="Plant preset (paper, linear, lab) or TOML path.")
+CONTROLLER = typer.Option("backstepping", "--controller",
+                          help="Inner loop: pid, backstepping or tvc.")
+BACKEND = typer.Option("sim", "--backend",
+                       help="sim (simulated table), rig://HOST:PORT or files:DIR.")
+SEED = typer.Option(0, "--seed", help="Seed for sensor noise and random drives.")
+JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
+
+
+@contextmanager
+def frame_progress(description: str, enabled: bool = True):
+    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback."""
+    if not enabled:
+        yield None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}"
+                  "/{task.total} frames"), TimeElapsedColumn(), transient=True) as progress:
+        task = progress.add_task(description, total=None)
+
+        def on_frame(i, n, _response):
+            progress.update(task, total=n, completed=i + 1)
+
+        yield on_frame

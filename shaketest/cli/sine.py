@@ -1,0 +1,58 @@
+"""`shaketest sine`: steady-state sine test and its waveform distortion."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def sine(freq: float = typer.Option(2.0, "--freq", help="Frequency, Hz."),
+             amplitude: float = typer.Option(0.2, "--amplitude",
+                                             help="Table acceleration amplitude, g."),
+             controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+             seed: int = SEED,
+             output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
+                                         help="HDF5 artifact to write."),
+             json_out: bool = JSON):
+        """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
+        from ..artifacts import write_artifact
+        from ..backends import make_backend
+        from ..sine import SineSpec, run_sine, sine_artifact
+        from ..units import G
+        from .output import console, print_json
+
+        spec = SineSpec(freq=freq, amplitude=amplitude * G)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        with table, frame_progress(f"sine {freq:g} Hz", not json_out) as on_frame:
+            result = run_sine(table, spec, on_frame)
+        params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
+                  "plant": plant, "backend": backend, "seed": seed}
+        write_artifact(output, sine_artifact(result, table.info, params))
+        m = result.metrics()
+        if json_out:
+            print_json({"artifact": str(output), "backend": table.info.name, **m})
+            return
+        from rich.table import Table
+
+        t = Table(title=f"sine {freq:g} Hz, {amplitude:g} g — {table.info.name}")
+        t.add_column("quantity")
+        t.add_column("value", justify="right")
+        rows = [("acceleration distortion, THD re fundamental",
+                 f"{m['acc_thd_fundamental_pct']:.2f} %"),
+                ("acceleration distortion, re total RMS", f"{m['acc_thd_total_pct']:.2f} %"),
+                ("acceleration peak relative error", f"{m['acc_peak_error_pct']:+.2f} %"),
+                ("acceleration fundamental / peak", f"{m['acc_fundamental_g']:.4f} g / "
+                                                    f"{m['acc_peak_g']:.4f} g"),
+                ("displacement distortion, THD re fundamental",
+                 f"{m['disp_thd_fundamental_pct']:.2f} %"),
+                ("displacement distortion, re total RMS", f"{m['disp_thd_total_pct']:.2f} %"),
+                ("displacement fundamental", f"{m['disp_fundamental_mm']:.3f} mm")]
+        for row in rows:
+            t.add_row(*row)
+        console.print(t)
+        console.print(f"artifact: {output}")
