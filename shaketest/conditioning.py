@@ -20,8 +20,8 @@ displacement drive fits the table. The steps, in order:
 6. scale everything to the target PGA.
 
 If the displacement (or velocity) exceeds ``margin`` times the table's stroke (velocity), the
-high-pass corner is raised to the lowest value, found by bisection in log frequency, whose drive
-fits, and the change of the 5 %-damped response spectrum over 1–20 Hz is reported.
+high-pass corner is raised to the lowest value whose drive fits (a log-spaced scan, then
+bisection), and the change of the 5 %-damped response spectrum over 1–20 Hz is reported.
 """
 
 from __future__ import annotations
@@ -313,16 +313,26 @@ def _design(base: np.ndarray, fs: float, band, pga: float, order: int,
 
 
 def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits):
-    """Lowest high-pass corner (±0.5 %) in (lo, hi/2] whose drive fits: bisection in log f."""
+    """Lowest high-pass corner (±0.5 %) in (lo, hi/2] whose drive fits.
+
+    The peak displacement is not monotonic in the corner, so a log-spaced scan upwards from
+    ``lo`` (16 points up to ``hi/2``) finds the first corner that fits, then bisection in log
+    frequency narrows the step below it.
+    """
     top = hi / 2
-    best = design(top)
-    if not fits(best):
+    f_bad, f_good, best = lo, None, None
+    for f in np.geomspace(lo, top, 16)[1:]:
+        best = design(float(f))
+        if fits(best):
+            f_good = float(f)
+            break
+        f_bad = float(f)
+    if f_good is None:
         raise LimitError(
             f"record '{name}' at {pga_g:g} g does not fit {margin:.0%} of the table's "
             f"±{1e3 * limits.stroke:g} mm / {limits.velocity:g} m/s even with a {top:g} Hz "
             f"high-pass corner (peak {1e3 * np.max(np.abs(best.d)):.1f} mm, "
             f"{np.max(np.abs(best.v)):.3g} m/s); lower --pga")
-    f_bad, f_good = lo, top
     while f_good / f_bad > 1.005:
         mid = math.sqrt(f_bad * f_good)
         trial = design(mid)
