@@ -25,6 +25,7 @@ app = typer.Typer(
 COMMAND_MODULES = [
     "plant",
     "sine",
+    "records",
     "bench",
 ]
 
