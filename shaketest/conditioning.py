@@ -143,6 +143,12 @@ def condition(record: Trace, pga_g: float, band=(0.25, 20.0), fs_out: float = 10
     order : int
         Butterworth order per pass.
 
+    Returns
+    -------
+    Conditioned
+        Acceleration, velocity (central differences) and displacement drive at ``fs_out``, the
+        band used and what changed.
+
     Raises
     ------
     InputError
