@@ -10,7 +10,7 @@ the limits first and keeps every frame already measured if something fails.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -156,13 +156,30 @@ def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
                            f"{info.fs} Hz; resample the drive")
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force)
     n = frame_samples or int(round(5.0 * info.fs))
-    starts = list(range(0, drive.npts, n))
+    starts = range(0, drive.npts, n)
+    return play_frames(backend, (drive.data[s:s + n] for s in starts), len(starts), on_frame)
+
+
+def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
+                on_frame: Callable[[int, int, Response], None] | None = None) -> Response:
+    """Play frames as they are produced (a stage may compute frame k+1 from frame k's response).
+
+    ``frames`` is consumed lazily: the next frame is asked for only after ``on_frame`` has seen
+    the previous response. Whoever produces the frames checks them against the limits (see
+    :func:`play_drive`); an exception raised while producing a frame stops playback like a
+    backend failure does: the table is ramped down and the frames measured so far are kept.
+
+    Raises
+    ------
+    PlaybackInterrupted
+        Carrying every frame measured before the failure or Ctrl-C.
+    """
     parts: list[Response] = []
     try:
-        for i, s in enumerate(starts):
-            parts.append(backend.play(drive.data[s:s + n]))
+        for i, frame in enumerate(frames):
+            parts.append(backend.play(frame))
             if on_frame is not None:
-                on_frame(i, len(starts), parts[-1])
+                on_frame(i, n_frames, parts[-1])
     except (Exception, KeyboardInterrupt) as exc:
         try:
             backend.ramp_down()
@@ -170,6 +187,6 @@ def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
             pass
         partial = Response.concatenate(parts) if parts else None
         why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
-        raise PlaybackInterrupted(f"playback stopped after {len(parts)} of {len(starts)} "
+        raise PlaybackInterrupted(f"playback stopped after {len(parts)} of {n_frames} "
                                   f"frames: {why}", partial, len(parts)) from exc
     return Response.concatenate(parts)

@@ -25,7 +25,9 @@ app = typer.Typer(
 COMMAND_MODULES = [
     "plant",
     "sine",
+    "iterate",
     "records",
+    "identify",
     "bench",
 ]
 

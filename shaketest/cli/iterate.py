@@ -1,0 +1,99 @@
+"""`shaketest iterate`: the earthquake test on the table, with iterative drive correction."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
+
+
+def _summary_table(run, title):
+    from rich.table import Table
+
+    t = Table(title=title)
+    for col in ("pass", "peak err", "RMS err", "corr.", "PSD dev g²/Hz", "TRS/RRS",
+                "disp err"):
+        t.add_column(col, justify="right")
+    for it in run.completed:
+        m = it.metrics
+        t.add_row(str(it.index), f"{100 * m.peak_error:.2f}%", f"{100 * m.rms_error:.2f}%",
+                  f"{100 * m.correlation:.4f}%", f"{m.psd_deviation:.1e}",
+                  f"{m.trs_rrs_min:.3f}–{m.trs_rrs_max:.3f}",
+                  f"{100 * (m.displacement_peak_error or 0):.2f}%")
+    return t
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def iterate(record: str = typer.Option("elcentro", "--record",
+                                           help="Record name (see `shaketest records list`) "
+                                                "or AT2 / two-column file."),
+                pga: float = typer.Option(0.26, "--pga", help="Target peak acceleration, g."),
+                band: tuple[float, float] = typer.Option((0.25, 20.0), "--band",
+                                                         help="Pass band LO HI, Hz."),
+                fit_stroke: bool = typer.Option(True, "--fit-stroke/--no-fit-stroke",
+                                                help="Raise the high-pass corner to fit the "
+                                                     "stroke (default) or refuse."),
+                controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+                seed: int = SEED,
+                iterations: int = typer.Option(5, "--iterations", help="Passes in all."),
+                frame: float = typer.Option(10.0, "--frame", help="Frame length, s."),
+                beta: float = typer.Option(0.8, "--beta", help="Drive-correction gain."),
+                online: bool = typer.Option(True, "--online-update/--no-online-update",
+                                            help="Re-identify H⁻¹ after every frame."),
+                inverse: Path = typer.Option(None, "--inverse",
+                                             help="Inverse or impedance artifact to start "
+                                                  "from (default: run the pretest chain)."),
+                output: Path = typer.Option(Path("run.h5"), "--output", "-o"),
+                resume: Path = typer.Option(None, "--resume",
+                                            help="Continue this interrupted run."),
+                json_out: bool = JSON):
+        """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
+        from ..earthquake import EarthquakeTest, run_earthquake_test
+        from ..iterate import IterateConfig
+        from .output import console, err_console, print_json
+
+        cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
+                            online_update=online, band=tuple(band))
+        test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
+                              controller=controller, plant=plant, backend=backend, seed=seed,
+                              config=cfg, inverse=None if inverse is None else str(inverse))
+        target = resume if resume is not None else output
+        live = err_console if json_out else console
+
+        def on_iteration(run):
+            m = run.completed[-1].metrics
+            live.print(f"iteration {run.completed[-1].index}/{iterations}: peak error "
+                       f"{100 * m.peak_error:.2f} %, correlation {100 * m.correlation:.4f} %, "
+                       f"RMS error {100 * m.rms_error:.2f} %")
+
+        from rich.progress import Progress
+
+        with Progress(console=live, transient=True, disable=json_out) as progress:
+            task = progress.add_task("pretest", total=None)
+
+            def on_frame(i, n, _resp):
+                progress.update(task, total=n, completed=i + 1,
+                                description=f"frames of pass {len(done) + 1}")
+
+            done: list = []
+
+            def on_pass(run):
+                done.append(run.completed[-1].index)
+                progress.reset(task)
+                on_iteration(run)
+
+            run = run_earthquake_test(test, target, resume=resume is not None,
+                                      on_iteration=on_pass, on_frame=on_frame)
+        final = run.completed[-1].metrics
+        if json_out:
+            print_json({"artifact": str(target), "record": record, "pga_g": pga,
+                        "controller": controller, "plant": plant,
+                        "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
+                                       for it in run.completed],
+                        "final": final.as_dict()})
+            return
+        console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
+        console.print(f"artifact: {target}")

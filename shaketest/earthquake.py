@@ -1,0 +1,129 @@
+"""The whole earthquake test as one call: condition the record, identify the table (or take a
+given inverse), iterate, and keep the artifact up to date after every pass.
+
+This is what ``shaketest iterate`` and campaign runs call; it knows nothing of the terminal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .artifacts import file_digest, read_artifact, write_artifact
+from .backends import make_backend
+from .backends.interface import PlaybackInterrupted
+from .errors import ArtifactError, BackendError
+from .iterate import IterateConfig, IterationRun, run_iterations
+from .iterate_artifact import iterate_artifact, resume_run
+from .pretest import PretestConfig
+
+
+@dataclass(frozen=True)
+class EarthquakeTest:
+    """What to run. ``pga_g`` None keeps the record's own peak."""
+
+    record: str = "elcentro"
+    pga_g: float | None = 0.26
+    fit_stroke: bool = True
+    controller: str = "backstepping"
+    plant: str = "paper"
+    backend: str = "sim"
+    seed: int = 0
+    config: IterateConfig = field(default_factory=IterateConfig)
+    pretest: PretestConfig = field(default_factory=PretestConfig)
+    inverse: str | None = None
+
+    def parameters(self) -> dict:
+        return {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
+                "fit_stroke": self.fit_stroke, "controller": self.controller,
+                "plant": self.plant, "backend": self.backend, "seed": self.seed,
+                "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
+                "inverse": self.inverse}
+
+    def new_backend(self):
+        return make_backend(self.backend, plant=self.plant, controller=self.controller,
+                            seed=self.seed)
+
+
+def condition_reference(test: EarthquakeTest, info):
+    """The record conditioned to the test's band and level for this table."""
+    import numpy as np
+
+    from .conditioning import condition
+    from .records import read_record
+    from .units import G
+
+    raw = read_record(test.record)
+    pga = test.pga_g if test.pga_g is not None else float(np.max(np.abs(raw.data))) / G
+    return condition(raw, pga, band=test.config.band, fs_out=info.fs, limits=info.limits,
+                     fit_stroke=test.fit_stroke, moving_mass=info.moving_mass,
+                     friction_force=info.friction_force)
+
+
+def initial_impedance(test: EarthquakeTest, on_frame=None):
+    """The impedance the first frame uses: from ``test.inverse`` or a fresh pretest."""
+    from .chain import read_impedance
+    from .identify import identify
+    from .pretest import run_pretest
+
+    if test.inverse is not None:
+        inv = read_artifact(test.inverse, ("inverse", "impedance"))
+        if inv.kind == "impedance":
+            return read_impedance(test.inverse)[0], {"impedance": str(test.inverse),
+                                                     "file_digest": file_digest(test.inverse)}
+        src = inv.attrs.get("source", {})
+        path = src.get("input")
+        if not path or not Path(path).is_file() or file_digest(path) != src.get("file_digest"):
+            raise ArtifactError(f"{test.inverse}: the impedance it was made from ({path}) is "
+                                "missing or changed; pass the impedance artifact instead")
+        return read_impedance(path)[0], {"inverse": str(test.inverse), "impedance": path,
+                                         "file_digest": src.get("file_digest")}
+    backend = test.new_backend()
+    with backend:
+        pt = run_pretest(backend, test.pretest, on_frame)
+    imp = identify(pt.drive, pt.response.acceleration, test.config.band)
+    return imp, {"pretest": "run in-line", "levels": pt.levels, **imp.summary()}
+
+
+def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
+                        on_iteration=None, on_frame=None) -> IterationRun:
+    """Run (or resume) the test and keep ``output`` written after every pass.
+
+    Raises
+    ------
+    BackendError
+        If playback was interrupted; the artifact then holds every frame measured and is
+        marked incomplete with the reason.
+    """
+    from .iterate import IterationRun
+
+    params = test.parameters()
+    with test.new_backend() as probe:
+        info = probe.info
+    if resume:
+        run, initial, source = resume_run(output, params)
+        conditioning = read_artifact(output, "iterate", allow_incomplete=True).attrs.get(
+            "conditioning", {})
+    else:
+        cond = condition_reference(test, info)
+        test.config.check(cond.acceleration)
+        initial, ident = initial_impedance(test, on_frame)
+        run = IterationRun(cond.acceleration.with_data(cond.acceleration.data, name="reference"),
+                           cond.displacement, initial, test.config)
+        conditioning = cond.as_dict()
+        source = {"record": cond.acceleration.meta, "identification": ident,
+                  "backend": info.provenance, "backend_name": info.name}
+
+    def save(r: IterationRun, reason: str | None = None) -> None:
+        write_artifact(output, iterate_artifact(r, initial, params, source, conditioning,
+                                                reason))
+        if on_iteration is not None and reason is None:
+            on_iteration(r)
+
+    try:
+        run_iterations(test.new_backend, run, on_iteration=save, on_frame=on_frame)
+    except PlaybackInterrupted as exc:
+        save(run, str(exc))
+        raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
+                           f"continue with --resume") from exc
+    return run

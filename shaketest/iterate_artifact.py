@@ -1,0 +1,129 @@
+"""The ``iterate`` artifact: written after every pass, read back to resume or report.
+
+Layout (see docs/artifacts.md): ``reference/acceleration`` (m/s²), ``reference/displacement``
+(m); ``impedance/initial/*`` and ``impedance/current/*`` (frequency, H, H_inv_raw, H_inv,
+coherence, weight); ``iterations/NN/drive`` (m) and ``iterations/NN/response/<channel>``; root
+attributes ``parameters``, ``source``, ``conditioning``, ``iterations`` (one entry per pass with
+its metrics, ``complete``, ``frames_done``) and ``final_metrics``. A pass cut short is stored
+with ``complete = false`` and the artifact's ``status`` is ``incomplete`` with the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from .artifacts import Artifact, read_artifact
+from .backends.interface import Response
+from .errors import ArtifactError, InputError
+from .identify import Impedance, regularize
+from .iterate import IterateConfig, Iteration, IterationRun, iteration_metrics
+from .trace import Trace
+
+IMPEDANCE_FIELDS = {"H": "(m/s^2)/m", "H_inv_raw": "m/(m/s^2)", "H_inv": "m/(m/s^2)",
+                    "coherence": "1", "weight": "1"}
+#: parameters that must agree between a run and the command that resumes it
+RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "backend", "seed", "config")
+
+
+def _add_impedance(art: Artifact, prefix: str, imp: Impedance) -> None:
+    art.add(f"{prefix}/frequency", imp.frequency, "Hz", band=list(imp.band), method=imp.method,
+            coherence_min=float(imp.coherence_min), fs=float(imp.fs))
+    for name, units in IMPEDANCE_FIELDS.items():
+        art.add(f"{prefix}/{name}", getattr(imp, name), units)
+
+
+def read_impedance_group(art: Artifact, prefix: str) -> Impedance:
+    """An :class:`Impedance` stored under ``prefix`` (no spectra)."""
+    ds = art.datasets.get(f"{prefix}/frequency")
+    if ds is None:
+        raise ArtifactError(f"{art.path}: no '{prefix}' impedance; re-run `shaketest iterate`")
+    a = ds.attrs
+    imp = Impedance(ds.data, art.array(f"{prefix}/H"), art.array(f"{prefix}/H_inv_raw"),
+                    art.array(f"{prefix}/H_inv"), art.array(f"{prefix}/coherence"),
+                    art.array(f"{prefix}/weight"), tuple(a["band"]), a["method"],
+                    float(a["coherence_min"]), None, float(a["fs"]))
+    H_inv, w = regularize(imp.H_inv_raw, imp.frequency, imp.coherence, imp.band,
+                          imp.coherence_min)
+    return replace(imp, H_inv=H_inv, weight=w)
+
+
+def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, source: dict,
+                     conditioning: dict, reason: str | None = None) -> Artifact:
+    """Snapshot of ``run``: complete when every requested pass is, else incomplete."""
+    done = len(run.completed) >= run.config.iterations and reason is None
+    art = Artifact("iterate", status="complete" if done else "incomplete")
+    art.add_trace("reference/acceleration", run.reference)
+    art.add_trace("reference/displacement", run.reference_displacement)
+    _add_impedance(art, "impedance/initial", initial)
+    _add_impedance(art, "impedance/current", run.impedance)
+    entries = []
+    for it in run.iterations:
+        key = f"iterations/{it.index:02d}"
+        art.add_trace(f"{key}/drive", it.drive)
+        for name, data in it.response.channels.items():
+            art.add(f"{key}/response/{name}", data, it.response.units[name])
+        entries.append({"index": it.index, "complete": it.complete,
+                        "frames_done": it.frames_done, "n_frames": it.n_frames,
+                        "metrics": it.metrics.as_dict() if it.metrics else None})
+    art.attrs.update(parameters=parameters, source=source, conditioning=conditioning,
+                     iterations=entries)
+    if run.completed:
+        art.attrs["final_metrics"] = run.completed[-1].metrics.as_dict()
+    if not done:
+        art.attrs["incomplete_reason"] = reason or "interrupted"
+    return art
+
+
+def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
+    """The complete passes of an earlier run, checked to be the same test.
+
+    Returns the run (incomplete passes dropped), the initial impedance and the stored source.
+
+    Raises
+    ------
+    InputError
+        If the file is from another record, level, controller, plant or configuration.
+    """
+    art = read_artifact(path, "iterate", allow_incomplete=True)
+    stored = art.attrs.get("parameters", {})
+    for key in RESUME_KEYS:
+        if stored.get(key) != parameters.get(key):
+            raise InputError(f"{path}: resume file has {key} = {stored.get(key)!r} but this "
+                             f"command asks for {parameters.get(key)!r}; resume with the same "
+                             f"options or start a new --output")
+    cfg = stored["config"]
+    config = IterateConfig(**{**cfg, "band": tuple(cfg["band"])})
+    run = IterationRun(art.trace("reference/acceleration", "reference"),
+                       art.trace("reference/displacement", "reference displacement"),
+                       read_impedance_group(art, "impedance/current"), config)
+    for entry in art.attrs.get("iterations", []):
+        if not entry["complete"]:
+            continue
+        key = f"iterations/{entry['index']:02d}"
+        names = [k.rsplit("/", 1)[1] for k in art.keys_under(f"{key}/response")]
+        resp = Response({n: art.array(f"{key}/response/{n}") for n in names}, run.reference.fs,
+                        {n: art.datasets[f"{key}/response/{n}"].units for n in names})
+        drive = art.trace(f"{key}/drive", "drive")
+        run.iterations.append(Iteration(entry["index"], drive, resp,
+                                        iteration_metrics(run, resp), entry["n_frames"],
+                                        entry["n_frames"]))
+    return run, read_impedance_group(art, "impedance/initial"), art.attrs.get("source", {})
+
+
+def achieved(art: Artifact, index: int | None = None) -> tuple[Trace, Trace]:
+    """Achieved acceleration and displacement of pass ``index`` (default: the last complete)."""
+    entries = [e for e in art.attrs.get("iterations", []) if e["complete"]]
+    if not entries:
+        raise ArtifactError(f"{art.path}: no complete iteration to show")
+    entry = entries[-1] if index is None else next(
+        (e for e in entries if e["index"] == index), None)
+    if entry is None:
+        raise ArtifactError(f"{art.path}: iteration {index} is not stored complete")
+    key = f"iterations/{entry['index']:02d}/response"
+    return art.trace(f"{key}/acceleration"), art.trace(f"{key}/displacement")
+
+
+def stored_metrics(art: Artifact) -> list[dict]:
+    """Per-pass metrics as stored (complete passes only)."""
+    return [dict(e["metrics"], iteration=e["index"]) for e in art.attrs.get("iterations", [])
+            if e["complete"] and e["metrics"]]
