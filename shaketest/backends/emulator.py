@@ -35,9 +35,10 @@ DEFAULT_HANDSHAKE_TIMEOUT = 5.0  # s for a new client to authenticate
 DEFAULT_RAMP_DOWN_SECONDS = 5.0  # s a ramp-down may take (declared to the client)
 MAX_CONNECTIONS = 4  # sessions + handshakes in progress; more are told BUSY at once
 ACCEPT_POLL = 0.1  # s between checks of the stop flag while listening
-LISTEN_BACKLOG = 8
+LISTEN_BACKLOG = 64  # absorbs a burst of connects while the acceptor hands them off
 JOIN_TIMEOUT = 10.0  # s to wait for a session thread to ramp down on stop
 EVENT_LOG_SIZE = 1000
+CLOSE_LINGER = 1.0  # s a session waits for its client to hang up first
 
 
 @dataclass(frozen=True)
@@ -248,7 +249,7 @@ class RigEmulator:
     def _refuse(self, sock: socket.socket, peer: str) -> None:
         conn = Connection(sock, peer, self.config.handshake_timeout)
         conn.send_error(ErrorCode.BUSY, "rig busy: too many connections; try again later")
-        conn.close()
+        conn.close()  # no linger: the acceptor must not wait on a refused peer
         self.event(f"{peer}: refused, too many connections")
 
     def _handle(self, sock: socket.socket, peer: str) -> None:
@@ -260,4 +261,4 @@ class RigEmulator:
         except Exception as exc:
             self.event(f"{peer}: internal error {type(exc).__name__}: {exc}")
         finally:
-            conn.close()
+            conn.close(linger=CLOSE_LINGER)

@@ -28,6 +28,7 @@ from .protocol import (
 
 RECV_CHUNK = 1 << 18  # bytes read per recv call
 DEFAULT_IO_TIMEOUT = 5.0  # s, bound on one blocking send
+MAX_DRAIN_BYTES = 1 << 20  # discarded at most while waiting for the peer to close
 
 
 class Connection:
@@ -166,11 +167,35 @@ class Connection:
         """Seconds since the last message was sent."""
         return time.monotonic() - self.last_send
 
-    def close(self) -> None:
-        """Close the socket; safe to call twice."""
+    def close(self, linger: float = 0.0) -> None:
+        """Close the socket; safe to call twice.
+
+        With ``linger`` > 0 (the rig's side), first stop sending and discard what the peer still
+        sends for up to ``linger`` s or :data:`MAX_DRAIN_BYTES`, waiting for it to close first:
+        closing with unread input would reset the connection and could destroy the error
+        message just sent, and letting the client close first keeps TIME_WAIT on its side.
+        """
+        already = self.send_broken and self.recv_broken
         self.send_broken = self.recv_broken = True
+        if linger > 0 and not already:
+            self._drain(linger)
         try:
             self.sock.close()
         except OSError:
             pass
+
+    def _drain(self, linger: float) -> None:
+        deadline, drained = time.monotonic() + linger, 0
+        try:
+            self.sock.shutdown(socket.SHUT_WR)
+            while drained < MAX_DRAIN_BYTES:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not select.select([self.sock], [], [], remaining)[0]:
+                    return
+                chunk = self.sock.recv(RECV_CHUNK)
+                if not chunk:
+                    return
+                drained += len(chunk)
+        except (OSError, ValueError):
+            return
 
