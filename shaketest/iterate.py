@@ -279,15 +279,18 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None) -> Iteration:
     Raises
     ------
     PlaybackInterrupted
-        After appending the partial pass (frames measured so far) to ``run``.
+        After appending the partial pass (frames measured so far) to ``run``; the impedance is
+        put back as it was before the pass, so a resumed run repeats the pass exactly.
     """
     base, error, gain = next_pass_inputs(run)
+    start_impedance = run.impedance
     player = FramePlayer(run, base, error, gain, backend.info, on_frame)
     index = len(run.completed) + 1
     n_frames = len(player.bounds)
     try:
         response = play_frames(backend, player.frames(), n_frames, player.observe)
     except PlaybackInterrupted as exc:
+        run.impedance = start_impedance
         if exc.partial is not None:
             n = exc.partial.npts
             run.iterations.append(Iteration(index, run.reference.with_data(
