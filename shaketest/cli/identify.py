@@ -1,0 +1,217 @@
+"""`shaketest pretest | identify | invert | drive`: the identification chain (paper Steps 1–3)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+
+BAND = typer.Option((0.25, 20.0), "--band", help="Identification band LO HI, Hz.")
+LEVEL = typer.Option("0.02", "--level", help="Noise level: table-acceleration RMS in g "
+                     "(0.02 or 0.02g) or drive RMS in mm (0.5mm).")
+DURATION = typer.Option(60.0, "--duration", help="Pretest length including ramps, s.")
+WHITE = typer.Option("acceleration", "--white", help="Quantity with a flat spectrum in band: "
+                     "acceleration (default), velocity or displacement (the drive itself).")
+
+
+def _pretest_config(band, level, duration, seed, white):
+    from ..pretest import PretestConfig, parse_level
+
+    value, units = parse_level(level)
+    return PretestConfig(band=(float(band[0]), float(band[1])), level=value,
+                         level_units=units, duration=duration, seed=seed, white=white)
+
+
+def _run_pretest(config, backend, plant, controller, seed, output: Path, quiet: bool) -> dict:
+    from ..artifacts import write_artifact
+    from ..chain import pretest_stage
+
+    with frame_progress(f"pretest {config.band[0]:g}–{config.band[1]:g} Hz",
+                        not quiet) as on_frame:
+        pt, art = pretest_stage(config, backend, plant, controller, seed, on_frame)
+    write_artifact(output, art)
+    return {"artifact": str(output), "backend": pt.info.name, "band_hz": list(config.band),
+            "duration_s": pt.drive.duration, "fs_hz": pt.drive.fs,
+            "channels": sorted(pt.response.channels), **pt.levels}
+
+
+def _print(title: str, rows: list[tuple[str, str]], artifacts: list[str]) -> None:
+    from rich.table import Table
+
+    from .output import console
+
+    t = Table(title=title)
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    for row in rows:
+        t.add_row(*row)
+    console.print(t)
+    for a in artifacts:
+        console.print(f"artifact: {a}")
+
+
+def _where(key: str) -> str:
+    """``max_magnitude_error_below_8hz`` → ``below 8 Hz``."""
+    side, f = key.split("_")[-2:]
+    return f"{side} {f[:-2]} Hz"
+
+
+def _impedance_rows(s: dict) -> list[tuple[str, str]]:
+    rows = [("band", f"{s['band_hz'][0]:g}–{s['band_hz'][1]:g} Hz"),
+            ("estimator", s["method"]),
+            ("mean coherence in band", f"{s['mean_coherence']:.5f}"),
+            ("worst coherence", f"{s['min_coherence']:.5f} at {s['worst_frequency_hz']:.3g} Hz"),
+            ("frequencies regularised (low coherence)", f"{100 * s['fraction_regularized']:.1f} %")]
+    dev = s.get("model_deviation")
+    if dev:
+        for key, value in dev.items():
+            if key.startswith("max_magnitude"):
+                rows.append((f"|H| vs friction-free model, {_where(key)}",
+                             f"{100 * value:.2f} %"))
+            elif key.startswith("max_phase"):
+                rows.append((f"phase vs friction-free model, {_where(key)}",
+                             f"{value:.2f}°"))
+    return rows
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def pretest(plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+                band: tuple[float, float] = BAND, level: str = LEVEL,
+                duration: float = DURATION, seed: int = SEED, white: str = WHITE,
+                output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
+                                            help="HDF5 pretest artifact to write."),
+                json_out: bool = JSON):
+        """White-noise pretest (Step 1): band-limited random drive, recorded response."""
+        from .output import print_json
+
+        config = _pretest_config(band, level, duration, seed, white)
+        info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
+        if json_out:
+            print_json(info)
+            return
+        _print(f"pretest — {info['backend']}", [
+            ("band", f"{band[0]:g}–{band[1]:g} Hz, {white}-white"),
+            ("duration", f"{info['duration_s']:.1f} s at {info['fs_hz']:g} Hz"),
+            ("table acceleration RMS (from drive)", f"{info['acceleration_rms_g']:.4f} g"),
+            ("drive RMS / peak", f"{info['drive_rms_mm']:.3f} / {info['drive_peak_mm']:.3f} mm"),
+            ("channels", ", ".join(info["channels"]))], [info["artifact"]])
+
+    @app.command()
+    def identify(
+        pretest_file: Path | None = typer.Argument(None, metavar="[PRETEST]", help="Pretest "
+                                                   "artifact; without it the pretest is run."),
+        output: Path = typer.Option(Path("impedance.h5"), "--output", "-o",
+                                    help="HDF5 impedance artifact to write."),
+        band: tuple[float, float] | None = typer.Option(None, "--band", help="Band LO HI, Hz "
+                                                        "(default: the pretest's, 0.25 20)."),
+        method: str = typer.Option("h1", "--method", help="h1 (Eq. 32: H⁻¹ = S_i/S_io), h2, "
+                                   "or hv (noise-robust, between h1 and h2)."),
+        nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
+                                           "(default ≈ 2 cycles of LO, a power of two)."),
+        plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+        level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
+        pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
+                                                   "pretest goes when it is run here "
+                                                   "(default OUTPUT-pretest.h5)."),
+        json_out: bool = JSON):
+        """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_i/S_io, coherence, regularisation."""
+        from ..artifacts import write_artifact
+        from ..chain import identify_pretest, model_deviation
+        from .output import print_json
+
+        out: dict = {}
+        written = []
+        if pretest_file is None:
+            config = _pretest_config(band or (0.25, 20.0), level, duration, seed, white)
+            pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
+            out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
+                                          pretest_file, json_out)
+            written.append(str(pretest_file))
+        if nperseg is not None and nperseg < 16:
+            from ..errors import InputError
+
+            raise InputError(f"--nperseg {nperseg}: must be at least 16 samples")
+        imp, art = identify_pretest(pretest_file, band, method, nperseg)
+        s = imp.summary()
+        dev = model_deviation(imp, art.attrs["source"].get("provenance", {}))
+        if dev:
+            s["model_deviation"] = dev
+            art.attrs["model_deviation"] = dev
+        write_artifact(output, art)
+        written.append(str(output))
+        out.update(artifact=str(output), nperseg=imp.spectra.nperseg,
+                   n_segments=imp.spectra.n_segments, **s)
+        if json_out:
+            print_json(out)
+            return
+        _print(f"impedance — {art.attrs['source'].get('backend_name', '')}",
+               _impedance_rows(s) + [("Welch segments", f"{imp.spectra.n_segments} × "
+                                      f"{imp.spectra.nperseg} samples, Hann, 50 %")], written)
+
+    @app.command()
+    def invert(impedance: Path = typer.Argument(..., help="Impedance artifact."),
+               output: Path = typer.Option(Path("inverse.h5"), "--output", "-o",
+                                           help="HDF5 inverse artifact to write."),
+               taps: int | None = typer.Option(None, "--taps", help="FIR length, samples "
+                                               "(default ≈ 8 cycles of LO, a power of two)."),
+               json_out: bool = JSON):
+        """Inverse impulse response h⁻¹ = IFFT(H⁻¹) (Eq. 33) as a delayed FIR, and its error."""
+        from ..artifacts import write_artifact
+        from ..chain import invert_impedance
+        from .output import print_json
+
+        inv, s, art = invert_impedance(impedance, taps)
+        write_artifact(output, art)
+        out = {"artifact": str(output), "taps": inv.taps, "delay_samples": inv.delay_samples,
+               "delay_s": inv.delay_samples / inv.fs, **s}
+        if json_out:
+            print_json(out)
+            return
+        _print(f"inverse — {inv.taps} taps, delay {inv.delay_samples} samples "
+               f"({inv.delay_samples / inv.fs:.3g} s)", _impedance_rows(s) + [
+                   ("inverse error in band (max)", f"{100 * s['inverse_max_error']:.3f} % at "
+                    f"{s['inverse_worst_frequency_hz']:.3g} Hz"),
+                   ("inverse error in band (RMS)", f"{100 * s['inverse_rms_error']:.3f} %")],
+               [str(output)])
+
+    @app.command()
+    def drive(record: str = typer.Option(..., "--record", help="Record name (see `records "
+                                         "list`) or an AT2 / two-column time-acceleration file."),
+              inverse: Path = typer.Option(..., "--inverse", help="Inverse artifact."),
+              output: Path = typer.Option(Path("drive.h5"), "--output", "-o",
+                                          help="HDF5 drive artifact to write."),
+              pga: float | None = typer.Option(None, "--pga", help="Scale the reference to this "
+                                               "peak acceleration, g (default: the record's)."),
+              units: str | None = typer.Option(None, "--units", help="Units of a file that "
+                                               "does not state them: g, m/s^2, cm/s^2."),
+              json_out: bool = JSON):
+        """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
+        from ..artifacts import write_artifact
+        from ..chain import drive_artifact, first_drive, load_reference, read_inverse
+        from .output import print_json
+
+        inv, inv_art = read_inverse(inverse)
+        table = inv_art.attrs["table"]
+        ref, cond = load_reference(record, inv.fs, inv.band, table, pga, units)
+        fd = first_drive(ref, inv, table, cond)
+        art = drive_artifact(fd, record, inverse, inv_art)
+        write_artifact(output, art)
+        peaks = art.attrs["peaks"]
+        out = {"artifact": str(output), "record": record, "band_hz": list(inv.band),
+               "lead_in_s": fd.lead_in_samples / inv.fs, "reference": cond, **peaks}
+        if json_out:
+            print_json(out)
+            return
+        lim = table["limits"]
+        _print(f"first drive — {record}", [
+            ("reference PGA / band", f"{cond['pga_g']:.3f} g, {cond['band_hz'][0]:.3g}–"
+             f"{cond['band_hz'][1]:g} Hz"),
+            ("drive peak displacement", f"{peaks['displacement_mm']:.2f} mm "
+             f"(stroke ±{1e3 * lim['stroke']:g} mm)"),
+            ("drive peak velocity", f"{peaks['velocity_m_per_s']:.3f} m/s"),
+            ("drive peak acceleration", f"{peaks['acceleration_g']:.3f} g"),
+            ("length", f"{peaks['duration_s']:.1f} s incl. {fd.lead_in_samples / inv.fs:.3g} s "
+             "lead-in")], [str(output)])
