@@ -6,29 +6,58 @@ import typer
 
 from .common import JSON
 
+SECTIONS = ("kernel", "iterate", "rig", "campaign")
+
+
+def _kernel_table(rows):
+    from rich.table import Table
+
+    t = Table(title="simulation kernel: paper preset, sine 2 Hz 0.2 g, 10 kHz control, one core")
+    for col in ("controller", "real-time factor", "solve_ivp baseline", "ratio", "first call",
+                "numba cache"):
+        t.add_column(col, justify="right")
+    for r in rows:
+        cache = ("loaded, no recompile" if r["cache_misses"] == 0 and r["cache_hits"] > 0
+                 else f"{r['cache_misses']} compiled")
+        t.add_row(r["controller"], f"{r['real_time_factor']:.0f}×",
+                  f"{r['baseline_real_time_factor']:.3f}×",
+                  f"{r['speedup_vs_solve_ivp']:.0f}×", f"{r['first_call_s']:.2f} s", cache)
+    return t
+
+
+def _dict_table(title, d):
+    from rich.table import Table
+
+    t = Table(title=title)
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    for k, v in d.items():
+        t.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
+    return t
+
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def bench(json_out: bool = JSON):
-        """Closed-loop real-time factor at 10 kHz per controller vs a solve_ivp baseline."""
-        from .. import bench_kernel
+    def bench(only: list[str] = typer.Option(None, "--only",
+                                             help=f"Sections to run: {', '.join(SECTIONS)}."),
+              json_out: bool = JSON):
+        """Real-time factors, the El Centro wall time, rig overhead and campaign speed-up."""
+        from .. import bench as benchmarks
         from .output import console, print_json
 
-        rows = bench_kernel.run()
+        chosen = tuple(only) if only else SECTIONS
+        unknown = set(chosen) - set(SECTIONS)
+        if unknown:
+            raise typer.BadParameter(f"unknown section {sorted(unknown)[0]!r}; choose from "
+                                     f"{', '.join(SECTIONS)}", param_hint="--only")
+        results = benchmarks.run_all(chosen)
         if json_out:
-            print_json({"kernel": rows})
+            print_json(results)
             return
-        from rich.table import Table
-
-        t = Table(title="simulation kernel: paper preset, sine 2 Hz 0.2 g, 10 kHz control, "
-                        "one core")
-        for col in ("controller", "real-time factor", "solve_ivp baseline", "ratio",
-                    "first call", "numba cache"):
-            t.add_column(col, justify="right")
-        for r in rows:
-            cache = ("loaded, no recompile" if r["cache_misses"] == 0 and r["cache_hits"] > 0
-                     else f"{r['cache_misses']} compiled")
-            t.add_row(r["controller"], f"{r['real_time_factor']:.0f}×",
-                      f"{r['baseline_real_time_factor']:.3f}×",
-                      f"{r['speedup_vs_solve_ivp']:.0f}×", f"{r['first_call_s']:.2f} s", cache)
-        console.print(t)
+        if "kernel" in results:
+            console.print(_kernel_table(results["kernel"]))
+        titles = {"iterate": "shaketest iterate --record elcentro (warm cache)",
+                  "rig": "rig protocol on loopback", "campaign": "16-run simulated campaign"}
+        for key, title in titles.items():
+            if key in results:
+                console.print(_dict_table(title, results[key]))
