@@ -129,7 +129,7 @@ class PlantParams:
         h = self.hydraulics
         m = self.payload.total_mass if mass is None else mass
         c = 4.0 * h.bulk_modulus / h.volume
-        return {"k1": -h.viscous_damping / m, "k2": h.piston_area / m, "k3": -1.0 / m,
+        return {"k1": 0.0 - h.viscous_damping / m, "k2": h.piston_area / m, "k3": -1.0 / m,
                 "k4": -c * h.piston_area, "k5": -c * (h.flow_pressure_coeff + h.leakage),
                 "k6": c * h.flow_gain}
 
