@@ -1,0 +1,219 @@
+"""The keys a campaign run may set, their checks and defaults, and where they sit in the file.
+
+A run is described by flat keys (so a ``[matrix]`` can vary any of them). Each key has a check
+that returns the normalised value or raises ``ValueError`` with what it must be; defaults come
+from the stage dataclasses (:class:`~shaketest.earthquake.EarthquakeTest`,
+:class:`~shaketest.iterate.IterateConfig`, :class:`~shaketest.pretest.PretestConfig`) so a
+campaign run and the same ``shaketest iterate`` command agree.
+
+``tomllib`` gives no line numbers, so :class:`KeyLines` scans the text for table headers and
+``key =`` lines to name the line of every key in an error message.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import InputError
+
+KINDS = ("iterate", "sine")
+CONTROLLERS = ("pid", "backstepping", "tvc")
+#: largest correction gain IterateConfig.check accepts
+BETA_MAX = 1.5
+
+
+def _number(positive: bool = True, upper: float | None = None, what: str = "a number"):
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"must be {what}")
+        value = float(value)
+        if not math.isfinite(value) or (positive and value <= 0) or value < 0 or (
+                upper is not None and value > upper):
+            limit = f" at most {upper:g}" if upper is not None else ""
+            raise ValueError(f"must be {what} {'> 0' if positive else '>= 0'}{limit}")
+        return value
+    return check
+
+
+def _integer(minimum: int, what: str):
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"must be {what} (a whole number >= {minimum})")
+        return value
+    return check
+
+
+def _boolean(value):
+    if not isinstance(value, bool):
+        raise ValueError("must be true or false")
+    return value
+
+
+def _choice(options: tuple):
+    def check(value):
+        if value not in options:
+            raise ValueError(f"must be one of {', '.join(options)}")
+        return value
+    return check
+
+
+def _text(value):
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError("must be a non-empty string")
+    return value.strip()
+
+
+def _band(value):
+    ok = (isinstance(value, list) and len(value) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+          and 0 < value[0] < value[1] and all(math.isfinite(v) for v in value))
+    if not ok:
+        raise ValueError("must be [lo, hi] in Hz with 0 < lo < hi")
+    return [float(value[0]), float(value[1])]
+
+
+def _backend(value):
+    value = _text(value)
+    if value == "sim" or (value.startswith("rig://") and ":" in value[len("rig://"):]) or (
+            value.startswith("files:") and len(value) > len("files:")):
+        return value
+    raise ValueError("must be sim, rig://HOST:PORT or files:DIR")
+
+
+def _optional_frequency(value):
+    if value is False:
+        return None
+    return _number(what="a frequency in Hz")(value)
+
+
+def _overrides(value):
+    if not isinstance(value, dict) or not all(
+            isinstance(k, str) and "." in k and isinstance(v, (int, float, str, bool))
+            for k, v in value.items()):
+        raise ValueError('must be a table of dotted preset keys, e.g. {"friction.coulomb" = '
+                         '600.0, "valve.model" = "first-order"}')
+    return dict(sorted(value.items()))
+
+
+@dataclass(frozen=True)
+class Key:
+    """One run key: which kinds it applies to, its check, its default, whether sim-only."""
+
+    kinds: tuple
+    check: Callable[[Any], Any]
+    default: Any = None
+    required: bool = False
+    sim_only: bool = False
+
+
+def run_keys() -> dict[str, Key]:
+    """Every key a run may set, in display order (defaults from the stage dataclasses)."""
+    from .earthquake import EarthquakeTest
+    from .iterate import IterateConfig
+    from .pretest import PretestConfig
+
+    test, cfg, pre = EarthquakeTest(), IterateConfig(), PretestConfig()
+    both, it, sine = KINDS, ("iterate",), ("sine",)
+    return {
+        "kind": Key(both, _choice(KINDS), "iterate"),
+        "record": Key(it, _text, test.record),
+        "pga_g": Key(it, _number(what="a peak acceleration in g"), test.pga_g),
+        "freq_hz": Key(sine, _number(what="a frequency in Hz"), required=True),
+        "amplitude_g": Key(sine, _number(what="an acceleration amplitude in g"),
+                           required=True),
+        "controller": Key(both, _choice(CONTROLLERS), test.controller),
+        "plant": Key(both, _text, test.plant),
+        "friction_scale": Key(both, _number(what="a factor"), 1.0, sim_only=True),
+        "model_friction_scaled": Key(both, _boolean, False, sim_only=True),
+        "specimen_frequency_hz": Key(both, _optional_frequency, None, sim_only=True),
+        "plant_overrides": Key(both, _overrides, {}, sim_only=True),
+        "backend": Key(both, _backend, test.backend),
+        "seed": Key(both, _integer(0, "a seed"), test.seed),
+        "fit_stroke": Key(it, _boolean, test.fit_stroke),
+        "band": Key(it, _band, list(cfg.band)),
+        "iterations": Key(it, _integer(1, "a number of passes"), cfg.iterations),
+        "frame_seconds": Key(it, _number(what="a frame length in s"), cfg.frame_seconds),
+        "splice_seconds": Key(it, _number(positive=False, what="a splice length in s"),
+                              cfg.splice_seconds),
+        "beta": Key(it, _number(upper=BETA_MAX, what="a correction gain"), cfg.beta),
+        "online_update": Key(it, _boolean, cfg.online_update),
+        "pretest_duration_s": Key(it, _number(what="a duration in s"), pre.duration),
+        "pretest_level_g": Key(it, _number(what="an RMS acceleration in g"), pre.level),
+    }
+
+
+#: keys of the [campaign] table
+CAMPAIGN_KEYS = {"name": _text, "description": _text}
+#: the tables a campaign file may have
+TOP_LEVEL = ("campaign", "defaults", "matrix", "run")
+
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\" ]+?)\s*\]\]?\s*(#.*)?$")
+_KEY = re.compile(r'^\s*("[^"]*"|[A-Za-z0-9_\-]+(?:\s*\.\s*[A-Za-z0-9_\-]+)*)\s*=')
+
+
+@dataclass
+class KeyLines:
+    """Line numbers (1-based) of table headers and keys in a TOML text.
+
+    Tables are named by tuples: ``("defaults",)``, ``("run", 2)`` for the second ``[[run]]``,
+    ``("matrix",)`` or ``("matrix", 1)``.
+    """
+
+    headers: dict = field(default_factory=dict)
+    keys: dict = field(default_factory=dict)
+
+    @classmethod
+    def scan(cls, text: str) -> KeyLines:
+        out, current, counts = cls(), (), {}
+        for lineno, line in enumerate(text.splitlines(), start=1):
+            header = _HEADER.match(line)
+            if header:
+                name = header.group(2).replace('"', "").replace(" ", "")
+                if header.group(1) == "[[":
+                    counts[name] = counts.get(name, 0) + 1
+                    current = (name, counts[name])
+                else:
+                    current = tuple(name.split("."))
+                out.headers.setdefault(current, lineno)
+                continue
+            key = _KEY.match(line)
+            if key:
+                parts = [p.strip().strip('"') for p in key.group(1).split(".")]
+                if key.group(1).startswith('"'):
+                    parts = [key.group(1).strip('"')]
+                out.keys.setdefault((current, parts[0]), lineno)
+        return out
+
+    def line(self, table: tuple, key: str | None = None) -> int:
+        """Line of ``key`` in ``table`` (or of the table's header, or 1 if neither is found)."""
+        if key is not None and (table, key) in self.keys:
+            return self.keys[(table, key)]
+        return self.headers.get(table, 1)
+
+
+def table_label(table: tuple) -> str:
+    """``("run", 2)`` → ``[[run]] #2``; ``("defaults",)`` → ``[defaults]``."""
+    if len(table) == 2 and isinstance(table[1], int):
+        return f"[[{table[0]}]] #{table[1]}"
+    return f"[{'.'.join(table)}]"
+
+
+@dataclass(frozen=True)
+class Location:
+    """Where a value came from: file, table and key (the line is looked up in the text)."""
+
+    file: str
+    lines: KeyLines
+    table: tuple
+    key: str | None = None
+
+    def error(self, message: str) -> InputError:
+        """``FILE, line N: [table] key 'k' <message>`` as an :class:`InputError`."""
+        where = table_label(self.table)
+        what = f" key '{self.key}'" if self.key else ""
+        return InputError(f"{self.file}, line {self.lines.line(self.table, self.key)}: "
+                          f"{where}{what} {message}")
