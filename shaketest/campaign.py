@@ -1,0 +1,312 @@
+"""Batch campaigns: run every run of a campaign file, in parallel, resumably.
+
+Runs execute on one of three engines:
+
+* in this process, one after another (``workers = 1``, and always for runs on a real table:
+  ``rig://`` or ``files:`` backends, each after ``confirm(run)`` returns true);
+* a local process pool (:class:`concurrent.futures.ProcessPoolExecutor`, ``workers`` > 1);
+* a Dask cluster (``scheduler = "tcp://HOST:PORT"``), whose workers must see the output folder
+  at the same path (a shared file system) and have shaketest installed.
+
+Only this process writes the bookkeeping: ``<output>/manifest.json`` (every finished run's
+parameters, artifact SHA-256, wall and table time, host) and ``runs/<name>.error.json`` for a
+failed run. A run is skipped when its manifest entry exists, the artifact's SHA-256 still
+matches it and the artifact reads back complete; so re-running the same command after an
+interruption runs only what is missing or failed.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .campaign_plan import Campaign, RunSpec
+from .campaign_run import RunOutcome, artifact_path, error_path, execute_run
+from .errors import BackendError, InputError, ShaketestError
+
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "shaketest-campaign-manifest"
+MANIFEST_VERSION = 1
+LOCK = ".campaign.lock"
+#: imported once by the fork server, so pool workers start with them loaded
+WORKER_PRELOAD = ("shaketest.campaign_run", "shaketest.earthquake", "shaketest.sine",
+                  "shaketest.backends.sim", "shaketest.conditioning", "shaketest.identify",
+                  "shaketest.metrics", "h5py")
+#: seconds to wait for a Dask scheduler to answer
+CONNECT_TIMEOUT_S = 10
+
+
+class CampaignError(ShaketestError):
+    """The campaign ran, but some of its runs failed (their errors are in ``runs/``)."""
+
+
+@dataclass
+class CampaignProgress:
+    """Counts shown while a campaign runs; ``last`` is the outcome that just arrived."""
+
+    total: int
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    running: int = 0
+    last: RunOutcome | None = None
+
+    @property
+    def finished(self) -> int:
+        return self.done + self.failed
+
+
+@dataclass
+class CampaignResult:
+    """Every run's outcome, in plan order, and the runs not attempted (a declined rig run)."""
+
+    outcomes: list = field(default_factory=list)
+    not_run: list = field(default_factory=list)
+
+    def by_status(self, status: str) -> list[str]:
+        return [o.name for o in self.outcomes if o.status == status]
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def read_manifest(output) -> dict:
+    """The manifest of an output folder (an empty one if there is none yet).
+
+    Raises
+    ------
+    InputError
+        If the file exists but is not a campaign manifest.
+    """
+    path = Path(output) / MANIFEST
+    if not path.is_file():
+        return {"format": MANIFEST_FORMAT, "version": MANIFEST_VERSION, "runs": {}}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: unreadable campaign manifest ({exc}); move it away to "
+                         "start afresh") from None
+    if data.get("format") != MANIFEST_FORMAT or data.get("version") != MANIFEST_VERSION:
+        raise InputError(f"{path}: not a version {MANIFEST_VERSION} campaign manifest")
+    return data
+
+
+def write_manifest(output, manifest: dict) -> None:
+    """Write the manifest atomically (temporary file, then rename)."""
+    path = Path(output) / MANIFEST
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def verified(spec: RunSpec, output, manifest: dict) -> bool:
+    """True if the run finished before and its artifact is unchanged and complete."""
+    from .artifacts import file_digest, read_artifact
+
+    entry = manifest["runs"].get(spec.name)
+    path = artifact_path(output, spec.name)
+    if not entry or not path.is_file() or file_digest(path) != entry.get("sha256"):
+        return False
+    try:
+        read_artifact(path, spec.kind)
+    except ShaketestError:
+        return False
+    return True
+
+
+def _record(output, manifest: dict, spec: RunSpec, outcome: RunOutcome) -> None:
+    """Bookkeeping of one outcome: manifest entry or error file."""
+    err = error_path(output, spec.name)
+    if outcome.status == "done":
+        manifest["runs"][spec.name] = {
+            "kind": spec.kind, "parameters": spec.parameters, "inputs": spec.inputs,
+            "origin": spec.origin, "artifact": str(artifact_path(".", spec.name)),
+            "sha256": outcome.sha256, "finished": _now(), "wall_s": outcome.wall_s,
+            "simulated_s": outcome.simulated_s, "host": outcome.host,
+            "metrics": outcome.metrics}
+        write_manifest(output, manifest)
+        err.unlink(missing_ok=True)
+        return
+    manifest["runs"].pop(spec.name, None)
+    write_manifest(output, manifest)
+    err.parent.mkdir(parents=True, exist_ok=True)
+    err.write_text(json.dumps({"name": spec.name, "kind": spec.kind, "origin": spec.origin,
+                               "parameters": spec.parameters, "error": outcome.error,
+                               "traceback": outcome.traceback, "host": outcome.host,
+                               "failed": _now()}, indent=1), encoding="utf-8")
+
+
+def _planned(previous: list, campaign: Campaign) -> list:
+    """Runs planned in this folder, in order: earlier plans' runs, then this one's new runs."""
+    entries = {p["name"]: p for p in previous}
+    entries.update({s.name: {"name": s.name, "kind": s.kind, "parameters": s.parameters,
+                             "origin": s.origin} for s in campaign.runs})
+    return list(entries.values())
+
+
+@contextmanager
+def _locked(output: Path):
+    """Refuse a second campaign writing into the same folder at the same time."""
+    import fcntl
+
+    output.mkdir(parents=True, exist_ok=True)
+    with open(output / LOCK, "w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"{output}: another campaign is writing here; wait for it or "
+                             "choose another --output") from None
+        yield
+
+
+def _inline(specs: list, output: str, confirm=None) -> Iterator[tuple]:
+    for spec in specs:
+        if confirm is not None and not confirm(spec):
+            return
+        yield spec, execute_run(spec, output)
+
+
+def _pool(specs: list, output: str, workers: int) -> Iterator[tuple]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = {pool.submit(execute_run, s, output): s for s in specs}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], _result(fut, futures[fut])
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def _result(fut, spec: RunSpec) -> RunOutcome:
+    """A future's outcome; a worker that died is a failed run, not a dead campaign."""
+    try:
+        return fut.result()
+    except Exception as exc:
+        return RunOutcome(spec.name, "failed", error=f"worker lost: {type(exc).__name__}: "
+                                                     f"{exc}")
+
+
+def _dask(specs: list, output: str, scheduler: str) -> Iterator[tuple]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--scheduler needs dask.distributed: pip install "
+                         "'shaketest[dask]'") from None
+    try:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except OSError as exc:
+        raise BackendError(f"--scheduler {scheduler}: no Dask scheduler answers ({exc}); "
+                           "start one with `dask scheduler`") from None
+    import uuid
+
+    token = uuid.uuid4().hex[:8]
+    with client:
+        futures = {client.submit(execute_run, s, output, key=f"shaketest-{s.name}-{token}",
+                                 pure=False): s for s in specs}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], _visible(_result(fut, futures[fut]), output)
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+
+
+def _visible(outcome: RunOutcome, output: str) -> RunOutcome:
+    """A remote worker's artifact must be readable here, with the digest it reported."""
+    from .artifacts import file_digest
+
+    if outcome.status != "done":
+        return outcome
+    path = artifact_path(output, outcome.name)
+    if not path.is_file() or file_digest(path) != outcome.sha256:
+        outcome.status, outcome.error = "failed", (
+            f"artifact written by {outcome.host} is not visible here at {path}: the output "
+            "folder must be on a file system shared by every Dask worker")
+    return outcome
+
+
+def slots(workers: int, scheduler: str | None) -> int:
+    """How many runs can be running at once (the pool's size, or 1 inline)."""
+    return 1 if scheduler is None and workers <= 1 else max(workers, 1)
+
+
+def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | None = None,
+                 confirm: Callable[[RunSpec], bool] | None = None,
+                 on_progress: Callable[[CampaignProgress], None] | None = None
+                 ) -> CampaignResult:
+    """Run every run of ``campaign`` not yet complete and verified in ``output``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        From :func:`shaketest.campaign_plan.load_campaign` (already validated).
+    output : path-like
+        Output folder: ``manifest.json`` and ``runs/<name>.h5`` (plus ``.plant.toml``,
+        ``.error.json``).
+    workers : int
+        1: one after another in this process; more: a local process pool of that size.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler: run the simulated runs there instead.
+    confirm : callable, optional
+        Asked before each run on a real table; returning false stops the rig runs.
+    on_progress : callable, optional
+        Called with a :class:`CampaignProgress` at the start and after every run.
+    """
+    output = Path(output)
+    with _locked(output):
+        manifest = read_manifest(output)
+        manifest["campaign"] = {"file": str(campaign.path.resolve()), "name": campaign.name,
+                                "file_sha256": campaign.file_sha256, "updated": _now()}
+        manifest["planned"] = _planned(manifest.get("planned", []), campaign)
+        write_manifest(output, manifest)
+        return _execute(campaign, str(output), manifest, workers, scheduler, confirm,
+                        on_progress)
+
+
+def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progress):
+    todo = [s for s in campaign.runs if not verified(s, output, manifest)]
+    pending = {s.name for s in todo}
+    outcomes = {s.name: RunOutcome(s.name, "skipped") for s in campaign.runs
+                if s.name not in pending}
+    progress = CampaignProgress(len(campaign.runs), skipped=len(outcomes))
+    sims, rigs = [s for s in todo if not s.on_rig], [s for s in todo if s.on_rig]
+    n_slots = slots(workers, scheduler)
+    if scheduler is not None:
+        engine = _dask(sims, output, scheduler)
+    elif n_slots > 1 and len(sims) > 1:
+        engine = _pool(sims, output, min(n_slots, len(sims)))
+    else:
+        engine, n_slots = _inline(sims, output), 1
+    phases = [(engine, n_slots, sims), (_inline(rigs, output, confirm), 1, rigs)]
+    remaining = len(todo)
+    progress.running = min(n_slots, len(sims)) if sims else min(1, len(rigs))
+    _notify(on_progress, progress)
+    for stream, width, specs in phases:
+        if not specs:
+            continue
+        for spec, outcome in stream:
+            _record(output, manifest, spec, outcome)
+            outcomes[spec.name] = outcome
+            remaining -= 1
+            progress.done += outcome.status == "done"
+            progress.failed += outcome.status == "failed"
+            progress.running, progress.last = min(width, remaining), outcome
+            _notify(on_progress, progress)
+    return CampaignResult([outcomes[s.name] for s in campaign.runs if s.name in outcomes],
+                          [s.name for s in campaign.runs if s.name not in outcomes])
+
+
+def _notify(callback, progress: CampaignProgress) -> None:
+    if callback is not None:
+        callback(progress)

@@ -1,0 +1,156 @@
+"""One campaign run, as a worker executes it: pure function of the run and the output folder.
+
+:func:`execute_run` is what the process pool or the Dask workers call. It never raises for a
+failed run: the error comes back in the :class:`RunOutcome`, and the campaign records it. It
+writes only the run's own files under ``<output>/runs/``: the artifact ``<name>.h5`` and, when
+the plant differs from its preset, ``<name>.plant.toml``.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .campaign_plan import RunSpec
+
+RUNS_DIR = "runs"
+
+
+@dataclass
+class RunOutcome:
+    """How one run ended.
+
+    Parameters
+    ----------
+    name : str
+    status : {"done", "failed", "skipped"}
+        ``skipped``: its artifact was already complete and verified.
+    wall_s : float
+        Wall time of the run, s.
+    simulated_s : float
+        Table time played (pretest and every pass, or the sine), s.
+    sha256 : str or None
+        Digest of the artifact as written.
+    error : str or None
+        ``ExceptionType: message`` of a failed run.
+    traceback : str or None
+    host : str
+        ``hostname:pid`` of the process that ran it.
+    metrics : dict
+        Final metrics (iterate: last pass; sine: distortion figures).
+    """
+
+    name: str
+    status: str
+    wall_s: float = 0.0
+    simulated_s: float = 0.0
+    sha256: str | None = None
+    error: str | None = None
+    traceback: str | None = None
+    host: str = ""
+    metrics: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def artifact_path(output, name: str) -> Path:
+    return Path(output) / RUNS_DIR / f"{name}.h5"
+
+
+def error_path(output, name: str) -> Path:
+    return Path(output) / RUNS_DIR / f"{name}.error.json"
+
+
+def plant_path(output, name: str) -> Path:
+    return Path(output) / RUNS_DIR / f"{name}.plant.toml"
+
+
+def run_plant(spec: RunSpec, output) -> str:
+    """The plant the run uses: its preset, or a derived preset written next to the artifact."""
+    if not spec.plant_overrides:
+        return spec.plant_base
+    from .campaign_inputs import derived_preset_text
+
+    path = plant_path(output, spec.name)
+    text = derived_preset_text(spec.plant_base, spec.plant_overrides,
+                               f"plant of campaign run {spec.name} (made by shaketest campaign)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return str(path.resolve())
+
+
+def _run_sine(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
+    from .artifacts import write_artifact
+    from .backends import make_backend
+    from .sine import SineSpec, run_sine, sine_artifact
+    from .units import G
+
+    p = spec.parameters
+    table = make_backend(p["backend"], plant=plant, controller=p["controller"], seed=p["seed"])
+    with table:
+        result = run_sine(table, SineSpec(p["freq_hz"], p["amplitude_g"] * G))
+    params = {**p, "plant_file": plant, "campaign_run": spec.name}
+    write_artifact(path, sine_artifact(result, table.info, params),
+                   command=f"shaketest campaign run ({spec.name})")
+    return result.metrics(), result.drive.duration
+
+
+def _resumable(path: Path) -> bool:
+    """True if ``path`` is an interrupted iterate artifact that can be continued."""
+    from .artifacts import read_artifact
+    from .errors import ShaketestError
+
+    try:
+        return read_artifact(path, "iterate", allow_incomplete=True).status != "complete"
+    except ShaketestError:
+        return False
+
+
+def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
+    from .campaign_inputs import iterate_test
+    from .earthquake import run_earthquake_test
+    from .errors import InputError
+
+    test = iterate_test(spec.parameters, plant=plant, record=spec.record)
+    resume = _resumable(path)
+    try:
+        run = run_earthquake_test(test, path, resume=resume)
+    except InputError:
+        if not resume:
+            raise
+        run = run_earthquake_test(test, path, resume=False)
+    played = test.pretest.duration + sum(it.drive.duration for it in run.completed)
+    return run.completed[-1].metrics.as_dict(), played
+
+
+def execute_run(spec: RunSpec, output: str) -> RunOutcome:
+    """Run one campaign run and write its artifact; errors are returned, not raised.
+
+    Parameters
+    ----------
+    spec : RunSpec
+    output : str
+        Campaign output folder (must be the same path on every worker).
+    """
+    t0 = time.perf_counter()
+    host = f"{socket.gethostname()}:{os.getpid()}"
+    path = artifact_path(output, spec.name)
+    try:
+        plant = run_plant(spec, output)
+        runner = _run_sine if spec.kind == "sine" else _run_iterate
+        metrics, played = runner(spec, plant, path)
+        from .artifacts import file_digest
+
+        return RunOutcome(spec.name, "done", time.perf_counter() - t0, played,
+                          file_digest(path), host=host, metrics=metrics)
+    except Exception as exc:  # a failed run is recorded, never stops the campaign
+        return RunOutcome(spec.name, "failed", time.perf_counter() - t0,
+                          error=f"{type(exc).__name__}: {exc}",
+                          traceback=traceback.format_exc(), host=host)
