@@ -1,0 +1,195 @@
+"""`shaketest campaign run|summary|plan`: batch campaigns from a TOML file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import JSON
+
+PLAN = typer.Argument(..., help="Campaign file (TOML), see docs/campaigns.md.")
+#: width of the progress bar, characters (leaves room for the counts on 80 columns)
+BAR_WIDTH = 12
+WORKERS = typer.Option(None, "--workers", "-j", min=1,
+                       help="Local worker processes (default: one per CPU).")
+
+
+def _describe(params: dict) -> str:
+    if params.get("kind") == "sine":
+        what = f"sine {params['freq_hz']:g} Hz {params['amplitude_g']:g} g"
+    else:
+        what = f"{params['record']} {params['pga_g']:g} g ×{params['iterations']}"
+    plant = params["plant"]
+    if params.get("friction_scale", 1.0) != 1.0:
+        plant += f" friction×{params['friction_scale']:g}"
+    if params.get("specimen_frequency_hz") is not None:
+        plant += f" specimen {params['specimen_frequency_hz']:g} Hz"
+    if params.get("plant_overrides"):
+        plant += " +overrides"
+    return f"{what} · {params['controller']} · {plant} · {params['backend']}"
+
+
+def _progress_line(p) -> str:
+    return (f"{p.done + p.skipped}/{p.total} done · {p.failed} failed · {p.running} running"
+            f" · {p.skipped} skipped")
+
+
+def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, yes: bool,
+         json_out: bool) -> None:
+    import os
+
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from ..campaign import CampaignError, run_campaign
+    from ..campaign_plan import load_campaign
+    from .output import console, err_console, print_json
+
+    campaign = load_campaign(plan)
+    live = err_console if json_out else console
+    workers = workers or os.cpu_count() or 1
+    columns = (TextColumn("{task.description}"), BarColumn(bar_width=BAR_WIDTH),
+               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+    with Progress(*columns, console=live, transient=False) as progress:
+        task = progress.add_task("starting", total=None)
+
+        def on_progress(p):
+            progress.update(task, total=p.total - p.skipped, completed=p.finished,
+                            description=_progress_line(p))
+            o = p.last
+            if o is not None:
+                mark = "[green]done[/]" if o.status == "done" else "[red]failed[/]"
+                extra = f": {o.error}" if o.error else ""
+                progress.console.print(f"{mark} {o.name} ({o.wall_s:.1f} s){extra}",
+                                       markup=True, highlight=False)
+
+        def confirm(spec) -> bool:
+            progress.stop()
+            try:
+                return typer.confirm(f"next on the table: {spec.name} "
+                                     f"({_describe(spec.parameters)}). Start it?")
+            finally:
+                progress.start()
+
+        result = run_campaign(campaign, output, workers=workers, scheduler=scheduler,
+                              confirm=None if yes else confirm, on_progress=on_progress)
+    failed = result.by_status("failed")
+    if json_out:
+        print_json({"output": str(output), "outcomes": [o.as_dict() for o in result.outcomes],
+                    "not_run": result.not_run})
+    else:
+        live.print(f"{len(result.by_status('done'))} ran, {len(result.by_status('skipped'))} "
+                   f"already complete, {len(failed)} failed, {len(result.not_run)} not run; "
+                   f"output: {output}")
+    if failed:
+        raise CampaignError(f"{len(failed)} of {len(campaign.runs)} runs failed (errors in "
+                            f"{output}/runs/<name>.error.json); re-run the same command to "
+                            "retry them")
+
+
+def _summary_table(rows: list[dict]):
+    from rich.table import Table
+    from rich.text import Text
+
+    from ..report.style import corr_pct, pct
+
+    t = Table(title=f"campaign: {len(rows)} runs")
+    t.add_column("run", overflow="fold")
+    t.add_column("status")
+    for col in ("peak err", "RMS err", "corr.", "acc THD"):
+        t.add_column(col, justify="right")
+    for r in rows:
+        thd = r.get("acc_thd_fundamental_pct")
+        t.add_row(Text(r["name"]), r["status"], pct(r.get("peak_error_fraction")),
+                  pct(r.get("rms_error_fraction")), corr_pct(r.get("correlation")),
+                  "—" if thd is None else f"{thd:.2f} %")
+    return t
+
+
+def _plan_table(campaign, est):
+    from rich.table import Table
+    from rich.text import Text
+
+    t = Table(title=f"campaign '{campaign.name}': {len(campaign.runs)} runs")
+    t.add_column("#", justify="right")
+    t.add_column("run", overflow="fold")
+    t.add_column("from")
+    t.add_column("table s", justify="right")
+    t.add_column("est. s", justify="right")
+    for i, (spec, cost) in enumerate(zip(campaign.runs, est.runs, strict=True), start=1):
+        t.add_row(str(i), Text(spec.name), Text(spec.origin), f"{cost.simulated_s:.0f}",
+                  "done" if cost.skip else f"{cost.wall_s:.1f}")
+    return t
+
+
+def register(app: typer.Typer) -> None:
+    sub = typer.Typer(name="campaign", no_args_is_help=True,
+                      help="Batch campaigns: many runs from one TOML file, resumable, local "
+                           "processes or a Dask cluster.")
+    app.add_typer(sub, name="campaign")
+
+    @sub.command("run")
+    def run(plan: Path = PLAN,
+            output: Path = typer.Option(..., "--output", "-o",
+                                        help="Output folder (manifest.json, runs/)."),
+            workers: int = WORKERS,
+            scheduler: str = typer.Option(None, "--scheduler",
+                                          help="tcp://HOST:PORT of a Dask scheduler: run "
+                                               "there (output folder shared by workers)."),
+            yes: bool = typer.Option(False, "--yes", "-y",
+                                     help="Do not ask before each run on a real table."),
+            json_out: bool = JSON):
+        """Run a campaign; re-running skips runs already complete and verified."""
+        _run(plan, output, workers, scheduler, yes, json_out)
+
+    @sub.command("summary")
+    def summary(directory: Path = typer.Argument(..., help="Output folder of a campaign."),
+                json_out: bool = JSON):
+        """One table of every run (CSV, HDF5, terminal) and summary figures (PNG)."""
+        from ..campaign_summary import write_summary
+        from .output import console, print_json
+
+        rows, paths = write_summary(directory)
+        if json_out:
+            print_json({"rows": rows, "files": [str(p) for p in paths]})
+            return
+        console.print(_summary_table(rows))
+        for p in paths:
+            console.print(f"wrote {p}")
+
+    @sub.command("plan")
+    def plan_(plan: Path = PLAN, workers: int = WORKERS,
+              output: Path = typer.Option(None, "--output", "-o",
+                                          help="Output folder: show what is already done and "
+                                               "time from its finished runs."),
+              json_out: bool = JSON):
+        """Validate a campaign file, list its runs and estimate the time; runs nothing."""
+        import os
+
+        from ..campaign_estimate import estimate
+        from ..campaign_plan import load_campaign
+        from .output import console, print_json
+
+        campaign = load_campaign(plan)
+        est = estimate(campaign, workers or os.cpu_count() or 1, output)
+        if json_out:
+            print_json({"campaign": campaign.name, "file": str(plan),
+                        "runs": [{"name": s.name, "origin": s.origin, "kind": s.kind,
+                                  "parameters": s.parameters, "simulated_s": c.simulated_s,
+                                  "estimated_s": c.wall_s, "skip": c.skip}
+                                 for s, c in zip(campaign.runs, est.runs, strict=True)],
+                        "workers": est.workers, "estimated_wall_s": est.wall_s,
+                        "estimated_cpu_s": est.cpu_s, "real_time_factors": est.basis,
+                        "assumptions": est.assumptions})
+            return
+        console.print(_plan_table(campaign, est))
+        console.print(f"estimated wall time: {est.wall_s:.0f} s with {est.workers} worker(s) "
+                      f"({est.cpu_s:.0f} s of compute)")
+        for note in est.assumptions:
+            console.print(f"  assumes {note}")
