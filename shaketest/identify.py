@@ -202,6 +202,8 @@ def cross_spectra(drive: Trace, response: Trace, band: tuple[float, float],
         if not np.all(np.isfinite(t.data)):
             raise InputError(f"{t.name or 'signal'} contains NaN or inf samples")
     nperseg = config.nperseg or default_nperseg(drive.fs, band, drive.npts)
+    if nperseg < 16 or nperseg % 2:
+        raise InputError(f"nperseg {nperseg}: need an even segment of at least 16 samples")
     if nperseg > drive.npts:
         raise InputError(f"nperseg {nperseg} exceeds the record's {drive.npts} samples")
     noverlap = int(round(config.overlap * nperseg))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 import typer
@@ -14,6 +15,18 @@ LEVEL = typer.Option("0.02", "--level", help="Noise level: table-acceleration RM
 DURATION = typer.Option(60.0, "--duration", help="Pretest length including ramps, s.")
 WHITE = typer.Option("acceleration", "--white", help="Quantity with a flat spectrum in band: "
                      "acceleration (default), velocity or displacement (the drive itself).")
+
+
+@contextmanager
+def _busy(description: str, quiet: bool):
+    """A rich spinner on stderr while a stage computes (nothing with --json)."""
+    if quiet:
+        yield
+        return
+    from .output import err_console
+
+    with err_console.status(description):
+        yield
 
 
 def _pretest_config(band, level, duration, seed, white):
@@ -130,13 +143,10 @@ def register(app: typer.Typer) -> None:
             out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
                                           pretest_file, json_out)
             written.append(str(pretest_file))
-        if nperseg is not None and nperseg < 16:
-            from ..errors import InputError
-
-            raise InputError(f"--nperseg {nperseg}: must be at least 16 samples")
-        imp, art = identify_pretest(pretest_file, band, method, nperseg)
-        s = imp.summary()
-        dev = model_deviation(imp, art.attrs["source"].get("provenance", {}))
+        with _busy("identifying (averaged spectra, Eq. 32)", json_out):
+            imp, art = identify_pretest(pretest_file, band, method, nperseg)
+            s = imp.summary()
+            dev = model_deviation(imp, art.attrs["source"].get("provenance", {}))
         if dev:
             s["model_deviation"] = dev
             art.attrs["model_deviation"] = dev
@@ -163,7 +173,8 @@ def register(app: typer.Typer) -> None:
         from ..chain import invert_impedance
         from .output import print_json
 
-        inv, s, art = invert_impedance(impedance, taps)
+        with _busy("inverting (IFFT of H⁻¹, Eq. 33)", json_out):
+            inv, s, art = invert_impedance(impedance, taps)
         write_artifact(output, art)
         out = {"artifact": str(output), "taps": inv.taps, "delay_samples": inv.delay_samples,
                "delay_s": inv.delay_samples / inv.fs, **s}
@@ -193,10 +204,11 @@ def register(app: typer.Typer) -> None:
         from ..chain import drive_artifact, first_drive, load_reference, read_inverse
         from .output import print_json
 
-        inv, inv_art = read_inverse(inverse)
-        table = inv_art.attrs["table"]
-        ref, cond = load_reference(record, inv.fs, inv.band, table, pga, units)
-        fd = first_drive(ref, inv, table, cond)
+        with _busy(f"conditioning {record} and convolving with h⁻¹", json_out):
+            inv, inv_art = read_inverse(inverse)
+            table = inv_art.attrs["table"]
+            ref, cond = load_reference(record, inv.fs, inv.band, table, pga, units)
+            fd = first_drive(ref, inv, table, cond)
         art = drive_artifact(fd, record, inverse, inv_art)
         write_artifact(output, art)
         peaks = art.attrs["peaks"]
