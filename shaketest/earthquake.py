@@ -104,13 +104,16 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         run, initial, source = resume_run(output, params)
         conditioning = read_artifact(output, "iterate", allow_incomplete=True).attrs.get(
             "conditioning", {})
+        run.reference.meta["conditioning"] = conditioning
     else:
         cond = condition_reference(test, info)
         test.config.check(cond.acceleration)
         initial, ident = initial_impedance(test, on_frame)
-        run = IterationRun(cond.acceleration.with_data(cond.acceleration.data, name="reference"),
-                           cond.displacement, initial, test.config)
         conditioning = cond.as_dict()
+        reference = cond.acceleration.with_data(
+            cond.acceleration.data, name="reference",
+            meta={**cond.acceleration.meta, "conditioning": conditioning})
+        run = IterationRun(reference, cond.displacement, initial, test.config)
         source = {"record": cond.acceleration.meta, "identification": ident,
                   "backend": info.provenance, "backend_name": info.name}
 

@@ -168,3 +168,22 @@ def test_bad_requests_are_refused_before_anything_is_written(tmp_path, kwargs, e
     with pytest.raises(error, match=match):
         run_earthquake_test(EarthquakeTest(**kwargs), path)
     assert not path.exists()
+
+
+@pytest.mark.parametrize("record", ["northridge-sylmar-090", "lomaprieta-corralitos-000",
+                                    "sanfernando-pacoima-164", "user-csv"])
+def test_other_records_and_a_users_file_iterate_the_same_way(tmp_path, record):
+    if record == "user-csv":
+        from shaketest.records import read_record
+
+        rec = read_record("elcentro-270")
+        path = tmp_path / "my_record.csv"
+        rows = "\n".join(f"{t:.4f},{a / 9.80665:.6e}" for t, a in zip(rec.time, rec.data,
+                                                                      strict=True))
+        path.write_text("# units: g\ntime,acceleration\n" + rows + "\n")
+        record = str(path)
+    test = EarthquakeTest(record=record, pga_g=0.2, config=IterateConfig(iterations=2))
+    run = run_earthquake_test(test, tmp_path / "run.h5")
+    final = run.completed[-1].metrics
+    assert final.peak_error <= 0.02 and final.correlation >= 0.999
+    assert read_artifact(tmp_path / "run.h5", "iterate").attrs["parameters"]["record"] == record

@@ -95,5 +95,12 @@ def register(app: typer.Typer) -> None:
                                        for it in run.completed],
                         "final": final.as_dict()})
             return
+        cond = run.reference.meta.get("conditioning", {})
+        if cond:
+            raised = " (raised to fit the table)" if cond["corner_raised"] else ""
+            console.print(f"reference: {cond['band_hz'][0]:.3g}–{cond['band_hz'][1]:.3g} Hz"
+                          f"{raised}, PGA {cond['pga_g']:.3f} g, PGV {cond['pgv_m_per_s']:.3f} "
+                          f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
+                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %")
         console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
         console.print(f"artifact: {target}")
