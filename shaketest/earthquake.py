@@ -73,6 +73,8 @@ def initial_impedance(test: EarthquakeTest, on_frame=None):
                                                      "file_digest": file_digest(test.inverse)}
         src = inv.attrs.get("source", {})
         path = src.get("input")
+        if path and not Path(path).is_file():  # recorded relative to where it was made
+            path = str(Path(test.inverse).parent / Path(path).name)
         if not path or not Path(path).is_file() or file_digest(path) != src.get("file_digest"):
             raise ArtifactError(f"{test.inverse}: the impedance it was made from ({path}) is "
                                 "missing or changed; pass the impedance artifact instead")
