@@ -1,0 +1,266 @@
+"""Acceptance: metrics recomputed from the stored time series, and the response-spectrum check.
+
+The report never trusts the numbers an artifact carries: it recomputes them from the series
+stored beside them and flags any disagreement.
+
+* iterate: :func:`shaketest.metrics.compute_metrics` on ``reference/acceleration`` (and
+  ``reference/displacement``) against every complete pass's ``response/acceleration`` (and
+  ``response/displacement``), with the run's own PSD band ``parameters.config.band``, compared
+  with the stored ``iterations[*].metrics`` and ``final_metrics``;
+* sine: :func:`shaketest.sine.distortion` on the stored steady-state ``window``, compared with
+  the stored ``metrics``.
+
+The qualification check compares the 5 %-damped pseudo-acceleration spectra of achieved (TRS)
+and reference (RRS) motion, ``PSA(f) = (2πf)² max|u|`` (Nigam–Jennings, see
+:mod:`shaketest.metrics`), at the same log-spaced frequencies as the metrics' TRS/RRS ratio: it
+passes when ``1 + lo <= TRS/RRS <= 1 + hi`` at every one of them (default −10 %/+30 %).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..artifacts import Artifact
+from ..errors import ArtifactError, InputError
+from ..metrics import SPECTRUM_BAND, compute_metrics, response_spectrum
+
+#: metrics compared between stored and recomputed (fractions, g²/Hz, ratios)
+ITERATE_KEYS = ("peak_error_fraction", "rms_error_fraction", "correlation",
+                "psd_deviation_g2_per_hz", "displacement_peak_error_fraction",
+                "trs_rrs_ratio_min", "trs_rrs_ratio_max")
+#: relative agreement required between stored and recomputed values
+REL_TOL = 1e-6
+DEFAULT_TOLERANCE = (-0.10, 0.30)
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    """A stored metric that the stored series do not reproduce."""
+
+    where: str
+    key: str
+    stored: float | None
+    recomputed: float | None
+
+    def __str__(self) -> str:
+        return (f"{self.where}: {self.key} stored {self.stored!r}, recomputed from the series "
+                f"{self.recomputed!r}")
+
+
+@dataclass
+class Recomputation:
+    """Metrics recomputed from an artifact's series beside the ones it stores.
+
+    ``final`` and ``stored_final`` are dicts with the keys of
+    :meth:`shaketest.metrics.Metrics.as_dict` (iterate) or
+    :meth:`shaketest.sine.SineResult.metrics` (sine); ``passes`` holds one recomputed dict per
+    complete iterate pass, with its ``iteration`` number.
+    """
+
+    final: dict
+    stored_final: dict
+    passes: list = field(default_factory=list)
+    disagreements: list = field(default_factory=list)
+
+    @property
+    def agrees(self) -> bool:
+        return not self.disagreements
+
+
+def _close(a, b) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(float(a), float(b), rel_tol=REL_TOL, abs_tol=1e-15)
+
+
+def compare(stored: dict, recomputed: dict, keys, where: str) -> list[Disagreement]:
+    """Every key of ``keys`` whose stored and recomputed values differ beyond :data:`REL_TOL`."""
+    return [Disagreement(where, k, stored.get(k), recomputed.get(k)) for k in keys
+            if not _close(stored.get(k), recomputed.get(k))]
+
+
+def iterate_band(art: Artifact) -> tuple[float, float]:
+    """PSD band of an iterate run's metrics: ``parameters.config.band`` (or ``band``), Hz."""
+    p = art.attrs.get("parameters") or {}
+    band = (p.get("config") or {}).get("band") or p.get("band")
+    if not band or len(band) != 2:
+        raise ArtifactError(f"{art.path}: parameters.config.band is missing; re-make it with "
+                            "`shaketest iterate`")
+    return float(band[0]), float(band[1])
+
+
+def recompute_iterate(art: Artifact) -> Recomputation:
+    """Recompute every complete pass's metrics of an iterate artifact (see module doc)."""
+    from ..iterate_artifact import achieved
+
+    ref = art.trace("reference/acceleration", "reference")
+    ref_d = art.trace("reference/displacement", "reference displacement")
+    band = iterate_band(art)
+    passes, bad = [], []
+    for entry in art.attrs.get("iterations") or []:
+        if not entry.get("complete"):
+            continue
+        acc, disp = achieved(art, entry["index"])
+        m = compute_metrics(ref, acc, band, ref_d, disp).as_dict()
+        passes.append(dict(m, iteration=entry["index"]))
+        bad += compare(entry.get("metrics") or {}, m, ITERATE_KEYS,
+                       f"iteration {entry['index']}")
+    if not passes:
+        raise ArtifactError(f"{art.path}: no complete iteration to show")
+    final = {k: v for k, v in passes[-1].items() if k != "iteration"}
+    stored_final = art.attrs.get("final_metrics") or {}
+    bad += compare(stored_final, final, ITERATE_KEYS, "final_metrics")
+    return Recomputation(final, stored_final, passes, bad)
+
+
+#: sine metrics compared (the keys of SineResult.metrics())
+SINE_KEYS = ("acc_thd_fundamental_pct", "acc_thd_total_pct", "acc_peak_error_pct",
+             "acc_fundamental_g", "acc_peak_g", "disp_thd_fundamental_pct",
+             "disp_thd_total_pct", "disp_peak_error_pct", "disp_fundamental_mm")
+
+
+def recompute_sine(art: Artifact) -> Recomputation:
+    """Recompute a sine artifact's distortion from ``response/*`` over the stored window."""
+    from ..backends.interface import Response
+    from ..sine import SineResult, SineSpec, distortion
+    from ..units import G
+
+    p = art.attrs["parameters"]
+    try:
+        spec = SineSpec(float(p["freq_hz"]), float(p["amplitude_g"]) * G)
+        start, stop = (int(i) for i in art.attrs["window"])
+    except (KeyError, TypeError, ValueError):
+        raise ArtifactError(f"{art.path}: parameters.freq_hz/amplitude_g or window is "
+                            "malformed; re-make it with `shaketest sine`") from None
+    fs = float(art.attrs["fs"])
+    acc = art.array("response/acceleration")
+    disp = art.array("response/displacement")
+    if not 0 <= start < stop <= acc.size:
+        raise ArtifactError(f"{art.path}: window [{start}, {stop}] is outside the "
+                            f"{acc.size} samples; re-make it with `shaketest sine`")
+    t0 = start / fs
+    da = distortion(acc[start:stop], fs, spec.freq, spec.amplitude, t0)
+    dd = distortion(disp[start:stop], fs, spec.freq, spec.displacement_amplitude, t0)
+    resp = Response({"acceleration": acc, "displacement": disp}, fs,
+                    {"acceleration": "m/s^2", "displacement": "m"})
+    final = SineResult(spec, art.trace("drive"), resp, (start, stop), da, dd).metrics()
+    stored = art.attrs.get("metrics") or {}
+    return Recomputation(final, stored, [], compare(stored, final, SINE_KEYS, "metrics"))
+
+
+def check_tolerance(tolerance) -> tuple[float, float]:
+    """``(lo, hi)`` as floats with ``-1 < lo <= 0 <= hi``.
+
+    Raises
+    ------
+    InputError
+        Naming ``--tolerance`` and what a valid band looks like.
+    """
+    try:
+        lo, hi = (float(t) for t in tolerance)
+    except (TypeError, ValueError):
+        raise InputError(f"--tolerance {tolerance!r}: give two numbers LO HI, e.g. "
+                         "--tolerance -0.1 0.3") from None
+    if not (-1.0 < lo <= 0.0 <= hi and math.isfinite(hi)):
+        raise InputError(f"--tolerance {lo:g} {hi:g}: need -1 < LO <= 0 <= HI (fractions of "
+                         "the reference spectrum, e.g. -0.1 0.3 for −10 %/+30 %)")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class SpectrumCheck:
+    """TRS against RRS within a tolerance band.
+
+    Parameters
+    ----------
+    frequencies : ndarray
+        Oscillator frequencies, Hz.
+    psa_reference, psa_achieved : ndarray
+        Pseudo-accelerations, m/s².
+    tolerance : (float, float)
+        Allowed fractions below and above the reference (−0.10, +0.30).
+    damping : float
+        Damping ratio of the oscillators.
+    """
+
+    frequencies: np.ndarray
+    psa_reference: np.ndarray
+    psa_achieved: np.ndarray
+    tolerance: tuple
+    damping: float
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """TRS/RRS at every frequency."""
+        return self.psa_achieved / self.psa_reference
+
+    @property
+    def side(self) -> np.ndarray:
+        """−1 below the band, +1 above it, 0 within."""
+        r = self.ratio
+        lo, hi = self.tolerance
+        return np.where(r < 1 + lo, -1, np.where(r > 1 + hi, 1, 0))
+
+    @property
+    def passed(self) -> bool:
+        return not np.any(self.side)
+
+    def band_text(self) -> str:
+        lo, hi = self.tolerance
+        return f"{100 * lo:+.0f} %/{100 * hi:+.0f} %".replace("-", "−")
+
+    def line(self) -> str:
+        """One PASS/FAIL sentence naming the frequencies outside the band."""
+        f = self.frequencies
+        what = (f"TRS/RRS ({100 * self.damping:g} %-damped) within {self.band_text()}")
+        span = f"{f[0]:g}–{f[-1]:g} Hz"
+        if self.passed:
+            return f"PASS: {what} at all {f.size} frequencies, {span}"
+        side = self.side
+        n = int(np.count_nonzero(side))
+        return (f"FAIL: {what} missed at {n} of {f.size} frequencies ({span}): "
+                f"{outside_ranges(f, side)}")
+
+
+def outside_ranges(f: np.ndarray, side: np.ndarray) -> str:
+    """Runs of consecutive frequencies on the same side, e.g. ``1.00–1.35 Hz low, 15.2 Hz high``.
+    """
+    parts, i = [], 0
+    while i < f.size:
+        if side[i] == 0:
+            i += 1
+            continue
+        j = i
+        while j + 1 < f.size and side[j + 1] == side[i]:
+            j += 1
+        where = f"{f[i]:.3g} Hz" if i == j else f"{f[i]:.3g}–{f[j]:.3g} Hz"
+        parts.append(f"{where} {'low' if side[i] < 0 else 'high'}")
+        i = j + 1
+    return ", ".join(parts)
+
+
+def spectrum_check(reference, achieved, tolerance=DEFAULT_TOLERANCE, band=SPECTRUM_BAND,
+                   damping: float = 0.05, n: int = 60) -> SpectrumCheck:
+    """Response spectra of ``achieved`` and ``reference`` (Traces, m/s²) over ``band``.
+
+    ``n`` log-spaced frequencies, the grid of :func:`shaketest.metrics.spectrum_ratio`, so the
+    extremes of the ratio are the stored ``trs_rrs_ratio_min``/``max``.
+    """
+    f = np.geomspace(band[0], band[1], n)
+    rr = response_spectrum(reference, f, damping).psa
+    ra = response_spectrum(achieved, f, damping).psa
+    return SpectrumCheck(f, rr, ra, check_tolerance(tolerance), damping)
+
+
+def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE) -> SpectrumCheck:
+    """:func:`spectrum_check` of an iterate run's last complete pass, in its metrics' band."""
+    from ..iterate_artifact import achieved
+
+    fm = art.attrs.get("final_metrics") or {}
+    band = tuple(fm.get("spectrum_band_hz") or SPECTRUM_BAND)
+    damping = float(fm.get("damping_ratio", 0.05))
+    acc, _ = achieved(art)
+    return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)

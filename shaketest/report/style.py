@@ -1,0 +1,218 @@
+"""Shared look of the report's figures: sizes, colours, unit conversions at the user's edge.
+
+Figures are plain :class:`matplotlib.figure.Figure` objects (no pyplot state), laid out with
+matplotlib's constrained layout. The bottom :data:`CAPTION_INCHES` of every figure are left free:
+the PNG is cropped to its content (``bbox_inches="tight"``) and the PDF page gets the caption
+written there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..units import G
+
+#: figure size, inches (width, height), and PNG resolution
+FIGSIZE = (10.0, 6.6)
+DPI = 100
+#: height kept free at the bottom of every figure for the PDF caption, inches
+CAPTION_INCHES = 0.62
+#: colours: reference, achieved, ideal, tolerance band, out-of-tolerance
+REFERENCE = "black"
+ACHIEVED = "tab:red"
+IDEAL = "0.35"
+BAND = "tab:green"
+OUTSIDE = "tab:red"
+#: colours of the runs in comparison figures
+RUN_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown")
+
+
+@dataclass
+class Plot:
+    """One figure of the report.
+
+    Parameters
+    ----------
+    slug : str
+        File-name stem of the PNG (``"01-iterate-time-histories"``).
+    caption : str
+        One or two sentences saying what is shown, with the paper figure it corresponds to.
+    fig : matplotlib.figure.Figure
+    """
+
+    slug: str
+    caption: str
+    fig: object
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, title: str = "", height: float | None = None,
+               **subplot_kw):
+    """A constrained-layout figure with a bold suptitle and room for the caption.
+
+    Returns
+    -------
+    (Figure, ndarray of Axes)
+        Axes always as a 2-D array ``(nrows, ncols)``.
+    """
+    from matplotlib.figure import Figure
+
+    h = height or FIGSIZE[1]
+    fig = Figure(figsize=(FIGSIZE[0], h), layout="constrained")
+    c = CAPTION_INCHES / h
+    fig.get_layout_engine().set(rect=(0.0, c, 1.0, 1.0 - c), h_pad=0.06, w_pad=0.06)
+    axes = fig.subplots(nrows, ncols, squeeze=False, **subplot_kw)
+    if title:
+        fig.suptitle(title, fontsize=12, fontweight="bold")
+    for ax in axes.flat:
+        ax.grid(True, which="major", alpha=0.35)
+        ax.tick_params(labelsize=9)
+    return fig, axes
+
+
+def to_g(x) -> np.ndarray:
+    """m/s² → g."""
+    return np.asarray(x) / G
+
+
+def to_mm(x) -> np.ndarray:
+    """m → mm."""
+    return np.asarray(x) * 1e3
+
+
+def pct(x: float | None, digits: int = 2) -> str:
+    """A fraction as percent text (two significant digits when tiny), ``"—"`` for None."""
+    if x is None:
+        return "—"
+    v = 100 * float(x)
+    if v != 0 and abs(v) < 10 ** (-digits):
+        return f"{v:.2g} %"
+    return f"{v:.{digits}f} %"
+
+
+def corr_pct(x: float | None) -> str:
+    """A correlation coefficient as percent, with enough decimals to show how far from 100 %.
+    """
+    if x is None:
+        return "—"
+    d = 1.0 - float(x)
+    if d <= 0:
+        return "100 %"
+    decimals = max(1, min(8, math.ceil(-math.log10(100 * d)) + 1))
+    return f"{100 * float(x):.{decimals}f} %"
+
+
+def legend(ax, headroom: float = 0.0, **kw) -> None:
+    """A legend with the report's defaults (small, framed, best place).
+
+    ``headroom`` raises the top of the y-axis by that fraction of its span, so a legend in an
+    upper corner sits above the data instead of over it.
+    """
+    if headroom:
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, hi + headroom * (hi - lo))
+    kw.setdefault("loc", "best")
+    ax.legend(fontsize=8, framealpha=0.9, **kw)
+
+
+def plain_log_ticks(ax, axis: str = "x") -> None:
+    """Label a log axis with plain numbers (0.5, 1, 2, 5, 10, 20) instead of powers of ten."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    target.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    target.set_minor_formatter(NullFormatter())
+
+
+def log_or_linear(ax, values) -> None:
+    """Log y-axis when every value is positive and they span more than a decade."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if v.size and np.all(v > 0) and v.max() / v.min() > 10:
+        ax.set_yscale("log")
+
+
+def strongest_window(acc, seconds: float = 5.0) -> tuple[int, int]:
+    """(start, stop) samples of the ``seconds`` of ``acc`` (a Trace) with the most energy.
+
+    The window maximises ``Σ a²`` over ``seconds · fs`` consecutive samples (running sum); the
+    whole trace when it is shorter.
+    """
+    n = int(round(seconds * acc.fs))
+    if n >= acc.npts:
+        return 0, acc.npts
+    cs = np.concatenate([[0.0], np.cumsum(acc.data ** 2)])
+    start = int(np.argmax(cs[n:] - cs[:-n]))
+    return start, start + n
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _pow10_label(v: float, _pos=None) -> str:
+    """``10⁻³`` for an exact power of ten, nothing otherwise (plain text, no mathtext)."""
+    if v <= 0:
+        return ""
+    e = math.log10(v)
+    if abs(e - round(e)) > 1e-9:
+        return ""
+    e = int(round(e))
+    return f"{v:g}" if -2 <= e <= 3 else "10" + str(e).translate(_SUPERSCRIPT)
+
+
+def tidy_log_axes(fig) -> None:
+    """Plain-text labels on every log axis of ``fig`` still using matplotlib's default.
+
+    The default formatter typesets ``$10^{-3}$`` with mathtext, which costs more than drawing
+    the rest of the figure; these labels read the same.
+    """
+    from matplotlib.ticker import FuncFormatter, LogFormatter, NullFormatter
+
+    for ax in fig.axes:
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale == "log" and isinstance(axis.get_major_formatter(), LogFormatter):
+                axis.set_major_formatter(FuncFormatter(_pow10_label))
+                axis.set_minor_formatter(NullFormatter())
+
+
+def envelope(t: np.ndarray, y: np.ndarray, n: int = 2500) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``2 n`` points of (t, y) that draw the same as all of them at figure width.
+
+    The samples are cut into ``n`` consecutive buckets and each bucket keeps its minimum and
+    maximum, in time order, so every peak survives (min/max decimation).
+    """
+    if y.size <= 2 * n:
+        return t, y
+    edges = np.linspace(0, y.size, n + 1).astype(int)
+    idx = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        seg = y[a:b]
+        i, j = a + int(np.argmin(seg)), a + int(np.argmax(seg))
+        idx += [min(i, j), max(i, j)]
+    idx = np.asarray(idx)
+    return t[idx], y[idx]
+
+
+def png_bytes(fig) -> bytes:
+    """Draw ``fig`` once with Agg at :data:`DPI` and return it as PNG, caption margin cut off.
+
+    The layout is frozen afterwards (constrained layout switched off with the positions it
+    found), so drawing the figure again, e.g. to a PDF page, does not lay it out again.
+    """
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    tidy_log_axes(fig)
+    fig.set_dpi(DPI)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    keep = rgba.shape[0] - int(round(CAPTION_INCHES * DPI)) + 4
+    buf = io.BytesIO()
+    Image.fromarray(rgba[:keep, :, :3]).save(buf, format="png", optimize=True)
+    fig.set_layout_engine("none")
+    return buf.getvalue()
