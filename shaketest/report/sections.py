@@ -1,0 +1,181 @@
+"""From loaded runs to report sections: analysis (recompute, check), findings, tables, figures.
+
+Figures are produced by *factories* (callables returning :class:`~.style.Plot` lists) so the
+builder can draw, save and close them one section at a time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import partial
+
+from ..artifacts import file_digest
+from . import compare
+from .acceptance import (
+    Recomputation,
+    SpectrumCheck,
+    iterate_spectrum_check,
+    recompute_iterate,
+    recompute_sine,
+)
+from .content import Section
+from .figures_impedance import impedance_figures
+from .figures_iterate import iterate_figures
+from .figures_sine import sine_figures
+from .runs import REPORTABLE, Run
+from .tables import ITERATE_ROWS, Table, check_table, impedance_summary, impedance_table
+from .tables import summary_table as metrics_table
+
+#: root attributes shown as tables instead of in the provenance block
+SHOWN_ELSEWHERE = {"iterations", "final_metrics", "metrics", "distortion_acceleration",
+                   "distortion_displacement"}
+KIND_NAMES = {"iterate": "earthquake tests", "sine": "sine tests",
+              "impedance": "impedances"}
+#: kinds shown together (a pretest is drawn as the impedance identified from it)
+GROUP = {"pretest": "impedance"}
+
+
+@dataclass
+class Analysis:
+    """One run with what the report computed from its series."""
+
+    run: Run
+    recomputation: Recomputation | None = None
+    check: SpectrumCheck | None = None
+    summary: dict = field(default_factory=dict)
+
+
+def analyse(run: Run, tolerance) -> Analysis:
+    """Recompute the run's metrics (and, for iterate, its response-spectrum check)."""
+    if run.kind == "iterate":
+        return Analysis(run, recompute_iterate(run.art),
+                        iterate_spectrum_check(run.art, tolerance))
+    if run.kind == "sine":
+        return Analysis(run, recompute_sine(run.art))
+    return Analysis(run, summary=impedance_summary(run))
+
+
+def by_kind(analyses) -> dict:
+    """Analyses grouped by kind (:data:`GROUP`), in :data:`REPORTABLE` order."""
+    groups: dict = {}
+    for k in REPORTABLE:
+        key = GROUP.get(k, k)
+        groups.setdefault(key, []).extend(a for a in analyses if a.run.kind == k)
+    return {k: v for k, v in groups.items() if v}
+
+
+def summary_tables(analyses) -> list[Table]:
+    """One metrics table per kind, a column per run."""
+    out = []
+    for kind, group in by_kind(analyses).items():
+        runs = [a.run for a in group]
+        if kind in ("iterate", "sine"):
+            checks = [a.check for a in group] if kind == "iterate" else None
+            out.append(metrics_table(kind, runs, [a.recomputation for a in group], checks))
+        else:
+            out.append(impedance_table(runs))
+    return out
+
+
+def findings(a: Analysis) -> tuple[list[str], list[str]]:
+    """(lines, alerts): status, PASS/FAIL and the recomputation verdict of one run."""
+    art, lines, alerts = a.run.art, [], []
+    if art.status != "complete":
+        alerts.append(f"INCOMPLETE run ({art.attrs.get('incomplete_reason', 'interrupted')}): "
+                      "shown up to its last complete pass")
+    if a.check is not None:
+        (lines if a.check.passed else alerts).append(a.check.line())
+    rc = a.recomputation
+    if rc is not None and rc.agrees:
+        n = f" of all {len(rc.passes)} passes" if rc.passes else ""
+        lines.append(f"The stored metrics{n} are reproduced by recomputing them from the "
+                     "stored time series.")
+    elif rc is not None:
+        alerts += [f"DISAGREEMENT: {d}" for d in rc.disagreements]
+    if a.summary:
+        s = a.summary
+        lines.append(f"Mean coherence in band {s['mean_coherence']:.4f}, worst "
+                     f"{s['min_coherence']:.4f} at {s['worst_frequency_hz']:.3g} Hz.")
+    return alerts + lines, alerts
+
+
+def passes_table(rc: Recomputation) -> Table:
+    """Recomputed metrics of every complete pass (rows) of an iterate run."""
+    rows = [[str(p["iteration"])] + [fmt(p.get(key)) for _, key, fmt in ITERATE_ROWS]
+            for p in rc.passes]
+    return Table("Metrics per pass (recomputed)", ["pass"] + [r[0] for r in ITERATE_ROWS],
+                 rows, [False] * len(rows))
+
+
+def provenance(run: Run) -> dict:
+    """File, digest and every root attribute not already shown in a table."""
+    attrs = {k: v for k, v in run.art.attrs.items() if k not in SHOWN_ELSEWHERE}
+    return {"file": str(run.path), "sha256": file_digest(run.path), "kind": run.kind,
+            "status": run.art.status, **attrs}
+
+
+def run_section(a: Analysis, number: int) -> Section:
+    """The section of one run, without its figures."""
+    run = a.run
+    lines, alerts = findings(a)
+    tables = []
+    if a.recomputation is not None:
+        tables.append(check_table(run.kind, a.recomputation))
+        if run.kind == "iterate":
+            tables.append(passes_table(a.recomputation))
+    return Section(f"{number}. {run.title} ({run.path.name})", lines, alerts, tables,
+                   provenance=provenance(run))
+
+
+def run_plots(a: Analysis, prefix: str, tolerance):
+    """A factory of the run's figures."""
+    run = a.run
+    if run.kind == "iterate":
+        return partial(iterate_figures, run, a.recomputation, a.check, tolerance, prefix)
+    if run.kind == "sine":
+        return partial(sine_figures, run, a.recomputation, prefix)
+    return partial(impedance_figures, run, prefix)
+
+
+def _comparison_factory(kind: str, group):
+    """A factory of the comparison figures of ``group`` (analyses of one kind)."""
+    runs = [a.run for a in group]
+    rcs = [a.recomputation for a in group]
+    if kind == "iterate":
+        checks = [a.check for a in group]
+        return partial(compare.compare_iterate, runs, rcs, checks)
+    if kind == "sine":
+        return partial(compare.compare_sine, runs, rcs)
+    return partial(compare.compare_impedances, runs)
+
+
+def comparison_sections(analyses) -> list:
+    """(Section, factory) for every kind with two or more runs."""
+    out = []
+    for kind, group in by_kind(analyses).items():
+        if len(group) < 2:
+            continue
+        labels = ", ".join(a.run.label for a in group)
+        out.append((Section(f"Comparison of {KIND_NAMES[kind]}: {labels}"),
+                    _comparison_factory(kind, group)))
+    return out
+
+
+def run_json(a: Analysis) -> dict:
+    """What ``--json`` prints for one run."""
+    run, rc = a.run, a.recomputation
+    out = {"artifact": str(run.path), "kind": run.kind, "label": run.label,
+           "title": run.title, "status": run.art.status}
+    if rc is not None:
+        out.update(metrics=rc.final, stored_metrics=rc.stored_final, agrees=rc.agrees,
+                   disagreements=[str(d) for d in rc.disagreements])
+        if rc.passes:
+            out["passes"] = rc.passes
+    if a.check is not None:
+        out["response_spectrum"] = {"passed": a.check.passed, "line": a.check.line(),
+                                    "tolerance": list(a.check.tolerance),
+                                    "frequencies_hz": a.check.frequencies.tolist(),
+                                    "trs_rrs": a.check.ratio.tolist()}
+    if a.summary:
+        out["summary"] = a.summary
+    return out
