@@ -197,18 +197,32 @@ def _result(fut, spec: RunSpec) -> RunOutcome:
                                                      f"{exc}")
 
 
-def _dask(specs: list, output: str, scheduler: str) -> Iterator[tuple]:
+def connect(scheduler: str):
+    """A :class:`distributed.Client` of the scheduler at ``scheduler`` (``tcp://HOST:PORT``).
+
+    Raises
+    ------
+    InputError
+        If dask.distributed is not installed.
+    BackendError
+        If no scheduler answers within :data:`CONNECT_TIMEOUT_S`.
+    """
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise InputError("--scheduler needs dask.distributed: pip install "
                          "'shaketest[dask]'") from None
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except OSError as exc:
         raise BackendError(f"--scheduler {scheduler}: no Dask scheduler answers ({exc}); "
                            "start one with `dask scheduler`") from None
+
+
+def _dask(specs: list, output: str, client) -> Iterator[tuple]:
     import uuid
+
+    from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
     with client:
@@ -236,9 +250,15 @@ def _visible(outcome: RunOutcome, output: str) -> RunOutcome:
     return outcome
 
 
-def slots(workers: int, scheduler: str | None) -> int:
-    """How many runs can be running at once (the pool's size, or 1 inline)."""
-    return 1 if scheduler is None and workers <= 1 else max(workers, 1)
+def _engine(sims: list, output: str, workers: int, scheduler: str | None) -> tuple:
+    """(stream of (spec, outcome), how many run at once) for the simulated runs."""
+    if scheduler is not None and sims:
+        client = connect(scheduler)
+        return _dask(sims, output, client), max(1, sum(client.nthreads().values()))
+    if workers > 1 and len(sims) > 1:
+        width = min(workers, len(sims))
+        return _pool(sims, output, width), width
+    return _inline(sims, output), 1
 
 
 def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | None = None,
@@ -281,27 +301,19 @@ def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progres
                 if s.name not in pending}
     progress = CampaignProgress(len(campaign.runs), skipped=len(outcomes))
     sims, rigs = [s for s in todo if not s.on_rig], [s for s in todo if s.on_rig]
-    n_slots = slots(workers, scheduler)
-    if scheduler is not None:
-        engine = _dask(sims, output, scheduler)
-    elif n_slots > 1 and len(sims) > 1:
-        engine = _pool(sims, output, min(n_slots, len(sims)))
-    else:
-        engine, n_slots = _inline(sims, output), 1
-    phases = [(engine, n_slots, sims), (_inline(rigs, output, confirm), 1, rigs)]
-    remaining = len(todo)
-    progress.running = min(n_slots, len(sims)) if sims else min(1, len(rigs))
+    engine, width = _engine(sims, output, workers, scheduler)
+    phases = [(engine, width, len(sims)), (_inline(rigs, output, confirm), 1, len(rigs))]
+    progress.running = min(width, len(sims)) if sims else min(1, len(rigs))
     _notify(on_progress, progress)
-    for stream, width, specs in phases:
-        if not specs:
-            continue
+    for stream, width, count in phases:
+        left = count
         for spec, outcome in stream:
             _record(output, manifest, spec, outcome)
             outcomes[spec.name] = outcome
-            remaining -= 1
+            left -= 1
             progress.done += outcome.status == "done"
             progress.failed += outcome.status == "failed"
-            progress.running, progress.last = min(width, remaining), outcome
+            progress.running, progress.last = min(width, left), outcome
             _notify(on_progress, progress)
     return CampaignResult([outcomes[s.name] for s in campaign.runs if s.name in outcomes],
                           [s.name for s in campaign.runs if s.name not in outcomes])
