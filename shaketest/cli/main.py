@@ -29,6 +29,7 @@ COMMAND_MODULES = [
     "records",
     "identify",
     "campaign",
+    "report",
     "bench",
 ]
 

@@ -1,0 +1,91 @@
+"""`shaketest report` and `shaketest reproduce`: figures, acceptance and the paper's numbers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import JSON
+
+FORMAT = typer.Option("html,pdf,png", "--format",
+                      help="Comma-separated outputs: html (self-contained), pdf, png.")
+
+
+def rich_table(table):
+    """A :class:`shaketest.report.tables.Table` as a rich table (flagged rows in red)."""
+    from rich.table import Table
+
+    t = Table(title=table.title, title_justify="left")
+    for i, h in enumerate(table.header):
+        t.add_column(str(h), justify="left" if i == 0 else "right")
+    flags = table.flags or [False] * len(table.rows)
+    for row, flag in zip(table.rows, flags, strict=True):
+        t.add_row(*[str(c) for c in row], style="bold red" if flag else None)
+    return t
+
+
+def print_summary(result, console) -> None:
+    """Summary tables, PASS/FAIL and agreement lines, and where the files went."""
+    for table in result.summary:
+        console.print(rich_table(table))
+    for run in result.runs:
+        rs = run.get("response_spectrum")
+        if rs:
+            colour = "green" if rs["passed"] else "bold red"
+            console.print(f"[{colour}]{run['label']}: {rs['line']}[/]", highlight=False)
+        for d in run.get("disagreements", []):
+            console.print(f"[bold red]{run['label']}: DISAGREEMENT {d}[/]", highlight=False)
+    if result.agrees:
+        console.print("stored metrics reproduced from the stored series for every artifact")
+    n_png = sum(1 for f in result.files if f.suffix == ".png")
+    others = [str(f) for f in result.files if f.suffix != ".png"]
+    console.print(f"report: {', '.join(others) or '(no html/pdf)'}"
+                  + (f" and {n_png} PNGs in {result.output_dir / 'figures'}" if n_png else ""))
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def report(artifacts: list[Path] = typer.Argument(
+                   ..., help="iterate, sine, impedance or pretest artifacts (.h5)."),
+               output: Path = typer.Option(..., "--output", "-o",
+                                           help="Directory for report.html, report.pdf, "
+                                                "figures/."),
+               formats: str = FORMAT,
+               tolerance: tuple[float, float] = typer.Option(
+                   (-0.1, 0.3), "--tolerance",
+                   help="Response-spectrum band LO HI as fractions of the reference."),
+               json_out: bool = JSON):
+        """Report: the paper's figures, response spectra and acceptance, as HTML, PDF, PNG."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ..report.build import build_report
+        from .output import console, print_json
+
+        result = build_report(artifacts, output, formats, tuple(tolerance))
+        if json_out:
+            print_json(result.as_dict())
+            return
+        print_summary(result, console)
+
+    @app.command()
+    def reproduce(output: Path = typer.Option(Path("reproduce"), "--output", "-o",
+                                              help="Directory for the artifacts and report."),
+                  formats: str = FORMAT, json_out: bool = JSON):
+        """Run the paper's sine and El Centro experiments (PID, backstepping) and report."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ..reproduce import run_reproduce
+        from .output import console, err_console, print_json
+
+        live = err_console if json_out else console
+        result = run_reproduce(output, formats,
+                               on_step=lambda s: live.print(f"[dim]running {s} …[/]"))
+        if json_out:
+            print_json(result.as_dict())
+            return
+        print_summary(result.report, console)
+        console.print(f"artifacts: {', '.join(str(p) for p in result.artifacts)}")
+        console.print(f"wall time {result.seconds:.1f} s")
