@@ -30,6 +30,9 @@ def print_summary(result, console) -> None:
     for table in result.summary:
         console.print(rich_table(table))
     for run in result.runs:
+        if run["status"] != "complete":
+            console.print(f"[bold yellow]{run['label']}: INCOMPLETE run, shown up to its last "
+                          "complete pass[/]", highlight=False)
         rs = run.get("response_spectrum")
         if rs:
             colour = "green" if rs["passed"] else "bold red"
