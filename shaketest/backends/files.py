@@ -1,0 +1,235 @@
+"""``files:DIR``: file exchange with a controller that can only import and export files.
+
+The lab declares its table once in ``DIR/rig.toml`` (rate, limits, moving mass; see
+:data:`DECLARATION_EXAMPLE`), so drives are checked against real limits before anything is
+written. Each session gets its own folder ``DIR/session-YYYYmmdd-HHMMSS`` (stale files of an
+earlier session can never be taken for an answer); frame *k* is written as ``drive_000k.csv``,
+the operator is told what to play and where to save the response, and the backend waits, with a
+timeout, for ``response_000k.csv`` of the same length and rate. :func:`import_response` turns one
+exported response into a ``pretest`` artifact.
+
+MTS RPC III is not written: the only PyPI library for it (``rpc-reader``) reads a subset of the
+format and cannot write, so CSV is the exchange format.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
+from ..errors import BackendError, InputError
+from ..limits import TableLimits
+from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
+from .response_csv import read_response_csv, write_drive_csv
+
+DECLARATION_FILE = "rig.toml"
+DEFAULT_TIMEOUT = 600.0  # s to wait for each response file
+DEFAULT_POLL = 0.5  # s between looks for the response file
+STABLE_POLLS = 2  # an unreadable file unchanged for this many polls is reported, not awaited
+FRAME_DIGITS = 4
+ABORT_FILE = "ABORT.txt"
+DECLARATION_EXAMPLE = """\
+name = "lab table, file exchange"
+fs = 1000.0            # Hz, rate of drive and response files
+moving_mass = 200.0    # kg, table + payload
+friction_force = 0.0   # N, largest expected friction (added to the force check)
+timeout = 600.0        # s to wait for each response file (optional)
+
+[limits]               # peak values, SI, symmetric
+stroke = 0.05          # m
+velocity = 0.6         # m/s
+acceleration = 58.84   # m/s^2 (6 g)
+force = 22200.0        # N
+"""
+
+
+def _stderr_prompt(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _positive(table: dict, key: str, where: str, allow_zero: bool = False) -> float:
+    value = table.get(key)
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value) and (value >= 0 if allow_zero else value > 0))
+    if not ok:
+        kind = "non-negative" if allow_zero else "positive"
+        raise InputError(f"{where}: '{key}' must be a {kind} number, got {value!r}; "
+                         f"example:\n{DECLARATION_EXAMPLE}")
+    return float(value)
+
+
+def load_declaration(directory) -> tuple[BackendInfo, float]:
+    """(BackendInfo, response timeout in s) from ``DIR/rig.toml``.
+
+    Raises
+    ------
+    InputError
+        Missing file, bad TOML, or a missing / non-positive value (the message shows an example).
+    """
+    path = Path(directory) / DECLARATION_FILE
+    if not path.is_file():
+        raise InputError(f"{path}: files:{directory} needs this file declaring the table; "
+                         f"write one like:\n{DECLARATION_EXAMPLE}")
+    try:
+        decl = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"{path}: cannot read ({exc})") from None
+    limits = decl.get("limits")
+    if not isinstance(limits, dict):
+        raise InputError(f"{path}: missing [limits] table; example:\n{DECLARATION_EXAMPLE}")
+    info = BackendInfo(
+        name=f"files:{directory} ({decl.get('name', 'file exchange')})",
+        fs=_positive(decl, "fs", str(path)), channels=dict(REQUIRED_CHANNELS),
+        limits=TableLimits(*(_positive(limits, k, f"{path} [limits]")
+                             for k in ("stroke", "velocity", "acceleration", "force"))),
+        moving_mass=_positive(decl, "moving_mass", str(path)),
+        friction_force=_positive({"friction_force": decl.get("friction_force", 0.0)},
+                                 "friction_force", str(path), allow_zero=True),
+        provenance={"backend": "files", "directory": str(directory),
+                    "declaration_sha256": file_digest(path)})
+    timeout = _positive({"timeout": decl.get("timeout", DEFAULT_TIMEOUT)}, "timeout", str(path))
+    return info, timeout
+
+
+class FileBackend(Backend):
+    """Drive and response frames as files in a folder (see module docstring).
+
+    Parameters
+    ----------
+    directory : path-like
+        Folder shared with the controller; holds ``rig.toml``.
+    timeout : float, optional
+        Seconds to wait for each response file (default: ``rig.toml``'s, else 600).
+    poll : float
+        Seconds between looks for the response file.
+    prompt : callable, optional
+        Receives each instruction for the operator (default: printed on stderr).
+    """
+
+    def __init__(self, directory, *, timeout: float | None = None, poll: float = DEFAULT_POLL,
+                 prompt: Callable[[str], None] | None = None):
+        self.directory = Path(directory)
+        self._timeout_override = timeout
+        self.poll = poll
+        self.prompt = prompt or _stderr_prompt
+        self.session_dir: Path | None = None
+        self.frame = 0
+
+    def open(self) -> BackendInfo:
+        """Read the declaration and start a fresh session folder."""
+        self.info, declared_timeout = load_declaration(self.directory)
+        self.timeout = self._timeout_override or declared_timeout
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        for n in range(1000):
+            candidate = self.directory / f"session-{stamp}{'' if n == 0 else f'-{n}'}"
+            try:
+                candidate.mkdir()
+                break
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise BackendError(f"{candidate}: cannot create session folder ({exc})") from None
+        self.session_dir, self.frame = candidate, 0
+        return self.info
+
+    def _paths(self, frame: int) -> tuple[Path, Path]:
+        k = f"{frame:0{FRAME_DIGITS}d}"
+        return self.session_dir / f"drive_{k}.csv", self.session_dir / f"response_{k}.csv"
+
+    def play(self, drive: np.ndarray) -> Response:
+        """Write the frame, tell the operator, wait for the response file."""
+        if self.session_dir is None:
+            raise BackendError(f"files:{self.directory}: no open session; open() it first")
+        x = np.asarray(drive, dtype=float)
+        self.frame += 1
+        drive_path, response_path = self._paths(self.frame)
+        write_drive_csv(drive_path, x, self.info.fs, [
+            f"shaketest drive frame {self.frame}, session {self.session_dir.name}",
+            f"play as the table displacement command at {self.info.fs:g} Hz, then export the "
+            f"measured response to {response_path.name} in this folder",
+        ])
+        self.prompt(
+            f"frame {self.frame}: play {drive_path} ({x.size} samples at {self.info.fs:g} Hz, "
+            f"{x.size / self.info.fs:.3f} s, peak {1e3 * np.max(np.abs(x), initial=0):.3f} mm), "
+            f"then save the measured response as {response_path} with columns time_s, "
+            f"acceleration_m/s^2 (or _g), displacement_m (or _mm); waiting up to "
+            f"{self.timeout:g} s")
+        table = self._wait_for(response_path, x.size)
+        return Response(table.channels, self.info.fs, table.units)
+
+    def _wait_for(self, path: Path, n: int):
+        deadline = time.monotonic() + self.timeout
+        last_size, unchanged = None, 0
+        while True:
+            if path.is_file():
+                size = path.stat().st_size
+                try:
+                    return read_response_csv(path, fs=self.info.fs, n_samples=n)
+                except InputError:
+                    unchanged = unchanged + 1 if size == last_size else 0
+                    last_size = size
+                    if unchanged >= STABLE_POLLS:  # finished writing, and wrong
+                        raise
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise BackendError(f"{path}: no response file after {self.timeout:g} s; play "
+                                   f"{path.name.replace('response', 'drive')} and export the "
+                                   "response there (or raise 'timeout' in rig.toml)")
+            time.sleep(min(self.poll, remaining))
+
+    def ramp_down(self) -> None:
+        """Leave an abort note and tell the operator to bring the table to rest by hand."""
+        if self.session_dir is None:
+            return
+        note = self.session_dir / ABORT_FILE
+        note.write_text(f"aborted after frame {self.frame}: stop playback and bring the table "
+                        "to rest on the controller\n", encoding="utf-8")
+        self.prompt(f"ABORT: stop playback on the controller and bring the table to rest "
+                    f"(note left in {note})")
+
+    def close(self) -> None:
+        if self.session_dir is not None:
+            self.prompt(f"file-exchange session over ({self.frame} frames in {self.session_dir})")
+        self.session_dir = None
+
+
+def import_response(response_csv, drive_artifact, output, command: str | None = None) -> Path:
+    """Pair a controller's exported response with the drive it played, as a ``pretest`` artifact.
+
+    Parameters
+    ----------
+    response_csv : path-like
+        The controller's export (see :func:`~shaketest.backends.response_csv.read_response_csv`).
+    drive_artifact : path-like
+        The ``drive`` or ``pretest`` artifact whose ``drive`` dataset was played.
+    output : path-like
+        Where to write the ``pretest`` artifact (datasets ``drive``, ``response/<channel>``).
+
+    Raises
+    ------
+    ArtifactError, InputError
+        A wrong or unreadable artifact; a response of another rate or length, or unreadable.
+    """
+    source = read_artifact(drive_artifact, kind=("drive", "pretest"))
+    drive = source.trace("drive")
+    table = read_response_csv(response_csv, fs=drive.fs, n_samples=drive.npts)
+    parameters = dict(source.attrs.get("parameters") or {})
+    parameters["imported"] = True
+    art = Artifact("pretest", attrs={
+        "fs": float(drive.fs), "parameters": parameters,
+        "source": {"backend": "files", "response_file": str(response_csv),
+                   "response_sha256": file_digest(response_csv),
+                   "drive_artifact": str(drive_artifact),
+                   "drive_sha256": file_digest(drive_artifact),
+                   "drive_kind": source.kind, "drive_source": source.attrs.get("source")}})
+    art.add_trace("drive", drive)
+    for name, data in table.channels.items():
+        art.add(f"response/{name}", data, table.units[name])
+    return write_artifact(output, art, command)

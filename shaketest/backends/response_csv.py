@@ -1,0 +1,202 @@
+"""CSV files exchanged with table controllers that only import and export files.
+
+Drive files are written by shaketest (``time_s,displacement_m`` with a commented header giving
+rate, units and what to do). Response files come from the controller: a header row naming each
+column with its unit (``acceleration_m/s^2``, ``displacement [mm]``, ``acc (g)``), optional
+``#`` comment lines (``# fs_hz = 1000`` is read), comma, semicolon or tab separated. Values are
+converted to SI; a time column, if present, must be uniform and agree with the drive rate.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..units import G
+
+#: unit as written -> (SI unit, factor to SI)
+UNITS = {
+    "s": ("s", 1.0), "ms": ("s", 1e-3),
+    "m": ("m", 1.0), "mm": ("m", 1e-3), "cm": ("m", 1e-2),
+    "m/s": ("m/s", 1.0), "mm/s": ("m/s", 1e-3), "cm/s": ("m/s", 1e-2),
+    "m/s^2": ("m/s^2", 1.0), "m/s2": ("m/s^2", 1.0), "m/s²": ("m/s^2", 1.0),
+    "mm/s^2": ("m/s^2", 1e-3), "cm/s^2": ("m/s^2", 1e-2), "cm/s2": ("m/s^2", 1e-2),
+    "gal": ("m/s^2", 1e-2), "g": ("m/s^2", G),
+    "n": ("N", 1.0), "kn": ("N", 1e3),
+    "pa": ("Pa", 1.0), "kpa": ("Pa", 1e3), "mpa": ("Pa", 1e6), "bar": ("Pa", 1e5),
+    "v": ("V", 1.0), "mv": ("V", 1e-3),
+}
+ALIASES = {
+    "t": "time", "time": "time",
+    "a": "acceleration", "acc": "acceleration", "accel": "acceleration",
+    "acceleration": "acceleration", "table_acceleration": "acceleration",
+    "x": "displacement", "disp": "displacement", "displacement": "displacement",
+    "table_displacement": "displacement",
+    "v": "velocity", "vel": "velocity", "velocity": "velocity",
+}
+REQUIRED = {"acceleration": "m/s^2", "displacement": "m"}
+DELIMITERS = (",", ";", "\t")
+DT_TOLERANCE = 1e-3  # relative spread of time steps, and of file vs drive rate
+_BRACKETED = re.compile(r"\s*(.+?)\s*[\[(]\s*(.+?)\s*[\])]\s*")
+_META = re.compile(r"#\s*([A-Za-z_]+)\s*[=:]\s*(\S+)")
+
+
+@dataclass
+class ResponseTable:
+    """Channels read from a response CSV, SI (``channels``), their ``units``, and ``fs`` (Hz)."""
+
+    channels: dict
+    units: dict
+    fs: float
+    path: Path
+
+
+def parse_column(text: str, where: str) -> tuple[str, str, float]:
+    """``"displacement [mm]"`` → ``("displacement", "m", 1e-3)``.
+
+    Raises
+    ------
+    InputError
+        If no known unit is attached to the column name.
+    """
+    text = text.strip().strip('"')
+    m = _BRACKETED.fullmatch(text)
+    if m and m.group(2).lower() in UNITS:
+        name, unit = m.group(1), m.group(2)
+    else:
+        name, unit = _split_suffix(text)
+    if unit is None:
+        raise InputError(f"{where}: column '{text}' has no known unit; name it like "
+                         f"'acceleration_m/s^2' or 'displacement [mm]' (units: "
+                         f"{', '.join(sorted(UNITS))})")
+    key = re.sub(r"[\s-]+", "_", name.strip().lower())
+    si, factor = UNITS[unit.lower()]
+    return ALIASES.get(key, key), si, factor
+
+
+def _split_suffix(text: str) -> tuple[str, str | None]:
+    for i in range(len(text) - 1, 0, -1):
+        if text[i] in "_ " and text[i + 1:].lower() in UNITS:
+            return text[:i], text[i + 1:]
+    return text, None
+
+
+def _rows(path: Path) -> tuple[list[tuple[int, str]], dict]:
+    try:
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read response file ({exc})") from None
+    meta, rows = {}, []
+    for number, line in enumerate(lines, start=1):
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            m = _META.match(stripped)
+            if m:
+                meta[m.group(1).lower()] = m.group(2)
+        elif stripped:
+            rows.append((number, stripped))
+    if len(rows) < 2:
+        raise InputError(f"{path}: needs a header row and at least one data row")
+    return rows, meta
+
+
+def _split(line: str) -> list[str]:
+    sep = next((d for d in DELIMITERS if d in line), ",")
+    return [cell.strip() for cell in line.split(sep)]
+
+
+def _values(path: Path, rows: list[tuple[int, str]], width: int) -> np.ndarray:
+    data = np.empty((len(rows), width))
+    for i, (number, line) in enumerate(rows):
+        cells = _split(line)
+        if len(cells) != width:
+            raise InputError(f"{path}, line {number}: {len(cells)} columns, header has {width}")
+        try:
+            data[i] = [float(c) for c in cells]
+        except ValueError:
+            raise InputError(f"{path}, line {number}: not a number in '{line[:60]}'") from None
+        if not np.all(np.isfinite(data[i])):
+            raise InputError(f"{path}, line {number}: NaN or inf value")
+    return data
+
+
+def _rate(path: Path, time: np.ndarray | None, meta: dict, fs: float | None) -> float:
+    found = None
+    if time is not None and time.size > 1:
+        steps = np.diff(time)
+        dt = float(np.median(steps))
+        if dt <= 0 or np.max(np.abs(steps - dt)) > DT_TOLERANCE * dt:
+            raise InputError(f"{path}: time column is not uniformly increasing")
+        found = 1.0 / dt
+    elif "fs_hz" in meta:
+        try:
+            found = float(meta["fs_hz"])
+        except ValueError:
+            raise InputError(f"{path}: '# fs_hz = {meta['fs_hz']}' is not a number") from None
+    if found is None and fs is None:
+        raise InputError(f"{path}: no time column and no '# fs_hz = ...' line; add one")
+    if found is not None and fs is not None and abs(found / fs - 1.0) > DT_TOLERANCE:
+        raise InputError(f"{path}: sampled at {found:.6g} Hz, the drive at {fs:.6g} Hz; "
+                         "export the response at the drive's rate")
+    return fs if fs is not None else found
+
+
+def read_response_csv(path, fs: float | None = None,
+                      n_samples: int | None = None) -> ResponseTable:
+    """Read a controller's response export, in SI units.
+
+    Parameters
+    ----------
+    path : path-like
+    fs : float, optional
+        Drive rate, Hz, the file must agree with.
+    n_samples : int, optional
+        Samples the file must hold (the drive's length).
+
+    Raises
+    ------
+    InputError
+        Naming the file and line: unreadable, no units, wrong column count, non-numbers,
+        NaN, a non-uniform time column, another rate or length, a missing required channel.
+    """
+    path = Path(path)
+    rows, meta = _rows(path)
+    columns = [parse_column(c, f"{path}, line {rows[0][0]}") for c in _split(rows[0][1])]
+    names = [c[0] for c in columns]
+    if len(set(names)) != len(names):
+        raise InputError(f"{path}, line {rows[0][0]}: repeated column names {names}")
+    data = _values(path, rows[1:], len(columns))
+    table = {name: data[:, i] * factor for i, (name, _, factor) in enumerate(columns)}
+    units = {name: si for name, si, _ in columns}
+    rate = _rate(path, table.pop("time", None), meta, fs)
+    units.pop("time", None)
+    for name, si in REQUIRED.items():
+        if units.get(name) != si:
+            raise InputError(f"{path}: needs a '{name}' column in a {si}-compatible unit")
+    if n_samples is not None and data.shape[0] != n_samples:
+        raise InputError(f"{path}: {data.shape[0]} samples, the drive has {n_samples}; "
+                         "export exactly the drive's duration")
+    return ResponseTable(table, units, rate, path)
+
+
+def write_drive_csv(path, drive: np.ndarray, fs: float, notes: list[str]) -> Path:
+    """Write a drive frame as ``time_s,displacement_m`` with a commented header.
+
+    Values are written with 17 significant digits, so they read back bit for bit.
+    """
+    path = Path(path)
+    header = [f"fs_hz = {fs:.17g}", f"samples = {drive.size}",
+              "units: time_s in s, displacement_m (displacement command) in m", *notes]
+    time = np.arange(drive.size) / fs
+    body = np.column_stack([time, drive])
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write("".join(f"# {line}\n" for line in header))
+        f.write("time_s,displacement_m\n")
+        np.savetxt(f, body, fmt="%.17g", delimiter=",")
+    tmp.replace(path)
+    return path
