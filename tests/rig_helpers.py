@@ -10,6 +10,7 @@ import time
 
 from fake_backend import FakeBackend
 
+from shaketest.artifacts import Artifact, write_artifact
 from shaketest.backends.auth import client_mac, new_nonce
 from shaketest.backends.emulator import EmulatorConfig, RigEmulator
 from shaketest.backends.protocol import PROTOCOL_VERSION, MsgType
@@ -140,3 +141,10 @@ class FaultProxy:
                 s.close()
         for t in self._threads:
             t.join(WAIT)
+
+
+def write_drive_artifact(path, drive):
+    """A minimal ``drive`` artifact holding ``drive`` (a Trace)."""
+    art = Artifact("drive", attrs={"parameters": {"record": "test"}, "source": {"test": True}})
+    art.add_trace("drive", drive)
+    return write_artifact(path, art, command="test")

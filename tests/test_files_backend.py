@@ -6,8 +6,9 @@ import time
 import numpy as np
 import pytest
 from fake_backend import FS, FakeBackend, smooth_drive
+from rig_helpers import write_drive_artifact
 
-from shaketest.artifacts import Artifact, read_artifact, write_artifact
+from shaketest.artifacts import read_artifact
 from shaketest.backends.files import (
     DECLARATION_EXAMPLE,
     FileBackend,
@@ -174,15 +175,9 @@ def test_bad_response_files_name_file_and_line(tmp_path, text, message):
         read_response_csv(p, fs=1000.0)
 
 
-def _drive_artifact(path, drive):
-    art = Artifact("drive", attrs={"parameters": {"record": "test"}, "source": {"test": True}})
-    art.add_trace("drive", drive)
-    return write_artifact(path, art, command="test")
-
-
 def test_import_response_writes_a_pretest_artifact(tmp_path):
     drive = smooth_drive(0.5, peak=0.005)
-    drive_path = _drive_artifact(tmp_path / "drive.h5", drive)
+    drive_path = write_drive_artifact(tmp_path / "drive.h5", drive)
     table = FakeBackend()
     table.open()
     r = table.play(drive.data)
@@ -201,7 +196,7 @@ def test_import_response_writes_a_pretest_artifact(tmp_path):
 
 
 def test_import_of_a_response_that_does_not_match_writes_nothing(tmp_path):
-    drive_path = _drive_artifact(tmp_path / "drive.h5", smooth_drive(0.5))
+    drive_path = write_drive_artifact(tmp_path / "drive.h5", smooth_drive(0.5))
     csv = write(tmp_path / "short.csv", "time_s,acc_g,disp_m\n0,0,0\n0.001,0,0\n")
     with pytest.raises(InputError, match="2 samples, the drive has 500"):
         import_response(csv, drive_path, tmp_path / "pretest.h5")

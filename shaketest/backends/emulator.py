@@ -157,6 +157,10 @@ class RigEmulator:
             self._listener.close()
             self._listener = None
 
+    def request_stop(self) -> None:
+        """Ask :meth:`serve_forever` to stop (safe from a signal handler; does not wait)."""
+        self._stop.set()
+
     def serve_forever(self, poll: float = ACCEPT_POLL) -> None:
         """Block until :meth:`stop` is called (or Ctrl-C, which stops cleanly and re-raises)."""
         try:

@@ -30,6 +30,7 @@ COMMAND_MODULES = [
     "identify",
     "campaign",
     "report",
+    "rig",
     "bench",
 ]
 

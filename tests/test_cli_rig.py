@@ -1,0 +1,121 @@
+"""`shaketest rig serve|check|import`, and the simulated table over the rig (same numbers)."""
+
+import json
+import os
+import select
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fake_backend import FakeBackend, smooth_drive
+from rig_helpers import TOKEN, WAIT, client, running_emulator, write_drive_artifact
+
+from shaketest.artifacts import read_artifact
+from shaketest.backends.auth import TOKEN_ENV
+from shaketest.backends.interface import play_drive
+from shaketest.cli.main import main
+
+STARTUP = 60.0  # s: a fresh interpreter importing numpy/scipy/numba and loading the cache
+
+
+def run_cli(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+        raise SystemExit(0)
+    out = capsys.readouterr()
+    return info.value.code, out.out, out.err
+
+
+def test_rig_check_prints_the_declaration(monkeypatch, capsys):
+    monkeypatch.setenv(TOKEN_ENV, TOKEN.decode())
+    with running_emulator() as emu:
+        code, out, _ = run_cli(["rig", "check", emu.url, "--json", "--timeout", "1"], capsys)
+        assert code == 0
+        report = json.loads(out)
+        assert report["declaration"]["limits"] == FakeBackend().info.limits.as_dict()
+        assert report["declaration"]["fs"] == 1000.0
+        assert report["zero_frame_samples"] == 100
+        assert set(report["zero_frame_peaks"]) == {"acceleration", "displacement", "velocity"}
+        code, out, _ = run_cli(["rig", "check", emu.url], capsys)
+        assert code == 0 and "±50 mm" in out and "±6 g" in out and "acceleration" in out
+
+
+def test_rig_check_with_a_wrong_token_fails_with_one_line(monkeypatch, capsys):
+    monkeypatch.setenv(TOKEN_ENV, "not-the-token-at-all")
+    with running_emulator() as emu:
+        code, _, err = run_cli(["rig", "check", emu.url, "--timeout", "1"], capsys)
+    assert code == 3 and err.startswith("error: ") and "AUTH_FAILED" in err
+    assert err.count("\n") == 1
+
+
+def test_rig_check_refuses_a_bad_url(monkeypatch, capsys):
+    monkeypatch.setenv(TOKEN_ENV, TOKEN.decode())
+    code, _, err = run_cli(["rig", "check", "tcp://x:1"], capsys)
+    assert code == 2 and "rig://HOST:PORT" in err
+
+
+def test_rig_serve_refuses_a_public_interface(monkeypatch, capsys):
+    monkeypatch.setenv(TOKEN_ENV, TOKEN.decode())
+    code, _, err = run_cli(["rig", "serve", "--host", "0.0.0.0", "--port", "0"], capsys)
+    assert code == 2 and "--allow-remote" in err
+
+
+def test_rig_import_writes_a_pretest_artifact(tmp_path, capsys):
+    drive = smooth_drive(0.2, peak=0.001)
+    drive_path = write_drive_artifact(tmp_path / "drive.h5", drive)
+    rows = np.column_stack([drive.time, np.zeros(drive.npts), drive.data * 1e3])
+    csv = tmp_path / "export.csv"
+    np.savetxt(csv, rows, fmt="%.17g", delimiter=",", comments="",
+               header="time_s,acceleration_g,displacement_mm")
+    out_path = tmp_path / "pretest.h5"
+    code, out, _ = run_cli(["rig", "import", str(csv), "--drive", str(drive_path),
+                            "--output", str(out_path), "--json"], capsys)
+    assert code == 0 and json.loads(out)["channels"] == ["acceleration", "displacement"]
+    art = read_artifact(out_path, kind="pretest")
+    np.testing.assert_allclose(art.array("response/displacement"), drive.data, rtol=1e-15)
+
+
+@pytest.mark.parametrize("preset", ["paper", "lab"])
+def test_simulated_table_over_the_rig_gives_the_same_numbers(preset):
+    from shaketest.backends.sim import SimBackend
+
+    drive = smooth_drive(4.0, peak=0.01)
+    local = SimBackend(preset, "backstepping", seed=3)
+    local.open()
+    expected = play_drive(local, drive, frame_samples=1500)
+    with running_emulator(SimBackend(preset, "backstepping", seed=3),
+                          heartbeat_timeout=WAIT) as emu, client(emu, timeout=WAIT) as rig:
+        measured = play_drive(rig, drive, frame_samples=1500)
+        assert rig.info.channels == local.info.channels
+        assert rig.info.limits == local.info.limits
+        assert rig.info.provenance["plant"] == preset and rig.info.provenance["seed"] == 3
+    for name, data in expected.channels.items():
+        assert np.array_equal(measured.channels[name], data), name
+    assert emu.at_rest and emu.backend.at_rest
+
+
+def test_rig_serve_runs_the_simulator_and_stops_cleanly_on_ctrl_c(tmp_path):
+    token_file = tmp_path / "rig.token"
+    token_file.write_text(TOKEN.decode() + "\n")
+    token_file.chmod(0o600)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SHAKETEST_RIG")}
+    proc = subprocess.Popen([sys.executable, "-m", "shaketest.cli.main", "rig", "serve",
+                             "--port", "0", "--plant", "linear", "--token-file",
+                             str(token_file)], stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert select.select([proc.stderr], [], [], STARTUP)[0], "rig serve did not start"
+        first = proc.stderr.readline()
+        assert "listening on rig://127.0.0.1:" in first
+        port = int(first.rsplit(":", 1)[1])
+        with client(("127.0.0.1", port), timeout=WAIT) as rig:
+            assert rig.info.name.endswith("(sim:linear/backstepping)")
+            assert rig.play(np.zeros(50)).npts == 50
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=WAIT * 3)
+        assert proc.returncode == 0
+        assert "stopped after 1 sessions and 1 frames; table at rest: True" in err
+    finally:
+        proc.kill()
+        proc.wait(WAIT)
