@@ -18,7 +18,7 @@ from rig_helpers import (
     wait_until,
 )
 
-from shaketest.backends.auth import new_nonce
+from shaketest.backends.auth import client_mac, new_nonce
 from shaketest.backends.emulator import resolve_listen_address
 from shaketest.backends.interface import play_drive
 from shaketest.backends.protocol import ErrorCode, MsgType, ProtocolError
@@ -135,6 +135,18 @@ def test_wrong_protocol_version_is_refused_with_a_clear_error(monkeypatch):
         with pytest.raises(BackendError, match="UNSUPPORTED_VERSION.*protocol 3"):
             client(emu).open()
         assert emu.sessions_served == 0 and emu.at_rest
+
+
+def test_heartbeats_are_allowed_during_the_handshake():
+    with running_emulator() as emu:
+        conn = raw_connection(emu.address)
+        conn.send(MsgType.HELLO, {"protocol": 1, "client": "raw"})
+        nonce = conn.recv(TIMEOUT).fields["nonce"]
+        conn.send(MsgType.HEARTBEAT)
+        cn = new_nonce()
+        conn.send(MsgType.AUTH, {"client_nonce": cn, "mac": client_mac(TOKEN, nonce, cn)})
+        assert conn.recv(TIMEOUT).type is MsgType.WELCOME
+        conn.close()
 
 
 def test_out_of_sequence_frame_ends_the_session_without_moving():

@@ -77,7 +77,11 @@ class RigSession:
 
     # ---- handshake --------------------------------------------------------------------------
     def _expect(self, mtype: MsgType, timeout: float) -> Message:
+        """The next message other than a heartbeat, which must be ``mtype``."""
+        deadline = time.monotonic() + timeout
         msg = self.conn.recv(timeout, waiting_for=f"'{mtype}' message")
+        while msg.type is MsgType.HEARTBEAT:
+            msg = self.conn.recv(deadline - time.monotonic(), waiting_for=f"'{mtype}' message")
         if msg.type is not mtype:
             raise ProtocolError(ErrorCode.UNEXPECTED_MESSAGE,
                                 f"expected '{mtype}', got '{msg.type}'")
