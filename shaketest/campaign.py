@@ -33,10 +33,8 @@ MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "shaketest-campaign-manifest"
 MANIFEST_VERSION = 1
 LOCK = ".campaign.lock"
-#: imported once by the fork server, so pool workers start with them loaded
-WORKER_PRELOAD = ("shaketest.campaign_run", "shaketest.earthquake", "shaketest.sine",
-                  "shaketest.backends.sim", "shaketest.conditioning", "shaketest.identify",
-                  "shaketest.metrics", "h5py")
+#: imported once by the fork server, so pool workers start with the stages and kernel loaded
+WORKER_PRELOAD = ("shaketest.campaign_threads", "shaketest.campaign_preload")
 #: seconds to wait for a Dask scheduler to answer
 CONNECT_TIMEOUT_S = 10
 

@@ -1,10 +1,11 @@
 """Benchmark: wall time of a 16-run simulated campaign with 1 and 2 local workers.
 
-The campaign is 2 records × 2 levels × 2 controllers × 2 friction scales of two-pass iterate
+The campaign is 2 records × 2 levels × 2 controllers × 2 friction scales of three-pass iterate
 runs on the 20 s Northridge aftershock records (20 s pretest, band 0.5–20 Hz), each a fresh
-output folder, timed as ``shaketest campaign run`` runs it: one worker runs in this process
-(with the compiled kernel already loaded), two run in a process pool whose start-up (fork
-server, imports, numba cache loading, about a second per worker) is part of the time. The
+output folder, timed as ``shaketest campaign run`` runs it: one worker runs in this process,
+with the stages imported and the compiled kernel loaded beforehand; two run in a process pool
+whose start-up (fork server, the same imports and kernel loading, about a second) is part of
+the time, so the speed-up is if anything understated. The
 machine's own two-process scaling (:func:`cpu_scaling`) is measured alongside, since on shared
 or hyper-threaded CPUs two processes do not get twice the throughput.
 """
@@ -22,7 +23,7 @@ name = "bench"
 
 [defaults]
 kind = "iterate"
-iterations = 2
+iterations = 3
 band = [0.5, 20.0]
 pretest_duration_s = 20.0
 
@@ -34,7 +35,7 @@ friction_scale = [1.0, 2.0]
 """
 WORKER_COUNTS = (1, 2)
 #: iterations of the pure-Python loop that measures how two processes share the CPUs
-SPIN_ITERATIONS = 5_000_000
+SPIN_ITERATIONS = 20_000_000
 
 
 def _spin(_=None) -> float:
@@ -59,16 +60,6 @@ def cpu_scaling() -> float:
     return 2 * alone / together
 
 
-def _load_kernel() -> None:
-    """Load the compiled kernels here first, so the 1-worker time never includes it."""
-    import numpy as np
-
-    from .backends.sim import SimBackend
-
-    for controller in ("pid", "backstepping"):
-        SimBackend("paper", controller).play(np.zeros(2))
-
-
 def campaign_speedup() -> dict:
     """Wall time of the 16-run campaign with 1 and 2 workers, and the speed-up.
 
@@ -78,12 +69,13 @@ def campaign_speedup() -> dict:
         ``runs``, ``table_s_per_run`` (table time each run plays, s), ``wall_1_worker_s``,
         ``wall_2_workers_s`` (s), ``speedup`` (their ratio), ``cpu_scaling_2_processes``
         (the best speed-up two processes get on this machine, see :func:`cpu_scaling`),
+        ``speedup_of_possible`` (their ratio: what the campaign engine keeps of it),
         ``cpus`` (usable by this process) and ``failed`` (runs that failed, should be 0).
     """
+    from . import campaign_preload  # noqa: F401  (the 1-worker time leaves out start-up)
     from .campaign import read_manifest, run_campaign
     from .campaign_plan import load_campaign
 
-    _load_kernel()
     with tempfile.TemporaryDirectory(prefix="shaketest-bench-") as tmp:
         plan = Path(tmp) / "bench.toml"
         plan.write_text(BENCH_PLAN, encoding="utf-8")
@@ -96,7 +88,9 @@ def campaign_speedup() -> dict:
             failed += len(result.by_status("failed"))
         entries = read_manifest(Path(tmp) / "out-1")["runs"].values()
         table_s = max((e["simulated_s"] for e in entries), default=0.0)
+    scaling = cpu_scaling()
     return {"runs": len(campaign.runs), "table_s_per_run": table_s,
             "wall_1_worker_s": wall[1], "wall_2_workers_s": wall[2],
-            "speedup": wall[1] / wall[2], "cpu_scaling_2_processes": cpu_scaling(),
+            "speedup": wall[1] / wall[2], "cpu_scaling_2_processes": scaling,
+            "speedup_of_possible": wall[1] / wall[2] / scaling,
             "cpus": len(os.sched_getaffinity(0)), "failed": failed}
