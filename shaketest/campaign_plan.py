@@ -153,6 +153,9 @@ def _sources(doc: dict, file: str, lines: KeyLines, keys: dict) -> list[tuple]:
     runs = []
     matrices = doc.get("matrix", [])
     single = isinstance(matrices, dict)
+    if not single and not isinstance(matrices, list):
+        raise Location(file, lines, ("matrix",)).error("must be a [matrix] table or "
+                                                       "[[matrix]] tables")
     for i, table in enumerate([matrices] if single else matrices, start=1):
         mloc = Location(file, lines, ("matrix",) if single else ("matrix", i))
         values = _check_table(mloc, table, keys, "matrix")
@@ -245,7 +248,9 @@ def load_campaign(path) -> Campaign:
     text, doc = _read(path)
     file, lines, keys = str(path), KeyLines.scan(text), run_keys()
     meta = doc.get("campaign", {})
-    for key, value in meta.items() if isinstance(meta, dict) else ():
+    if not isinstance(meta, dict):
+        raise Location(file, lines, ("campaign",)).error("must be a table")
+    for key, value in meta.items():
         if key not in CAMPAIGN_KEYS:
             raise Location(file, lines, ("campaign",), key).error(
                 f"is unknown (known: {', '.join(CAMPAIGN_KEYS)})")

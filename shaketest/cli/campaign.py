@@ -53,7 +53,7 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
 
     campaign = load_campaign(plan)
     live = err_console if json_out else console
-    workers = workers or os.cpu_count() or 1
+    workers = workers or len(os.sched_getaffinity(0))
     columns = (TextColumn("{task.description}"), BarColumn(bar_width=BAR_WIDTH),
                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
     with Progress(*columns, console=live, transient=False) as progress:
@@ -177,7 +177,7 @@ def register(app: typer.Typer) -> None:
         from .output import console, print_json
 
         campaign = load_campaign(plan)
-        est = estimate(campaign, workers or os.cpu_count() or 1, output)
+        est = estimate(campaign, workers or len(os.sched_getaffinity(0)), output)
         if json_out:
             print_json({"campaign": campaign.name, "file": str(plan),
                         "runs": [{"name": s.name, "origin": s.origin, "kind": s.kind,
