@@ -31,15 +31,17 @@ REST_TOLERANCE = 1e-9  # m and m/s
 
 
 class FakeBackend(Backend):
-    """Linear test table; ``delay`` seconds of sleep per ``play`` make it slow on purpose."""
+    """Linear test table; ``delay`` (per ``play``) and ``close_delay`` seconds of sleep make it
+    slow on purpose."""
 
-    def __init__(self, delay: float = 0.0, fail_on_frame: int | None = None):
+    def __init__(self, delay: float = 0.0, fail_on_frame: int | None = None,
+                 close_delay: float = 0.0):
         a = np.array([[0.0, 1.0], [-WN**2, -2 * ZETA * WN]])
         b = np.array([[0.0], [WN**2]])
         c = np.array([[1.0, 0.0], [0.0, 1.0], [-WN**2, -2 * ZETA * WN]])
         d = np.array([[0.0], [0.0], [WN**2]])
         self.A, self.B, self.C, self.D, _ = cont2discrete((a, b, c, d), 1.0 / FS, "zoh")
-        self.delay = delay
+        self.delay, self.close_delay = delay, close_delay
         self.fail_on_frame = fail_on_frame
         self.info = BackendInfo("fake:lti-8Hz", FS, {"acceleration": "m/s^2",
                                                      "displacement": "m", "velocity": "m/s"},
@@ -94,6 +96,7 @@ class FakeBackend(Backend):
         self.ramp_downs += 1
 
     def close(self) -> None:
+        time.sleep(self.close_delay)
         self.closes += 1
 
     @property

@@ -49,7 +49,7 @@ def test_round_trip_gives_the_same_numbers_as_in_process():
         assert rig.info.limits == FakeBackend().info.limits
         assert rig.info.fs == 1000.0 and rig.info.moving_mass == 200.0
         assert rig.info.channels == FakeBackend().info.channels
-        assert rig.info.provenance["rig_backend"] == "fake"
+        assert rig.info.provenance["backend"] == "fake" and rig.info.provenance["via"] == "rig"
     assert_same(over_rig, in_process(drive))
     assert emu.frames_played == 5 and emu.at_rest and emu.backend.at_rest
 
@@ -79,6 +79,15 @@ def test_second_client_is_told_busy_and_served_after():
         assert wait_until(lambda: not emu.busy)
         with client(emu) as rig:
             assert rig.play(np.zeros(5)).npts == 5
+
+
+def test_back_to_back_sessions_are_never_busy():
+    """Stages open a session per pass: reconnecting right after `bye` must find the table free."""
+    with running_emulator(FakeBackend(close_delay=0.05)) as emu:
+        for _ in range(5):
+            with client(emu) as rig:
+                rig.play(np.linspace(0.0, 1e-4, 20))
+        assert emu.sessions_served == 5 and emu.at_rest
 
 
 def test_non_loopback_listening_needs_allow_remote():

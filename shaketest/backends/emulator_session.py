@@ -51,6 +51,7 @@ class RigSession:
         self.tail = np.zeros(TAIL_SAMPLES)
         self.info: BackendInfo | None = None
         self.opened = False
+        self.finished = False
         self._pool: concurrent.futures.ThreadPoolExecutor | None = None
 
     # ---- entry ------------------------------------------------------------------------------
@@ -189,6 +190,7 @@ class RigSession:
         why = msg.fields.get("reason", "session ended")
         self.emu.event(f"{self.conn.peer}: {msg.type} ({why})")
         self._ramp_down()
+        self._finish()  # free the table before confirming, so the client may reconnect at once
         self.conn.send(MsgType.AT_REST, {"frames": self.seq})
         return False
 
@@ -246,7 +248,10 @@ class RigSession:
         return self.cfg.ramp_down_seconds + self.cfg.max_frame_samples / self.info.fs
 
     def _finish(self) -> None:
-        """However the session ended: ramp down, close the backend, free the slot."""
+        """However the session ended: ramp down, close the backend, free the slot (once)."""
+        if self.finished:
+            return
+        self.finished = True
         try:
             if self.opened and not self.emu.at_rest:
                 future = self._pool.submit(self.emu.backend.ramp_down)

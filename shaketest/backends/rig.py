@@ -215,10 +215,9 @@ class RigBackend(Backend):
             if channels.get(name) != units:
                 raise ProtocolError(ErrorCode.BAD_VALUE, f"{self.url}: the rig declares no "
                                     f"'{name}' channel in {units} (it has {channels})")
-        rig_side = dict(decl["provenance"])
-        if "backend" in rig_side:
-            rig_side["rig_backend"] = rig_side.pop("backend")
-        provenance = {**rig_side, "backend": "rig", "url": self.url,
+        # what the rig says measured the data stays as declared (e.g. backend "sim" behind
+        # the emulator, so stages treat it exactly as in-process); the link is under "via"
+        provenance = {"backend": "rig", **decl["provenance"], "via": "rig", "url": self.url,
                       "protocol": PROTOCOL_VERSION, "rig_session": decl["session"],
                       "rig_name": decl["name"]}
         return BackendInfo(name=f"{self.url} ({decl['name']})", fs=decl["fs"],
