@@ -3,7 +3,9 @@ a raw authenticated client, and a TCP proxy that can stall or corrupt the link."
 
 from __future__ import annotations
 
+import _thread
 import contextlib
+import os
 import socket
 import threading
 import time
@@ -13,6 +15,7 @@ from fake_backend import FakeBackend
 from shaketest.artifacts import Artifact, write_artifact
 from shaketest.backends.auth import client_mac, new_nonce
 from shaketest.backends.emulator import EmulatorConfig, RigEmulator
+from shaketest.backends.interface import Backend
 from shaketest.backends.protocol import PROTOCOL_VERSION, MsgType
 from shaketest.backends.rig import RigBackend
 from shaketest.backends.transport import Connection
@@ -22,6 +25,7 @@ HEARTBEAT = 0.3  # s, rig's heartbeat timeout in tests
 TIMEOUT = 0.5  # s, client's prompt-answer timeout in tests
 WAIT = 3.0  # s, bound on any polling loop in a test
 POLL = 0.01
+PLANT, CONTROLLER, SEED = "paper", "backstepping", 0  # the simulated table in stage tests
 
 
 def short_config(**changes) -> EmulatorConfig:
@@ -148,3 +152,43 @@ def write_drive_artifact(path, drive):
     art = Artifact("drive", attrs={"parameters": {"record": "test"}, "source": {"test": True}})
     art.add_trace("drive", drive)
     return write_artifact(path, art, command="test")
+
+
+class FlakyTable(Backend):
+    """The simulator, with one fault injected at the ``fault_at``-th frame played (counted over
+    every session): ``"fail"`` raises (the rig reports BACKEND_FAILURE), ``"ctrl-c"`` plays the
+    frame but interrupts the main thread (the client's, in-process: Ctrl-C in the CLI),
+    ``"exit"`` kills the emulator's process on the spot."""
+
+    EXIT_CODE = 17
+
+    def __init__(self, fault_at: int, mode: str):
+        from shaketest.backends.sim import SimBackend
+
+        self.table = SimBackend(PLANT, CONTROLLER, SEED)
+        self.info = self.table.info
+        self.fault_at, self.mode, self.played = fault_at, mode, 0
+
+    def open(self):
+        return self.table.open()
+
+    def play(self, drive):
+        self.played += 1
+        if self.played == self.fault_at and self.mode == "fail":
+            raise RuntimeError("servo-valve fault (injected)")
+        if self.played == self.fault_at and self.mode == "exit":
+            os._exit(self.EXIT_CODE)
+        response = self.table.play(drive)
+        if self.played == self.fault_at and self.mode == "ctrl-c":
+            _thread.interrupt_main()
+        return response
+
+    def ramp_down(self):
+        self.table.ramp_down()
+
+    def close(self):
+        self.table.close()
+
+    @property
+    def at_rest(self):
+        return self.table.at_rest
