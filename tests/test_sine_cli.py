@@ -97,3 +97,15 @@ def test_cli_start_up_imports_nothing_heavy():
             "print([m for m in ('numba', 'matplotlib', 'scipy', 'h5py') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_preset_base_path_is_relative_to_the_preset(tmp_path, monkeypatch):
+    sub = tmp_path / "presets"
+    sub.mkdir()
+    (sub / "heavy.toml").write_text('base = "paper"\n[payload]\nmass = 300.0\n')
+    (sub / "heavier.toml").write_text('base = "heavy.toml"\n[friction]\ncoulomb = 350.0\n')
+    monkeypatch.chdir(tmp_path)
+    from shaketest.plant.presets import load_preset
+
+    p = load_preset(str(sub / "heavier.toml"))
+    assert p.payload.mass == 300.0 and p.friction.coulomb == 350.0

@@ -70,8 +70,10 @@ def _raw(name_or_path: str, seen: tuple = ()) -> tuple[dict, Path]:
     data = _read_toml(path)
     base = data.pop("base", None)
     if base is not None:
-        parent, _ = _raw(str(base) if Path(str(base)).suffix else str(base),
-                         (*seen, path.resolve()))
+        base = str(base)
+        if Path(base).suffix == ".toml" and not Path(base).is_absolute():
+            base = str(path.parent / base)  # relative to the preset that names it
+        parent, _ = _raw(base, (*seen, path.resolve()))
         data = _merge(parent, data)
     return data, path
 
