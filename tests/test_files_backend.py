@@ -35,17 +35,20 @@ class Operator(threading.Thread):
     """Plays each drive file on a fake table and exports the response as a lab would
     (time in s, acceleration in g, displacement in mm), until ``frames`` are answered."""
 
-    def __init__(self, directory, frames: int, length_error: int = 0):
+    def __init__(self, directory, frames: int, length_error: int = 0, table=None,
+                 si: bool = False, wait: float = WAIT):
         super().__init__(daemon=True)
         self.directory, self.frames, self.length_error = directory, frames, length_error
-        self.table = FakeBackend()
+        self.table = table or FakeBackend()
         self.table.open()
+        self.si, self.wait = si, wait
         self.drives = []
+        self.halt = threading.Event()
 
     def run(self):
-        deadline = time.monotonic() + WAIT
+        deadline = time.monotonic() + self.wait
         k = 1
-        while k <= self.frames and time.monotonic() < deadline:
+        while k <= self.frames and time.monotonic() < deadline and not self.halt.is_set():
             found = list(self.directory.glob(f"session-*/drive_{k:04d}.csv"))
             if not found:
                 time.sleep(POLL)
@@ -56,13 +59,15 @@ class Operator(threading.Thread):
             r = self.table.play(drive)
             n = drive.size + self.length_error
             t = np.arange(n) / FS
-            rows = np.column_stack([t, r.channels["acceleration"][:n] / G,
-                                    1e3 * r.channels["displacement"][:n]])[:n]
+            acc_scale, disp_scale = (1.0, 1.0) if self.si else (1 / G, 1e3)
+            rows = np.column_stack([t, r.channels["acceleration"][:n] * acc_scale,
+                                    r.channels["displacement"][:n] * disp_scale])[:n]
             out = found[0].with_name(f"response_{k:04d}.csv")
             tmp = out.with_suffix(".part")
             with open(tmp, "w") as f:
                 f.write("# exported by the lab controller\n")
-                f.write("time_s,acceleration [g],displacement_mm\n")
+                f.write("time_s,acceleration_m/s^2,displacement_m\n" if self.si
+                        else "time_s,acceleration [g],displacement_mm\n")
                 np.savetxt(f, rows, fmt="%.17g", delimiter=",")
             tmp.rename(out)
             k += 1
@@ -206,3 +211,33 @@ def test_import_of_a_response_that_does_not_match_writes_nothing(tmp_path):
 def test_file_backend_needs_an_open_session(table_dir):
     with pytest.raises(BackendError, match="no open session"):
         FileBackend(table_dir).play(np.zeros(3))
+
+
+def test_sine_stage_over_file_exchange_gives_the_same_numbers(tmp_path, capsys):
+    """`shaketest sine --backend files:DIR` with an operator playing the simulator: drive and
+    response files at 17 digits in SI carry the numbers exactly."""
+    import json
+
+    from shaketest.backends.sim import SimBackend
+    from shaketest.cli.main import main
+
+    (tmp_path / "rig.toml").write_text(DECLARATION_EXAMPLE.replace("timeout = 600.0",
+                                                                   "timeout = 60.0"))
+    operator = Operator(tmp_path, frames=100, table=SimBackend("paper", "backstepping", 0),
+                        si=True, wait=120.0)
+    operator.start()
+    argv = ["sine", "--freq", "2", "--amplitude", "0.2", "--json", "--output"]
+    try:
+        main([*argv, str(tmp_path / "files.h5"), "--backend", f"files:{tmp_path}"])
+    finally:
+        operator.halt.set()
+    over_files = json.loads(capsys.readouterr().out)
+    main([*argv, str(tmp_path / "sim.h5")])
+    in_process = json.loads(capsys.readouterr().out)
+    for key in ("acc_thd_fundamental_pct", "acc_thd_total_pct", "acc_peak_error_pct",
+                "disp_thd_fundamental_pct"):
+        assert over_files[key] == in_process[key], key
+    sim = read_artifact(tmp_path / "sim.h5", "sine")
+    files = read_artifact(tmp_path / "files.h5", "sine")
+    for key in ("drive", "response/acceleration", "response/displacement"):
+        assert np.array_equal(files.array(key), sim.array(key)), key

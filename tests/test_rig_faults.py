@@ -190,6 +190,14 @@ def test_rig_failure_mid_playback():
             rig.play(np.zeros(3))
 
 
+def test_a_hung_table_is_reported_not_waited_for_forever():
+    hung = FakeBackend(delay=3 * TIMEOUT)  # > 2 x 0.05 s frame + ramp_down_seconds (0.5 s)
+    with running_emulator(hung, heartbeat_timeout=WAIT) as emu, client(emu, timeout=WAIT) as rig:
+        with pytest.raises(PlaybackInterrupted, match="BACKEND_FAILURE.*did not answer"):
+            play_drive(rig, smooth_drive(0.05, peak=1e-4))
+        assert wait_until(lambda: not emu.busy, 3 * WAIT) and emu.at_rest
+
+
 def test_silent_client_is_ramped_down_by_the_rig():
     with running_emulator() as emu:
         conn, _ = authenticated(emu.address)

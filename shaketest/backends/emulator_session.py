@@ -38,6 +38,7 @@ IDLE_POLL = 0.05  # s between checks for client silence and shutdown
 TAIL_SAMPLES = 2  # previous commands prepended to a frame for its velocity/acceleration check
 DERIVATIVE_MARGIN = 1.10  # rig-side tolerance on velocity/acceleration/force estimates
 WIRE_CODE_LIMIT = 100  # codes at or above this are local-only and never sent
+REALTIME_ALLOWANCE = 2.0  # a frame may take this many times its duration on the table
 
 
 class RigSession:
@@ -171,7 +172,7 @@ class RigSession:
             self.conn.send_error(ErrorCode.LIMIT_EXCEEDED, refusal, fatal=False)
             return True
         self.emu.mark_moved()
-        response = self._busy(lambda: self.emu.backend.play(drive))
+        response = self._busy(lambda: self.emu.backend.play(drive), drive.size / self.info.fs)
         rows = self._rows(response, drive.size)
         self.seq = seq
         self.tail = np.concatenate([self.tail, drive])[-TAIL_SAMPLES:]
@@ -222,11 +223,21 @@ class RigSession:
             rows.append(data)
         return np.vstack(rows)
 
-    def _busy(self, fn):
-        """Run ``fn`` on the backend thread, sending heartbeats while it works."""
+    def _busy(self, fn, seconds: float = 0.0):
+        """Run ``fn`` on the backend thread, sending heartbeats while it works.
+
+        ``seconds`` is the real time the work may legitimately take (a frame's duration); the
+        table gets :data:`REALTIME_ALLOWANCE` times that plus ``ramp_down_seconds`` before it
+        is declared failed.
+        """
         interval = self.cfg.heartbeat_timeout / HEARTBEATS_PER_TIMEOUT
+        limit = REALTIME_ALLOWANCE * seconds + self.cfg.ramp_down_seconds
+        deadline = time.monotonic() + limit
         future = self._pool.submit(fn)
         while not concurrent.futures.wait([future], timeout=interval).done:
+            if time.monotonic() > deadline:
+                raise ProtocolError(ErrorCode.BACKEND_FAILURE, f"the table did not answer "
+                                    f"within {limit:.3g} s")
             self.conn.send(MsgType.HEARTBEAT)
         try:
             return future.result()
