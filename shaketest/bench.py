@@ -40,7 +40,7 @@ def run_all(sections=("kernel", "iterate", "rig", "campaign")) -> dict:
 
         out["rig"] = protocol_overhead()
     if "campaign" in sections:
-        from .campaign_bench import campaign_speedup
+        from .campaign.bench import campaign_speedup
 
         out["campaign"] = campaign_speedup()
     return out

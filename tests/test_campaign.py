@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from shaketest.artifacts import read_artifact
-from shaketest.campaign import read_manifest, run_campaign
-from shaketest.campaign_plan import load_campaign
-from shaketest.campaign_run import artifact_path, error_path, plant_path
+from shaketest.campaign.plan import load_campaign
+from shaketest.campaign.run import artifact_path, error_path, plant_path
+from shaketest.campaign.runner import read_manifest, run_campaign
 from shaketest.cli.main import main
 from shaketest.errors import InputError
 from shaketest.plant.presets import load_preset
@@ -204,7 +204,7 @@ controller = "pid"
 
 
 def test_second_campaign_in_the_same_folder_is_refused(tmp_path):
-    from shaketest.campaign import _locked
+    from shaketest.campaign.runner import _locked
 
     campaign = load_campaign(write(tmp_path / "plan.toml", SINES))
     with _locked(tmp_path / "out"), pytest.raises(InputError, match="another campaign"):

@@ -47,8 +47,8 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
         TimeRemainingColumn,
     )
 
-    from ..campaign import CampaignError, run_campaign
-    from ..campaign_plan import load_campaign
+    from ..campaign.plan import load_campaign
+    from ..campaign.runner import CampaignError, run_campaign
     from .output import console, err_console, print_json
 
     campaign = load_campaign(plan)
@@ -152,7 +152,7 @@ def register(app: typer.Typer) -> None:
     def summary(directory: Path = typer.Argument(..., help="Output folder of a campaign."),
                 json_out: bool = JSON):
         """One table of every run (CSV, HDF5, terminal) and summary figures (PNG)."""
-        from ..campaign_summary import write_summary
+        from ..campaign.summary import write_summary
         from .output import console, print_json
 
         rows, paths = write_summary(directory)
@@ -172,8 +172,8 @@ def register(app: typer.Typer) -> None:
         """Validate a campaign file, list its runs and estimate the time; runs nothing."""
         import os
 
-        from ..campaign_estimate import estimate
-        from ..campaign_plan import load_campaign
+        from ..campaign.estimate import estimate
+        from ..campaign.plan import load_campaign
         from .output import console, print_json
 
         campaign = load_campaign(plan)

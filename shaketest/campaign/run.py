@@ -15,7 +15,7 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .campaign_plan import RunSpec
+from .plan import RunSpec
 
 RUNS_DIR = "runs"
 
@@ -74,7 +74,7 @@ def run_plant(spec: RunSpec, output) -> str:
     """The plant the run uses: its preset, or a derived preset written next to the artifact."""
     if not spec.plant_overrides:
         return spec.plant_base
-    from .campaign_inputs import derived_preset_text
+    from .inputs import derived_preset_text
 
     path = plant_path(output, spec.name)
     text = derived_preset_text(spec.plant_base, spec.plant_overrides,
@@ -87,10 +87,10 @@ def run_plant(spec: RunSpec, output) -> str:
 
 
 def _run_sine(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
-    from .artifacts import write_artifact
-    from .backends import make_backend
-    from .sine import SineSpec, run_sine, sine_artifact
-    from .units import G
+    from ..artifacts import write_artifact
+    from ..backends import make_backend
+    from ..sine import SineSpec, run_sine, sine_artifact
+    from ..units import G
 
     p = spec.parameters
     table = make_backend(p["backend"], plant=plant, controller=p["controller"], seed=p["seed"])
@@ -104,8 +104,8 @@ def _run_sine(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
 
 def _resumable(path: Path) -> bool:
     """True if ``path`` is an interrupted iterate artifact that can be continued."""
-    from .artifacts import read_artifact
-    from .errors import ShaketestError
+    from ..artifacts import read_artifact
+    from ..errors import ShaketestError
 
     try:
         return read_artifact(path, "iterate", allow_incomplete=True).status != "complete"
@@ -114,9 +114,9 @@ def _resumable(path: Path) -> bool:
 
 
 def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
-    from .campaign_inputs import iterate_test
-    from .earthquake import run_earthquake_test
-    from .errors import InputError
+    from ..earthquake import run_earthquake_test
+    from ..errors import InputError
+    from .inputs import iterate_test
 
     test = iterate_test(spec.parameters, plant=plant, record=spec.record)
     resume = _resumable(path)
@@ -146,7 +146,7 @@ def execute_run(spec: RunSpec, output: str) -> RunOutcome:
         plant = run_plant(spec, output)
         runner = _run_sine if spec.kind == "sine" else _run_iterate
         metrics, played = runner(spec, plant, path)
-        from .artifacts import file_digest
+        from ..artifacts import file_digest
 
         return RunOutcome(spec.name, "done", time.perf_counter() - t0, played,
                           file_digest(path), host=host, metrics=metrics)

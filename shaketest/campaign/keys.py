@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .errors import InputError
+from ..errors import InputError
 
 KINDS = ("iterate", "sine")
 CONTROLLERS = ("pid", "backstepping", "tvc")
@@ -112,9 +112,9 @@ class Key:
 
 def run_keys() -> dict[str, Key]:
     """Every key a run may set, in display order (defaults from the stage dataclasses)."""
-    from .earthquake import EarthquakeTest
-    from .iterate import IterateConfig
-    from .pretest import PretestConfig
+    from ..earthquake import EarthquakeTest
+    from ..iterate import IterateConfig
+    from ..pretest import PretestConfig
 
     test, cfg, pre = EarthquakeTest(), IterateConfig(), PretestConfig()
     both, it, sine = KINDS, ("iterate",), ("sine",)

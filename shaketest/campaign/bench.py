@@ -72,9 +72,9 @@ def campaign_speedup() -> dict:
         ``speedup_of_possible`` (their ratio: what the campaign engine keeps of it),
         ``cpus`` (usable by this process) and ``failed`` (runs that failed, should be 0).
     """
-    from . import campaign_preload  # noqa: F401  (the 1-worker time leaves out start-up)
-    from .campaign import read_manifest, run_campaign
-    from .campaign_plan import load_campaign
+    from . import preload  # noqa: F401  (the 1-worker time leaves out start-up)
+    from .plan import load_campaign
+    from .runner import read_manifest, run_campaign
 
     with tempfile.TemporaryDirectory(prefix="shaketest-bench-") as tmp:
         plan = Path(tmp) / "bench.toml"

@@ -28,8 +28,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .artifacts import file_digest
-from .campaign_keys import (
+from ..artifacts import file_digest
+from ..errors import InputError
+from .keys import (
     CAMPAIGN_KEYS,
     TOP_LEVEL,
     Key,
@@ -38,7 +39,6 @@ from .campaign_keys import (
     run_keys,
     table_label,
 )
-from .errors import InputError
 
 #: hex digits of the parameter hash in a run's name
 HASH_CHARS = 10
@@ -242,7 +242,7 @@ def load_campaign(path) -> Campaign:
     InputError
         Naming the file, the line, the table and the key of the first problem found.
     """
-    from .campaign_inputs import InputCache
+    from .inputs import InputCache
 
     path = Path(path)
     text, doc = _read(path)

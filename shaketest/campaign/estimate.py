@@ -23,8 +23,8 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
-from .campaign_plan import Campaign, RunSpec
-from .errors import InputError
+from ..errors import InputError
+from .plan import Campaign, RunSpec
 
 
 @dataclass
@@ -62,8 +62,8 @@ def simulated_seconds(spec: RunSpec, cache, passes: int | None = None) -> float:
     """Table time a run plays (with ``passes`` instead of its own if given), s."""
     p = spec.parameters
     if spec.kind == "sine":
-        from .sine import SineSpec, sine_drive
-        from .units import G
+        from ..sine import SineSpec, sine_drive
+        from ..units import G
 
         fs = cache.plant(spec.plant_base, spec.plant_overrides).timing.data_rate
         return sine_drive(SineSpec(p["freq_hz"], p["amplitude_g"] * G), fs)[0].duration
@@ -83,8 +83,8 @@ def probe_rate(spec: RunSpec, cache) -> float:
 
     import numpy as np
 
-    from .backends.sim import SimBackend
-    from .campaign_run import execute_run
+    from ..backends.sim import SimBackend
+    from .run import execute_run
 
     if spec.kind == "iterate":
         spec = dataclasses.replace(spec, parameters={**spec.parameters, "iterations": 1})
@@ -122,8 +122,8 @@ def makespan(costs: list[float], workers: int) -> float:
 def estimate(campaign: Campaign, workers: int = 1, output=None) -> Estimate:
     """Estimated wall time of ``campaign`` run with ``workers`` (runs verified in ``output``
     cost nothing)."""
-    from .campaign import read_manifest, verified
-    from .campaign_inputs import InputCache
+    from .inputs import InputCache
+    from .runner import read_manifest, verified
 
     manifest = read_manifest(output) if output is not None else {"runs": {}}
     cache = InputCache(campaign.path.parent)

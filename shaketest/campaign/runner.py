@@ -25,16 +25,16 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .campaign_plan import Campaign, RunSpec
-from .campaign_run import RunOutcome, artifact_path, error_path, execute_run
-from .errors import BackendError, InputError, ShaketestError
+from ..errors import BackendError, InputError, ShaketestError
+from .plan import Campaign, RunSpec
+from .run import RunOutcome, artifact_path, error_path, execute_run
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "shaketest-campaign-manifest"
 MANIFEST_VERSION = 1
 LOCK = ".campaign.lock"
 #: imported once by the fork server, so pool workers start with the stages and kernel loaded
-WORKER_PRELOAD = ("shaketest.campaign_threads", "shaketest.campaign_preload")
+WORKER_PRELOAD = ("shaketest.campaign.threads", "shaketest.campaign.preload")
 #: seconds to wait for a Dask scheduler to answer
 CONNECT_TIMEOUT_S = 10
 
@@ -105,7 +105,7 @@ def write_manifest(output, manifest: dict) -> None:
 
 def verified(spec: RunSpec, output, manifest: dict) -> bool:
     """True if the run finished before and its artifact is unchanged and complete."""
-    from .artifacts import file_digest, read_artifact
+    from ..artifacts import file_digest, read_artifact
 
     entry = manifest["runs"].get(spec.name)
     path = artifact_path(output, spec.name)
@@ -236,7 +236,7 @@ def _dask(specs: list, output: str, client) -> Iterator[tuple]:
 
 def _visible(outcome: RunOutcome, output: str) -> RunOutcome:
     """A remote worker's artifact must be readable here, with the digest it reported."""
-    from .artifacts import file_digest
+    from ..artifacts import file_digest
 
     if outcome.status != "done":
         return outcome
@@ -268,7 +268,7 @@ def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | 
     Parameters
     ----------
     campaign : Campaign
-        From :func:`shaketest.campaign_plan.load_campaign` (already validated).
+        From :func:`shaketest.campaign.plan.load_campaign` (already validated).
     output : path-like
         Output folder: ``manifest.json`` and ``runs/<name>.h5`` (plus ``.plant.toml``,
         ``.error.json``).

@@ -4,7 +4,7 @@ Pool workers are forked from that server, so each starts with scipy, h5py and th
 imported and the simulation kernel already loaded from numba's cache, instead of spending about
 a second doing it itself. Importing this module has that side effect and nothing else; it is
 meant for the fork server (and the campaign benchmark, to start its 1-worker run on the same
-footing). :mod:`shaketest.campaign_threads` is imported before it.
+footing). :mod:`shaketest.campaign.threads` is imported before it.
 """
 
 from __future__ import annotations
@@ -15,18 +15,9 @@ import scipy.integrate  # noqa: F401  (the stages import these inside functions)
 import scipy.linalg  # noqa: F401
 import scipy.signal  # noqa: F401
 
-from . import (  # noqa: F401
-    campaign_inputs,
-    campaign_run,
-    chain,
-    conditioning,
-    earthquake,
-    identify,
-    metrics,
-    records,
-    sine,
-)
-from .backends.sim import SimBackend
+from .. import chain, conditioning, earthquake, identify, metrics, records, sine  # noqa: F401
+from ..backends.sim import SimBackend
+from . import inputs, run  # noqa: F401
 
 #: samples played to make numba load the compiled kernel
 WARMUP_SAMPLES = 2

@@ -24,8 +24,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from .artifacts import file_digest
-from .errors import ShaketestError
+from ..artifacts import file_digest
+from ..errors import ShaketestError
 
 FRICTION_LEVELS = ("coulomb", "static")
 
@@ -125,7 +125,7 @@ class InputCache:
     def record(self, value: str) -> tuple[str, str, float]:
         """(name or absolute path, file SHA-256, duration in s) of a record."""
         if value not in self._records:
-            from .records import find_record, read_record, records_dir
+            from ..records import find_record, read_record, records_dir
 
             entry = find_record(value)
             if entry is not None:
@@ -139,7 +139,7 @@ class InputCache:
 
     def plant_base(self, value: str) -> str:
         """A shipped preset's name, or the absolute path of a preset file."""
-        from .plant.presets import preset_names
+        from ..plant.presets import preset_names
 
         if value in preset_names():
             return value
@@ -150,7 +150,7 @@ class InputCache:
         """The validated :class:`PlantParams` of ``base`` with dotted ``overrides``."""
         key = (base, json.dumps(overrides, sort_keys=True))
         if key not in self._plants:
-            from .plant.presets import load_preset
+            from ..plant.presets import load_preset
 
             self._plants[key] = load_preset(base, overrides)
         return self._plants[key]
@@ -193,14 +193,14 @@ def check_playable(params: dict, plant, loc_of, record_seconds: float | None) ->
     """Checks that need the simulated table: sine limits, pretest and frame lengths."""
     import numpy as np
 
-    from .backends.sim import SimBackend
-    from .trace import Trace
-    from .units import G
+    from ..backends.sim import SimBackend
+    from ..trace import Trace
+    from ..units import G
 
     info = SimBackend(plant, params["controller"], params["seed"]).info
     if params["kind"] == "sine":
-        from .limits import require_within_limits
-        from .sine import SineSpec, sine_drive
+        from ..limits import require_within_limits
+        from ..sine import SineSpec, sine_drive
 
         spec = SineSpec(params["freq_hz"], params["amplitude_g"] * G)
         try:
@@ -213,7 +213,7 @@ def check_playable(params: dict, plant, loc_of, record_seconds: float | None) ->
         except ShaketestError as exc:
             raise loc_of("amplitude_g").error(f"is beyond the table: {exc}") from None
         return
-    from .pretest import check_config
+    from ..pretest import check_config
 
     test = iterate_test(params, plant="paper", record="elcentro")
     try:
@@ -230,9 +230,9 @@ def check_playable(params: dict, plant, loc_of, record_seconds: float | None) ->
 
 def iterate_test(params: dict, plant: str, record: str):
     """The :class:`EarthquakeTest` of an iterate run (``plant``, ``record`` as resolved)."""
-    from .earthquake import EarthquakeTest
-    from .iterate import IterateConfig
-    from .pretest import PretestConfig
+    from ..earthquake import EarthquakeTest
+    from ..iterate import IterateConfig
+    from ..pretest import PretestConfig
 
     band = tuple(params["band"])
     config = IterateConfig(iterations=params["iterations"], frame_seconds=params["frame_seconds"],

@@ -18,8 +18,8 @@ import csv
 import json
 from pathlib import Path
 
-from .campaign import read_manifest
-from .campaign_run import artifact_path, error_path
+from .run import artifact_path, error_path
+from .runner import read_manifest
 
 SUMMARY_CSV = "summary.csv"
 SUMMARY_H5 = "summary.h5"
@@ -65,15 +65,15 @@ def _flat(prefix: str, d: dict) -> dict:
 
 
 def _artifact_metrics(path: Path, kind: str) -> dict:
-    from .artifacts import read_artifact
+    from ..artifacts import read_artifact
 
     art = read_artifact(path, kind)
     return dict(art.attrs.get("final_metrics" if kind == "iterate" else "metrics") or {})
 
 
 def _row(output: Path, name: str, plan: dict, entry: dict | None) -> dict:
-    from .artifacts import file_digest
-    from .errors import ShaketestError
+    from ..artifacts import file_digest
+    from ..errors import ShaketestError
 
     row = {"name": name, "kind": plan.get("kind", ""), **_flat("", plan.get("parameters", {}))}
     path, err = artifact_path(output, name), error_path(output, name)
@@ -103,7 +103,7 @@ def summary_rows(output) -> list[dict]:
     InputError
         If ``output`` holds no campaign manifest.
     """
-    from .errors import InputError
+    from ..errors import InputError
 
     output = Path(output)
     if not (output / "manifest.json").is_file():
@@ -119,7 +119,7 @@ def summary_rows(output) -> list[dict]:
 def columns(rows: list[dict]) -> list[str]:
     """Column order: name, kind, status, parameters and metrics in first-seen order, then
     bookkeeping."""
-    from .campaign_keys import run_keys
+    from .keys import run_keys
 
     present = {k for row in rows for k in row}
     seen = list(FIRST)
@@ -145,7 +145,7 @@ def summary_artifact(rows: list[dict], output: Path):
     """The ``campaign-summary`` artifact: one dataset per column, missing-value masks."""
     import numpy as np
 
-    from .artifacts import Artifact, file_digest
+    from ..artifacts import Artifact, file_digest
 
     art = Artifact("campaign-summary", attrs={
         "parameters": {"output": str(output)}, "columns": columns(rows),
@@ -186,7 +186,7 @@ def _grouped(rows: list[dict], panel_key, line_key) -> dict:
 
 def _lines_figure(groups: dict, x: str, y: str, xlabel: str, ylabel: str, title: str,
                   colour_of, marker_of) -> object:
-    from .report.style import legend, new_figure
+    from ..report.style import legend, new_figure
 
     fig, axes = new_figure(1, len(groups), title=title, sharey=True)
     for ax, (panel, lines) in zip(axes.flat, groups.items(), strict=True):
@@ -203,7 +203,7 @@ def _lines_figure(groups: dict, x: str, y: str, xlabel: str, ylabel: str, title:
 
 def figures(rows: list[dict], output: Path) -> list[Path]:
     """PNG figures of the finished runs: final peak error vs PGA, sine THD vs frequency."""
-    from .report.style import DPI, RUN_COLOURS
+    from ..report.style import DPI, RUN_COLOURS
 
     done = [r for r in rows if r["status"] == "done"]
     controllers = sorted({r.get("controller", "") for r in done})
@@ -244,7 +244,7 @@ def _save(fig, path: Path, dpi: int) -> Path:
 
 def write_summary(output) -> tuple[list[dict], list[Path]]:
     """Rows of the campaign in ``output``, written as CSV, HDF5 and PNG figures there."""
-    from .artifacts import write_artifact
+    from ..artifacts import write_artifact
 
     output = Path(output)
     rows = summary_rows(output)
