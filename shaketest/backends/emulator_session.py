@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import json
+import secrets
 import time
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -23,6 +24,7 @@ from .interface import BackendInfo
 from .protocol import (
     PROTOCOL_VERSION,
     SUPPORTED_VERSIONS,
+    WIRE_CODE_LIMIT,
     ErrorCode,
     Message,
     MsgType,
@@ -37,7 +39,7 @@ HEARTBEATS_PER_TIMEOUT = 4  # heartbeat interval = timeout / this
 IDLE_POLL = 0.05  # s between checks for client silence and shutdown
 TAIL_SAMPLES = 2  # previous commands prepended to a frame for its velocity/acceleration check
 DERIVATIVE_MARGIN = 1.10  # rig-side tolerance on velocity/acceleration/force estimates
-WIRE_CODE_LIMIT = 100  # codes at or above this are local-only and never sent
+SESSION_TAG_BYTES = 3  # random part of a session id
 REALTIME_ALLOWANCE = 2.0  # a frame may take this many times its duration on the table
 
 
@@ -120,7 +122,8 @@ class RigSession:
     def _declaration(self, proof: str) -> dict:
         info = self.info
         return {
-            "server_mac": proof, "session": f"{int(time.time())}-{id(self) & 0xFFFF:04x}",
+            "server_mac": proof,
+            "session": f"{time.strftime('%Y%m%dT%H%M%S')}-{secrets.token_hex(SESSION_TAG_BYTES)}",
             "name": info.name, "fs": float(info.fs),
             "channels": [[str(k), str(v)] for k, v in info.channels.items()],
             "limits": {k: float(v) for k, v in info.limits.as_dict().items()},

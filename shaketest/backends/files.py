@@ -35,6 +35,7 @@ DEFAULT_POLL = 0.5  # s between looks for the response file
 STABLE_POLLS = 2  # an unreadable file unchanged for this many polls is reported, not awaited
 FRAME_DIGITS = 4
 ABORT_FILE = "ABORT.txt"
+MAX_SESSIONS_PER_SECOND = 1000  # suffixes tried for a session folder name
 DECLARATION_EXAMPLE = """\
 name = "lab table, file exchange"
 fs = 1000.0            # Hz, rate of drive and response files
@@ -127,7 +128,7 @@ class FileBackend(Backend):
         self.info, declared_timeout = load_declaration(self.directory)
         self.timeout = self._timeout_override or declared_timeout
         stamp = time.strftime("%Y%m%d-%H%M%S")
-        for n in range(1000):
+        for n in range(MAX_SESSIONS_PER_SECOND):
             candidate = self.directory / f"session-{stamp}{'' if n == 0 else f'-{n}'}"
             try:
                 candidate.mkdir()
@@ -136,6 +137,8 @@ class FileBackend(Backend):
                 continue
             except OSError as exc:
                 raise BackendError(f"{candidate}: cannot create session folder ({exc})") from None
+        else:
+            raise BackendError(f"{self.directory}: too many sessions this second; retry")
         self.session_dir, self.frame = candidate, 0
         return self.info
 

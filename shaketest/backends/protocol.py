@@ -44,6 +44,10 @@ MAX_TIMEOUT = 3600.0  # s, for any declared timeout or ramp time
 NONCE_BYTES = 32
 MAC_BYTES = 32  # HMAC-SHA256
 EXTENSION_PREFIX = "x_"  # header fields ignored by v1 readers
+MIN_HEADER_BYTES = 2  # "{}"
+MAX_VERSION = 0xFFFF
+MAX_QUANTITY = 1.0e9  # bound on any declared physical quantity (SI)
+WIRE_CODE_LIMIT = 100  # error codes at or above this are local-only and never sent
 
 
 class MsgType(StrEnum):
@@ -161,7 +165,7 @@ def _boolean(name, value):
 
 
 def _error_code(name, value):
-    _integer(1, 99)(name, value)
+    _integer(1, WIRE_CODE_LIMIT - 1)(name, value)
     try:
         return ErrorCode(value)
     except ValueError:
@@ -183,7 +187,7 @@ def _channels(name, value):
     return out
 
 
-_POSITIVE = _number(0.0, 1.0e9, lo_open=True)
+_POSITIVE = _number(0.0, MAX_QUANTITY, lo_open=True)
 LIMIT_FIELDS = ("stroke", "velocity", "acceleration", "force")
 
 
@@ -201,7 +205,7 @@ def _object(name, value):
 
 _SEQ = _integer(1, MAX_SEQ)
 _SAMPLES = _integer(1, MAX_FRAME_SAMPLES)
-_VERSION = _integer(1, 0xFFFF)
+_VERSION = _integer(1, MAX_VERSION)
 _REASON = _text(MAX_TEXT)
 
 #: type -> {field: checker}; every listed field is required, nothing else is allowed
@@ -213,7 +217,7 @@ SCHEMAS: dict[MsgType, dict[str, Checker]] = {
     MsgType.WELCOME: {
         "server_mac": _hex(MAC_BYTES), "session": _text(MAX_NAME), "name": _text(MAX_TEXT),
         "fs": _number(0.0, MAX_FS, lo_open=True), "channels": _channels, "limits": _limits,
-        "moving_mass": _POSITIVE, "friction_force": _number(0.0, 1.0e9),
+        "moving_mass": _POSITIVE, "friction_force": _number(0.0, MAX_QUANTITY),
         "heartbeat_timeout": _number(0.0, MAX_TIMEOUT, lo_open=True),
         "ramp_down_seconds": _number(0.0, MAX_TIMEOUT),
         "max_frame_samples": _SAMPLES, "provenance": _object,
@@ -316,9 +320,9 @@ def decode_prefix(prefix: bytes) -> tuple[int, int]:
     """Header and payload lengths from the 12-byte prefix, checked against the bounds."""
     magic, header_len, payload_len = PREFIX.unpack(prefix)
     check_magic(magic)
-    if not 2 <= header_len <= MAX_HEADER_BYTES:
+    if not MIN_HEADER_BYTES <= header_len <= MAX_HEADER_BYTES:
         raise ProtocolError(ErrorCode.BAD_FRAMING, f"header length {header_len} outside "
-                            f"[2, {MAX_HEADER_BYTES}] bytes")
+                            f"[{MIN_HEADER_BYTES}, {MAX_HEADER_BYTES}] bytes")
     if payload_len > MAX_PAYLOAD_BYTES or payload_len % SAMPLE_DTYPE.itemsize:
         raise ProtocolError(ErrorCode.BAD_FRAMING, f"payload length {payload_len} is not a "
                             f"multiple of 8 up to {MAX_PAYLOAD_BYTES} bytes")
@@ -373,7 +377,8 @@ def decode_body(header: bytes, payload: bytes) -> Message:
 def decode(data: bytes) -> Message:
     """Decode exactly one complete message (tests and tools; streams use the transport)."""
     if len(data) < PREFIX.size:
-        raise ProtocolError(ErrorCode.BAD_FRAMING, "message shorter than its 12-byte prefix")
+        raise ProtocolError(ErrorCode.BAD_FRAMING,
+                            f"message shorter than its {PREFIX.size}-byte prefix")
     header_len, payload_len = decode_prefix(data[:PREFIX.size])
     if len(data) != PREFIX.size + header_len + payload_len:
         raise ProtocolError(ErrorCode.BAD_FRAMING, "message length disagrees with its prefix")

@@ -15,6 +15,7 @@ import time
 
 from .protocol import (
     MAGIC,
+    MAX_TEXT,
     PREFIX,
     ErrorCode,
     Message,
@@ -90,7 +91,7 @@ class Connection:
     def send_error(self, code: ErrorCode, message: str, fatal: bool = True) -> None:
         """Best-effort ``error`` message (a dead socket is ignored: the peer is gone anyway)."""
         try:
-            self.send(MsgType.ERROR, {"code": int(code), "message": message[:1000],
+            self.send(MsgType.ERROR, {"code": int(code), "message": message[:MAX_TEXT],
                                       "fatal": fatal})
         except ProtocolError:
             pass
