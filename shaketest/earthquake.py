@@ -100,8 +100,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     from .iterate import IterationRun
 
     params = test.parameters()
-    with test.new_backend() as probe:
-        info = probe.info
+    info = test.new_backend().describe()
     if resume:
         run, initial, source = resume_run(output, params)
         conditioning = read_artifact(output, "iterate", allow_incomplete=True).attrs.get(

@@ -22,7 +22,13 @@ from .trace import Trace
 IMPEDANCE_FIELDS = {"H": "(m/s^2)/m", "H_inv_raw": "m/(m/s^2)", "H_inv": "m/(m/s^2)",
                     "coherence": "1", "weight": "1"}
 #: parameters that must agree between a run and the command that resumes it
-RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "backend", "seed", "config")
+RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "seed", "config")
+
+
+def backend_kind(spec: str) -> str:
+    """``sim``, ``rig`` or ``files``: a resumed run may reach the same kind of table at
+    another address (a rig restarted on another port), never another kind."""
+    return spec.split(":", 1)[0] if spec else spec
 
 
 def _add_impedance(art: Artifact, prefix: str, imp: Impedance) -> None:
@@ -91,6 +97,10 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
             raise InputError(f"{path}: resume file has {key} = {stored.get(key)!r} but this "
                              f"command asks for {parameters.get(key)!r}; resume with the same "
                              f"options or start a new --output")
+    old, new = backend_kind(stored.get("backend", "")), backend_kind(parameters["backend"])
+    if old != new:
+        raise InputError(f"{path}: resume file was measured on a '{old}' backend, this command "
+                         f"uses '{new}'; resume on the same kind of table")
     cfg = stored["config"]
     config = IterateConfig(**{**cfg, "band": tuple(cfg["band"])})
     run = IterationRun(art.trace("reference/acceleration", "reference"),

@@ -117,8 +117,8 @@ def test_interrupted_run_keeps_measured_frames_and_resumes_identically(tmp_path,
                                                                        elcentro_runs):
     Failing.sessions = 0
     path = tmp_path / "run.h5"
-    # sessions: 1 = probe, 2 = pretest, 3.. = passes; fail in pass 3, frame 3
-    test = FailingTest(fail_session=5, fail_frame=2)
+    # sessions: 1 = pretest, 2.. = passes; fail in pass 3, frame 3
+    test = FailingTest(fail_session=4, fail_frame=2)
     with pytest.raises(BackendError, match="continue with --resume"):
         run_earthquake_test(test, path)
     art = read_artifact(path, "iterate", allow_incomplete=True)
@@ -142,7 +142,7 @@ def test_interrupted_run_keeps_measured_frames_and_resumes_identically(tmp_path,
 def test_ctrl_c_ramps_down_and_keeps_data(tmp_path):
     Failing.sessions = 0
     path = tmp_path / "run.h5"
-    test = FailingTest(fail_session=3, fail_frame=1, exc=KeyboardInterrupt())
+    test = FailingTest(fail_session=2, fail_frame=1, exc=KeyboardInterrupt())
     with pytest.raises(BackendError, match="interrupted by user"):
         run_earthquake_test(test, path)
     art = read_artifact(path, "iterate", allow_incomplete=True)

@@ -123,6 +123,10 @@ class FileBackend(Backend):
         self.session_dir: Path | None = None
         self.frame = 0
 
+    def describe(self) -> BackendInfo:
+        """The declared table (``rig.toml``), without starting a session."""
+        return load_declaration(self.directory)[0]
+
     def open(self) -> BackendInfo:
         """Read the declaration and start a fresh session folder."""
         self.info, declared_timeout = load_declaration(self.directory)

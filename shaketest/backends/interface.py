@@ -116,6 +116,15 @@ class Backend(ABC):
     def close(self) -> None:
         """End the session; safe to call twice."""
 
+    def describe(self) -> BackendInfo:
+        """What the table declares, without playing anything.
+
+        The default opens and closes a session (a rig declares itself in its handshake);
+        backends that know their table beforehand override it.
+        """
+        with self:
+            return self.info
+
     def __enter__(self) -> Backend:
         self.open()
         return self
@@ -123,7 +132,10 @@ class Backend(ABC):
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if exc_type is not None:
-                self.ramp_down()
+                try:
+                    self.ramp_down()
+                except Exception:  # the exception that got us here is the one to report
+                    pass
         finally:
             self.close()
 

@@ -154,6 +154,9 @@ class SimBackend(Backend):
                         "substeps": t.substeps})
         self._open = False
 
+    def describe(self) -> BackendInfo:
+        return self.info
+
     def open(self) -> BackendInfo:
         self._x = np.zeros(K.N_STATES)
         self._cs = np.zeros(max(self._state_size, 1))
