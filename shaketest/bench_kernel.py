@@ -15,7 +15,7 @@ import numpy as np
 from .units import G
 
 SCENARIO_SECONDS = 20.0
-BASELINE_SECONDS = 0.05
+BASELINE_SECONDS = 0.2
 
 
 def _sine(seconds: float, fs: float) -> np.ndarray:

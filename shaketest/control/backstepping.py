@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..plant.lugre import psi, psi_prime, relax
+from ..plant.lugre import psi_and_prime, relax_factor, relax_with
 
 STATE_SIZE = 3  # [χ (m·s), ẑ0 (m), ẑ1 (m)]
 ZH0, ZH1 = 1, 2
@@ -63,10 +63,10 @@ def backstepping_step(y, v, p, r0, r1, r2, r3, cp, cs, dt):
 
     e1 = y - r0
     e2 = v - (r1 - c1 * e1 - c2 * chi)
-    ps = psi(v, s0, fc, fs, vs)
+    ps, dps = psi_and_prime(v, s0, fc, fs, vs)
     phi1 = -(1.0 + c2) * e1 - c3 * e2 - b0 * zh0 - b1 * v + b2 * ps * zh1 - c1 * (v - r1) + r2
     e3 = k2 * p - phi1
-    dphi = -(b1 + c1 + c3) + b2 * zh1 * psi_prime(v, s0, fc, fs, vs)
+    dphi = -(b1 + c1 + c3) + b2 * zh1 * dps
     w = e2 - dphi * e3 / lam2
     iota0 = -mu0 * w
     iota1 = mu1 * ps * w
@@ -78,6 +78,7 @@ def backstepping_step(y, v, p, r0, r1, r2, r3, cp, cs, dt):
     u = (-c4 * e3 - lam2 * e2 - k2 * k4 * v - k2 * k5 * p + phi2 + dphi * vhat_dot) / (k2 * k6)
 
     cs[0] = chi + e1 * dt
-    cs[1] = relax(zh0, v + iota0, ps, dt)
-    cs[2] = relax(zh1, v + iota1, ps, dt)
+    a, e = relax_factor(ps, dt)
+    cs[1] = relax_with(zh0, v + iota0, dt, a, e)
+    cs[2] = relax_with(zh1, v + iota1, dt, a, e)
     return min(max(u, -umax), umax)

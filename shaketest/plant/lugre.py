@@ -39,16 +39,38 @@ def psi_prime(v, sigma0, f_c, f_s, v_s):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
+def psi_and_prime(v, sigma0, f_c, f_s, v_s):
+    """(ψ(v), dψ/dv) with one exponential: what the backstepping law needs every sample."""
+    e = math.exp(-(v / v_s) ** 2)
+    g = f_c + (f_s - f_c) * e
+    dg = -2.0 * (f_s - f_c) * v / (v_s * v_s) * e
+    sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+    return sigma0 * abs(v) / g, sigma0 * (sgn * g - abs(v) * dg) / (g * g)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def relax_factor(rate, dt):
+    """(a, e^{−a}) with a = rate·dt, shared by every state relaxing at the same rate."""
+    a = rate * dt
+    return a, math.exp(-a)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def relax_with(x, drive, dt, a, e):
+    """:func:`relax` given a = rate·dt and e = e^{−a} from :func:`relax_factor`."""
+    if a < 1e-9:
+        return x + drive * dt * (1.0 - 0.5 * a)
+    return x * e + drive * dt * (1.0 - e) / a
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
 def relax(x, drive, rate, dt):
     """Exact step of dx/dt = drive − rate·x over ``dt`` for frozen drive and rate (ERRATA B.5).
 
     ``x+ = x e^{−rate dt} + drive dt (1 − e^{−rate dt})/(rate dt)``; stable for any rate ≥ 0.
     """
-    a = rate * dt
-    if a < 1e-9:
-        return x + drive * dt * (1.0 - 0.5 * a)
-    e = math.exp(-a)
-    return x * e + drive * dt * (1.0 - e) / a
+    a, e = relax_factor(rate, dt)
+    return relax_with(x, drive, dt, a, e)
 
 
 def steady_state_friction(v, sigma2, f_c, f_s, v_s):
