@@ -7,12 +7,12 @@ import socket
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 
 from shaketest.artifacts import read_artifact
 from shaketest.campaign.plan import load_campaign
 from shaketest.campaign.run import artifact_path, error_path, plant_path
 from shaketest.campaign.runner import read_manifest, run_campaign
-from shaketest.cli.main import main
 from shaketest.errors import InputError
 from shaketest.plant.presets import load_preset
 
@@ -54,13 +54,6 @@ def write(path, text):
     path.write_text(text, encoding="utf-8")
     return path
 
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
 @pytest.fixture(scope="module")

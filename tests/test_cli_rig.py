@@ -9,23 +9,16 @@ import sys
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 from fake_backend import FakeBackend, smooth_drive
 from rig_helpers import TOKEN, WAIT, client, running_emulator, write_drive_artifact
 
 from shaketest.artifacts import read_artifact
 from shaketest.backends.auth import TOKEN_ENV
 from shaketest.backends.interface import play_drive
-from shaketest.cli.main import main
 
 STARTUP = 60.0  # s: a fresh interpreter importing numpy/scipy/numba and loading the cache
 
-
-def run_cli(argv, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return info.value.code, out.out, out.err
 
 
 def test_rig_check_prints_the_declaration(monkeypatch, capsys):

@@ -6,19 +6,12 @@ import re
 import h5py
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 
 from shaketest.artifacts import read_artifact
-from shaketest.cli.main import main
 
 SHORT = ["--plant", "linear", "--band", "0.5", "20", "--duration", "20"]
 
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main([str(a) for a in args])
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
 def ok(args, capsys):

@@ -7,9 +7,9 @@ import re
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 
 from shaketest.artifacts import Artifact, read_artifact, write_artifact
-from shaketest.cli.main import main
 from shaketest.errors import ArtifactError, InputError
 from shaketest.metrics import compute_metrics, response_spectrum
 from shaketest.report import style
@@ -27,13 +27,6 @@ from shaketest.units import G
 
 FS = 200.0
 
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
 def pdf_page_count(path) -> int:

@@ -5,18 +5,10 @@ import subprocess
 import sys
 
 import pytest
+from cli_helpers import run_cli
 
 from shaketest.artifacts import read_artifact
-from shaketest.cli.main import main
 from shaketest.errors import ArtifactError
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
 def test_sine_json_and_artifact(tmp_path, capsys):
