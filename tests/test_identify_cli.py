@@ -9,6 +9,7 @@ import pytest
 from cli_helpers import run_cli
 
 from shaketest.artifacts import read_artifact
+from shaketest.cli.main import main
 
 SHORT = ["--plant", "linear", "--band", "0.5", "20", "--duration", "20"]
 
