@@ -52,7 +52,7 @@ def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
                      plant.hydraulics.max_voltage])
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def backstepping_step(y, v, p, r0, r1, r2, r3, cp, cs, dt):
     """One control sample (ERRATA B.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``."""
     c1, c2, c3, c4, lam2, mu0, mu1 = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6]

@@ -33,7 +33,7 @@ def parameter_vector(gains: PIDGains, plant) -> np.ndarray:
     return np.array([gains.kp, gains.ki, gains.kd, plant.hydraulics.max_voltage])
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def pid_step(y, v, r0, r1, cp, cs, dt):
     """Valve command u, V, from measured y (m), v (m/s) and command r0 (m), r1 (m/s)."""
     kp, ki, kd, umax = cp[0], cp[1], cp[2], cp[3]

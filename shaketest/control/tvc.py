@@ -40,7 +40,7 @@ def parameter_vector(gains: TVCGains, plant) -> np.ndarray:
                      h.max_voltage])
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def tvc_step(y, v, a, r0, r1, r2, r3, cp):
     """Valve command u, V, from measured y, v, a and command derivatives r0..r3 (SI)."""
     u = (cp[0] * (r0 - y) + cp[1] * (r1 - v) + cp[2] * (r2 - a)

@@ -42,7 +42,7 @@ N_LOOP = 5
 N_CHANNELS = 11
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _friction_force(v, z, pp):
     """LuGre F_f = σ0 z + σ1 ż + σ2 v (ERRATA A.1), N, with ż = v − ψ(v) z."""
     if pp[P_FRICTION] == 0.0:
@@ -51,7 +51,7 @@ def _friction_force(v, z, pp):
     return pp[P_S0] * z + pp[P_S1] * zdot + pp[P_S2] * v
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _rates(x, u, pp, dx):
     """Time derivatives of the non-bristle states (z frozen); returns table acceleration."""
     kind = pp[P_VALVE]
@@ -86,7 +86,7 @@ def _rates(x, u, pp, dx):
     return acc
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _relax_bristles(x, pp, h, cache):
     """Exact bristle step over ``h`` at frozen v; ``cache`` = [v, ψ(v)] saves one exp per step."""
     if pp[P_FRICTION] != 0.0:
@@ -97,7 +97,7 @@ def _relax_bristles(x, pp, h, cache):
         x[X_Z] = relax(x[X_Z], v, cache[1], h)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def plant_step(x, u, pp, h, work):
     """Advance the plant state ``x`` by ``h`` s with valve command ``u`` V (Strang split).
 
@@ -121,7 +121,7 @@ def plant_step(x, u, pp, h, work):
     _relax_bristles(x, pp, 0.5 * h, cache)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _valve_lead(u, pp, loop):
     """Lead–lag (τs+1)/(τ_f s+1) cancelling a known valve lag τ; identity when τ = 0."""
     y = pp[P_LEAD_B0] * u + pp[P_LEAD_B1] * loop[L_LEAD_IN] - pp[P_LEAD_A1] * loop[L_LEAD_OUT]
@@ -130,7 +130,7 @@ def _valve_lead(u, pp, loop):
     return min(max(y, -pp[P_UMAX]), pp[P_UMAX])
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, loop, out):
     """Play one frame of data-rate displacement command ``cmd`` (m) through the closed loop.
 

@@ -15,20 +15,20 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def stribeck(v, f_c, f_s, v_s):
     """G(v) = F_c + (F_s − F_c) exp(−(v/v_s)²), N (Eq. 3 times σ0)."""
     r = v / v_s
     return f_c + (f_s - f_c) * math.exp(-r * r)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def psi(v, sigma0, f_c, f_s, v_s):
     """ψ(v) = σ0 |v| / G(v), 1/s: the bristle relaxation rate of Eq. 1."""
     return sigma0 * abs(v) / stribeck(v, f_c, f_s, v_s)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def psi_prime(v, sigma0, f_c, f_s, v_s):
     """dψ/dv = σ0 [sgn(v) G − |v| G′] / G², s/m² (ERRATA B.3), with sgn(0) = 0."""
     e = math.exp(-(v / v_s) ** 2)
@@ -38,7 +38,7 @@ def psi_prime(v, sigma0, f_c, f_s, v_s):
     return sigma0 * (sgn * g - abs(v) * dg) / (g * g)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def psi_and_prime(v, sigma0, f_c, f_s, v_s):
     """(ψ(v), dψ/dv) with one exponential: what the backstepping law needs every sample."""
     e = math.exp(-(v / v_s) ** 2)
@@ -48,14 +48,14 @@ def psi_and_prime(v, sigma0, f_c, f_s, v_s):
     return sigma0 * abs(v) / g, sigma0 * (sgn * g - abs(v) * dg) / (g * g)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def relax_factor(rate, dt):
     """(a, e^{−a}) with a = rate·dt, shared by every state relaxing at the same rate."""
     a = rate * dt
     return a, math.exp(-a)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def relax_with(x, drive, dt, a, e):
     """:func:`relax` given a = rate·dt and e = e^{−a} from :func:`relax_factor`."""
     if a < 1e-9:
@@ -63,7 +63,7 @@ def relax_with(x, drive, dt, a, e):
     return x * e + drive * dt * (1.0 - e) / a
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def relax(x, drive, rate, dt):
     """Exact step of dx/dt = drive − rate·x over ``dt`` for frozen drive and rate (ERRATA B.5).
 
