@@ -29,18 +29,11 @@ def psi(v, sigma0, f_c, f_s, v_s):
 
 
 @njit(cache=True, error_model="numpy")
-def psi_prime(v, sigma0, f_c, f_s, v_s):
-    """dψ/dv = σ0 [sgn(v) G − |v| G′] / G², s/m² (ERRATA B.3), with sgn(0) = 0."""
-    e = math.exp(-(v / v_s) ** 2)
-    g = f_c + (f_s - f_c) * e
-    dg = -2.0 * (f_s - f_c) * v / (v_s * v_s) * e
-    sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-    return sigma0 * (sgn * g - abs(v) * dg) / (g * g)
-
-
-@njit(cache=True, error_model="numpy")
 def psi_and_prime(v, sigma0, f_c, f_s, v_s):
-    """(ψ(v), dψ/dv) with one exponential: what the backstepping law needs every sample."""
+    """(ψ(v), dψ/dv), 1/s and s/m², with one exponential (ERRATA B.3, sgn(0) = 0).
+
+    dψ/dv = σ0 [sgn(v) G − |v| G′] / G², G′ = −2 (F_s − F_c) v/v_s² e^{−(v/v_s)²}.
+    """
     e = math.exp(-(v / v_s) ** 2)
     g = f_c + (f_s - f_c) * e
     dg = -2.0 * (f_s - f_c) * v / (v_s * v_s) * e
