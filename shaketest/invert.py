@@ -234,6 +234,18 @@ def _check_reference(reference: Trace, inverse: InverseFilter) -> None:
         raise InputError(f"reference {reference.name!r} contains NaN or inf samples")
 
 
+def filter_aligned(x: np.ndarray, inverse: InverseFilter) -> np.ndarray:
+    """``x`` through the FIR with its delay D removed: y[n] = (x * h)[n + D], len(y) = len(x).
+
+    Overlap-add convolution (scipy.signal.oaconvolve); the acausal lead-in before sample 0 and
+    the tail after the end are cut.
+    """
+    from scipy.signal import oaconvolve
+
+    full = oaconvolve(x, inverse.h_inv)
+    return full[inverse.delay_samples: inverse.delay_samples + x.size]
+
+
 def apply_inverse(reference: Trace, inverse: InverseFilter, pad: bool = False) -> Trace:
     """Drive d = r * h⁻¹ (Step 3), delay-compensated, m.
 
@@ -248,12 +260,9 @@ def apply_inverse(reference: Trace, inverse: InverseFilter, pad: bool = False) -
         taps − 1 − D after, so d holds the whole convolution; ``d.meta["lead_in_samples"] = D``
         (d[D] is reference time 0). Use :func:`pad_reference` for the matching reference.
     """
-    from scipy.signal import oaconvolve
-
     _check_reference(reference, inverse)
     r = pad_reference(reference, inverse).data if pad else reference.data
-    full = oaconvolve(r, inverse.h_inv)
-    d = full[inverse.delay_samples: inverse.delay_samples + r.size]
+    d = filter_aligned(r, inverse)
     meta = dict(reference.meta, lead_in_samples=inverse.delay_samples if pad else 0)
     return Trace(d, reference.fs, "m", "drive", meta)
 

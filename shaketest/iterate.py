@@ -48,7 +48,7 @@ from .identify import (
     merge,
     second_difference_response,
 )
-from .invert import InverseFilter, design_inverse
+from .invert import InverseFilter, design_inverse, filter_aligned
 from .limits import require_within_limits
 from .metrics import Metrics, compute_metrics
 from .trace import Trace
@@ -177,14 +177,6 @@ def displacement_inverse(imp: Impedance, taps: int) -> InverseFilter:
     return design_inverse(replace(imp, H_inv=imp.H_inv * d2), taps)
 
 
-def filter_displacement(x: np.ndarray, inverse: InverseFilter) -> np.ndarray:
-    """``x`` (m) through the delay-compensated FIR, same length (acausal lead-in dropped)."""
-    from scipy.signal import oaconvolve
-
-    full = oaconvolve(x, inverse.h_inv)
-    return full[inverse.delay_samples: inverse.delay_samples + x.size]
-
-
 class FramePlayer:
     """Produces one pass's frames and learns from each response (Steps 4–8)."""
 
@@ -202,7 +194,7 @@ class FramePlayer:
 
     def candidate(self) -> np.ndarray:
         """The whole drive as the current inverse would make it, at rest at both ends."""
-        corr = filter_displacement(self.error.data, self.inverse) * self.edges
+        corr = filter_aligned(self.error.data, self.inverse) * self.edges
         return self.gain * corr if self.base is None else self.base + self.gain * corr
 
     def frames(self):
