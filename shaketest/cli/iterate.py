@@ -9,6 +9,12 @@ import typer
 from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
 
 
+def _pct(fraction: float) -> str:
+    """Percent with two decimals, or two significant digits below 0.1 % (never "0.00 %")."""
+    value = 100 * fraction
+    return f"{value:.2f}%" if abs(value) >= 0.1 or value == 0 else f"{value:.2g}%"
+
+
 def _summary_table(run, title):
     from rich.table import Table
 
@@ -18,10 +24,10 @@ def _summary_table(run, title):
         t.add_column(col, justify="right")
     for it in run.completed:
         m = it.metrics
-        t.add_row(str(it.index), f"{100 * m.peak_error:.2f}%", f"{100 * m.rms_error:.2f}%",
+        t.add_row(str(it.index), _pct(m.peak_error), _pct(m.rms_error),
                   f"{100 * m.correlation:.4f}%", f"{m.psd_deviation:.1e}",
                   f"{m.trs_rrs_min:.3f}–{m.trs_rrs_max:.3f}",
-                  f"{100 * (m.displacement_peak_error or 0):.2f}%")
+                  _pct(m.displacement_peak_error or 0.0))
     return t
 
 
@@ -66,8 +72,8 @@ def register(app: typer.Typer) -> None:
         def on_iteration(run):
             m = run.completed[-1].metrics
             live.print(f"iteration {run.completed[-1].index}/{iterations}: peak error "
-                       f"{100 * m.peak_error:.2f} %, correlation {100 * m.correlation:.4f} %, "
-                       f"RMS error {100 * m.rms_error:.2f} %")
+                       f"{_pct(m.peak_error)}, correlation {100 * m.correlation:.4f}%, "
+                       f"RMS error {_pct(m.rms_error)}")
 
         from rich.progress import Progress
 
