@@ -216,14 +216,10 @@ def load_reference(record: str, fs: float, band, table: dict, pga_g: float | Non
     conditioned with :func:`shaketest.conditioning.condition` to ``band``, ``fs`` and the table's
     envelope, at ``pga_g`` (default: the record's own peak).
     """
-    from .conditioning import condition
-    from .records import read_record
+    from .conditioning import condition_record
 
-    raw = read_record(record, units=units)
-    pga = float(np.max(np.abs(raw.data - np.mean(raw.data)))) / G if pga_g is None else pga_g
-    lim = TableLimits(**table["limits"])
-    cond = condition(raw, pga, band=band, fs_out=fs, limits=lim,
-                     moving_mass=table["moving_mass"], friction_force=table["friction_force"])
+    cond = condition_record(record, pga_g, band, fs, TableLimits(**table["limits"]),
+                            table["moving_mass"], table["friction_force"], units=units)
     ref = cond.acceleration
     return ref.with_data(ref.data, name="reference"), cond.as_dict()
 

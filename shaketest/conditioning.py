@@ -113,6 +113,19 @@ class _Design:
     offset: int  # output sample at which the record's first sample sits
 
 
+def condition_record(record: str, pga_g: float | None, band, fs_out: float,
+                     limits: TableLimits, moving_mass: float, friction_force: float,
+                     fit_stroke: bool = True, units: str | None = None) -> Conditioned:
+    """Read a record (name or file, :func:`shaketest.records.read_record`) and condition it
+    for a table; ``pga_g`` None keeps the record's own (mean-removed) peak."""
+    from .records import read_record
+
+    raw = read_record(record, units=units)
+    pga = float(np.max(np.abs(raw.data - np.mean(raw.data)))) / G if pga_g is None else pga_g
+    return condition(raw, pga, band=band, fs_out=fs_out, limits=limits, fit_stroke=fit_stroke,
+                     moving_mass=moving_mass, friction_force=friction_force)
+
+
 def condition(record: Trace, pga_g: float, band=(0.25, 20.0), fs_out: float = 1000.0,
               limits: TableLimits = PAPER_LIMITS, fit_stroke: bool = True, margin: float = 0.9,
               ramp_s: float = 0.5, moving_mass: float = PAPER_MOVING_MASS,

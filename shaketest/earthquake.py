@@ -45,21 +45,6 @@ class EarthquakeTest:
                             seed=self.seed)
 
 
-def condition_reference(test: EarthquakeTest, info):
-    """The record conditioned to the test's band and level for this table."""
-    import numpy as np
-
-    from .conditioning import condition
-    from .records import read_record
-    from .units import G
-
-    raw = read_record(test.record)
-    pga = test.pga_g if test.pga_g is not None else float(np.max(np.abs(raw.data))) / G
-    return condition(raw, pga, band=test.config.band, fs_out=info.fs, limits=info.limits,
-                     fit_stroke=test.fit_stroke, moving_mass=info.moving_mass,
-                     friction_force=info.friction_force)
-
-
 def initial_impedance(test: EarthquakeTest, on_frame=None):
     """The impedance the first frame uses: from ``test.inverse`` or a fresh pretest."""
     from .chain import read_impedance
@@ -107,7 +92,11 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
             "conditioning", {})
         run.reference.meta["conditioning"] = conditioning
     else:
-        cond = condition_reference(test, info)
+        from .conditioning import condition_record
+
+        cond = condition_record(test.record, test.pga_g, test.config.band, info.fs,
+                                info.limits, info.moving_mass, info.friction_force,
+                                test.fit_stroke)
         test.config.check(cond.acceleration)
         initial, ident = initial_impedance(test, on_frame)
         conditioning = cond.as_dict()
