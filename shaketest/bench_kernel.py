@@ -62,7 +62,7 @@ def baseline_rtf(controller: str, seconds: float = BASELINE_SECONDS) -> dict:
     plant = load_preset("paper")
     h, f, m = plant.hydraulics, plant.friction, plant.payload.total_mass
     stiff = 4 * h.bulk_modulus / h.volume
-    kind, module = CONTROLLERS[controller]
+    _, module = CONTROLLERS[controller]
     cp = module.parameter_vector(plant.gains[controller], plant)
     cs = np.zeros(max(module.STATE_SIZE, 1))
     dt = 1.0 / plant.timing.control_rate
@@ -97,7 +97,6 @@ def baseline_rtf(controller: str, seconds: float = BASELINE_SECONDS) -> dict:
             rf = ad @ rf + bd * (prev + (d_k - prev) * (i + 1) / n_ctrl)
         prev = d_k
     wall = time.perf_counter() - t0
-    del kind
     return {"controller": controller, "simulated_s": seconds, "wall_s": wall,
             "real_time_factor": seconds / wall}
 

@@ -191,11 +191,20 @@ class FramePlayer:
         self.inverse = displacement_inverse(run.impedance, cfg.taps)
         self.played: list[np.ndarray] = []
         self.edges = rest_taper(run.reference.npts, int(round(EDGE_SECONDS * fs)))
+        self._candidate_for: InverseFilter | None = None
+        self._candidate = np.zeros(0)
 
     def candidate(self) -> np.ndarray:
-        """The whole drive as the current inverse would make it, at rest at both ends."""
-        corr = filter_aligned(self.error.data, self.inverse) * self.edges
-        return self.gain * corr if self.base is None else self.base + self.gain * corr
+        """The whole drive as the current inverse would make it, at rest at both ends.
+
+        Recomputed only when the inverse has changed since the last frame.
+        """
+        if self._candidate_for is not self.inverse:
+            corr = filter_aligned(self.error.data, self.inverse) * self.edges
+            self._candidate = (self.gain * corr if self.base is None
+                               else self.base + self.gain * corr)
+            self._candidate_for = self.inverse
+        return self._candidate
 
     def frames(self):
         previous = None
