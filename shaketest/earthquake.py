@@ -88,9 +88,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     info = test.new_backend().describe()
     if resume:
         run, initial, source = resume_run(output, params)
-        conditioning = read_artifact(output, "iterate", allow_incomplete=True).attrs.get(
-            "conditioning", {})
-        run.reference.meta["conditioning"] = conditioning
+        conditioning = run.reference.meta["conditioning"]
     else:
         from .conditioning import condition_record
 

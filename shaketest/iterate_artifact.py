@@ -83,7 +83,8 @@ def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, so
 def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
     """The complete passes of an earlier run, checked to be the same test.
 
-    Returns the run (incomplete passes dropped), the initial impedance and the stored source.
+    Returns the run (incomplete passes dropped; the stored conditioning summary in
+    ``run.reference.meta["conditioning"]``), the initial impedance and the stored source.
 
     Raises
     ------
@@ -117,6 +118,7 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
         run.iterations.append(Iteration(entry["index"], drive, resp,
                                         iteration_metrics(run, resp), entry["n_frames"],
                                         entry["n_frames"]))
+    run.reference.meta["conditioning"] = art.attrs.get("conditioning", {})
     return run, read_impedance_group(art, "impedance/initial"), art.attrs.get("source", {})
 
 
