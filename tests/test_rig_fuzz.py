@@ -87,7 +87,7 @@ def test_garbage_never_crashes_or_moves_the_table(after_auth):
             if data is None:
                 continue
             if after_auth:
-                assert wait_until(lambda: not emu.busy)
+                assert wait_until(lambda: emu.connections == 0)
                 conn, _ = authenticated(emu.address)
                 with contextlib.suppress(ProtocolError):
                     conn.send_raw(data)
@@ -97,7 +97,9 @@ def test_garbage_never_crashes_or_moves_the_table(after_auth):
                 thrown += throw(emu.address, data)
             assert emu.frames_played == 0 and emu.backend.frames == 0, data
         assert thrown > CASES * 3 // 4
-        assert wait_until(lambda: not emu.busy)
+        # garbage sessions end on their own (handshake timeout + linger); until they have, a new
+        # client may rightly be told BUSY, so wait for every connection, not just the session
+        assert wait_until(lambda: emu.connections == 0)
         assert emu.at_rest and emu.backend.at_rest
         assert not any("internal error" in e for e in emu.events)
         assert emu._acceptor.is_alive()

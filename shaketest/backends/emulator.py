@@ -188,7 +188,14 @@ class RigEmulator:
 
     @property
     def busy(self) -> bool:
+        """True while an authenticated session holds the table."""
         return self._active is not None
+
+    @property
+    def connections(self) -> int:
+        """Connections being served: sessions plus handshakes in progress (at most
+        ``MAX_CONNECTIONS``; beyond that a new client is told ``BUSY``)."""
+        return sum(t.is_alive() for t in list(self._threads))
 
     @property
     def stopping(self) -> bool:
