@@ -218,6 +218,25 @@ def test_spectrum_check_fails_and_names_the_frequencies(tmp_path):
     assert result.summary[0].rows[-2][1].startswith("FAIL")
 
 
+def test_strict_exits_1_on_a_failed_spectrum_and_still_writes_the_report(tmp_path, capsys):
+    synthetic_iterate(tmp_path / "s.h5", achieved_gain=lambda f: np.where(f > 8, 1.5, 1.0))
+    args = ["report", str(tmp_path / "s.h5"), "--format", "html"]
+    code, _, _ = run_cli(args + ["--output", str(tmp_path / "lax")], capsys)
+    assert code == 0  # a FAIL is a finding, not an error, unless asked
+    code, stdout, err = run_cli(args + ["--output", str(tmp_path / "strict"), "--strict"],
+                                capsys)
+    assert code == 1 and "FAIL" in stdout
+    assert "1 finding(s)" in err and "response spectrum FAIL" in err
+    assert (tmp_path / "strict" / "report.html").is_file()
+
+
+def test_strict_passes_a_good_run(tmp_path, capsys):
+    synthetic_iterate(tmp_path / "g.h5")
+    code, _, err = run_cli(["report", str(tmp_path / "g.h5"), "--format", "html", "--output",
+                            str(tmp_path / "o"), "--strict", "--json"], capsys)
+    assert code == 0 and "finding" not in err
+
+
 def test_outside_ranges_groups_runs_by_side():
     f = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
     side = np.array([-1, -1, 0, 1, 0, 1])

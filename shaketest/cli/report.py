@@ -8,6 +8,7 @@ import typer
 
 from .common import JSON
 
+STRICT_FAILURE_EXIT = 1  # distinct from bad input (2) and backend failure (3)
 FORMAT = typer.Option("html,pdf,png", "--format",
                       help="Comma-separated outputs: html (self-contained), pdf, png.")
 
@@ -58,19 +59,29 @@ def register(app: typer.Typer) -> None:
                tolerance: tuple[float, float] = typer.Option(
                    (-0.1, 0.3), "--tolerance",
                    help="Response-spectrum band LO HI as fractions of the reference."),
+               strict: bool = typer.Option(
+                   False, "--strict",
+                   help="Exit 1 if a response spectrum fails its band, a stored metric does "
+                        "not reproduce, or a run is incomplete (for scripts and CI)."),
                json_out: bool = JSON):
-        """Report: the paper's figures, response spectra and acceptance, as HTML, PDF, PNG."""
+        """Report: the paper's figures, response spectra and acceptance, as HTML, PDF, PNG.
+
+        The report is written in full either way; ``--strict`` only changes the exit code."""
         import matplotlib
 
         matplotlib.use("Agg")
         from ..report.build import build_report
-        from .output import console, print_json
+        from .output import console, err_console, print_json
 
         result = build_report(artifacts, output, formats, tuple(tolerance))
         if json_out:
             print_json(result.as_dict())
-            return
-        print_summary(result, console)
+        else:
+            print_summary(result, console)
+        if strict and result.failures:
+            err_console.print(f"report --strict: {len(result.failures)} finding(s): "
+                              + "; ".join(result.failures), highlight=False)
+            raise typer.Exit(STRICT_FAILURE_EXIT)
 
     @app.command()
     def reproduce(output: Path = typer.Option(Path("reproduce"), "--output", "-o",

@@ -69,10 +69,26 @@ class ReportResult:
         """Every stored metric was reproduced from the stored series."""
         return all(r.get("agrees", True) for r in self.runs)
 
+    @property
+    def failures(self) -> list[str]:
+        """One line per finding a test engineer would not sign off: a response spectrum
+        outside its tolerance band, a stored metric that does not reproduce, an incomplete run."""
+        found = []
+        for run in self.runs:
+            rs = run.get("response_spectrum")
+            if rs and not rs["passed"]:
+                found.append(f"{run['label']}: response spectrum FAIL")
+            if not run.get("agrees", True):
+                found.append(f"{run['label']}: stored metrics disagree with the stored series")
+            if run["status"] != "complete":
+                found.append(f"{run['label']}: run incomplete")
+        return found
+
     def as_dict(self) -> dict:
         return {"output_dir": str(self.output_dir), "files": [str(f) for f in self.files],
                 "figures": self.figures, "pdf_pages": self.pdf_pages,
                 "pdf_figure_pages": self.pdf_figure_pages, "agrees": self.agrees,
+                "failures": self.failures,
                 "runs": self.runs, "tables": [t.as_dict() for t in self.summary],
                 "shaketest_version": __version__}
 
