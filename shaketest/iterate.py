@@ -49,7 +49,7 @@ from .identify import (
     second_difference_response,
 )
 from .invert import InverseFilter, design_inverse, filter_aligned
-from .limits import require_within_limits
+from .limits import AT_REST, HELD_SAMPLES, require_within_limits
 from .metrics import Metrics, compute_metrics
 from .trace import Trace
 
@@ -216,9 +216,10 @@ class FramePlayer:
                 n = w.size
                 seg[:n] = (1 - w) * previous[s:s + n] + w * seg[:n]
             t0 = s / self.run.reference.fs
+            held = self.played[-1][-HELD_SAMPLES:] if self.played else AT_REST
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
-                                  what=f"frame {j + 1} (from t = {t0:.2f} s)")
+                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=held)
             previous = drive
             self.played.append(seg)
             yield seg

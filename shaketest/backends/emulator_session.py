@@ -12,12 +12,11 @@ import concurrent.futures
 import json
 import secrets
 import time
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..limits import TableLimits, drive_exceedances
+from ..limits import AT_REST, HELD_SAMPLES, TableLimits, drive_exceedances
 from ..trace import Trace
 from .auth import client_mac, macs_equal, new_nonce, server_mac
 from .interface import BackendInfo
@@ -37,7 +36,6 @@ if TYPE_CHECKING:
 
 HEARTBEATS_PER_TIMEOUT = 4  # heartbeat interval = timeout / this
 IDLE_POLL = 0.05  # s between checks for client silence and shutdown
-TAIL_SAMPLES = 2  # previous commands prepended to a frame for its velocity/acceleration check
 DERIVATIVE_MARGIN = 1.10  # rig-side tolerance on velocity/acceleration/force estimates
 SESSION_TAG_BYTES = 3  # random part of a session id
 REALTIME_ALLOWANCE = 2.0  # a frame may take this many times its duration on the table
@@ -51,7 +49,7 @@ class RigSession:
         self.conn = conn
         self.cfg = emulator.config
         self.seq = 0
-        self.tail = np.zeros(TAIL_SAMPLES)
+        self.tail = AT_REST.copy()
         self.info: BackendInfo | None = None
         self.opened = False
         self.finished = False
@@ -178,7 +176,7 @@ class RigSession:
         response = self._busy(lambda: self.emu.backend.play(drive), drive.size / self.info.fs)
         rows = self._rows(response, drive.size)
         self.seq = seq
-        self.tail = np.concatenate([self.tail, drive])[-TAIL_SAMPLES:]
+        self.tail = np.concatenate([self.tail, drive])[-HELD_SAMPLES:]
         self.emu.count_frame()
         self.conn.send(MsgType.RESPONSE, {"seq": seq, "n_samples": drive.size,
                                           "n_channels": rows.shape[0]}, rows)
@@ -206,10 +204,8 @@ class RigSession:
         info, lim = self.info, self.info.limits
         loose = TableLimits(lim.stroke, lim.velocity * DERIVATIVE_MARGIN,
                             lim.acceleration * DERIVATIVE_MARGIN, lim.force * DERIVATIVE_MARGIN)
-        joined = Trace(np.concatenate([self.tail, drive]), info.fs, "m", "drive")
-        offset = TAIL_SAMPLES / info.fs
-        found = [replace(e, time=e.time - offset)
-                 for e in drive_exceedances(joined, loose, info.moving_mass, info.friction_force)]
+        found = drive_exceedances(Trace(drive, info.fs, "m", "drive"), loose, info.moving_mass,
+                                  info.friction_force, held=self.tail)
         if not found:
             return ""
         return (f"drive frame {seq} refused by the rig (times from the frame start): "
@@ -255,7 +251,7 @@ class RigSession:
             self._busy(self.emu.backend.ramp_down)
             self.emu.mark_at_rest()
             self.emu.event(f"{self.conn.peer}: table ramped down, at rest")
-        self.tail = np.zeros(TAIL_SAMPLES)
+        self.tail = AT_REST.copy()
 
     def _finish_timeout(self) -> float:
         """Bound on a frame still playing plus the ramp-down, s."""
