@@ -15,7 +15,7 @@ from numba import njit
 from ..control.backstepping import ZH0, ZH1, backstepping_step
 from ..control.pid import pid_step
 from ..control.tvc import tvc_step
-from .lugre import psi, relax
+from .lugre import psi, relax_factor, relax_with
 
 # controller kinds
 PID, BACKSTEPPING, TVC = 0, 1, 2
@@ -43,17 +43,28 @@ N_CHANNELS = 11
 
 
 @njit(cache=True, error_model="numpy")
-def _friction_force(v, z, pp):
-    """LuGre F_f = σ0 z + σ1 ż + σ2 v (ERRATA A.1), N, with ż = v − ψ(v) z."""
+def _psi(v, pp):
+    """ψ(v) = σ0|v|/g(v), 1/s, of the plant's friction (0 with friction off)."""
     if pp[P_FRICTION] == 0.0:
         return 0.0
-    zdot = v - psi(v, pp[P_S0], pp[P_FC], pp[P_FS], pp[P_VS]) * z
+    return psi(v, pp[P_S0], pp[P_FC], pp[P_FS], pp[P_VS])
+
+
+@njit(cache=True, error_model="numpy")
+def _friction_force(v, z, psi_v, pp):
+    """LuGre F_f = σ0 z + σ1 ż + σ2 v (ERRATA A.1), N, with ż = v − ψ(v) z; ``psi_v`` = ψ(v)."""
+    if pp[P_FRICTION] == 0.0:
+        return 0.0
+    zdot = v - psi_v * z
     return pp[P_S0] * z + pp[P_S1] * zdot + pp[P_S2] * v
 
 
 @njit(cache=True, error_model="numpy")
-def _rates(x, u, pp, dx):
-    """Time derivatives of the non-bristle states (z frozen); returns table acceleration."""
+def _rates(x, u, pp, dx, psi_v):
+    """Time derivatives of the non-bristle states (z frozen); returns table acceleration.
+
+    ``psi_v`` is ψ(x[X_V]) (:func:`_psi`), passed in because the caller often has it already.
+    """
     kind = pp[P_VALVE]
     if kind == VALVE_IDEAL:
         uv = u
@@ -69,7 +80,7 @@ def _rates(x, u, pp, dx):
         dx[X_XV2] = pp[P_WV] ** 2 * (u - uv) - 2.0 * pp[P_ZV] * pp[P_WV] * x[X_XV2]
     v = x[X_V]
     p = x[X_P]
-    force = pp[P_AREA] * p - _friction_force(v, x[X_Z], pp) - pp[P_BP] * v
+    force = pp[P_AREA] * p - _friction_force(v, x[X_Z], psi_v, pp) - pp[P_BP] * v
     if pp[P_SDOF] != 0.0:
         spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - v)
         force += spring
@@ -88,34 +99,41 @@ def _rates(x, u, pp, dx):
 
 @njit(cache=True, error_model="numpy")
 def _relax_bristles(x, pp, h, cache):
-    """Exact bristle step over ``h`` at frozen v; ``cache`` = [v, ψ(v)] saves one exp per step."""
+    """Exact bristle step over ``h`` at frozen v (always the same ``h``, half a plant step).
+
+    ``cache`` = [v, ψ(v), a, e^{−a}] for the last v seen: the half-step that ends one plant step
+    and the one that starts the next, and the first RK4 stage, share one ψ and one exponential.
+    """
+    v = x[X_V]
+    if v != cache[0]:
+        cache[0] = v
+        cache[1] = _psi(v, pp)
+        cache[2], cache[3] = relax_factor(cache[1], h)
     if pp[P_FRICTION] != 0.0:
-        v = x[X_V]
-        if v != cache[0]:
-            cache[0] = v
-            cache[1] = psi(v, pp[P_S0], pp[P_FC], pp[P_FS], pp[P_VS])
-        x[X_Z] = relax(x[X_Z], v, cache[1], h)
+        x[X_Z] = relax_with(x[X_Z], v, h, cache[2], cache[3])
 
 
 @njit(cache=True, error_model="numpy")
 def plant_step(x, u, pp, h, work):
     """Advance the plant state ``x`` by ``h`` s with valve command ``u`` V (Strang split).
 
-    ``work`` is a (6, N_STATES) scratch array whose last row caches ψ between steps.
+    ``work`` is a (6, N_STATES) scratch array whose last row caches [v, ψ(v), a, e^{−a}]
+    between steps (see :func:`_relax_bristles`); on return ``work[5, 1]`` is ψ of the final
+    velocity.
     """
     cache = work[5]
     _relax_bristles(x, pp, 0.5 * h, cache)
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
-    _rates(x, u, pp, k1)
+    _rates(x, u, pp, k1, cache[1])
     for i in range(N_STATES):
         xt[i] = x[i] + 0.5 * h * k1[i]
-    _rates(xt, u, pp, k2)
+    _rates(xt, u, pp, k2, _psi(xt[X_V], pp))
     for i in range(N_STATES):
         xt[i] = x[i] + 0.5 * h * k2[i]
-    _rates(xt, u, pp, k3)
+    _rates(xt, u, pp, k3, _psi(xt[X_V], pp))
     for i in range(N_STATES):
         xt[i] = x[i] + h * k3[i]
-    _rates(xt, u, pp, k4)
+    _rates(xt, u, pp, k4, _psi(xt[X_V], pp))
     for i in range(N_STATES):
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     _relax_bristles(x, pp, 0.5 * h, cache)
@@ -157,7 +175,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
     """
     h = dt / n_sub
     work = np.empty((6, N_STATES))
-    work[5, 0] = 1e300  # no cached velocity yet
+    work[5, 0] = np.nan  # no cached velocity yet (NaN never equals a velocity)
+    work[5, 1] = 0.0
     noisy = noise.shape[0] > 0
     rnew = np.empty(4)
     ny = nv = npr = na = 0.0
@@ -186,7 +205,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             for _ in range(n_sub):
                 plant_step(x, u_applied, pp, h, work)
             if kind == TVC or i == n_ctrl - 1:
-                loop[L_ACC] = _rates(x, u_applied, pp, work[0])
+                loop[L_ACC] = _rates(x, u_applied, pp, work[0], work[5, 1])
             d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
             for r in range(4):
                 acc_r = bd[r] * d
@@ -202,7 +221,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
         out[k, CH_VEL] = x[X_V] + nv
         out[k, CH_PRESSURE] = x[X_P] + npr
         out[k, CH_VOLTAGE] = u_applied
-        out[k, CH_FRICTION] = _friction_force(x[X_V], x[X_Z], pp)
+        out[k, CH_FRICTION] = _friction_force(x[X_V], x[X_Z], work[5, 1], pp)
         out[k, CH_Z] = x[X_Z]
         out[k, CH_ZH0] = cs[ZH0] if kind == BACKSTEPPING else 0.0
         out[k, CH_ZH1] = cs[ZH1] if kind == BACKSTEPPING else 0.0
