@@ -15,6 +15,7 @@ import numpy as np
 from .units import G
 
 SCENARIO_SECONDS = 20.0
+REPEATS = 7  # best of: a shared VM's noise only ever slows a run down
 BASELINE_SECONDS = 0.2
 
 
@@ -37,7 +38,7 @@ def kernel_rtf(controller: str, seconds: float = SCENARIO_SECONDS) -> dict:
     stats = kernel.run_frame.stats
     drive = _sine(seconds, backend.info.fs)
     best = float("inf")
-    for _ in range(3):
+    for _ in range(REPEATS):
         backend.open()
         t0 = time.perf_counter()
         backend.play(drive)
