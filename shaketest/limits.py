@@ -18,6 +18,7 @@ from .units import G
 
 HELD_SAMPLES = 2  # previous commands joined to a drive: enough for its 2nd central difference
 AT_REST = np.zeros(HELD_SAMPLES)  # m: the commands of a table at rest in its centre
+AT_REST.setflags(write=False)  # a shared default: never to be changed in place
 
 
 @dataclass(frozen=True)
