@@ -175,7 +175,9 @@ def test_keyboard_interrupt_while_the_rig_is_playing():
         with pytest.raises(PlaybackInterrupted, match="interrupted by user") as info:
             play_drive(rig, drive, frame_samples=FRAME, on_frame=ctrl_c_during_frame_2)
         assert info.value.frames_done == 1
-        assert emu.at_rest and slow.at_rest
+        # confirmed by at_rest, or, if the interrupt broke a message in half, by the rig
+        # ramping down on the dropped link (docs/rig-protocol.md): either way, shortly
+        assert wait_until(lambda: emu.at_rest and slow.at_rest)
         assert slow.frames == 2  # the frame in flight finished on the rig, then it ramped down
 
 
