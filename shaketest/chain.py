@@ -18,7 +18,7 @@ from .artifacts import Artifact, file_digest, read_artifact
 from .errors import ArtifactError, InputError, ShaketestError
 from .identify import COHERENCE_MIN, Impedance, Spectra, SpectraConfig, identify, regularize
 from .invert import InverseFilter, apply_inverse, inversion_quality, pad_reference
-from .limits import TableLimits, require_within_limits
+from .limits import Specimen, TableLimits, require_within_limits
 from .trace import Trace
 from .units import G
 
@@ -219,7 +219,8 @@ def load_reference(record: str, fs: float, band, table: dict, pga_g: float | Non
     from .conditioning import condition_record
 
     cond = condition_record(record, pga_g, band, fs, TableLimits(**table["limits"]),
-                            table["moving_mass"], table["friction_force"], units=units)
+                            table["moving_mass"], table["friction_force"], units=units,
+                            specimen=Specimen.from_dict(table.get("specimen")))
     ref = cond.acceleration
     return ref.with_data(ref.data, name="reference"), cond.as_dict()
 
@@ -237,7 +238,8 @@ def first_drive(reference: Trace, inverse: InverseFilter, table: dict,
     ref = pad_reference(reference, inverse)
     lim = TableLimits(**table["limits"])
     require_within_limits(d, lim, table["moving_mass"], table["friction_force"],
-                          what=f"first drive for {reference.meta.get('record', 'reference')}")
+                          what=f"first drive for {reference.meta.get('record', 'reference')}",
+                          specimen=Specimen.from_dict(table.get("specimen")))
     return FirstDrive(d, ref, inverse.delay_samples, conditioning or {})
 
 

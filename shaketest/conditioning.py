@@ -33,7 +33,7 @@ from fractions import Fraction
 import numpy as np
 
 from .errors import InputError, LimitError
-from .limits import TableLimits, drive_exceedances
+from .limits import Specimen, TableLimits, drive_exceedances
 from .trace import Trace
 from .units import G
 
@@ -115,7 +115,8 @@ class _Design:
 
 def condition_record(record: str, pga_g: float | None, band, fs_out: float,
                      limits: TableLimits, moving_mass: float, friction_force: float,
-                     fit_stroke: bool = True, units: str | None = None) -> Conditioned:
+                     fit_stroke: bool = True, units: str | None = None,
+                     specimen: Specimen | None = None) -> Conditioned:
     """Read a record (name or file, :func:`shaketest.records.read_record`) and condition it
     for a table; ``pga_g`` None keeps the record's own (mean-removed) peak."""
     from .records import read_record
@@ -123,13 +124,14 @@ def condition_record(record: str, pga_g: float | None, band, fs_out: float,
     raw = read_record(record, units=units)
     pga = float(np.max(np.abs(raw.data - np.mean(raw.data)))) / G if pga_g is None else pga_g
     return condition(raw, pga, band=band, fs_out=fs_out, limits=limits, fit_stroke=fit_stroke,
-                     moving_mass=moving_mass, friction_force=friction_force)
+                     moving_mass=moving_mass, friction_force=friction_force, specimen=specimen)
 
 
 def condition(record: Trace, pga_g: float, band=(0.25, 20.0), fs_out: float = 1000.0,
               limits: TableLimits = PAPER_LIMITS, fit_stroke: bool = True, margin: float = 0.9,
               ramp_s: float = 0.5, moving_mass: float = PAPER_MOVING_MASS,
-              friction_force: float = 0.0, order: int = 4) -> Conditioned:
+              friction_force: float = 0.0, order: int = 4,
+              specimen: Specimen | None = None) -> Conditioned:
     """Band-pass, scale, integrate and ramp a record into a drive that fits the table.
 
     Parameters
@@ -153,6 +155,8 @@ def condition(record: Trace, pga_g: float, band=(0.25, 20.0), fs_out: float = 10
         Length of the cosine ramps and of the still padding at each end, s.
     moving_mass, friction_force : float
         For the force estimate of :func:`shaketest.limits.drive_exceedances`: kg, N.
+    specimen : Specimen, optional
+        An SDOF specimen on the table, for the same force estimate.
     order : int
         Butterworth order per pass.
 
@@ -187,7 +191,7 @@ def condition(record: Trace, pga_g: float, band=(0.25, 20.0), fs_out: float = 10
     chosen, f_used = requested, lo
     if not fit_stroke:
         _refuse_if_exceeding(requested, fs_out, limits, moving_mass, friction_force,
-                             f"record '{name}' at {pga_g:g} g, band {lo:g}-{hi:g} Hz")
+                             f"record '{name}' at {pga_g:g} g, band {lo:g}-{hi:g} Hz", specimen)
     elif not fits(requested):
         f_used, chosen = _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits)
         notes.append(f"high-pass corner raised from {lo:g} Hz to {f_used:.3g} Hz: peak "
@@ -197,7 +201,7 @@ def condition(record: Trace, pga_g: float, band=(0.25, 20.0), fs_out: float = 10
     notes.append(f"baseline correction peak {chosen.correction:.2e} of the PGA "
                  "(final velocity and displacement zero)")
     _refuse_if_exceeding(chosen, fs_out, limits, moving_mass, friction_force,
-                         f"record '{name}' at {pga_g:g} g")
+                         f"record '{name}' at {pga_g:g} g", specimen)
     ratio_min = ratio_max = 1.0
     if f_used != lo:
         ratio_min, ratio_max = _spectrum_change(chosen, requested, fs_out)
@@ -362,8 +366,10 @@ def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits):
     return f_good, best
 
 
-def _refuse_if_exceeding(x: _Design, fs, limits, moving_mass, friction_force, what) -> None:
-    found = drive_exceedances(Trace(x.d, fs, "m", "drive"), limits, moving_mass, friction_force)
+def _refuse_if_exceeding(x: _Design, fs, limits, moving_mass, friction_force, what,
+                         specimen=None) -> None:
+    found = drive_exceedances(Trace(x.d, fs, "m", "drive"), limits, moving_mass, friction_force,
+                              specimen=specimen)
     if found:
         raise LimitError(f"{what} refused, the drive would exceed the table's limits: "
                          + "; ".join(str(e) for e in found)

@@ -94,7 +94,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
         cond = condition_record(test.record, test.pga_g, test.config.band, info.fs,
                                 info.limits, info.moving_mass, info.friction_force,
-                                test.fit_stroke)
+                                test.fit_stroke, specimen=info.specimen)
         test.config.check(cond.acceleration)
         initial, ident = initial_impedance(test, on_frame)
         conditioning = cond.as_dict()

@@ -49,7 +49,7 @@ from .identify import (
     second_difference_response,
 )
 from .invert import InverseFilter, design_inverse, filter_aligned
-from .limits import AT_REST, HELD_SAMPLES, require_within_limits
+from .limits import AT_REST, held_samples, require_within_limits
 from .metrics import Metrics, compute_metrics
 from .trace import Trace
 
@@ -190,6 +190,7 @@ class FramePlayer:
         self.n_splice = int(round(cfg.splice_seconds * fs))
         self.inverse = displacement_inverse(run.impedance, cfg.taps)
         self.played: list[np.ndarray] = []
+        self.n_held = held_samples(self.info.fs, self.info.specimen)
         self.edges = rest_taper(run.reference.npts, int(round(EDGE_SECONDS * fs)))
         self._candidate_for: InverseFilter | None = None
         self._candidate = np.zeros(0)
@@ -216,10 +217,11 @@ class FramePlayer:
                 n = w.size
                 seg[:n] = (1 - w) * previous[s:s + n] + w * seg[:n]
             t0 = s / self.run.reference.fs
-            held = self.played[-1][-HELD_SAMPLES:] if self.played else AT_REST
+            held = np.concatenate([AT_REST, *self.played])[-self.n_held:]
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
-                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=held)
+                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=held,
+                                  specimen=self.info.specimen)
             previous = drive
             self.played.append(seg)
             yield seg

@@ -4,6 +4,10 @@ A drive is always checked joined to what the table was last commanded (``held``)
 is :data:`AT_REST`, so a drive that starts away from the table's position (a step) is refused
 by the same check, in the simulator as on a rig; a frame in the middle of a run is checked
 joined to the end of the frame before it.
+
+The actuator force is the rigid-body demand of the moving mass plus the largest friction; with
+a :class:`Specimen` on the table the specimen's part is its own (resonant) absolute
+acceleration, not the table's, because near its natural frequency it can be many times larger.
 """
 
 from __future__ import annotations
@@ -48,6 +52,78 @@ class TableLimits:
 
 
 @dataclass(frozen=True)
+class Specimen:
+    """A single-degree-of-freedom specimen carried by the table, for the force estimate.
+
+    Parameters
+    ----------
+    mass : float
+        kg (part of the backend's ``moving_mass``).
+    frequency : float
+        Fixed-base natural frequency, Hz.
+    damping : float
+        Ratio of critical, in [0, 1).
+    """
+
+    mass: float
+    frequency: float
+    damping: float
+
+    def as_dict(self) -> dict:
+        return {"mass": self.mass, "frequency": self.frequency, "damping": self.damping}
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> Specimen | None:
+        return None if d is None else cls(float(d["mass"]), float(d["frequency"]),
+                                          float(d["damping"]))
+
+    def memory_seconds(self) -> float:
+        """How long its past motion matters: five decay time constants 1/(ζωn), s."""
+        return 5.0 / (max(self.damping, 1e-3) * 2.0 * np.pi * self.frequency)
+
+
+def specimen_acceleration(table_acceleration: np.ndarray, fs: float,
+                          specimen: Specimen) -> np.ndarray:
+    """Absolute acceleration of the specimen mass, m/s², for a table acceleration (m/s²).
+
+    Base-excited SDOF from rest: ẍr + 2ζωn ẋr + ωn² xr = −a, specimen acceleration
+    a + ẍr = −2ζωn ẋr − ωn² xr (transmissibility (2ζωn s + ωn²)/(s² + 2ζωn s + ωn²)),
+    discretised with a first-order hold, exact for a piecewise-linear ``a``.
+    """
+    from scipy.signal import cont2discrete, lfilter, ss2tf
+
+    wn, zeta = 2.0 * np.pi * specimen.frequency, specimen.damping
+    a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
+    b = np.array([[0.0], [-1.0]])
+    c = np.array([[-wn * wn, -2.0 * zeta * wn]])
+    ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.zeros((1, 1))), 1.0 / fs, "foh")
+    num, den = ss2tf(ad, bd, cd, dd)  # 2nd order: as a filter it runs in C, from rest
+    return lfilter(num[0], den, np.asarray(table_acceleration, dtype=float))
+
+
+def actuator_force(acceleration: np.ndarray, fs: float, moving_mass: float,
+                   friction_force: float = 0.0, specimen: Specimen | None = None) -> np.ndarray:
+    """Estimated actuator force magnitude, N, for a table acceleration (m/s²) from rest.
+
+    ``|(M − m_s) a + m_s a_s| + F_friction`` with M the moving mass and a_s the specimen's
+    absolute acceleration (:func:`specimen_acceleration`); ``|M a| + F_friction`` when rigid.
+    """
+    if specimen is None:
+        return moving_mass * np.abs(acceleration) + friction_force
+    a_s = specimen_acceleration(acceleration, fs, specimen)
+    return (np.abs((moving_mass - specimen.mass) * acceleration + specimen.mass * a_s)
+            + friction_force)
+
+
+def held_samples(fs: float, specimen: Specimen | None = None) -> int:
+    """Past commands a check needs: two for the central differences, plus the specimen's
+    memory (:meth:`Specimen.memory_seconds`) when there is one."""
+    if specimen is None:
+        return HELD_SAMPLES
+    return HELD_SAMPLES + int(np.ceil(specimen.memory_seconds() * fs))
+
+
+@dataclass(frozen=True)
 class Exceedance:
     """One limit a signal would break: which, by how much, and when."""
 
@@ -77,14 +153,16 @@ def _peak(x: np.ndarray, dt: float) -> tuple[float, float]:
 
 
 def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
-                      friction_force: float = 0.0, held=()) -> list[Exceedance]:
+                      friction_force: float = 0.0, held=(),
+                      specimen: Specimen | None = None) -> list[Exceedance]:
     """Exceedances of a displacement drive (m) against the table's limits.
 
     Velocity and acceleration are estimated by central differences of the drive; the actuator
-    force is estimated as ``moving_mass * |a| + friction_force`` (N), the rigid-body demand.
+    force by :func:`actuator_force` (rigid-body demand, or with the specimen's own response).
     ``held`` (m) are the commands played just before the drive (e.g. :data:`AT_REST`); they are
-    joined to it so that a jump at its start counts; only the drive's own samples are judged,
-    and times are from its first sample.
+    joined to it so that a jump at its start counts (and, with a specimen, so that it starts
+    moving as it was; :func:`held_samples` says how many matter). Only the drive's own samples
+    are judged, and times are from its first sample.
     """
     if drive.npts == 0:
         return []
@@ -100,7 +178,8 @@ def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
         ("displacement", x, limits.stroke, "m"),
         ("velocity", v, limits.velocity, "m/s"),
         ("acceleration", a, limits.acceleration, "m/s^2"),
-        ("force", moving_mass * np.abs(a) + friction_force, limits.force, "N"),
+        ("force", actuator_force(a, drive.fs, moving_mass, friction_force, specimen),
+         limits.force, "N"),
     ):
         peak, t = _peak(sig[held.size:], dt)  # the held samples were played already
         if peak > lim:
@@ -110,12 +189,12 @@ def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
 
 def require_within_limits(drive: Trace, limits: TableLimits, moving_mass: float,
                           friction_force: float = 0.0, what: str = "drive",
-                          held=AT_REST) -> None:
+                          held=AT_REST, specimen: Specimen | None = None) -> None:
     """Raise :class:`LimitError` listing every exceedance, before anything is played.
 
     By default the drive is taken to start from a table at rest (``held`` = :data:`AT_REST`).
     """
-    found = drive_exceedances(drive, limits, moving_mass, friction_force, held)
+    found = drive_exceedances(drive, limits, moving_mass, friction_force, held, specimen)
     if found:
         raise LimitError(f"{what} refused, it would exceed the table's limits: "
                          + "; ".join(str(e) for e in found), found)

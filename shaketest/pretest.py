@@ -193,7 +193,8 @@ def table_attrs(info) -> dict:
     """The table's identity and envelope from a BackendInfo, for the chain's artifacts."""
     return {"name": info.name, "fs": float(info.fs), "limits": info.limits.as_dict(),
             "moving_mass": float(info.moving_mass),
-            "friction_force": float(info.friction_force)}
+            "friction_force": float(info.friction_force),
+            "specimen": info.specimen.as_dict() if info.specimen else None}
 
 
 def run_pretest(backend, config: PretestConfig, on_frame=None) -> Pretest:

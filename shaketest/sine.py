@@ -142,7 +142,8 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     info = backend.info
     drive, (start, stop) = sine_drive(spec, info.fs)
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
-                          what=f"sine {spec.freq} Hz at {spec.amplitude / G:.3g} g")
+                          what=f"sine {spec.freq} Hz at {spec.amplitude / G:.3g} g",
+                          specimen=info.specimen)
     response = play_drive(backend, drive, on_frame=on_frame)
     t0 = start / info.fs
     acc = distortion(response.channels["acceleration"][start:stop], info.fs, spec.freq,

@@ -136,6 +136,37 @@ def test_declaration_is_required_and_checked(tmp_path):
     assert info.fs == 1000.0 and info.limits.acceleration == 58.84 and timeout == 600.0
 
 
+def uncomment_specimen(text: str, **values) -> str:
+    """The example declaration with its commented-out [specimen] table switched on."""
+    lines = []
+    for line in text.splitlines():
+        if line.startswith("# [specimen]") or line[2:].split(" ")[0] in (
+                "mass", "frequency", "damping"):
+            line = line[2:]
+            key = line.split(" ")[0]
+            if key in values:
+                line = f"{key} = {values[key]}"
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def test_declaration_may_name_a_specimen_and_it_is_checked(tmp_path):
+    info, _ = load_declaration_of(tmp_path, DECLARATION_EXAMPLE)
+    assert info.specimen is None  # commented out in the example: rigid payload
+    info, _ = load_declaration_of(tmp_path, uncomment_specimen(DECLARATION_EXAMPLE))
+    assert info.specimen.as_dict() == {"mass": 100.0, "frequency": 5.0, "damping": 0.05}
+    heavy = uncomment_specimen(DECLARATION_EXAMPLE, mass=250.0)  # > moving_mass 200 kg
+    with pytest.raises(InputError, match=r"\[specimen\]: need damping < 1 and a mass below"):
+        load_declaration_of(tmp_path, heavy)
+    with pytest.raises(InputError, match=r"\[specimen\]: 'frequency' must be a positive"):
+        load_declaration_of(tmp_path, uncomment_specimen(DECLARATION_EXAMPLE, frequency=0))
+
+
+def load_declaration_of(directory, text):
+    (directory / "rig.toml").write_text(text)
+    return load_declaration(directory)
+
+
 @pytest.mark.parametrize("text, expected", [
     ("acceleration_m/s^2", ("acceleration", "m/s^2", 1.0)),
     ("acc (g)", ("acceleration", "m/s^2", G)),

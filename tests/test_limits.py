@@ -7,7 +7,16 @@ from fake_backend import FakeBackend
 
 from shaketest.backends.interface import play_drive
 from shaketest.errors import LimitError
-from shaketest.limits import AT_REST, TableLimits, drive_exceedances, require_within_limits
+from shaketest.limits import (
+    AT_REST,
+    Specimen,
+    TableLimits,
+    actuator_force,
+    drive_exceedances,
+    held_samples,
+    require_within_limits,
+    specimen_acceleration,
+)
 from shaketest.trace import Trace
 
 FS = 1000.0
@@ -58,3 +67,69 @@ def test_require_within_limits_assumes_rest_unless_told():
     require_within_limits(held_offset(), LIMITS, MASS, held=np.full(2, OFFSET))
     with pytest.raises(LimitError, match="frame 3 refused"):
         require_within_limits(held_offset(), LIMITS, MASS, what="frame 3")
+
+
+# -- a resonant specimen: the force estimate follows it ------------------------------------------
+
+SPECIMEN = Specimen(mass=100.0, frequency=5.0, damping=0.05)
+
+
+def transmissibility(f, sp=SPECIMEN):
+    """Absolute-acceleration transmissibility of a base-excited SDOF, closed form."""
+    w, wn, z = 2 * np.pi * f, 2 * np.pi * sp.frequency, sp.damping
+    return (wn**2 + 2j * z * wn * w) / (wn**2 - w**2 + 2j * z * wn * w)
+
+
+@pytest.mark.parametrize("f", [1.0, 5.0, 7.0, 15.0])
+def test_specimen_acceleration_matches_the_closed_form_in_steady_state(f):
+    t = np.arange(int(30 * FS)) / FS
+    a = np.sin(2 * np.pi * f * t)
+    steady = slice(-int(5 * FS), None)  # 25 s in: the transient (τ = 0.64 s) has died out
+    a_s = specimen_acceleration(a, FS, SPECIMEN)
+    T = transmissibility(f)
+    expected = np.abs(T) * np.sin(2 * np.pi * f * t + np.angle(T))
+    np.testing.assert_allclose(a_s[steady], expected[steady], atol=2e-3 * np.abs(T))
+    F = actuator_force(a, FS, MASS, 0.0, SPECIMEN)
+    assert F[steady].max() == pytest.approx(abs(MASS - 100.0 + 100.0 * T), rel=2e-3)
+
+
+def test_force_estimate_agrees_with_the_simulated_piston_force():
+    """On the friction-free simulator with an SDOF specimen, the estimate from the drive alone
+    matches the hydraulic force A_p·p the plant actually develops (minus its own damping)."""
+    from shaketest.backends.sim import SimBackend
+    from shaketest.plant.presets import load_preset
+
+    plant = load_preset("linear", {"payload.type": "sdof", "payload.specimen_frequency": 5.0,
+                                   "payload.specimen_damping": 0.05})
+    table = SimBackend(plant, "backstepping")
+    t = np.arange(int(12 * FS)) / FS
+    amp = 0.1 * 9.80665 / (2 * np.pi * 5.0) ** 2
+    drive = Trace(amp * np.sin(2 * np.pi * 5.0 * t) * np.clip(t / 2.0, 0, 1), FS, "m", "drive")
+    with table:
+        r = table.play(drive.data)
+    h = plant.hydraulics
+    piston = h.piston_area * r.channels["pressure"] - h.viscous_damping * r.channels["velocity"]
+    acc = np.gradient(np.gradient(drive.data, drive.dt), drive.dt)
+    estimate = actuator_force(acc, FS, table.info.moving_mass, 0.0, table.info.specimen)
+    steady = slice(int(8 * FS), None)
+    assert np.max(np.abs(piston[steady])) == pytest.approx(np.max(estimate[steady]), rel=0.01)
+    rigid = actuator_force(acc, FS, table.info.moving_mass)
+    assert np.max(estimate[steady]) > 4 * np.max(rigid[steady])  # the resonance matters
+
+
+def test_a_drive_safe_for_a_rigid_payload_is_refused_with_a_resonant_specimen():
+    t = np.arange(int(20 * FS)) / FS
+    amp = 1.8 * 9.80665 / (2 * np.pi * 5.0) ** 2  # 1.8 g (0.56 m/s) at the specimen's 5 Hz
+    x = amp * np.sin(2 * np.pi * 5.0 * t) * np.clip(t / 2.0, 0, 1)
+    drive = Trace(x, FS, "m", "drive")
+    require_within_limits(drive, LIMITS, MASS)  # rigid: 200 kg x 1.8 g = 3.5 kN < 22.2 kN
+    lightly_damped = Specimen(100.0, 5.0, 0.02)  # |100 + 100 T(fn)| = 2510 kg: 44 kN
+    with pytest.raises(LimitError, match="force") as info:
+        require_within_limits(drive, LIMITS, MASS, specimen=lightly_damped)
+    assert [e.quantity for e in info.value.exceedances] == ["force"]
+
+
+def test_held_samples_cover_the_specimen_memory():
+    assert held_samples(FS) == 2
+    n = held_samples(FS, SPECIMEN)  # 5 / (ζ ωn) = 3.18 s
+    assert n == 2 + int(np.ceil(5 / (0.05 * 2 * np.pi * 5.0) * FS))

@@ -121,8 +121,9 @@ def test_welcome_limits_must_be_positive_and_complete():
     base = {"server_mac": "00" * 32, "session": "s", "name": "n", "fs": 1000.0,
             "channels": [["acceleration", "m/s^2"], ["displacement", "m"]],
             "limits": {"stroke": 0.05, "velocity": 0.6, "acceleration": 58.8, "force": 2.2e4},
-            "moving_mass": 200.0, "friction_force": 0.0, "heartbeat_timeout": 3.0,
-            "ramp_down_seconds": 1.0, "max_frame_samples": 5000, "provenance": {}}
+            "moving_mass": 200.0, "friction_force": 0.0, "specimen": None,
+            "heartbeat_timeout": 3.0, "ramp_down_seconds": 1.0, "max_frame_samples": 5000,
+            "provenance": {}}
     assert decode(encode(MsgType.WELCOME, base)).fields["limits"]["stroke"] == 0.05
     for bad in ({"stroke": 0.0}, {"force": -1.0}):
         fields = {**base, "limits": {**base["limits"], **bad}}
@@ -131,6 +132,22 @@ def test_welcome_limits_must_be_positive_and_complete():
     assert code_of(raw({"type": "welcome", **base, "limits": no_force})) is ErrorCode.BAD_VALUE
     dup = {**base, "channels": [["a", "m"], ["a", "m"]]}
     assert code_of(raw({"type": "welcome", **dup})) is ErrorCode.BAD_VALUE
+
+
+def test_welcome_specimen_is_null_or_complete_and_physical():
+    base = {"server_mac": "00" * 32, "session": "s", "name": "n", "fs": 1000.0,
+            "channels": [["acceleration", "m/s^2"], ["displacement", "m"]],
+            "limits": {"stroke": 0.05, "velocity": 0.6, "acceleration": 58.8, "force": 2.2e4},
+            "moving_mass": 200.0, "friction_force": 0.0, "heartbeat_timeout": 3.0,
+            "ramp_down_seconds": 1.0, "max_frame_samples": 5000, "provenance": {}}
+    good = {"mass": 100.0, "frequency": 5.0, "damping": 0.05}
+    assert decode(encode(MsgType.WELCOME, {**base, "specimen": good})).fields["specimen"] == good
+    assert code_of(raw({"type": "welcome", **base})) is ErrorCode.BAD_HEADER  # required
+    for bad in ({"damping": 1.5}, {"frequency": 0.0}, {"mass": float("nan")}):
+        fields = {**base, "specimen": {**good, **bad}}
+        assert code_of(raw({"type": "welcome", **fields})) is ErrorCode.BAD_VALUE
+    partial = {**base, "specimen": {"mass": 100.0}}
+    assert code_of(raw({"type": "welcome", **partial})) is ErrorCode.BAD_VALUE
 
 
 def test_error_codes_on_the_wire_are_known_ones():

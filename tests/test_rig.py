@@ -181,7 +181,7 @@ def _impostor(listener: socket.socket) -> None:
         "server_mac": "00" * 32, "session": "x", "name": "fake rig", "fs": 1000.0,
         "channels": [["acceleration", "m/s^2"], ["displacement", "m"]],
         "limits": {"stroke": 1.0, "velocity": 10.0, "acceleration": 1e3, "force": 1e6},
-        "moving_mass": 1.0, "friction_force": 0.0, "heartbeat_timeout": 1.0,
+        "moving_mass": 1.0, "friction_force": 0.0, "specimen": None, "heartbeat_timeout": 1.0,
         "ramp_down_seconds": 1.0, "max_frame_samples": 100, "provenance": {}})
     time.sleep(TIMEOUT)
     conn.close()
@@ -228,3 +228,13 @@ def test_parse_rig_url_refuses(url):
     with pytest.raises(InputError, match="rig://HOST:PORT"):
         parse_rig_url(url)
 
+
+
+def test_a_specimen_on_the_served_table_is_declared_to_the_client():
+    from shaketest.backends.sim import SimBackend
+    from shaketest.plant.presets import load_preset
+
+    plant = load_preset("paper", {"payload.type": "sdof", "payload.specimen_frequency": 3.0})
+    with running_emulator(SimBackend(plant, "backstepping")) as emu, client(emu) as rig:
+        assert rig.info.specimen == emu.backend.info.specimen
+        assert rig.info.specimen.frequency == 3.0 and rig.info.moving_mass == 200.0

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..limits import AT_REST, HELD_SAMPLES, TableLimits, drive_exceedances
+from ..limits import AT_REST, TableLimits, drive_exceedances, held_samples
 from ..trace import Trace
 from .auth import client_mac, macs_equal, new_nonce, server_mac
 from .interface import BackendInfo
@@ -127,6 +127,7 @@ class RigSession:
             "limits": {k: float(v) for k, v in info.limits.as_dict().items()},
             "moving_mass": float(info.moving_mass),
             "friction_force": float(info.friction_force),
+            "specimen": info.specimen.as_dict() if info.specimen else None,
             "heartbeat_timeout": float(self.cfg.heartbeat_timeout),
             "ramp_down_seconds": float(self.cfg.ramp_down_seconds),
             "max_frame_samples": int(self.cfg.max_frame_samples),
@@ -176,7 +177,8 @@ class RigSession:
         response = self._busy(lambda: self.emu.backend.play(drive), drive.size / self.info.fs)
         rows = self._rows(response, drive.size)
         self.seq = seq
-        self.tail = np.concatenate([self.tail, drive])[-HELD_SAMPLES:]
+        self.tail = np.concatenate([self.tail, drive])[-held_samples(self.info.fs,
+                                                                    self.info.specimen):]
         self.emu.count_frame()
         self.conn.send(MsgType.RESPONSE, {"seq": seq, "n_samples": drive.size,
                                           "n_channels": rows.shape[0]}, rows)
@@ -205,7 +207,7 @@ class RigSession:
         loose = TableLimits(lim.stroke, lim.velocity * DERIVATIVE_MARGIN,
                             lim.acceleration * DERIVATIVE_MARGIN, lim.force * DERIVATIVE_MARGIN)
         found = drive_exceedances(Trace(drive, info.fs, "m", "drive"), loose, info.moving_mass,
-                                  info.friction_force, held=self.tail)
+                                  info.friction_force, held=self.tail, specimen=info.specimen)
         if not found:
             return ""
         return (f"drive frame {seq} refused by the rig (times from the frame start): "

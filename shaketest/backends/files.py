@@ -25,7 +25,7 @@ import numpy as np
 
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
 from ..errors import BackendError, InputError
-from ..limits import TableLimits
+from ..limits import Specimen, TableLimits
 from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .response_csv import read_response_csv, write_drive_csv
 
@@ -48,6 +48,11 @@ stroke = 0.05          # m
 velocity = 0.6         # m/s
 acceleration = 58.84   # m/s^2 (6 g)
 force = 22200.0        # N
+
+# [specimen]           # optional: an SDOF specimen (its mass is part of moving_mass)
+# mass = 100.0         # kg
+# frequency = 5.0      # Hz, fixed-base natural frequency
+# damping = 0.05       # ratio of critical
 """
 
 
@@ -64,6 +69,21 @@ def _positive(table: dict, key: str, where: str, allow_zero: bool = False) -> fl
         raise InputError(f"{where}: '{key}' must be a {kind} number, got {value!r}; "
                          f"example:\n{DECLARATION_EXAMPLE}")
     return float(value)
+
+
+def _specimen(decl: dict, path: Path) -> Specimen | None:
+    table = decl.get("specimen")
+    if table is None:
+        return None
+    where = f"{path} [specimen]"
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: must be a table; example:\n{DECLARATION_EXAMPLE}")
+    specimen = Specimen(_positive(table, "mass", where), _positive(table, "frequency", where),
+                        _positive(table, "damping", where, allow_zero=True))
+    if specimen.damping >= 1.0 or specimen.mass >= _positive(decl, "moving_mass", str(path)):
+        raise InputError(f"{where}: need damping < 1 and a mass below moving_mass (the "
+                         "specimen is part of the moving mass)")
+    return specimen
 
 
 def load_declaration(directory) -> tuple[BackendInfo, float]:
@@ -94,7 +114,8 @@ def load_declaration(directory) -> tuple[BackendInfo, float]:
         friction_force=_positive({"friction_force": decl.get("friction_force", 0.0)},
                                  "friction_force", str(path), allow_zero=True),
         provenance={"backend": "files", "directory": str(directory),
-                    "declaration_sha256": file_digest(path)})
+                    "declaration_sha256": file_digest(path)},
+        specimen=_specimen(decl, path))
     timeout = _positive({"timeout": decl.get("timeout", DEFAULT_TIMEOUT)}, "timeout", str(path))
     return info, timeout
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import BackendError
-from ..limits import TableLimits, require_within_limits
+from ..limits import Specimen, TableLimits, require_within_limits
 from ..trace import Trace
 
 #: Channels every backend measures (name -> SI units).
@@ -41,6 +41,9 @@ class BackendInfo:
         Mass the actuator moves (table + payload), kg: used to estimate the force of a drive.
     friction_force : float
         Largest expected friction force, N (added to the force estimate).
+    specimen : Specimen or None
+        An SDOF specimen on the table (its mass is part of ``moving_mass``): the force estimate
+        then follows its resonance (:func:`shaketest.limits.actuator_force`).
     provenance : dict
         Everything needed to say where measurements came from (preset, controller, seed ...).
     """
@@ -52,6 +55,7 @@ class BackendInfo:
     moving_mass: float
     friction_force: float = 0.0
     provenance: dict = field(default_factory=dict)
+    specimen: Specimen | None = None
 
 
 @dataclass
@@ -166,7 +170,8 @@ def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
     if not np.isclose(drive.fs, info.fs):
         raise BackendError(f"drive is sampled at {drive.fs} Hz but {info.name} runs at "
                            f"{info.fs} Hz; resample the drive")
-    require_within_limits(drive, info.limits, info.moving_mass, info.friction_force)
+    require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
+                          specimen=info.specimen)
     n = frame_samples or int(round(5.0 * info.fs))
     starts = range(0, drive.npts, n)
     return play_frames(backend, (drive.data[s:s + n] for s in starts), len(starts), on_frame)

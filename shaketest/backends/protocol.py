@@ -197,6 +197,19 @@ def _limits(name, value):
     return {k: _POSITIVE(f"{name}.{k}", value[k]) for k in LIMIT_FIELDS}
 
 
+SPECIMEN_FIELDS = ("mass", "frequency", "damping")
+
+
+def _specimen(name, value):
+    """null (rigid payload) or {mass kg > 0, frequency Hz > 0, damping in [0, 1]}."""
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) != set(SPECIMEN_FIELDS):
+        raise _bad(name, f"must be null or an object with exactly {', '.join(SPECIMEN_FIELDS)}")
+    checks = {"mass": _POSITIVE, "frequency": _POSITIVE, "damping": _number(0.0, 1.0)}
+    return {k: check(f"{name}.{k}", value[k]) for k, check in checks.items()}
+
+
 def _object(name, value):
     if not isinstance(value, dict):
         raise _bad(name, "must be a JSON object")
@@ -218,6 +231,7 @@ SCHEMAS: dict[MsgType, dict[str, Checker]] = {
         "server_mac": _hex(MAC_BYTES), "session": _text(MAX_NAME), "name": _text(MAX_TEXT),
         "fs": _number(0.0, MAX_FS, lo_open=True), "channels": _channels, "limits": _limits,
         "moving_mass": _POSITIVE, "friction_force": _number(0.0, MAX_QUANTITY),
+        "specimen": _specimen,
         "heartbeat_timeout": _number(0.0, MAX_TIMEOUT, lo_open=True),
         "ramp_down_seconds": _number(0.0, MAX_TIMEOUT),
         "max_frame_samples": _SAMPLES, "provenance": _object,

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import BackendError, InputError
-from ..limits import TableLimits
+from ..limits import Specimen, TableLimits
 from .auth import client_mac, load_token, macs_equal, new_nonce, server_mac
 from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .protocol import MAX_TEXT, PROTOCOL_VERSION, ErrorCode, Message, MsgType, ProtocolError
@@ -223,7 +223,16 @@ class RigBackend(Backend):
         return BackendInfo(name=f"{self.url} ({decl['name']})", fs=decl["fs"],
                            channels=channels, limits=TableLimits(**decl["limits"]),
                            moving_mass=decl["moving_mass"],
-                           friction_force=decl["friction_force"], provenance=provenance)
+                           friction_force=decl["friction_force"], provenance=provenance,
+                           specimen=self._declared_specimen(decl))
+
+    def _declared_specimen(self, decl: dict) -> Specimen | None:
+        specimen = Specimen.from_dict(decl["specimen"])
+        if specimen is not None and specimen.mass >= decl["moving_mass"]:
+            raise ProtocolError(ErrorCode.BAD_VALUE, f"{self.url}: the rig declares a "
+                                f"{specimen.mass:g} kg specimen on a {decl['moving_mass']:g} kg "
+                                "moving mass; the specimen is part of the moving mass")
+        return specimen
 
     # ---- frames -----------------------------------------------------------------------------
     def _play_chunk(self, chunk: np.ndarray) -> Response:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..control import backstepping, pid, tvc
 from ..errors import InputError
+from ..limits import Specimen
 from ..plant import kernel as K
 from ..plant.model import PlantParams
 from ..plant.presets import load_preset
@@ -104,6 +105,13 @@ def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(m[:4, :4]), np.ascontiguousarray(m[:4, 4])
 
 
+def specimen_of(payload) -> Specimen | None:
+    """The payload's SDOF specimen for the force estimate, or None for a rigid payload."""
+    if payload.type != "sdof":
+        return None
+    return Specimen(payload.specimen_mass, payload.specimen_frequency, payload.specimen_damping)
+
+
 class SimBackend(Backend):
     """The simulated table: servo-hydraulic plant + LuGre friction + an inner-loop controller.
 
@@ -148,6 +156,7 @@ class SimBackend(Backend):
             channels={n: u for n, (_, u) in self._channels.items()},
             limits=self.plant.limits, moving_mass=self.plant.payload.total_mass,
             friction_force=self.plant.friction.static if self.plant.friction.enabled else 0.0,
+            specimen=specimen_of(self.plant.payload),
             provenance={"backend": "sim", "plant": self.plant.name,
                         "plant_source": self.plant.source, "controller": controller,
                         "seed": seed, "control_rate_hz": t.control_rate,

@@ -209,7 +209,8 @@ def check_playable(params: dict, plant, loc_of, record_seconds: float | None) ->
             raise loc_of("freq_hz").error(f"is not playable: {exc}") from None
         try:
             require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
-                                  what=f"sine {spec.freq:g} Hz at {params['amplitude_g']:g} g")
+                                  what=f"sine {spec.freq:g} Hz at {params['amplitude_g']:g} g",
+                                  specimen=info.specimen)
         except ShaketestError as exc:
             raise loc_of("amplitude_g").error(f"is beyond the table: {exc}") from None
         return

@@ -27,7 +27,10 @@ def _limits_rows(info) -> list[tuple[str, str]]:
             ("acceleration", f"±{lim.acceleration / G:.4g} g ({lim.acceleration:.4g} m/s²)"),
             ("force", f"±{lim.force / 1e3:.4g} kN"),
             ("moving mass", f"{info.moving_mass:.4g} kg"),
-            ("friction force", f"{info.friction_force:.4g} N")]
+            ("friction force", f"{info.friction_force:.4g} N"),
+            ("specimen", "none (rigid payload)" if info.specimen is None else
+             f"{info.specimen.mass:.4g} kg, {info.specimen.frequency:.4g} Hz, "
+             f"{100 * info.specimen.damping:.3g} % damping")]
 
 
 def _print_check(url: str, report) -> None:
