@@ -15,7 +15,8 @@ import numpy as np
 from .units import G
 
 SCENARIO_SECONDS = 20.0
-REPEATS = 7  # best of: a shared VM's noise only ever slows a run down
+REPEATS = 7  # at least this many timed runs, best taken: noise only ever slows a run down
+REPEAT_SECONDS = 3.0  # and keep repeating for this long: a shared VM's slow spells last seconds
 BASELINE_SECONDS = 0.2
 
 
@@ -37,13 +38,14 @@ def kernel_rtf(controller: str, seconds: float = SCENARIO_SECONDS) -> dict:
     first_call = time.perf_counter() - t0
     stats = kernel.run_frame.stats
     drive = _sine(seconds, backend.info.fs)
-    best = float("inf")
-    for _ in range(REPEATS):
+    best, runs, until = float("inf"), 0, time.perf_counter() + REPEAT_SECONDS
+    while runs < REPEATS or time.perf_counter() < until:
         backend.open()
         t0 = time.perf_counter()
         backend.play(drive)
         best = min(best, time.perf_counter() - t0)
-    return {"controller": controller, "simulated_s": seconds, "wall_s": best,
+        runs += 1
+    return {"controller": controller, "simulated_s": seconds, "wall_s": best, "runs": runs,
             "real_time_factor": seconds / best, "first_call_s": first_call,
             "cache_hits": int(sum(stats.cache_hits.values())),
             "cache_misses": int(sum(stats.cache_misses.values()))}

@@ -12,14 +12,15 @@ SECTIONS = ("kernel", "iterate", "rig", "campaign")
 def _kernel_table(rows):
     from rich.table import Table
 
-    t = Table(title="simulation kernel: paper preset, sine 2 Hz 0.2 g, 10 kHz control, one core")
+    t = Table(title="simulation kernel: paper preset, sine 2 Hz 0.2 g, 10 kHz control, one core",
+              caption="real-time factor: best of the timed 20 s runs (count in brackets)")
     for col in ("controller", "real-time factor", "solve_ivp baseline", "ratio", "first call",
                 "numba cache"):
         t.add_column(col, justify="right")
     for r in rows:
         cache = ("loaded, no recompile" if r["cache_misses"] == 0 and r["cache_hits"] > 0
                  else f"{r['cache_misses']} compiled")
-        t.add_row(r["controller"], f"{r['real_time_factor']:.0f}×",
+        t.add_row(r["controller"], f"{r['real_time_factor']:.0f}× ({r['runs']})",
                   f"{r['baseline_real_time_factor']:.3f}×",
                   f"{r['speedup_vs_solve_ivp']:.0f}×", f"{r['first_call_s']:.2f} s", cache)
     return t
