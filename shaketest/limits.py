@@ -62,7 +62,7 @@ class Specimen:
     frequency : float
         Fixed-base natural frequency, Hz.
     damping : float
-        Ratio of critical, in [0, 1).
+        Ratio of critical, in [0, 1].
     """
 
     mass: float

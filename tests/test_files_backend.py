@@ -156,7 +156,7 @@ def test_declaration_may_name_a_specimen_and_it_is_checked(tmp_path):
     info, _ = load_declaration_of(tmp_path, uncomment_specimen(DECLARATION_EXAMPLE))
     assert info.specimen.as_dict() == {"mass": 100.0, "frequency": 5.0, "damping": 0.05}
     heavy = uncomment_specimen(DECLARATION_EXAMPLE, mass=250.0)  # > moving_mass 200 kg
-    with pytest.raises(InputError, match=r"\[specimen\]: need damping < 1 and a mass below"):
+    with pytest.raises(InputError, match=r"\[specimen\]: need damping ≤ 1 and a mass below"):
         load_declaration_of(tmp_path, heavy)
     with pytest.raises(InputError, match=r"\[specimen\]: 'frequency' must be a positive"):
         load_declaration_of(tmp_path, uncomment_specimen(DECLARATION_EXAMPLE, frequency=0))

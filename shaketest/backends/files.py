@@ -80,8 +80,8 @@ def _specimen(decl: dict, path: Path) -> Specimen | None:
         raise InputError(f"{where}: must be a table; example:\n{DECLARATION_EXAMPLE}")
     specimen = Specimen(_positive(table, "mass", where), _positive(table, "frequency", where),
                         _positive(table, "damping", where, allow_zero=True))
-    if specimen.damping >= 1.0 or specimen.mass >= _positive(decl, "moving_mass", str(path)):
-        raise InputError(f"{where}: need damping < 1 and a mass below moving_mass (the "
+    if specimen.damping > 1.0 or specimen.mass >= _positive(decl, "moving_mass", str(path)):
+        raise InputError(f"{where}: need damping ≤ 1 and a mass below moving_mass (the "
                          "specimen is part of the moving mass)")
     return specimen
 
