@@ -191,6 +191,7 @@ class FramePlayer:
         self.inverse = displacement_inverse(run.impedance, cfg.taps)
         self.played: list[np.ndarray] = []
         self.n_held = held_samples(self.info.fs, self.info.specimen)
+        self.held = AT_REST  # the commands the next frame continues from
         self.edges = rest_taper(run.reference.npts, int(round(EDGE_SECONDS * fs)))
         self._candidate_for: InverseFilter | None = None
         self._candidate = np.zeros(0)
@@ -217,12 +218,12 @@ class FramePlayer:
                 n = w.size
                 seg[:n] = (1 - w) * previous[s:s + n] + w * seg[:n]
             t0 = s / self.run.reference.fs
-            held = np.concatenate([AT_REST, *self.played])[-self.n_held:]
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
-                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=held,
+                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=self.held,
                                   specimen=self.info.specimen)
             previous = drive
+            self.held = np.concatenate([self.held, seg])[-self.n_held:]
             self.played.append(seg)
             yield seg
 
