@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import BackendError
+from ..interlocks import Interlocks
 from ..limits import Specimen, TableLimits, require_within_limits
 from ..trace import Trace
 
@@ -44,6 +45,8 @@ class BackendInfo:
     specimen : Specimen or None
         An SDOF specimen on the table (its mass is part of ``moving_mass``): the force estimate
         then follows its resonance (:func:`shaketest.limits.actuator_force`).
+    interlocks : Interlocks or None
+        The detectors that watch the table while it plays (:mod:`shaketest.interlocks`).
     provenance : dict
         Everything needed to say where measurements came from (preset, controller, seed ...).
     """
@@ -56,6 +59,7 @@ class BackendInfo:
     friction_force: float = 0.0
     provenance: dict = field(default_factory=dict)
     specimen: Specimen | None = None
+    interlocks: Interlocks | None = None
 
 
 @dataclass

@@ -1,0 +1,96 @@
+"""Interlocks: the feedback limit detectors and error detectors that stop a table in trouble.
+
+A drive is checked against :class:`~shaketest.limits.TableLimits` before it is played; the
+interlocks watch what the table *does* while it plays (a controller gone unstable, a diverging
+loop, a specimen resonating harder than foreseen). Each detector compares one measured quantity
+with its threshold; the first one over trips: the table is ramped down within
+``ramp_down_seconds``, the run stops, and :class:`InterlockTrip` reports the detector, the value,
+the threshold and the time.
+
+Thresholds come from the table's declaration (:class:`~shaketest.backends.interface.BackendInfo`,
+``interlocks``); :meth:`Interlocks.for_limits` gives the documented defaults for a table that
+declares none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from .errors import BackendError
+
+#: detector name -> SI units of its threshold (one place for the names every backend uses)
+DETECTOR_UNITS = {
+    "displacement": "m",
+    "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "force": "N",
+    "tracking_error": "m",
+    "high_frequency_acceleration": "m/s^2",
+}
+
+
+@dataclass(frozen=True)
+class Interlocks:
+    """Detector thresholds (SI, symmetric ±) and how fast a trip brings the table to rest.
+
+    Parameters
+    ----------
+    displacement : float
+        Measured displacement, m.
+    velocity : float
+        Measured velocity, m/s.
+    acceleration : float
+        Measured acceleration, m/s².
+    force : float
+        Actuator force (load pressure × piston area), N.
+    tracking_error : float
+        |reference − measured displacement|, m: the error detector.
+    high_frequency_acceleration : float
+        RMS acceleration above the control band, m/s²: the error detector for ringing.
+    ramp_down_seconds : float
+        Time a trip takes to bring the table to rest, s.
+    """
+
+    displacement: float
+    velocity: float
+    acceleration: float
+    force: float
+    tracking_error: float
+    high_frequency_acceleration: float
+    ramp_down_seconds: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> Interlocks | None:
+        return None if d is None else cls(**{k: float(d[k]) for k in cls.__dataclass_fields__})
+
+
+class InterlockTrip(BackendError):
+    """A detector tripped while the table played: the run stopped and the table was ramped down.
+
+    Parameters
+    ----------
+    detector : str
+        One of :data:`DETECTOR_UNITS`.
+    value, limit : float
+        The measured value that tripped and the threshold, in ``units``.
+    units : str
+        SI units of ``value`` and ``limit``.
+    time : float
+        When it tripped, s from the start of the drive.
+    """
+
+    def __init__(self, detector: str, value: float, limit: float, units: str, time: float):
+        super().__init__(f"interlock tripped: {detector} {value:.4g} {units} exceeds "
+                         f"{limit:.4g} {units} at t = {time:.4f} s; the table was ramped down")
+        self.detector = detector
+        self.value = value
+        self.limit = limit
+        self.units = units
+        self.time = time
+
+    def as_dict(self) -> dict:
+        return {"detector": self.detector, "value": self.value, "limit": self.limit,
+                "units": self.units, "time": self.time}
