@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from .errors import BackendError
+from .limits import TableLimits
 
 #: detector name -> SI units of its threshold (one place for the names every backend uses)
 DETECTOR_UNITS = {
@@ -61,6 +62,20 @@ class Interlocks:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def for_limits(cls, limits: TableLimits) -> Interlocks:
+        """Default thresholds for a table that declares only its limits (see docs/safety.md).
+
+        A drive is already checked to stay within ``limits``; the detectors sit a little beyond
+        them so that a healthy run never trips, while a loop in trouble is caught before the
+        table goes far past its envelope.
+        """
+        return cls(displacement=1.05 * limits.stroke, velocity=1.1 * limits.velocity,
+                   acceleration=1.25 * limits.acceleration, force=1.1 * limits.force,
+                   tracking_error=0.2 * limits.stroke,
+                   high_frequency_acceleration=0.1 * limits.acceleration,
+                   ramp_down_seconds=0.5)
 
     @classmethod
     def from_dict(cls, d: dict | None) -> Interlocks | None:

@@ -47,6 +47,9 @@ class BackendInfo:
         then follows its resonance (:func:`shaketest.limits.actuator_force`).
     interlocks : Interlocks or None
         The detectors that watch the table while it plays (:mod:`shaketest.interlocks`).
+    acceleration_noise : float
+        RMS noise of the acceleration sensor as measured at ``fs``, m/s² (0 if not declared):
+        the floor that acceptance judges out-of-band error against.
     provenance : dict
         Everything needed to say where measurements came from (preset, controller, seed ...).
     """
@@ -60,6 +63,7 @@ class BackendInfo:
     provenance: dict = field(default_factory=dict)
     specimen: Specimen | None = None
     interlocks: Interlocks | None = None
+    acceleration_noise: float = 0.0
 
 
 @dataclass
