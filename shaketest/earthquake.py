@@ -14,7 +14,7 @@ from .backends import make_backend
 from .backends.interface import PlaybackInterrupted
 from .errors import ArtifactError, BackendError
 from .iterate import IterateConfig, IterationRun, run_iterations
-from .iterate_artifact import iterate_artifact, resume_run
+from .iterate_artifact import NOISE_KEY, iterate_artifact, resume_run
 from .pretest import PretestConfig
 
 
@@ -101,9 +101,11 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         reference = cond.acceleration.with_data(
             cond.acceleration.data, name="reference",
             meta={**cond.acceleration.meta, "conditioning": conditioning})
-        run = IterationRun(reference, cond.displacement, initial, test.config)
+        run = IterationRun(reference, cond.displacement, initial, test.config,
+                           acceleration_noise=info.acceleration_noise)
         source = {"record": cond.acceleration.meta, "identification": ident,
-                  "backend": info.provenance, "backend_name": info.name}
+                  "backend": info.provenance, "backend_name": info.name,
+                  NOISE_KEY: info.acceleration_noise}
 
     def save(r: IterationRun, reason: str | None = None) -> None:
         write_artifact(output, iterate_artifact(r, initial, params, source, conditioning,

@@ -62,6 +62,9 @@ class IterateConfig:
     percent about the pretest's; it is therefore merged only where its coherence is at least
     ``coherence_min`` and with weight ``merge_alpha``, so the running H⁻¹ follows a real change
     of the table over a few frames without inheriting one frame's scatter.
+
+    ``until`` (fraction) stops the passes once the in-band RMS error is at most that;
+    ``stop_on_stall`` stops them when a pass no longer improves (:mod:`shaketest.update`).
     """
 
     iterations: int = 5
@@ -74,11 +77,16 @@ class IterateConfig:
     merge_alpha: float = 0.3
     taps: int = 2048
     band: tuple = (0.25, 20.0)
+    until: float | None = None
+    stop_on_stall: bool = True
 
     def check(self, reference: Trace) -> None:
         """Refuse settings that cannot work on this reference, naming the option."""
         if self.iterations < 1:
             raise InputError(f"--iterations {self.iterations}: need at least 1")
+        if self.until is not None and not 0.0 < self.until < 1.0:
+            raise InputError(f"--until {100 * self.until:g} %: the target in-band RMS error "
+                             "must be between 0 and 100 %")
         if not 0.0 < self.beta <= 1.5:
             raise InputError(f"--beta {self.beta}: the correction gain must be in (0, 1.5]")
         if self.frame_seconds * reference.fs < 4 * self.frame_nperseg:
@@ -122,10 +130,28 @@ class IterationRun:
     impedance: Impedance
     config: IterateConfig
     iterations: list = field(default_factory=list)
+    acceleration_noise: float = 0.0  # declared sensor noise, m/s² RMS (BackendInfo)
 
     @property
     def completed(self) -> list:
         return [it for it in self.iterations if it.complete]
+
+    @property
+    def signal_band(self) -> tuple:
+        """The reference's band, Hz: the conditioning's (its corner may have been raised)."""
+        band = self.reference.meta.get("conditioning", {}).get("band_hz")
+        return tuple(band) if band else tuple(self.config.band)
+
+    @property
+    def stop_reason(self) -> str | None:
+        """Why no further pass is due (None: play another), see :func:`update.stop_reason`."""
+        from .update import stop_reason
+
+        errors = [it.metrics.bands.inband_rms_error for it in self.completed]
+        reason = stop_reason(errors, self.config.until, self.config.iterations)
+        if reason is not None and reason.startswith("stalled") and not self.config.stop_on_stall:
+            return None if len(errors) < self.config.iterations else f"done: {len(errors)} passes"
+        return reason
 
 
 def splice_window(n: int) -> np.ndarray:
@@ -248,21 +274,26 @@ class FramePlayer:
 def iteration_metrics(run: IterationRun, response: Response) -> Metrics:
     """Achieved vs reference (acceleration and displacement) over the whole pass."""
     return compute_metrics(run.reference, response.acceleration, run.config.band,
-                           run.reference_displacement, response.displacement)
+                           run.reference_displacement, response.displacement,
+                           signal_band=run.signal_band,
+                           acceleration_noise=run.acceleration_noise)
 
 
-def double_integral(acc: Trace, band: tuple) -> Trace:
+def double_integral(acc: Trace, band: tuple, noise_rms: float = 0.0) -> Trace:
     """Displacement whose second difference is ``acc`` within ``band`` (m), by FFT.
 
-    X(f) = A(f) w(f) / D₂(f) with the band taper w of the identification (0 below lo/2),
-    over the zero-padded record so the circular wrap stays in the padding.
+    X(f) = A(f) w(f) W(f) / D₂(f) with the band taper w of the identification (0 below lo/2)
+    and the noise-aware gain W of :func:`shaketest.update.noise_weight` (1 when ``noise_rms``
+    is 0), over the zero-padded record so the circular wrap stays in the padding.
     """
+    from .update import noise_weight
+
     n = acc.npts
     nfft = 1 << int(np.ceil(np.log2(2 * n)))
     f = np.fft.rfftfreq(nfft, acc.dt)
     d2 = second_difference_response(f, acc.fs)
-    w = band_weight(f, band)
     spec = np.fft.rfft(acc.data, nfft)
+    w = band_weight(f, band) * noise_weight(spec, f[1], n, noise_rms)
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(w > 0, spec * w / d2, 0.0)
     return acc.with_data(np.fft.irfft(x, nfft)[:n], units="m", name="displacement")
@@ -275,7 +306,8 @@ def next_pass_inputs(run: IterationRun) -> tuple[np.ndarray | None, Trace, float
         return None, run.reference_displacement, 1.0
     last = done[-1]
     err = run.reference.with_data(run.reference.data - last.response.channels["acceleration"])
-    return last.drive.data, double_integral(err, run.config.band), run.config.beta
+    return (last.drive.data, double_integral(err, run.config.band, run.acceleration_noise),
+            run.config.beta)
 
 
 def run_pass(backend: Backend, run: IterationRun, on_frame=None) -> Iteration:
@@ -312,12 +344,13 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None) -> Iteration:
 def run_iterations(make_backend: Callable[[], Backend], run: IterationRun,
                    on_iteration: Callable[[IterationRun], None] | None = None,
                    on_frame=None) -> IterationRun:
-    """Run passes until ``run.config.iterations`` are complete, each on a fresh session.
+    """Run passes until ``run.stop_reason`` (``iterations`` done, ``until`` reached or
+    stalled), each on a fresh session.
 
     ``on_iteration(run)`` is called after each complete pass (to save it). An interruption
     propagates as :class:`PlaybackInterrupted` with the partial pass already in ``run``.
     """
-    while len(run.completed) < run.config.iterations:
+    while run.stop_reason is None:
         with make_backend() as backend:
             run_pass(backend, run, on_frame)
         if on_iteration is not None:

@@ -23,6 +23,8 @@ IMPEDANCE_FIELDS = {"H": "(m/s^2)/m", "H_inv_raw": "m/(m/s^2)", "H_inv": "m/(m/s
                     "coherence": "1", "weight": "1"}
 #: parameters that must agree between a run and the command that resumes it
 RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "seed", "config")
+#: key of ``source`` holding the backend's declared acceleration noise, m/s² RMS
+NOISE_KEY = "acceleration_noise_m_per_s2"
 
 
 def backend_kind(spec: str) -> str:
@@ -56,7 +58,8 @@ def read_impedance_group(art: Artifact, prefix: str) -> Impedance:
 def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, source: dict,
                      conditioning: dict, reason: str | None = None) -> Artifact:
     """Snapshot of ``run``: complete when every requested pass is, else incomplete."""
-    done = len(run.completed) >= run.config.iterations and reason is None
+    stop = run.stop_reason
+    done = stop is not None and reason is None
     art = Artifact("iterate", status="complete" if done else "incomplete")
     art.add_trace("reference/acceleration", run.reference)
     art.add_trace("reference/displacement", run.reference_displacement)
@@ -75,6 +78,8 @@ def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, so
                      iterations=entries)
     if run.completed:
         art.attrs["final_metrics"] = run.completed[-1].metrics.as_dict()
+    if stop is not None:
+        art.attrs["stop_reason"] = stop
     if not done:
         art.attrs["incomplete_reason"] = reason or "interrupted"
     return art
@@ -92,7 +97,9 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
         If the file is from another record, level, controller, plant or configuration.
     """
     art = read_artifact(path, "iterate", allow_incomplete=True)
-    stored = art.attrs.get("parameters", {})
+    stored = dict(art.attrs.get("parameters", {}))
+    if isinstance(stored.get("config"), dict):  # options added since default as before
+        stored["config"] = {**IterateConfig().as_dict(), **stored["config"]}
     for key in RESUME_KEYS:
         if stored.get(key) != parameters.get(key):
             raise InputError(f"{path}: resume file has {key} = {stored.get(key)!r} but this "
@@ -104,9 +111,12 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
                          f"uses '{new}'; resume on the same kind of table")
     cfg = stored["config"]
     config = IterateConfig(**{**cfg, "band": tuple(cfg["band"])})
+    source = art.attrs.get("source", {})
     run = IterationRun(art.trace("reference/acceleration", "reference"),
                        art.trace("reference/displacement", "reference displacement"),
-                       read_impedance_group(art, "impedance/current"), config)
+                       read_impedance_group(art, "impedance/current"), config,
+                       acceleration_noise=float(source.get(NOISE_KEY, 0.0)))
+    run.reference.meta["conditioning"] = art.attrs.get("conditioning", {})
     for entry in art.attrs.get("iterations", []):
         if not entry["complete"]:
             continue
@@ -118,8 +128,7 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
         run.iterations.append(Iteration(entry["index"], drive, resp,
                                         iteration_metrics(run, resp), entry["n_frames"],
                                         entry["n_frames"]))
-    run.reference.meta["conditioning"] = art.attrs.get("conditioning", {})
-    return run, read_impedance_group(art, "impedance/initial"), art.attrs.get("source", {})
+    return run, read_impedance_group(art, "impedance/initial"), source
 
 
 def achieved(art: Artifact, index: int | None = None) -> tuple[Trace, Trace]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .band_metrics import BandMetrics, band_metrics
 from .errors import InputError
 from .trace import Trace
 from .units import G
@@ -67,6 +68,8 @@ class Metrics:
         Band of the TRS/RRS ratio, Hz.
     damping : float
         Damping ratio of the response spectra.
+    bands : BandMetrics or None
+        In-band, out-of-band and high-band figures (:mod:`shaketest.band_metrics`).
     """
 
     peak_error: float
@@ -79,9 +82,16 @@ class Metrics:
     psd_band: tuple
     spectrum_band: tuple
     damping: float
+    bands: BandMetrics | None = None
+
+    @property
+    def passed(self) -> bool:
+        """False when the out-of-band error exceeds its threshold (docs/acceptance.md)."""
+        return self.bands is None or self.bands.out_of_band_passed
 
     def as_dict(self) -> dict:
         """JSON-ready dict with units in the keys."""
+        bands = self.bands.as_dict() if self.bands is not None else {}
         return {
             "peak_error_fraction": self.peak_error,
             "rms_error_fraction": self.rms_error,
@@ -93,6 +103,7 @@ class Metrics:
             "psd_band_hz": list(self.psd_band),
             "spectrum_band_hz": list(self.spectrum_band),
             "damping_ratio": self.damping,
+            **bands,
         }
 
 
@@ -252,7 +263,8 @@ def compute_metrics(reference: Trace, achieved: Trace, band=(0.25, 20.0),
                     reference_displacement: Trace | None = None,
                     achieved_displacement: Trace | None = None,
                     spectrum_band=SPECTRUM_BAND, damping: float = 0.05,
-                    nperseg: int | None = None) -> Metrics:
+                    nperseg: int | None = None, signal_band=None,
+                    acceleration_noise: float = 0.0) -> Metrics:
     """Compare an achieved acceleration with its reference.
 
     Parameters
@@ -269,6 +281,10 @@ def compute_metrics(reference: Trace, achieved: Trace, band=(0.25, 20.0),
         Damping ratio of the response spectra.
     nperseg : int, optional
         Welch segment length (see :func:`welch_psd`).
+    signal_band : tuple of float, optional
+        The reference's band, Hz, of the in-band and out-of-band figures (default ``band``).
+    acceleration_noise : float
+        Declared acceleration sensor noise, m/s² RMS at the data rate (0: not declared).
 
     Raises
     ------
@@ -295,7 +311,9 @@ def compute_metrics(reference: Trace, achieved: Trace, band=(0.25, 20.0),
     _, ratio = spectrum_ratio(achieved, reference, spectrum_band, damping=damping)
     return Metrics(float(peak_err), float(rms_err), corr, psd_dev, d_err,
                    float(ratio.min()), float(ratio.max()), tuple(band), tuple(spectrum_band),
-                   damping)
+                   damping, band_metrics(r, a, reference.fs,
+                                         band if signal_band is None else signal_band,
+                                         acceleration_noise))
 
 
 def _same_shape(ref: Trace, ach: Trace, units: str) -> None:

@@ -172,9 +172,13 @@ def test_report_metrics_are_recomputed_from_the_stored_series(built, real):
     band = tuple(art.attrs["parameters"]["config"]["band"])
     mine = compute_metrics(art.trace("reference/acceleration"), art.trace(f"{key}/acceleration"),
                            band, art.trace("reference/displacement"),
-                           art.trace(f"{key}/displacement")).as_dict()
+                           art.trace(f"{key}/displacement"),
+                           signal_band=tuple(art.attrs["conditioning"]["band_hz"])).as_dict()
     shown = result.runs[0]["metrics"]
     for k, v in mine.items():
+        if v is None:  # e.g. the noise ratio of a table that declares no noise
+            assert shown[k] is None and art.attrs["final_metrics"][k] is None
+            continue
         assert shown[k] == pytest.approx(v, rel=1e-12)
         assert art.attrs["final_metrics"][k] == pytest.approx(v, rel=1e-9)
     assert result.runs[0]["agrees"] and result.agrees

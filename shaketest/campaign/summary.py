@@ -2,7 +2,8 @@
 
 Rows come from the output folder alone: the manifest (planned runs, finished runs with their
 artifact SHA-256), the artifacts (final metrics, read back and checked), and the error files
-of failed runs. A run's ``status`` is ``done`` (artifact verified), ``changed`` (the artifact
+of failed runs. An earthquake run's ``acceptance`` is PASS or FAIL (:func:`acceptance`). A
+run's ``status`` is ``done`` (artifact verified), ``changed`` (the artifact
 is missing or no longer matches its recorded SHA-256), ``failed`` or ``pending``.
 
 The table is written as CSV, as a ``campaign-summary`` HDF5 artifact (one dataset per column
@@ -27,7 +28,7 @@ PEAK_ERROR_PNG = "summary-peak-error-vs-pga.png"
 SINE_PNG = "summary-sine-distortion.png"
 #: markers of the records (or sine amplitudes) in the figures; colours are the controllers'
 MARKERS = ("o", "s", "^", "D", "v", "P", "X")
-FIRST = ("name", "kind", "status")
+FIRST = ("name", "kind", "status", "acceptance")
 LAST = ("wall_s", "simulated_s", "error")
 #: units of columns whose name does not end in a unit suffix
 UNITS = {"correlation": "1", "psd_deviation_g2_per_hz": "g^2/Hz", "damping_ratio": "1",
@@ -87,12 +88,30 @@ def _row(output: Path, name: str, plan: dict, entry: dict | None) -> dict:
             metrics = {}
         row["status"] = "done" if ok else "changed"
         row.update(_flat("", metrics))
+        if ok and row["kind"] == "iterate":
+            row["acceptance"] = acceptance(metrics)
     elif err.is_file():
         failure = json.loads(err.read_text(encoding="utf-8"))
         row["status"], row["error"] = "failed", failure.get("error", "")
     else:
         row["status"] = "pending"
     return row
+
+
+def acceptance(metrics: dict) -> str:
+    """``PASS`` or ``FAIL`` of an earthquake run's final metrics: the out-of-band check
+    (:func:`shaketest.band_metrics.out_of_band_threshold`) and TRS/RRS within the report's
+    default band (:data:`shaketest.report.acceptance.DEFAULT_TOLERANCE`); ``""`` for an
+    artifact made before the out-of-band check existed.
+    """
+    from ..report.acceptance import DEFAULT_TOLERANCE
+
+    if "out_of_band_passed" not in metrics:
+        return ""
+    lo, hi = DEFAULT_TOLERANCE
+    spectrum = (1 + lo <= metrics["trs_rrs_ratio_min"]
+                and metrics["trs_rrs_ratio_max"] <= 1 + hi)
+    return "PASS" if metrics["out_of_band_passed"] and spectrum else "FAIL"
 
 
 def summary_rows(output) -> list[dict]:

@@ -102,12 +102,15 @@ def _summary_table(rows: list[dict]):
     t = Table(title=f"campaign: {len(rows)} runs")
     t.add_column("run", overflow="fold")
     t.add_column("status")
-    for col in ("peak err", "RMS err", "corr.", "acc THD"):
+    for col in ("accept.", "peak err", "RMS err", "corr.", "in-band err", "out-of-band mg",
+                "acc THD"):
         t.add_column(col, justify="right")
     for r in rows:
-        thd = r.get("acc_thd_fundamental_pct")
-        t.add_row(Text(r["name"]), r["status"], pct(r.get("peak_error_fraction")),
-                  pct(r.get("rms_error_fraction")), corr_pct(r.get("correlation")),
+        thd, oob = r.get("acc_thd_fundamental_pct"), r.get("out_of_band_error_g")
+        t.add_row(Text(r["name"]), r["status"], r.get("acceptance") or "—",
+                  pct(r.get("peak_error_fraction")), pct(r.get("rms_error_fraction")),
+                  corr_pct(r.get("correlation")), pct(r.get("inband_rms_error_fraction")),
+                  "—" if oob is None else f"{1e3 * oob:.2f}",
                   "—" if thd is None else f"{thd:.2f} %")
     return t
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from ..units import G
 from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
 
 
@@ -19,14 +20,15 @@ def _summary_table(run, title):
     from rich.table import Table
 
     t = Table(title=title)
-    for col in ("pass", "peak err", "RMS err", "corr.", "PSD dev g²/Hz", "TRS/RRS",
-                "disp err"):
+    for col in ("pass", "peak err", "RMS err", "corr.", "in-band err", "out-of-band",
+                "PSD dev g²/Hz", "TRS/RRS", "disp err"):
         t.add_column(col, justify="right")
     for it in run.completed:
-        m = it.metrics
+        m, b = it.metrics, it.metrics.bands
+        oob = f"{1e3 * b.out_of_band_error / G:.2f} mg {'ok' if b.out_of_band_passed else 'FAIL'}"
         t.add_row(str(it.index), _pct(m.peak_error), _pct(m.rms_error),
-                  f"{100 * m.correlation:.4f}%", f"{m.psd_deviation:.1e}",
-                  f"{m.trs_rrs_min:.3f}–{m.trs_rrs_max:.3f}",
+                  f"{100 * m.correlation:.4f}%", _pct(b.inband_rms_error), oob,
+                  f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.3f}–{m.trs_rrs_max:.3f}",
                   _pct(m.displacement_peak_error or 0.0))
     return t
 
@@ -44,7 +46,13 @@ def register(app: typer.Typer) -> None:
                                                      "stroke (default) or refuse."),
                 controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
                 seed: int = SEED,
-                iterations: int = typer.Option(5, "--iterations", help="Passes in all."),
+                iterations: int = typer.Option(5, "--iterations", help="Most passes."),
+                until: float = typer.Option(None, "--until", metavar="TOL",
+                                            help="Stop once the in-band RMS error is at most "
+                                                 "TOL %."),
+                stop_on_stall: bool = typer.Option(True, "--stop-on-stall/--no-stop-on-stall",
+                                                   help="Stop (with a warning) when a pass no "
+                                                        "longer improves the in-band error."),
                 frame: float = typer.Option(10.0, "--frame", help="Frame length, s."),
                 beta: float = typer.Option(0.8, "--beta", help="Drive-correction gain."),
                 online: bool = typer.Option(True, "--online-update/--no-online-update",
@@ -62,7 +70,9 @@ def register(app: typer.Typer) -> None:
         from .output import console, err_console, print_json
 
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
-                            online_update=online, band=tuple(band))
+                            online_update=online, band=tuple(band),
+                            until=None if until is None else until / 100,
+                            stop_on_stall=stop_on_stall)
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse))
@@ -73,7 +83,8 @@ def register(app: typer.Typer) -> None:
             m = run.completed[-1].metrics
             live.print(f"iteration {run.completed[-1].index}/{iterations}: peak error "
                        f"{_pct(m.peak_error)}, correlation {100 * m.correlation:.4f}%, "
-                       f"RMS error {_pct(m.rms_error)}")
+                       f"RMS error {_pct(m.rms_error)}, in-band RMS error "
+                       f"{_pct(m.bands.inband_rms_error)}")
 
         from rich.progress import Progress
 
@@ -94,12 +105,16 @@ def register(app: typer.Typer) -> None:
             run = run_earthquake_test(test, target, resume=resume is not None,
                                       on_iteration=on_pass, on_frame=on_frame)
         final = run.completed[-1].metrics
+        stop = run.stop_reason or ""
+        if stop.startswith("stalled"):
+            err_console.print(f"[bold yellow]warning: {stop}[/]", highlight=False)
         if json_out:
             print_json({"artifact": str(target), "record": record, "pga_g": pga,
                         "controller": controller, "plant": plant,
                         "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
                                        for it in run.completed],
-                        "final": final.as_dict()})
+                        "final": final.as_dict(), "stop_reason": stop,
+                        "passed": final.passed})
             return
         cond = run.reference.meta.get("conditioning", {})
         if cond:
@@ -109,4 +124,11 @@ def register(app: typer.Typer) -> None:
                           f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
                           f"changed by {100 * cond['spectrum_change_fraction']:.1f} %")
         console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
+        if not final.passed:
+            console.print(f"[bold red]FAIL: out-of-band error "
+                          f"{1e3 * final.bands.out_of_band_error / G:.3g} mg RMS above the "
+                          f"{1e3 * final.bands.out_of_band_threshold / G:.3g} mg threshold[/]",
+                          highlight=False)
+        if stop and not stop.startswith("done"):
+            console.print(stop, highlight=False)
         console.print(f"artifact: {target}")

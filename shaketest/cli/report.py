@@ -38,6 +38,10 @@ def print_summary(result, console) -> None:
         if rs:
             colour = "green" if rs["passed"] else "bold red"
             console.print(f"[{colour}]{run['label']}: {rs['line']}[/]", highlight=False)
+        oob = run.get("out_of_band")
+        if oob:
+            colour = "green" if oob["passed"] else "bold red"
+            console.print(f"[{colour}]{run['label']}: {oob['line']}[/]", highlight=False)
         for d in run.get("disagreements", []):
             console.print(f"[bold red]{run['label']}: DISAGREEMENT {d}[/]", highlight=False)
     if result.agrees:
@@ -61,8 +65,9 @@ def register(app: typer.Typer) -> None:
                    help="Response-spectrum band LO HI as fractions of the reference."),
                strict: bool = typer.Option(
                    False, "--strict",
-                   help="Exit 1 if a response spectrum fails its band, a stored metric does "
-                        "not reproduce, or a run is incomplete (for scripts and CI)."),
+                   help="Exit 1 if a response spectrum fails its band, the out-of-band error "
+                        "exceeds its threshold, a stored metric does not reproduce, or a run "
+                        "is incomplete (for scripts and CI)."),
                json_out: bool = JSON):
         """Report: the paper's figures, response spectra and acceptance, as HTML, PDF, PNG.
 

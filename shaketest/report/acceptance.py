@@ -31,6 +31,10 @@ from ..metrics import SPECTRUM_BAND, compute_metrics, response_spectrum
 ITERATE_KEYS = ("peak_error_fraction", "rms_error_fraction", "correlation",
                 "psd_deviation_g2_per_hz", "displacement_peak_error_fraction",
                 "trs_rrs_ratio_min", "trs_rrs_ratio_max")
+#: band metrics (:mod:`shaketest.band_metrics`), compared where the artifact stores them
+#: (artifacts made before they existed carry none)
+BAND_KEYS = ("inband_rms_error_fraction", "inband_correlation", "out_of_band_error_g",
+             "out_of_band_threshold_g", "high_band_rms_g", "high_band_noise_g")
 #: relative agreement required between stored and recomputed values
 REL_TOL = 1e-6
 DEFAULT_TOLERANCE = (-0.10, 0.30)
@@ -77,7 +81,9 @@ def _close(a, b) -> bool:
 
 
 def compare(stored: dict, recomputed: dict, keys, where: str) -> list[Disagreement]:
-    """Every key of ``keys`` whose stored and recomputed values differ beyond :data:`REL_TOL`."""
+    """Every key of ``keys`` whose stored and recomputed values differ beyond :data:`REL_TOL`
+    (:data:`BAND_KEYS` only where stored)."""
+    keys = tuple(keys) + tuple(k for k in BAND_KEYS if k in stored and k not in keys)
     return [Disagreement(where, k, stored.get(k), recomputed.get(k)) for k in keys
             if not _close(stored.get(k), recomputed.get(k))]
 
@@ -92,6 +98,19 @@ def iterate_band(art: Artifact) -> tuple[float, float]:
     return float(band[0]), float(band[1])
 
 
+def signal_band(art: Artifact) -> tuple[float, float]:
+    """The reference's band, Hz: ``conditioning.band_hz``, else the PSD band."""
+    band = (art.attrs.get("conditioning") or {}).get("band_hz")
+    return (float(band[0]), float(band[1])) if band else iterate_band(art)
+
+
+def declared_noise(art: Artifact) -> float:
+    """The backend's declared acceleration noise stored with the run, m/s² (0: none)."""
+    from ..iterate_artifact import NOISE_KEY
+
+    return float((art.attrs.get("source") or {}).get(NOISE_KEY) or 0.0)
+
+
 def recompute_iterate(art: Artifact) -> Recomputation:
     """Recompute every complete pass's metrics of an iterate artifact (see module doc)."""
     from ..iterate_artifact import achieved
@@ -99,12 +118,13 @@ def recompute_iterate(art: Artifact) -> Recomputation:
     ref = art.trace("reference/acceleration", "reference")
     ref_d = art.trace("reference/displacement", "reference displacement")
     band = iterate_band(art)
+    extra = {"signal_band": signal_band(art), "acceleration_noise": declared_noise(art)}
     passes, bad = [], []
     for entry in art.attrs.get("iterations") or []:
         if not entry.get("complete"):
             continue
         acc, disp = achieved(art, entry["index"])
-        m = compute_metrics(ref, acc, band, ref_d, disp).as_dict()
+        m = compute_metrics(ref, acc, band, ref_d, disp, **extra).as_dict()
         passes.append(dict(m, iteration=entry["index"]))
         bad += compare(entry.get("metrics") or {}, m, ITERATE_KEYS,
                        f"iteration {entry['index']}")
@@ -264,3 +284,22 @@ def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE) -> Spectr
     damping = float(fm.get("damping_ratio", 0.05))
     acc, _ = achieved(art)
     return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)
+
+
+def out_of_band_line(metrics: dict) -> str | None:
+    """PASS/FAIL sentence of the out-of-band check of recomputed iterate ``metrics`` (None for
+    metrics without it). The threshold is :func:`shaketest.band_metrics.out_of_band_threshold`.
+    """
+    from ..band_metrics import OOB_NOISE_FACTOR, OOB_REFERENCE_FRACTION
+
+    if "out_of_band_passed" not in metrics:
+        return None
+    hi = metrics["inband_band_hz"][1]
+    err, thr = 1e3 * metrics["out_of_band_error_g"], 1e3 * metrics["out_of_band_threshold_g"]
+    verdict = "PASS" if metrics["out_of_band_passed"] else "FAIL"
+    noise = metrics.get("acceleration_noise_g") or 0.0
+    ref = f"{100 * OOB_REFERENCE_FRACTION:g} % of reference RMS"
+    basis = (f"max({OOB_NOISE_FACTOR:g} × declared noise {1e3 * noise:.2g} mg, {ref})" if noise
+             else f"{ref}; no sensor noise declared")
+    return (f"{verdict}: out-of-band error (> {hi:g} Hz) {err:.3g} mg RMS "
+            f"{'<=' if metrics['out_of_band_passed'] else '>'} {thr:.3g} mg [{basis}]")

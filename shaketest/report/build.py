@@ -72,12 +72,16 @@ class ReportResult:
     @property
     def failures(self) -> list[str]:
         """One line per finding a test engineer would not sign off: a response spectrum
-        outside its tolerance band, a stored metric that does not reproduce, an incomplete run."""
+        outside its tolerance band, an out-of-band error above its threshold
+        (docs/acceptance.md), a stored metric that does not reproduce, an incomplete run."""
         found = []
         for run in self.runs:
             rs = run.get("response_spectrum")
             if rs and not rs["passed"]:
                 found.append(f"{run['label']}: response spectrum FAIL")
+            oob = run.get("out_of_band")
+            if oob and not oob["passed"]:
+                found.append(f"{run['label']}: out-of-band error FAIL")
             if not run.get("agrees", True):
                 found.append(f"{run['label']}: stored metrics disagree with the stored series")
             if run["status"] != "complete":

@@ -15,6 +15,7 @@ from .acceptance import (
     Recomputation,
     SpectrumCheck,
     iterate_spectrum_check,
+    out_of_band_line,
     recompute_iterate,
     recompute_sine,
 )
@@ -85,6 +86,9 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
                       "shown up to its last complete pass")
     if a.check is not None:
         (lines if a.check.passed else alerts).append(a.check.line())
+    oob = out_of_band_line(a.recomputation.final) if a.run.kind == "iterate" else None
+    if oob is not None:
+        (lines if a.recomputation.final["out_of_band_passed"] else alerts).append(oob)
     rc = a.recomputation
     if rc is not None and rc.agrees:
         n = f" of all {len(rc.passes)} passes" if rc.passes else ""
@@ -171,6 +175,9 @@ def run_json(a: Analysis) -> dict:
                    disagreements=[str(d) for d in rc.disagreements])
         if rc.passes:
             out["passes"] = rc.passes
+    if run.kind == "iterate" and rc is not None and "out_of_band_passed" in rc.final:
+        out["out_of_band"] = {"passed": rc.final["out_of_band_passed"],
+                              "line": out_of_band_line(rc.final)}
     if a.check is not None:
         out["response_spectrum"] = {"passed": a.check.passed, "line": a.check.line(),
                                     "tolerance": list(a.check.tolerance),

@@ -39,10 +39,25 @@ def _p(x) -> str:
     return "—" if x is None else style.pct(x / 100)
 
 
+def _mg(x) -> str:
+    """An acceleration in g as milli-g text."""
+    return "—" if x is None else f"{1e3 * x:.3g} mg"
+
+
+def _ratio(x) -> str:
+    return "—" if x is None else f"{x:.2f}"
+
+
 #: (row label, key, formatter) of iterate metrics
 ITERATE_ROWS = (("peak error", "peak_error_fraction", style.pct),
                 ("RMS error", "rms_error_fraction", style.pct),
                 ("correlation", "correlation", style.corr_pct),
+                ("in-band RMS error", "inband_rms_error_fraction", style.pct),
+                ("in-band correlation", "inband_correlation", style.corr_pct),
+                ("out-of-band error RMS", "out_of_band_error_g", _mg),
+                ("out-of-band threshold", "out_of_band_threshold_g", _mg),
+                ("50–500 Hz acceleration RMS", "high_band_rms_g", _mg),
+                ("50–500 Hz / declared noise", "high_band_noise_ratio", _ratio),
                 ("PSD deviation peak (g²/Hz)", "psd_deviation_g2_per_hz", _g3),
                 ("displacement peak error", "displacement_peak_error_fraction", style.pct),
                 ("TRS/RRS min", "trs_rrs_ratio_min", _f4),
@@ -65,6 +80,11 @@ def summary_table(kind: str, runs, recomputations, checks=None) -> Table:
     rows = [[label] + [fmt(rc.final.get(key)) for rc in recomputations]
             for label, key, fmt in spec]
     flags = [False] * len(rows)
+    if kind == "iterate":
+        oob = [rc.final.get("out_of_band_passed") for rc in recomputations]
+        rows.append(["out-of-band check"] + [
+            "—" if ok is None else "PASS" if ok else "FAIL" for ok in oob])
+        flags.append(any(ok is False for ok in oob))
     if checks:
         rows.append(["response spectrum check"] + [
             f"{'PASS' if c.passed else 'FAIL'} ({c.band_text()})" for c in checks])

@@ -1,0 +1,170 @@
+"""Band-limited figures of merit: what the reference's band, the band above it and the sensor's
+noise say about a run (docs/acceptance.md).
+
+Broadband RMS error and correlation mix three different things: how well the table follows the
+reference where the reference has content, what the table adds above that band (valve and
+controller noise, friction spikes, ringing), and the sensor's own noise. These are split here
+with FFT band masks over the whole record: the spectrum of a signal is set to zero outside the
+band and transformed back. A mask is zero-phase (it changes no phase, so in-band correlation is
+not biased by a filter delay) and, by Parseval's theorem, the RMS of the masked signal is the
+square root of the power the periodogram puts in the band, the estimator
+:func:`scipy.signal.periodogram` gives with a boxcar window. The records start and end at rest
+(the conditioning tapers them), so the circular wrap of the FFT adds no step.
+
+All inputs and outputs are SI (m/s²); fractions are relative to the reference in band.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .units import G
+
+#: band of the "table acceleration content" check, Hz (its top is cut at the Nyquist rate)
+HIGH_BAND = (50.0, 500.0)
+#: out-of-band error allowed: this many times the declared acceleration sensor noise ...
+OOB_NOISE_FACTOR = 3.0
+#: ... or this fraction of the reference's RMS, whichever is larger
+OOB_REFERENCE_FRACTION = 0.02
+
+
+def band_mask(npts: int, fs: float, lo: float, hi: float | None) -> np.ndarray:
+    """Boolean mask of the ``rfft`` bins with ``lo <= f <= hi`` (``hi`` None: up to Nyquist)."""
+    f = np.fft.rfftfreq(npts, 1.0 / fs)
+    return (f >= lo) & (f <= (np.inf if hi is None else hi))
+
+
+def band_limited(x: np.ndarray, fs: float, lo: float, hi: float | None) -> np.ndarray:
+    """``x`` with every FFT bin outside ``[lo, hi]`` Hz set to zero (zero-phase, same length)."""
+    spec = np.fft.rfft(x)
+    spec[~band_mask(x.size, fs, lo, hi)] = 0.0
+    return np.fft.irfft(spec, x.size)
+
+
+def band_rms(x: np.ndarray, fs: float, lo: float, hi: float | None) -> float:
+    """RMS of ``x`` within ``[lo, hi]`` Hz, from its spectrum (Parseval), in ``x``'s units."""
+    n = x.size
+    spec = np.fft.rfft(x)
+    power = np.abs(spec) ** 2
+    power[1:] *= 2.0                      # one-sided: every bin but DC (and Nyquist) twice
+    if n % 2 == 0:
+        power[-1] /= 2.0
+    return float(math.sqrt(np.sum(power[band_mask(n, fs, lo, hi)]) / n**2))
+
+
+def noise_in_band(noise_rms: float, fs: float, lo: float, hi: float | None) -> float:
+    """RMS that white noise of ``noise_rms`` (sampled at ``fs``) puts into ``[lo, hi]`` Hz.
+
+    White noise spreads its variance evenly over 0 … fs/2, so the band holds the fraction
+    ``(min(hi, fs/2) − lo) / (fs/2)`` of it.
+    """
+    nyq = fs / 2
+    top = nyq if hi is None else min(hi, nyq)
+    return noise_rms * math.sqrt(max(top - lo, 0.0) / nyq)
+
+
+def out_of_band_threshold(acceleration_noise: float, reference_rms: float) -> float:
+    """The out-of-band error a run may have, m/s²: the larger of :data:`OOB_NOISE_FACTOR` ×
+    the declared noise and :data:`OOB_REFERENCE_FRACTION` × the reference's RMS.
+
+    This is the one place the threshold is defined; metrics, reports and campaign summaries all
+    take it from here.
+    """
+    return max(OOB_NOISE_FACTOR * acceleration_noise, OOB_REFERENCE_FRACTION * reference_rms)
+
+
+@dataclass(frozen=True)
+class BandMetrics:
+    """In-band, out-of-band and high-band figures of one run.
+
+    Parameters
+    ----------
+    band : (float, float)
+        The reference's band, Hz (from the conditioning).
+    inband_rms_error : float
+        ``rms(B(a − r)) / rms(B(r))`` with ``B`` the band mask, fraction.
+    inband_correlation : float
+        Pearson correlation of ``B(a)`` and ``B(r)``.
+    out_of_band_error : float
+        RMS of ``a − r`` above ``band[1]`` (to Nyquist), m/s².
+    out_of_band_threshold : float
+        :func:`out_of_band_threshold` of this run, m/s².
+    high_band_rms : float
+        RMS of the achieved acceleration in :data:`HIGH_BAND`, m/s².
+    high_band_noise : float
+        RMS the declared sensor noise alone puts in :data:`HIGH_BAND`, m/s².
+    acceleration_noise : float
+        Declared acceleration sensor noise at the data rate, m/s² RMS (0: not declared).
+    high_band : (float, float)
+        The high band actually used, Hz (top cut at Nyquist).
+    """
+
+    band: tuple
+    inband_rms_error: float
+    inband_correlation: float
+    out_of_band_error: float
+    out_of_band_threshold: float
+    high_band_rms: float
+    high_band_noise: float
+    acceleration_noise: float
+    high_band: tuple
+
+    @property
+    def out_of_band_passed(self) -> bool:
+        return self.out_of_band_error <= self.out_of_band_threshold
+
+    @property
+    def high_band_noise_ratio(self) -> float | None:
+        """High-band content over what the sensor noise alone gives (None if undeclared)."""
+        return self.high_band_rms / self.high_band_noise if self.high_band_noise > 0 else None
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict with units in the keys (accelerations in g)."""
+        return {"inband_band_hz": list(self.band),
+                "inband_rms_error_fraction": self.inband_rms_error,
+                "inband_correlation": self.inband_correlation,
+                "out_of_band_error_g": self.out_of_band_error / G,
+                "out_of_band_threshold_g": self.out_of_band_threshold / G,
+                "out_of_band_passed": self.out_of_band_passed,
+                "high_band_hz": list(self.high_band),
+                "high_band_rms_g": self.high_band_rms / G,
+                "high_band_noise_g": self.high_band_noise / G,
+                "high_band_noise_ratio": self.high_band_noise_ratio,
+                "acceleration_noise_g": self.acceleration_noise / G}
+
+
+def band_metrics(reference: np.ndarray, achieved: np.ndarray, fs: float, band,
+                 acceleration_noise: float = 0.0) -> BandMetrics:
+    """The :class:`BandMetrics` of ``achieved`` against ``reference`` (m/s², same length).
+
+    Parameters
+    ----------
+    reference, achieved : ndarray
+        Accelerations, m/s², at ``fs``.
+    fs : float
+        Sample rate, Hz.
+    band : (float, float)
+        The reference's band, Hz.
+    acceleration_noise : float
+        Declared sensor noise, m/s² RMS at ``fs`` (``BackendInfo.acceleration_noise``).
+    """
+    lo, hi = float(band[0]), float(band[1])
+    r_in = band_limited(reference, fs, lo, hi)
+    a_in = band_limited(achieved, fs, lo, hi)
+    r_rms = float(np.sqrt(np.mean(r_in * r_in)))
+    err_in = float(np.sqrt(np.mean((a_in - r_in) ** 2))) / r_rms if r_rms > 0 else math.inf
+    corr = (float(np.corrcoef(r_in, a_in)[0, 1])
+            if np.std(a_in) > 0 and np.std(r_in) > 0 else 0.0)
+    # the upper edge's bin belongs to the band; the out-of-band error starts just above it
+    oob = (band_rms(achieved - reference, fs, float(np.nextafter(hi, np.inf)), None)
+           if hi < fs / 2 else 0.0)
+    h_lo, h_hi = HIGH_BAND[0], min(HIGH_BAND[1], fs / 2)
+    ref_rms = float(np.sqrt(np.mean(reference * reference)))
+    return BandMetrics((lo, hi), err_in, corr, oob,
+                       out_of_band_threshold(acceleration_noise, ref_rms),
+                       band_rms(achieved, fs, h_lo, h_hi),
+                       noise_in_band(acceleration_noise, fs, h_lo, h_hi),
+                       float(acceleration_noise), (h_lo, h_hi))

@@ -1,0 +1,89 @@
+"""The run-to-run drive update's two judgements: how much of a measured error to believe, and
+when to stop iterating (docs/acceptance.md, "Iteration to the noise floor").
+
+Noise-aware correction. The error a pass measures is the table's true error plus the sensor's
+noise, ``E_meas = E + N``. Correcting the drive by the whole measured error also "corrects"
+the noise: with a perfect inverse and gain β the true error then settles, pass after pass, at
+``E[|E|²] = β/(2 − β) · σ_N²`` instead of going to zero, and the measured error at
+``2/(2 − β) · σ_N²`` (1.67 σ_N² for β = 0.8). The correction is therefore weighted per
+frequency by the Wiener gain
+
+    W(f) = max(0, 1 − S_N(f) / S_meas(f)),
+
+the least-squares estimate of the true error from the measured one, with ``S_meas`` the error's
+periodogram smoothed over :data:`SMOOTH_HZ` and ``S_N`` the declared white sensor noise's
+(``E|X_k|² = n σ²`` for ``n`` samples of variance σ²). Where the error is far above the noise
+``W = 1`` and nothing changes; where it is down at the noise the drive is left alone, so the
+noise is not written into it. With no declared noise ``W = 1`` everywhere.
+
+Convergence stop. After each complete pass the in-band RMS error (:mod:`.band_metrics`) is
+compared with the target ``until`` (a fraction) and with the previous pass: a pass that
+improves on the best so far by less than :data:`STALL_FRACTION` ends the iteration with a
+warning (the drive update has nothing more to give; more passes only wear the table).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: width of the frequency smoothing of the error periodogram, Hz
+SMOOTH_HZ = 0.5
+#: a pass improving the in-band error by less than this fraction of the best so far stalls
+STALL_FRACTION = 0.03
+
+
+def noise_weight(spectrum: np.ndarray, df: float, npts: int, noise_rms: float) -> np.ndarray:
+    """Wiener gain ``max(0, 1 − S_N/S_meas)`` per bin of an error's ``rfft`` (see module doc).
+
+    Parameters
+    ----------
+    spectrum : ndarray
+        ``rfft`` of the measured error (``npts`` samples, possibly zero-padded).
+    df : float
+        Bin spacing of ``spectrum``, Hz.
+    npts : int
+        Samples of the error before padding.
+    noise_rms : float
+        Declared sensor noise at the data rate, in the error's units (0: weight 1).
+    """
+    if noise_rms <= 0:
+        return np.ones(spectrum.shape)
+    k = max(1, int(round(SMOOTH_HZ / df)))
+    power = np.convolve(np.abs(spectrum) ** 2, np.ones(k) / k, mode="same")
+    with np.errstate(divide="ignore"):
+        return np.clip(1.0 - npts * noise_rms**2 / power, 0.0, 1.0)
+
+
+def stop_reason(errors: list[float], until: float | None, iterations: int) -> str | None:
+    """Why the iteration should stop after the passes whose in-band errors are ``errors``.
+
+    Parameters
+    ----------
+    errors : list of float
+        In-band RMS error of every complete pass, fractions, in order.
+    until : float or None
+        Target in-band RMS error, fraction (None: no target).
+    iterations : int
+        Most passes to run.
+
+    Returns
+    -------
+    str or None
+        ``None`` to go on; otherwise a sentence for the record (``"converged: ..."``,
+        ``"stalled: ..."`` or ``"done: ..."``).
+    """
+    if not errors:
+        return None
+    last = errors[-1]
+    if until is not None and last <= until:
+        return (f"converged: in-band RMS error {100 * last:.3g} % <= --until "
+                f"{100 * until:g} % after pass {len(errors)}")
+    if len(errors) >= 2:
+        best = min(errors[:-1])
+        if last > (1.0 - STALL_FRACTION) * best:
+            return (f"stalled: pass {len(errors)} in-band RMS error {100 * last:.3g} % does "
+                    f"not improve on {100 * best:.3g} % by {100 * STALL_FRACTION:g} %; "
+                    "further passes would not help")
+    if len(errors) >= iterations:
+        return f"done: {iterations} passes"
+    return None
