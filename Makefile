@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench lint clean
+.PHONY: install test demo bench robustness lint clean
 
 install: $(STAMP)
 
@@ -25,9 +25,15 @@ demo: install
 bench: install
 	$(BIN)/shaketest bench
 
+# 252 simulated earthquake tests (examples/robustness/); resumable: re-run to finish
+robustness: install
+	$(BIN)/shaketest campaign run examples/robustness/robustness.toml --output robustness-out \
+	    --workers 2
+	$(BIN)/python -m shaketest.robustness robustness-out
+
 lint: install
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) demo-out .pytest_cache .ruff_cache
+	rm -rf $(VENV) demo-out robustness-out .pytest_cache .ruff_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -71,11 +71,11 @@ def band_noise(n: int, seed: int, lo=0.5, hi=15.0) -> np.ndarray:
     return np.fft.irfft(spec, n)
 
 
-def synthetic_iterate(path, achieved_gain=None, tamper: dict | None = None):
+def synthetic_iterate(path, achieved_gain=None, tamper: dict | None = None, extra=None):
     """A small iterate artifact: 20 s at 200 Hz, one pass, metrics stored by compute_metrics.
 
     ``achieved_gain(f)`` shapes the achieved acceleration's spectrum (default: +1 % noise);
-    ``tamper`` overwrites stored final metrics.
+    ``extra(r)`` is added to it; ``tamper`` overwrites stored final metrics.
     """
     n = int(20 * FS)
     r = band_noise(n, 1)
@@ -86,6 +86,8 @@ def synthetic_iterate(path, achieved_gain=None, tamper: dict | None = None):
         a = r + 0.01 * np.std(r) * np.random.default_rng(2).standard_normal(n)
     else:
         a = np.fft.irfft(spec * achieved_gain(f), n)
+    if extra is not None:
+        a = a + extra(r)
 
     def disp(x):
         w = 2 * np.pi * np.maximum(f, 0.25)
@@ -220,6 +222,29 @@ def test_spectrum_check_fails_and_names_the_frequencies(tmp_path):
     assert high.size and high.min() > 8
     assert f"{high.min():.3g}" in rs["line"] and "high" in rs["line"]
     assert result.summary[0].rows[-2][1].startswith("FAIL")
+
+
+def _ring(r):
+    """A 60 Hz sine of 5 % of the reference's RMS: far above the 2 % out-of-band threshold."""
+    t = np.arange(r.size) / FS
+    return 0.05 * np.sqrt(2) * np.std(r) * np.sin(2 * np.pi * 60 * t)
+
+
+def test_out_of_band_error_fails_even_when_the_spectrum_passes(tmp_path, capsys):
+    m = synthetic_iterate(tmp_path / "o.h5", achieved_gain=lambda f: 1.0, extra=_ring)
+    assert m["out_of_band_passed"] is False
+    result = build_report([tmp_path / "o.h5"], tmp_path / "out", "html")
+    run = result.runs[0]
+    assert run["response_spectrum"]["passed"] and run["agrees"]
+    assert not run["out_of_band"]["passed"] and run["out_of_band"]["line"].startswith("FAIL")
+    assert result.failures == [f"{run['label']}: out-of-band error FAIL"]
+    args = ["report", str(tmp_path / "o.h5"), "--format", "html", "--strict"]
+    code, stdout, err = run_cli(args + ["--output", str(tmp_path / "strict")], capsys)
+    assert code == 1 and "out-of-band error FAIL" in err
+    code, stdout, _ = run_cli(args + ["--output", str(tmp_path / "j"), "--json"], capsys)
+    out = json.loads(stdout)
+    assert code == 1 and out["runs"][0]["out_of_band"]["passed"] is False
+    assert any("out-of-band" in f for f in out["failures"])
 
 
 def test_strict_exits_1_on_a_failed_spectrum_and_still_writes_the_report(tmp_path, capsys):
