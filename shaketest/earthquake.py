@@ -7,6 +7,7 @@ This is what ``shaketest iterate`` and campaign runs call; it knows nothing of t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from .artifacts import file_digest, read_artifact, write_artifact
@@ -72,6 +73,20 @@ def initial_impedance(test: EarthquakeTest, on_frame=None):
     return imp, {"pretest": "run in-line", "levels": pt.levels, **imp.summary()}
 
 
+def pass_backend(test: EarthquakeTest, run: IterationRun):
+    """A fresh session for the next pass; a simulator's noise is seeded ``seed + pass``.
+
+    A real table's sensor noise is new in every pass. A simulator reseeded with the same seed
+    at every session would repeat one noise realisation, which the drive update then learns to
+    cancel: in-band errors below the sensor's noise floor that no table can reach
+    (docs/acceptance.md). The pass number keeps a resumed run identical to an uninterrupted one.
+    """
+    backend = test.new_backend()
+    if hasattr(backend, "seed"):
+        backend.seed = test.seed + 1 + len(run.completed)
+    return backend
+
+
 def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                         on_iteration=None, on_frame=None) -> IterationRun:
     """Run (or resume) the test and keep ``output`` written after every pass.
@@ -114,7 +129,8 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
             on_iteration(r)
 
     try:
-        run_iterations(test.new_backend, run, on_iteration=save, on_frame=on_frame)
+        run_iterations(partial(pass_backend, test, run), run, on_iteration=save,
+                       on_frame=on_frame)
     except PlaybackInterrupted as exc:
         save(run, str(exc))
         raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "

@@ -28,6 +28,8 @@ import numpy as np
 
 #: width of the frequency smoothing of the error periodogram, Hz
 SMOOTH_HZ = 0.5
+#: multiple of the declared noise power subtracted (1: the plain Wiener gain)
+NOISE_MARGIN = 1.0
 #: a pass improving the in-band error by less than this fraction of the best so far stalls
 STALL_FRACTION = 0.03
 
@@ -51,7 +53,7 @@ def noise_weight(spectrum: np.ndarray, df: float, npts: int, noise_rms: float) -
     k = max(1, int(round(SMOOTH_HZ / df)))
     power = np.convolve(np.abs(spectrum) ** 2, np.ones(k) / k, mode="same")
     with np.errstate(divide="ignore"):
-        return np.clip(1.0 - npts * noise_rms**2 / power, 0.0, 1.0)
+        return np.clip(1.0 - NOISE_MARGIN * npts * noise_rms**2 / power, 0.0, 1.0)
 
 
 def stop_reason(errors: list[float], until: float | None, iterations: int) -> str | None:
