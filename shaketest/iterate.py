@@ -148,10 +148,8 @@ class IterationRun:
         from .update import stop_reason
 
         errors = [it.metrics.bands.inband_rms_error for it in self.completed]
-        reason = stop_reason(errors, self.config.until, self.config.iterations)
-        if reason is not None and reason.startswith("stalled") and not self.config.stop_on_stall:
-            return None if len(errors) < self.config.iterations else f"done: {len(errors)} passes"
-        return reason
+        return stop_reason(errors, self.config.until, self.config.iterations,
+                           self.config.stop_on_stall)
 
 
 def splice_window(n: int) -> np.ndarray:

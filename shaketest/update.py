@@ -56,7 +56,8 @@ def noise_weight(spectrum: np.ndarray, df: float, npts: int, noise_rms: float) -
         return np.clip(1.0 - NOISE_MARGIN * npts * noise_rms**2 / power, 0.0, 1.0)
 
 
-def stop_reason(errors: list[float], until: float | None, iterations: int) -> str | None:
+def stop_reason(errors: list[float], until: float | None, iterations: int,
+                stall: bool = True) -> str | None:
     """Why the iteration should stop after the passes whose in-band errors are ``errors``.
 
     Parameters
@@ -67,6 +68,8 @@ def stop_reason(errors: list[float], until: float | None, iterations: int) -> st
         Target in-band RMS error, fraction (None: no target).
     iterations : int
         Most passes to run.
+    stall : bool
+        Stop when a pass no longer improves (see module doc).
 
     Returns
     -------
@@ -80,7 +83,7 @@ def stop_reason(errors: list[float], until: float | None, iterations: int) -> st
     if until is not None and last <= until:
         return (f"converged: in-band RMS error {100 * last:.3g} % <= --until "
                 f"{100 * until:g} % after pass {len(errors)}")
-    if len(errors) >= 2:
+    if stall and len(errors) >= 2:
         best = min(errors[:-1])
         if last > (1.0 - STALL_FRACTION) * best:
             return (f"stalled: pass {len(errors)} in-band RMS error {100 * last:.3g} % does "

@@ -254,6 +254,8 @@ def test_bad_campaign_file_names_line_and_key_before_running(case, tmp_path, cap
 def test_summary_table_csv_hdf5_and_figures(engines, capsys):
     import csv
 
+    from shaketest.campaign.summary import acceptance
+
     campaign, _, dirs = engines
     code, stdout, _ = run_cli(["campaign", "summary", str(dirs["pool"]), "--json"], capsys)
     assert code == 0
@@ -263,6 +265,9 @@ def test_summary_table_csv_hdf5_and_figures(engines, capsys):
     art = read_artifact(artifact_path(dirs["pool"], quake["name"]), "iterate")
     assert quake["peak_error_fraction"] == art.attrs["final_metrics"]["peak_error_fraction"]
     assert quake["friction_scale"] == 2.0 and quake["status"] == "done"
+    assert quake["acceptance"] == acceptance(art.attrs["final_metrics"]) != ""
+    assert quake["inband_rms_error_fraction"] == pytest.approx(
+        art.attrs["final_metrics"]["inband_rms_error_fraction"])
     with open(dirs["pool"] / "summary.csv", newline="") as f:
         table = list(csv.DictReader(f))
     assert len(table) == 5 and float(table[0]["acc_thd_fundamental_pct"]) == pytest.approx(

@@ -34,8 +34,9 @@ def test_stall_stop_can_be_switched_off():
 
     errors = [0.05, 0.0499]
     assert stop_reason(errors, None, 5).startswith("stalled")
-    cfg = IterateConfig(stop_on_stall=False)
-    assert cfg.stop_on_stall is False and IterateConfig().stop_on_stall is True
+    assert stop_reason(errors, None, 5, stall=False) is None
+    assert stop_reason(errors, None, 2, stall=False).startswith("done")
+    assert IterateConfig().stop_on_stall is True
 
 
 def test_until_must_be_a_percentage(capsys):
@@ -59,3 +60,72 @@ def test_noise_aware_update_does_not_feed_noise_back():
     a = double_integral(big, (0.25, 20.0), sigma).data
     b = double_integral(big, (0.25, 20.0)).data
     assert np.std(a - b) < 0.01 * np.std(b)
+
+
+def test_noisy_table_resumes_identically_with_new_noise_every_pass(tmp_path):
+    """On lab (sensor noise), pass k sees noise seeded seed + k: a run cut in pass 2 and
+    resumed ends bit for bit like the uninterrupted run, and the two passes' noise differ."""
+    from dataclasses import replace
+
+    from test_iterate import Failing, FailingTest
+
+    from shaketest.errors import BackendError
+
+    cfg = IterateConfig(iterations=2, stop_on_stall=False)
+    test = FailingTest(record="northridge-sylmar-090", pga_g=0.1, plant="lab", config=cfg,
+                       fail_session=-1)
+    Failing.sessions = 0
+    whole = run_earthquake_test(test, tmp_path / "whole.h5")
+    Failing.sessions = 0
+    with pytest.raises(BackendError):
+        run_earthquake_test(replace(test, fail_session=3, fail_frame=1), tmp_path / "cut.h5")
+    Failing.sessions = 0
+    resumed = run_earthquake_test(test, tmp_path / "cut.h5", resume=True)
+    for a, b in zip(whole.completed, resumed.completed, strict=True):
+        assert np.array_equal(a.response.channels["acceleration"],
+                              b.response.channels["acceleration"])
+    # at rest the measured acceleration is the noise: new in every pass, repeated per pass
+    from types import SimpleNamespace
+
+    from shaketest.earthquake import pass_backend
+
+    plain = EarthquakeTest(plant="lab")
+
+    def rest(n_done):
+        with pass_backend(plain, SimpleNamespace(completed=[None] * n_done)) as b:
+            return b.play(np.zeros(500)).channels["acceleration"]
+
+    assert np.array_equal(rest(1), rest(1)) and not np.array_equal(rest(0), rest(1))
+
+
+def test_campaign_acceptance_needs_out_of_band_and_spectrum():
+    from shaketest.campaign.summary import acceptance
+
+    good = {"out_of_band_passed": True, "trs_rrs_ratio_min": 0.95, "trs_rrs_ratio_max": 1.1}
+    assert acceptance(good) == "PASS"
+    assert acceptance(dict(good, out_of_band_passed=False)) == "FAIL"
+    assert acceptance(dict(good, trs_rrs_ratio_min=0.85)) == "FAIL"
+    assert acceptance(dict(good, trs_rrs_ratio_max=1.35)) == "FAIL"
+    assert acceptance({"trs_rrs_ratio_min": 1.0, "trs_rrs_ratio_max": 1.0}) == ""
+
+
+def test_robustness_table_aggregates_rows():
+    from shaketest.robustness import table
+
+    def row(plant, ctrl, rec, err, ok, scale=1.0):
+        return {"kind": "iterate", "status": "done", "plant": plant, "controller": ctrl,
+                "record": rec, "friction_scale": scale, "inband_rms_error_fraction": err,
+                "correlation": 0.99, "out_of_band_error_g": 1e-3,
+                "high_band_noise_ratio": 1.5, "wall_s": 10.0,
+                "acceptance": "PASS" if ok else "FAIL"}
+
+    rows = [row("lab", "pid", "a", 0.02, True), row("lab", "pid", "b", 0.04, False),
+            row("lab", "backstepping", "a", 0.01, True),
+            row("lab", "backstepping", "b", 0.05, True),
+            row("lab", "pid", "a", 0.03, True, scale=2.0)]
+    out, totals = table(rows)
+    by = {(r[0], r[1]): r for r in out}
+    assert by[("lab", "pid")][2:6] == ["2", "50 %", "3.00 %", "4.00 %"]
+    assert by[("lab friction ×2", "pid")][2] == "1"
+    assert totals["runs"] == 5 and totals["passing"] == 4 and totals["wall_s"] == 50.0
+    assert totals["bs_vs_pid_cases"] == 2 and totals["bs_at_least_pid"] == 1
