@@ -2,7 +2,7 @@
 (``examples/robustness/robustness.toml``, ``make robustness``), from its summary rows.
 
 Each row aggregates the earthquake runs of that variant and controller: how many ran, the
-share passing acceptance (:func:`shaketest.campaign.summary.acceptance`: out-of-band error
+share passing acceptance (a failed run does not pass) (:func:`shaketest.campaign.summary.acceptance`: out-of-band error
 within its threshold and TRS/RRS within −10/+30 %), the median and worst in-band RMS error,
 the median broadband correlation, the worst out-of-band error and 50–500 Hz content over the
 declared noise, and the wall time summed over the runs. Below it: the share of all cases
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-HEADER = ("plant", "controller", "runs", "pass", "in-band err median", "in-band err max",
+HEADER = ("plant", "controller", "runs", "failed", "pass", "in-band err median", "in-band err max",
           "corr. median", "out-of-band max (mg)", "50–500 Hz / noise max", "wall (s)")
 MD_NAME = "robustness.md"
 
@@ -39,22 +39,31 @@ def _stat(values: np.ndarray, fn, fmt: str) -> str:
 
 
 def table(rows: list[dict]) -> tuple[list[list[str]], dict]:
-    """(table rows as text, totals) of the ``iterate`` summary rows of a campaign."""
-    done = [r for r in rows if r.get("kind") == "iterate" and r.get("status") == "done"]
+    """(table rows as text, totals) of the ``iterate`` summary rows of a campaign.
+
+    A run that failed (an error instead of an artifact: the loop went unstable, a limit was
+    hit) counts as a case that does not pass; its metrics are missing from the statistics.
+    """
+    ran = [r for r in rows if r.get("kind") == "iterate" and r.get("status") in
+           ("done", "failed")]
+    done = [r for r in ran if r["status"] == "done"]
     groups: dict = {}
-    for r in done:
+    for r in ran:
         groups.setdefault((variant(r), r.get("controller", "")), []).append(r)
     out = []
-    for (plant, ctrl), members in groups.items():
+    for (plant, ctrl), cases in groups.items():
+        members = [r for r in cases if r["status"] == "done"]
         passed = sum(r.get("acceptance") == "PASS" for r in members)
         inband = 100 * _num(members, "inband_rms_error_fraction")
-        out.append([plant, ctrl, str(len(members)), f"{100 * passed / len(members):.0f} %",
+        out.append([plant, ctrl, str(len(cases)), str(len(cases) - len(members)),
+                    f"{100 * passed / len(cases):.0f} %",
                     _stat(inband, np.median, "{:.2f} %"), _stat(inband, np.max, "{:.2f} %"),
                     _stat(100 * _num(members, "correlation"), np.median, "{:.2f} %"),
                     _stat(1e3 * _num(members, "out_of_band_error_g"), np.max, "{:.2f}"),
                     _stat(_num(members, "high_band_noise_ratio"), np.max, "{:.2f}"),
                     _stat(_num(members, "wall_s"), np.sum, "{:.0f}")])
-    totals = {"runs": len(done), "planned": sum(r.get("kind") == "iterate" for r in rows),
+    totals = {"runs": len(ran), "failed": len(ran) - len(done),
+              "planned": sum(r.get("kind") == "iterate" for r in rows),
               "passing": sum(r.get("acceptance") == "PASS" for r in done),
               "wall_s": float(np.sum(_num(done, "wall_s"))) if done else 0.0,
               **_backstepping_vs_pid(done)}
@@ -85,8 +94,8 @@ def summary_line(t: dict) -> str:
     share = 100 * t["passing"] / t["runs"] if t["runs"] else 0.0
     bs = (f"; backstepping in-band error <= PID's in {t['bs_at_least_pid']} of "
           f"{t['bs_vs_pid_cases']} cases" if t["bs_vs_pid_cases"] else "")
-    return (f"{t['passing']} of {t['runs']} runs pass ({share:.0f} %; {t['planned']} planned), "
-            f"{t['wall_s']:.0f} s wall time in all{bs}.")
+    return (f"{t['passing']} of {t['runs']} runs pass ({share:.0f} %; {t['failed']} failed, "
+            f"{t['planned']} planned), {t['wall_s']:.0f} s wall time in all{bs}.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -122,10 +122,14 @@ def test_robustness_table_aggregates_rows():
     rows = [row("lab", "pid", "a", 0.02, True), row("lab", "pid", "b", 0.04, False),
             row("lab", "backstepping", "a", 0.01, True),
             row("lab", "backstepping", "b", 0.05, True),
-            row("lab", "pid", "a", 0.03, True, scale=2.0)]
+            row("lab", "pid", "a", 0.03, True, scale=2.0),
+            {"kind": "iterate", "status": "failed", "plant": "lab", "controller": "tvc",
+             "record": "a", "friction_scale": 1.0}]
     out, totals = table(rows)
     by = {(r[0], r[1]): r for r in out}
-    assert by[("lab", "pid")][2:6] == ["2", "50 %", "3.00 %", "4.00 %"]
+    assert by[("lab", "pid")][2:7] == ["2", "0", "50 %", "3.00 %", "4.00 %"]
     assert by[("lab friction ×2", "pid")][2] == "1"
-    assert totals["runs"] == 5 and totals["passing"] == 4 and totals["wall_s"] == 50.0
+    assert by[("lab", "tvc")][2:6] == ["1", "1", "0 %", "—"]
+    assert totals["runs"] == 6 and totals["failed"] == 1 and totals["passing"] == 4
+    assert totals["wall_s"] == 50.0
     assert totals["bs_vs_pid_cases"] == 2 and totals["bs_at_least_pid"] == 1
