@@ -1,9 +1,10 @@
 """The robustness table: one row per plant variant and controller of a finished campaign
 (``examples/robustness/robustness.toml``, ``make robustness``), from its summary rows.
 
-Each row aggregates the earthquake runs of that variant and controller: how many ran, the
-share passing acceptance (a failed run does not pass) (:func:`shaketest.campaign.summary.acceptance`: out-of-band error
-within its threshold and TRS/RRS within −10/+30 %), the median and worst in-band RMS error,
+Each row aggregates the earthquake runs of that variant and controller: how many ran and
+failed, the share passing acceptance (:func:`shaketest.campaign.summary.acceptance`:
+out-of-band error within its threshold and TRS/RRS within −10/+30 %; a failed run does not
+pass), the median and worst in-band RMS error,
 the median broadband correlation, the worst out-of-band error and 50–500 Hz content over the
 declared noise, and the wall time summed over the runs. Below it: the share of all cases
 passing, and in how many (variant, record) cases backstepping's in-band error is at most PID's.
