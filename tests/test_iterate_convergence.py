@@ -133,3 +133,23 @@ def test_robustness_table_aggregates_rows():
     assert totals["runs"] == 6 and totals["failed"] == 1 and totals["passing"] == 4
     assert totals["wall_s"] == 50.0
     assert totals["bs_vs_pid_cases"] == 2 and totals["bs_at_least_pid"] == 1
+
+
+def test_artifact_from_before_the_stop_options_still_resumes(tmp_path):
+    """A stored config without ``until``/``stop_on_stall`` is read with their defaults."""
+    from shaketest.artifacts import write_artifact
+
+    test = EarthquakeTest(record="northridge-sylmar-090", pga_g=0.1,
+                          config=IterateConfig(iterations=1))
+    path = tmp_path / "r.h5"
+    run_earthquake_test(test, path)
+    art = read_artifact(path, "iterate")
+    for key in ("until", "stop_on_stall"):
+        del art.attrs["parameters"]["config"][key]
+    write_artifact(path, art)
+    resumed = run_earthquake_test(test, path, resume=True)
+    assert [it.index for it in resumed.completed] == [1]
+    with pytest.raises(InputError, match="config"):
+        run_earthquake_test(EarthquakeTest(record="northridge-sylmar-090", pga_g=0.1,
+                                           config=IterateConfig(iterations=1, until=0.01)),
+                            path, resume=True)

@@ -247,6 +247,24 @@ def test_out_of_band_error_fails_even_when_the_spectrum_passes(tmp_path, capsys)
     assert any("out-of-band" in f for f in out["failures"])
 
 
+def test_artifact_without_band_metrics_is_judged_not_flagged(tmp_path):
+    """An artifact made before the band metrics existed: they are recomputed and judged, and
+    their absence is not a disagreement."""
+    from shaketest.report.acceptance import BAND_KEYS
+
+    synthetic_iterate(tmp_path / "old.h5", achieved_gain=lambda f: 1.0, extra=_ring)
+    art = read_artifact(tmp_path / "old.h5", "iterate")
+    strip = {"out_of_band_passed", "high_band_noise_ratio", *BAND_KEYS}
+    art.attrs["final_metrics"] = {k: v for k, v in art.attrs["final_metrics"].items()
+                                  if k not in strip}
+    for e in art.attrs["iterations"]:
+        e["metrics"] = {k: v for k, v in e["metrics"].items() if k not in strip}
+    write_artifact(tmp_path / "old.h5", art)
+    result = build_report([tmp_path / "old.h5"], tmp_path / "out", "html")
+    assert result.agrees
+    assert result.runs[0]["out_of_band"]["passed"] is False
+
+
 def test_strict_exits_1_on_a_failed_spectrum_and_still_writes_the_report(tmp_path, capsys):
     synthetic_iterate(tmp_path / "s.h5", achieved_gain=lambda f: np.where(f > 8, 1.5, 1.0))
     args = ["report", str(tmp_path / "s.h5"), "--format", "html"]
