@@ -25,9 +25,10 @@ demo: install
 bench: install
 	$(BIN)/shaketest bench
 
-# 252 simulated earthquake tests (examples/robustness/); resumable: re-run to finish
+# 252 simulated earthquake tests (examples/robustness/); resumable: re-run to finish.
+# A run that fails (an unstable loop) is a finding of the table, so it does not stop make.
 robustness: install
-	$(BIN)/shaketest campaign run examples/robustness/robustness.toml --output robustness-out \
+	-$(BIN)/shaketest campaign run examples/robustness/robustness.toml --output robustness-out \
 	    --workers 2
 	$(BIN)/python -m shaketest.robustness robustness-out
 
