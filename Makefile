@@ -4,15 +4,29 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench lint clean
+.PHONY: install test demo bench lint lock clean
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[test]"
+	$(BIN)/pip install --quiet -c constraints.txt --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[test]"
 	touch $(STAMP)
+
+# Refresh constraints.txt: the newest versions pyproject's bounds allow, kept only if the
+# whole test suite passes with them.
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install --quiet --upgrade pip
+	.venv-lock/bin/pip install --quiet -e ".[test]"
+	.venv-lock/bin/python -m pytest -q
+	{ echo "# Versions the test suite passed with ($$(.venv-lock/bin/python -V), $$(date +%Y-%m-%d))."; \
+	  echo "# make install uses this file; refresh it with 'make lock'."; \
+	  echo "pip==$$(.venv-lock/bin/pip --version | cut -d' ' -f2)"; \
+	  .venv-lock/bin/pip freeze --exclude-editable; } > constraints.txt
+	rm -rf .venv-lock
 
 test: install
 	$(BIN)/python -m pytest
@@ -29,5 +43,5 @@ lint: install
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) demo-out .pytest_cache .ruff_cache
+	rm -rf $(VENV) .venv-lock demo-out .pytest_cache .ruff_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +

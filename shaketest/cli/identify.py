@@ -120,7 +120,7 @@ def register(app: typer.Typer) -> None:
                                     help="HDF5 impedance artifact to write."),
         band: tuple[float, float] | None = typer.Option(None, "--band", help="Band LO HI, Hz "
                                                         "(default: the pretest's, 0.25 20)."),
-        method: str = typer.Option("h1", "--method", help="h1 (Eq. 32: H⁻¹ = S_i/S_io), h2, "
+        method: str = typer.Option("h1", "--method", help="h1 (Eq. 32: H⁻¹ = S_ii/S_io), h2, "
                                    "or hv (noise-robust, between h1 and h2)."),
         nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
@@ -130,7 +130,7 @@ def register(app: typer.Typer) -> None:
                                                    "pretest goes when it is run here "
                                                    "(default OUTPUT-pretest.h5)."),
         json_out: bool = JSON):
-        """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_i/S_io, coherence, regularisation."""
+        """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_ii/S_io, coherence, regularisation."""
         from ..artifacts import write_artifact
         from ..chain import identify_pretest, model_deviation
         from .output import print_json

@@ -12,14 +12,29 @@ import sys
 import typer
 
 from ..errors import ShaketestError
+from . import output
 
 app = typer.Typer(
     name="shaketest",
     help="Earthquake tests on electro-hydraulic shaking tables (simulated or real).",
     no_args_is_help=True,
-    add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from .. import __version__
+
+        print(f"shaketest {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_print_version,
+                                       is_eager=True, help="Print the version and exit.")):
+    """Earthquake tests on electro-hydraulic shaking tables (simulated or real)."""
+
 
 #: CLI modules, in the order their commands are listed.
 COMMAND_MODULES = [
@@ -38,28 +53,48 @@ for _name in COMMAND_MODULES:
     importlib.import_module(f"{__package__}.{_name}").register(app)
 
 
+def _is_a(exc: BaseException, class_name: str) -> bool:
+    """Whether ``exc`` is a click exception of that name, from click or typer's vendored copy.
+
+    typer >= 0.22 raises its own vendored click (``typer._click``), older typer raises click's;
+    matching on the class hierarchy's names serves both without importing private modules.
+    """
+    return any(c.__name__ == class_name for c in type(exc).__mro__)
+
+
+def _exit_on_usage_error(exc: Exception) -> None:
+    """One error line plus the usage hint, exit 2, for a command-line usage error."""
+    if _is_a(exc, "NoArgsIsHelpError"):  # `shaketest` alone, or a group alone: its help
+        help_text = exc.format_message()  # empty where rich printed the help already
+        if help_text.strip():
+            print(help_text)
+        sys.exit(0)
+    if _is_a(exc, "ClickException"):
+        exc.show()
+        sys.exit(exc.exit_code)
+    if _is_a(exc, "Exit"):
+        sys.exit(exc.exit_code)
+    if _is_a(exc, "Abort"):
+        print("error: aborted", file=sys.stderr)
+        sys.exit(130)
+    raise exc
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: one-line errors and non-zero exit codes for bad input."""
     try:
         code = app(args=argv, standalone_mode=False)  # a typer.Exit comes back as its code
+        sys.stdout.flush()
+    except BrokenPipeError:  # plain prints; rich's console handles its own (cli.output)
+        output.console.on_broken_pipe()
     except ShaketestError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         sys.exit(130)
-    except Exception as exc:  # click usage errors and aborts
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        if isinstance(exc, click.exceptions.Exit):
-            sys.exit(exc.exit_code)
-        if isinstance(exc, click.exceptions.Abort):
-            print("error: aborted", file=sys.stderr)
-            sys.exit(130)
-        raise
+    except Exception as exc:  # usage errors and aborts of whichever click typer uses
+        _exit_on_usage_error(exc)
     if isinstance(code, int) and code:
         sys.exit(code)
 

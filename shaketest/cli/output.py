@@ -7,8 +7,19 @@ import sys
 
 from rich.console import Console
 
-console = Console(stderr=False)
-err_console = Console(stderr=True)
+
+class _Console(Console):
+    def on_broken_pipe(self) -> None:
+        """The reader left (``shaketest ... | head -1``): a normal end, exit 0 (rich says 1)."""
+        import os
+
+        self.quiet = True
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(0)
+
+
+console = _Console(stderr=False)
+err_console = _Console(stderr=True)
 
 
 def print_json(obj) -> None:

@@ -1,0 +1,83 @@
+"""Command-line usage errors through a real process: one error line and a usage hint, exit 2.
+
+Run through the installed console script, so the test sees what a user sees with whichever
+typer/click the dependency bounds allow (typer >= 0.22 raises its own vendored click).
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from shaketest import __version__
+
+SCRIPT = Path(sys.executable).with_name("shaketest")
+
+
+def run(*args: str, stdin=subprocess.DEVNULL) -> subprocess.CompletedProcess:
+    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, stdin=stdin,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("args", [
+    ["iterate", "--pga", "abc"],
+    ["iterate", "--band", "0.25"],
+    ["campaign", "run", "--workers", "0", "plan.toml"],
+    ["no-such-command"],
+    ["sine", "--no-such-option"],
+])
+def test_usage_error_is_one_line_and_exit_2(args):
+    done = run(*args)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+    errors = [line for line in done.stderr.splitlines() if line.startswith("Error:")]
+    assert len(errors) == 1, done.stderr
+
+
+def test_version():
+    done = run("--version")
+    assert done.returncode == 0
+    assert done.stdout.strip() == f"shaketest {__version__}"
+
+
+@pytest.mark.parametrize("args", [[], ["campaign"]])
+def test_no_arguments_prints_help(args):
+    done = run(*args)
+    assert done.returncode == 0, done.stderr
+    assert "Usage:" in done.stdout
+    assert "Traceback" not in done.stderr
+
+
+def test_completion_script_is_offered():
+    done = run("--show-completion", "bash")
+    assert done.returncode == 0, done.stderr
+    assert "complete" in done.stdout
+
+
+CLOSED_PIPE = """
+import sys
+from shaketest.cli.main import main
+
+class ClosedPipe:  # stdout whose reader has gone, as in `shaketest records list | head -1`
+    def __init__(self, real):
+        self.real = real
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+    def flush(self):
+        pass
+    def fileno(self):
+        return self.real.fileno()
+    def isatty(self):
+        return False
+
+sys.stdout = ClosedPipe(sys.stdout)
+main(["records", "list"])
+"""
+
+
+def test_closed_pipe_exits_cleanly():
+    done = subprocess.run([sys.executable, "-c", CLOSED_PIPE], capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
