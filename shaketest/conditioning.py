@@ -116,12 +116,13 @@ class _Design:
 def condition_record(record: str, pga_g: float | None, band, fs_out: float,
                      limits: TableLimits, moving_mass: float, friction_force: float,
                      fit_stroke: bool = True, units: str | None = None,
-                     specimen: Specimen | None = None) -> Conditioned:
-    """Read a record (name or file, :func:`shaketest.records.read_record`) and condition it
-    for a table; ``pga_g`` None keeps the record's own (mean-removed) peak."""
+                     specimen: Specimen | None = None, dt: float | None = None) -> Conditioned:
+    """Read a record (name or file, :func:`shaketest.records.read_record`, with its ``units``
+    and ``dt`` where the file does not state them) and condition it for a table; ``pga_g``
+    None keeps the record's own (mean-removed) peak."""
     from .records import read_record
 
-    raw = read_record(record, units=units)
+    raw = read_record(record, units=units, dt=dt)
     pga = float(np.max(np.abs(raw.data - np.mean(raw.data)))) / G if pga_g is None else pga_g
     return condition(raw, pga, band=band, fs_out=fs_out, limits=limits, fit_stroke=fit_stroke,
                      moving_mass=moving_mass, friction_force=friction_force, specimen=specimen)

@@ -10,7 +10,13 @@ import typer
 from typer.testing import CliRunner
 
 from shaketest.errors import InputError
-from shaketest.records import find_record, list_records, read_record, records_dir
+from shaketest.records import (
+    RecordUnitsWarning,
+    find_record,
+    list_records,
+    read_record,
+    records_dir,
+)
 from shaketest.units import G
 
 NGA_HEADER = """PEER NGA STRONG MOTION DATABASE RECORD
@@ -36,7 +42,7 @@ def _write(tmp_path, name, text):
     return p
 
 
-VALUES = [0.0, 0.01, -0.02, 0.03, -0.04, 0.05, -0.06, 0.07]
+VALUES = [0.0, 0.01, -0.02, 0.03, -0.04, 0.05, -0.06, 0.07]  # g: a plausible ground motion
 
 
 # ---------------------------------------------------------------- the shipped library
@@ -107,7 +113,9 @@ def test_at2_old_header_line(tmp_path):
 def test_at2_cm_units(tmp_path):
     p = _write(tmp_path, "cm.AT2", NGA_HEADER.format(units="CM/SEC/SEC", npts=8)
                + _at2_body(VALUES))
-    np.testing.assert_allclose(read_record(p).data, np.array(VALUES) * 0.01)
+    with pytest.warns(RecordUnitsWarning):  # 0.07 cm/s^2 is 7e-5 g: a suspiciously weak motion
+        tr = read_record(p)
+    np.testing.assert_allclose(tr.data, np.array(VALUES) * 0.01)
 
 
 def test_csv_with_unit_in_header(tmp_path):
@@ -121,7 +129,8 @@ def test_csv_with_unit_in_header(tmp_path):
 
 def test_text_with_comment_units_and_argument(tmp_path):
     body = "".join(f"{0.01 * i:.2f}  {v}\n" for i, v in enumerate(VALUES))
-    tr = read_record(_write(tmp_path, "r.txt", "# my record\n# units: gal\n" + body))
+    with pytest.warns(RecordUnitsWarning):
+        tr = read_record(_write(tmp_path, "r.txt", "# my record\n# units: gal\n" + body))
     np.testing.assert_allclose(tr.data, np.array(VALUES) * 0.01)
     tr2 = read_record(_write(tmp_path, "n.txt", body), units="m/s^2")
     np.testing.assert_allclose(tr2.data, VALUES)
@@ -150,8 +159,8 @@ MALFORMED = [
     ("irregular.csv", _COLS.replace("0.02,0.3", "0.025,0.3"), None, 4, "irregular time step"),
     ("backwards.csv", _COLS.replace("0.02,0.3", "0.00,0.3"), None, 4, "irregular time step"),
     ("three.csv", _COLS.replace("0.01,0.2", "0.01,0.2,7"), None, 3, "3 columns, expected 2"),
-    ("one.txt", "0.0\n0.1\n", None, 1, "1 columns, expected 2"),
-    ("header3.csv", "t,a,b\n0,1,2\n", None, 1, "header has 3 columns"),
+    ("one.txt", "0.0\n0.1\n", "g", 1, "one column of samples and no time step"),
+    ("header3.csv", "t,a,b\n0,1,2\n", None, 2, "3 columns, expected 2"),
     ("nan.csv", _COLS.replace("0.2", "nan"), None, 3, "NaN or inf"),
     ("word.csv", _COLS.replace("0.3", "abc"), None, 4, "'abc' is not a number"),
     ("units.csv", _COLS.replace("[g]", "[ft/s^2]"), None, 1, "unknown acceleration units"),

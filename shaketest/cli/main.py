@@ -80,8 +80,16 @@ def _exit_on_usage_error(exc: Exception) -> None:
     raise exc
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warning: <message>`` on stderr: what a user is told, without a source location."""
+    print(f"warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: one-line errors and non-zero exit codes for bad input."""
+    import warnings
+
+    warnings.showwarning = _one_line_warning
     try:
         code = app(args=argv, standalone_mode=False)  # a typer.Exit comes back as its code
         sys.stdout.flush()

@@ -43,6 +43,8 @@ def register(app: typer.Typer) -> None:
                                         "the stroke (default), or refuse."),
         units: str | None = typer.Option(None, "--units", help="Units of a file that does not "
                                          "state them: g, m/s^2, cm/s^2."),
+        dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
+                                        "a one-column file."),
         json_out: bool = typer.Option(False, "--json", help="Print JSON instead."),
     ):
         """PGA, PGV, PGD, duration, Arias intensity, D5-95; with --pga, the conditioned drive."""
@@ -50,7 +52,7 @@ def register(app: typer.Typer) -> None:
         from ..records import read_record
         from .output import console, print_json
 
-        acc = read_record(record, units=units)
+        acc = read_record(record, units=units, dt=dt)
         im = intensity_measures(acc)
         cond = None
         if pga is not None:
