@@ -45,6 +45,7 @@ COMMAND_MODULES = [
     "identify",
     "campaign",
     "report",
+    "export",
     "rig",
     "bench",
 ]

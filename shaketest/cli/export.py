@@ -1,0 +1,33 @@
+"""`shaketest export`: the drive of a run, for a commercial controller (RPC III, CSV, MAT)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import JSON
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("export")
+    def export(
+        run: Path = typer.Argument(..., help="An iterate artifact (or a drive artifact)."),
+        fmt: str = typer.Option(..., "--format", help="rpc3 (MTS RPC III), csv or mat."),
+        output: Path = typer.Option(..., "--output", "-o", help="File to write."),
+        pass_index: int | None = typer.Option(None, "--pass", min=1, help="Pass to export "
+                                              "(default: the last complete one)."),
+        units: str = typer.Option("m", "--units", help="Drive units in the file: m or mm."),
+        json_out: bool = JSON,
+    ):
+        """Write the drive of the last (or a chosen) pass with its units, rate and provenance."""
+        from ..export import export_drive
+        from .output import console, print_json
+
+        done = export_drive(run, fmt, output, pass_index, units)
+        if json_out:
+            print_json(done.as_dict())
+            return
+        which = f"pass {done.pass_index}" if done.pass_index else "drive"
+        console.print(f"{which} of {run}: {done.npts} samples at {done.fs:g} Hz, peak "
+                      f"{done.peak:.4g} {done.units} -> {done.path} ({done.format})")
