@@ -80,13 +80,15 @@ class RecordEntry:
 
 
 def records_dir() -> Path:
-    """Folder of the shipped records: ``$SHAKETEST_RECORDS`` or ``<repo>/records``."""
+    """Folder of the shipped records: ``$SHAKETEST_RECORDS``, or the package's own copy.
+
+    In a source tree ``shaketest/data/records`` links to the top-level ``records/``; a wheel
+    carries the files themselves there.
+    """
     env = os.environ.get("SHAKETEST_RECORDS")
     if env:
         return Path(env)
-    import shaketest
-
-    return Path(shaketest.__file__).parents[1] / "records"
+    return Path(__file__).resolve().parent / "data" / "records"
 
 
 def list_records() -> list[RecordEntry]:
