@@ -35,6 +35,20 @@ def test_usage_error_is_one_line_and_exit_2(args):
     assert len(errors) == 1, done.stderr
 
 
+@pytest.mark.parametrize("args, code", [
+    (["records", "show", "no-such-record", "--json"], 2),  # an input error
+    (["iterate", "--pga", "abc", "--json"], 2),              # a usage error
+])
+def test_json_errors_are_one_object_on_stdout(args, code):
+    import json
+
+    done = run(*args)
+    assert done.returncode == code
+    out = json.loads(done.stdout)
+    assert out["exit_code"] == code and out["error"]
+    assert "error" in done.stderr.lower()
+
+
 def test_version():
     done = run("--version")
     assert done.returncode == 0

@@ -63,7 +63,7 @@ def _is_a(exc: BaseException, class_name: str) -> bool:
     return any(c.__name__ == class_name for c in type(exc).__mro__)
 
 
-def _exit_on_usage_error(exc: Exception) -> None:
+def _exit_on_usage_error(exc: Exception, as_json: bool) -> None:
     """One error line plus the usage hint, exit 2, for a command-line usage error."""
     if _is_a(exc, "NoArgsIsHelpError"):  # `shaketest` alone, or a group alone: its help
         help_text = exc.format_message()  # empty where rich printed the help already
@@ -72,6 +72,8 @@ def _exit_on_usage_error(exc: Exception) -> None:
         sys.exit(0)
     if _is_a(exc, "ClickException"):
         exc.show()
+        if as_json:
+            output.print_json({"error": exc.format_message(), "exit_code": exc.exit_code})
         sys.exit(exc.exit_code)
     if _is_a(exc, "Exit"):
         sys.exit(exc.exit_code)
@@ -86,24 +88,32 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     print(f"warning: {message}", file=sys.stderr)
 
 
+def _report_error(message: str, code: int, as_json: bool) -> None:
+    """``error: ...`` on stderr; with ``--json`` also ``{"error", "exit_code"}`` on stdout, so
+    a script that reads stdout learns of the failure in the same form as a result."""
+    print(f"error: {message}", file=sys.stderr)
+    if as_json:
+        output.print_json({"error": message, "exit_code": code})
+    sys.exit(code)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: one-line errors and non-zero exit codes for bad input."""
     import warnings
 
     warnings.showwarning = _one_line_warning
+    as_json = "--json" in (sys.argv[1:] if argv is None else argv)
     try:
         code = app(args=argv, standalone_mode=False)  # a typer.Exit comes back as its code
         sys.stdout.flush()
     except BrokenPipeError:  # plain prints; rich's console handles its own (cli.output)
         output.console.on_broken_pipe()
     except ShaketestError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(exc.exit_code)
+        _report_error(str(exc), exc.exit_code, as_json)
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        sys.exit(130)
+        _report_error("interrupted", 130, as_json)
     except Exception as exc:  # usage errors and aborts of whichever click typer uses
-        _exit_on_usage_error(exc)
+        _exit_on_usage_error(exc, as_json)
     if isinstance(code, int) and code:
         sys.exit(code)
 
