@@ -209,7 +209,7 @@ def cli():
 def test_cli_list(cli):
     res = cli("records", "list", "--json")
     assert res.exit_code == 0, res.output
-    names = [r["name"] for r in json.loads(res.output)]
+    names = [r["name"] for r in json.loads(res.output)["records"]]
     assert names[0] == "elcentro" and len(names) == 12
 
 

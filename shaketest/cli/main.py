@@ -19,6 +19,7 @@ app = typer.Typer(
     help="Earthquake tests on electro-hydraulic shaking tables (simulated or real).",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain help: rich's boxed panels wrap badly at 80 columns
 )
 
 

@@ -2,7 +2,17 @@
 
 from __future__ import annotations
 
+import re
+
 import typer
+
+
+def _short_event(event: str) -> str:
+    """``Imperial Valley-02, 1940-05-19 (RSN6)`` -> ``Imperial Valley 1940``: fits 80 columns."""
+    name, _, rest = event.partition(",")
+    name = re.sub(r"-\d+$", "", name.strip())
+    year = rest.strip()[:4]
+    return f"{name} {year}" if year.isdigit() else name
 
 
 def register(app: typer.Typer) -> None:
@@ -17,18 +27,19 @@ def register(app: typer.Typer) -> None:
 
         entries = list_records()
         if json_out:
-            print_json([{**vars(e), "duration_s": e.duration} for e in entries])
+            print_json({"records": [{**vars(e), "duration_s": e.duration} for e in entries]})
             return
+        from rich import box
         from rich.table import Table
 
-        t = Table(title="shipped records (PEER NGA-West2 AT2, see records/README.md)")
-        for col, justify in (("name", "left"), ("comp.", "left"), ("event", "left"),
-                             ("dt (s)", "right"), ("npts", "right"), ("length (s)", "right"),
-                             ("PGA (g)", "right")):
-            t.add_column(col, justify=justify, no_wrap=col == "name")
+        t = Table(title="shipped records (PEER NGA-West2 AT2, see records/README.md)",
+                  box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
+        for col, justify in (("name", "left"), ("comp.", "left"), ("dt s", "right"),
+                             ("dur. s", "right"), ("PGA g", "right"), ("event", "left")):
+            t.add_column(col, justify=justify, no_wrap=col != "event")
         for e in entries:
-            t.add_row(e.name, e.component, e.event, f"{e.dt:g}", str(e.npts),
-                      f"{e.duration:.1f}", f"{e.pga_g:.3f}")
+            t.add_row(e.name, e.component, f"{e.dt:g}", f"{e.duration:.1f}", f"{e.pga_g:.3f}",
+                      _short_event(e.event))
         console.print(t)
 
     @records_app.command("show")
