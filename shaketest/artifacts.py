@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import ArtifactError
+from .errors import ArtifactError, InputError
 from .trace import Trace
 
 #: kind -> (schema version written and read, command that makes it)
@@ -146,6 +146,7 @@ def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path
     path = Path(path)
     if artifact.kind not in KINDS:
         raise ValueError(f"unknown artifact kind {artifact.kind!r}")
+    _refuse_overwriting_input(path, artifact)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -176,6 +177,16 @@ def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path
         raise
     artifact.path = path
     return path
+
+
+def _refuse_overwriting_input(path: Path, artifact: Artifact) -> None:
+    """An artifact never replaces the file it was made from (``source.input``): that input
+    may be the only copy of a measurement."""
+    source = artifact.attrs.get("source")
+    given = source.get("input") if isinstance(source, dict) else None
+    if given and path.exists() and path.resolve() == Path(given).resolve():
+        raise InputError(f"{path}: the output is this stage's input ({given}); choose another "
+                         "--output")
 
 
 def read_artifact(path, kind: str | tuple[str, ...] | None = None,
