@@ -36,6 +36,7 @@ KINDS: dict[str, tuple[int, str]] = {
     "drive": (1, "shaketest drive"),
     "iterate": (1, "shaketest iterate"),
     "campaign-summary": (1, "shaketest campaign summary"),
+    "friction": (1, "shaketest friction identify"),
 }
 
 @dataclass

@@ -28,6 +28,7 @@ COMMAND_MODULES = [
     "iterate",
     "records",
     "identify",
+    "friction",
     "campaign",
     "report",
     "rig",
