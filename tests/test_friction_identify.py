@@ -79,6 +79,13 @@ def test_bad_settings_are_refused(config, message):
         friction_drive(config, PAPER.limits, 1000.0)
 
 
+def test_low_data_rate_keeps_only_the_frequencies_it_carries():
+    _, segments, _ = friction_drive(FrictionTestConfig(), PAPER.limits, 200.0)
+    assert [s.freq for s in segments if s.kind == "presliding"] == [2.0, 5.0, 10.0]
+    with pytest.raises(InputError, match="fewer than two of the pre-sliding"):
+        friction_drive(FrictionTestConfig(), PAPER.limits, 60.0)
+
+
 # --- fits on synthetic data -------------------------------------------------------------------
 
 def _windows(v, f, sem):
@@ -174,6 +181,16 @@ def test_paper_meets_the_done_criteria(paper_result):
         assert abs(m[key] / TRUE[key] - 1) < tol, (key, m[key])
     for key in TRUE:  # the reported 1σ errors do not hide a worse fit
         assert abs(m[key] - TRUE[key]) < 5 * errors[key] + 0.02 * TRUE[key], key
+
+
+def test_presliding_hysteresis_matches_its_closed_form(paper_result):
+    """To first order in σ0X/F_s the bristles' own loss is rate-independent and encloses
+    ΔE = (4/3) σ0² X³ / F_s per cycle, i.e. a quadrature stiffness h = 4 σ0² X / (3π F_s)
+    (docs/friction-identification.md); the ω-independent part of Im K measures it."""
+    amplitude = np.mean([abs(h.displacement) for h in paper_result.harmonics])
+    expected = 4 * TRUE["sigma0"] ** 2 * amplitude / (3 * np.pi * TRUE["static"])
+    assert paper_result.presliding.values["hysteresis"] == pytest.approx(expected, rel=0.05)
+    assert 3e-6 < amplitude < 8e-6       # a few µm: well inside F_s/σ0 = 83 µm
 
 
 def test_cli_artifact_and_block_give_backstepping_the_exact_thd(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""The drives of the friction identification (docs/friction-identification.md, section 1–2).
+"""The drives of the friction identification (docs/friction-identification.md, sections 2–3).
 
 Two tests, played one after the other as one displacement drive (m):
 
@@ -17,7 +17,7 @@ measured windows, so the measuring code never guesses where a window is.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -72,8 +72,6 @@ class FrictionTestConfig:
     presliding_seconds: float = 3.0
 
     def as_dict(self) -> dict:
-        from dataclasses import asdict
-
         d = asdict(self)
         d["presliding_freqs"] = list(self.presliding_freqs)
         return d
@@ -200,6 +198,22 @@ def _stribeck_level(b: _DriveBuilder, level: int, v: float, config: FrictionTest
     b.hold(0.1)
 
 
+def presliding_freqs(config: FrictionTestConfig, fs: float) -> list[float]:
+    """The pre-sliding frequencies the data rate can carry (at most fs/20), Hz.
+
+    Raises
+    ------
+    InputError
+        Fewer than two remain: σ1 and the bristles' hysteresis cannot be told apart.
+    """
+    freqs = [float(f) for f in config.presliding_freqs if 0 < f <= fs / 20]
+    if len(freqs) < 2:
+        raise InputError(f"the {fs:g} Hz data rate carries fewer than two of the pre-sliding "
+                         f"frequencies {list(config.presliding_freqs)} Hz (each at most fs/20); "
+                         f"run the table at a higher data rate")
+    return freqs
+
+
 def _presliding(b: _DriveBuilder, config: FrictionTestConfig) -> None:
     """Decaying relief sine, then the small sines; windows are their steady whole cycles."""
     f_relief, n_relief = 5.0, 25
@@ -207,7 +221,7 @@ def _presliding(b: _DriveBuilder, config: FrictionTestConfig) -> None:
     env = config.relief_amplitude * (1.0 - t * f_relief / n_relief)
     b.append(b.x + env * np.sin(2 * math.pi * f_relief * t))
     b.hold(0.2)
-    for freq in config.presliding_freqs:
+    for freq in presliding_freqs(config, b.fs):
         ramp, settle = 2, 2
         measured = math.ceil(config.presliding_seconds * freq)
         cycles = ramp + settle + measured + ramp
@@ -239,9 +253,7 @@ def friction_drive(config: FrictionTestConfig, limits: TableLimits, fs: float
     if not 0 < config.presliding_amplitude <= 50e-6:
         raise InputError(f"--presliding-amplitude {config.presliding_amplitude * 1e6:g} µm: "
                          f"choose a few µm (0–50 µm), well inside the pre-sliding range")
-    if any(not 0 < f <= fs / 20 for f in config.presliding_freqs):
-        raise InputError(f"pre-sliding frequencies {config.presliding_freqs} Hz must lie in "
-                         f"(0, {fs / 20:g}] Hz at the {fs:g} Hz data rate")
+    presliding_freqs(config, fs)
     a_peak = min(config.acceleration, 0.5 * limits.acceleration)
     half_span = config.stroke_fraction * limits.stroke
     b = _DriveBuilder(fs)
