@@ -245,6 +245,24 @@ def test_lab_values_lie_within_their_stated_errors(paper_result):
     assert errors["sigma1"] > 10 * paper_result.errors()["sigma1"]
 
 
+def test_block_pasted_on_lab_replaces_only_the_controllers_friction(paper_result, tmp_path):
+    """The workflow's plant file (base = "lab" + the block): the plant, its valve, sensors and
+    the controllers' valve lag stay those of `lab`; only the friction model changes."""
+    from shaketest.friction.artifact import toml_block
+
+    plant_file = tmp_path / "lab-identified.toml"
+    plant_file.write_text('base = "lab"\n' + toml_block(paper_result) + "\n")
+    lab, pasted = load_preset("lab"), load_preset(str(plant_file))
+    assert lab.model_friction.coulomb == pytest.approx(360.0)     # the deliberate mismatch
+    assert pasted.model_friction.coulomb == pytest.approx(paper_result.model()["coulomb"],
+                                                          rel=1e-5)
+    assert pasted.model_friction.sigma1 == pytest.approx(paper_result.model()["sigma1"],
+                                                         rel=1e-5)
+    assert (pasted.friction, pasted.valve, pasted.sensors) == (lab.friction, lab.valve,
+                                                               lab.sensors)
+    assert pasted.model_valve_lag == lab.model_valve_lag > 0
+
+
 # --- bad input --------------------------------------------------------------------------------
 
 def test_table_without_pressure_is_refused_before_moving():
