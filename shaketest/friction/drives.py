@@ -25,6 +25,10 @@ from ..errors import InputError
 from ..limits import TableLimits
 
 
+#: speed of the slow moves between levels, m/s (capped by the level's own velocity)
+REPOSITION_VELOCITY = 0.05
+
+
 @dataclass(frozen=True)
 class FrictionTestConfig:
     """What the identification plays (SI units).
@@ -178,7 +182,7 @@ def _stribeck_level(b: _DriveBuilder, level: int, v: float, config: FrictionTest
     half = min(half_span, 0.5 * (v * config.cruise_time + v * v / a_peak))
     half = max(half, min(half_span, 2.0 * config.settle_distance))
     settle = max(config.settle_time, config.settle_distance / v)
-    b.move(-half, min(v, 0.05), a_peak)
+    b.move(-half, min(v, REPOSITION_VELOCITY), a_peak)
     b.hold(0.1)
     measured = {1: 0.0, -1: 0.0}
     passes = 0
@@ -194,7 +198,7 @@ def _stribeck_level(b: _DriveBuilder, level: int, v: float, config: FrictionTest
             passes += 1
         if passes >= 2 and min(measured.values()) == 0.0:
             break  # too short to measure at all: recorded as missing, not looped forever
-    b.move(0.0, min(v, 0.05), a_peak)
+    b.move(0.0, min(v, REPOSITION_VELOCITY), a_peak)
     b.hold(0.1)
 
 
