@@ -24,7 +24,6 @@ import numpy as np
 from ..errors import InputError
 from ..limits import TableLimits
 
-
 #: speed of the slow moves between levels, m/s (capped by the level's own velocity)
 REPOSITION_VELOCITY = 0.05
 
