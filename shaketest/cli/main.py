@@ -44,6 +44,7 @@ COMMAND_MODULES = [
     "iterate",
     "records",
     "identify",
+    "friction",
     "campaign",
     "report",
     "export",
