@@ -7,6 +7,7 @@ key, a wrong type or a non-physical value is refused with the file and the key n
 from __future__ import annotations
 
 import dataclasses
+import os
 import tomllib
 from pathlib import Path
 
@@ -35,11 +36,19 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
 
 
+def is_plant_file(name_or_path) -> bool:
+    """A plant file is a path ending in ``.toml`` or holding a separator; anything else names a
+    preset, so a file or folder that happens to be called ``paper`` never shadows one."""
+    text = str(name_or_path)
+    return text.endswith(".toml") or os.sep in text or bool(os.altsep and os.altsep in text)
+
+
 def _locate(name_or_path: str) -> Path:
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    if is_plant_file(name_or_path):
+        p = Path(name_or_path)
         if not p.is_file():
-            raise PresetError(f"{p}: no such preset file")
+            raise PresetError(f"{p}: no such plant file (check the path; a preset is named "
+                              f"without .toml: {', '.join(preset_names())})")
         return p
     candidate = PRESET_DIR / f"{name_or_path}.toml"
     if not candidate.is_file():
