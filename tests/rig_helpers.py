@@ -6,6 +6,7 @@ from __future__ import annotations
 import _thread
 import contextlib
 import os
+import signal
 import socket
 import threading
 import time
@@ -13,10 +14,10 @@ import time
 from fake_backend import FakeBackend
 
 from shaketest.artifacts import Artifact, write_artifact
-from shaketest.backends.auth import client_mac, new_nonce
+from shaketest.backends.auth import client_mac, new_nonce, session_keys
 from shaketest.backends.emulator import EmulatorConfig, RigEmulator
 from shaketest.backends.interface import Backend
-from shaketest.backends.protocol import PROTOCOL_VERSION, MsgType
+from shaketest.backends.protocol import PREFIX, PROTOCOL_VERSION, MsgType
 from shaketest.backends.rig import RigBackend
 from shaketest.backends.transport import Connection
 
@@ -25,6 +26,7 @@ HEARTBEAT = 0.3  # s, rig's heartbeat timeout in tests
 TIMEOUT = 0.5  # s, client's prompt-answer timeout in tests
 WAIT = 3.0  # s, bound on any polling loop in a test
 POLL = 0.01
+PREFIX_SIZE = PREFIX.size
 PLANT, CONTROLLER, SEED = "paper", "backstepping", 0  # the simulated table in stage tests
 
 
@@ -63,16 +65,48 @@ def raw_connection(address) -> Connection:
     return Connection(sock, "test-client", TIMEOUT)
 
 
-def authenticated(address, token: bytes = TOKEN) -> tuple[Connection, dict]:
-    """A raw connection through the handshake; returns it and the rig's declaration."""
-    conn = raw_connection(address)
+def send_auth(conn: Connection, token: bytes = TOKEN) -> None:
+    """Hello, challenge, auth on a raw connection; the connection is sealed afterwards."""
     conn.send(MsgType.HELLO, {"protocol": PROTOCOL_VERSION, "client": "raw test client"})
     nonce = conn.recv(TIMEOUT).fields["nonce"]
     cn = new_nonce()
     conn.send(MsgType.AUTH, {"client_nonce": cn, "mac": client_mac(token, nonce, cn)})
+    to_rig, to_client = session_keys(token, nonce, cn)
+    conn.seal(send_key=to_rig, recv_key=to_client)
+
+
+def authenticated(address, token: bytes = TOKEN) -> tuple[Connection, dict]:
+    """A raw, sealed connection through the handshake; returns it and the declaration."""
+    conn = raw_connection(address)
+    send_auth(conn, token)
     welcome = conn.recv(TIMEOUT)
-    assert welcome.type is MsgType.WELCOME, welcome
+    assert welcome.type is MsgType.WELCOME and welcome.sealed, welcome
     return conn, welcome.fields
+
+
+def declaration(**changes) -> dict:
+    """A valid ``welcome`` declaration (the paper table's), with ``changes``."""
+    from shaketest.backends.declaration import declare
+
+    info = FakeBackend().info
+    base = declare(info, "test-session", heartbeat_timeout=1.0, ramp_down_seconds=1.0,
+                   max_frame_samples=1000)
+    return {**base, **changes}
+
+
+def drive_fields(seq: int, n: int) -> dict:
+    return {"seq": seq, "n_samples": n, "n_channels": 1}
+
+
+@contextlib.contextmanager
+def sigint_raises_keyboard_interrupt():
+    """Ctrl-C tests set their own SIGINT disposition (under ``nohup`` it is ignored, and
+    ``_thread.interrupt_main`` then does nothing); the old one is restored after."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class FaultProxy:
@@ -192,3 +226,123 @@ class FlakyTable(Backend):
     @property
     def at_rest(self):
         return self.table.at_rest
+
+
+def split_messages(buf: bytearray) -> list[bytes]:
+    """Pop the complete messages (plain or sealed) off the front of ``buf``."""
+    from shaketest.backends.protocol import SEAL, SEALED_MAGIC
+
+    out = []
+    while len(buf) >= PREFIX_SIZE:
+        magic, header_len, payload_len = PREFIX.unpack(bytes(buf[:PREFIX_SIZE]))
+        total = PREFIX_SIZE + header_len + payload_len + (SEAL.size if magic == SEALED_MAGIC
+                                                          else 0)
+        if len(buf) < total:
+            break
+        out.append(bytes(buf[:total]))
+        del buf[:total]
+    return out
+
+
+def rewrite_header(message: bytes, edit) -> bytes:
+    """``message`` with its JSON header replaced by ``edit(header_dict)`` (seal kept as is:
+    what a proxy without the key can do)."""
+    import json
+
+    _, header_len, payload_len = PREFIX.unpack(message[:PREFIX_SIZE])
+    header = json.loads(message[PREFIX_SIZE:PREFIX_SIZE + header_len])
+    new = json.dumps(edit(header)).encode()
+    rest = message[PREFIX_SIZE + header_len:]
+    return PREFIX.pack(message[:4], len(new), payload_len) + new + rest
+
+
+class EditingProxy:
+    """A man in the middle without the token: forwards client→rig bytes as they are, and
+    rig→client *messages* through ``edit(index, message) -> list of messages to forward``
+    (drop one with [], duplicate with [m, m], or alter it)."""
+
+    def __init__(self, target: tuple[str, int], edit):
+        self.target, self.edit = target, edit
+        self.listener = socket.create_server(("127.0.0.1", 0))
+        self.address = self.listener.getsockname()[:2]
+        self.seen: list[bytes] = []
+        self._sockets: list[socket.socket] = []
+        self._threads = [threading.Thread(target=self._accept, daemon=True)]
+        self._threads[0].start()
+
+    def _accept(self) -> None:
+        try:
+            down, _ = self.listener.accept()
+        except OSError:
+            return
+        up = socket.create_connection(self.target, timeout=WAIT)
+        self._sockets += [down, up]
+        for fn, args in ((self._upstream, (down, up)), (self._downstream, (up, down))):
+            t = threading.Thread(target=fn, args=args, daemon=True)
+            self._threads.append(t)
+            t.start()
+
+    @staticmethod
+    def _upstream(src, dst) -> None:
+        with contextlib.suppress(OSError):
+            while data := src.recv(65536):
+                dst.sendall(data)
+        with contextlib.suppress(OSError):
+            dst.shutdown(socket.SHUT_WR)
+
+    def _downstream(self, src, dst) -> None:
+        buf = bytearray()
+        with contextlib.suppress(OSError):
+            while data := src.recv(65536):
+                buf += data
+                for message in split_messages(buf):
+                    self.seen.append(message)
+                    for out in self.edit(len(self.seen) - 1, message):
+                        dst.sendall(out)
+        with contextlib.suppress(OSError):
+            dst.shutdown(socket.SHUT_WR)
+
+    def close(self) -> None:
+        self.listener.close()
+        for s in self._sockets:
+            with contextlib.suppress(OSError):
+                s.close()
+        for t in self._threads:
+            t.join(WAIT)
+
+
+class ScriptedRig:
+    """A rig that holds the token but sends what a test scripts: ``script(conn)`` runs after a
+    correct handshake (the connection sealed), e.g. to send a malformed declaration."""
+
+    def __init__(self, script, token: bytes = TOKEN, version: int = PROTOCOL_VERSION):
+        self.script, self.token, self.version = script, token, version
+        self.listener = socket.create_server(("127.0.0.1", 0))
+        self.address = self.listener.getsockname()[:2]
+        self.received: list = []
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        from shaketest.backends.protocol import ProtocolError
+
+        sock, _ = self.listener.accept()
+        conn = Connection(sock, "scripted rig", WAIT)
+        try:
+            conn.recv(WAIT)
+            nonce = new_nonce()
+            conn.send(MsgType.CHALLENGE, {"protocol": self.version, "nonce": nonce})
+            cn = conn.recv(WAIT).fields["client_nonce"]
+            to_rig, to_client = session_keys(self.token, nonce, cn)
+            conn.seal(send_key=to_client, recv_key=to_rig)
+            self.script(conn)
+            with contextlib.suppress(ProtocolError):
+                self.received.append(conn.recv(WAIT))  # the client's report, if any
+        except ProtocolError as exc:
+            self.received.append(exc)
+        finally:
+            conn.close()
+
+    def close(self) -> None:
+        self.thread.join(2 * WAIT)
+        self.listener.close()

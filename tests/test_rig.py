@@ -1,5 +1,7 @@
 """RigBackend against the emulator over real loopback sockets: same numbers, handshake, safety."""
 
+import contextlib
+import json
 import socket
 import threading
 import time
@@ -11,19 +13,24 @@ from rig_helpers import (
     HEARTBEAT,
     TIMEOUT,
     TOKEN,
+    WAIT,
     authenticated,
     client,
+    declaration,
+    drive_fields,
     raw_connection,
     running_emulator,
     wait_until,
 )
 
-from shaketest.backends.auth import client_mac, new_nonce
+from shaketest.backends.auth import client_mac, new_nonce, session_keys
 from shaketest.backends.emulator import resolve_listen_address
 from shaketest.backends.interface import play_drive
-from shaketest.backends.protocol import ErrorCode, MsgType, ProtocolError
+from shaketest.backends.protocol import PREFIX, ErrorCode, MsgType, ProtocolError
 from shaketest.backends.rig import RigBackend, check_rig, parse_rig_url
+from shaketest.backends.transport import Connection
 from shaketest.errors import BackendError, InputError, LimitError
+from shaketest.interlocks import Interlocks
 from shaketest.trace import Trace
 
 FRAME = 700  # samples: frames that do not divide the drive evenly
@@ -113,47 +120,80 @@ def test_rig_checks_each_frame_itself_and_nothing_moves():
     with running_emulator() as emu:
         conn, decl = authenticated(emu.address)
         step = np.full(10, 0.002)  # a 2 mm step from rest: ~2 m/s, far over 0.6 m/s
-        conn.send(MsgType.DRIVE, {"seq": 1, "n_samples": 10}, step)
+        conn.send(MsgType.DRIVE, drive_fields(1, 10), step)
         reply = conn.recv(TIMEOUT)
         assert reply.type is MsgType.ERROR and reply.fields["code"] is ErrorCode.LIMIT_EXCEEDED
         assert not reply.fields["fatal"] and "velocity" in reply.fields["message"]
         assert emu.frames_played == 0 and emu.backend.frames == 0 and emu.at_rest
-        conn.send(MsgType.DRIVE, {"seq": 1, "n_samples": 10}, np.zeros(10))  # session goes on
+        conn.send(MsgType.DRIVE, drive_fields(1, 10), np.zeros(10))  # session goes on
         assert conn.recv(TIMEOUT).type is MsgType.RESPONSE
         conn.close()
 
 
 def test_wrong_token_is_refused_and_the_rig_keeps_serving():
     with running_emulator() as emu:
-        with pytest.raises(BackendError, match="AUTH_FAILED.*SHAKETEST_RIG_TOKEN"):
+        with pytest.raises(BackendError, match="AUTH_FAILED.*SHAKETEST_RIG_TOKEN.*"
+                           "unauthenticated"):
             client(emu, token=b"wrong-token-wrong-token").open()
         assert emu.frames_played == 0 and emu.sessions_served == 0
         with client(emu) as rig:
             assert rig.play(np.zeros(3)).npts == 3
 
 
-def test_wrong_protocol_version_is_refused_with_a_clear_error(monkeypatch):
+def test_a_v1_client_is_refused_naming_the_supported_versions():
     with running_emulator() as emu:
         conn = raw_connection(emu.address)
-        conn.send(MsgType.HELLO, {"protocol": 2, "client": "from the future"})
+        conn.send(MsgType.HELLO, {"protocol": 1, "client": "shaketest 0.1 (v1)"})
         reply = conn.recv(TIMEOUT)
+        assert reply.type is MsgType.ERROR and not reply.sealed
         assert reply.fields["code"] is ErrorCode.UNSUPPORTED_VERSION and reply.fields["fatal"]
-        assert "client speaks protocol 2, this rig speaks 1" in reply.fields["message"]
+        assert reply.fields["x_versions"] == [2]
+        assert "client speaks protocol 1, this rig speaks 2" in reply.fields["message"]
         conn.close()
-        monkeypatch.setattr("shaketest.backends.rig.PROTOCOL_VERSION", 3)
-        with pytest.raises(BackendError, match="UNSUPPORTED_VERSION.*protocol 3"):
-            client(emu).open()
         assert emu.sessions_served == 0 and emu.at_rest
+
+
+def test_a_v1_client_reads_the_refusal_as_a_v1_error():
+    """The refusal keeps v1's error shape (x_ fields are ignored by v1 readers)."""
+    with running_emulator() as emu:
+        conn = raw_connection(emu.address)
+        conn.send(MsgType.HELLO, {"protocol": 1, "client": "v1"})
+        deadline = time.monotonic() + WAIT
+        data = b""
+        while len(data) < PREFIX.size or len(data) < PREFIX.size + PREFIX.unpack(
+                data[:PREFIX.size])[1]:
+            assert time.monotonic() < deadline
+            data += conn.sock.recv(4096)
+        magic, header_len, payload_len = PREFIX.unpack(data[:PREFIX.size])
+        header = json.loads(data[PREFIX.size:PREFIX.size + header_len])
+        assert magic == b"SHKT" and payload_len == 0
+        assert {k for k in header if not k.startswith("x_")} == {"type", "code", "message",
+                                                                "fatal"}
+        assert header["code"] == 4
+        conn.close()
+
+
+def test_a_future_client_is_offered_this_rigs_version(monkeypatch):
+    with running_emulator() as emu:
+        conn = raw_connection(emu.address)
+        conn.send(MsgType.HELLO, {"protocol": 7, "client": "from the future"})
+        reply = conn.recv(TIMEOUT)
+        assert reply.type is MsgType.CHALLENGE and reply.fields["protocol"] == 2
+        conn.close()
+        monkeypatch.setattr("shaketest.backends.rig.SUPPORTED_VERSIONS", (3,))
+        with pytest.raises(ProtocolError, match="rig chose protocol 2, this client speaks 3"):
+            client(emu).open()
 
 
 def test_heartbeats_are_allowed_during_the_handshake():
     with running_emulator() as emu:
         conn = raw_connection(emu.address)
-        conn.send(MsgType.HELLO, {"protocol": 1, "client": "raw"})
+        conn.send(MsgType.HELLO, {"protocol": 2, "client": "raw"})
         nonce = conn.recv(TIMEOUT).fields["nonce"]
         conn.send(MsgType.HEARTBEAT)
         cn = new_nonce()
         conn.send(MsgType.AUTH, {"client_nonce": cn, "mac": client_mac(TOKEN, nonce, cn)})
+        conn.seal(*session_keys(TOKEN, nonce, cn))
         assert conn.recv(TIMEOUT).type is MsgType.WELCOME
         conn.close()
 
@@ -161,7 +201,7 @@ def test_heartbeats_are_allowed_during_the_handshake():
 def test_out_of_sequence_frame_ends_the_session_without_moving():
     with running_emulator() as emu:
         conn, _ = authenticated(emu.address)
-        conn.send(MsgType.DRIVE, {"seq": 2, "n_samples": 4}, np.zeros(4))
+        conn.send(MsgType.DRIVE, drive_fields(2, 4), np.zeros(4))
         reply = conn.recv(TIMEOUT)
         assert reply.fields["code"] is ErrorCode.SEQUENCE and reply.fields["fatal"]
         assert emu.backend.frames == 0
@@ -171,19 +211,18 @@ def test_out_of_sequence_frame_ends_the_session_without_moving():
 def _impostor(listener: socket.socket) -> None:
     """Accepts one client and answers the handshake without knowing the token."""
     sock, _ = listener.accept()
-    from shaketest.backends.transport import Connection
-
     conn = Connection(sock, "impostor", TIMEOUT)
     conn.recv(TIMEOUT)
-    conn.send(MsgType.CHALLENGE, {"protocol": 1, "nonce": new_nonce()})
-    conn.recv(TIMEOUT)
-    conn.send(MsgType.WELCOME, {
-        "server_mac": "00" * 32, "session": "x", "name": "fake rig", "fs": 1000.0,
-        "channels": [["acceleration", "m/s^2"], ["displacement", "m"]],
-        "limits": {"stroke": 1.0, "velocity": 10.0, "acceleration": 1e3, "force": 1e6},
-        "moving_mass": 1.0, "friction_force": 0.0, "specimen": None, "heartbeat_timeout": 1.0,
-        "ramp_down_seconds": 1.0, "max_frame_samples": 100, "provenance": {}})
-    time.sleep(TIMEOUT)
+    nonce = new_nonce()
+    conn.send(MsgType.CHALLENGE, {"protocol": 2, "nonce": nonce})
+    auth = conn.recv(TIMEOUT).fields
+    guessed = b"not-the-token-0123456789"
+    to_rig, to_client = session_keys(guessed, nonce, auth["client_nonce"])
+    conn.seal(send_key=to_client, recv_key=to_rig)
+    conn.send(MsgType.WELCOME, declaration(limits={"stroke": 1.0, "velocity": 10.0,
+                                                   "acceleration": 1e3, "force": 1e6}))
+    with contextlib.suppress(ProtocolError):
+        conn.recv(TIMEOUT)  # the client's report, or its hanging up
     conn.close()
 
 
@@ -194,6 +233,7 @@ def test_client_refuses_a_rig_that_cannot_prove_the_token():
     with pytest.raises(ProtocolError) as info:
         RigBackend(*listener.getsockname()[:2], TOKEN, timeout=TIMEOUT).open()
     assert info.value.code is ErrorCode.RIG_AUTH_FAILED
+    assert "declaration failed authentication" in str(info.value)
     thread.join(2 * TIMEOUT)
     listener.close()
 
@@ -205,7 +245,9 @@ def test_check_rig_reports_the_declaration_and_round_trips_zeros():
     assert report.zero_frame_peaks == {"acceleration": 0.0, "displacement": 0.0, "velocity": 0.0}
     assert report.declaration["limits"]["stroke"] == 0.05
     assert report.declaration["heartbeat_timeout"] == HEARTBEAT
-    assert "server_mac" not in report.declaration
+    defaults = Interlocks.for_limits(FakeBackend().info.limits)
+    assert report.declaration["interlocks"] == defaults.as_dict()
+    assert report.info.interlocks == defaults and report.info.acceleration_noise == 0.0
     assert emu.at_rest and wait_until(lambda: not emu.busy)
 
 

@@ -21,7 +21,9 @@ from rig_helpers import (
     FaultProxy,
     authenticated,
     client,
+    drive_fields,
     running_emulator,
+    sigint_raises_keyboard_interrupt,
     wait_until,
 )
 
@@ -116,7 +118,7 @@ def test_malformed_frame_from_the_rig():
                 with pytest.raises(PlaybackInterrupted) as info:
                     play_drive(rig, drive, frame_samples=FRAME, on_frame=stop_after(
                         1, lambda: proxy.corrupt_downstream(garbage)))
-            assert "header is not UTF-8 JSON" in str(info.value)
+            assert "expected a message starting with b'SHKS'" in str(info.value)
             assert_partial(info.value, drive, 2)
             assert wait_until(lambda: emu.at_rest and not emu.busy)
             assert emu.backend.at_rest
@@ -128,22 +130,31 @@ def _message(header: bytes, payload: bytes) -> bytes:
     return PREFIX.pack(MAGIC, len(header), len(payload)) + header + payload
 
 
-@pytest.mark.parametrize("bad, code", [
-    (_message(b'{"type":"drive","seq":2,"n_samples":3}', b"\0" * 16),  # 2 samples, 3 announced
-     ErrorCode.BAD_FRAMING),
-    (_message(b'{"type":"drive","seq":2,"n_samples":1}', np.array([np.nan]).tobytes()),
-     ErrorCode.BAD_VALUE),
-    (_message(b'{"type":42}', b""), ErrorCode.BAD_HEADER),
-    (_message(b'{"type":"drive","seq":2,"n_samples":1,"gain":9}', b"\0" * 8),
-     ErrorCode.BAD_HEADER),
-    (b"SHKX" + b"\0" * 20, ErrorCode.BAD_FRAMING),
-], ids=["short-payload", "nan", "bad-type", "unknown-field", "bad-magic"])
-def test_malformed_frame_from_the_client(bad, code):
+SEALED = True  # sealed with the session key: authentic, but malformed inside
+
+
+@pytest.mark.parametrize("bad, sealed, code", [
+    (_message(b'{"type":"drive","seq":2,"n_samples":3,"n_channels":1}', b"\0" * 16),
+     SEALED, ErrorCode.BAD_FRAMING),  # 2 samples, 3 announced
+    (_message(b'{"type":"drive","seq":2,"n_samples":1,"n_channels":1}',
+              np.array([np.nan]).tobytes()), SEALED, ErrorCode.BAD_VALUE),
+    (_message(b'{"type":42}', b""), SEALED, ErrorCode.BAD_HEADER),
+    (_message(b'{"type":"drive","seq":2,"n_samples":1,"n_channels":1,"gain":9}', b"\0" * 8),
+     SEALED, ErrorCode.BAD_HEADER),
+    (_message(b'{"type":"drive","seq":2,"seq":2,"n_samples":1,"n_channels":1}', b"\0" * 8),
+     SEALED, ErrorCode.BAD_HEADER),  # a duplicate key
+    (_message(b'{"type":"drive","seq":2,"n_samples":1,"n_channels":' + b"9" * 400 + b"}",
+              b"\0" * 8), SEALED, ErrorCode.BAD_VALUE),  # a 400-digit integer
+    (b"SHKX" + b"\0" * 20, not SEALED, ErrorCode.BAD_FRAMING),
+    (_message(b'{"type":"bye"}', b""), not SEALED, ErrorCode.BAD_FRAMING),  # unauthenticated
+], ids=["short-payload", "nan", "bad-type", "unknown-field", "duplicate-key", "400-digits",
+        "bad-magic", "plain-message"])
+def test_malformed_frame_from_the_client(bad, sealed, code):
     with running_emulator() as emu:
         conn, _ = authenticated(emu.address)
-        conn.send(MsgType.DRIVE, {"seq": 1, "n_samples": 4}, np.zeros(4))
+        conn.send(MsgType.DRIVE, drive_fields(1, 4), np.zeros(4))
         assert conn.recv(TIMEOUT).type is MsgType.RESPONSE
-        conn.send_raw(bad)
+        conn.send_raw(conn.seal_raw(bad) if sealed else bad)
         reply = conn.recv(TIMEOUT)
         assert reply.type is MsgType.ERROR and reply.fields["code"] is code
         assert reply.fields["fatal"]
@@ -167,7 +178,7 @@ def test_keyboard_interrupt_between_frames():
 def test_keyboard_interrupt_while_the_rig_is_playing():
     drive = smooth_drive(2.0, peak=0.02)
     slow = FakeBackend(delay=4 * TIMEOUT / 10)
-    with running_emulator(slow) as emu, client(emu) as rig:
+    with sigint_raises_keyboard_interrupt(), running_emulator(slow) as emu, client(emu) as rig:
         def ctrl_c_during_frame_2(i, n, response):
             if i == 0:
                 threading.Thread(target=lambda: (slow.playing.wait(WAIT),
@@ -203,7 +214,7 @@ def test_a_hung_table_is_reported_not_waited_for_forever():
 def test_silent_client_is_ramped_down_by_the_rig():
     with running_emulator() as emu:
         conn, _ = authenticated(emu.address)
-        conn.send(MsgType.DRIVE, {"seq": 1, "n_samples": 100}, np.linspace(0, 1e-3, 100))
+        conn.send(MsgType.DRIVE, drive_fields(1, 100), np.linspace(0, 1e-3, 100))
         assert conn.recv(TIMEOUT).type is MsgType.RESPONSE
         assert not emu.at_rest
         start = time.monotonic()
@@ -216,9 +227,13 @@ def test_silent_client_is_ramped_down_by_the_rig():
 
 
 def test_emulator_shutdown_during_a_session():
-    with running_emulator() as emu, client(emu) as rig:
+    """Only the shutdown can end this session (no heartbeat timer can fire first): the rig
+    ramps down, says SHUTTING_DOWN and closes; stop() returns once the session thread has."""
+    with running_emulator(heartbeat_timeout=60.0) as emu, client(emu, timeout=WAIT) as rig:
         rig.play(np.linspace(0, 1e-3, 100))
         emu.stop()
-        assert emu.at_rest and emu.backend.at_rest
+        assert emu.connections == 0
+        assert emu.at_rest and emu.backend.at_rest and emu.backend.ramp_downs == 1
+        assert any("SHUTTING_DOWN" in e for e in emu.events)
         with pytest.raises(ProtocolError, match="SHUTTING_DOWN|connection"):
             rig.play(np.zeros(10))

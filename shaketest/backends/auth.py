@@ -1,13 +1,15 @@
-"""Shared-secret authentication for the rig protocol: token loading and HMAC challenge–response.
+"""Shared-secret authentication for the rig protocol: token, handshake proof, session keys.
 
 The token never appears on a command line (where ``ps`` would show it): it comes from the
 environment variable :data:`TOKEN_ENV`, or from a file named by ``--token-file`` or by
-:data:`TOKEN_FILE_ENV`. Both ends prove they know it (docs/rig-protocol.md, "Handshake")::
+:data:`TOKEN_FILE_ENV`. It is used as the bytes it is stored as, surrounding ASCII whitespace
+removed (docs/rig-protocol.md, "Token"). The handshake ("Handshake", "Session keys")::
 
-    client mac = HMAC-SHA256(token, "shaketest-rig/1 client" | server_nonce | client_nonce)
-    server mac = HMAC-SHA256(token, "shaketest-rig/1 server" | client_nonce | server_nonce)
+    mac = HMAC-SHA256(token, "shaketest-rig/2 client" | server_nonce | client_nonce)
+    client_to_rig | rig_to_client = HKDF-SHA256(ikm=token, salt=server_nonce | client_nonce,
+                                                info="shaketest-rig/2 session keys", L=64)
 
-with the nonces as raw bytes (32 random bytes each, hex on the wire).
+with the nonces as raw bytes (32 random bytes each, lowercase hex on the wire).
 """
 
 from __future__ import annotations
@@ -20,13 +22,15 @@ import stat
 from pathlib import Path
 
 from ..errors import InputError
-from .protocol import NONCE_BYTES
+from .codes import NONCE_BYTES
 
 TOKEN_ENV = "SHAKETEST_RIG_TOKEN"
 TOKEN_FILE_ENV = "SHAKETEST_RIG_TOKEN_FILE"
 MIN_TOKEN_BYTES = 16
-CLIENT_LABEL = b"shaketest-rig/1 client"
-SERVER_LABEL = b"shaketest-rig/1 server"
+CLIENT_LABEL = b"shaketest-rig/2 client"
+KEYS_INFO = b"shaketest-rig/2 session keys"
+KEY_BYTES = 32  # per direction
+ASCII_WHITESPACE = b" \t\n\r\x0b\x0c"
 _PRIVATE_MODE_MASK = stat.S_IRWXG | stat.S_IRWXO  # group/other permission bits
 
 _HOW = (f"set {TOKEN_ENV}, or pass --token-file FILE (or set {TOKEN_FILE_ENV}); make one with "
@@ -37,7 +41,8 @@ _HOW = (f"set {TOKEN_ENV}, or pass --token-file FILE (or set {TOKEN_FILE_ENV}); 
 def load_token(token_file: str | os.PathLike | None = None, env=None) -> bytes:
     """The shared secret, from ``token_file``, else :data:`TOKEN_ENV`, else :data:`TOKEN_FILE_ENV`.
 
-    Surrounding whitespace (a trailing newline) is stripped.
+    Surrounding ASCII whitespace (a trailing newline) is stripped; the rest is used as bytes
+    exactly as stored (a hex token is used as its ASCII digits, not decoded).
 
     Raises
     ------
@@ -47,7 +52,7 @@ def load_token(token_file: str | os.PathLike | None = None, env=None) -> bytes:
     """
     env = os.environ if env is None else env
     if token_file is None and env.get(TOKEN_ENV):
-        return _checked(env[TOKEN_ENV].strip().encode(), f"${TOKEN_ENV}")
+        return _checked(env[TOKEN_ENV].encode().strip(ASCII_WHITESPACE), f"${TOKEN_ENV}")
     path = token_file if token_file is not None else env.get(TOKEN_FILE_ENV)
     if not path:
         raise InputError(f"no rig token: {_HOW}")
@@ -63,7 +68,7 @@ def _read_token_file(path: Path) -> bytes:
     if os.name == "posix" and mode & _PRIVATE_MODE_MASK:
         raise InputError(f"{path}: rig token file is readable by other users; "
                          f"run `chmod 600 {path}`")
-    return data.strip()
+    return data.strip(ASCII_WHITESPACE)
 
 
 def _checked(token: bytes, where: str) -> bytes:
@@ -78,21 +83,31 @@ def new_nonce() -> str:
     return secrets.token_hex(NONCE_BYTES)
 
 
-def _mac(token: bytes, label: bytes, first_hex: str, second_hex: str) -> str:
-    msg = label + bytes.fromhex(first_hex) + bytes.fromhex(second_hex)
-    return hmac.new(token, msg, hashlib.sha256).hexdigest()
-
-
 def client_mac(token: bytes, server_nonce: str, client_nonce: str) -> str:
-    """What the client sends to prove it holds ``token``."""
-    return _mac(token, CLIENT_LABEL, server_nonce, client_nonce)
-
-
-def server_mac(token: bytes, server_nonce: str, client_nonce: str) -> str:
-    """What the rig sends to prove it holds ``token`` (so a client never trusts an impostor)."""
-    return _mac(token, SERVER_LABEL, client_nonce, server_nonce)
+    """What the client sends in ``auth`` to prove it holds ``token`` (lowercase hex)."""
+    msg = CLIENT_LABEL + bytes.fromhex(server_nonce) + bytes.fromhex(client_nonce)
+    return hmac.new(token, msg, hashlib.sha256).hexdigest()
 
 
 def macs_equal(expected: str, received: str) -> bool:
     """Constant-time comparison of two hex MACs."""
     return hmac.compare_digest(expected.encode(), received.encode())
+
+
+def hkdf_sha256(ikm: bytes, salt: bytes, info: bytes, length: int) -> bytes:
+    """HKDF with SHA-256 (RFC 5869): extract ``PRK = HMAC(salt, ikm)``, then expand
+    ``T(i) = HMAC(PRK, T(i-1) | info | i)`` and take the first ``length`` bytes."""
+    prk = hmac.new(salt, ikm, hashlib.sha256).digest()
+    out, block, i = b"", b"", 1
+    while len(out) < length:
+        block = hmac.new(prk, block + info + bytes([i]), hashlib.sha256).digest()
+        out, i = out + block, i + 1
+    return out[:length]
+
+
+def session_keys(token: bytes, server_nonce: str, client_nonce: str) -> tuple[bytes, bytes]:
+    """(client-to-rig key, rig-to-client key) of one session, 32 bytes each: a message sealed
+    in one direction can never be taken for one in the other."""
+    okm = hkdf_sha256(token, bytes.fromhex(server_nonce) + bytes.fromhex(client_nonce),
+                      KEYS_INFO, 2 * KEY_BYTES)
+    return okm[:KEY_BYTES], okm[KEY_BYTES:]

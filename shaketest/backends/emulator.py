@@ -4,38 +4,46 @@
 against a "rig" over real sockets. Safety rules (docs/rig-protocol.md, "Rig obligations"):
 
 - listens on loopback unless ``allow_remote`` is given;
+- handshakes run in the gate (:mod:`.gate`), bounded and separate from the one session slot;
 - one authenticated session at a time, a second client gets ``BUSY``;
-- a malformed, unauthenticated or out-of-sequence message never reaches the table: the rig
-  answers with a typed error, ramps down and ends the session;
+- a malformed, unauthenticated, altered, replayed or out-of-sequence message never reaches the
+  table: the rig answers with a typed error, ramps down and ends the session;
 - every drive frame is checked again against the rig's own limits before it is played;
 - a client silent for longer than the heartbeat timeout, a lost connection, or a shutdown all
-  ramp the table down.
+  ramp the table down;
+- after a ramp-down that failed, every new session is refused with ``TABLE_NOT_SAFE`` until the
+  operator clears the latch (:func:`clear_latch`, ``shaketest rig clear``).
 """
 
 from __future__ import annotations
 
 import collections
 import ipaddress
+import json
+import os
 import socket
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..errors import InputError
+from .codes import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError
 from .emulator_session import RigSession
+from .gate import Gate
 from .interface import Backend
-from .protocol import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError
 from .transport import Connection
 
 LOOPBACK = "127.0.0.1"
 DEFAULT_PORT = 50020
 DEFAULT_HEARTBEAT_TIMEOUT = 3.0  # s of client silence before the rig ramps down by itself
-DEFAULT_HANDSHAKE_TIMEOUT = 5.0  # s for a new client to authenticate
+DEFAULT_HANDSHAKE_TIMEOUT = 2.0  # s, in all, for a new connection to authenticate
 DEFAULT_RAMP_DOWN_SECONDS = 5.0  # s a ramp-down may take (declared to the client)
-MAX_CONNECTIONS = 4  # sessions + handshakes in progress; more are told BUSY at once
+DEFAULT_MAX_HANDSHAKES = 128  # unauthenticated connections held; a new one drops the oldest
+MAX_SESSION_THREADS = 4  # authenticated connections being served or refused at once
 ACCEPT_POLL = 0.1  # s between checks of the stop flag while listening
-LISTEN_BACKLOG = 64  # absorbs a burst of connects while the acceptor hands them off
+LISTEN_BACKLOG = 256  # absorbs a burst of connects while the gate accepts them
 JOIN_TIMEOUT = 10.0  # s to wait for a session thread to ramp down on stop
 EVENT_LOG_SIZE = 1000
 CLOSE_LINGER = 1.0  # s a session waits for its client to hang up first
@@ -54,13 +62,18 @@ class EmulatorConfig:
     heartbeat_timeout : float
         Client silence, s, after which the rig ramps down and ends the session.
     handshake_timeout : float
-        Time, s, a new client has for each handshake step.
+        Time, s, a new connection has in all to authenticate.
     ramp_down_seconds : float
         Longest a ramp-down may take, s (declared; the client waits this long for ``at_rest``).
     max_frame_samples : int
         Longest drive frame accepted (declared; the client splits longer frames).
     check_frames : bool
         Re-check every frame against the limits before playing it (keep on).
+    max_handshakes : int
+        Unauthenticated connections held at once; a new one beyond drops the oldest.
+    latch_file : str or None
+        Where the "table not safe" latch is kept (it then outlives the process and is
+        cleared by deleting the file, ``shaketest rig clear``); None keeps it in memory only.
     """
 
     host: str = LOOPBACK
@@ -71,6 +84,31 @@ class EmulatorConfig:
     ramp_down_seconds: float = DEFAULT_RAMP_DOWN_SECONDS
     max_frame_samples: int = MAX_FRAME_SAMPLES
     check_frames: bool = True
+    max_handshakes: int = DEFAULT_MAX_HANDSHAKES
+    latch_file: str | None = None
+
+
+def read_latch(path: str | os.PathLike) -> dict | None:
+    """The latch recorded in ``path`` ({"reason", "time"}), or None if the table is cleared."""
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return {"reason": f"latch file {path} unreadable ({exc.strerror})", "time": ""}
+    try:
+        data = json.loads(text)
+        return {"reason": str(data["reason"]), "time": str(data.get("time", ""))}
+    except (ValueError, KeyError, TypeError):
+        return {"reason": f"latch file {path} present (unparsable)", "time": ""}
+
+
+def clear_latch(path: str | os.PathLike) -> dict | None:
+    """Clear the latch in ``path`` (the operator has inspected the table); returns what it
+    said, or None if there was none."""
+    latch = read_latch(path)
+    Path(path).unlink(missing_ok=True)
+    return latch
 
 
 def resolve_listen_address(host: str, allow_remote: bool) -> tuple[int, str]:
@@ -118,6 +156,7 @@ class RigEmulator:
         self.frames_played = 0
         self.sessions_served = 0
         self._moved = False
+        self._latch: dict | None = None  # in memory when config.latch_file is None
         self._lock = threading.Lock()
         self._active: RigSession | None = None
         self._threads: set[threading.Thread] = set()
@@ -136,12 +175,15 @@ class RigEmulator:
         except OSError as exc:
             raise InputError(f"cannot listen on {self.config.host}:{self.config.port} "
                              f"({exc.strerror}); pick another --port") from None
-        listener.settimeout(ACCEPT_POLL)
         self._listener = listener
         self.address = listener.getsockname()[:2]
         self._stop.clear()
-        self._acceptor = threading.Thread(target=self._accept_loop, name="rig-accept",
-                                          daemon=True)
+        gate = Gate(listener, self.token, handshake_timeout=self.config.handshake_timeout,
+                    max_handshakes=self.config.max_handshakes,
+                    on_authenticated=self._authenticated, event=self.event,
+                    stopping=self._stop.is_set, poll=ACCEPT_POLL)
+        self._gate = gate
+        self._acceptor = threading.Thread(target=gate.run, name="rig-gate", daemon=True)
         self._acceptor.start()
         self.event(f"listening on {self.url}")
         return self
@@ -193,9 +235,34 @@ class RigEmulator:
 
     @property
     def connections(self) -> int:
-        """Connections being served: sessions plus handshakes in progress (at most
-        ``MAX_CONNECTIONS``; beyond that a new client is told ``BUSY``)."""
-        return sum(t.is_alive() for t in list(self._threads))
+        """Connections held: handshakes in the gate plus authenticated connections."""
+        gate = getattr(self, "_gate", None)
+        pending = len(gate.pending) if gate is not None else 0
+        return pending + sum(t.is_alive() for t in list(self._threads))
+
+    # ---- the "table not safe" latch -----------------------------------------------------------
+    @property
+    def latch(self) -> dict | None:
+        """Why the table is not safe ({"reason", "time"}), or None when it may be used."""
+        if self.config.latch_file is not None:
+            return read_latch(self.config.latch_file)
+        return self._latch
+
+    def set_latch(self, reason: str) -> None:
+        """Refuse every new session until the operator clears it (a ramp-down failed)."""
+        latch = {"reason": reason, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        self._latch = latch
+        if self.config.latch_file is not None:
+            try:
+                Path(self.config.latch_file).write_text(json.dumps(latch) + "\n")
+            except OSError as exc:
+                self.event(f"cannot write latch file {self.config.latch_file}: {exc}")
+        self.event(f"TABLE NOT SAFE, new sessions refused until cleared: {reason}")
+
+    def clear_latch(self) -> None:
+        self._latch = None
+        if self.config.latch_file is not None:
+            clear_latch(self.config.latch_file)
 
     @property
     def stopping(self) -> bool:
@@ -235,41 +302,25 @@ class RigEmulator:
     def count_frame(self) -> None:
         self.frames_played += 1
 
-    # ---- accepting --------------------------------------------------------------------------
-    def _accept_loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                sock, addr = self._listener.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                if self._stop.is_set():
-                    break
-                time.sleep(ACCEPT_POLL)  # e.g. out of file descriptors: try again shortly
-                continue
-            self._threads = {t for t in self._threads if t.is_alive()}
-            peer = f"{addr[0]}:{addr[1]}"
-            if len(self._threads) >= MAX_CONNECTIONS:
-                self._refuse(sock, peer)
-                continue
-            thread = threading.Thread(target=self._handle, args=(sock, peer),
-                                      name=f"rig-session-{peer}", daemon=True)
-            self._threads.add(thread)
-            thread.start()
+    # ---- authenticated connections (called by the gate) -------------------------------------
+    def _authenticated(self, conn: Connection, version: int) -> None:
+        self._threads = {t for t in self._threads if t.is_alive()}
+        conn.sock.settimeout(self.config.handshake_timeout)
+        if len(self._threads) >= MAX_SESSION_THREADS:
+            conn.send_error(ErrorCode.BUSY, "rig busy: too many authenticated connections")
+            conn.close()
+            return
+        thread = threading.Thread(target=self._handle, args=(conn,),
+                                  name=f"rig-session-{conn.peer}", daemon=True)
+        self._threads.add(thread)
+        thread.start()
 
-    def _refuse(self, sock: socket.socket, peer: str) -> None:
-        conn = Connection(sock, peer, self.config.handshake_timeout)
-        conn.send_error(ErrorCode.BUSY, "rig busy: too many connections; try again later")
-        conn.close()  # no linger: the acceptor must not wait on a refused peer
-        self.event(f"{peer}: refused, too many connections")
-
-    def _handle(self, sock: socket.socket, peer: str) -> None:
-        conn = Connection(sock, peer, self.config.handshake_timeout)
+    def _handle(self, conn: Connection) -> None:
         try:
             RigSession(self, conn).run()
         except ProtocolError as exc:  # defensive: a session never takes the server down
-            self.event(f"{peer}: session ended ({exc})")
+            self.event(f"{conn.peer}: session ended ({exc})")
         except Exception as exc:
-            self.event(f"{peer}: internal error {type(exc).__name__}: {exc}")
+            self.event(f"{conn.peer}: internal error {type(exc).__name__}: {exc}")
         finally:
             conn.close(linger=CLOSE_LINGER)

@@ -1,34 +1,30 @@
-"""One client session of the rig emulator: handshake, then drive frames until the client leaves.
+"""One authenticated session of the rig emulator: declaration, then drive frames until the
+client leaves.
 
-The state machine of docs/rig-protocol.md ("Session"): ``hello`` → ``challenge`` → ``auth`` →
-``welcome``, then ``drive``/``heartbeat``/``ramp_down`` until ``bye``, ``abort``, an error, a
-lost connection, client silence past the heartbeat timeout, or shutdown. However the session
-ends, the table is ramped down (if it moved) and the backend closed.
+The gate (:mod:`.gate`) has run the handshake and sealed the connection; from here every
+message both ways is sealed. The state machine of docs/rig-protocol.md ("Session"):
+``welcome``, then ``drive``/``heartbeat``/``ramp_down`` until ``bye``, ``abort``, an error
+(either side's), a lost connection, client silence past the heartbeat timeout, or shutdown.
+However the session ends, the table is ramped down (if it moved) and the backend closed; if
+that ramp-down fails, the emulator latches "table not safe".
 """
 
 from __future__ import annotations
 
 import concurrent.futures
-import json
 import secrets
 import time
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..limits import AT_REST, TableLimits, drive_exceedances, held_samples
+from ..errors import LimitError
+from ..interlocks import InterlockTrip
+from ..limits import AT_REST, held_samples, require_within_limits
 from ..trace import Trace
-from .auth import client_mac, macs_equal, new_nonce, server_mac
+from .codes import WIRE_CODE_LIMIT, ErrorCode, Message, MsgType, ProtocolError
+from .declaration import DRIVE_CHANNELS, declare, trip_fields
 from .interface import BackendInfo
-from .protocol import (
-    PROTOCOL_VERSION,
-    SUPPORTED_VERSIONS,
-    WIRE_CODE_LIMIT,
-    ErrorCode,
-    Message,
-    MsgType,
-    ProtocolError,
-)
 from .transport import Connection
 
 if TYPE_CHECKING:
@@ -36,13 +32,13 @@ if TYPE_CHECKING:
 
 HEARTBEATS_PER_TIMEOUT = 4  # heartbeat interval = timeout / this
 IDLE_POLL = 0.05  # s between checks for client silence and shutdown
-DERIVATIVE_MARGIN = 1.10  # rig-side tolerance on velocity/acceleration/force estimates
 SESSION_TAG_BYTES = 3  # random part of a session id
 REALTIME_ALLOWANCE = 2.0  # a frame may take this many times its duration on the table
+CLEAR_HINT = "inspect the table, then clear the latch (shaketest rig clear)"
 
 
 class RigSession:
-    """Serve one connection for ``emulator`` (see module docstring)."""
+    """Serve one authenticated connection for ``emulator`` (see module docstring)."""
 
     def __init__(self, emulator: RigEmulator, conn: Connection):
         self.emu = emulator
@@ -57,16 +53,18 @@ class RigSession:
 
     # ---- entry ------------------------------------------------------------------------------
     def run(self) -> None:
-        """Handshake, claim the table, serve; never raises for anything the client does."""
+        """Claim the table, serve; never raises for anything the client does."""
         try:
-            proof = self._handshake()
+            latch = self.emu.latch
+            if latch is not None:
+                raise ProtocolError(ErrorCode.TABLE_NOT_SAFE, f"the table is not known to be "
+                                    f"safe since {latch['time']}: {latch['reason']}; the "
+                                    f"operator must {CLEAR_HINT}")
             if not self.emu.claim(self):
-                self.emu.event(f"{self.conn.peer}: authenticated but refused, rig busy")
-                self.conn.send_error(ErrorCode.BUSY, "rig busy: another client's session is "
-                                     "running; wait for it to end and retry")
-                return
+                raise ProtocolError(ErrorCode.BUSY, "rig busy: another client's session is "
+                                    "running; wait for it to end and retry")
             try:
-                self._serve(proof)
+                self._serve()
             finally:
                 self._finish()
         except ProtocolError as exc:
@@ -75,69 +73,26 @@ class RigSession:
     def _fail(self, exc: ProtocolError) -> None:
         self.emu.event(f"{self.conn.peer}: {exc.code.name}: {exc}")
         if exc.code < WIRE_CODE_LIMIT:
-            self.conn.send_error(exc.code, str(exc), fatal=True)
-
-    # ---- handshake --------------------------------------------------------------------------
-    def _expect(self, mtype: MsgType, timeout: float) -> Message:
-        """The next message other than a heartbeat, which must be ``mtype``."""
-        deadline = time.monotonic() + timeout
-        msg = self.conn.recv(timeout, waiting_for=f"'{mtype}' message")
-        while msg.type is MsgType.HEARTBEAT:
-            msg = self.conn.recv(deadline - time.monotonic(), waiting_for=f"'{mtype}' message")
-        if msg.type is not mtype:
-            raise ProtocolError(ErrorCode.UNEXPECTED_MESSAGE,
-                                f"expected '{mtype}', got '{msg.type}'")
-        return msg
-
-    def _handshake(self) -> str:
-        """Version check and HMAC challenge; returns the rig's proof for ``welcome``."""
-        hello = self._expect(MsgType.HELLO, self.cfg.handshake_timeout)
-        version = hello.fields["protocol"]
-        if version not in SUPPORTED_VERSIONS:
-            raise ProtocolError(ErrorCode.UNSUPPORTED_VERSION,
-                                f"client speaks protocol {version}, this rig speaks "
-                                f"{', '.join(map(str, SUPPORTED_VERSIONS))}; "
-                                "use a matching shaketest")
-        nonce = new_nonce()
-        self.conn.send(MsgType.CHALLENGE, {"protocol": PROTOCOL_VERSION, "nonce": nonce})
-        auth = self._expect(MsgType.AUTH, self.cfg.handshake_timeout)
-        expected = client_mac(self.emu.token, nonce, auth.fields["client_nonce"])
-        if not macs_equal(expected, auth.fields["mac"]):
-            raise ProtocolError(ErrorCode.AUTH_FAILED, "authentication failed: the client's "
-                                "token does not match the rig's")
-        return server_mac(self.emu.token, nonce, auth.fields["client_nonce"])
+            self.conn.send_error(exc.code, str(exc), fatal=True, extra=exc.extra)
 
     # ---- session ----------------------------------------------------------------------------
-    def _serve(self, proof: str) -> None:
+    def _serve(self) -> None:
         self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="rig-backend")
         self.info = self._busy(self.emu.backend.open)
         self.opened = True
         self.emu.mark_at_rest()
-        self.conn.send(MsgType.WELCOME, self._declaration(proof))
+        session = f"{time.strftime('%Y%m%dT%H%M%S')}-{secrets.token_hex(SESSION_TAG_BYTES)}"
+        self.conn.send(MsgType.WELCOME, declare(
+            self.info, session, heartbeat_timeout=self.cfg.heartbeat_timeout,
+            ramp_down_seconds=self.cfg.ramp_down_seconds,
+            max_frame_samples=self.cfg.max_frame_samples))
         self.emu.event(f"{self.conn.peer}: session started ({self.info.name})")
         self._loop()
-
-    def _declaration(self, proof: str) -> dict:
-        info = self.info
-        return {
-            "server_mac": proof,
-            "session": f"{time.strftime('%Y%m%dT%H%M%S')}-{secrets.token_hex(SESSION_TAG_BYTES)}",
-            "name": info.name, "fs": float(info.fs),
-            "channels": [[str(k), str(v)] for k, v in info.channels.items()],
-            "limits": {k: float(v) for k, v in info.limits.as_dict().items()},
-            "moving_mass": float(info.moving_mass),
-            "friction_force": float(info.friction_force),
-            "specimen": info.specimen.as_dict() if info.specimen else None,
-            "heartbeat_timeout": float(self.cfg.heartbeat_timeout),
-            "ramp_down_seconds": float(self.cfg.ramp_down_seconds),
-            "max_frame_samples": int(self.cfg.max_frame_samples),
-            "provenance": json.loads(json.dumps(info.provenance, default=str)),
-        }
 
     def _loop(self) -> None:
         handlers = {MsgType.HEARTBEAT: lambda m: True, MsgType.DRIVE: self._on_drive,
                     MsgType.RAMP_DOWN: self._on_ramp_down, MsgType.ABORT: self._on_leave,
-                    MsgType.BYE: self._on_leave}
+                    MsgType.BYE: self._on_leave, MsgType.ERROR: self._on_client_error}
         last_seen = time.monotonic()
         while True:
             if self.emu.stopping:
@@ -161,7 +116,11 @@ class RigSession:
 
     # ---- handlers: True to continue the session ---------------------------------------------
     def _on_drive(self, msg: Message) -> bool:
-        seq, drive = msg.fields["seq"], msg.payload[0]
+        seq, rows = msg.fields["seq"], msg.payload
+        if rows.shape[0] != len(DRIVE_CHANNELS):
+            raise ProtocolError(ErrorCode.BAD_VALUE, f"drive frame {seq} has {rows.shape[0]} "
+                                f"channels, the declaration has {len(DRIVE_CHANNELS)}")
+        drive = rows[0]
         if seq != self.seq + 1:
             raise ProtocolError(ErrorCode.SEQUENCE, f"drive frame {seq} out of sequence "
                                 f"(expected {self.seq + 1})")
@@ -175,8 +134,8 @@ class RigSession:
             return True
         self.emu.mark_moved()
         response = self._busy(lambda: self.emu.backend.play(drive), drive.size / self.info.fs)
+        self.seq = seq  # the frame was played: its seq is used up
         rows = self._rows(response, drive.size)
-        self.seq = seq
         self.tail = np.concatenate([self.tail, drive])[-held_samples(self.info.fs,
                                                                     self.info.specimen):]
         self.emu.count_frame()
@@ -187,7 +146,7 @@ class RigSession:
     def _on_ramp_down(self, msg: Message) -> bool:
         self.emu.event(f"{self.conn.peer}: ramp-down requested ({msg.fields['reason']})")
         self._ramp_down()
-        self.conn.send(MsgType.AT_REST, {"frames": self.seq})
+        self.conn.send(MsgType.AT_REST, {"last_seq": self.seq})
         return True
 
     def _on_leave(self, msg: Message) -> bool:
@@ -195,23 +154,34 @@ class RigSession:
         self.emu.event(f"{self.conn.peer}: {msg.type} ({why})")
         self._ramp_down()
         self._finish()  # free the table before confirming, so the client may reconnect at once
-        self.conn.send(MsgType.AT_REST, {"frames": self.seq})
+        self.conn.send(MsgType.AT_REST, {"last_seq": self.seq})
+        return False
+
+    def _on_client_error(self, msg: Message) -> bool:
+        """The client reports a fault (e.g. a rig message that failed authentication) and
+        leaves: ramp down and end the session, without an answer."""
+        self.emu.event(f"{self.conn.peer}: client reported {msg.fields['code'].name}: "
+                       f"{msg.fields['message']}")
+        self._ramp_down()
         return False
 
     # ---- table ------------------------------------------------------------------------------
     def _limit_refusal(self, seq: int, drive: np.ndarray) -> str:
-        """'' if the frame, continuing from the held command, is within the rig's limits."""
+        """'' if the frame, joined to the commands held before it, is within the limits.
+
+        The very check the client makes (docs/rig-protocol.md, "Limit check"), with no margin.
+        """
         if not self.cfg.check_frames:
             return ""
-        info, lim = self.info, self.info.limits
-        loose = TableLimits(lim.stroke, lim.velocity * DERIVATIVE_MARGIN,
-                            lim.acceleration * DERIVATIVE_MARGIN, lim.force * DERIVATIVE_MARGIN)
-        found = drive_exceedances(Trace(drive, info.fs, "m", "drive"), loose, info.moving_mass,
-                                  info.friction_force, held=self.tail, specimen=info.specimen)
-        if not found:
-            return ""
-        return (f"drive frame {seq} refused by the rig (times from the frame start): "
-                + "; ".join(str(e) for e in found))
+        info = self.info
+        try:
+            require_within_limits(Trace(drive, info.fs, "m", "drive"), info.limits,
+                                  info.moving_mass, info.friction_force,
+                                  what=f"drive frame {seq} (times from the frame start)",
+                                  held=self.tail, specimen=info.specimen)
+        except LimitError as exc:
+            return f"the rig's check: {exc}"
+        return ""
 
     def _rows(self, response, n: int) -> np.ndarray:
         """The backend's response as declared-channel rows, checked before it is sent."""
@@ -244,6 +214,9 @@ class RigSession:
             return future.result()
         except ProtocolError:
             raise
+        except InterlockTrip as trip:  # the table ramped itself down; the session ends
+            raise ProtocolError(ErrorCode.INTERLOCK_TRIP, str(trip),
+                                extra={"trip": trip_fields(trip)}) from trip
         except Exception as exc:
             raise ProtocolError(ErrorCode.BACKEND_FAILURE, f"the table failed: "
                                 f"{type(exc).__name__}: {exc}") from exc
@@ -271,7 +244,9 @@ class RigSession:
                 self.emu.mark_at_rest()
                 self.emu.event(f"{self.conn.peer}: session over, table ramped down, at rest")
         except Exception as exc:
-            self.emu.event(f"{self.conn.peer}: RAMP-DOWN FAILED: {type(exc).__name__}: {exc}")
+            why = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            self.emu.event(f"{self.conn.peer}: RAMP-DOWN FAILED: {why}")
+            self.emu.set_latch(f"ramp-down failed at the end of a session ({why})")
         finally:
             if self.opened:
                 try:

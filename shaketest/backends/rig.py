@@ -1,13 +1,16 @@
 """``rig://HOST:PORT``: a real (or emulated) table behind the streaming protocol.
 
 :class:`RigBackend` is a faithful :class:`~shaketest.backends.interface.Backend`: ``open``
-authenticates and turns the rig's declaration (rate, channels, limits, moving mass) into
-:class:`BackendInfo`, so :func:`~shaketest.backends.interface.play_drive` checks every drive
-against the limits *the rig declared* before any frame leaves; ``play`` streams a frame with a
-sequence number and waits for its response (heartbeats keep the wait alive, a deadline bounds
-it); on any failure it asks the rig to ramp down, and if that cannot be confirmed it drops the
-connection, which makes the rig ramp down by itself. A heartbeat thread keeps the session alive
-while a stage computes between frames.
+authenticates, derives the session keys, and turns the rig's sealed declaration (rate, channels,
+limits, moving mass, interlocks) into :class:`BackendInfo`, so
+:func:`~shaketest.backends.interface.play_drive` checks every drive against the limits *the rig
+declared* before any frame leaves; ``play`` streams a frame with a sequence number and waits for
+its response (heartbeats keep the wait alive, a deadline bounds it). Every message after the
+handshake is sealed both ways, so an altered, replayed or reordered message is refused. On any
+failure the client asks the rig to ramp down, and if that cannot be confirmed it drops the
+connection, which makes the rig ramp down by itself; an interlock trip on the rig is raised
+here as :class:`~shaketest.interlocks.InterlockTrip`. A heartbeat thread keeps the session
+alive while a stage computes between frames.
 """
 
 from __future__ import annotations
@@ -22,10 +25,21 @@ import numpy as np
 
 from .. import __version__
 from ..errors import BackendError, InputError
-from ..limits import Specimen, TableLimits
-from .auth import client_mac, load_token, macs_equal, new_nonce, server_mac
-from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
-from .protocol import MAX_TEXT, PROTOCOL_VERSION, ErrorCode, Message, MsgType, ProtocolError
+from ..interlocks import InterlockTrip
+from .auth import client_mac, load_token, new_nonce, session_keys
+from .codes import (
+    MAX_HELLO_TEXT,
+    MAX_TEXT,
+    PROTOCOL_VERSION,
+    SUPPORTED_VERSIONS,
+    WIRE_CODE_LIMIT,
+    ErrorCode,
+    Message,
+    MsgType,
+    ProtocolError,
+)
+from .declaration import adopt
+from .interface import Backend, BackendInfo, Response
 from .transport import Connection
 
 RIG_SCHEME = "rig"
@@ -40,7 +54,13 @@ _HINTS = {
     ErrorCode.BUSY: "another client is using the table; wait for it to finish",
     ErrorCode.UNSUPPORTED_VERSION: "client and rig speak different protocol versions",
     ErrorCode.LIMIT_EXCEEDED: "the rig's own limit check refused the frame; nothing moved",
+    ErrorCode.TABLE_NOT_SAFE: "a ramp-down failed on the rig; the operator must inspect the "
+                              "table and run `shaketest rig clear` there",
 }
+#: locally detected faults in what the rig sent that the client reports back before leaving
+_REPORTED = {ErrorCode.BAD_MAC, ErrorCode.REPLAYED, ErrorCode.OUT_OF_ORDER,
+             ErrorCode.BAD_FRAMING, ErrorCode.BAD_HEADER, ErrorCode.BAD_VALUE,
+             ErrorCode.UNEXPECTED_MESSAGE, ErrorCode.SEQUENCE}
 
 
 class RigError(ProtocolError):
@@ -88,7 +108,7 @@ class _Heartbeat(threading.Thread):
 
 
 class RigBackend(Backend):
-    """Client of a rig speaking protocol v1 (docs/rig-protocol.md).
+    """Client of a rig speaking protocol v2 (docs/rig-protocol.md).
 
     Parameters
     ----------
@@ -137,7 +157,8 @@ class RigBackend(Backend):
         try:
             self._conn = conn
             self.info = self._handshake(conn)
-        except BaseException:
+        except BaseException as exc:
+            self._report(exc)
             self._drop("handshake failed")
             raise
         self._heartbeat = _Heartbeat(conn, self._decl["heartbeat_timeout"] /
@@ -155,9 +176,14 @@ class RigBackend(Backend):
         if x.size == 0:
             return Response({n: np.zeros(0) for n in self.info.channels}, self.info.fs,
                             dict(self.info.channels))
-        step = self._decl["max_frame_samples"]
+        step, parts = self._decl["max_frame_samples"], []
         try:
-            parts = [self._play_chunk(x[s:s + step]) for s in range(0, x.size, step)]
+            for start in range(0, x.size, step):
+                parts.append(self._play_chunk(x[start:start + step]))
+        except InterlockTrip as trip:  # its time counts from this call's first sample
+            self._after_failure(trip)
+            raise InterlockTrip(trip.detector, trip.value, trip.limit, trip.units,
+                                trip.time + start / self.info.fs) from None
         except BaseException as exc:
             self._after_failure(exc)
             raise
@@ -192,53 +218,40 @@ class RigBackend(Backend):
         finally:
             self._drop("closed by the client")
 
-    # ---- handshake --------------------------------------------------------------------------
+    # ---- handshake ----------------------------------------------------------------------
     def _handshake(self, conn: Connection) -> BackendInfo:
-        conn.send(MsgType.HELLO, {"protocol": PROTOCOL_VERSION, "client": self.client[:MAX_TEXT]})
-        deadline = time.monotonic() + self.timeout
-        challenge = self._await(MsgType.CHALLENGE, deadline).fields
+        conn.send(MsgType.HELLO, {"protocol": PROTOCOL_VERSION,
+                                  "client": self.client[:MAX_HELLO_TEXT]})
+        challenge = self._await(MsgType.CHALLENGE, time.monotonic() + self.timeout).fields
+        if challenge["protocol"] not in SUPPORTED_VERSIONS:
+            raise ProtocolError(ErrorCode.UNSUPPORTED_VERSION, f"{self.url}: the rig chose "
+                                f"protocol {challenge['protocol']}, this client speaks "
+                                f"{', '.join(map(str, SUPPORTED_VERSIONS))}")
         client_nonce = new_nonce()
         conn.send(MsgType.AUTH, {"client_nonce": client_nonce,
                                  "mac": client_mac(self._token, challenge["nonce"],
                                                    client_nonce)})
-        welcome = self._await(MsgType.WELCOME, time.monotonic() + self.timeout).fields
-        proof = server_mac(self._token, challenge["nonce"], client_nonce)
-        if not macs_equal(proof, welcome["server_mac"]):
-            raise ProtocolError(ErrorCode.RIG_AUTH_FAILED, f"{self.url}: the rig could not prove "
-                                "it holds the token; refusing to trust its declaration")
+        to_rig, to_client = session_keys(self._token, challenge["nonce"], client_nonce)
+        conn.seal(send_key=to_rig, recv_key=to_client)
+        conn.allow_plain_error = True  # the rig refuses a wrong proof before it has keys
+        try:
+            welcome = self._await(MsgType.WELCOME, time.monotonic() + self.timeout).fields
+        except ProtocolError as exc:
+            if exc.code is not ErrorCode.BAD_MAC:
+                raise
+            raise ProtocolError(ErrorCode.RIG_AUTH_FAILED, f"{self.url}: the rig's declaration "
+                                "failed authentication: the rig does not hold this token, or "
+                                "something on the path altered it; refusing to trust it "
+                                "(check SHAKETEST_RIG_TOKEN or --token-file)") from None
         self._decl = welcome
-        return self._info_from(welcome)
-
-    def _info_from(self, decl: dict) -> BackendInfo:
-        channels = dict(decl["channels"])
-        for name, units in REQUIRED_CHANNELS.items():
-            if channels.get(name) != units:
-                raise ProtocolError(ErrorCode.BAD_VALUE, f"{self.url}: the rig declares no "
-                                    f"'{name}' channel in {units} (it has {channels})")
-        # what the rig says measured the data stays as declared (e.g. backend "sim" behind
-        # the emulator, so stages treat it exactly as in-process); the link is under "via"
-        provenance = {"backend": "rig", **decl["provenance"], "via": "rig", "url": self.url,
-                      "protocol": PROTOCOL_VERSION, "rig_session": decl["session"],
-                      "rig_name": decl["name"]}
-        return BackendInfo(name=f"{self.url} ({decl['name']})", fs=decl["fs"],
-                           channels=channels, limits=TableLimits(**decl["limits"]),
-                           moving_mass=decl["moving_mass"],
-                           friction_force=decl["friction_force"], provenance=provenance,
-                           specimen=self._declared_specimen(decl))
-
-    def _declared_specimen(self, decl: dict) -> Specimen | None:
-        specimen = Specimen.from_dict(decl["specimen"])
-        if specimen is not None and specimen.mass >= decl["moving_mass"]:
-            raise ProtocolError(ErrorCode.BAD_VALUE, f"{self.url}: the rig declares a "
-                                f"{specimen.mass:g} kg specimen on a {decl['moving_mass']:g} kg "
-                                "moving mass; the specimen is part of the moving mass")
-        return specimen
+        return adopt(welcome, self.url)
 
     # ---- frames -----------------------------------------------------------------------------
     def _play_chunk(self, chunk: np.ndarray) -> Response:
         seq, n = self._seq + 1, chunk.size
         self._at_rest = False
-        self._conn.send(MsgType.DRIVE, {"seq": seq, "n_samples": n}, chunk)
+        self._conn.send(MsgType.DRIVE, {"seq": seq, "n_samples": n, "n_channels": 1},
+                        chunk[np.newaxis])
         deadline = time.monotonic() + self.timeout + REALTIME_ALLOWANCE * n / self.info.fs
         msg = self._await(MsgType.RESPONSE, deadline)
         fields = msg.fields
@@ -259,22 +272,38 @@ class RigBackend(Backend):
             if remaining <= 0:
                 raise ProtocolError(ErrorCode.TIMEOUT, f"{self.url}: no '{mtype}' before the "
                                     "deadline (the rig keeps sending heartbeats but no answer)")
-            msg = self._conn.recv(min(per_message, remaining),
-                                  waiting_for=f"'{mtype}' or heartbeat from the rig")
+            try:
+                msg = self._conn.recv(min(per_message, remaining),
+                                      waiting_for=f"'{mtype}' or heartbeat from the rig")
+            except ProtocolError as exc:
+                if exc.code not in _REPORTED:
+                    raise
+                raise ProtocolError(exc.code, f"{self.url}: {exc.code.name}: refused a message "
+                                    f"from the rig: {exc}", exc.fatal, exc.extra) from None
             if msg.type is MsgType.HEARTBEAT or msg.type in skip:
                 continue
+            if msg.type is MsgType.AT_REST and mtype is MsgType.AT_REST:
+                self._seq = msg.fields["last_seq"]  # a frame cut short still used its seq
             if msg.type is MsgType.ERROR:
-                raise self._remote_error(msg.fields)
+                raise self._remote_error(msg)
             if msg.type is not mtype:
                 raise ProtocolError(ErrorCode.UNEXPECTED_MESSAGE,
                                     f"{self.url}: expected '{mtype}', the rig sent '{msg.type}'")
             return msg
 
-    def _remote_error(self, fields: dict) -> RigError:
+    def _remote_error(self, msg: Message) -> Exception:
+        fields = msg.fields
         code = fields["code"]
+        if code is ErrorCode.INTERLOCK_TRIP and "trip" in fields and msg.sealed:
+            t = fields["trip"]
+            return InterlockTrip(t["detector"], t["value"], t["limit"], t["units"], t["time"])
         hint = f"; {_HINTS[code]}" if code in _HINTS else ""
-        return RigError(code, f"{self.url}: {code.name}: {fields['message']}{hint}",
-                        fatal=fields["fatal"])
+        unsigned = "" if msg.sealed else " (unauthenticated refusal, before the session keys)"
+        versions = fields.get("x_versions")
+        spoken = f" [rig speaks protocol {', '.join(map(str, versions))}]" if versions else ""
+        return RigError(code, f"{self.url}: {code.name}: {fields['message']}{spoken}{hint}"
+                        f"{unsigned}", fatal=fields["fatal"], extra={
+                            k: v for k, v in fields.items() if k in ("x_versions", "trip")})
 
     # ---- failure handling -------------------------------------------------------------------
     def _require_session(self) -> None:
@@ -290,9 +319,13 @@ class RigBackend(Backend):
         conn = self._conn
         if conn is None:
             return
-        if isinstance(exc, RigError) and exc.fatal:  # the rig ramped down and ended the session
+        fatal_on_rig = isinstance(exc, RigError) and exc.fatal
+        if fatal_on_rig or isinstance(exc, InterlockTrip):  # the rig ramped down and ended
             self._at_rest = True
             self._drop(str(exc))
+            return
+        if self._report(exc):  # what the rig sent cannot be trusted: leave (it ramps down)
+            self._drop(f"refused a message from the rig: {exc}")
             return
         if conn.send_broken or conn.recv_broken:  # closing makes the rig ramp down itself
             self._drop(f"link unusable after: {exc}")
@@ -302,6 +335,19 @@ class RigBackend(Backend):
             self._request_ramp_down(f"client failure: {why}"[:MAX_TEXT])
         except BackendError:
             pass  # the original failure is the one to report; the link is closed now
+
+    def _report(self, exc: BaseException) -> bool:
+        """Tell the rig, best effort, why the client leaves after finding a fault in what the
+        rig sent (docs/rig-protocol.md: the client may send ``error``). True if reported."""
+        conn = self._conn
+        if (conn is None or isinstance(exc, RigError) or not isinstance(exc, ProtocolError)
+                or conn.send_broken):
+            return False
+        code = ErrorCode.BAD_MAC if exc.code is ErrorCode.RIG_AUTH_FAILED else exc.code
+        if code not in _REPORTED or code >= WIRE_CODE_LIMIT or not conn.sealed:
+            return False
+        conn.send_error(code, str(exc), fatal=True)
+        return True
 
     def _request_ramp_down(self, reason: str) -> None:
         try:
@@ -346,5 +392,4 @@ def check_rig(backend: RigBackend, seconds: float = ZERO_FRAME_SECONDS) -> RigCh
     finally:
         backend.close()
     peaks = {name: float(np.max(np.abs(v))) for name, v in response.channels.items()}
-    decl = {k: v for k, v in backend._decl.items() if k != "server_mac"}
-    return RigCheck(info, decl, elapsed, zeros.size, peaks)
+    return RigCheck(info, dict(backend._decl), elapsed, zeros.size, peaks)
