@@ -12,7 +12,6 @@ import contextlib
 import socket
 
 import numpy as np
-import pytest
 from rig_helpers import (
     TIMEOUT,
     TOKEN,

@@ -1,4 +1,5 @@
-"""`shaketest rig serve|check|import`: the rig emulator, a rig health check, file import.
+"""`shaketest rig serve|check|clear|import`: the rig emulator, a rig health check, the operator's
+"table is safe again", file import.
 
 The rig token is never a command-line value: it comes from ``SHAKETEST_RIG_TOKEN``,
 ``--token-file`` or ``SHAKETEST_RIG_TOKEN_FILE`` (docs/rig-protocol.md).
@@ -13,6 +14,10 @@ import typer
 from .common import CONTROLLER, JSON, PLANT, SEED
 
 DEFAULT_PORT = 50020  # same as shaketest.backends.emulator.DEFAULT_PORT (kept import-free)
+DEFAULT_LATCH = "rig-not-safe.json"  # where `rig serve` records a failed ramp-down
+LATCH_FILE = typer.Option(Path(DEFAULT_LATCH), "--latch-file", help="File recording that a "
+                          "ramp-down failed: while it exists, `rig serve` refuses every session "
+                          "(TABLE_NOT_SAFE); `rig clear` removes it.")
 TOKEN_FILE = typer.Option(None, "--token-file", help="File holding the rig token (chmod 600); "
                           "default: $SHAKETEST_RIG_TOKEN or $SHAKETEST_RIG_TOKEN_FILE.")
 
@@ -33,20 +38,48 @@ def _limits_rows(info) -> list[tuple[str, str]]:
              f"{100 * info.specimen.damping:.3g} % damping")]
 
 
+def _quantity(value: float, units: str) -> str:
+    """A threshold at the user's edge: mm, g (with m/s²), kN."""
+    from ..units import G
+
+    if units == "m":
+        return f"{value * 1e3:.4g} mm"
+    if units == "m/s^2":
+        return f"{value / G:.4g} g ({value:.4g} m/s²)"
+    if units == "N":
+        return f"{value / 1e3:.4g} kN"
+    return f"{value:.4g} {units}"
+
+
+def _interlock_rows(info) -> list[tuple[str, str]]:
+    from ..interlocks import DETECTOR_UNITS
+
+    d = info.interlocks.as_dict()
+    rms = {"high_frequency_acceleration"}  # an RMS level, not a peak
+    rows = [(f"interlock: {name.replace('_', ' ')}",
+             f"{'RMS ' if name in rms else '±'}{_quantity(d[name], units)}")
+            for name, units in DETECTOR_UNITS.items()]
+    rows.append(("interlock: ramp-down on a trip", f"≤ {d['ramp_down_seconds']:g} s"))
+    rows.append(("acceleration noise", f"{info.acceleration_noise:.3g} m/s² RMS"))
+    return rows
+
+
 def _print_check(url: str, report) -> None:
     from rich.table import Table
 
     from .output import console
 
     decl = report.declaration
-    t = Table(title=f"{url}: {decl['name']} (protocol v1, session {decl['session']})")
+    t = Table(title=f"{url}: {decl['name']} (protocol v{report.info.provenance['protocol']}, "
+              f"session {decl['session']}, every message authenticated)")
     t.add_column("declared")
     t.add_column("value", justify="right")
-    for row in _limits_rows(report.info):
+    for row in _limits_rows(report.info) + _interlock_rows(report.info):
         t.add_row(*row)
     t.add_row("heartbeat timeout", f"{decl['heartbeat_timeout']:g} s")
     t.add_row("longest frame", f"{decl['max_frame_samples']} samples")
     t.add_row("ramp-down time", f"≤ {decl['ramp_down_seconds']:g} s")
+    t.add_row("drive channels", ", ".join(f"{n} ({u})" for n, u in decl["drive_channels"]))
     console.print(t)
     c = Table(title="channels")
     c.add_column("name")
@@ -72,8 +105,16 @@ def register(app: typer.Typer) -> None:
               heartbeat_timeout: float = typer.Option(
                   3.0, "--heartbeat-timeout", help="Client silence, s, before the table is "
                   "ramped down."),
+              handshake_timeout: float = typer.Option(
+                  2.0, "--handshake-timeout", help="Time, s, a new connection has in all to "
+                  "authenticate."),
+              latch_file: Path = LATCH_FILE,
               token_file: Path = TOKEN_FILE):
-        """Serve the simulated table over the rig protocol (one client at a time)."""
+        """Serve the simulated table over the rig protocol (one client at a time).
+
+        After a ramp-down fails, every new session is refused (TABLE_NOT_SAFE) until the
+        operator has inspected the table and run `shaketest rig clear`.
+        """
         import signal
 
         from ..backends import make_backend
@@ -83,14 +124,20 @@ def register(app: typer.Typer) -> None:
 
         token = load_token(token_file)
         config = EmulatorConfig(host=host, port=port, allow_remote=allow_remote,
-                                heartbeat_timeout=heartbeat_timeout)
+                                heartbeat_timeout=heartbeat_timeout,
+                                handshake_timeout=handshake_timeout,
+                                latch_file=str(latch_file))
         table = make_backend("sim", plant=plant, controller=controller, seed=seed)
         emulator = RigEmulator(table, token, config,
                                on_event=lambda line: err_console.print(line, highlight=False))
         emulator.start()
         signal.signal(signal.SIGTERM, lambda *_: emulator.request_stop())
-        err_console.print(f"serving {table.info.name} on {emulator.url} (protocol v1); "
+        err_console.print(f"serving {table.info.name} on {emulator.url} (protocol v2); "
                           "Ctrl-C to stop", highlight=False)
+        if emulator.latch is not None:
+            err_console.print(f"TABLE NOT SAFE ({emulator.latch['reason']}): every session is "
+                              f"refused until `shaketest rig clear --latch-file {latch_file}`",
+                              highlight=False)
         try:
             emulator.serve_forever()
         except KeyboardInterrupt:
@@ -106,10 +153,16 @@ def register(app: typer.Typer) -> None:
               json_out: bool = JSON):
         """Connect, authenticate, print declared channels, rate and limits; round-trip zeros."""
         from ..backends.rig import RigBackend, check_rig
+        from ..errors import BackendError, ShaketestError
         from .output import print_json
 
-        report = check_rig(RigBackend.from_url(url, token_file, timeout=timeout,
-                                               connect_timeout=timeout))
+        try:
+            report = check_rig(RigBackend.from_url(url, token_file, timeout=timeout,
+                                                   connect_timeout=timeout))
+        except ShaketestError:
+            raise
+        except Exception as exc:  # whatever the rig sends, one line and no traceback
+            raise BackendError(f"{url}: rig check failed: {type(exc).__name__}: {exc}") from exc
         if json_out:
             print_json({"url": url, "declaration": report.declaration,
                         "round_trip_ms": report.round_trip_s * 1e3,
@@ -117,6 +170,19 @@ def register(app: typer.Typer) -> None:
                         "zero_frame_peaks": report.zero_frame_peaks})
             return
         _print_check(url, report)
+
+    @rig_app.command("clear")
+    def clear(latch_file: Path = LATCH_FILE):
+        """Declare the table safe again after a failed ramp-down (inspect it first)."""
+        from ..backends.emulator import clear_latch
+        from .output import console
+
+        latch = clear_latch(latch_file)
+        if latch is None:
+            console.print(f"{latch_file}: no latch; the rig was not refusing sessions")
+            return
+        console.print(f"cleared {latch_file} (set {latch['time']}: {latch['reason']}); "
+                      "`rig serve` accepts sessions again")
 
     @rig_app.command("import")
     def import_(response: Path = typer.Argument(..., help="Controller's exported response "
