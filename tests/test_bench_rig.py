@@ -15,6 +15,9 @@ def test_overhead_numbers_are_consistent():
     assert r["rig_frames_per_second"] == pytest.approx(1e3 / r["rig_ms_per_frame"])
     assert r["added_fraction_of_real_time"] == pytest.approx(r["added_ms_per_frame"] / 500)
     assert r["round_trip_ms"] > 0
+    assert r["idle_connections"] == 100 and r["seal_bytes_per_message"] == 40
+    assert r["idle_delay_ms"] == pytest.approx(r["session_open_ms_with_idle"]
+                                               - r["session_open_ms"])
 
 
 def test_overhead_accepts_another_backend():

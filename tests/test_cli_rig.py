@@ -1,4 +1,5 @@
-"""`shaketest rig serve|check|import`, and the simulated table over the rig (same numbers)."""
+"""`shaketest rig serve|check|clear|import`, and the simulated table over the rig (same
+numbers)."""
 
 import json
 import os
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 from cli_helpers import run_cli
 from fake_backend import FakeBackend, smooth_drive
-from rig_helpers import TOKEN, WAIT, client, running_emulator, write_drive_artifact
+from rig_helpers import TOKEN, WAIT, client, running_emulator, wait_until, write_drive_artifact
 
 from shaketest.artifacts import read_artifact
 from shaketest.backends.auth import TOKEN_ENV
@@ -20,6 +21,9 @@ from shaketest.backends.interface import play_drive
 STARTUP = 60.0  # s: a fresh interpreter importing numpy/scipy/numba and loading the cache
 
 
+def unwrapped(text: str) -> str:
+    """Console output with its line breaks and table rules undone (rich wraps long lines)."""
+    return " ".join(text.replace("│", " ").split())
 
 def test_rig_check_prints_the_declaration(monkeypatch, capsys):
     monkeypatch.setenv(TOKEN_ENV, TOKEN.decode())
@@ -41,6 +45,36 @@ def test_rig_check_with_a_wrong_token_fails_with_one_line(monkeypatch, capsys):
         code, _, err = run_cli(["rig", "check", emu.url, "--timeout", "1"], capsys)
     assert code == 3 and err.startswith("error: ") and "AUTH_FAILED" in err
     assert err.count("\n") == 1
+
+
+def test_rig_check_prints_the_interlocks_and_the_acceleration_noise(monkeypatch, capsys):
+    monkeypatch.setenv(TOKEN_ENV, TOKEN.decode())
+    with running_emulator() as emu:
+        code, out, _ = run_cli(["rig", "check", emu.url], capsys)
+        out = unwrapped(out)
+        assert code == 0
+        assert "protocol v2" in out and "every message authenticated" in out
+        for row in ("interlock: displacement ±52.5 mm", "interlock: tracking error ±10 mm",
+                    "interlock: high frequency acceleration RMS 0.6 g", "acceleration noise"):
+            assert row in out, row  # defaults: 1.05 x stroke, 0.2 x stroke, 0.1 x 6 g
+        code, out, _ = run_cli(["rig", "check", emu.url, "--json"], capsys)
+        decl = json.loads(out)["declaration"]
+        assert code == 0 and decl["interlocks"]["tracking_error"] == pytest.approx(0.01)
+        assert decl["acceleration_noise"] == 0.0
+        assert decl["drive_channels"] == [["displacement", "m"]]
+        assert wait_until(lambda: not emu.busy)
+
+
+def test_rig_clear_lifts_the_latch_the_emulator_set(tmp_path, capsys):
+    latch = tmp_path / "latch.json"
+    with running_emulator(latch_file=str(latch)) as emu:
+        emu.set_latch("ramp-down failed (test)")
+        assert latch.exists() and emu.latch["reason"] == "ramp-down failed (test)"
+        code, out, _ = run_cli(["rig", "clear", "--latch-file", latch], capsys)
+        assert code == 0 and "ramp-down failed (test)" in unwrapped(out)
+        assert not latch.exists() and emu.latch is None  # the running rig sees it cleared
+    code, out, _ = run_cli(["rig", "clear", "--latch-file", latch], capsys)
+    assert code == 0 and "no latch" in unwrapped(out)
 
 
 def test_rig_check_refuses_a_bad_url(monkeypatch, capsys):
@@ -94,9 +128,13 @@ def test_rig_serve_runs_the_simulator_and_stops_cleanly_on_ctrl_c(tmp_path):
     token_file.write_text(TOKEN.decode() + "\n")
     token_file.chmod(0o600)
     env = {k: v for k, v in os.environ.items() if not k.startswith("SHAKETEST_RIG")}
+    # the child sets its own SIGINT disposition: started from a shell that ignores SIGINT (a
+    # background job, nohup) it would inherit SIG_IGN and never see the Ctrl-C
     proc = subprocess.Popen([sys.executable, "-m", "shaketest.cli.main", "rig", "serve",
                              "--port", "0", "--plant", "linear", "--token-file",
-                             str(token_file)], stderr=subprocess.PIPE, text=True, env=env)
+                             str(token_file), "--latch-file", str(tmp_path / "latch.json")],
+                            stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert select.select([proc.stderr], [], [], STARTUP)[0], "rig serve did not start"
         first = proc.stderr.readline()

@@ -12,7 +12,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rig_helpers import CONTROLLER, PLANT, SEED, TOKEN, WAIT, FlakyTable, running_emulator
+from rig_helpers import (
+    CONTROLLER,
+    PLANT,
+    SEED,
+    TOKEN,
+    WAIT,
+    FlakyTable,
+    running_emulator,
+    sigint_raises_keyboard_interrupt,
+)
 
 from shaketest.artifacts import read_artifact
 from shaketest.backends.auth import TOKEN_ENV
@@ -115,7 +124,8 @@ def test_iterate_interrupted_on_the_rig_keeps_every_frame_and_resumes(tmp_path, 
         total = emu.frames_played
     flaky = FlakyTable(fault_at=total - 2, mode=mode)  # two frames before the end: last pass
     cut = tmp_path / "cut.h5"
-    with running_emulator(flaky, heartbeat_timeout=WAIT) as emu:
+    with sigint_raises_keyboard_interrupt(), running_emulator(flaky, heartbeat_timeout=WAIT) \
+            as emu:
         url = emu.url
         code, _, err = cli([*ITERATE, "--backend", url, "--output", str(cut), "--json"],
                            capsys)

@@ -1,15 +1,20 @@
 """What the rig protocol costs on loopback, for ``shaketest bench``.
 
 The same backend is played in-process and through :class:`RigEmulator` + :class:`RigBackend`
-on 127.0.0.1; the difference per frame is the protocol's overhead (framing, validation, the
-rig's own limit check, two copies through the kernel, heartbeats). By default the backend is
-:class:`EchoBackend`, which costs almost nothing itself, so the numbers are the protocol's alone;
-pass ``backend_factory`` (e.g. ``lambda: make_backend("sim")``) to measure a real table.
+on 127.0.0.1; the difference per frame is the protocol's overhead (framing, sealing and
+checking every message, validation, the rig's own limit check, two copies through the kernel,
+heartbeats). The time to open a session is measured alone and with 100 idle unauthenticated
+connections held open against the rig (docs/rig-protocol.md, "Before authentication").
+By default the backend is :class:`EchoBackend`, which costs almost nothing itself, so the
+numbers are the protocol's alone; pass ``backend_factory`` (e.g.
+``lambda: make_backend("sim")``) to measure a real table.
 """
 
 from __future__ import annotations
 
 import secrets
+import socket
+import statistics
 import time
 from collections.abc import Callable
 
@@ -17,6 +22,7 @@ import numpy as np
 
 from ..limits import TableLimits
 from ..units import G
+from .codes import SEAL
 from .emulator import EmulatorConfig, RigEmulator
 from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .rig import RigBackend
@@ -29,6 +35,8 @@ DRIVE_AMPLITUDE = 1e-3  # m
 DRIVE_FREQUENCY = 1.0  # Hz
 TOKEN_BYTES = 32
 MS = 1e3
+IDLE_CONNECTIONS = 100  # unauthenticated connections an attacker holds open
+SESSION_OPENS = 10  # sessions opened (and timed) with and without them
 
 
 class EchoBackend(Backend):
@@ -74,6 +82,41 @@ def _time_frames(backend: Backend, frames: list[np.ndarray]) -> float:
     return (time.perf_counter() - start) / len(frames)
 
 
+def _open_ms(address, token: bytes, count: int) -> float:
+    """Median time, ms, of ``open()`` (connect, handshake, sealed declaration)."""
+    times = []
+    for _ in range(count):
+        rig = RigBackend(*address, token)
+        start = time.perf_counter()
+        rig.open()
+        times.append(time.perf_counter() - start)
+        rig.close()
+    return statistics.median(times) * MS
+
+
+def idle_connection_delay(backend_factory: Callable[[], Backend] | None = None, *,
+                          idle: int = IDLE_CONNECTIONS, opens: int = SESSION_OPENS) -> dict:
+    """How much ``idle`` unauthenticated connections delay a legitimate client's ``open()``.
+
+    Returns
+    -------
+    dict
+        ``session_open_ms`` (median, no idle connections), ``session_open_ms_with_idle``
+        (median, with them held), ``idle_delay_ms`` (the difference) and ``idle_connections``.
+    """
+    token = secrets.token_hex(TOKEN_BYTES).encode()
+    with RigEmulator((backend_factory or EchoBackend)(), token, EmulatorConfig(port=0)) as emu:
+        alone = _open_ms(emu.address, token, opens)
+        held = [socket.create_connection(emu.address) for _ in range(idle)]
+        try:
+            crowded = _open_ms(emu.address, token, opens)
+        finally:
+            for s in held:
+                s.close()
+    return {"idle_connections": idle, "session_open_ms": alone,
+            "session_open_ms_with_idle": crowded, "idle_delay_ms": crowded - alone}
+
+
 def protocol_overhead(backend_factory: Callable[[], Backend] | None = None, *,
                       frame_seconds: float = 5.0, frames: int = 20,
                       tiny_frames: int = 200) -> dict:
@@ -98,7 +141,8 @@ def protocol_overhead(backend_factory: Callable[[], Backend] | None = None, *,
         overhead per ``frame_seconds`` frame), ``added_fraction_of_real_time`` (overhead /
         frame duration), ``rig_frames_per_second`` and ``in_process_frames_per_second`` (for
         those frames), ``round_trip_ms`` and ``tiny_frames_per_second`` (one-sample frames), and
-        the backend, rate, channel count and payload bytes per frame.
+        the backend, rate, channel count and payload bytes per frame, and
+        :func:`idle_connection_delay`'s numbers.
     """
     factory = backend_factory or EchoBackend
     local = factory()
@@ -121,10 +165,12 @@ def protocol_overhead(backend_factory: Callable[[], Backend] | None = None, *,
         "backend": info.name, "fs_hz": info.fs, "channels": len(info.channels),
         "frame_seconds": frame_seconds, "frame_samples": timed[0].size, "frames": frames,
         "payload_bytes_per_frame": timed[0].size * 8 * (1 + len(info.channels)),
+        "seal_bytes_per_message": SEAL.size,
         "in_process_ms_per_frame": in_process * MS, "rig_ms_per_frame": over_rig * MS,
         "added_ms_per_frame": added * MS,
         "added_fraction_of_real_time": added / frame_seconds,
         "in_process_frames_per_second": 1.0 / in_process if in_process > 0 else float("inf"),
         "rig_frames_per_second": 1.0 / over_rig,
         "round_trip_ms": round_trip * MS, "tiny_frames_per_second": 1.0 / round_trip,
+        **idle_connection_delay(backend_factory),
     }
