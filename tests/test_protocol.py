@@ -27,16 +27,27 @@ from shaketest.backends.protocol import (
 )
 from shaketest.errors import InputError
 
+KEY = b"session-key-for-tests-0123456789"
+
+
+def sealed(data: bytes) -> bytes:
+    """A plain message sealed as the first of a session (payloads travel only sealed)."""
+    return seal(data, KEY, 0)
+
+
+def opened(data: bytes):
+    return decode(data, KEY, 0)
+
 
 def raw(header: dict | bytes, payload: bytes = b"") -> bytes:
-    """A message built by hand, bypassing the encoder's validation."""
+    """A sealed message built by hand, bypassing the encoder's validation."""
     h = header if isinstance(header, bytes) else json.dumps(header).encode()
-    return PREFIX.pack(MAGIC, len(h), len(payload)) + h + payload
+    return sealed(PREFIX.pack(MAGIC, len(h), len(payload)) + h + payload)
 
 
 def code_of(data: bytes) -> ErrorCode:
     with pytest.raises(ProtocolError) as info:
-        decode(data)
+        opened(data)
     return info.value.code
 
 
@@ -51,7 +62,7 @@ def test_drive_round_trip_is_bit_exact():
     x = np.random.default_rng(1).standard_normal(1000) * 1e-3
     data = encode(MsgType.DRIVE, {"seq": 7, "n_samples": 1000, "n_channels": 1}, x)
     assert data[-8000:] == x.astype("<f8").tobytes()
-    msg = decode(data)
+    msg = opened(sealed(data))
     assert msg.type is MsgType.DRIVE
     assert msg.fields == {"seq": 7, "n_samples": 1000, "n_channels": 1}
     assert np.array_equal(msg.payload[0], x)
@@ -59,7 +70,8 @@ def test_drive_round_trip_is_bit_exact():
 
 def test_response_payload_is_channel_major():
     rows = np.arange(6, dtype=float).reshape(2, 3)
-    msg = decode(encode(MsgType.RESPONSE, {"seq": 1, "n_samples": 3, "n_channels": 2}, rows))
+    fields = {"seq": 1, "n_samples": 3, "n_channels": 2}
+    msg = opened(sealed(encode(MsgType.RESPONSE, fields, rows)))
     assert np.array_equal(msg.payload, rows)
     assert encode(MsgType.RESPONSE, {"seq": 1, "n_samples": 3, "n_channels": 2}, rows)[-48:] \
         == np.array([0, 1, 2, 3, 4, 5], "<f8").tobytes()
@@ -132,7 +144,7 @@ def test_duplicate_keys_are_refused_not_last_one_wins():
 def test_long_integers_are_refused_as_out_of_range(digits):
     text = b'{"type":"at_rest","last_seq":' + b"9" * digits + b"}"
     with pytest.raises(ProtocolError, match=f"has {digits} digits") as info:
-        decode(raw(text))
+        opened(raw(text))
     assert info.value.code is ErrorCode.BAD_VALUE
 
 
@@ -146,13 +158,13 @@ def test_a_400_digit_integer_in_welcome_is_a_typed_refusal():
 def test_hex_is_lowercase_only():
     upper = {"client_nonce": "AB" * 32, "mac": "00" * 32}
     assert code_of(raw({"type": "auth", **upper})) is ErrorCode.BAD_VALUE
-    assert decode(raw({"type": "auth", "client_nonce": "ab" * 32, "mac": "00" * 32}))
+    assert opened(raw({"type": "auth", "client_nonce": "ab" * 32, "mac": "00" * 32}))
 
 
 def test_extension_fields_are_tolerated():
-    msg = decode(raw({"type": "heartbeat", "x_vendor": "acme"}))
+    msg = opened(raw({"type": "heartbeat", "x_vendor": "acme"}))
     assert msg.fields == {}
-    msg = decode(raw({"type": "error", "code": 4, "message": "v", "fatal": True,
+    msg = opened(raw({"type": "error", "code": 4, "message": "v", "fatal": True,
                       "x_versions": [2]}))
     assert msg.type is MsgType.ERROR and msg.fields["x_versions"] == [2]
 
@@ -177,7 +189,7 @@ WELCOME = {
 
 def test_welcome_limits_must_be_positive_and_complete():
     base = WELCOME
-    assert decode(encode(MsgType.WELCOME, base)).fields["limits"]["stroke"] == 0.05
+    assert opened(sealed(encode(MsgType.WELCOME, base))).fields["limits"]["stroke"] == 0.05
     for bad in ({"stroke": 0.0}, {"force": -1.0}):
         fields = {**base, "limits": {**base["limits"], **bad}}
         assert code_of(raw({"type": "welcome", **fields})) is ErrorCode.BAD_VALUE
@@ -201,7 +213,8 @@ def test_welcome_interlocks_and_noise_are_checked():
 def test_welcome_specimen_is_null_or_complete_and_physical():
     base = {k: v for k, v in WELCOME.items() if k != "specimen"}
     good = {"mass": 100.0, "frequency": 5.0, "damping": 0.05}
-    assert decode(encode(MsgType.WELCOME, {**base, "specimen": good})).fields["specimen"] == good
+    welcome = opened(sealed(encode(MsgType.WELCOME, {**base, "specimen": good})))
+    assert welcome.fields["specimen"] == good
     assert code_of(raw({"type": "welcome", **base})) is ErrorCode.BAD_HEADER  # required
     for bad in ({"damping": 1.5}, {"frequency": 0.0}, {"mass": float("nan")}):
         fields = {**base, "specimen": {**good, **bad}}
@@ -211,7 +224,7 @@ def test_welcome_specimen_is_null_or_complete_and_physical():
 
 
 def test_error_codes_on_the_wire_are_known_ones():
-    msg = decode(encode(MsgType.ERROR, {"code": 6, "message": "busy", "fatal": True}))
+    msg = opened(sealed(encode(MsgType.ERROR, {"code": 6, "message": "busy", "fatal": True})))
     assert msg.fields["code"] is ErrorCode.BUSY
     assert code_of(raw({"type": "error", "code": 42, "message": "?", "fatal": True})) is \
         ErrorCode.BAD_VALUE

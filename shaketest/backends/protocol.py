@@ -101,17 +101,24 @@ def _jsonable(fields: dict) -> dict:
     return {k: (int(v) if isinstance(v, ErrorCode) else v) for k, v in fields.items()}
 
 
-def tag(key: bytes, sealed_part: bytes, counter: int) -> bytes:
-    """HMAC-SHA256 under ``key`` of a sealed message up to its tag (counter included)."""
-    return hmac.new(key, sealed_part + counter.to_bytes(8, "little"), hashlib.sha256).digest()
+def tag(key: bytes, sealed_part, counter: int) -> bytes:
+    """HMAC-SHA256 under ``key`` of a sealed message up to its tag, the counter included:
+    ``HMAC(key, prefix | header | payload | counter as uint64 LE)`` (pieces fed in turn, so
+    a 32 MiB payload is never copied for it)."""
+    mac = hmac.new(key, digestmod=hashlib.sha256)
+    for piece in (sealed_part if isinstance(sealed_part, tuple) else (sealed_part,)):
+        mac.update(piece)
+    mac.update(counter.to_bytes(8, "little"))
+    return mac.digest()
 
 
 def seal(plain: bytes, key: bytes, counter: int) -> bytes:
     """Turn a plain message into a sealed one: magic ``SHKS``, then counter and tag appended."""
     if not 0 <= counter <= MAX_COUNTER:
         raise ProtocolError(ErrorCode.BAD_VALUE, "message counter exhausted; start a new session")
-    body = SEALED_MAGIC + plain[len(MAGIC):]
-    return body + SEAL.pack(counter, tag(key, body, counter))
+    rest = memoryview(plain)[len(MAGIC):]
+    return b"".join((SEALED_MAGIC, rest,
+                     SEAL.pack(counter, tag(key, (SEALED_MAGIC, rest), counter))))
 
 
 # ---- decode ----------------------------------------------------------------------------------
@@ -153,7 +160,7 @@ def open_seal(message: bytes, key: bytes, expected: int) -> None:
         ``REPLAYED`` for a counter already received, ``OUT_OF_ORDER`` for one that skips ahead.
     """
     counter, received = SEAL.unpack(message[-SEAL.size:])
-    if not hmac.compare_digest(tag(key, message[:-SEAL.size], counter), received):
+    if not hmac.compare_digest(tag(key, memoryview(message)[:-SEAL.size], counter), received):
         raise ProtocolError(ErrorCode.BAD_MAC, "message failed authentication (altered on the "
                             "way, or not sent by this session's peer)")
     if counter < expected:
