@@ -381,3 +381,33 @@ def test_at_rest_names_the_last_seq_used_so_the_client_resumes_in_step():
         conn.send(MsgType.DRIVE, drive_fields(2, 5), np.zeros(5))
         assert conn.recv(TIMEOUT).type is MsgType.RESPONSE
         conn.close()
+
+
+# ---- the rig's own limit check: no margin ----------------------------------------------------
+
+def tapered_sine(peak_velocity: float, frequency: float = 5.0, seconds: float = 2.0):
+    """A displacement sine whose velocity amplitude is ``peak_velocity`` (m/s), faded in over
+    its first second (raised cosine) so that it starts from rest."""
+    t = np.arange(int(seconds * 1000)) / 1000.0
+    fade = np.where(t < 1.0, 0.5 * (1 - np.cos(np.pi * t)), 1.0)
+    return peak_velocity / (2 * np.pi * frequency) * np.sin(2 * np.pi * frequency * t) * fade
+
+
+@pytest.mark.parametrize("velocity, refused", [(0.66, True), (0.58, False)])
+def test_the_rig_checks_a_frame_like_the_client_with_no_margin(velocity, refused):
+    """The issue's raw client: a 5 Hz sine at 0.66 m/s on a 0.6 m/s table was played (v1 let
+    10 % through); now the rig refuses it, and plays one at 0.58 m/s."""
+    drive = tapered_sine(velocity)
+    with running_emulator() as emu:
+        conn, decl = authenticated(emu.address)
+        assert decl["limits"]["velocity"] == 0.6
+        conn.send(MsgType.DRIVE, drive_fields(1, drive.size), drive)
+        reply = conn.recv(TIMEOUT)
+        if refused:
+            assert reply.type is MsgType.ERROR and not reply.fields["fatal"]
+            assert reply.fields["code"] is ErrorCode.LIMIT_EXCEEDED
+            assert "velocity" in reply.fields["message"]
+            assert emu.backend.frames == 0
+        else:
+            assert reply.type is MsgType.RESPONSE and emu.backend.frames == 1
+        conn.close()
