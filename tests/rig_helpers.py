@@ -244,6 +244,14 @@ def split_messages(buf: bytearray) -> list[bytes]:
     return out
 
 
+def header_of(message: bytes) -> dict:
+    """The JSON header of one message (as bytes), unchecked."""
+    import json
+
+    _, header_len, _ = PREFIX.unpack(message[:PREFIX_SIZE])
+    return json.loads(message[PREFIX_SIZE:PREFIX_SIZE + header_len])
+
+
 def rewrite_header(message: bytes, edit) -> bytes:
     """``message`` with its JSON header replaced by ``edit(header_dict)`` (seal kept as is:
     what a proxy without the key can do)."""
