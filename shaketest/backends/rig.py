@@ -154,6 +154,7 @@ class RigBackend(Backend):
             raise BackendError(f"cannot connect to {self.url} ({exc.strerror or exc}); is "
                                "`shaketest rig serve` (or the rig) running there?") from None
         conn = Connection(sock, self.url, self.timeout)
+        self._decl = {}  # an earlier session's declaration says nothing about this one
         try:
             self._conn = conn
             self.info = self._handshake(conn)
