@@ -90,6 +90,8 @@ def expected_preauth(data: bytes) -> ErrorCode | None:
         return code
     if mtype is MsgType.HEARTBEAT:
         return expected_preauth(data[total:])
+    if mtype is MsgType.ERROR:  # the client gives up: the rig closes without an answer
+        return SILENT
     if mtype is not MsgType.HELLO:
         return ErrorCode.UNEXPECTED_MESSAGE
     if fields["protocol"] < min(SUPPORTED_VERSIONS):
@@ -110,6 +112,7 @@ def plain_messages(rng) -> list[bytes]:
                               "mac": client_mac(TOKEN, new_nonce(), new_nonce())}),
         encode(MsgType.RAMP_DOWN, {"reason": "fuzz"}),
         encode(MsgType.HEARTBEAT),
+        encode(MsgType.ERROR, {"code": 4, "message": "fuzz", "fatal": True}),
     ]
 
 

@@ -155,6 +155,11 @@ class Gate:
         try:
             msg = p.conn.read_available()
             while msg is not None:
+                if msg.type is MsgType.ERROR:  # the client gives up (e.g. a version it lacks)
+                    self.event(f"{p.conn.peer}: client reported {msg.fields['code'].name} "
+                               f"before authentication: {msg.fields['message'][:200]}")
+                    self._drop(p)
+                    return
                 if msg.type is not MsgType.HEARTBEAT and self._handle(p, msg):
                     return  # handed on
                 msg = p.conn.take()  # another complete message already buffered
