@@ -3,7 +3,8 @@
 The token never appears on a command line (where ``ps`` would show it): it comes from the
 environment variable :data:`TOKEN_ENV`, or from a file named by ``--token-file`` or by
 :data:`TOKEN_FILE_ENV`. It is used as the bytes it is stored as, surrounding ASCII whitespace
-removed (docs/rig-protocol.md, "Token"). The handshake ("Handshake", "Session keys")::
+removed (docs/rig-protocol.md, "Token"). The handshake ("Handshake and version negotiation",
+"Session keys and sealed messages")::
 
     mac = HMAC-SHA256(token, "shaketest-rig/2 client" | server_nonce | client_nonce)
     client_to_rig | rig_to_client = HKDF-SHA256(ikm=token, salt=server_nonce | client_nonce,

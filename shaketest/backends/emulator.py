@@ -1,7 +1,7 @@
 """A rig emulator: serves any :class:`~shaketest.backends.interface.Backend` over the protocol.
 
 ``shaketest rig serve`` runs one around the simulated table so that every stage can be tested
-against a "rig" over real sockets. Safety rules (docs/rig-protocol.md, "Rig obligations"):
+against a "rig" over real sockets. Safety rules (docs/rig-protocol.md, "Obligations"):
 
 - listens on loopback unless ``allow_remote`` is given;
 - handshakes run in the gate (:mod:`.gate`), bounded and separate from the one session slot;

@@ -51,7 +51,8 @@ ZERO_FRAME_SECONDS = 0.1  # length of the frame `shaketest rig check` round-trip
 
 _HINTS = {
     ErrorCode.AUTH_FAILED: "check that SHAKETEST_RIG_TOKEN or --token-file holds the rig's token",
-    ErrorCode.BUSY: "another client is using the table; wait for it to finish",
+    ErrorCode.BUSY: "the rig is serving another client (or too many connections are waiting "
+                    "to authenticate); retry when it is free",
     ErrorCode.UNSUPPORTED_VERSION: "client and rig speak different protocol versions",
     ErrorCode.LIMIT_EXCEEDED: "the rig's own limit check refused the frame; nothing moved",
     ErrorCode.TABLE_NOT_SAFE: "a ramp-down failed on the rig; the operator must inspect the "

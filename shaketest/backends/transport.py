@@ -5,8 +5,8 @@ kept across calls, so a wait that times out (or is interrupted) never loses half
 12-byte prefix is checked as soon as it arrives, before the rest of a message is waited for, and
 before authentication at most one plain message's worth is read at a time. Once
 :meth:`Connection.seal` has given it the session keys, every message sent is sealed and every
-message received must be (docs/rig-protocol.md, "Sealed messages"). Sends are serialised by a
-lock so a heartbeat thread can share the socket (and the message counter).
+message received must be (docs/rig-protocol.md, "Session keys and sealed messages"). Sends are
+serialised by a lock so a heartbeat thread can share the socket (and the message counter).
 """
 
 from __future__ import annotations
