@@ -2,9 +2,9 @@
 leaves.
 
 The gate (:mod:`.gate`) has run the handshake and sealed the connection; from here every message
-both ways is sealed. The state machine of docs/rig-protocol.md ("Messages", "Heartbeats, ramp-
-down and the end of a session"): ``welcome``, then ``drive``/``heartbeat``/``ramp_down`` until
-``bye``, ``abort``, an error (either side's), a lost connection, client silence past the
+both ways is sealed. The state machine of docs/rig-protocol.md ("Messages", "Heartbeats,
+ramp-down and the end of a session"): ``welcome``, then ``drive``/``heartbeat``/``ramp_down``
+until ``bye``, ``abort``, an error (either side's), a lost connection, client silence past the
 heartbeat timeout, or shutdown. However the session ends, the table is ramped down (if it moved)
 and the backend closed; if that ramp-down fails, the emulator latches "table not safe".
 """
