@@ -1,5 +1,10 @@
 """The table's performance envelope and the check every drive passes before it is played.
 
+The check judges the band-limited reconstruction of the drive, not its samples: the true peaks
+of displacement, velocity, acceleration and actuator force of the motion the samples describe,
+found between the samples (docs/limit-check.md is the normative definition). Content near the
+Nyquist frequency, which sample differences read as nothing, is seen at its real size.
+
 A drive is always checked joined to what the table was last commanded (``held``): at rest that
 is :data:`AT_REST`, so a drive that starts away from the table's position (a step) is refused
 by the same check, in the simulator as on a rig; a frame in the middle of a run is checked
@@ -16,11 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import bandlimited as bl
 from .errors import LimitError
 from .trace import Trace
 from .units import G
 
-HELD_SAMPLES = 2  # previous commands joined to a drive: enough for its 2nd central difference
+#: previous commands joined to a drive: the K instants before it that its samples reach, and
+#: the K samples their reconstruction depends on (docs/limit-check.md, section 4)
+HELD_SAMPLES = 2 * bl.HALF_WIDTH
 AT_REST = np.zeros(HELD_SAMPLES)  # m: the commands of a table at rest in its centre
 AT_REST.setflags(write=False)  # a shared default: never to be changed in place
 
@@ -116,8 +124,8 @@ def actuator_force(acceleration: np.ndarray, fs: float, moving_mass: float,
 
 
 def held_samples(fs: float, specimen: Specimen | None = None) -> int:
-    """Past commands a check needs: two for the central differences, plus the specimen's
-    memory (:meth:`Specimen.memory_seconds`) when there is one."""
+    """Past commands a check needs: :data:`HELD_SAMPLES` for the reconstruction at the seam,
+    plus the specimen's memory (:meth:`Specimen.memory_seconds`) when there is one."""
     if specimen is None:
         return HELD_SAMPLES
     return HELD_SAMPLES + int(np.ceil(specimen.memory_seconds() * fs))
@@ -144,12 +152,67 @@ class Exceedance:
         else:
             peak, limit, units = self.peak, self.limit, self.units
         return (f"{self.quantity} {peak:.4g} {units} exceeds {limit:.4g} {units} "
-                f"by {over:.1f} % at t = {self.time:.3f} s")
+                f"by {over:.1f} % at t = {self.time:.4f} s")
 
 
-def _peak(x: np.ndarray, dt: float) -> tuple[float, float]:
-    i = int(np.argmax(np.abs(x)))
-    return float(abs(x[i])), i * dt
+COARSE_POINTS = 4  # instants per sample of the first look: peaks found to within 9.4 %
+FINE_POINTS = 32  # where a peak may be within that of its limit: to within 0.15 %
+BLOCK_SAMPLES = 16384  # drive samples per block: bounds the memory of a long drive
+_QUANTITIES = (("displacement", "m"), ("velocity", "m/s"), ("acceleration", "m/s^2"),
+               ("force", "N"))
+
+
+def _joined(held, x: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """(z, origin, seam): rest padding, held commands, the drive and its continuation.
+
+    ``z[origin]`` is the drive's first sample; the ``seam`` instants before it (one kernel
+    half-width, or fewer held samples) are judged too, since the drive's samples reach them.
+    """
+    k = bl.HALF_WIDTH
+    h = np.asarray(held, dtype=float).ravel()
+    pad = np.full(2 * k, h[0] if h.size else x[0])  # the table held that before
+    tail = np.concatenate([pad, h, x[-(k + 1):]])[-(k + 1):]
+    z = np.concatenate([pad, h, x, bl.continuation(tail)])
+    return z, pad.size + h.size, min(k, h.size)
+
+
+def _block_values(z: np.ndarray, start: int, count: int, points: int, fs: float,
+                  force_args: tuple, preroll: int) -> np.ndarray:
+    """(4, count · points): displacement, velocity, acceleration, force at ``start + j/points``.
+
+    With a specimen its filter first runs over ``preroll`` samples before the block (its
+    memory), from the rest that the padding of :func:`_joined` provides at the start.
+    """
+    begin = max(bl.HALF_WIDTH, start - preroll)
+    values = bl.evaluate(z, begin, start + count - begin, points, fs)
+    force = actuator_force(values[2], fs * points, *force_args)
+    cut = (start - begin) * points
+    return np.vstack([values[:, cut:], force[cut:]])
+
+
+def _judged_peaks(z, first, last, open_first, fs, limits, force_args, preroll):
+    """Largest |value| and its index (in instants of 1/FINE_POINTS sample) per quantity over
+    the judged instants (first, last] (or [first, last]), block by block, coarse then fine."""
+    lims = np.array([limits.stroke, limits.velocity, limits.acceleration, limits.force])
+    offset = np.array([0.0, 0.0, 0.0, force_args[1]])  # friction: not band-limited
+    best = np.zeros(4)
+    where = np.zeros(4, dtype=np.int64)
+    for start in range(first, last + 1, BLOCK_SAMPLES):
+        count = min(BLOCK_SAMPLES, last + 1 - start)
+        for points in (COARSE_POINTS, FINE_POINTS):
+            lo = max(0, (first - start) * points + (1 if open_first else 0))
+            hi = min(count * points, (last - start) * points + 1)
+            values = np.abs(_block_values(z, start, count, points, fs, force_args,
+                                          preroll)[:, lo:hi])
+            i = np.argmax(values, axis=1)
+            peak = values[np.arange(4), i]
+            bound = (peak - offset) / (1.0 - bl.underestimate(points)) + offset
+            if points == FINE_POINTS or np.all(bound <= lims):
+                break
+        better = peak > best
+        best[better] = peak[better]
+        where[better] = (start * points + lo + i[better]) * (FINE_POINTS // points)
+    return best, where
 
 
 def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
@@ -157,34 +220,33 @@ def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
                       specimen: Specimen | None = None) -> list[Exceedance]:
     """Exceedances of a displacement drive (m) against the table's limits.
 
-    Velocity and acceleration are estimated by central differences of the drive; the actuator
-    force by :func:`actuator_force` (rigid-body demand, or with the specimen's own response).
-    ``held`` (m) are the commands played just before the drive (e.g. :data:`AT_REST`); they are
-    joined to it so that a jump at its start counts (and, with a specimen, so that it starts
+    Judges the band-limited reconstruction of the drive (docs/limit-check.md): the peaks of
+    displacement, velocity and acceleration between the samples, and of the actuator force
+    :func:`actuator_force` gives for that acceleration (rigid-body demand, or with the
+    specimen's own response). Each peak is found to within :data:`FINE_POINTS`' bound
+    (:func:`shaketest.bandlimited.underestimate`, 0.15 %) of the true one, in blocks of
+    :data:`BLOCK_SAMPLES` so that memory stays bounded for long drives.
+
+    ``held`` (m) are the commands played just before the drive (e.g. :data:`AT_REST`); they
+    are joined to it so that a jump at its start counts (and, with a specimen, so that it starts
     moving as it was; :func:`held_samples` says how many matter). Only the drive's own samples
-    are judged, and times are from its first sample.
+    are judged, with the instants between the last held command and the first sample that the
+    drive's samples reach; times are from its first sample (negative ones are in that seam).
     """
     if drive.npts == 0:
         return []
     if not np.all(np.isfinite(drive.data)):
         return [Exceedance("drive (NaN/inf samples)", float("inf"), 0.0, "m", 0.0)]
-    held = np.asarray(held, dtype=float)
-    x = np.concatenate([held, drive.data])
-    dt = drive.dt
-    v = np.gradient(x, dt) if x.size > 1 else np.zeros_like(x)
-    a = np.gradient(v, dt) if x.size > 1 else np.zeros_like(x)
-    found = []
-    for name, sig, lim, units in (
-        ("displacement", x, limits.stroke, "m"),
-        ("velocity", v, limits.velocity, "m/s"),
-        ("acceleration", a, limits.acceleration, "m/s^2"),
-        ("force", actuator_force(a, drive.fs, moving_mass, friction_force, specimen),
-         limits.force, "N"),
-    ):
-        peak, t = _peak(sig[held.size:], dt)  # the held samples were played already
-        if peak > lim:
-            found.append(Exceedance(name, peak, lim, units, t))
-    return found
+    z, origin, seam = _joined(held, np.asarray(drive.data, dtype=float))
+    preroll = 0 if specimen is None else int(np.ceil(specimen.memory_seconds() * drive.fs))
+    peaks, where = _judged_peaks(z, origin - seam, origin + drive.npts - 1, seam > 0,
+                                 drive.fs, limits, (moving_mass, friction_force, specimen),
+                                 preroll)
+    lims = (limits.stroke, limits.velocity, limits.acceleration, limits.force)
+    return [Exceedance(name, float(peak), lim, units,
+                       float((at / FINE_POINTS - origin) * drive.dt))
+            for (name, units), peak, lim, at in zip(_QUANTITIES, peaks, lims, where, strict=True)
+            if peak > lim]
 
 
 def require_within_limits(drive: Trace, limits: TableLimits, moving_mass: float,

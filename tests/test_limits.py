@@ -6,9 +6,11 @@ import pytest
 from fake_backend import FakeBackend
 
 from shaketest.backends.interface import play_drive
+from shaketest.bandlimited import HALF_WIDTH
 from shaketest.errors import LimitError
 from shaketest.limits import (
     AT_REST,
+    HELD_SAMPLES,
     Specimen,
     TableLimits,
     actuator_force,
@@ -33,13 +35,22 @@ def test_a_constant_offset_alone_is_within_limits():
     assert drive_exceedances(held_offset(), LIMITS, MASS) == []
 
 
-def test_joined_to_rest_the_step_is_the_central_difference():
+def ideal_step_velocity_peak() -> float:
+    """Peak slope of the ideal (Whittaker-Shannon) reconstruction of a unit step from rest,
+    per sample interval: at half a sample before the step, sum over n >= 0 of sinc'(-1/2 - n)
+    = sum of -sin(pi s) / (pi s^2) at s = -(n + 1/2)."""
+    s = -(np.arange(2_000_000) + 0.5)
+    return float(abs(np.sum(-np.sin(np.pi * s) / (np.pi * s**2))))
+
+
+def test_joined_to_rest_the_step_is_the_band_limited_step():
     found = {e.quantity: e for e in drive_exceedances(held_offset(), LIMITS, MASS,
                                                        held=AT_REST)}
-    # v(0) = (x[1] - x[-1]) / 2dt = OFFSET·fs/2 = 1 m/s, first drive sample, t = 0
-    assert found["velocity"].peak == pytest.approx(OFFSET * FS / 2)
-    assert found["velocity"].time == pytest.approx(0.0, abs=1e-12)
-    assert set(found) >= {"velocity", "acceleration"}
+    # 1.1662 x OFFSET x fs = 2.33 m/s, half a sample before the first drive sample
+    assert found["velocity"].peak == pytest.approx(ideal_step_velocity_peak() * OFFSET * FS,
+                                                   rel=2e-3)
+    assert found["velocity"].time == pytest.approx(-0.5 / FS, abs=1e-12)
+    assert set(found) == {"velocity", "acceleration", "force"}
 
 
 def test_continuing_from_where_the_table_is_passes():
@@ -52,13 +63,14 @@ def test_times_are_from_the_drive_start_when_joined():
     drive = Trace(x, FS, "m", "drive")
     joined = drive_exceedances(drive, LIMITS, MASS, held=AT_REST)
     assert joined == drive_exceedances(drive, LIMITS, MASS)  # far from the start: no change
-    assert joined and all(0.598 <= e.time <= 0.601 for e in joined)  # ±2 central differences
+    assert joined and all(0.598 <= e.time <= 0.600 for e in joined)  # next to the step
 
 
 def test_play_drive_refuses_a_drive_that_starts_off_rest_before_moving():
     table = FakeBackend()
     with table:
-        with pytest.raises(LimitError, match=r"velocity 1 m/s exceeds 0.6 m/s .* t = 0.000 s"):
+        with pytest.raises(LimitError, match=r"velocity 2.33\d* m/s exceeds 0.6 m/s .* "
+                           r"t = -0.0005 s"):
             play_drive(table, held_offset())
         assert table.frames == 0 and np.all(table.x == 0)
 
@@ -130,6 +142,6 @@ def test_a_drive_safe_for_a_rigid_payload_is_refused_with_a_resonant_specimen():
 
 
 def test_held_samples_cover_the_specimen_memory():
-    assert held_samples(FS) == 2
+    assert held_samples(FS) == HELD_SAMPLES == 2 * HALF_WIDTH  # the seam and its kernel reach
     n = held_samples(FS, SPECIMEN)  # 5 / (ζ ωn) = 3.18 s
-    assert n == 2 + int(np.ceil(5 / (0.05 * 2 * np.pi * 5.0) * FS))
+    assert n == HELD_SAMPLES + int(np.ceil(5 / (0.05 * 2 * np.pi * 5.0) * FS))

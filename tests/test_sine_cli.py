@@ -52,7 +52,11 @@ def test_force_limit_refused(tmp_path, capsys):
     heavy.write_text('base = "paper"\n[payload]\nmass = 500.0\n')
     code, _, err = run_cli(["sine", "--freq", "20", "--amplitude", "5", "--plant", str(heavy),
                             "--output", str(tmp_path / "s.h5")], capsys)
-    assert code != 0 and "force 24.84 kN exceeds 22.2 kN" in err
+    m = __import__("re").search(r"force ([\d.]+) kN exceeds 22.2 kN", err)
+    assert code != 0 and m, err
+    # closed form: moving mass 500 kg x 5 g + 500 N of friction = 25.02 kN (the band-limited
+    # check reads the true peak; central differences read 24.84 kN)
+    assert float(m.group(1)) == pytest.approx((500.0 * 5 * 9.80665 + 500.0) / 1e3, rel=2e-3)
 
 
 @pytest.mark.parametrize("body, key", [

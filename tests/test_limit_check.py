@@ -1,0 +1,151 @@
+"""The limit check judges the band-limited reconstruction (docs/limit-check.md): closed forms.
+
+A sine of amplitude A at f has peak velocity 2πfA and acceleration (2πf)²A; a sample-to-sample
+zigzag ±A is the Nyquist cosine A cos(π fs t), with peak velocity π fs A and acceleration
+(π fs)² A. Central differences read all of these as far smaller (the zigzag as zero).
+"""
+
+import numpy as np
+import pytest
+
+from shaketest import limits
+from shaketest.bandlimited import HALF_WIDTH, continuation, underestimate
+from shaketest.conditioning import PAPER_LIMITS, PAPER_MOVING_MASS, condition
+from shaketest.errors import LimitError
+from shaketest.limits import AT_REST, drive_exceedances, held_samples, require_within_limits
+from shaketest.records import read_record
+from shaketest.trace import Trace
+
+FS = 1000.0
+#: what a peak may lie below the true one (0.15 %), plus the kernel's own deviation from the
+#: ideal reconstruction below 0.8 fs/2 (docs/limit-check.md, section 3)
+TOLERANCE = underestimate(limits.FINE_POINTS) + 1e-4
+
+
+def ramped_sine(freq: float, amplitude: float, seconds: float = 2.0,
+                ramp: float = 0.2) -> Trace:
+    """amplitude · sin(2π f t) with cosine ramps in and out: starts and ends at rest."""
+    t = np.arange(int(seconds * FS)) / FS
+    w = np.clip(np.minimum(t, t[-1] - t) / ramp, 0.0, 1.0)
+    return Trace(amplitude * np.sin(2 * np.pi * freq * t) * (1 - np.cos(np.pi * w)) / 2,
+                 FS, "m", "drive")
+
+
+def by_quantity(found):
+    return {e.quantity: e for e in found}
+
+
+def gradient_acceleration_peak(x: np.ndarray) -> float:
+    """The old estimate: second central difference."""
+    return float(np.max(np.abs(np.gradient(np.gradient(x, 1 / FS), 1 / FS))))
+
+
+@pytest.mark.parametrize("freq, factor", [(150.0, 1.3), (250.0, 2.4), (400.0, 18.0)])
+def test_high_frequency_sines_are_refused_with_their_true_acceleration(freq, factor):
+    w = 2 * np.pi * freq
+    amplitude = factor * PAPER_LIMITS.acceleration / w**2
+    drive = ramped_sine(freq, amplitude)
+    assert gradient_acceleration_peak(drive.data) < PAPER_LIMITS.acceleration  # old: passed
+    found = by_quantity(drive_exceedances(drive, PAPER_LIMITS, PAPER_MOVING_MASS,
+                                          held=AT_REST))
+    acc = found["acceleration"]
+    assert acc.peak == pytest.approx(w**2 * amplitude, rel=TOLERANCE)
+    assert acc.peak <= w**2 * amplitude * (1 + 1e-4)  # found from below (up to the kernel)
+    assert "velocity" not in found and "displacement" not in found  # 0.08-0.4 m/s, < 1 mm
+    rigid_force = PAPER_MOVING_MASS * acc.peak  # 15 kN (in limit), 28 kN, 212 kN
+    assert ("force" in found) == (rigid_force > PAPER_LIMITS.force)
+    if "force" in found:
+        assert found["force"].peak == pytest.approx(rigid_force, rel=1e-9)
+
+
+def test_a_sample_to_sample_zigzag_is_the_nyquist_cosine():
+    a = 0.01  # ±10 mm: 20 mm from one sample to the next, ramped in and out over 0.1 s
+    envelope = np.clip(np.minimum(np.arange(1000), np.arange(1000)[::-1]) / 100.0, 0, 1)
+    x = a * (-1.0) ** np.arange(1000) * (1 - np.cos(np.pi * envelope)) / 2
+    drive = Trace(x, FS, "m", "drive")
+    assert np.all(np.gradient(x, 1 / FS)[101:-101] == 0)  # central differences see no motion
+    found = by_quantity(drive_exceedances(drive, PAPER_LIMITS, PAPER_MOVING_MASS))
+    assert found["velocity"].peak == pytest.approx(np.pi * FS * a, rel=TOLERANCE)
+    assert found["acceleration"].peak == pytest.approx((np.pi * FS) ** 2 * a, rel=TOLERANCE)
+    assert "displacement" not in found  # its samples are its peaks: ±10 mm
+    with pytest.raises(LimitError, match=r"velocity 31.4\d* m/s exceeds 0.6 m/s"):
+        require_within_limits(drive, PAPER_LIMITS, PAPER_MOVING_MASS)
+
+
+def test_a_sine_ten_percent_over_the_velocity_limit_is_refused_with_no_margin():
+    w = 2 * np.pi * 5.0
+    drive = ramped_sine(5.0, 0.66 / w, seconds=4.0, ramp=1.0)
+    found = drive_exceedances(drive, PAPER_LIMITS, PAPER_MOVING_MASS, held=AT_REST)
+    assert [e.quantity for e in found] == ["velocity"]
+    assert found[0].peak == pytest.approx(0.66, rel=1e-4)  # 5 Hz: the estimate is exact
+    just_under = ramped_sine(5.0, 0.5999 / w, seconds=4.0, ramp=1.0)
+    assert drive_exceedances(just_under, PAPER_LIMITS, PAPER_MOVING_MASS, held=AT_REST) == []
+
+
+def test_a_conditioned_earthquake_drive_passes_and_its_peaks_are_its_own():
+    c = condition(read_record("elcentro"), 0.26)
+    drive = c.displacement
+    require_within_limits(drive, PAPER_LIMITS, PAPER_MOVING_MASS)
+    # just below its own peaks, the check refuses each, with the peak conditioning computed
+    pgv = float(np.max(np.abs(c.velocity.data)))
+    tight = limits.TableLimits(PAPER_LIMITS.stroke, 0.999 * pgv, PAPER_LIMITS.acceleration,
+                               PAPER_LIMITS.force)
+    found = by_quantity(drive_exceedances(drive, tight, PAPER_MOVING_MASS, held=AT_REST))
+    assert set(found) == {"velocity"}
+    assert found["velocity"].peak == pytest.approx(pgv, rel=2e-3)
+
+
+def test_blocks_do_not_change_the_verdict(monkeypatch):
+    t = np.arange(int(6 * FS)) / FS
+    x = 0.01 * np.sin(2 * np.pi * 1.0 * t) * np.sin(np.pi * t / t[-1])
+    burst = slice(2990, 3010)  # straddles the 1000-sample block edges below
+    x[burst] += 2e-4 * np.sin(2 * np.pi * 300.0 * t[burst]) * np.hanning(20)
+    drive = Trace(x, FS, "m", "drive")
+    whole = drive_exceedances(drive, PAPER_LIMITS, PAPER_MOVING_MASS, held=AT_REST)
+    monkeypatch.setattr(limits, "BLOCK_SAMPLES", 1000)
+    blocked = drive_exceedances(drive, PAPER_LIMITS, PAPER_MOVING_MASS, held=AT_REST)
+    assert [e.quantity for e in whole] == ["acceleration", "force"]
+    assert len(whole) == len(blocked)
+    for a, b in zip(whole, blocked, strict=True):
+        assert a.peak == pytest.approx(b.peak, rel=1e-12) and a.time == b.time
+
+
+def frame_verdicts(x: np.ndarray, frame: int):
+    """Check x frame by frame, each joined to the commands before it, as iterate and a rig do."""
+    held, out = AT_REST, []
+    for s in range(0, x.size, frame):
+        seg = x[s:s + frame]
+        out.append(drive_exceedances(Trace(seg, FS, "m", "drive"), PAPER_LIMITS,
+                                     PAPER_MOVING_MASS, held=held))
+        held = np.concatenate([held, seg])[-held_samples(FS):]
+    return out
+
+
+def test_a_smooth_drive_cut_into_frames_passes_at_every_cut():
+    """At a cut the future is not known yet: the continuation keeps slope and curvature, so a
+    drive within its limits is not refused there (docs/limit-check.md, section 2)."""
+    w = 2 * np.pi * 20.0  # 20 Hz at 0.95 of the 6 g limit: acceleration-bound
+    drive = ramped_sine(20.0, 0.95 * PAPER_LIMITS.acceleration / w**2, seconds=3.0)
+    for frame in (137, 500, 1000):
+        assert all(v == [] for v in frame_verdicts(drive.data, frame)), frame
+
+
+def test_a_burst_right_after_a_cut_is_refused_in_its_own_frame():
+    x = ramped_sine(2.0, 0.01, seconds=3.0).data.copy()
+    x[1000:1010] += 3e-4 * (-1.0) ** np.arange(10)  # starts on the first sample of frame 2
+    verdicts = frame_verdicts(x, 1000)
+    assert verdicts[0] == [] and verdicts[2] == []
+    whole = by_quantity(drive_exceedances(Trace(x, FS, "m", "drive"), PAPER_LIMITS,
+                                          PAPER_MOVING_MASS, held=AT_REST))
+    framed = by_quantity(verdicts[1])
+    assert framed.keys() == whole.keys() >= {"velocity", "acceleration"}
+    for name in framed:
+        assert framed[name].peak == pytest.approx(whole[name].peak, rel=1e-9)
+        assert framed[name].time == pytest.approx(whole[name].time - 1.0, abs=1e-9)
+
+
+def test_the_continuation_carries_value_slope_and_curvature_exactly_for_a_parabola():
+    n = np.arange(-100, 1, dtype=float)
+    u = 1e-3 + 2e-4 * n - 3e-6 * n**2
+    k = np.arange(1, HALF_WIDTH + 1, dtype=float)
+    np.testing.assert_allclose(continuation(u), 1e-3 + 2e-4 * k - 3e-6 * k**2, rtol=1e-12)
