@@ -6,7 +6,7 @@ import typer
 
 from .common import JSON
 
-SECTIONS = ("kernel", "iterate", "rig", "campaign")
+SECTIONS = ("kernel", "iterate", "rig", "campaign", "limits")
 
 
 def _kernel_table(rows):
@@ -42,7 +42,7 @@ def register(app: typer.Typer) -> None:
     def bench(only: list[str] = typer.Option(None, "--only",
                                              help=f"Sections to run: {', '.join(SECTIONS)}."),
               json_out: bool = JSON):
-        """Real-time factors, the El Centro wall time, rig overhead and campaign speed-up."""
+        """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check."""
         from .. import bench as benchmarks
         from .output import console, print_json
 
@@ -58,7 +58,8 @@ def register(app: typer.Typer) -> None:
         if "kernel" in results:
             console.print(_kernel_table(results["kernel"]))
         titles = {"iterate": "shaketest iterate --record elcentro (warm cache)",
-                  "rig": "rig protocol on loopback", "campaign": "16-run simulated campaign"}
+                  "rig": "rig protocol on loopback", "campaign": "16-run simulated campaign",
+                  "limits": "limit check of a 1-hour drive at 1 kHz"}
         for key, title in titles.items():
             if key in results:
                 console.print(_dict_table(title, results[key]))
