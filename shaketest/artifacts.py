@@ -35,6 +35,7 @@ KINDS: dict[str, tuple[int, str]] = {
     "inverse": (1, "shaketest invert"),
     "drive": (1, "shaketest drive"),
     "iterate": (1, "shaketest iterate"),
+    "play": (1, "shaketest play"),
     "campaign-summary": (1, "shaketest campaign summary"),
 }
 

@@ -183,6 +183,85 @@ def read_response_csv(path, fs: float | None = None,
     return ResponseTable(table, units, rate, path)
 
 
+def _drive_columns(path: Path, rows, units: str | None) -> tuple[list[str], float, list]:
+    """(column names, factor of the displacement to m, data rows) of a drive CSV."""
+    first = _split(rows[0][1])
+    given = None
+    if units is not None:
+        given = UNITS.get(units.strip().lower())
+        if given is None or given[0] != "m":
+            raise InputError(f"{path}: --units {units!r} is not a length unit; use m, mm or cm")
+    if all(_is_number(c) for c in first):  # no header: time_s and/or displacement in --units
+        if given is None:
+            raise InputError(f"{path}: the displacement's unit is not stated; give --units m "
+                             "(or mm, cm) or a header row like 'time_s,displacement_mm'")
+        names = ["displacement"] if len(first) == 1 else ["time", "displacement"]
+        return names, given[1], rows
+    columns = [parse_column(c, f"{path}, line {rows[0][0]}") for c in first]
+    names = [c[0] for c in columns]
+    if names not in (["displacement"], ["time", "displacement"]) or columns[-1][1] != "m":
+        raise InputError(f"{path}, line {rows[0][0]}: a drive has columns 'time_s,"
+                         f"displacement_m' or 'displacement_m' alone (units m, mm or cm), not "
+                         f"{first}")
+    if given is not None and not np.isclose(given[1], columns[-1][2]):
+        raise InputError(f"{path}, line {rows[0][0]}: the header states '{first[-1]}' but "
+                         f"--units {units} was given; drop --units or fix the header")
+    return names, columns[-1][2], rows[1:]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def read_drive_csv(path, units: str | None = None, fs: float | None = None):
+    """Read a prepared displacement drive: ``time_s,displacement_m`` or one column.
+
+    The displacement's unit comes from the header (``displacement_mm``, ``disp [cm]`` ...) or
+    ``units``; the rate from a uniform time column, a ``# fs_hz = ...`` line or ``fs`` (which
+    must agree with either). Files written by :func:`write_drive_csv` read back bit for bit.
+
+    Returns
+    -------
+    Trace
+        Displacement drive, m, named ``drive``; ``meta`` has ``source_file`` and ``format``.
+
+    Raises
+    ------
+    InputError
+        Naming the file (and line): unreadable, no unit, other columns, non-numbers, NaN,
+        a non-uniform time column, no rate, or a rate other than ``fs``.
+    """
+    from ..trace import Trace
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such drive file")
+    rows, meta = _rows(path)
+    names, factor, body = _drive_columns(path, rows, units)
+    if not body:
+        raise InputError(f"{path}: no samples after the header")
+    data = _values(path, body, len(names))
+    declared = meta.get("samples")
+    if declared is not None and declared != str(data.shape[0]):
+        raise InputError(f"{path}: '# samples = {declared}' but {data.shape[0]} rows; the "
+                         "file is truncated or was edited, write it again")
+    time = data[:, 0] if names[0] == "time" else None
+    stated = _rate(path, None, meta, None) if "fs_hz" in meta else None  # exact
+    found = _rate(path, time, {}, stated) if time is not None else stated  # agrees with it
+    if found is not None and fs is not None and abs(found / fs - 1.0) > DT_TOLERANCE:
+        raise InputError(f"{path}: sampled at {found:.6g} Hz but --rate {fs:g} was given; "
+                         "drop --rate or fix the file")
+    rate = found if found is not None else fs
+    if rate is None:
+        raise InputError(f"{path}: no time column and no '# fs_hz = ...' line; give --rate HZ")
+    return Trace(data[:, -1] * factor, float(rate), "m", "drive",
+                 {"source_file": str(path), "format": "csv"})
+
+
 def write_drive_csv(path, drive: np.ndarray, fs: float, notes: list[str]) -> Path:
     """Write a drive frame as ``time_s,displacement_m`` with a commented header.
 

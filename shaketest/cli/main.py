@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "plant",
     "sine",
     "iterate",
+    "play",
     "records",
     "identify",
     "campaign",

@@ -1,0 +1,52 @@
+"""`shaketest play`: play a prepared drive (CSV, drive or iterate artifact) after its check."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def play(file: Path = typer.Argument(..., help="Drive: CSV (time_s,displacement_m or one "
+                                         "column) or a drive / iterate artifact."),
+             units: str = typer.Option(None, "--units",
+                                       help="Displacement unit of a CSV that states none: "
+                                       "m, mm or cm."),
+             rate: float = typer.Option(None, "--rate",
+                                        help="Sample rate, Hz, of a CSV without a time column."),
+             backend: str = BACKEND, plant: str = PLANT, controller: str = CONTROLLER,
+             seed: int = SEED,
+             output: Path = typer.Option(Path("play.h5"), "--output", "-o",
+                                         help="HDF5 artifact to write."),
+             json_out: bool = JSON):
+        """Play a prepared drive after checking it against the table's limits
+        (docs/limit-check.md); a drive over them is refused and nothing moves."""
+        from ..artifacts import write_artifact
+        from ..backends import make_backend
+        from ..play import load_drive
+        from ..play import play as play_prepared
+        from .output import console, print_json
+
+        prepared = load_drive(file, units, rate)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        params = {"file": str(file), "units": units, "rate_hz": rate, "backend": backend,
+                  "plant": plant, "controller": controller, "seed": seed}
+        with frame_progress(f"play {file.name}", not json_out) as on_frame:
+            art, error = play_prepared(prepared, table, params, on_frame)
+        write_artifact(output, art)
+        if error is not None:
+            raise error
+        drive = prepared.drive
+        summary = {"artifact": str(output), "backend": table.info.name, "fs_hz": drive.fs,
+                   "samples": drive.npts, "duration_s": drive.duration,
+                   "drive_peak_mm": float(abs(drive.data).max() * 1e3)}
+        if json_out:
+            print_json(summary)
+            return
+        console.print(f"played {drive.npts} samples ({drive.duration:.3f} s at {drive.fs:g} Hz, "
+                      f"peak {summary['drive_peak_mm']:.3f} mm) on {table.info.name}")
+        console.print(f"artifact: {output}")
