@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 from fake_backend import FS, FakeBackend, smooth_drive
+from files_helpers import header_value, write_marker
 from rig_helpers import write_drive_artifact
 
 from shaketest.artifacts import read_artifact
@@ -53,7 +54,8 @@ class Operator(threading.Thread):
             if not found:
                 time.sleep(POLL)
                 continue
-            lines = [ln for ln in found[0].read_text().splitlines() if not ln.startswith("#")]
+            text = found[0].read_text()
+            lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
             drive = np.array([float(ln.split(",")[1]) for ln in lines[1:]])
             self.drives.append(drive)
             r = self.table.play(drive)
@@ -70,6 +72,7 @@ class Operator(threading.Thread):
                         else "time_s,acceleration [g],displacement_mm\n")
                 np.savetxt(f, rows, fmt="%.17g", delimiter=",")
             tmp.rename(out)
+            write_marker(out, header_value(text, "session"), k, n)
             k += 1
 
 
@@ -101,7 +104,7 @@ def test_missing_response_times_out_and_keeps_earlier_frames(table_dir):
     operator = Operator(table_dir, frames=1)
     operator.start()
     with FileBackend(table_dir, poll=POLL, timeout=0.3, prompt=lambda s: None) as backend:
-        with pytest.raises(PlaybackInterrupted, match="response_0002.csv: no response file "
+        with pytest.raises(PlaybackInterrupted, match="response_0002.csv: no complete response "
                            "after 0.3 s") as info:
             play_drive(backend, drive, frame_samples=FRAME)
         assert (backend.session_dir / "ABORT.txt").is_file()

@@ -1,12 +1,16 @@
 """``files:DIR``: file exchange with a controller that can only import and export files.
 
-The lab declares its table once in ``DIR/rig.toml`` (rate, limits, moving mass; see
-:data:`DECLARATION_EXAMPLE`), so drives are checked against real limits before anything is
-written. Each session gets its own folder ``DIR/session-YYYYmmdd-HHMMSS`` (stale files of an
-earlier session can never be taken for an answer); frame *k* is written as ``drive_000k.csv``,
-the operator is told what to play and where to save the response, and the backend waits, with a
-timeout, for ``response_000k.csv`` of the same length and rate. :func:`import_response` turns one
-exported response into a ``pretest`` artifact.
+The lab declares its table once in ``DIR/rig.toml`` (rate, limits, moving mass, optional
+interlock thresholds and sensor noise; see :data:`DECLARATION_EXAMPLE`), so drives are checked
+against real limits before anything is written. Each session gets its own folder
+``DIR/session-YYYYmmdd-HHMMSS`` and a random session id; frame *k* is written as
+``drive_000k.csv`` (its header names the session and frame), the operator is told what to play
+and where to save the response, and the backend waits, with a timeout, for the response to be
+*complete*: ``response_000k.done``, a completion marker naming the session, the frame, the
+number of samples and the SHA-256 of ``response_000k.csv``
+(:mod:`~shaketest.backends.files_response`; docs/rig-protocol.md, section 13). The response is
+then checked against the table's interlocks. :func:`import_response` turns one exported
+response into a ``pretest`` artifact.
 
 MTS RPC III is not written: the only PyPI library for it (``rpc-reader``) reads a subset of the
 format and cannot write, so CSV is the exchange format.
@@ -15,6 +19,7 @@ format and cannot write, so CSV is the exchange format.
 from __future__ import annotations
 
 import math
+import secrets
 import sys
 import time
 import tomllib
@@ -26,13 +31,21 @@ import numpy as np
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
 from ..errors import BackendError, InputError
 from ..limits import Specimen, TableLimits
+from .files_response import (
+    MARKER_SUFFIX,
+    NotYet,
+    check_interlocks,
+    complete_text,
+    parse_interlocks,
+    read_marker,
+)
 from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .response_csv import read_response_csv, write_drive_csv
 
 DECLARATION_FILE = "rig.toml"
 DEFAULT_TIMEOUT = 600.0  # s to wait for each response file
 DEFAULT_POLL = 0.5  # s between looks for the response file
-STABLE_POLLS = 2  # an unreadable file unchanged for this many polls is reported, not awaited
+STABLE_POLLS = 2  # a response unchanged for this many polls and still wrong is reported
 FRAME_DIGITS = 4
 ABORT_FILE = "ABORT.txt"
 MAX_SESSIONS_PER_SECOND = 1000  # suffixes tried for a session folder name
@@ -42,6 +55,7 @@ fs = 1000.0            # Hz, rate of drive and response files
 moving_mass = 200.0    # kg, table + payload
 friction_force = 0.0   # N, largest expected friction (added to the force check)
 timeout = 600.0        # s to wait for each response file (optional)
+# acceleration_noise = 0.02   # m/s^2 RMS of the acceleration sensor at fs (optional)
 
 [limits]               # peak values, SI, symmetric
 stroke = 0.05          # m
@@ -53,6 +67,10 @@ force = 22200.0        # N
 # mass = 100.0         # kg
 # frequency = 5.0      # Hz, fixed-base natural frequency
 # damping = 0.05       # ratio of critical
+
+# [interlocks]         # optional thresholds on the measured response (SI); any left out
+# acceleration = 73.5  # default to 1.05 x stroke, 1.1 x velocity, 1.25 x acceleration,
+# displacement = 0.0525  # 1.1 x force (docs/rig-protocol.md, section 13)
 """
 
 
@@ -105,17 +123,23 @@ def load_declaration(directory) -> tuple[BackendInfo, float]:
     limits = decl.get("limits")
     if not isinstance(limits, dict):
         raise InputError(f"{path}: missing [limits] table; example:\n{DECLARATION_EXAMPLE}")
+    table_limits = TableLimits(*(_positive(limits, k, f"{path} [limits]")
+                                 for k in ("stroke", "velocity", "acceleration", "force")))
     info = BackendInfo(
         name=f"files:{directory} ({decl.get('name', 'file exchange')})",
         fs=_positive(decl, "fs", str(path)), channels=dict(REQUIRED_CHANNELS),
-        limits=TableLimits(*(_positive(limits, k, f"{path} [limits]")
-                             for k in ("stroke", "velocity", "acceleration", "force"))),
+        limits=table_limits,
         moving_mass=_positive(decl, "moving_mass", str(path)),
         friction_force=_positive({"friction_force": decl.get("friction_force", 0.0)},
                                  "friction_force", str(path), allow_zero=True),
         provenance={"backend": "files", "directory": str(directory),
                     "declaration_sha256": file_digest(path)},
-        specimen=_specimen(decl, path))
+        specimen=_specimen(decl, path),
+        interlocks=parse_interlocks(decl.get("interlocks"), table_limits, str(path),
+                                    DECLARATION_EXAMPLE),
+        acceleration_noise=_positive({"acceleration_noise": decl.get("acceleration_noise",
+                                                                     0.0)},
+                                     "acceleration_noise", str(path), allow_zero=True))
     timeout = _positive({"timeout": decl.get("timeout", DEFAULT_TIMEOUT)}, "timeout", str(path))
     return info, timeout
 
@@ -142,7 +166,9 @@ class FileBackend(Backend):
         self.poll = poll
         self.prompt = prompt or _stderr_prompt
         self.session_dir: Path | None = None
+        self.session_id = ""
         self.frame = 0
+        self.samples_played = 0
 
     def describe(self) -> BackendInfo:
         """The declared table (``rig.toml``), without starting a session."""
@@ -164,52 +190,77 @@ class FileBackend(Backend):
                 raise BackendError(f"{candidate}: cannot create session folder ({exc})") from None
         else:
             raise BackendError(f"{self.directory}: too many sessions this second; retry")
-        self.session_dir, self.frame = candidate, 0
+        self.session_dir, self.frame, self.samples_played = candidate, 0, 0
+        self.session_id = secrets.token_hex(8)  # what a response must name to count
         return self.info
 
-    def _paths(self, frame: int) -> tuple[Path, Path]:
+    def _names(self, frame: int) -> tuple[str, str, str]:
         k = f"{frame:0{FRAME_DIGITS}d}"
-        return self.session_dir / f"drive_{k}.csv", self.session_dir / f"response_{k}.csv"
+        return f"drive_{k}.csv", f"response_{k}.csv", f"response_{k}{MARKER_SUFFIX}"
 
     def play(self, drive: np.ndarray) -> Response:
-        """Write the frame, tell the operator, wait for the response file."""
+        """Write the frame, tell the operator, wait for the complete response, check it.
+
+        Raises
+        ------
+        InterlockTrip
+            If the measured response passes a detector's threshold (the run must stop).
+        """
         if self.session_dir is None:
             raise BackendError(f"files:{self.directory}: no open session; open() it first")
         x = np.asarray(drive, dtype=float)
         self.frame += 1
-        drive_path, response_path = self._paths(self.frame)
+        drive_name, response_name, marker_name = self._names(self.frame)
+        drive_path = self.session_dir / drive_name
         write_drive_csv(drive_path, x, self.info.fs, [
-            f"shaketest drive frame {self.frame}, session {self.session_dir.name}",
-            f"play as the table displacement command at {self.info.fs:g} Hz, then export the "
-            f"measured response to {response_path.name} in this folder",
+            f"session = {self.session_id}", f"frame = {self.frame}",
+            f"play as the table displacement command at {self.info.fs:g} Hz, export the "
+            f"measured response to {response_name} in this folder, then write "
+            f"{marker_name} with session, frame, samples and the response's sha256",
         ])
         self.prompt(
             f"frame {self.frame}: play {drive_path} ({x.size} samples at {self.info.fs:g} Hz, "
             f"{x.size / self.info.fs:.3f} s, peak {1e3 * np.max(np.abs(x), initial=0):.3f} mm), "
-            f"then save the measured response as {response_path} with columns time_s, "
-            f"acceleration_m/s^2 (or _g), displacement_m (or _mm); waiting up to "
+            f"then save the measured response as {self.session_dir / response_name} with "
+            f"columns time_s, acceleration_m/s^2 (or _g), displacement_m (or _mm), and when it "
+            f"is complete write {marker_name} (session = \"{self.session_id}\", frame = "
+            f"{self.frame}, samples = {x.size}, sha256 = \"<hex>\"); waiting up to "
             f"{self.timeout:g} s")
-        table = self._wait_for(response_path, x.size)
+        table = self._wait_for(self.frame, x.size)
+        t0, self.samples_played = self.samples_played / self.info.fs, self.samples_played + x.size
+        check_interlocks(table.channels, self.info.interlocks, self.info.fs, t0)
         return Response(table.channels, self.info.fs, table.units)
 
-    def _wait_for(self, path: Path, n: int):
+    def _read_complete(self, frame: int, n: int):
+        """The response of ``frame`` if it is complete (:mod:`.files_response`), else NotYet."""
+        _, response_name, marker_name = self._names(frame)
+        marker = read_marker(self.session_dir, marker_name, self.session_id, frame, n)
+        name = marker.get("file", response_name)
+        if not isinstance(name, str):
+            raise InputError(f"{self.session_dir / marker_name}: 'file' must be a file name")
+        text = complete_text(self.session_dir, name, marker, marker_name)
+        return read_response_csv(self.session_dir / name, fs=self.info.fs, n_samples=n,
+                                 text=text)
+
+    def _wait_for(self, frame: int, n: int):
         deadline = time.monotonic() + self.timeout
-        last_size, unchanged = None, 0
+        last, unchanged = None, 0
         while True:
-            if path.is_file():
-                size = path.stat().st_size
-                try:
-                    return read_response_csv(path, fs=self.info.fs, n_samples=n)
-                except InputError:
-                    unchanged = unchanged + 1 if size == last_size else 0
-                    last_size = size
-                    if unchanged >= STABLE_POLLS:  # finished writing, and wrong
-                        raise
+            try:
+                return self._read_complete(frame, n)
+            except NotYet as exc:  # not complete: wait, unless it stays so and is there
+                unchanged = unchanged + 1 if str(exc) == last else 0
+                last = str(exc)
+                if unchanged >= STABLE_POLLS and "does not match" in last:
+                    raise InputError(last) from None
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                raise BackendError(f"{path}: no response file after {self.timeout:g} s; play "
-                                   f"{path.name.replace('response', 'drive')} and export the "
-                                   "response there (or raise 'timeout' in rig.toml)")
+                _, response_name, marker_name = self._names(frame)
+                raise BackendError(f"{self.session_dir / response_name}: no complete response "
+                                   f"after {self.timeout:g} s ({marker_name} with its sha256 "
+                                   "is what completes it); play "
+                                   f"{response_name.replace('response', 'drive')} and export "
+                                   "the response there (or raise 'timeout' in rig.toml)")
             time.sleep(min(self.poll, remaining))
 
     def ramp_down(self) -> None:

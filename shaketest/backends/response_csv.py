@@ -85,11 +85,13 @@ def _split_suffix(text: str) -> tuple[str, str | None]:
     return text, None
 
 
-def _rows(path: Path) -> tuple[list[tuple[int, str]], dict]:
-    try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read response file ({exc})") from None
+def _rows(path: Path, text: str | None = None) -> tuple[list[tuple[int, str]], dict]:
+    if text is None:
+        try:
+            text = path.read_text(encoding="utf-8-sig")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"{path}: cannot read ({exc})") from None
+    lines = text.splitlines()
     meta, rows = {}, []
     for number, line in enumerate(lines, start=1):
         stripped = line.strip()
@@ -145,8 +147,8 @@ def _rate(path: Path, time: np.ndarray | None, meta: dict, fs: float | None) -> 
     return fs if fs is not None else found
 
 
-def read_response_csv(path, fs: float | None = None,
-                      n_samples: int | None = None) -> ResponseTable:
+def read_response_csv(path, fs: float | None = None, n_samples: int | None = None,
+                      text: str | None = None) -> ResponseTable:
     """Read a controller's response export, in SI units.
 
     Parameters
@@ -156,6 +158,9 @@ def read_response_csv(path, fs: float | None = None,
         Drive rate, Hz, the file must agree with.
     n_samples : int, optional
         Samples the file must hold (the drive's length).
+    text : str, optional
+        The file's content, already read (and checked complete) by the caller; ``path`` then
+        only names it in messages.
 
     Raises
     ------
@@ -164,7 +169,7 @@ def read_response_csv(path, fs: float | None = None,
         NaN, a non-uniform time column, another rate or length, a missing required channel.
     """
     path = Path(path)
-    rows, meta = _rows(path)
+    rows, meta = _rows(path, text)
     columns = [parse_column(c, f"{path}, line {rows[0][0]}") for c in _split(rows[0][1])]
     names = [c[0] for c in columns]
     if len(set(names)) != len(names):

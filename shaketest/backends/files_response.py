@@ -1,0 +1,155 @@
+"""When a response file of the ``files:DIR`` exchange counts, and what it must not show.
+
+A response counts only once it is complete and belongs to the frame that was played
+(docs/rig-protocol.md, section 13): its *completion marker* ``response_000k.done``, a TOML file
+written after the response, names this session and frame, the number of samples and the
+SHA-256 of the response file's bytes. Until a marker with the right digest is there the response
+is not read, so a file still being written, or cut short, is never parsed. Symlinks and files
+outside the session folder are refused. A response that counts is then checked against the
+table's interlocks (:mod:`shaketest.interlocks`): a measured value past a detector's threshold
+raises :class:`~shaketest.interlocks.InterlockTrip`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..interlocks import DETECTOR_UNITS, Interlocks, InterlockTrip
+
+MARKER_SUFFIX = ".done"
+MARKER_KEYS = {"session": str, "frame": int, "samples": int, "sha256": str}
+#: detectors a response file can feed: measured channel -> detector
+CHANNEL_DETECTORS = {"displacement": "displacement", "velocity": "velocity",
+                     "acceleration": "acceleration", "force": "force"}
+
+
+class NotYet(Exception):
+    """The response is not complete yet (no marker, or a digest that does not match yet)."""
+
+
+def read_inside(folder: Path, name: str, what: str) -> bytes:
+    """Bytes of ``folder/name``: a plain file directly in ``folder``, never through a symlink.
+
+    Raises
+    ------
+    NotYet
+        If it does not exist (yet).
+    InputError
+        A name with a folder part, a symlink, something that is not a regular file.
+    """
+    if not name or Path(name).name != name or name in (".", ".."):
+        raise InputError(f"{folder}: {what} {name!r} is not a file name in the session folder; "
+                         "name a file directly in it")
+    path = folder / name
+    if path.is_symlink():
+        raise InputError(f"{path}: {what} is a symlink; write the file itself in the session "
+                         "folder")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    except FileNotFoundError:
+        raise NotYet(str(path)) from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot open {what} ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as f:
+        if not os.path.samefile(os.path.dirname(os.path.realpath(path)), folder):
+            raise InputError(f"{path}: {what} lies outside the session folder {folder}")
+        return f.read()
+
+
+def read_marker(folder: Path, name: str, session: str, frame: int, samples: int) -> dict:
+    """The completion marker of ``frame``, checked to belong to this ``session`` and frame.
+
+    Raises
+    ------
+    NotYet
+        No marker yet, or one that does not parse (it may be being written).
+    InputError
+        A marker of another session or frame, with other fields, or another sample count.
+    """
+    path = folder / name
+    try:
+        marker = tomllib.loads(read_inside(folder, name, "completion marker").decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise NotYet(f"{path}: not a TOML marker yet ({exc})") from None
+    missing = [k for k, kind in MARKER_KEYS.items() if not isinstance(marker.get(k), kind)
+               or isinstance(marker.get(k), bool)]
+    if missing:
+        raise InputError(f"{path}: completion marker needs {', '.join(missing)} "
+                         f"(session = \"...\", frame = {frame}, samples = {samples}, "
+                         "sha256 = \"<hex of the response file>\")")
+    if marker["session"] != session:
+        raise InputError(f"{path}: belongs to session {marker['session']!r}, not this one "
+                         f"({session!r}): a stale or copied answer; export this frame again")
+    if marker["frame"] != frame:
+        raise InputError(f"{path}: is for frame {marker['frame']}, not frame {frame}")
+    if marker["samples"] != samples:
+        raise InputError(f"{path}: declares {marker['samples']} samples, the drive has "
+                         f"{samples}; export exactly the drive's duration")
+    return marker
+
+
+def complete_text(folder: Path, name: str, marker: dict, marker_name: str) -> str:
+    """The response file's text, once its bytes match the marker's SHA-256.
+
+    Raises
+    ------
+    NotYet
+        Missing, or not (yet) the bytes the marker declares.
+    """
+    data = read_inside(folder, name, "response file")
+    digest = hashlib.sha256(data).hexdigest()
+    if digest != marker["sha256"].lower():
+        raise NotYet(f"{folder / name}: SHA-256 {digest[:12]}… does not match "
+                     f"{marker_name}'s {marker['sha256'][:12]}… (still being written, or "
+                     "corrupt)")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{folder / name}: not UTF-8 text ({exc})") from None
+
+
+def check_interlocks(channels: dict, interlocks: Interlocks, fs: float, t0: float) -> None:
+    """Raise :class:`InterlockTrip` for the first measured sample past a detector's threshold.
+
+    ``channels`` are SI; ``t0`` (s) is the time of the frame's first sample in the drive.
+    """
+    first = None
+    for channel, detector in CHANNEL_DETECTORS.items():
+        data = channels.get(channel)
+        if data is None:
+            continue
+        limit = getattr(interlocks, detector)
+        over = np.flatnonzero(np.abs(data) > limit)
+        if over.size and (first is None or over[0] < first[0]):
+            first = (int(over[0]), detector, float(abs(data[over[0]])), limit)
+    if first is not None:
+        i, detector, value, limit = first
+        raise InterlockTrip(detector, value, limit, DETECTOR_UNITS[detector], t0 + i / fs)
+
+
+def parse_interlocks(table, limits, where: str, example: str) -> Interlocks:
+    """Interlocks from an optional ``[interlocks]`` table (any subset of the thresholds, SI),
+    the rest from :meth:`Interlocks.for_limits`."""
+    defaults = Interlocks.for_limits(limits).as_dict()
+    if table is None:
+        return Interlocks(**defaults)
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: [interlocks] must be a table; example:\n{example}")
+    unknown = sorted(set(table) - set(defaults))
+    if unknown:
+        raise InputError(f"{where} [interlocks]: unknown key {unknown[0]!r}; use "
+                         f"{', '.join(defaults)}")
+    for key, value in table.items():
+        if (not isinstance(value, (int, float)) or isinstance(value, bool)
+                or not math.isfinite(value) or value <= 0):
+            raise InputError(f"{where} [interlocks]: '{key}' must be a positive number (SI), "
+                             f"got {value!r}")
+        defaults[key] = float(value)
+    return Interlocks(**defaults)
