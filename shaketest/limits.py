@@ -152,7 +152,7 @@ class Exceedance:
         else:
             peak, limit, units = self.peak, self.limit, self.units
         return (f"{self.quantity} {peak:.4g} {units} exceeds {limit:.4g} {units} "
-                f"by {over:.1f} % at t = {self.time:.4f} s")
+                f"by {over:.1f} % at t = {self.time:.3f} s")
 
 
 COARSE_POINTS = 4  # instants per sample of the first look: peaks found to within 9.4 %

@@ -70,7 +70,7 @@ def test_play_drive_refuses_a_drive_that_starts_off_rest_before_moving():
     table = FakeBackend()
     with table:
         with pytest.raises(LimitError, match=r"velocity 2.33\d* m/s exceeds 0.6 m/s .* "
-                           r"t = -0.0005 s"):
+                           r"t = -0.001 s"):
             play_drive(table, held_offset())
         assert table.frames == 0 and np.all(table.x == 0)
 

@@ -68,9 +68,8 @@ force = 22200.0        # N
 # frequency = 5.0      # Hz, fixed-base natural frequency
 # damping = 0.05       # ratio of critical
 
-# [interlocks]         # optional thresholds on the measured response (SI); any left out
-# acceleration = 73.5  # default to 1.05 x stroke, 1.1 x velocity, 1.25 x acceleration,
-# displacement = 0.0525  # 1.1 x force (docs/rig-protocol.md, section 13)
+# [interlocks]         # optional thresholds on the measured response, SI; those left out
+# acceleration = 73.5  # are 1.05 x stroke, 1.1 x velocity, 1.25 x acceleration, 1.1 x force
 """
 
 
