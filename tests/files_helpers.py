@@ -16,6 +16,8 @@ def write_marker(response, session: str, frame: int, samples: int, digest: str |
 
     digest = digest or hashlib.sha256(response.read_bytes()).hexdigest()
     marker = response.parent / (name or response.name.replace(".csv", ".done"))
-    marker.write_text(f'session = "{session}"\nframe = {frame}\nsamples = {samples}\n'
-                      f'sha256 = "{digest}"\n{extra}')
+    tmp = marker.with_name(f".{marker.name}.part")  # written whole, then renamed
+    tmp.write_text(f'session = "{session}"\nframe = {frame}\nsamples = {samples}\n'
+                   f'sha256 = "{digest}"\n{extra}')
+    tmp.rename(marker)
     return marker

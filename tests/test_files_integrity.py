@@ -104,14 +104,31 @@ def test_a_half_written_response_is_never_read(table_dir, monkeypatch):
     assert r.displacement.data[-1] == 1.23456789e-3
 
 
-def test_a_response_that_stays_cut_is_reported_not_parsed(table_dir, monkeypatch):
+def test_a_response_that_stays_cut_is_reported_not_parsed(table_dir):
     full = response_text()
     digest = hashlib.sha256(full.encode()).hexdigest()
-    monkeypatch.setattr(files.time, "sleep", lambda s: None)
     answer = lambda f, d, k: complete(f, d, k, text=full[:-9], digest=digest)  # noqa: E731
-    with backend_with(table_dir, answer) as backend:
-        with pytest.raises(InputError, match=r"response_0001.csv: SHA-256 .* does not match "
+    backend = backend_with(table_dir, answer, timeout=0.2)
+    told = []
+    lab = backend.prompt
+    backend.prompt = lambda text: (told.append(text), lab(text))
+    with backend:
+        with pytest.raises(BackendError, match=r"no complete response after 0.2 s .* last "
+                           r"seen: .*response_0001.csv: SHA-256 .* does not match "
                            r"response_0001.done's .* \(still being written, or corrupt\)"):
+            backend.play(np.zeros(N))
+    waiting = [t for t in told if t.startswith("waiting for frame 1:")]
+    assert len(waiting) == 1 and "does not match" in waiting[0]  # told once, not every poll
+
+
+def test_a_marker_without_its_fields_is_waited_for_then_named(table_dir):
+    def answer(folder, drive_text, frame):
+        complete(folder, drive_text, frame)
+        (folder / "response_0001.done").write_text('session = "x"\nframe = 1\n')
+
+    with backend_with(table_dir, answer, timeout=0.1) as backend:
+        with pytest.raises(BackendError, match=r"last seen: .*response_0001.done: completion "
+                           r"marker needs samples, sha256"):
             backend.play(np.zeros(N))
 
 

@@ -45,7 +45,6 @@ from .response_csv import read_response_csv, write_drive_csv
 DECLARATION_FILE = "rig.toml"
 DEFAULT_TIMEOUT = 600.0  # s to wait for each response file
 DEFAULT_POLL = 0.5  # s between looks for the response file
-STABLE_POLLS = 2  # a response unchanged for this many polls and still wrong is reported
 FRAME_DIGITS = 4
 ABORT_FILE = "ABORT.txt"
 MAX_SESSIONS_PER_SECOND = 1000  # suffixes tried for a session folder name
@@ -242,24 +241,26 @@ class FileBackend(Backend):
                                  text=text)
 
     def _wait_for(self, frame: int, n: int):
+        """Poll until the response is complete; a file that is there but not (yet) complete is
+        named to the operator once, and in the timeout's message."""
         deadline = time.monotonic() + self.timeout
-        last, unchanged = None, 0
+        told = ""
         while True:
             try:
                 return self._read_complete(frame, n)
-            except NotYet as exc:  # not complete: wait, unless it stays so and is there
-                unchanged = unchanged + 1 if str(exc) == last else 0
-                last = str(exc)
-                if unchanged >= STABLE_POLLS and "does not match" in last:
-                    raise InputError(last) from None
+            except NotYet as exc:
+                if exc.args[0] != told and not exc.args[0].startswith("missing:"):
+                    told = exc.args[0]
+                    self.prompt(f"waiting for frame {frame}: {told}")
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 _, response_name, marker_name = self._names(frame)
+                why = f"; last seen: {told}" if told else ""
                 raise BackendError(f"{self.session_dir / response_name}: no complete response "
                                    f"after {self.timeout:g} s ({marker_name} with its sha256 "
                                    "is what completes it); play "
                                    f"{response_name.replace('response', 'drive')} and export "
-                                   "the response there (or raise 'timeout' in rig.toml)")
+                                   f"the response there (or raise 'timeout' in rig.toml){why}")
             time.sleep(min(self.poll, remaining))
 
     def ramp_down(self) -> None:

@@ -31,7 +31,8 @@ CHANNEL_DETECTORS = {"displacement": "displacement", "velocity": "velocity",
 
 
 class NotYet(Exception):
-    """The response is not complete yet (no marker, or a digest that does not match yet)."""
+    """The response is not complete yet: no marker, a marker still incomplete, or a response
+    whose bytes do not match the marker's digest (yet). The message says which."""
 
 
 def read_inside(folder: Path, name: str, what: str) -> bytes:
@@ -54,7 +55,7 @@ def read_inside(folder: Path, name: str, what: str) -> bytes:
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
     except FileNotFoundError:
-        raise NotYet(str(path)) from None
+        raise NotYet(f"missing: {path}") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot open {what} ({exc.strerror})") from None
     with os.fdopen(fd, "rb") as f:
@@ -69,9 +70,9 @@ def read_marker(folder: Path, name: str, session: str, frame: int, samples: int)
     Raises
     ------
     NotYet
-        No marker yet, or one that does not parse (it may be being written).
+        No marker yet, or one that does not parse or lacks a field (it may be being written).
     InputError
-        A marker of another session or frame, with other fields, or another sample count.
+        A marker of another session or frame, or of another sample count.
     """
     path = folder / name
     try:
@@ -80,8 +81,8 @@ def read_marker(folder: Path, name: str, session: str, frame: int, samples: int)
         raise NotYet(f"{path}: not a TOML marker yet ({exc})") from None
     missing = [k for k, kind in MARKER_KEYS.items() if not isinstance(marker.get(k), kind)
                or isinstance(marker.get(k), bool)]
-    if missing:
-        raise InputError(f"{path}: completion marker needs {', '.join(missing)} "
+    if missing:  # perhaps caught half-written: waited for, and named if it stays so
+        raise NotYet(f"{path}: completion marker needs {', '.join(missing)} "
                          f"(session = \"...\", frame = {frame}, samples = {samples}, "
                          "sha256 = \"<hex of the response file>\")")
     if marker["session"] != session:
