@@ -17,7 +17,7 @@ from math import factorial
 import numpy as np
 
 HALF_WIDTH = 32  # K: samples each side of an instant that its reconstruction depends on
-BETA = 10.0  # Kaiser window shape: sidelobes about -74 dB
+BETA = 14.0  # Kaiser window shape: sidelobes below -100 dB
 MOMENTS = 4  # polynomials up to this degree are reproduced exactly, with their derivatives
 _SERIES = 60  # terms of the I0 power series (z/4 <= BETA²/4 = 25 converges well before)
 

@@ -155,8 +155,8 @@ class Exceedance:
                 f"by {over:.1f} % at t = {self.time:.3f} s")
 
 
-COARSE_POINTS = 4  # instants per sample of the first look: peaks found to within 9.4 %
-FINE_POINTS = 32  # where a peak may be within that of its limit: to within 0.15 %
+COARSE_POINTS = 4  # instants per sample of the first look: peaks found to within 10.1 %
+FINE_POINTS = 32  # where a peak may be within that of its limit: to within 0.16 %
 BLOCK_SAMPLES = 16384  # drive samples per block: bounds the memory of a long drive
 _QUANTITIES = (("displacement", "m"), ("velocity", "m/s"), ("acceleration", "m/s^2"),
                ("force", "N"))
@@ -224,7 +224,7 @@ def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
     displacement, velocity and acceleration between the samples, and of the actuator force
     :func:`actuator_force` gives for that acceleration (rigid-body demand, or with the
     specimen's own response). Each peak is found to within :data:`FINE_POINTS`' bound
-    (:func:`shaketest.bandlimited.underestimate`, 0.15 %) of the true one, in blocks of
+    (:func:`shaketest.bandlimited.underestimate`, 0.16 %) of the true one, in blocks of
     :data:`BLOCK_SAMPLES` so that memory stays bounded for long drives.
 
     ``held`` (m) are the commands played just before the drive (e.g. :data:`AT_REST`); they

@@ -17,7 +17,7 @@ from shaketest.records import read_record
 from shaketest.trace import Trace
 
 FS = 1000.0
-#: what a peak may lie below the true one (0.15 %), plus the kernel's own deviation from the
+#: what a peak may lie below the true one (0.16 %), plus the kernel's own deviation from the
 #: ideal reconstruction below 0.8 fs/2 (docs/limit-check.md, section 3)
 TOLERANCE = underestimate(limits.FINE_POINTS) + 1e-4
 
@@ -149,3 +149,20 @@ def test_the_continuation_carries_value_slope_and_curvature_exactly_for_a_parabo
     u = 1e-3 + 2e-4 * n - 3e-6 * n**2
     k = np.arange(1, HALF_WIDTH + 1, dtype=float)
     np.testing.assert_allclose(continuation(u), 1e-3 + 2e-4 * k - 3e-6 * k**2, rtol=1e-12)
+
+
+@pytest.mark.parametrize("freq", [0.5, 5.0, 50.0, 150.0, 250.0, 400.0])
+def test_the_kernel_is_the_ideal_reconstruction_of_a_sine_to_1e4(freq):
+    """On an offset sine below 0.8 fs/2 the reconstruction's peaks (displacement about the
+    offset, velocity, acceleration) are the closed forms to 1e-4, less at most the search's
+    shortfall 1 - cos(π f / (L fs)) (docs/limit-check.md, sections 2-3)."""
+    from shaketest.bandlimited import evaluate
+
+    w, a = 2 * np.pi * freq, 1e-3
+    n = np.arange(int(max(4.0, 4 / freq) * FS))
+    z = 0.03 + a * np.sin(w * n / FS + 0.4)
+    values = evaluate(z, 100, n.size - 200, limits.FINE_POINTS, FS)
+    shortfall = 1 - np.cos(np.pi * freq / (limits.FINE_POINTS * FS))
+    for got, expected in ((np.abs(values[0] - 0.03).max(), a), (np.abs(values[1]).max(), w * a),
+                          (np.abs(values[2]).max(), w * w * a)):
+        assert 1 - shortfall - 1e-4 <= got / expected <= 1 + 1e-4
