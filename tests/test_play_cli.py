@@ -152,3 +152,20 @@ def test_drive_csv_round_trip_and_declared_length(tmp_path):
     with pytest.raises(InputError, match=r"'# samples = 2000' but 1997 rows"):
         read_drive_csv(tmp_path / "cut.csv")
     assert G > 9  # (g only at the user's edge: the messages above print accelerations in g)
+
+
+def test_an_iterate_artifact_plays_its_last_complete_pass(tmp_path, capsys):
+    from shaketest.artifacts import Artifact, write_artifact
+
+    art = Artifact("iterate", attrs={"fs": FS, "iterations": [
+        {"index": 1, "complete": True}, {"index": 2, "complete": True},
+        {"index": 3, "complete": False}]})
+    for k, peak in ((1, 0.001), (2, 0.002), (3, 0.003)):
+        art.add(f"iterations/{k:02d}/drive", ramped_sine(2.0, peak, seconds=1.0, ramp=0.3), "m")
+    path = write_artifact(tmp_path / "run.h5", art, command="test")
+    code, _, err = run_cli(["play", path, "--output", tmp_path / "play.h5", "--json"], capsys)
+    assert code == 0, err
+    played = read_artifact(tmp_path / "play.h5", "play")
+    assert np.array_equal(played.array("drive"), ramped_sine(2.0, 0.002, seconds=1.0, ramp=0.3))
+    assert played.attrs["source"]["kind"] == "iterate"
+    assert played.attrs["source"]["iteration"] == 2
