@@ -190,29 +190,52 @@ def _block_values(z: np.ndarray, start: int, count: int, points: int, fs: float,
     return np.vstack([values[:, cut:], force[cut:]])
 
 
+def _look(z, start, count, points, span, fs, force_args, preroll):
+    """(peak, index) per quantity over one block's judged instants at ``points`` per sample;
+    the index counts instants of 1/FINE_POINTS sample in ``z``."""
+    first, last, open_first = span
+    lo = max(0, (first - start) * points + (1 if open_first else 0))
+    hi = min(count * points, (last - start) * points + 1)
+    values = np.abs(_block_values(z, start, count, points, fs, force_args, preroll)[:, lo:hi])
+    i = np.argmax(values, axis=1)
+    return values[np.arange(4), i], (start * points + lo + i) * (FINE_POINTS // points)
+
+
+def _coarse_bounds(peaks: np.ndarray, fs: float, friction: float) -> np.ndarray:
+    """Upper bounds of each block's true peaks from its coarse ones (docs/limit-check.md, 3).
+
+    Acceleration and force: Bernstein, peak / (1 − ε). Displacement and velocity: their
+    coarse peak plus what their curvature (acceleration, and jerk ≤ 2πB·fs times the largest
+    acceleration) allows within half an interval h/2: curvature × h²/8.
+    """
+    eps = bl.underestimate(COARSE_POINTS)
+    acc = peaks[:, 2] / (1.0 - eps)
+    reach = 1.0 / (8.0 * (COARSE_POINTS * fs) ** 2)  # h²/8, s²
+    largest = np.max(acc)
+    return np.column_stack([
+        peaks[:, 0] + largest * reach,
+        peaks[:, 1] + 2.0 * np.pi * bl.bandwidth() * fs * largest * reach,
+        acc, (peaks[:, 3] - friction) / (1.0 - eps) + friction])
+
+
 def _judged_peaks(z, first, last, open_first, fs, limits, force_args, preroll):
     """Largest |value| and its index (in instants of 1/FINE_POINTS sample) per quantity over
-    the judged instants (first, last] (or [first, last]), block by block, coarse then fine."""
+    the judged instants (first, last] (or [first, last]): every block looked at coarsely, then
+    again finely where the coarse look cannot rule out an exceedance."""
     lims = np.array([limits.stroke, limits.velocity, limits.acceleration, limits.force])
-    offset = np.array([0.0, 0.0, 0.0, force_args[1]])  # friction: not band-limited
-    best = np.zeros(4)
-    where = np.zeros(4, dtype=np.int64)
-    for start in range(first, last + 1, BLOCK_SAMPLES):
-        count = min(BLOCK_SAMPLES, last + 1 - start)
-        for points in (COARSE_POINTS, FINE_POINTS):
-            lo = max(0, (first - start) * points + (1 if open_first else 0))
-            hi = min(count * points, (last - start) * points + 1)
-            values = np.abs(_block_values(z, start, count, points, fs, force_args,
-                                          preroll)[:, lo:hi])
-            i = np.argmax(values, axis=1)
-            peak = values[np.arange(4), i]
-            bound = (peak - offset) / (1.0 - bl.underestimate(points)) + offset
-            if points == FINE_POINTS or np.all(bound <= lims):
-                break
-        better = peak > best
-        best[better] = peak[better]
-        where[better] = (start * points + lo + i[better]) * (FINE_POINTS // points)
-    return best, where
+    span = (first, last, open_first)
+    starts = range(first, last + 1, BLOCK_SAMPLES)
+    counts = [min(BLOCK_SAMPLES, last + 1 - s) for s in starts]
+    looks = [_look(z, s, n, COARSE_POINTS, span, fs, force_args, preroll)
+             for s, n in zip(starts, counts, strict=True)]
+    peaks = np.array([p for p, _ in looks])
+    where = np.array([w for _, w in looks])
+    bounds = _coarse_bounds(peaks, fs, force_args[1])
+    for b in np.flatnonzero(np.any(bounds > lims, axis=1)):
+        peaks[b], where[b] = _look(z, starts[b], counts[b], FINE_POINTS, span, fs, force_args,
+                                   preroll)
+    best = np.argmax(peaks, axis=0)
+    return peaks[best, np.arange(4)], where[best, np.arange(4)]
 
 
 def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,

@@ -166,3 +166,28 @@ def test_the_kernel_is_the_ideal_reconstruction_of_a_sine_to_1e4(freq):
     for got, expected in ((np.abs(values[0] - 0.03).max(), a), (np.abs(values[1]).max(), w * a),
                           (np.abs(values[2]).max(), w * w * a)):
         assert 1 - shortfall - 1e-4 <= got / expected <= 1 + 1e-4
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_coarse_look_never_clears_what_the_fine_look_refuses(monkeypatch, seed):
+    """Random drives with peaks within ±1 % of each limit: the verdict and the peaks refused
+    are the same as when every block is looked at finely."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(8 * FS)) / FS
+    x = sum(rng.uniform(0.2, 1) * np.sin(2 * np.pi * f * t + rng.uniform(0, 6))
+            for f in rng.uniform(0.3, 300, 6)) * np.sin(np.pi * t / t[-1]) ** 2
+    drive = Trace(x, FS, "m", "drive")
+    everywhere = limits._coarse_bounds
+    monkeypatch.setattr(limits, "_coarse_bounds", lambda p, fs, fr: np.full_like(p, np.inf))
+    peaks = {e.quantity: e.peak for e in drive_exceedances(
+        drive, limits.TableLimits(1e-9, 1e-9, 1e-9, 1e-9), PAPER_MOVING_MASS)}  # all refused
+    monkeypatch.setattr(limits, "_coarse_bounds", everywhere)
+    scale = rng.uniform(0.99, 1.01, 4)
+    table = limits.TableLimits(*(peaks[q] * s for q, s in zip(
+        ("displacement", "velocity", "acceleration", "force"), scale, strict=True)))
+    found = {e.quantity: e.peak for e in drive_exceedances(drive, table, PAPER_MOVING_MASS)}
+    expected = {q for q, s in zip(("displacement", "velocity", "acceleration", "force"), scale,
+                                  strict=True) if s < 1}
+    assert set(found) == expected
+    for q in found:
+        assert found[q] == peaks[q]
