@@ -8,7 +8,7 @@ against real limits before anything is written. Each session gets its own folder
 and where to save the response, and the backend waits, with a timeout, for the response to be
 *complete*: ``response_000k.done``, a completion marker naming the session, the frame, the
 number of samples and the SHA-256 of ``response_000k.csv``
-(:mod:`~shaketest.backends.files_response`; docs/rig-protocol.md, section 13). The response is
+(:mod:`~shaketest.backends.files_response`; docs/rig-protocol.md, "File exchange"). The response is
 then checked against the table's interlocks. :func:`import_response` turns one exported
 response into a ``pretest`` artifact.
 

@@ -1,7 +1,7 @@
 """When a response file of the ``files:DIR`` exchange counts, and what it must not show.
 
 A response counts only once it is complete and belongs to the frame that was played
-(docs/rig-protocol.md, section 13): its *completion marker* ``response_000k.done``, a TOML file
+(docs/rig-protocol.md, "File exchange"): its *completion marker* ``response_000k.done``, a TOML file
 written after the response, names this session and frame, the number of samples and the
 SHA-256 of the response file's bytes. Until a marker with the right digest is there the response
 is not read, so a file still being written, or cut short, is never parsed. Symlinks and files
