@@ -42,6 +42,7 @@ COMMAND_MODULES = [
     "plant",
     "sine",
     "iterate",
+    "play",
     "records",
     "identify",
     "friction",
