@@ -14,6 +14,7 @@ declares none.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 from .errors import BackendError
@@ -28,6 +29,10 @@ DETECTOR_UNITS = {
     "tracking_error": "m",
     "high_frequency_acceleration": "m/s^2",
 }
+#: the detectors in the order backends number them
+DETECTORS = tuple(DETECTOR_UNITS)
+#: the backstop detector: a measured or simulated state that is NaN or inf (no threshold)
+NON_FINITE = "non_finite"
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,11 @@ class Interlocks:
         RMS acceleration above the control band, m/s²: the error detector for ringing.
     ramp_down_seconds : float
         Time a trip takes to bring the table to rest, s.
+    high_frequency_corner : float
+        Corner of the high-pass filter (2nd-order Butterworth) in front of the ringing
+        detector, Hz: the top of the control band.
+    high_frequency_window : float
+        Time constant of the running mean square of the ringing detector, s.
     """
 
     displacement: float
@@ -59,6 +69,12 @@ class Interlocks:
     tracking_error: float
     high_frequency_acceleration: float
     ramp_down_seconds: float
+    high_frequency_corner: float = 250.0
+    high_frequency_window: float = 0.02
+
+    def thresholds(self) -> dict:
+        """Detector name -> threshold (SI, see :data:`DETECTOR_UNITS`)."""
+        return {name: getattr(self, name) for name in DETECTORS}
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -74,12 +90,15 @@ class Interlocks:
         return cls(displacement=1.05 * limits.stroke, velocity=1.1 * limits.velocity,
                    acceleration=1.25 * limits.acceleration, force=1.1 * limits.force,
                    tracking_error=0.2 * limits.stroke,
-                   high_frequency_acceleration=0.1 * limits.acceleration,
+                   high_frequency_acceleration=0.2 * limits.acceleration,
                    ramp_down_seconds=0.5)
 
     @classmethod
     def from_dict(cls, d: dict | None) -> Interlocks | None:
-        return None if d is None else cls(**{k: float(d[k]) for k in cls.__dataclass_fields__})
+        """Inverse of :meth:`as_dict`; the two filter settings may be absent (defaults)."""
+        if d is None:
+            return None
+        return cls(**{k: float(d[k]) for k in cls.__dataclass_fields__ if k in d})
 
 
 class InterlockTrip(BackendError):
@@ -88,24 +107,44 @@ class InterlockTrip(BackendError):
     Parameters
     ----------
     detector : str
-        One of :data:`DETECTOR_UNITS`.
+        One of :data:`DETECTOR_UNITS`, or :data:`NON_FINITE`.
     value, limit : float
-        The measured value that tripped and the threshold, in ``units``.
+        The measured value that tripped and the threshold, in ``units`` (for
+        :data:`NON_FINITE`: the non-finite value, and no threshold).
     units : str
         SI units of ``value`` and ``limit``.
     time : float
         When it tripped, s from the start of the drive.
+
+    Attributes
+    ----------
+    partial : Response or None
+        What the table measured in the tripped frame up to the trip (finite samples only).
+    ramp_down : Response or None
+        What the table measured while the trip brought it to rest.
     """
 
     def __init__(self, detector: str, value: float, limit: float, units: str, time: float):
-        super().__init__(f"interlock tripped: {detector} {value:.4g} {units} exceeds "
-                         f"{limit:.4g} {units} at t = {time:.4f} s; the table was ramped down")
+        if detector == NON_FINITE:
+            what = "the table's state is no longer finite (the loop diverged)"
+        else:
+            what = f"{detector} {value:.4g} {units} exceeds {limit:.4g} {units}"
+        super().__init__(f"interlock tripped: {what} at t = {time:.4f} s; the table was "
+                         "ramped down")
         self.detector = detector
         self.value = value
         self.limit = limit
         self.units = units
         self.time = time
+        self.partial = None
+        self.ramp_down = None
 
     def as_dict(self) -> dict:
-        return {"detector": self.detector, "value": self.value, "limit": self.limit,
-                "units": self.units, "time": self.time}
+        """The trip as artifact attributes: never NaN or inf (a non-finite value is a string)."""
+        limit = None if self.detector == NON_FINITE else _finite_or_text(self.limit)
+        return {"detector": self.detector, "value": _finite_or_text(self.value),
+                "limit": limit, "units": self.units, "time": float(self.time)}
+
+
+def _finite_or_text(x: float):
+    return float(x) if math.isfinite(x) else str(x)

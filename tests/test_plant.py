@@ -22,7 +22,9 @@ def _ramp_command(v0, fs, seconds=0.6, rise=0.1):
 
 @pytest.mark.parametrize("v0", [-0.08, -0.01, 0.003, 0.02, 0.05, 0.15])
 def test_friction_at_constant_velocity_matches_lugre_steady_state(v0):
-    plant = load_preset("paper")
+    # 0.15 m/s for 0.6 s runs past the stroke: a physics check, not a drive a table may play,
+    # so the displacement interlock is moved out of its way
+    plant = load_preset("paper", overrides={"interlocks.displacement": 1.0})
     sim = SimBackend(plant, "backstepping")
     sim.open()
     r = sim.play(_ramp_command(v0, sim.info.fs))

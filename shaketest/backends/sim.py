@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from ..control import backstepping, pid, tvc
-from ..errors import InputError
+from ..errors import BackendError, InputError
+from ..interlocks import DETECTOR_UNITS, DETECTORS, NON_FINITE, Interlocks, InterlockTrip
 from ..limits import Specimen
 from ..plant import kernel as K
 from ..plant.model import PlantParams
@@ -105,6 +106,25 @@ def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(m[:4, :4]), np.ascontiguousarray(m[:4, 4])
 
 
+def interlock_vector(il: Interlocks, dt: float) -> np.ndarray:
+    """Pack thresholds and the ringing detector's filters into the kernel's ``IL_*`` layout.
+
+    The high-pass is a 2nd-order Butterworth at ``il.high_frequency_corner`` (bilinear, at the
+    control rate ``1/dt``); the mean square is smoothed with α = dt/τ,
+    τ = ``il.high_frequency_window``.
+    """
+    from scipy.signal import butter
+
+    v = np.zeros(K.N_IL)
+    v[:K.N_DETECTORS] = [getattr(il, name) for name in DETECTORS]
+    b, a = butter(2, il.high_frequency_corner, "highpass", fs=1.0 / dt)
+    v[K.IL_DT] = dt
+    v[K.IL_B0], v[K.IL_B1], v[K.IL_B2] = b
+    v[K.IL_A1], v[K.IL_A2] = a[1], a[2]
+    v[K.IL_ALPHA] = min(1.0, dt / il.high_frequency_window)
+    return v
+
+
 def specimen_of(payload) -> Specimen | None:
     """The payload's SDOF specimen for the force estimate, or None for a rigid payload."""
     if payload.type != "sdof":
@@ -157,11 +177,21 @@ class SimBackend(Backend):
             limits=self.plant.limits, moving_mass=self.plant.payload.total_mass,
             friction_force=self.plant.friction.static if self.plant.friction.enabled else 0.0,
             specimen=specimen_of(self.plant.payload),
+            interlocks=self.plant.interlock_thresholds,
+            # the kernel samples the sensor once per data sample: white, same RMS at fs
+            acceleration_noise=self.plant.sensors.acceleration_noise,
             provenance={"backend": "sim", "plant": self.plant.name,
                         "plant_source": self.plant.source, "controller": controller,
                         "seed": seed, "control_rate_hz": t.control_rate,
                         "substeps": t.substeps})
         self._open = False
+        self._il = interlock_vector(self.interlocks, self.dt)
+        self._il_off = self._il.copy()  # the fallback loop after a trip is not itself checked
+        self._il_off[:K.N_DETECTORS] = np.inf
+
+    @property
+    def interlocks(self) -> Interlocks:
+        return self.info.interlocks
 
     def describe(self) -> BackendInfo:
         return self.info
@@ -172,10 +202,14 @@ class SimBackend(Backend):
         self._rf = np.zeros(4)
         self._loop = np.zeros(K.N_LOOP)
         self._rng = np.random.default_rng(self.seed)
+        self._ist = np.zeros(K.N_IST)
+        self._ist[K.S_TRIP] = -1.0
+        self.trip: InterlockTrip | None = None
         self._open = True
         return self.info
 
-    def _run(self, cmd: np.ndarray) -> np.ndarray:
+    def _run(self, cmd: np.ndarray, il: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """Run the kernel over ``cmd``; the rows measured and how many (fewer on a trip)."""
         cmd = np.ascontiguousarray(cmd, dtype=float)
         n = cmd.size
         if self._noisy:
@@ -183,26 +217,93 @@ class SimBackend(Backend):
         else:
             noise = np.zeros((0, 4))
         out = np.empty((n, K.N_CHANNELS))
-        K.run_frame(cmd, self.n_ctrl, self.plant.timing.substeps, self.dt, self._pp,
-                    self._kind, self._cp, self._x, self._cs, self._rf, self._ad, self._bd,
-                    noise, self._loop, out)
-        return out
+        done = K.run_frame(cmd, self.n_ctrl, self.plant.timing.substeps, self.dt, self._pp,
+                           self._kind, self._cp, self._x, self._cs, self._rf, self._ad,
+                           self._bd, noise, self._loop, out, self._il if il is None else il,
+                           self._ist)
+        return out[:done], done
 
-    def play(self, drive: np.ndarray) -> Response:
-        if not self._open:
-            self.open()
-        out = self._run(drive)
+    def _response(self, out: np.ndarray) -> Response:
         return Response({n: out[:, col].copy() for n, (col, _) in self._channels.items()},
                         self.info.fs, dict(self.info.channels))
 
-    def ramp_down(self) -> None:
-        """Cosine ramp of the command from where it is to zero, then a short settle."""
+    def play(self, drive: np.ndarray) -> Response:
+        """Play one frame; an interlock trip ramps the table down and raises InterlockTrip.
+
+        Raises
+        ------
+        InterlockTrip
+            With ``partial`` (the frame up to the trip) and ``ramp_down`` (the stop).
+        BackendError
+            If an interlock tripped earlier in this session (a new session resets it).
+        """
         if not self._open:
+            self.open()
+        if self.trip is not None:
+            raise BackendError(f"{self.trip}; open a new session to play again")
+        out, done = self._run(drive)
+        if done < np.size(drive):
+            raise self._tripped(self._response(out))
+        return self._response(out)
+
+    def _tripped(self, partial: Response) -> InterlockTrip:
+        """Build the trip from the kernel's detector state and bring the table to rest."""
+        index = int(self._ist[K.S_TRIP])
+        value, t = float(self._ist[K.S_VALUE]), float(self._ist[K.S_TIME])
+        if index == K.D_NONFINITE:
+            trip = InterlockTrip(NON_FINITE, value, math.inf, "", t)
+        else:
+            name = DETECTORS[index]
+            trip = InterlockTrip(name, value, float(self._il[index]), DETECTOR_UNITS[name], t)
+        trip.partial = partial
+        trip.ramp_down = self._safe_stop()
+        self.trip = trip
+        return trip
+
+    def _safe_stop(self) -> Response | None:
+        """Take the valve from the controller and bring the table to rest (sim_stop.py).
+
+        A state that is no longer finite has nothing to ramp from: the simulated table is
+        put back at rest and None is returned.
+        """
+        from . import sim_stop
+
+        x, loop = self._x, self._loop
+        if not np.all(np.isfinite(x)):
+            x[:] = 0.0
+            loop[:] = 0.0
+            return None
+        lead = sim_stop.filter_delay(self.plant.timing.reference_filter)
+        traj = sim_stop.stop_trajectory(x[K.X_Y], x[K.X_V], self.plant.limits.acceleration,
+                                        self.interlocks.ramp_down_seconds, self.info.fs, lead)
+        self._rf[:] = [x[K.X_Y], x[K.X_V], 0.0, 0.0]
+        loop[K.L_DPREV] = traj[0]
+        kind, cp = self._kind, self._cp
+        self._kind, self._cp = K.TVC, sim_stop.fallback_gains(self.plant)
+        try:
+            out, _ = self._run(traj[1:], self._il_off)
+        finally:
+            self._kind, self._cp = kind, cp
+        return self._response(out)
+
+    def ramp_down(self) -> None:
+        """Cosine ramp of the command from where it is to zero, then a short settle.
+
+        After a trip the table is already at rest; a trip during the ramp stops it the same way.
+        """
+        if not self._open or self.trip is not None:
             return
         n = int(RAMP_DOWN_SECONDS * self.info.fs)
         start = self._loop[K.L_DPREV]
         ramp = start * 0.5 * (1 + np.cos(np.linspace(0, np.pi, n)))
-        self._run(np.concatenate([ramp, np.zeros(n // 4)]))
+        cmd = np.concatenate([ramp, np.zeros(n // 4)])
+        out, done = self._run(cmd)
+        if done < cmd.size:
+            self._tripped(self._response(out))
+
+    def interlock_peaks(self) -> dict:
+        """Largest value each detector has seen this session (SI, :data:`DETECTOR_UNITS`)."""
+        return {name: float(self._ist[K.S_PEAK + i]) for i, name in enumerate(DETECTORS)}
 
     def close(self) -> None:
         self._open = False

@@ -148,8 +148,55 @@ def _valve_lead(u, pp, loop):
     return min(max(y, -pp[P_UMAX]), pp[P_UMAX])
 
 
+# -- interlocks (docs/safety.md): thresholds ``il``, detector state ``ist`` ----------------------
+# detectors, in the order of shaketest.interlocks.DETECTORS; D_NONFINITE: a state is NaN/inf
+D_DISP, D_VEL, D_ACC, D_FORCE, D_TRACK, D_HF, D_NONFINITE = range(7)
+N_DETECTORS = 6
+# il: the six thresholds, then the control interval, the high-pass biquad, the RMS smoothing
+IL_DT, IL_B0, IL_B1, IL_B2, IL_A1, IL_A2, IL_ALPHA = range(6, 13)
+N_IL = 13
+# ist: previous velocity, biquad memory, mean square, control samples since the session opened,
+# the trip (detector or -1, value, time s), then the running peak of each detector's value
+S_VPREV, S_W1, S_W2, S_MS, S_COUNT, S_TRIP, S_VALUE, S_TIME = range(8)
+S_PEAK = 8
+N_IST = S_PEAK + N_DETECTORS
+
+
 @njit(cache=True, error_model="numpy")
-def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, loop, out):
+def interlock_step(x, force, ref, il, ist):
+    """Check the detectors on the plant state after one control sample; True if one tripped.
+
+    The acceleration is the mean over the control interval, (v − v_prev)/dt; its high-passed
+    part (biquad ``il[IL_B0:IL_A2]``) is squared and smoothed (``il[IL_ALPHA]`` = dt/τ) into a
+    running mean square. NaN compares false with every threshold, so finiteness is checked
+    first. On a trip ``ist`` holds the detector, its value and the time.
+    """
+    ist[S_COUNT] += 1.0
+    t = ist[S_COUNT] * il[IL_DT]
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = D_NONFINITE, x[i], t
+            return True
+    v = x[X_V]
+    acc = (v - ist[S_VPREV]) / il[IL_DT]
+    ist[S_VPREV] = v
+    hp = il[IL_B0] * acc + ist[S_W1]
+    ist[S_W1] = il[IL_B1] * acc - il[IL_A1] * hp + ist[S_W2]
+    ist[S_W2] = il[IL_B2] * acc - il[IL_A2] * hp
+    ist[S_MS] += il[IL_ALPHA] * (hp * hp - ist[S_MS])
+    values = (abs(x[X_Y]), abs(v), abs(acc), abs(force), abs(ref - x[X_Y]), np.sqrt(ist[S_MS]))
+    for d in range(N_DETECTORS):
+        if values[d] > ist[S_PEAK + d]:
+            ist[S_PEAK + d] = values[d]
+        if values[d] > il[d]:
+            ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = d, values[d], t
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, loop, out, il,
+              ist):
     """Play one frame of data-rate displacement command ``cmd`` (m) through the closed loop.
 
     Parameters
@@ -172,6 +219,14 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
         Standard-normal samples for the y, v, p, a sensors (may have zero rows: no noise).
     out : (N, N_CHANNELS) float64
         Response at the data rate, filled in place.
+    il, ist : float64 arrays
+        Interlock thresholds (layout ``IL_*``) and detector state (``S_*``), see
+        :func:`interlock_step`.
+
+    Returns
+    -------
+    int
+        Rows of ``out`` filled: N, or fewer if an interlock tripped (``ist[S_TRIP]``).
     """
     h = dt / n_sub
     work = np.empty((6, N_STATES))
@@ -204,6 +259,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             loop[L_UPREV] = u
             for _ in range(n_sub):
                 plant_step(x, u_applied, pp, h, work)
+            if interlock_step(x, pp[P_AREA] * x[X_P], rf[0], il, ist):
+                return k  # the frame stops here: rows 0..k-1 are complete
             if kind == TVC or i == n_ctrl - 1:
                 loop[L_ACC] = _rates(x, u_applied, pp, work[0], work[5, 1])
             d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
@@ -231,3 +288,4 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             out[k, CH_SPEC_ACC] = -spring / pp[P_MS]
         else:
             out[k, CH_SPEC_ACC] = loop[L_ACC]
+    return cmd.shape[0]

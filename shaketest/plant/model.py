@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+from ..interlocks import Interlocks
 from ..limits import TableLimits
 
 
@@ -115,6 +116,14 @@ class PlantParams:
     #: tuned gains of each inner-loop controller, by name (pid, backstepping, tvc)
     gains: dict = field(default_factory=dict)
     source: str = ""
+    #: detector thresholds (the preset's ``[interlocks]`` over the defaults for ``limits``)
+    interlocks: Interlocks | None = None
+
+    @property
+    def interlock_thresholds(self) -> Interlocks:
+        """The declared interlocks, else the documented defaults for the limits (safety.md)."""
+        return self.interlocks if self.interlocks is not None else Interlocks.for_limits(
+            self.limits)
 
     @property
     def controller_friction(self) -> Friction:

@@ -14,6 +14,7 @@ from ..control.backstepping import BacksteppingGains
 from ..control.pid import PIDGains
 from ..control.tvc import TVCGains
 from ..errors import PresetError
+from ..interlocks import Interlocks
 from ..limits import TableLimits
 from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
 
@@ -28,7 +29,7 @@ CHOICES = {("valve", "model"): ("ideal", "first-order", "second-order"),
 MAY_BE_ZERO = {"leakage", "viscous_damping", "displacement_noise", "velocity_noise",
                "pressure_noise", "acceleration_noise", "ki", "kd", "kv", "ka", "sigma2",
                "specimen_damping"}
-TOP_LEVEL = {"base", "description", "controllers", "controller_model", *SECTIONS}
+TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks", *SECTIONS}
 
 
 def preset_names() -> list[str]:
@@ -132,6 +133,14 @@ def _check_physics(plant: PlantParams, path: Path) -> None:
                           f"rate ({0.5 * t.control_rate} Hz)")
 
 
+def _interlocks(table, limits: TableLimits, path: Path) -> Interlocks:
+    """``[interlocks]`` over the defaults for ``limits`` (docs/safety.md); keys checked."""
+    if not isinstance(table, dict):
+        raise PresetError(f"{path}: 'interlocks' must be a table")
+    defaults = Interlocks.for_limits(limits).as_dict()
+    return _build(Interlocks, {**defaults, **table}, "interlocks", path)
+
+
 def apply_overrides(raw: dict, overrides: dict) -> dict:
     """Set dotted keys (``{"friction.coulomb": 600}``) in a raw preset dict."""
     out = _merge(raw, {})
@@ -192,7 +201,8 @@ def load_preset(name_or_path: str = "paper", overrides: dict | None = None) -> P
     if model_mass is not None and (not isinstance(model_mass, (int, float)) or model_mass <= 0):
         raise PresetError(f"{path}: 'controller_model.mass' must be a positive number of kg")
     name = path.stem if path.parent == PRESET_DIR else str(path)
-    plant = PlantParams(name=name, model_friction=model_friction,
+    interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], path)
+    plant = PlantParams(interlocks=interlocks, name=name, model_friction=model_friction,
                         model_mass=None if model_mass is None else float(model_mass),
                         model_valve_lag=float(valve_lag),
                         gains=gains, source=str(path), **kwargs)
