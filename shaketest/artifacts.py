@@ -3,8 +3,9 @@
 Every artifact has root attributes ``kind``, ``schema_version``, ``created``,
 ``shaketest_version``, ``command``, ``status`` (``complete`` or ``incomplete``), ``fs`` (Hz) where
 it holds time series, plus stage-specific attributes (``parameters``, ``source`` ...). Every
-dataset has a ``units`` attribute. Files are written to a temporary name and renamed, so a file
-that exists under its final name is always a consistent snapshot; stages that measure in steps
+dataset has a ``units`` attribute and is finite (NaN or inf is refused on write and on read).
+Files are written to a temporary name, flushed to disk and renamed, so a file that exists under
+its final name is always a consistent snapshot, also after a crash; stages that measure in steps
 (iterate) rewrite the snapshot after each step with ``status = "incomplete"``.
 
 Dict and list attributes are stored as JSON strings. See ``docs/artifacts.md`` for the schema of
@@ -134,24 +135,32 @@ def _decode_attr(value):
 
 
 def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path:
-    """Write ``artifact`` to ``path`` atomically (temporary file, then rename).
+    """Write ``artifact`` to ``path`` atomically and durably.
+
+    The file is written under a temporary name, flushed to disk (fsync), renamed, and the
+    directory is flushed too, so after a crash or ``kill -9`` the final name holds either the
+    old snapshot or the new one, never a torn file. Temporary files left in the folder by
+    processes that are no longer alive are removed first (:func:`remove_stale_temporaries`).
 
     Raises
     ------
     ArtifactError
-        If the directory cannot be created or written.
+        If the directory cannot be created or written, or a dataset holds NaN or inf (a stage
+        must store only finite measurements; see docs/safety.md).
     """
     import h5py
 
     path = Path(path)
     if artifact.kind not in KINDS:
         raise ValueError(f"unknown artifact kind {artifact.kind!r}")
+    _require_finite(path, artifact)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ArtifactError(f"{path.parent}: cannot create output directory "
                             f"({exc.strerror})") from None
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    remove_stale_temporaries(path.parent)
+    tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
     try:
         with h5py.File(tmp, "w") as f:
             f.attrs["kind"] = artifact.kind
@@ -167,7 +176,9 @@ def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path
                 d.attrs["units"] = ds.units
                 for k, v in ds.attrs.items():
                     d.attrs[k] = _encode_attr(v)
+        _fsync(tmp)
         os.replace(tmp, path)
+        _fsync(path.parent)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise ArtifactError(f"{path}: cannot write artifact ({exc})") from exc
@@ -176,6 +187,67 @@ def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path
         raise
     artifact.path = path
     return path
+
+
+#: temporary artifacts are named ``.<name><TMP_MARK><pid>`` next to their final name
+TMP_MARK = ".tmp-"
+
+
+def _fsync(path: Path) -> None:
+    """Flush a file's (or a directory's) data and metadata to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, someone else's
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder) -> list[Path]:
+    """Remove ``.X.tmp-PID`` files in ``folder`` whose process is dead; return them.
+
+    A writer killed between creating its temporary file and the rename leaves one behind; a
+    live writer's file (this process included) is never touched.
+    """
+    removed = []
+    try:
+        entries = list(Path(folder).iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        name = entry.name
+        head, mark, pid = name.rpartition(TMP_MARK)
+        if not (name.startswith(".") and mark and head and pid.isdigit()):
+            continue
+        if int(pid) == os.getpid() or _pid_alive(int(pid)) or not entry.is_file():
+            continue
+        try:
+            entry.unlink()
+            removed.append(entry)
+        except FileNotFoundError:  # another writer removed it first
+            pass
+        except OSError:
+            pass  # not ours to remove (permissions): leave it
+    return removed
+
+
+def _require_finite(path: Path, artifact: Artifact) -> None:
+    """Refuse a dataset holding NaN or inf: no stage may store a diverged measurement."""
+    for key, ds in artifact.datasets.items():
+        data = np.asarray(ds.data)
+        if np.issubdtype(data.dtype, np.number) and not np.all(np.isfinite(data)):
+            bad = int(np.size(data) - np.count_nonzero(np.isfinite(data)))
+            raise ArtifactError(f"{path}: dataset '{key}' holds {bad} NaN or inf value(s); "
+                                "refusing to write it (store only the finite samples)")
 
 
 def read_artifact(path, kind: str | tuple[str, ...] | None = None,
