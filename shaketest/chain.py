@@ -48,21 +48,47 @@ def _table(art: Artifact) -> dict:
 # -- pretest --------------------------------------------------------------------------------
 
 def pretest_stage(config, backend: str = "sim", plant: str = "paper",
-                  controller: str = "backstepping", seed: int = 0, on_frame=None):
+                  controller: str = "backstepping", seed: int = 0, on_frame=None,
+                  output=None):
     """Open the table, play the pretest noise (:func:`shaketest.pretest.run_pretest`), close it.
+
+    With ``output`` the artifact is written there; if playback stops early (an interlock trip,
+    a failure, Ctrl-C) it is written ``incomplete`` with what was measured and the trip
+    (:mod:`shaketest.stopped`) before the error is raised.
 
     Returns
     -------
     (Pretest, Artifact)
+
+    Raises
+    ------
+    BackendError
+        If playback stopped early.
     """
+    from .artifacts import write_artifact
     from .backends import make_backend
-    from .pretest import pretest_artifact, run_pretest
+    from .backends.interface import PlaybackInterrupted
+    from .pretest import Pretest, noise_drive, pretest_artifact, run_pretest
+    from .stopped import mark_stopped, measured, stop_error
 
     table = make_backend(backend, plant=plant, controller=controller, seed=seed)
-    with table:
-        pt = run_pretest(table, config, on_frame)
     extra = {"backend": backend, "plant": plant, "controller": controller}
-    return pt, pretest_artifact(pt, backend, extra)
+    try:
+        with table:
+            pt = run_pretest(table, config, on_frame)
+    except PlaybackInterrupted as exc:
+        if output is None:
+            raise
+        drive = noise_drive(config, table.info.fs)
+        art = pretest_artifact(Pretest(drive, measured(exc), table.info, config, {}), backend,
+                               extra)
+        mark_stopped(art, exc)
+        write_artifact(output, art)
+        raise stop_error(exc, output) from exc
+    art = pretest_artifact(pt, backend, extra)
+    if output is not None:
+        write_artifact(output, art)
+    return pt, art
 
 
 # -- identify -------------------------------------------------------------------------------

@@ -14,8 +14,9 @@ from .backends import make_backend
 from .backends.interface import PlaybackInterrupted
 from .errors import ArtifactError, BackendError
 from .iterate import IterateConfig, IterationRun, run_iterations
-from .iterate_artifact import iterate_artifact, resume_run
+from .iterate_artifact import NOT_STARTED, iterate_artifact, resume_run, unidentified_artifact
 from .pretest import PretestConfig
+from .stopped import mark_stopped
 
 
 @dataclass(frozen=True)
@@ -80,12 +81,24 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     ------
     BackendError
         If playback was interrupted; the artifact then holds every frame measured and is
-        marked incomplete with the reason.
+        marked incomplete with the reason (and the interlock trip, if one stopped it). The
+        artifact is first written as soon as the pretest is identified, so a run killed
+        during pass 1 resumes without repeating the pretest.
     """
     from .iterate import IterationRun
 
     params = test.parameters()
     info = test.new_backend().describe()
+    initial = source = conditioning = None
+
+    def save(r: IterationRun, reason: str | None = None, stop=None) -> None:
+        art = iterate_artifact(r, initial, params, source, conditioning, reason)
+        if stop is not None:
+            mark_stopped(art, stop)
+        write_artifact(output, art)
+        if on_iteration is not None and reason is None:
+            on_iteration(r)
+
     if resume:
         run, initial, source = resume_run(output, params)
         conditioning = run.reference.meta["conditioning"]
@@ -96,25 +109,29 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                                 info.limits, info.moving_mass, info.friction_force,
                                 test.fit_stroke, specimen=info.specimen)
         test.config.check(cond.acceleration)
-        initial, ident = initial_impedance(test, on_frame)
         conditioning = cond.as_dict()
         reference = cond.acceleration.with_data(
             cond.acceleration.data, name="reference",
             meta={**cond.acceleration.meta, "conditioning": conditioning})
+        source = {"record": cond.acceleration.meta, "backend": info.provenance,
+                  "backend_name": info.name}
+        try:
+            initial, ident = initial_impedance(test, on_frame)
+        except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
+            art = unidentified_artifact(reference, cond.displacement, params, source,
+                                        conditioning)
+            mark_stopped(art, exc)
+            write_artifact(output, art)
+            raise BackendError(f"pretest: {exc}; the run in {output} (incomplete) has no "
+                               "identification to resume from, start it again") from exc
         run = IterationRun(reference, cond.displacement, initial, test.config)
-        source = {"record": cond.acceleration.meta, "identification": ident,
-                  "backend": info.provenance, "backend_name": info.name}
-
-    def save(r: IterationRun, reason: str | None = None) -> None:
-        write_artifact(output, iterate_artifact(r, initial, params, source, conditioning,
-                                                reason))
-        if on_iteration is not None and reason is None:
-            on_iteration(r)
+        source["identification"] = ident
+        save(run, NOT_STARTED)  # a kill during pass 1 keeps the pretest's identification
 
     try:
         run_iterations(test.new_backend, run, on_iteration=save, on_frame=on_frame)
     except PlaybackInterrupted as exc:
-        save(run, str(exc))
+        save(run, str(exc), exc)
         raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
                            f"continue with --resume") from exc
     return run

@@ -17,10 +17,13 @@ from .backends.interface import Response
 from .errors import ArtifactError, InputError
 from .identify import Impedance, regularize
 from .iterate import IterateConfig, Iteration, IterationRun, iteration_metrics
+from .stopped import finite_part
 from .trace import Trace
 
 IMPEDANCE_FIELDS = {"H": "(m/s^2)/m", "H_inv_raw": "m/(m/s^2)", "H_inv": "m/(m/s^2)",
                     "coherence": "1", "weight": "1"}
+#: the reason stored while the pretest is identified but no pass has been played
+NOT_STARTED = "pretest identified; no pass played yet"
 #: parameters that must agree between a run and the command that resumes it
 RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "seed", "config")
 
@@ -65,9 +68,13 @@ def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, so
     entries = []
     for it in run.iterations:
         key = f"iterations/{it.index:02d}"
-        art.add_trace(f"{key}/drive", it.drive)
-        for name, data in it.response.channels.items():
-            art.add(f"{key}/response/{name}", data, it.response.units[name])
+        response, drive = it.response, it.drive
+        if not it.complete:  # cut short: keep the finite measured samples only
+            response = finite_part(response)
+            drive = drive.with_data(drive.data[:response.npts])
+        art.add_trace(f"{key}/drive", drive)
+        for name, data in response.channels.items():
+            art.add(f"{key}/response/{name}", data, response.units[name])
         entries.append({"index": it.index, "complete": it.complete,
                         "frames_done": it.frames_done, "n_frames": it.n_frames,
                         "metrics": it.metrics.as_dict() if it.metrics else None})
@@ -77,6 +84,17 @@ def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, so
         art.attrs["final_metrics"] = run.completed[-1].metrics.as_dict()
     if not done:
         art.attrs["incomplete_reason"] = reason or "interrupted"
+    return art
+
+
+def unidentified_artifact(reference: Trace, reference_displacement: Trace, parameters: dict,
+                          source: dict, conditioning: dict) -> Artifact:
+    """The run as it stands when its pretest stopped: the reference only (not resumable)."""
+    art = Artifact("iterate", status="incomplete")
+    art.add_trace("reference/acceleration", reference)
+    art.add_trace("reference/displacement", reference_displacement)
+    art.attrs.update(parameters=parameters, source=source, conditioning=conditioning,
+                     iterations=[])
     return art
 
 
@@ -102,6 +120,10 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
     if old != new:
         raise InputError(f"{path}: resume file was measured on a '{old}' backend, this command "
                          f"uses '{new}'; resume on the same kind of table")
+    if not art.has("impedance/initial/frequency"):
+        raise InputError(f"{path}: the run stopped before its pretest was identified "
+                         f"({art.attrs.get('incomplete_reason', 'interrupted')}); start it "
+                         "again without --resume")
     cfg = stored["config"]
     config = IterateConfig(**{**cfg, "band": tuple(cfg["band"])})
     run = IterationRun(art.trace("reference/acceleration", "reference"),

@@ -221,12 +221,15 @@ def run_pretest(backend, config: PretestConfig, on_frame=None) -> Pretest:
 
 
 def pretest_artifact(pt: Pretest, backend_spec: str = "", extra: dict | None = None):
-    """The ``pretest`` artifact: ``drive`` (m) and ``response/<channel>`` for every channel."""
+    """The ``pretest`` artifact: ``drive`` (m) and ``response/<channel>`` for every channel.
+
+    ``pt.response`` may be shorter than the drive, or None, when playback stopped early.
+    """
     from .artifacts import Artifact
 
     art = Artifact("pretest")
     art.add_trace("drive", pt.drive)
-    for name in sorted(pt.response.channels):
+    for name in sorted(pt.response.channels if pt.response is not None else ()):
         art.add_trace(f"response/{name}", pt.response.trace(name))
     art.attrs["parameters"] = dict(pt.config.as_dict(), **(extra or {}))
     art.attrs["source"] = {"backend": backend_spec, "backend_name": pt.info.name,

@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .artifacts import Artifact
-from .backends.interface import Backend, Response, play_drive
+from .backends.interface import Backend, PlaybackInterrupted, Response, play_drive
 from .errors import InputError
 from .limits import require_within_limits
 from .trace import Trace
@@ -57,12 +57,14 @@ class Distortion:
 
 @dataclass
 class SineResult:
+    """A played sine; ``response`` None and distortions None when playback stopped early."""
+
     spec: SineSpec
     drive: Trace
-    response: Response
+    response: Response | None
     window: tuple[int, int]
-    acceleration: Distortion
-    displacement: Distortion
+    acceleration: Distortion | None
+    displacement: Distortion | None
 
     def metrics(self) -> dict:
         acc, disp = self.acceleration, self.displacement
@@ -154,14 +156,47 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
 
 
 def sine_artifact(result: SineResult, info, parameters: dict) -> Artifact:
-    """The ``sine`` artifact: drive, every measured channel, window and metrics."""
+    """The ``sine`` artifact: drive, every measured channel, window and metrics.
+
+    A result cut short (no distortion measured: ``acceleration`` None) stores what was
+    measured and no metrics.
+    """
     art = Artifact("sine", attrs={"fs": float(info.fs), "parameters": parameters,
                                   "source": info.provenance,
-                                  "window": list(result.window),
-                                  "metrics": result.metrics(),
-                                  "distortion_acceleration": asdict(result.acceleration),
-                                  "distortion_displacement": asdict(result.displacement)})
+                                  "window": list(result.window)})
+    if result.acceleration is not None:  # measured to the end
+        art.attrs.update(metrics=result.metrics(),
+                         distortion_acceleration=asdict(result.acceleration),
+                         distortion_displacement=asdict(result.displacement))
     art.add_trace("drive", result.drive)
-    for name, data in result.response.channels.items():
-        art.add(f"response/{name}", data, result.response.units[name])
+    if result.response is not None:
+        for name, data in result.response.channels.items():
+            art.add(f"response/{name}", data, result.response.units[name])
     return art
+
+
+def sine_stage(backend: Backend, spec: SineSpec, parameters: dict, output,
+               on_frame=None) -> SineResult:
+    """Run the sine on an open backend and write its artifact to ``output``.
+
+    Raises
+    ------
+    BackendError
+        If playback stopped early (an interlock trip, a failure, Ctrl-C), after writing the
+        ``incomplete`` artifact with the finite measured samples and the trip
+        (:mod:`shaketest.stopped`).
+    """
+    from .artifacts import write_artifact
+    from .stopped import mark_stopped, measured, stop_error
+
+    try:
+        result = run_sine(backend, spec, on_frame)
+    except PlaybackInterrupted as exc:
+        drive, window = sine_drive(spec, backend.info.fs)
+        art = sine_artifact(SineResult(spec, drive, measured(exc), window, None, None),
+                            backend.info, parameters)
+        mark_stopped(art, exc)
+        write_artifact(output, art)
+        raise stop_error(exc, output) from exc
+    write_artifact(output, sine_artifact(result, backend.info, parameters))
+    return result

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import BackendError
-from ..interlocks import Interlocks
+from ..interlocks import Interlocks, InterlockTrip
 from ..limits import Specimen, TableLimits, require_within_limits
 from ..trace import Trace
 
@@ -197,7 +197,8 @@ def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
     Raises
     ------
     PlaybackInterrupted
-        Carrying every frame measured before the failure or Ctrl-C.
+        Carrying every frame measured before the failure or Ctrl-C (after an interlock trip,
+        also the tripped frame up to the trip).
     """
     parts: list[Response] = []
     try:
@@ -210,8 +211,11 @@ def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
             backend.ramp_down()
         except Exception:  # the original failure is the one to report
             pass
+        done = len(parts)
+        if isinstance(exc, InterlockTrip) and exc.partial is not None:
+            parts.append(exc.partial)  # the tripped frame, measured up to the trip
         partial = Response.concatenate(parts) if parts else None
         why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
-        raise PlaybackInterrupted(f"playback stopped after {len(parts)} of {n_frames} "
-                                  f"frames: {why}", partial, len(parts)) from exc
+        raise PlaybackInterrupted(f"playback stopped after {done} of {n_frames} "
+                                  f"frames: {why}", partial, done) from exc
     return Response.concatenate(parts)

@@ -38,13 +38,11 @@ def _pretest_config(band, level, duration, seed, white):
 
 
 def _run_pretest(config, backend, plant, controller, seed, output: Path, quiet: bool) -> dict:
-    from ..artifacts import write_artifact
     from ..chain import pretest_stage
 
     with frame_progress(f"pretest {config.band[0]:g}–{config.band[1]:g} Hz",
                         not quiet) as on_frame:
-        pt, art = pretest_stage(config, backend, plant, controller, seed, on_frame)
-    write_artifact(output, art)
+        pt, _ = pretest_stage(config, backend, plant, controller, seed, on_frame, output)
     return {"artifact": str(output), "backend": pt.info.name, "band_hz": list(config.band),
             "duration_s": pt.drive.duration, "fs_hz": pt.drive.fs,
             "channels": sorted(pt.response.channels), **pt.levels}

@@ -20,19 +20,17 @@ def register(app: typer.Typer) -> None:
                                          help="HDF5 artifact to write."),
              json_out: bool = JSON):
         """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
-        from ..artifacts import write_artifact
         from ..backends import make_backend
-        from ..sine import SineSpec, run_sine, sine_artifact
+        from ..sine import SineSpec, sine_stage
         from ..units import G
         from .output import console, print_json
 
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
-        with table, frame_progress(f"sine {freq:g} Hz", not json_out) as on_frame:
-            result = run_sine(table, spec, on_frame)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
-        write_artifact(output, sine_artifact(result, table.info, params))
+        with table, frame_progress(f"sine {freq:g} Hz", not json_out) as on_frame:
+            result = sine_stage(table, spec, params, output, on_frame)
         m = result.metrics()
         if json_out:
             print_json({"artifact": str(output), "backend": table.info.name, **m})
