@@ -89,7 +89,7 @@ def test_simulated_table_over_the_rig_gives_the_same_numbers(preset):
     assert emu.at_rest and emu.backend.at_rest
 
 
-def test_rig_serve_runs_the_simulator_and_stops_cleanly_on_ctrl_c(tmp_path):
+def test_rig_serve_runs_the_simulator_and_stops_cleanly_on_ctrl_c(tmp_path, sigint):
     token_file = tmp_path / "rig.token"
     token_file.write_text(TOKEN.decode() + "\n")
     token_file.chmod(0o600)

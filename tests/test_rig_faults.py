@@ -164,7 +164,7 @@ def test_keyboard_interrupt_between_frames():
         assert rig.play(np.zeros(5)).npts == 5  # and the session is still usable
 
 
-def test_keyboard_interrupt_while_the_rig_is_playing():
+def test_keyboard_interrupt_while_the_rig_is_playing(sigint):
     drive = smooth_drive(2.0, peak=0.02)
     slow = FakeBackend(delay=4 * TIMEOUT / 10)
     with running_emulator(slow) as emu, client(emu) as rig:

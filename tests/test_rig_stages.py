@@ -106,7 +106,8 @@ def test_iterate_over_the_rig_gives_the_same_numbers(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("mode", ["fail", "ctrl-c"])
-def test_iterate_interrupted_on_the_rig_keeps_every_frame_and_resumes(tmp_path, capsys, mode):
+def test_iterate_interrupted_on_the_rig_keeps_every_frame_and_resumes(tmp_path, capsys, mode,
+                                                                       sigint):
     whole = tmp_path / "whole.h5"
     with running_emulator(SimBackend(PLANT, CONTROLLER, SEED), heartbeat_timeout=WAIT) as emu:
         code, _, err = cli([*ITERATE, "--backend", emu.url, "--output", str(whole), "--json"],

@@ -1,0 +1,21 @@
+"""Fixtures shared by the suite."""
+
+import signal
+
+import pytest
+
+
+@pytest.fixture
+def sigint():
+    """SIGINT raises KeyboardInterrupt, as Ctrl-C in a terminal does, for this test only.
+
+    A suite started with SIGINT ignored (``nohup``, a background job of a script) would
+    otherwise swallow every simulated Ctrl-C: ``_thread.interrupt_main`` does nothing for an
+    ignored signal, and a child process inherits the ignored disposition (a handled one is
+    reset to the default on exec, so children started inside this fixture get Ctrl-C).
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
