@@ -122,6 +122,7 @@ def interlock_vector(il: Interlocks, dt: float) -> np.ndarray:
     v[K.IL_B0], v[K.IL_B1], v[K.IL_B2] = b
     v[K.IL_A1], v[K.IL_A2] = a[1], a[2]
     v[K.IL_ALPHA] = min(1.0, dt / il.high_frequency_window)
+    v[K.IL_HF_SQUARED] = il.high_frequency_acceleration**2
     return v
 
 
@@ -187,7 +188,7 @@ class SimBackend(Backend):
         self._open = False
         self._il = interlock_vector(self.interlocks, self.dt)
         self._il_off = self._il.copy()  # the fallback loop after a trip is not itself checked
-        self._il_off[:K.N_DETECTORS] = np.inf
+        self._il_off[:K.N_DETECTORS] = self._il_off[K.IL_HF_SQUARED] = np.inf
 
     @property
     def interlocks(self) -> Interlocks:
@@ -303,7 +304,9 @@ class SimBackend(Backend):
 
     def interlock_peaks(self) -> dict:
         """Largest value each detector has seen this session (SI, :data:`DETECTOR_UNITS`)."""
-        return {name: float(self._ist[K.S_PEAK + i]) for i, name in enumerate(DETECTORS)}
+        peaks = {name: float(self._ist[K.S_PEAK + i]) for i, name in enumerate(DETECTORS)}
+        peaks[DETECTORS[K.D_HF]] = math.sqrt(peaks[DETECTORS[K.D_HF]])  # kept as mean square
+        return peaks
 
     def close(self) -> None:
         self._open = False

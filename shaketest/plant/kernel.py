@@ -153,45 +153,60 @@ def _valve_lead(u, pp, loop):
 D_DISP, D_VEL, D_ACC, D_FORCE, D_TRACK, D_HF, D_NONFINITE = range(7)
 N_DETECTORS = 6
 # il: the six thresholds, then the control interval, the high-pass biquad, the RMS smoothing
-IL_DT, IL_B0, IL_B1, IL_B2, IL_A1, IL_A2, IL_ALPHA = range(6, 13)
-N_IL = 13
-# ist: previous velocity, biquad memory, mean square, control samples since the session opened,
-# the trip (detector or -1, value, time s), then the running peak of each detector's value
-S_VPREV, S_W1, S_W2, S_MS, S_COUNT, S_TRIP, S_VALUE, S_TIME = range(8)
-S_PEAK = 8
+# and the ringing threshold squared (compared with the mean square: no root per sample)
+IL_DT, IL_B0, IL_B1, IL_B2, IL_A1, IL_A2, IL_ALPHA, IL_HF_SQUARED = range(6, 14)
+N_IL = 14
+# ist: biquad memory, mean square, control samples since the session opened, the trip
+# (detector or -1, value, time s), then the running peak of each detector's value (of the
+# ringing detector: its peak mean square)
+S_W1, S_W2, S_MS, S_COUNT, S_TRIP, S_VALUE, S_TIME = range(7)
+S_PEAK = 7
 N_IST = S_PEAK + N_DETECTORS
 
 
 @njit(cache=True, error_model="numpy")
-def interlock_step(x, force, ref, il, ist):
+def interlock_step(x, acc, force, ref, il, ist):
     """Check the detectors on the plant state after one control sample; True if one tripped.
 
-    The acceleration is the mean over the control interval, (v − v_prev)/dt; its high-passed
-    part (biquad ``il[IL_B0:IL_A2]``) is squared and smoothed (``il[IL_ALPHA]`` = dt/τ) into a
-    running mean square. NaN compares false with every threshold, so finiteness is checked
-    first. On a trip ``ist`` holds the detector, its value and the time.
+    ``acc`` is the table's acceleration in that state, m/s²; its high-passed part (biquad
+    ``il[IL_B0:IL_A2]``) is squared and smoothed (``il[IL_ALPHA]`` = dt/τ) into a running
+    mean square. NaN compares false with every threshold, so finiteness is checked first. On
+    a trip ``ist`` holds the detector, its value and the time.
     """
     ist[S_COUNT] += 1.0
-    t = ist[S_COUNT] * il[IL_DT]
+    total = 0.0
     for i in range(x.shape[0]):
-        if not np.isfinite(x[i]):
-            ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = D_NONFINITE, x[i], t
-            return True
-    v = x[X_V]
-    acc = (v - ist[S_VPREV]) / il[IL_DT]
-    ist[S_VPREV] = v
+        total += x[i]
+    if not np.isfinite(total):  # a NaN or inf anywhere makes the sum NaN or inf
+        ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = D_NONFINITE, total, ist[S_COUNT] * il[IL_DT]
+        return True
     hp = il[IL_B0] * acc + ist[S_W1]
     ist[S_W1] = il[IL_B1] * acc - il[IL_A1] * hp + ist[S_W2]
     ist[S_W2] = il[IL_B2] * acc - il[IL_A2] * hp
     ist[S_MS] += il[IL_ALPHA] * (hp * hp - ist[S_MS])
-    values = (abs(x[X_Y]), abs(v), abs(acc), abs(force), abs(ref - x[X_Y]), np.sqrt(ist[S_MS]))
-    for d in range(N_DETECTORS):
-        if values[d] > ist[S_PEAK + d]:
-            ist[S_PEAK + d] = values[d]
-        if values[d] > il[d]:
-            ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = d, values[d], t
-            return True
+    ay, av, aa = abs(x[X_Y]), abs(x[X_V]), abs(acc)
+    af, ae, hf = abs(force), abs(ref - x[X_Y]), ist[S_MS]  # hf: mean square, m²/s⁴
+    ist[S_PEAK + D_DISP] = max(ist[S_PEAK + D_DISP], ay)
+    ist[S_PEAK + D_VEL] = max(ist[S_PEAK + D_VEL], av)
+    ist[S_PEAK + D_ACC] = max(ist[S_PEAK + D_ACC], aa)
+    ist[S_PEAK + D_FORCE] = max(ist[S_PEAK + D_FORCE], af)
+    ist[S_PEAK + D_TRACK] = max(ist[S_PEAK + D_TRACK], ae)
+    ist[S_PEAK + D_HF] = max(ist[S_PEAK + D_HF], hf)
+    if (ay > il[D_DISP] or av > il[D_VEL] or aa > il[D_ACC] or af > il[D_FORCE]
+            or ae > il[D_TRACK] or hf > il[IL_HF_SQUARED]):
+        _record_trip(ay, av, aa, af, ae, hf, il, ist)
+        return True
     return False
+
+
+@njit(cache=True, error_model="numpy")
+def _record_trip(ay, av, aa, af, ae, hf, il, ist):
+    """Record the first detector (in ``D_*`` order) over its threshold, its value, the time."""
+    values = (ay, av, aa, af, ae, np.sqrt(hf))
+    for d in range(N_DETECTORS):
+        if values[d] > il[d]:
+            ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = d, values[d], ist[S_COUNT] * il[IL_DT]
+            return
 
 
 @njit(cache=True, error_model="numpy")
@@ -259,7 +274,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             loop[L_UPREV] = u
             for _ in range(n_sub):
                 plant_step(x, u_applied, pp, h, work)
-            if interlock_step(x, pp[P_AREA] * x[X_P], rf[0], il, ist):
+            acc_now = _rates(x, u_applied, pp, work[0], work[5, 1])
+            if interlock_step(x, acc_now, pp[P_AREA] * x[X_P], rf[0], il, ist):
                 return k  # the frame stops here: rows 0..k-1 are complete
             if kind == TVC or i == n_ctrl - 1:
                 loop[L_ACC] = _rates(x, u_applied, pp, work[0], work[5, 1])

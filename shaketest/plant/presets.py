@@ -133,12 +133,17 @@ def _check_physics(plant: PlantParams, path: Path) -> None:
                           f"rate ({0.5 * t.control_rate} Hz)")
 
 
-def _interlocks(table, limits: TableLimits, path: Path) -> Interlocks:
+def _interlocks(table, limits: TableLimits, timing: Timing, path: Path) -> Interlocks:
     """``[interlocks]`` over the defaults for ``limits`` (docs/safety.md); keys checked."""
     if not isinstance(table, dict):
         raise PresetError(f"{path}: 'interlocks' must be a table")
     defaults = Interlocks.for_limits(limits).as_dict()
-    return _build(Interlocks, {**defaults, **table}, "interlocks", path)
+    il = _build(Interlocks, {**defaults, **table}, "interlocks", path)
+    if il.high_frequency_corner >= 0.5 * timing.control_rate:
+        raise PresetError(f"{path}: 'interlocks.high_frequency_corner' "
+                          f"({il.high_frequency_corner:g} Hz) must be below half the control "
+                          f"rate ({0.5 * timing.control_rate:g} Hz)")
+    return il
 
 
 def apply_overrides(raw: dict, overrides: dict) -> dict:
@@ -201,7 +206,8 @@ def load_preset(name_or_path: str = "paper", overrides: dict | None = None) -> P
     if model_mass is not None and (not isinstance(model_mass, (int, float)) or model_mass <= 0):
         raise PresetError(f"{path}: 'controller_model.mass' must be a positive number of kg")
     name = path.stem if path.parent == PRESET_DIR else str(path)
-    interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], path)
+    interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], kwargs["timing"],
+                             path)
     plant = PlantParams(interlocks=interlocks, name=name, model_friction=model_friction,
                         model_mass=None if model_mass is None else float(model_mass),
                         model_valve_lag=float(valve_lag),
