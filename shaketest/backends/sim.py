@@ -186,6 +186,7 @@ class SimBackend(Backend):
                         "seed": seed, "control_rate_hz": t.control_rate,
                         "substeps": t.substeps})
         self._open = False
+        self.trip: InterlockTrip | None = None  # set by a trip, cleared by open()
         self._il = interlock_vector(self.interlocks, self.dt)
         self._il_off = self._il.copy()  # the fallback loop after a trip is not itself checked
         self._il_off[:K.N_DETECTORS] = self._il_off[K.IL_HF_SQUARED] = np.inf
@@ -205,7 +206,7 @@ class SimBackend(Backend):
         self._rng = np.random.default_rng(self.seed)
         self._ist = np.zeros(K.N_IST)
         self._ist[K.S_TRIP] = -1.0
-        self.trip: InterlockTrip | None = None
+        self.trip = None
         self._open = True
         return self.info
 
