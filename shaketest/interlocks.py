@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from .errors import BackendError
 from .limits import TableLimits
 
@@ -99,6 +101,60 @@ class Interlocks:
         if d is None:
             return None
         return cls(**{k: float(d[k]) for k in cls.__dataclass_fields__ if k in d})
+
+
+def ringing_filter(il: Interlocks, fs: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The ringing detector's filters at sample rate ``fs``: high-pass (b, a) and α.
+
+    A 2nd-order Butterworth high-pass at ``il.high_frequency_corner`` (bilinear transform), and
+    the smoothing α = min(1, 1/(fs τ)) of the running mean square m ← m + α (h² − m),
+    τ = ``il.high_frequency_window`` (docs/safety.md).
+    """
+    from scipy.signal import butter
+
+    b, a = butter(2, il.high_frequency_corner, "highpass", fs=fs)
+    return b, a, min(1.0, 1.0 / (fs * il.high_frequency_window))
+
+
+def check_measured(channels: dict, fs: float, il: Interlocks, reference=None,
+                   t0: float = 0.0) -> InterlockTrip | None:
+    """The first detector a measured response trips, judged sample by sample, or None.
+
+    For a table whose own loop cannot run the detectors (a response that comes back after the
+    fact, as from the files backend): the same detectors as in the simulator's kernel, on
+    the measured channels at ``fs``. ``displacement`` (m) and ``acceleration`` (m/s²) are
+    required; ``velocity`` (m/s) and ``force`` (N) are judged when present, the tracking error
+    when ``reference`` (the displacement command, m) is given, and the ringing detector when
+    its corner is below fs/2. A sample that is NaN or inf in any channel trips
+    :data:`NON_FINITE`. ``t0`` is the time of sample 0, s.
+    """
+    names = [n for n in ("displacement", "velocity", "acceleration", "force") if n in channels]
+    series = {n: np.abs(np.asarray(channels[n], dtype=float)) for n in names}
+    if reference is not None:
+        series["tracking_error"] = np.abs(np.asarray(reference, dtype=float)
+                                          - np.asarray(channels["displacement"], dtype=float))
+    if il.high_frequency_corner < 0.5 * fs:
+        from scipy.signal import lfilter
+
+        b, a, alpha = ringing_filter(il, fs)
+        acc = np.nan_to_num(np.asarray(channels["acceleration"], dtype=float))
+        ms = lfilter([alpha], [1.0, alpha - 1.0], lfilter(b, a, acc) ** 2)
+        series["high_frequency_acceleration"] = np.sqrt(ms)
+    n = min(len(v) for v in series.values())
+    first, trip = n, None
+    bad = np.flatnonzero(~np.all([np.isfinite(v[:n]) for v in series.values()], axis=0))
+    if bad.size:
+        first = int(bad[0])
+        trip = InterlockTrip(NON_FINITE, math.nan, math.inf, "", t0 + first / fs)
+    for name in DETECTORS:  # the kernel's order decides between two on the same sample
+        if name not in series:
+            continue
+        over = np.flatnonzero(series[name][:first] > getattr(il, name))
+        if over.size and over[0] < first:
+            first = int(over[0])
+            trip = InterlockTrip(name, float(series[name][first]), getattr(il, name),
+                                 DETECTOR_UNITS[name], t0 + first / fs)
+    return trip
 
 
 class InterlockTrip(BackendError):

@@ -7,7 +7,7 @@ from scipy import signal
 from shaketest.backends.interface import PlaybackInterrupted, play_drive
 from shaketest.backends.sim import SimBackend, interlock_vector
 from shaketest.errors import BackendError, PresetError
-from shaketest.interlocks import DETECTORS, NON_FINITE, Interlocks
+from shaketest.interlocks import DETECTORS, NON_FINITE, Interlocks, check_measured
 from shaketest.plant import kernel as K
 from shaketest.plant.presets import load_preset
 from shaketest.sine import SineSpec, run_sine, sine_drive
@@ -120,8 +120,9 @@ def test_a_loop_in_trouble_trips_and_the_table_is_back_within_its_limits_in_10_m
     assert trip.detector == "acceleration" and trip.value > trip.limit == il.acceleration
     partial, ramp = caught.value.partial, trip.ramp_down
     # the frame stopped at the trip: every complete data sample before it, nothing after
-    control_sample = round(trip.time / table.dt)
+    control_sample = round(trip.time / table.dt) + table.n_ctrl  # the kernel's clock
     assert partial.npts == (control_sample - 1) // table.n_ctrl
+    assert (partial.npts - 1) / info.fs < trip.time <= partial.npts / info.fs
     thresholds = {"displacement": il.displacement, "velocity": il.velocity,
                   "acceleration": il.acceleration}
     limits = {"displacement": lim.stroke, "velocity": lim.velocity,
@@ -207,3 +208,55 @@ def test_declared_acceleration_noise_is_what_the_data_rate_channel_carries():
     acc = table.play(np.zeros(20_000)).channels["acceleration"]
     rms = float(np.sqrt(np.mean(acc**2)))
     assert rms == pytest.approx(table.info.acceleration_noise, rel=0.03)  # 20 000 samples
+
+
+def test_the_after_the_fact_check_judges_each_detector_sample_by_sample():
+    fs, il = 1000.0, Interlocks.for_limits(load_preset("paper").limits)
+    t = np.arange(2000) / fs
+    disp = 0.02 * np.sin(2 * np.pi * 1.0 * t)
+    acc = 60.0 * t / t[-1] * np.sin(2 * np.pi * 2.0 * t)  # below 73.55 m/s² ...
+    acc[1500:] *= 1.5  # ... until here
+    channels = {"displacement": disp, "acceleration": acc}
+    trip = check_measured(channels, fs, il, t0=3.0)
+    k = int(np.argmax(np.abs(acc) > il.acceleration))
+    assert k >= 1500 and trip.detector == "acceleration"
+    assert trip.value == abs(acc[k]) and trip.time == pytest.approx(3.0 + k / fs)
+    acc_nan = acc.copy()
+    acc_nan[1200] = np.nan  # NaN first: the backstop, never a NaN compared and passed
+    assert check_measured({**channels, "acceleration": acc_nan}, fs, il).detector == NON_FINITE
+    late = disp.copy()
+    assert check_measured(channels, fs, il, reference=late + 0.011).detector == \
+        "tracking_error"
+
+
+def test_the_after_the_fact_ringing_detector_matches_scipy_and_ignores_the_control_band():
+    fs, il = 1000.0, Interlocks.for_limits(load_preset("paper").limits)
+    t = np.arange(3000) / fs
+    slow = 50.0 * np.sin(2 * np.pi * 20.0 * t)  # 5 g at 20 Hz: in band, below the corner
+    channels = {"displacement": np.zeros_like(t), "acceleration": slow}
+    assert check_measured(channels, fs, il) is None
+    ring = 0.4 * slow + 20.0 * (t / t[-1]) * np.sin(2 * np.pi * 400.0 * t)  # peak < 73.55
+    trip = check_measured({**channels, "acceleration": ring}, fs, il)
+    b, a = signal.butter(2, il.high_frequency_corner, "highpass", fs=fs)
+    alpha = 1.0 / (fs * il.high_frequency_window)
+    rms = np.sqrt(signal.lfilter([alpha], [1.0, alpha - 1.0], signal.lfilter(b, a, ring) ** 2))
+    k = int(np.argmax(rms > il.high_frequency_acceleration))
+    assert trip.detector == "high_frequency_acceleration" and trip.time == pytest.approx(k / fs)
+
+
+def test_the_after_the_fact_check_sees_what_the_kernel_tripped_on():
+    kernel = _backend(UNSTABLE_PID)
+    kernel.open()
+    drive, _ = sine_drive(SineSpec(2.0, 0.1 * G), kernel.info.fs)
+    with pytest.raises(PlaybackInterrupted) as caught:
+        play_drive(kernel, drive)
+    tripped = trip_of(caught.value)
+    blind = _backend(UNSTABLE_PID, NO_DETECTORS)  # the same loop with nothing watching it
+    blind.open()
+    measured = blind.play(drive.data[:1000])
+    late = check_measured(measured.channels, measured.fs, kernel.interlocks,
+                          reference=drive.data[:1000])
+    assert late.detector == tripped.detector == "acceleration"
+    # the kernel sees every control sample; the data rate sees the same crossing or the next
+    # swing of the 55 Hz oscillation
+    assert tripped.time <= late.time <= tripped.time + 0.02

@@ -48,7 +48,8 @@ def test_the_issues_unstable_pid_sine_exits_non_zero_naming_the_detector(tmp_pat
     assert trip["detector"] == "acceleration" and trip["units"] == "m/s^2"
     assert trip["value"] > trip["limit"] == pytest.approx(1.25 * 6 * 9.80665)
     n = art.array("response/acceleration").size
-    assert 0 < n < art.array("drive").size and n == int(trip["time"] * 1000)
+    # response sample k is at k/fs: the stored samples end just before the trip
+    assert 0 < n < art.array("drive").size and (n - 1) / 1000 < trip["time"] <= n / 1000
     assert art.has("interlock_trip/ramp_down/displacement") and "metrics" not in art.attrs
     _assert_finite(art)
 

@@ -8,7 +8,14 @@ import numpy as np
 
 from ..control import backstepping, pid, tvc
 from ..errors import BackendError, InputError
-from ..interlocks import DETECTOR_UNITS, DETECTORS, NON_FINITE, Interlocks, InterlockTrip
+from ..interlocks import (
+    DETECTOR_UNITS,
+    DETECTORS,
+    NON_FINITE,
+    Interlocks,
+    InterlockTrip,
+    ringing_filter,
+)
 from ..limits import Specimen
 from ..plant import kernel as K
 from ..plant.model import PlantParams
@@ -109,19 +116,16 @@ def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
 def interlock_vector(il: Interlocks, dt: float) -> np.ndarray:
     """Pack thresholds and the ringing detector's filters into the kernel's ``IL_*`` layout.
 
-    The high-pass is a 2nd-order Butterworth at ``il.high_frequency_corner`` (bilinear, at the
-    control rate ``1/dt``); the mean square is smoothed with α = dt/τ,
-    τ = ``il.high_frequency_window``.
+    The ringing detector's filters are :func:`~shaketest.interlocks.ringing_filter` at the
+    control rate ``1/dt``.
     """
-    from scipy.signal import butter
-
     v = np.zeros(K.N_IL)
     v[:K.N_DETECTORS] = [getattr(il, name) for name in DETECTORS]
-    b, a = butter(2, il.high_frequency_corner, "highpass", fs=1.0 / dt)
+    b, a, alpha = ringing_filter(il, 1.0 / dt)
     v[K.IL_DT] = dt
     v[K.IL_B0], v[K.IL_B1], v[K.IL_B2] = b
     v[K.IL_A1], v[K.IL_A2] = a[1], a[2]
-    v[K.IL_ALPHA] = min(1.0, dt / il.high_frequency_window)
+    v[K.IL_ALPHA] = alpha
     v[K.IL_HF_SQUARED] = il.high_frequency_acceleration**2
     return v
 
@@ -251,7 +255,9 @@ class SimBackend(Backend):
     def _tripped(self, partial: Response) -> InterlockTrip:
         """Build the trip from the kernel's detector state and bring the table to rest."""
         index = int(self._ist[K.S_TRIP])
-        value, t = float(self._ist[K.S_VALUE]), float(self._ist[K.S_TIME])
+        # the kernel's clock starts one data sample before the drive's sample 0 (the command
+        # ramps from the held value to sample 0 over that first data interval)
+        value, t = float(self._ist[K.S_VALUE]), float(self._ist[K.S_TIME]) - 1.0 / self.info.fs
         if index == K.D_NONFINITE:
             trip = InterlockTrip(NON_FINITE, value, math.inf, "", t)
         else:
