@@ -128,10 +128,27 @@ def test_a_run_killed_in_pass_1_resumes_without_repeating_the_pretest(tmp_path, 
                           whole.completed[-1].response.channels["acceleration"])
 
 
+def _kill_when(proc, deadline_s, folder, at_write):
+    """SIGKILL ``proc`` after ``deadline_s`` or, with ``at_write``, as soon as it has a
+    temporary file open in ``folder``; True if it was killed (it may finish first)."""
+    import time
+
+    end = time.monotonic() + deadline_s
+    while proc.poll() is None and time.monotonic() < end:
+        if at_write and any(n.endswith(f"-{proc.pid}") for n in _temporaries(folder)):
+            break
+        time.sleep(0.001)  # polling only: where the kill lands changes no assertion
+    if proc.poll() is not None:
+        return False
+    proc.kill()  # SIGKILL: no handler runs, nothing is cleaned up
+    proc.wait()
+    return True
+
+
 def test_ten_kill_9_during_iterate_leave_no_temporaries_and_a_resumable_artifact(tmp_path):
     record = _short_record(tmp_path)
     args = [sys.executable, "-m", "shaketest.cli.main", "iterate", "--record", str(record),
-            "--iterations", "2", "--json"]
+            "--iterations", "6", "--json"]
     whole = tmp_path / "whole.h5"
     subprocess.run([*args, "--output", str(whole)], check=True, capture_output=True)
     folder = tmp_path / "killed"
@@ -141,23 +158,20 @@ def test_ten_kill_9_during_iterate_leave_no_temporaries_and_a_resumable_artifact
     def command():
         return [*args, "--resume", str(out)] if out.exists() else [*args, "--output", str(out)]
 
-    kills = 0
-    for delay in np.random.default_rng(11).uniform(0.5, 6.0, 10):
+    # every other kill at a seeded random time, the others in the middle of a write
+    for k, delay in enumerate(np.random.default_rng(11).uniform(0.5, 4.0, 10)):
+        before = out.stat().st_mtime_ns if out.exists() else None
         proc = subprocess.Popen(command(), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
-        try:
-            proc.wait(timeout=delay)  # it may finish first: then the next one resumes a
-        except subprocess.TimeoutExpired:  # complete artifact, which is fine too
-            proc.kill()  # SIGKILL: no handler runs, nothing is cleaned up
-            proc.wait()
-            kills += 1
+        _kill_when(proc, delay, folder, at_write=k % 2 == 1)
         if out.exists():  # a file under the final name is always whole
             read_artifact(out, "iterate", allow_incomplete=True)
-    assert kills > 0
+            if out.stat().st_mtime_ns != before:  # it wrote: older leftovers are gone
+                assert set(_temporaries(folder)) <= {f".run.h5.tmp-{proc.pid}"}
     done = subprocess.run(command(), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert _temporaries(folder) == []
     a, b = read_artifact(out, "iterate"), read_artifact(whole, "iterate")
     assert a.attrs["final_metrics"] == b.attrs["final_metrics"]
-    for key in ("iterations/02/drive", "iterations/02/response/acceleration"):
+    for key in ("iterations/06/drive", "iterations/06/response/acceleration"):
         assert np.array_equal(a.array(key), b.array(key))
