@@ -113,12 +113,15 @@ def check_drive(prepared: Prepared, info) -> None:
 
 
 def play_artifact(prepared: Prepared, info, response, parameters: dict,
-                  reason: str | None = None) -> Artifact:
+                  stopped_by: BaseException | None = None) -> Artifact:
     """The ``play`` artifact: the drive, every channel measured, the table, where it came from.
 
-    ``response`` may be the frames measured before playback stopped (``reason``): the artifact
-    is then ``incomplete`` and its response shorter than the drive.
+    ``response`` may be the frames measured before playback stopped (``stopped_by``): the
+    artifact is then ``incomplete``, its response shorter than the drive, and an interlock
+    trip is recorded as every stage records one (:func:`shaketest.stopped.mark_stopped`).
     """
+    from .stopped import finite_part, mark_stopped
+
     from .pretest import table_attrs
 
     art = Artifact("play", attrs={
@@ -127,12 +130,12 @@ def play_artifact(prepared: Prepared, info, response, parameters: dict,
                    "provenance": info.provenance},
         "limit_check": "passed: band-limited reconstruction, docs/limit-check.md"})
     art.add_trace("drive", prepared.drive)
+    response = finite_part(response)
     if response is not None:
         for name, data in response.channels.items():
             art.add(f"response/{name}", data, response.units[name])
-    if reason is not None:
-        art.status = "incomplete"
-        art.attrs["incomplete_reason"] = reason
+    if stopped_by is not None:
+        mark_stopped(art, stopped_by)
         art.attrs["frames_done"] = 0 if response is None else int(response.npts)
     return art
 
@@ -159,5 +162,5 @@ def play(prepared: Prepared, table, parameters: dict, on_frame=None):
         try:
             response = play_drive(table, prepared.drive, on_frame=on_frame)
         except PlaybackInterrupted as exc:
-            return play_artifact(prepared, table.info, exc.partial, parameters, str(exc)), exc
+            return play_artifact(prepared, table.info, exc.partial, parameters, exc), exc
     return play_artifact(prepared, table.info, response, parameters), None

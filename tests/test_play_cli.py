@@ -169,3 +169,20 @@ def test_an_iterate_artifact_plays_its_last_complete_pass(tmp_path, capsys):
     assert np.array_equal(played.array("drive"), ramped_sine(2.0, 0.002, seconds=1.0, ramp=0.3))
     assert played.attrs["source"]["kind"] == "iterate"
     assert played.attrs["source"]["iteration"] == 2
+
+
+def test_a_trip_while_playing_stops_names_the_detector_and_keeps_what_was_measured(
+        tmp_path, capsys):
+    plant = tmp_path / "unstable.toml"
+    plant.write_text('base = "lab"\n[controllers.pid]\nkp = 40000\n')  # an unstable loop
+    csv = write_csv(tmp_path / "smooth.csv", 1e3 * ramped_sine(2.0, 0.002, seconds=2.0))
+    out = tmp_path / "run.h5"
+    code, _, err = run_cli(["play", csv, "--plant", plant, "--controller", "pid",
+                            "--output", out], capsys)
+    assert code == 3
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "interlock tripped" in lines[0] and str(out) in lines[0]
+    art = read_artifact(out, "play", allow_incomplete=True)  # refuses NaN: none stored
+    assert art.status == "incomplete" and art.attrs["interlock_trip"]["detector"]
+    assert art.has("interlock_trip/ramp_down/displacement")
+    assert art.array("response/acceleration").size < art.array("drive").size

@@ -39,7 +39,9 @@ def register(app: typer.Typer) -> None:
             art, error = play_prepared(prepared, table, params, on_frame)
         write_artifact(output, art)
         if error is not None:
-            raise error
+            from ..stopped import stop_error
+
+            raise stop_error(error, output)
         drive = prepared.drive
         summary = {"artifact": str(output), "backend": table.info.name, "fs_hz": drive.fs,
                    "samples": drive.npts, "duration_s": drive.duration,
