@@ -120,9 +120,8 @@ def play_artifact(prepared: Prepared, info, response, parameters: dict,
     artifact is then ``incomplete``, its response shorter than the drive, and an interlock
     trip is recorded as every stage records one (:func:`shaketest.stopped.mark_stopped`).
     """
-    from .stopped import finite_part, mark_stopped
-
     from .pretest import table_attrs
+    from .stopped import finite_part, mark_stopped
 
     art = Artifact("play", attrs={
         "fs": float(info.fs), "parameters": parameters, "table": table_attrs(info),
