@@ -55,8 +55,8 @@ def test_rig_check_prints_the_interlocks_and_the_acceleration_noise(monkeypatch,
         assert code == 0
         assert "protocol v2" in out and "every message authenticated" in out
         for row in ("interlock: displacement ±52.5 mm", "interlock: tracking error ±10 mm",
-                    "interlock: high frequency acceleration RMS 0.6 g", "acceleration noise"):
-            assert row in out, row  # defaults: 1.05 x stroke, 0.2 x stroke, 0.1 x 6 g
+                    "interlock: high frequency acceleration RMS 1.2 g", "acceleration noise"):
+            assert row in out, row  # defaults: 1.05 x stroke, 0.2 x stroke, 0.2 x 6 g
         code, out, _ = run_cli(["rig", "check", emu.url, "--json"], capsys)
         decl = json.loads(out)["declaration"]
         assert code == 0 and decl["interlocks"]["tracking_error"] == pytest.approx(0.01)

@@ -182,7 +182,8 @@ WELCOME = {
     "moving_mass": 200.0, "friction_force": 0.0, "specimen": None,
     "interlocks": {"displacement": 0.0525, "velocity": 0.66, "acceleration": 73.5,
                    "force": 24420.0, "tracking_error": 0.01,
-                   "high_frequency_acceleration": 5.88, "ramp_down_seconds": 0.5},
+                   "high_frequency_acceleration": 11.76, "ramp_down_seconds": 0.5,
+                   "high_frequency_corner": 250.0, "high_frequency_window": 0.02},
     "acceleration_noise": 0.01, "heartbeat_timeout": 3.0, "ramp_down_seconds": 1.0,
     "max_frame_samples": 5000, "provenance": {}}
 

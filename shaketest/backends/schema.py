@@ -133,7 +133,8 @@ TRIP_FIELDS = ("detector", "value", "limit", "units", "time")
 
 limits = exact_object(LIMIT_FIELDS, dict.fromkeys(LIMIT_FIELDS, POSITIVE))
 interlocks = exact_object(INTERLOCK_FIELDS, {**dict.fromkeys(INTERLOCK_FIELDS, POSITIVE),
-                                             "ramp_down_seconds": SECONDS})
+                                             "ramp_down_seconds": SECONDS,
+                                             "high_frequency_window": SECONDS})
 _specimen = exact_object(SPECIMEN_FIELDS, {"mass": POSITIVE, "frequency": POSITIVE,
                                            "damping": number(0.0, 1.0)})
 trip = exact_object(TRIP_FIELDS, {"detector": text(MAX_NAME), "value": number(-MAX_QUANTITY,
