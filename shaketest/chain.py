@@ -235,7 +235,7 @@ class FirstDrive:
 
 
 def load_reference(record: str, fs: float, band, table: dict, pga_g: float | None = None,
-                   units: str | None = None) -> tuple[Trace, dict]:
+                   units: str | None = None, dt: float | None = None) -> tuple[Trace, dict]:
     """A reference acceleration (m/s²) at ``fs`` from a record name or file.
 
     The record is read with :func:`shaketest.records.read_record` (AT2 or two-column files) and
@@ -246,7 +246,7 @@ def load_reference(record: str, fs: float, band, table: dict, pga_g: float | Non
 
     cond = condition_record(record, pga_g, band, fs, TableLimits(**table["limits"]),
                             table["moving_mass"], table["friction_force"], units=units,
-                            specimen=Specimen.from_dict(table.get("specimen")))
+                            specimen=Specimen.from_dict(table.get("specimen")), dt=dt)
     ref = cond.acceleration
     return ref.with_data(ref.data, name="reference"), cond.as_dict()
 

@@ -28,7 +28,8 @@ from .stopped import mark_stopped
 
 @dataclass(frozen=True)
 class EarthquakeTest:
-    """What to run. ``pga_g`` None keeps the record's own peak."""
+    """What to run. ``pga_g`` None keeps the record's own peak; ``units`` and ``dt`` are the
+    record file's acceleration units and sample interval where the file does not state them."""
 
     record: str = "elcentro"
     pga_g: float | None = 0.26
@@ -40,13 +41,15 @@ class EarthquakeTest:
     config: IterateConfig = field(default_factory=IterateConfig)
     pretest: PretestConfig = field(default_factory=PretestConfig)
     inverse: str | None = None
+    units: str | None = None
+    dt: float | None = None
 
     def parameters(self) -> dict:
         return {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
                 "fit_stroke": self.fit_stroke, "controller": self.controller,
                 "plant": self.plant, "backend": self.backend, "seed": self.seed,
                 "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
-                "inverse": self.inverse}
+                "inverse": self.inverse, "units": self.units, "dt": self.dt}
 
     def new_backend(self):
         return make_backend(self.backend, plant=self.plant, controller=self.controller,
@@ -128,7 +131,8 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
         cond = condition_record(test.record, test.pga_g, test.config.band, info.fs,
                                 info.limits, info.moving_mass, info.friction_force,
-                                test.fit_stroke, specimen=info.specimen)
+                                test.fit_stroke, units=test.units, specimen=info.specimen,
+                                dt=test.dt)
         test.config.check(cond.acceleration)
         conditioning = cond.as_dict()
         reference = cond.acceleration.with_data(

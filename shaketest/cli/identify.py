@@ -196,6 +196,8 @@ def register(app: typer.Typer) -> None:
                                                "peak acceleration, g (default: the record's)."),
               units: str | None = typer.Option(None, "--units", help="Units of a file that "
                                                "does not state them: g, m/s^2, cm/s^2."),
+              dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, "
+                                              "of a one-column record file."),
               json_out: bool = JSON):
         """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
         from ..artifacts import write_artifact
@@ -205,7 +207,7 @@ def register(app: typer.Typer) -> None:
         with _busy(f"conditioning {record} and convolving with h⁻¹", json_out):
             inv, inv_art = read_inverse(inverse)
             table = inv_art.attrs["table"]
-            ref, cond = load_reference(record, inv.fs, inv.band, table, pga, units)
+            ref, cond = load_reference(record, inv.fs, inv.band, table, pga, units, dt)
             fd = first_drive(ref, inv, table, cond)
         art = drive_artifact(fd, record, inverse, inv_art)
         write_artifact(output, art)

@@ -37,7 +37,13 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def iterate(record: str = typer.Option("elcentro", "--record",
                                            help="Record name (see `shaketest records list`) "
-                                                "or AT2 / two-column file."),
+                                                "or a record file (AT2, COSMOS, K-NET, "
+                                                "text/CSV)."),
+                units: str = typer.Option(None, "--units", help="Acceleration units of a "
+                                          "record file that does not state them: g, m/s^2, "
+                                          "cm/s^2."),
+                dt: float = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
+                                         "a one-column record file."),
                 pga: float = typer.Option(0.26, "--pga", help="Target peak acceleration, g."),
                 band: tuple[float, float] = typer.Option((0.25, 20.0), "--band",
                                                          help="Pass band LO HI, Hz."),
@@ -75,7 +81,8 @@ def register(app: typer.Typer) -> None:
                             stop_on_stall=stop_on_stall)
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
-                              config=cfg, inverse=None if inverse is None else str(inverse))
+                              config=cfg, inverse=None if inverse is None else str(inverse),
+                              units=units, dt=dt)
         target = resume if resume is not None else output
         live = err_console if json_out else console
 
