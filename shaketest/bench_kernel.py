@@ -90,7 +90,7 @@ def baseline_rtf(controller: str, seconds: float = BASELINE_SECONDS) -> dict:
             if controller == "pid":
                 u = pid_step(x[0], x[1], rf[0], rf[1], cp, cs, dt)
             elif controller == "backstepping":
-                u = backstepping_step(x[0], x[1], x[2], *rf, cp, cs, dt)
+                u = backstepping_step(x[0], x[1], x[2], acc, *rf, cp, cs, dt)
             else:
                 u = tvc_step(x[0], x[1], acc, *rf, cp)
             sol = solve_ivp(rhs, (0.0, dt), x, method="LSODA", args=(u,), rtol=1e-6,

@@ -20,9 +20,15 @@ import numpy as np
 from numba import njit
 
 from ..plant.lugre import psi_and_prime, relax_factor, relax_with
+from . import robust
+from .robust import FilterCorners
 
-STATE_SIZE = 3  # [χ (m·s), ẑ0 (m), ẑ1 (m)]
 ZH0, ZH1 = 1, 2
+#: [χ (m·s), ẑ0 (m), ẑ1 (m)] then the estimator's state (``robust.S_*``)
+EST = 3
+STATE_SIZE = EST + robust.STATE_SIZE
+#: first of the estimator's corners in the parameter vector
+CP_FILTER = 19
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,14 @@ class BacksteppingGains:
     lambda2: float = 3e5   # 1/s², λ² (e3 weight)
     mu0: float = 1.0       # observer gain ẑ0
     mu1: float = 1e-3      # observer gain ẑ1
+    position_filter: float = 0.0   # Hz, docs/control-design.md §2 (0 = raw sensor)
+    velocity_filter: float = 0.0   # Hz
+    pressure_filter: float = 0.0   # Hz
+    load_observer: float = 0.0     # Hz, §3 (0 = no load-force estimate)
+
+    def corners(self) -> FilterCorners:
+        return FilterCorners(self.position_filter, self.velocity_filter,
+                             self.pressure_filter, self.load_observer)
 
 
 def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
@@ -49,22 +63,31 @@ def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
                      gains.mu1, k["k2"], k["k4"], k["k5"], k["k6"],
                      -s0 / m, -(s1 + s2 + bp) / m, -s1 / m,
                      max(s0, 1e-300), f.coulomb, f.static, f.stribeck_velocity,
-                     plant.hydraulics.max_voltage])
+                     plant.hydraulics.max_voltage, *gains.corners().vector()])
 
 
 @njit(cache=True, error_model="numpy")
-def backstepping_step(y, v, p, r0, r1, r2, r3, cp, cs, dt):
-    """One control sample (ERRATA B.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``."""
+def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
+    """One control sample (ERRATA B.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``.
+
+    ``ym, vm, pm, am`` are the measured displacement, velocity, pressure and acceleration (SI);
+    the law uses their estimates and the load-force estimate d̂ (docs/control-design.md §2–3).
+    """
     c1, c2, c3, c4, lam2, mu0, mu1 = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6]
     k2, k4, k5, k6 = cp[7], cp[8], cp[9], cp[10]
     b0, b1, b2 = cp[11], cp[12], cp[13]
     s0, fc, fs, vs, umax = cp[14], cp[15], cp[16], cp[17], cp[18]
+    wf = cp[CP_FILTER:]
+    es = cs[EST:]
+    y, v, p = robust.estimate(ym, vm, pm, am, wf, k4, k5, k6, es, dt)
+    dh = es[robust.S_D]
     chi, zh0, zh1 = cs[0], cs[1], cs[2]
 
     e1 = y - r0
     e2 = v - (r1 - c1 * e1 - c2 * chi)
     ps, dps = psi_and_prime(v, s0, fc, fs, vs)
-    phi1 = -(1.0 + c2) * e1 - c3 * e2 - b0 * zh0 - b1 * v + b2 * ps * zh1 - c1 * (v - r1) + r2
+    phi1 = (-(1.0 + c2) * e1 - c3 * e2 - b0 * zh0 - b1 * v + b2 * ps * zh1 - dh
+            - c1 * (v - r1) + r2)
     e3 = k2 * p - phi1
     dphi = -(b1 + c1 + c3) + b2 * zh1 * dps
     w = e2 - dphi * e3 / lam2
@@ -72,13 +95,18 @@ def backstepping_step(y, v, p, r0, r1, r2, r3, cp, cs, dt):
     iota1 = mu1 * ps * w
     zh0_dot = v - ps * zh0 + iota0
     zh1_dot = v - ps * zh1 + iota1
+    a_model = k2 * p + b0 * zh0 + b1 * v - b2 * ps * zh1
+    dh_dot = robust.load_rate(am, a_model, wf, es)
     phi2 = (-(1.0 + c2 + c1 * c3) * (v - r1) - c2 * c3 * e1 + (c1 + c3) * r2 + r3
-            - b0 * zh0_dot + b2 * ps * zh1_dot)
-    vhat_dot = k2 * p + b0 * zh0 + b1 * v - b2 * ps * zh1
+            - b0 * zh0_dot + b2 * ps * zh1_dot - dh_dot)
+    vhat_dot = a_model + dh
     u = (-c4 * e3 - lam2 * e2 - k2 * k4 * v - k2 * k5 * p + phi2 + dphi * vhat_dot) / (k2 * k6)
 
     cs[0] = chi + e1 * dt
     a, e = relax_factor(ps, dt)
     cs[1] = relax_with(zh0, v + iota0, dt, a, e)
     cs[2] = relax_with(zh1, v + iota1, dt, a, e)
-    return min(max(u, -umax), umax)
+    es[robust.S_D] = dh + dh_dot * dt
+    u = min(max(u, -umax), umax)
+    es[robust.S_U] = u
+    return u

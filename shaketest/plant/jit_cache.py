@@ -14,7 +14,7 @@ from pathlib import Path
 
 #: every file whose functions are compiled into the kernel
 KERNEL_SOURCES = ("plant/lugre.py", "plant/kernel.py", "control/pid.py",
-                  "control/backstepping.py", "control/tvc.py")
+                  "control/backstepping.py", "control/tvc.py", "control/robust.py")
 
 _configured = False
 

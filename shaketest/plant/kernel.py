@@ -194,7 +194,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             if kind == PID:
                 u = pid_step(ym, vm, rf[0], rf[1], cp, cs, dt)
             elif kind == BACKSTEPPING:
-                u = backstepping_step(ym, vm, pm, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
+                u = backstepping_step(ym, vm, pm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
             else:
                 u = tvc_step(ym, vm, am, rf[0], rf[1], rf[2], rf[3], cp)
             u = _valve_lead(u, pp, loop)
@@ -204,7 +204,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             loop[L_UPREV] = u
             for _ in range(n_sub):
                 plant_step(x, u_applied, pp, h, work)
-            if kind == TVC or i == n_ctrl - 1:
+            if kind != PID or i == n_ctrl - 1:
                 loop[L_ACC] = _rates(x, u_applied, pp, work[0], work[5, 1])
             d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
             for r in range(4):
