@@ -1,7 +1,7 @@
 """The inputs of campaign runs: records, plant presets and their per-run variants.
 
 A run's plant is a preset (``plant``) changed by ``plant_overrides`` (dotted preset keys), then
-``friction_scale`` and ``specimen_frequency_hz``:
+``friction_scale`` and the specimen keys:
 
 * ``friction_scale`` s multiplies the table's Coulomb and static friction (``friction.coulomb``,
   ``friction.static``; the bristle and viscous coefficients are kept). What the controllers
@@ -9,8 +9,10 @@ A run's plant is a preset (``plant``) changed by ``plant_overrides`` (dotted pre
   tuned for) unless ``model_friction_scaled = true``, which scales their model alike. For a
   preset without ``[controller_model.friction]`` (the controller's model is the plant's), the
   preset's friction is written there to keep it fixed.
-* ``specimen_frequency_hz`` f switches the payload to the preset's SDOF specimen
-  (``payload.type = "sdof"``, ``payload.specimen_frequency = f``); ``false`` keeps the payload.
+* ``specimen_frequency_hz`` f, ``specimen_mass_kg`` m and ``specimen_damping`` ζ switch the
+  payload to the preset's SDOF specimen (``payload.type = "sdof"``) and set
+  ``payload.specimen_frequency``, ``payload.specimen_mass``, ``payload.specimen_damping``; a key
+  left out (or ``false``) keeps the preset's value, all three left out keep the payload.
 
 A run whose plant differs from its preset gets a derived preset file next to its artifact,
 ``base = "<preset>"`` plus the changed tables, so each run is reproducible from its own files.
@@ -28,6 +30,9 @@ from ..artifacts import file_digest
 from ..errors import ShaketestError
 
 FRICTION_LEVELS = ("coulomb", "static")
+#: campaign key -> the payload field it sets (any of them makes the payload an SDOF specimen)
+SPECIMEN_KEYS = {"specimen_frequency_hz": "specimen_frequency",
+                 "specimen_mass_kg": "specimen_mass", "specimen_damping": "specimen_damping"}
 
 
 @dataclass(frozen=True)
@@ -62,9 +67,10 @@ def variant_overrides(params: dict, plant) -> dict:
         elif not params["model_friction_scaled"] and model is None:
             for name, value in dataclasses.asdict(plant.friction).items():
                 out[f"controller_model.friction.{name}"] = value
-    if params["specimen_frequency_hz"] is not None:
-        out["payload.type"] = "sdof"
-        out["payload.specimen_frequency"] = params["specimen_frequency_hz"]
+    for key, field in SPECIMEN_KEYS.items():
+        if params.get(key) is not None:
+            out["payload.type"] = "sdof"
+            out[f"payload.{field}"] = params[key]
     return out
 
 
@@ -182,7 +188,8 @@ class InputCache:
         try:
             plant = self.plant(base, overrides)
         except ShaketestError as exc:
-            key = "specimen_frequency_hz" if "payload.type" in overrides else "friction_scale"
+            given = [k for k in SPECIMEN_KEYS if params.get(k) is not None]
+            key = given[0] if given else "friction_scale"
             raise loc_of(key).error(f"gives no valid plant: {exc}") from None
         inputs["plant_sha256"] = plant_digest(plant)
         check_playable(params, plant, loc_of, duration if record else None)

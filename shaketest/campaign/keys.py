@@ -90,6 +90,18 @@ def _optional_frequency(value):
     return _number(what="a frequency in Hz")(value)
 
 
+def _optional_mass(value):
+    if value is False:
+        return None
+    return _number(what="a mass in kg")(value)
+
+
+def _optional_damping(value):
+    if value is False:
+        return None
+    return _number(positive=False, upper=1.0, what="a damping ratio")(value)
+
+
 def _overrides(value):
     if not isinstance(value, dict) or not all(
             isinstance(k, str) and "." in k and isinstance(v, (int, float, str, bool))
@@ -130,6 +142,8 @@ def run_keys() -> dict[str, Key]:
         "friction_scale": Key(both, _number(what="a factor"), 1.0, sim_only=True),
         "model_friction_scaled": Key(both, _boolean, False, sim_only=True),
         "specimen_frequency_hz": Key(both, _optional_frequency, None, sim_only=True),
+        "specimen_mass_kg": Key(both, _optional_mass, None, sim_only=True),
+        "specimen_damping": Key(both, _optional_damping, None, sim_only=True),
         "plant_overrides": Key(both, _overrides, {}, sim_only=True),
         "backend": Key(both, _backend, test.backend),
         "seed": Key(both, _integer(0, "a seed"), test.seed),

@@ -220,6 +220,10 @@ def _slug(params: dict) -> str:
         parts.append(f"fr{params['friction_scale']:g}")
     if params["specimen_frequency_hz"] is not None:
         parts.append(f"spec{params['specimen_frequency_hz']:g}hz")
+    if params.get("specimen_mass_kg") is not None:
+        parts.append(f"spec{params['specimen_mass_kg']:g}kg")
+    if params.get("specimen_damping") is not None:
+        parts.append(f"specz{params['specimen_damping']:g}")
     if params["plant_overrides"]:
         parts.append("ovr")
     if params["backend"] != "sim":

@@ -32,7 +32,8 @@ LAST = ("wall_s", "simulated_s", "error")
 #: units of columns whose name does not end in a unit suffix
 UNITS = {"correlation": "1", "psd_deviation_g2_per_hz": "g^2/Hz", "damping_ratio": "1",
          "friction_scale": "1", "beta": "1", "seed": "1", "iterations": "1",
-         "frame_seconds": "s", "splice_seconds": "s"}
+         "frame_seconds": "s", "splice_seconds": "s", "specimen_mass_kg": "kg",
+         "specimen_damping": "1"}
 SUFFIX_UNITS = (("_pct", "%"), ("_fraction", "1"), ("_g", "g"), ("_hz", "Hz"), ("_s", "s"),
                 ("_mm", "mm"), ("ratio_min", "1"), ("ratio_max", "1"))
 
@@ -172,6 +173,10 @@ def _variant(row: dict) -> str:
         parts.append(f"friction ×{row['friction_scale']:g}")
     if row.get("specimen_frequency_hz") is not None:
         parts.append(f"specimen {row['specimen_frequency_hz']:g} Hz")
+    if row.get("specimen_mass_kg") is not None:
+        parts.append(f"specimen {row['specimen_mass_kg']:g} kg")
+    if row.get("specimen_damping") is not None:
+        parts.append(f"specimen ζ {row['specimen_damping']:g}")
     if row.get("plant_overrides"):
         parts.append(row["plant_overrides"])
     return ", ".join(parts)

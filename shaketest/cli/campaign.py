@@ -25,6 +25,10 @@ def _describe(params: dict) -> str:
         plant += f" friction×{params['friction_scale']:g}"
     if params.get("specimen_frequency_hz") is not None:
         plant += f" specimen {params['specimen_frequency_hz']:g} Hz"
+    if params.get("specimen_mass_kg") is not None:
+        plant += f" specimen {params['specimen_mass_kg']:g} kg"
+    if params.get("specimen_damping") is not None:
+        plant += f" specimen ζ {params['specimen_damping']:g}"
     if params.get("plant_overrides"):
         plant += " +overrides"
     return f"{what} · {params['controller']} · {plant} · {params['backend']}"
