@@ -92,7 +92,7 @@ def baseline_rtf(controller: str, seconds: float = BASELINE_SECONDS) -> dict:
             elif controller == "backstepping":
                 u = backstepping_step(x[0], x[1], x[2], acc, *rf, cp, cs, dt)
             else:
-                u = tvc_step(x[0], x[1], acc, *rf, cp)
+                u = tvc_step(x[0], x[1], acc, *rf, cp, cs, dt)
             sol = solve_ivp(rhs, (0.0, dt), x, method="LSODA", args=(u,), rtol=1e-6,
                             atol=[1e-9, 1e-7, 1.0, 1e-10])
             x = sol.y[:, -1]

@@ -8,6 +8,9 @@ velocity, acceleration and jerk:
 
 The feedforward inverts the friction-free linear plant (flow = A v + K_c p + V_t/(4β_e) p′ with
 p = m a / A), so the loop tracks well where friction is small; it does not compensate friction.
+With ``position_filter`` / ``velocity_filter`` > 0 the displacement and velocity fed back are the
+complementary estimates ŷ, v̂ of docs/control-design.md §2 (the acceleration stays raw: it damps
+the oil column, and any filter there would delay it).
 """
 
 from __future__ import annotations
@@ -17,7 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-STATE_SIZE = 0
+from . import robust
+from .robust import FilterCorners
+
+STATE_SIZE = robust.STATE_SIZE
+CP_FILTER = 7
 
 
 @dataclass(frozen=True)
@@ -26,6 +33,8 @@ class TVCGains:
     kv: float = 2.0       # V·s/m, velocity feedback
     ka: float = 0.02      # V·s²/m, acceleration feedback (damps the oil column)
     feedforward: bool = True
+    position_filter: float = 0.0  # Hz, docs/control-design.md §2 (0 = raw sensor)
+    velocity_filter: float = 0.0  # Hz
 
 
 def parameter_vector(gains: TVCGains, plant) -> np.ndarray:
@@ -37,12 +46,14 @@ def parameter_vector(gains: TVCGains, plant) -> np.ndarray:
                      ff * a / kq,
                      ff * h.flow_pressure_coeff * m / (a * kq),
                      ff * h.volume * m / (4.0 * h.bulk_modulus * a * kq),
-                     h.max_voltage])
+                     h.max_voltage,
+                     *FilterCorners(gains.position_filter, gains.velocity_filter).vector()])
 
 
 @njit(cache=True, error_model="numpy")
-def tvc_step(y, v, a, r0, r1, r2, r3, cp):
+def tvc_step(ym, vm, a, r0, r1, r2, r3, cp, cs, dt):
     """Valve command u, V, from measured y, v, a and command derivatives r0..r3 (SI)."""
+    y, v, _ = robust.estimate(ym, vm, 0.0, a, cp[CP_FILTER:], 0.0, 0.0, 0.0, cs, dt)
     u = (cp[0] * (r0 - y) + cp[1] * (r1 - v) + cp[2] * (r2 - a)
          + cp[3] * r1 + cp[4] * r2 + cp[5] * r3)
     return min(max(u, -cp[6]), cp[6])

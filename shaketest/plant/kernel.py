@@ -196,7 +196,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             elif kind == BACKSTEPPING:
                 u = backstepping_step(ym, vm, pm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
             else:
-                u = tvc_step(ym, vm, am, rf[0], rf[1], rf[2], rf[3], cp)
+                u = tvc_step(ym, vm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
             u = _valve_lead(u, pp, loop)
             u_applied = u
             if pp[P_DELAY] != 0.0:
