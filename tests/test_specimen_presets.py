@@ -69,3 +69,17 @@ def test_bad_specimen_key_names_line_and_key(tmp_path, key, value, message):
     with pytest.raises(InputError, match=message) as exc:
         load_campaign(plan)
     assert str(exc.value).startswith(f"{plan}, line 5: ") and f"key '{key}'" in str(exc.value)
+
+
+def test_filter_corners_may_be_zero_but_not_negative(tmp_path):
+    """0 Hz switches a measurement filter off (the ``paper`` setting); a negative corner is
+    refused naming the key."""
+    from shaketest.errors import PresetError
+
+    off = load_preset("lab", {"controllers.backstepping.load_observer": 0.0,
+                              "controllers.pid.position_filter": 0})
+    assert off.gains["backstepping"].load_observer == 0.0
+    assert off.gains["pid"].position_filter == 0.0
+    assert load_preset("paper").gains["backstepping"].corners().vector().tolist() == [0.0] * 4
+    with pytest.raises(PresetError, match="'controllers.tvc.velocity_filter' must be positive"):
+        load_preset("lab", {"controllers.tvc.velocity_filter": -1.0})

@@ -27,7 +27,9 @@ CHOICES = {("valve", "model"): ("ideal", "first-order", "second-order"),
 #: keys that may be zero (everything else numeric must be > 0)
 MAY_BE_ZERO = {"leakage", "viscous_damping", "displacement_noise", "velocity_noise",
                "pressure_noise", "acceleration_noise", "ki", "kd", "kv", "ka", "sigma2",
-               "specimen_damping"}
+               "specimen_damping",
+               # measurement filters and load observer: 0 switches them off
+               "position_filter", "velocity_filter", "pressure_filter", "load_observer"}
 TOP_LEVEL = {"base", "description", "controllers", "controller_model", *SECTIONS}
 
 
