@@ -1,15 +1,17 @@
-"""Backstepping integral control with dual LuGre observers (ERRATA Part B, not paper Eqs. 18–29).
+"""Backstepping integral control with dual LuGre observers (docs/control-design.md §1).
 
-The paper's printed law cannot run (ERRATA A.4–A.19); this is the corrected, Lyapunov-proven
-design of ERRATA B.3–B.4, sampled per B.6. The controller knows only its own model: mass m,
-hydraulic k2, k4, k5, k6 and LuGre σ0, σ1, σ2, F_c, F_s, v_s, which may differ from the plant's.
+The paper's printed law (Eqs. 18–29) cannot run; this is the corrected, Lyapunov-proven design
+derived in docs/control-design.md §1, sampled per §1.4. The controller knows only its own model:
+mass m, hydraulic k2, k4, k5, k6 and LuGre σ0, σ1, σ2, F_c, F_s, v_s, which may differ from the
+plant's. It runs on the estimates ŷ, v̂, p̂ of §2 and subtracts the load estimate d̂ of §3 (both
+off, i.e. the raw sensors and no d̂, when their corners are 0, as on ``paper``).
 
     e1 = y − y*,  α1 = y*′ − c1 e1 − c2 χ,  e2 = v − α1
     φ1 = −(1+c2) e1 − c3 e2 − β0 ẑ0 − β1 v + β2 ψ ẑ1 − c1 (v − y*′) + y*″,   e3 = k2 p − φ1
     W  = e2 − (∂φ1/∂v) e3/λ²,   ι0 = −μ0 W,   ι1 = μ1 ψ W
     u  = [−c4 e3 − λ² e2 − k2 k4 v − k2 k5 p + φ2 + (∂φ1/∂v) v̂′] / (k2 k6)
 
-with β0 = −σ0/m, β1 = −(σ1 + σ2 + B_p)/m, β2 = −σ1/m (ERRATA notation).
+with β0 = −σ0/m, β1 = −(σ1 + σ2 + B_p)/m, β2 = −σ1/m.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ CP_FILTER = 19
 
 @dataclass(frozen=True)
 class BacksteppingGains:
-    """Gains of ERRATA B.5: the paper's c1..c4 plus λ² and the observer gains μ0, μ1."""
+    """The paper's c1..c4, λ², the observer gains μ0, μ1 (docs/control-design.md §1.4) and the
+    corners of the measurement filters and load observer (§2–3, §5)."""
 
     c1: float = 400.0      # 1/s
     c2: float = 500.0      # 1/s²
