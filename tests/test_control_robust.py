@@ -175,3 +175,15 @@ def test_the_quiet_check_fails_for_the_raw_sensor_law_on_the_heavy_specimen():
     acc = SimBackend(plant, "backstepping", seed=1).play(drive).channels["acceleration"]
     high = _high((acc - ref)[2000:])
     assert np.std(high) > 3 * RECORD_MULTIPLE * plant.sensors.acceleration_noise
+
+
+def test_backstepping_stays_bounded_with_an_unmodelled_60hz_valve():
+    """``lab`` with a 60 Hz second-order valve its controller does not know about (it still
+    cancels a 100 Hz first-order lag): bounded and quiet (measured 0.9x the noise above 100 Hz
+    on this drive; with μ0 = 1, the setting before, 71x: the observer loop ran away)."""
+    _, drive, ref = _record_drive()
+    plant = load_preset("lab", {"valve.model": "second-order", "valve.bandwidth": 60.0})
+    r = SimBackend(plant, "backstepping", seed=1).play(drive)
+    acc = r.channels["acceleration"]
+    assert np.all(np.isfinite(acc)) and np.max(np.abs(r.channels["voltage"])) < 9.9
+    assert np.std(_high((acc - ref)[2000:])) < 2 * plant.sensors.acceleration_noise
