@@ -70,6 +70,12 @@ def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
+def uses_accelerometer(cp):
+    """True when the law reads the accelerometer (velocity filter or load observer on)."""
+    return cp[CP_FILTER + robust.F_WV] > 0.0 or cp[CP_FILTER + robust.F_WD] > 0.0
+
+
+@njit(cache=True, error_model="numpy")
 def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
     """One control sample (ERRATA B.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``.
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..control.backstepping import ZH0, ZH1, backstepping_step
+from ..control.backstepping import ZH0, ZH1, backstepping_step, uses_accelerometer
 from ..control.pid import pid_step
 from ..control.tvc import tvc_step
 from .lugre import psi, relax_factor, relax_with
@@ -181,6 +181,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
     rnew = np.empty(4)
     ny = nv = npr = na = 0.0
     u_applied = 0.0
+    # the accelerometer is read every control sample only by the laws that feed it back
+    acc_every_sample = kind == TVC or (kind == BACKSTEPPING and uses_accelerometer(cp))
     j = 0
     for k in range(cmd.shape[0]):
         d0 = loop[L_DPREV]
@@ -204,7 +206,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             loop[L_UPREV] = u
             for _ in range(n_sub):
                 plant_step(x, u_applied, pp, h, work)
-            if kind != PID or i == n_ctrl - 1:
+            if acc_every_sample or i == n_ctrl - 1:
                 loop[L_ACC] = _rates(x, u_applied, pp, work[0], work[5, 1])
             d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
             for r in range(4):
