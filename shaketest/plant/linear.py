@@ -98,8 +98,8 @@ def control_law(plant: PlantParams, controller: str, meas, u_prev, r, s) -> np.n
     """The friction-free control law on phasors: U from measured [Y, V, A, P], the previous
     sample's U and the filtered command R (m); linear, so it is zero when all inputs are.
 
-    Backstepping is ERRATA B.4 with σ's zero (β0 = β1 = β2 = 0, ψ = 0), the estimates of §2 and
-    the load term d̂ of §3; the controller's own mass gives k2 = A_p/m_c.
+    Backstepping is docs/control-design.md §1.2 with σ's zero (β0 = β1 = β2 = 0, ψ = 0), the
+    estimates of §2 and the load term d̂ of §3; the controller's own mass gives k2 = A_p/m_c.
     """
     gains = plant.gains[controller]
     dt = 1.0 / plant.timing.control_rate
@@ -143,7 +143,12 @@ def loop_gain(plant: PlantParams, controller: str, f_hz) -> np.ndarray:
 
 
 def loop_margins(plant: PlantParams, controller: str, f_hz=None) -> dict:
-    """Gain margin (dB), phase margin (°), modulus margin min|1 + L| and their frequencies."""
+    """Gain margin (dB), phase margin (°), modulus margin min|1 + L| and their frequencies.
+
+    The phase margin is read at the gain crossover nearest to ±180°, the gain margin at the
+    −180° crossing of largest |L|. A negative phase or gain margin means an unstable loop; the
+    modulus margin alone does not tell (docs/control-design.md §4).
+    """
     f = np.geomspace(0.05, 0.5 * plant.timing.control_rate, 20000) if f_hz is None else f_hz
     lg = loop_gain(plant, controller, f)
     mag, ph = np.abs(lg), np.unwrap(np.angle(lg))
