@@ -145,7 +145,7 @@ def loop_gain(plant: PlantParams, controller: str, f_hz) -> np.ndarray:
 def loop_margins(plant: PlantParams, controller: str, f_hz=None) -> dict:
     """Gain margin (dB), phase margin (°), modulus margin min|1 + L| and their frequencies.
 
-    The phase margin is read at the gain crossover nearest to ±180°, the gain margin at the
+    The phase margin is the smallest over the gain crossovers, the gain margin is read at the
     −180° crossing of largest |L|. A negative phase or gain margin means an unstable loop; the
     modulus margin alone does not tell (docs/control-design.md §4).
     """
