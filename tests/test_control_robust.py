@@ -66,6 +66,7 @@ def _sim_frf(plant, controller, freqs, period=2.0, cycles=3, settle=6):
     t = np.arange(n * (cycles + settle)) / fs
     phases = np.random.default_rng(0).uniform(0, 2 * np.pi, freqs.size)
     d = (1e-3 / (1 + freqs) * np.sin(2 * np.pi * np.outer(t, freqs) + phases)).sum(axis=1)
+    d *= 0.5 * (1 - np.cos(np.pi * np.clip(t / period, 0, 1)))  # faded in over the settling
     acc = SimBackend(plant, controller).play(d).channels["acceleration"][-n * cycles:]
     k = np.round(freqs * period * cycles).astype(int)
     return np.fft.rfft(acc)[k] / np.fft.rfft(d[-n * cycles:])[k]

@@ -38,13 +38,11 @@ def _pretest_config(band, level, duration, seed, white):
 
 
 def _run_pretest(config, backend, plant, controller, seed, output: Path, quiet: bool) -> dict:
-    from ..artifacts import write_artifact
     from ..chain import pretest_stage
 
     with frame_progress(f"pretest {config.band[0]:g}–{config.band[1]:g} Hz",
                         not quiet) as on_frame:
-        pt, art = pretest_stage(config, backend, plant, controller, seed, on_frame)
-    write_artifact(output, art)
+        pt, _ = pretest_stage(config, backend, plant, controller, seed, on_frame, output)
     return {"artifact": str(output), "backend": pt.info.name, "band_hz": list(config.band),
             "duration_s": pt.drive.duration, "fs_hz": pt.drive.fs,
             "channels": sorted(pt.response.channels), **pt.levels}
@@ -120,7 +118,7 @@ def register(app: typer.Typer) -> None:
                                     help="HDF5 impedance artifact to write."),
         band: tuple[float, float] | None = typer.Option(None, "--band", help="Band LO HI, Hz "
                                                         "(default: the pretest's, 0.25 20)."),
-        method: str = typer.Option("h1", "--method", help="h1 (Eq. 32: H⁻¹ = S_i/S_io), h2, "
+        method: str = typer.Option("h1", "--method", help="h1 (Eq. 32: H⁻¹ = S_ii/S_io), h2, "
                                    "or hv (noise-robust, between h1 and h2)."),
         nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
@@ -130,7 +128,7 @@ def register(app: typer.Typer) -> None:
                                                    "pretest goes when it is run here "
                                                    "(default OUTPUT-pretest.h5)."),
         json_out: bool = JSON):
-        """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_i/S_io, coherence, regularisation."""
+        """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_ii/S_io, coherence, regularisation."""
         from ..artifacts import write_artifact
         from ..chain import identify_pretest, model_deviation
         from .output import print_json

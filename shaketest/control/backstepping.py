@@ -1,10 +1,11 @@
-"""Backstepping integral control with dual LuGre observers (docs/control-design.md §1).
+"""Backstepping integral control with dual LuGre observers (docs/theory.md §3.3).
 
 The paper's printed law (Eqs. 18–29) cannot run; this is the corrected, Lyapunov-proven design
-derived in docs/control-design.md §1, sampled per §1.4. The controller knows only its own model:
+derived in docs/theory.md §3.3, sampled per §3.3.6. The controller knows only its own model:
 mass m, hydraulic k2, k4, k5, k6 and LuGre σ0, σ1, σ2, F_c, F_s, v_s, which may differ from the
-plant's. It runs on the estimates ŷ, v̂, p̂ of §2 and subtracts the load estimate d̂ of §3 (both
-off, i.e. the raw sensors and no d̂, when their corners are 0, as on ``paper``).
+plant's. It runs on the estimates ŷ, v̂, p̂ of docs/control-design.md §2 and subtracts the load
+estimate d̂ of §3 (both off, i.e. the raw sensors and no d̂, when their corners are 0, as on
+``paper``).
 
     e1 = y − y*,  α1 = y*′ − c1 e1 − c2 χ,  e2 = v − α1
     φ1 = −(1+c2) e1 − c3 e2 − β0 ẑ0 − β1 v + β2 ψ ẑ1 − c1 (v − y*′) + y*″,   e3 = k2 p − φ1
@@ -35,8 +36,8 @@ CP_FILTER = 19
 
 @dataclass(frozen=True)
 class BacksteppingGains:
-    """The paper's c1..c4, λ², the observer gains μ0, μ1 (docs/control-design.md §1.4) and the
-    corners of the measurement filters and load observer (§2–3, §5)."""
+    """The paper's c1..c4, λ², the observer gains μ0, μ1 (docs/theory.md §3.3.5) and the
+    corners of the measurement filters and load observer (docs/control-design.md §2–3, §5)."""
 
     c1: float = 400.0      # 1/s
     c2: float = 500.0      # 1/s²
@@ -70,14 +71,8 @@ def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def uses_accelerometer(cp):
-    """True when the law reads the accelerometer (velocity filter or load observer on)."""
-    return cp[CP_FILTER + robust.F_WV] > 0.0 or cp[CP_FILTER + robust.F_WD] > 0.0
-
-
-@njit(cache=True, error_model="numpy")
 def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
-    """One control sample (ERRATA B.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``.
+    """One control sample (docs/theory.md §3.3.6): returns u, V; advances χ, ẑ0, ẑ1 in ``cs``.
 
     ``ym, vm, pm, am`` are the measured displacement, velocity, pressure and acceleration (SI);
     the law uses their estimates and the load-force estimate d̂ (docs/control-design.md §2–3).

@@ -98,7 +98,7 @@ def control_law(plant: PlantParams, controller: str, meas, u_prev, r, s) -> np.n
     """The friction-free control law on phasors: U from measured [Y, V, A, P], the previous
     sample's U and the filtered command R (m); linear, so it is zero when all inputs are.
 
-    Backstepping is docs/control-design.md §1.2 with σ's zero (β0 = β1 = β2 = 0, ψ = 0), the
+    Backstepping is docs/theory.md §3.3.3 with σ's zero (β0 = β1 = β2 = 0, ψ = 0), the
     estimates of §2 and the load term d̂ of §3; the controller's own mass gives k2 = A_p/m_c.
     """
     gains = plant.gains[controller]
