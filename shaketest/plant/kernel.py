@@ -264,9 +264,9 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             if kind == PID:
                 u = pid_step(ym, vm, rf[0], rf[1], cp, cs, dt)
             elif kind == BACKSTEPPING:
-                u = backstepping_step(ym, vm, pm, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
+                u = backstepping_step(ym, vm, pm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
             else:
-                u = tvc_step(ym, vm, am, rf[0], rf[1], rf[2], rf[3], cp)
+                u = tvc_step(ym, vm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
             u = _valve_lead(u, pp, loop)
             u_applied = u
             if pp[P_DELAY] != 0.0:
@@ -277,8 +277,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, kind, cp, x, cs, rf, ad, bd, noise, lo
             acc_now = _rates(x, u_applied, pp, work[0], work[5, 1])
             if interlock_step(x, acc_now, pp[P_AREA] * x[X_P], rf[0], il, ist):
                 return k  # the frame stops here: rows 0..k-1 are complete
-            if kind == TVC or i == n_ctrl - 1:
-                loop[L_ACC] = _rates(x, u_applied, pp, work[0], work[5, 1])
+            loop[L_ACC] = acc_now  # the accelerometer, read every control sample
             d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
             for r in range(4):
                 acc_r = bd[r] * d
