@@ -392,3 +392,8 @@ def merge(previous: Impedance, new: Impedance, coherence_min: float | None = Non
     meta = dict(previous.meta, merged_frequencies=int(take.sum()))
     return replace(previous, H=H, H_inv_raw=raw, H_inv=H_inv, coherence=coh, weight=w,
                    spectra=None, meta=meta)
+
+
+from .callable_module import make_callable  # noqa: E402  (docs/api.md)
+
+make_callable(__name__, "shaketest.identify:identify")

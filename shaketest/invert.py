@@ -273,3 +273,8 @@ def pad_reference(reference: Trace, inverse: InverseFilter) -> Trace:
     after = inverse.taps - 1 - inverse.delay_samples
     data = np.concatenate([np.zeros(before), reference.data, np.zeros(after)])
     return reference.with_data(data, meta=dict(reference.meta, lead_in_samples=before))
+
+
+from .callable_module import make_callable  # noqa: E402  (docs/api.md)
+
+make_callable(__name__, "shaketest.invert:design_inverse")

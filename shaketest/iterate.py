@@ -354,3 +354,8 @@ def run_iterations(make_backend: Callable[[], Backend], run: IterationRun,
         if on_iteration is not None:
             on_iteration(run)
     return run
+
+
+from .callable_module import make_callable  # noqa: E402  (docs/api.md)
+
+make_callable(__name__, "shaketest.earthquake:run_earthquake_test")

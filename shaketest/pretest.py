@@ -237,3 +237,8 @@ def pretest_artifact(pt: Pretest, backend_spec: str = "", extra: dict | None = N
     art.attrs["table"] = table_attrs(pt.info)
     art.attrs["levels"] = pt.levels
     return art
+
+
+from .callable_module import make_callable  # noqa: E402  (docs/api.md)
+
+make_callable(__name__, "shaketest.pretest:run_pretest")

@@ -1,0 +1,27 @@
+"""Stage modules that are also the call they are named after.
+
+``from shaketest import identify`` must give the identification call, but Python sets the
+package attribute ``shaketest.identify`` to the submodule whenever that submodule is imported.
+So the module itself is made callable: ``shaketest.identify(drive, response, band)`` calls
+:func:`shaketest.identify.identify`, and ``from shaketest.identify import Impedance`` still
+works. The target may live in another module (``"shaketest.earthquake:run_earthquake_test"``)
+and is imported only when called, so no import cycle arises.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+
+
+def make_callable(module_name: str, target: str) -> None:
+    """Make ``sys.modules[module_name]`` callable as ``target`` (``"module:function"``)."""
+    where, function = target.split(":")
+
+    class CallableModule(types.ModuleType):
+        def __call__(self, *args, **kwargs):
+            return getattr(importlib.import_module(where), function)(*args, **kwargs)
+
+    CallableModule.__call__.__doc__ = f"Call {where}.{function} (see its docstring)."
+    sys.modules[module_name].__class__ = CallableModule
