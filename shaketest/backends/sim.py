@@ -100,7 +100,7 @@ def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation of the critically damped 4th-order command filter.
 
     ω⁴/(s+ω)⁴ from the drive d to y*, with states (y*, y*′, y*″, y*‴) so the backstepping law
-    gets the command's derivatives (ERRATA B.5 requires y* up to y*‴).
+    gets the command's derivatives (docs/theory.md §3.3.3 needs y* up to y*‴).
     """
     from scipy.linalg import expm
 

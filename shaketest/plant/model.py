@@ -1,6 +1,6 @@
 """Parameters of the simulated servo-hydraulic shaking table (paper Eqs. 4–8, section 4).
 
-The model (ERRATA A.3, B.1): linearised valve q = K_q x_v − K_c p_L, compressibility and
+The model (docs/theory.md §1, §7 C3): linearised valve q = K_q x_v − K_c p_L, compressibility and
 optional leakage C_tc, one viscous term, LuGre friction, ±u_max valve saturation, optional
 valve dynamics, a rigid payload or a single-degree-of-freedom specimen, optional sensor noise and
 one-sample computation delay. All values SI.
@@ -47,7 +47,7 @@ class Valve:
 
 @dataclass(frozen=True)
 class Friction:
-    """LuGre parameters (Eqs. 1–3, ERRATA A.2, A.18)."""
+    """LuGre parameters (Eqs. 1–3; docs/theory.md §2, §7 C2, C18)."""
 
     enabled: bool = True
     sigma0: float = 6e6             # N/m, bristle stiffness

@@ -128,7 +128,7 @@ def observer_figure(run: Run, prefix: str) -> Plot:
     return Plot(f"{prefix}-observers", (
         f"{run.title}: estimation errors of the two LuGre friction-state observers, z − ẑ0 "
         "(stiffness term) and z − ẑ1 (damping term), in µm of bristle deflection over the "
-        "whole test, as the paper's Fig. 8 (ERRATA B.2)."), fig)
+        "whole test, as the paper's Fig. 8 (docs/theory.md §3.3.2)."), fig)
 
 
 def sine_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]:
