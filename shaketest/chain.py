@@ -9,12 +9,12 @@ so a drive can be checked against the limits without opening the table again).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .artifacts import Artifact, file_digest, read_artifact
+from .artifacts import KINDS, Artifact, file_digest, read_artifact
 from .errors import ArtifactError, InputError, ShaketestError
 from .identify import COHERENCE_MIN, Impedance, Spectra, SpectraConfig, identify, regularize
 from .invert import InverseFilter, apply_inverse, inversion_quality, pad_reference
@@ -171,6 +171,35 @@ def read_impedance(path) -> tuple[Impedance, Artifact]:
     return imp, art
 
 
+#: datasets of an impedance stored inside another artifact (no spectra), and their units
+IMPEDANCE_FIELDS = {"H": "(m/s^2)/m", "H_inv_raw": "m/(m/s^2)", "H_inv": "m/(m/s^2)",
+                    "coherence": "1", "weight": "1"}
+
+
+def add_impedance_group(art: Artifact, prefix: str, imp: Impedance) -> None:
+    """Store ``imp`` (without its spectra) under ``prefix`` of another artifact."""
+    art.add(f"{prefix}/frequency", imp.frequency, "Hz", band=list(imp.band), method=imp.method,
+            coherence_min=float(imp.coherence_min), fs=float(imp.fs))
+    for name, units in IMPEDANCE_FIELDS.items():
+        art.add(f"{prefix}/{name}", getattr(imp, name), units)
+
+
+def read_impedance_group(art: Artifact, prefix: str) -> Impedance:
+    """The :class:`Impedance` stored under ``prefix`` (no spectra), regularised again."""
+    ds = art.datasets.get(f"{prefix}/frequency")
+    if ds is None:
+        raise ArtifactError(f"{art.path}: no '{prefix}' impedance in this {art.kind} artifact; "
+                            f"re-make it with `{KINDS[art.kind][1]}`")
+    a = ds.attrs
+    imp = Impedance(ds.data, art.array(f"{prefix}/H"), art.array(f"{prefix}/H_inv_raw"),
+                    art.array(f"{prefix}/H_inv"), art.array(f"{prefix}/coherence"),
+                    art.array(f"{prefix}/weight"), tuple(a["band"]), a["method"],
+                    float(a["coherence_min"]), None, float(a["fs"]))
+    H_inv, w = regularize(imp.H_inv_raw, imp.frequency, imp.coherence, imp.band,
+                          imp.coherence_min)
+    return replace(imp, H_inv=H_inv, weight=w)
+
+
 # -- invert ---------------------------------------------------------------------------------
 
 def invert_impedance(path, taps: int | None = None) -> tuple[InverseFilter, dict, Artifact]:
@@ -195,6 +224,7 @@ def invert_impedance(path, taps: int | None = None) -> tuple[InverseFilter, dict
     art.attrs["parameters"] = {"taps": inv.taps, "delay_samples": inv.delay_samples,
                                "window": inv.window, "design_nfft": inv.nfft}
     art.attrs["quality"] = q.as_dict()
+    add_impedance_group(art, "impedance", imp)  # so the inverse is usable on its own
     art.attrs["source"] = _source(Path(path), src.attrs.get("source", {}))
     art.attrs["table"] = _table(src)
     summary = dict(imp.summary(), **{f"inverse_{k}": v for k, v in q.as_dict().items()})

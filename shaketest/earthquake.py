@@ -58,7 +58,7 @@ class EarthquakeTest:
 
 def initial_impedance(test: EarthquakeTest, on_frame=None):
     """The impedance the first frame uses: from ``test.inverse`` or a fresh pretest."""
-    from .chain import read_impedance
+    from .chain import read_impedance, read_impedance_group
     from .identify import identify
     from .pretest import run_pretest
 
@@ -68,12 +68,17 @@ def initial_impedance(test: EarthquakeTest, on_frame=None):
             return read_impedance(test.inverse)[0], {"impedance": str(test.inverse),
                                                      "file_digest": file_digest(test.inverse)}
         src = inv.attrs.get("source", {})
-        path = src.get("input")
+        if inv.has("impedance/frequency"):  # inverses carry their impedance
+            return read_impedance_group(inv, "impedance"), {
+                "inverse": str(test.inverse), "file_digest": file_digest(test.inverse),
+                "impedance": src.get("input", "")}
+        path = src.get("input")  # an inverse made before they did: its impedance file
         if path and not Path(path).is_file():  # recorded relative to where it was made
             path = str(Path(test.inverse).parent / Path(path).name)
         if not path or not Path(path).is_file() or file_digest(path) != src.get("file_digest"):
             raise ArtifactError(f"{test.inverse}: the impedance it was made from ({path}) is "
-                                "missing or changed; pass the impedance artifact instead")
+                                "missing or changed; re-make the inverse with `shaketest "
+                                "invert` (it then carries its impedance)")
         return read_impedance(path)[0], {"inverse": str(test.inverse), "impedance": path,
                                          "file_digest": src.get("file_digest")}
     backend = test.new_backend()

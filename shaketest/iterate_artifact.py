@@ -10,18 +10,15 @@ with ``complete = false`` and the artifact's ``status`` is ``incomplete`` with t
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from .artifacts import Artifact, read_artifact
 from .backends.interface import Response
+from .chain import add_impedance_group, read_impedance_group
 from .errors import ArtifactError, InputError
-from .identify import Impedance, regularize
+from .identify import Impedance
 from .iterate import IterateConfig, Iteration, IterationRun, iteration_metrics
 from .stopped import finite_part
 from .trace import Trace
 
-IMPEDANCE_FIELDS = {"H": "(m/s^2)/m", "H_inv_raw": "m/(m/s^2)", "H_inv": "m/(m/s^2)",
-                    "coherence": "1", "weight": "1"}
 #: the reason stored while the pretest is identified but no pass has been played
 NOT_STARTED = "pretest identified; no pass played yet"
 #: parameters that must agree between a run and the command that resumes it
@@ -36,28 +33,6 @@ def backend_kind(spec: str) -> str:
     return spec.split(":", 1)[0] if spec else spec
 
 
-def _add_impedance(art: Artifact, prefix: str, imp: Impedance) -> None:
-    art.add(f"{prefix}/frequency", imp.frequency, "Hz", band=list(imp.band), method=imp.method,
-            coherence_min=float(imp.coherence_min), fs=float(imp.fs))
-    for name, units in IMPEDANCE_FIELDS.items():
-        art.add(f"{prefix}/{name}", getattr(imp, name), units)
-
-
-def read_impedance_group(art: Artifact, prefix: str) -> Impedance:
-    """An :class:`Impedance` stored under ``prefix`` (no spectra)."""
-    ds = art.datasets.get(f"{prefix}/frequency")
-    if ds is None:
-        raise ArtifactError(f"{art.path}: no '{prefix}' impedance; re-run `shaketest iterate`")
-    a = ds.attrs
-    imp = Impedance(ds.data, art.array(f"{prefix}/H"), art.array(f"{prefix}/H_inv_raw"),
-                    art.array(f"{prefix}/H_inv"), art.array(f"{prefix}/coherence"),
-                    art.array(f"{prefix}/weight"), tuple(a["band"]), a["method"],
-                    float(a["coherence_min"]), None, float(a["fs"]))
-    H_inv, w = regularize(imp.H_inv_raw, imp.frequency, imp.coherence, imp.band,
-                          imp.coherence_min)
-    return replace(imp, H_inv=H_inv, weight=w)
-
-
 def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, source: dict,
                      conditioning: dict, reason: str | None = None) -> Artifact:
     """Snapshot of ``run``: complete when every requested pass is, else incomplete."""
@@ -66,8 +41,8 @@ def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, so
     art = Artifact("iterate", status="complete" if done else "incomplete")
     art.add_trace("reference/acceleration", run.reference)
     art.add_trace("reference/displacement", run.reference_displacement)
-    _add_impedance(art, "impedance/initial", initial)
-    _add_impedance(art, "impedance/current", run.impedance)
+    add_impedance_group(art, "impedance/initial", initial)
+    add_impedance_group(art, "impedance/current", run.impedance)
     entries = []
     for it in run.iterations:
         key = f"iterations/{it.index:02d}"

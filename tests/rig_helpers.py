@@ -181,9 +181,18 @@ class FaultProxy:
             t.join(WAIT)
 
 
-def write_drive_artifact(path, drive):
-    """A minimal ``drive`` artifact holding ``drive`` (a Trace)."""
+#: the table a drive artifact says it was made for (the paper's envelope)
+TEST_TABLE = {"name": "test table", "fs": 1000.0,
+              "limits": {"stroke": 0.05, "velocity": 0.6, "acceleration": 58.8399,
+                         "force": 22.2e3},
+              "moving_mass": 200.0, "friction_force": 500.0, "specimen": None}
+
+
+def write_drive_artifact(path, drive, table=TEST_TABLE):
+    """A minimal ``drive`` artifact holding ``drive`` (a Trace) and the table it is for."""
     art = Artifact("drive", attrs={"parameters": {"record": "test"}, "source": {"test": True}})
+    if table is not None:
+        art.attrs["table"] = table
     art.add_trace("drive", drive)
     return write_artifact(path, art, command="test")
 

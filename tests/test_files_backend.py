@@ -1,12 +1,10 @@
 """files:DIR backend, controller response CSVs, and `rig import` (shaketest.backends.files)."""
 
-import threading
-import time
 
 import numpy as np
 import pytest
-from fake_backend import FS, FakeBackend, smooth_drive
-from files_helpers import header_value, write_marker
+from fake_backend import FakeBackend, smooth_drive
+from files_helpers import POLL, WAIT, Operator
 from rig_helpers import write_drive_artifact
 
 from shaketest.artifacts import read_artifact
@@ -22,58 +20,12 @@ from shaketest.errors import BackendError, InputError
 from shaketest.units import G
 
 FRAME = 600
-POLL = 0.02
-WAIT = 5.0
 
 
 @pytest.fixture
 def table_dir(tmp_path):
     (tmp_path / "rig.toml").write_text(DECLARATION_EXAMPLE)
     return tmp_path
-
-
-class Operator(threading.Thread):
-    """Plays each drive file on a fake table and exports the response as a lab would
-    (time in s, acceleration in g, displacement in mm), until ``frames`` are answered."""
-
-    def __init__(self, directory, frames: int, length_error: int = 0, table=None,
-                 si: bool = False, wait: float = WAIT):
-        super().__init__(daemon=True)
-        self.directory, self.frames, self.length_error = directory, frames, length_error
-        self.table = table or FakeBackend()
-        self.table.open()
-        self.si, self.wait = si, wait
-        self.drives = []
-        self.halt = threading.Event()
-
-    def run(self):
-        deadline = time.monotonic() + self.wait
-        k = 1
-        while k <= self.frames and time.monotonic() < deadline and not self.halt.is_set():
-            found = list(self.directory.glob(f"session-*/drive_{k:04d}.csv"))
-            if not found:
-                time.sleep(POLL)
-                continue
-            text = found[0].read_text()
-            lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
-            drive = np.array([float(ln.split(",")[1]) for ln in lines[1:]])
-            self.drives.append(drive)
-            r = self.table.play(drive)
-            n = drive.size + self.length_error
-            t = np.arange(n) / FS
-            acc_scale, disp_scale = (1.0, 1.0) if self.si else (1 / G, 1e3)
-            rows = np.column_stack([t, r.channels["acceleration"][:n] * acc_scale,
-                                    r.channels["displacement"][:n] * disp_scale])[:n]
-            out = found[0].with_name(f"response_{k:04d}.csv")
-            tmp = out.with_suffix(".part")
-            with open(tmp, "w") as f:
-                f.write("# exported by the lab controller\n")
-                f.write("time_s,acceleration_m/s^2,displacement_m\n" if self.si
-                        else "time_s,acceleration [g],displacement_mm\n")
-                np.savetxt(f, rows, fmt="%.17g", delimiter=",")
-            tmp.rename(out)
-            write_marker(out, header_value(text, "session"), k, n)
-            k += 1
 
 
 def test_file_exchange_round_trip_matches_the_table(table_dir):
@@ -232,6 +184,17 @@ def test_import_response_writes_a_pretest_artifact(tmp_path):
     assert np.array_equal(art.array("response/acceleration"), r.channels["acceleration"])
     assert art.datasets["response/displacement"].units == "m"
     assert len(art.attrs["source"]["response_sha256"]) == 64
+    assert art.attrs["table"]["limits"]["stroke"] == 0.05  # identify needs the table
+
+
+def test_import_needs_the_table_the_drive_was_made_for(tmp_path):
+    drive = smooth_drive(0.5, peak=0.005)
+    drive_path = write_drive_artifact(tmp_path / "drive.h5", drive, table=None)
+    csv = tmp_path / "export.csv"
+    csv.write_text("time_s,acceleration_m/s^2,displacement_m\n0,0,0\n")
+    with pytest.raises(InputError, match=r"drive\.h5: the drive artifact does not say which"):
+        import_response(csv, drive_path, tmp_path / "pretest.h5", command="test")
+    assert not (tmp_path / "pretest.h5").exists()
 
 
 def test_import_of_a_response_that_does_not_match_writes_nothing(tmp_path):

@@ -297,12 +297,16 @@ def import_response(response_csv, drive_artifact, output, command: str | None = 
         A wrong or unreadable artifact; a response of another rate or length, or unreadable.
     """
     source = read_artifact(drive_artifact, kind=("drive", "pretest"))
+    if not isinstance(source.attrs.get("table"), dict):
+        raise InputError(f"{drive_artifact}: the drive artifact does not say which table it was "
+                         "made for (root attribute 'table'); make the drive with shaketest "
+                         "(`pretest`, `drive`) against this table's declaration")
     drive = source.trace("drive")
     table = read_response_csv(response_csv, fs=drive.fs, n_samples=drive.npts)
     parameters = dict(source.attrs.get("parameters") or {})
     parameters["imported"] = True
     art = Artifact("pretest", attrs={
-        "fs": float(drive.fs), "parameters": parameters,
+        "fs": float(drive.fs), "parameters": parameters, "table": source.attrs["table"],
         "source": {"backend": "files", "response_file": str(response_csv),
                    "response_sha256": file_digest(response_csv),
                    "drive_artifact": str(drive_artifact),
