@@ -45,6 +45,36 @@ def _table(art: Artifact) -> dict:
     return table
 
 
+def require_compatible(art: Artifact, info) -> None:
+    """Where an artifact meets a table: refuse another sample rate, warn of another table.
+
+    An identification is of one table, one inner loop and one rate: at another rate it is
+    wrong outright; on another table or controller it still works, but the first passes start
+    from a wrong inverse.
+    """
+    import warnings
+
+    from .errors import ShaketestWarning
+
+    fs = float(art.attrs.get("fs", info.fs))
+    if not np.isclose(fs, info.fs):
+        raise InputError(f"{art.path}: made at {fs:g} Hz but {info.name} runs at {info.fs:g} "
+                         "Hz; identify this table at its own rate (shaketest identify)")
+    table = art.attrs.get("table") or {}
+    other = []
+    if table.get("name") and table["name"] != info.name:
+        other.append(f"{table['name']!r}, not {info.name!r}")
+    mass = table.get("moving_mass")
+    if mass and not np.isclose(mass, info.moving_mass, rtol=0.01):
+        other.append(f"moving mass {mass:g} kg, not {info.moving_mass:g} kg")
+    if table.get("limits") and table["limits"] != info.limits.as_dict():
+        other.append("other limits")
+    if other:
+        warnings.warn(ShaketestWarning(
+            f"{art.path}: identified on another table ({'; '.join(other)}); the first passes "
+            "start from a wrong inverse: identify this table"), stacklevel=2)
+
+
 # -- pretest --------------------------------------------------------------------------------
 
 def pretest_stage(config, backend: str = "sim", plant: str = "paper",

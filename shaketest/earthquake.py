@@ -56,14 +56,17 @@ class EarthquakeTest:
                             seed=self.seed)
 
 
-def initial_impedance(test: EarthquakeTest, on_frame=None):
-    """The impedance the first frame uses: from ``test.inverse`` or a fresh pretest."""
-    from .chain import read_impedance, read_impedance_group
+def initial_impedance(test: EarthquakeTest, info=None, on_frame=None):
+    """The impedance the first frame uses: from ``test.inverse`` (checked against the table
+    ``info`` declares: :func:`shaketest.chain.require_compatible`) or a fresh pretest."""
+    from .chain import read_impedance, read_impedance_group, require_compatible
     from .identify import identify
     from .pretest import run_pretest
 
     if test.inverse is not None:
         inv = read_artifact(test.inverse, ("inverse", "impedance"))
+        if info is not None:
+            require_compatible(inv, info)
         if inv.kind == "impedance":
             return read_impedance(test.inverse)[0], {"impedance": str(test.inverse),
                                                      "file_digest": file_digest(test.inverse)}
@@ -146,7 +149,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         source = {"record": cond.acceleration.meta, "backend": info.provenance,
                   "backend_name": info.name, NOISE_KEY: info.acceleration_noise}
         try:
-            initial, ident = initial_impedance(test, on_frame)
+            initial, ident = initial_impedance(test, info, on_frame)
         except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
             art = unidentified_artifact(reference, cond.displacement, params, source,
                                         conditioning)

@@ -34,3 +34,7 @@ class BackendError(ShaketestError):
     """The backend (simulator, rig, file exchange) failed or was interrupted."""
 
     exit_code = 3
+
+
+class ShaketestWarning(UserWarning):
+    """Something that works but is probably not what was meant (the CLI prints ``warning:``)."""

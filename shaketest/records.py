@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, ShaketestWarning
 from .record_formats import UNIT_FACTORS, reader_for, unit_factor
 from .trace import Trace
 from .units import G
@@ -34,7 +34,7 @@ __all__ = ["UNIT_FACTORS", "RecordEntry", "RecordUnitsWarning", "find_record", "
 PLAUSIBLE_PGA_G = (1e-4, 5.0)
 
 
-class RecordUnitsWarning(UserWarning):
+class RecordUnitsWarning(ShaketestWarning):
     """A record's peak acceleration is implausible for the units it was read in."""
 
 @dataclass(frozen=True)
