@@ -31,10 +31,18 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
+#: exit code of a bug in shaketest itself (sysexits' EX_SOFTWARE)
+BUG_EXIT = 70
+_debug = {"traceback": False}
+
+
 @app.callback()
 def _root(version: bool = typer.Option(False, "--version", callback=_print_version,
-                                       is_eager=True, help="Print the version and exit.")):
+                                       is_eager=True, help="Print the version and exit."),
+          debug: bool = typer.Option(False, "--debug", help="Print the traceback of an "
+                                     "internal error.")):
     """Earthquake tests on electro-hydraulic shaking tables (simulated or real)."""
+    _debug["traceback"] = debug
 
 
 #: CLI modules, in the order their commands are listed.
@@ -67,7 +75,8 @@ def _is_a(exc: BaseException, class_name: str) -> bool:
 
 
 def _exit_on_usage_error(exc: Exception, as_json: bool) -> None:
-    """One error line plus the usage hint, exit 2, for a command-line usage error."""
+    """One error line plus the usage hint, exit 2, for a command-line usage error; returns
+    for anything else."""
     if _is_a(exc, "NoArgsIsHelpError"):  # `shaketest` alone, or a group alone: its help
         help_text = exc.format_message()  # empty where rich printed the help already
         if help_text.strip():
@@ -83,12 +92,45 @@ def _exit_on_usage_error(exc: Exception, as_json: bool) -> None:
     if _is_a(exc, "Abort"):
         print("error: aborted", file=sys.stderr)
         sys.exit(130)
-    raise exc
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """``warning: <message>`` on stderr: what a user is told, without a source location."""
     print(f"warning: {message}", file=sys.stderr)
+
+
+def _bug_behind(exc: BaseException) -> BaseException | None:
+    """The bug that stopped playback, if ``exc`` came from one.
+
+    Playback turns anything that stops it into :class:`PlaybackInterrupted` (so the table is
+    ramped down and every frame measured is kept); what caused it may be a bug rather than a
+    failure of the table, the link or the input, and then it must be reported as a bug.
+    """
+    from ..backends.interface import PlaybackInterrupted
+
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, PlaybackInterrupted):
+            cause = exc.__cause__
+            expected = (ShaketestError, OSError, KeyboardInterrupt)
+            return cause if cause is not None and not isinstance(cause, expected) else None
+        exc = exc.__cause__ or (None if exc.__suppress_context__ else exc.__context__)
+    return None
+
+
+def _report_bug(bug: BaseException, as_json: bool, context: str = "") -> None:
+    """One line naming the exception's type; the traceback with ``--debug``."""
+    import os
+
+    if _debug["traceback"] or os.environ.get("SHAKETEST_DEBUG"):
+        import traceback
+
+        traceback.print_exception(bug)
+    where = f" ({context})" if context else ""
+    _report_error(f"internal error: {type(bug).__name__}: {bug}{where}; this is a bug in "
+                  "shaketest: please report it with the output of `shaketest --debug ...`",
+                  BUG_EXIT, as_json)
 
 
 def _report_error(message: str, code: int, as_json: bool) -> None:
@@ -112,11 +154,15 @@ def main(argv: list[str] | None = None) -> None:
     except BrokenPipeError:  # plain prints; rich's console handles its own (cli.output)
         output.console.on_broken_pipe()
     except ShaketestError as exc:
+        bug = _bug_behind(exc)
+        if bug is not None:
+            _report_bug(bug, as_json, context=str(exc))
         _report_error(str(exc), exc.exit_code, as_json)
     except KeyboardInterrupt:
         _report_error("interrupted", 130, as_json)
-    except Exception as exc:  # usage errors and aborts of whichever click typer uses
+    except Exception as exc:  # usage errors and aborts of whichever click typer uses; bugs
         _exit_on_usage_error(exc, as_json)
+        _report_bug(exc, as_json)
     if isinstance(code, int) and code:
         sys.exit(code)
 
