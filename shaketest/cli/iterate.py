@@ -17,18 +17,22 @@ def _pct(fraction: float) -> str:
 
 
 def _summary_table(run, title):
+    """One row per pass, narrow enough for 80 columns (the report has every metric)."""
+    from rich import box
     from rich.table import Table
 
-    t = Table(title=title)
-    for col in ("pass", "peak err", "RMS err", "corr.", "in-band err", "out-of-band",
-                "PSD dev g²/Hz", "TRS/RRS", "disp err"):
-        t.add_column(col, justify="right")
+    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
+              caption="errors: peak, RMS, in-band RMS (%); >band: out-of-band RMS; disp: "
+                      "displacement peak", caption_justify="left")
+    for col in ("#", "peak", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
+                "disp"):
+        t.add_column(col, justify="right", no_wrap=True)
     for it in run.completed:
         m, b = it.metrics, it.metrics.bands
-        oob = f"{1e3 * b.out_of_band_error / G:.2f} mg {'ok' if b.out_of_band_passed else 'FAIL'}"
+        oob = f"{1e3 * b.out_of_band_error / G:.2f}{'' if b.out_of_band_passed else ' FAIL'}"
         t.add_row(str(it.index), _pct(m.peak_error), _pct(m.rms_error),
                   f"{100 * m.correlation:.4f}%", _pct(b.inband_rms_error), oob,
-                  f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.3f}–{m.trs_rrs_max:.3f}",
+                  f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
                   _pct(m.displacement_peak_error or 0.0))
     return t
 
@@ -88,10 +92,10 @@ def register(app: typer.Typer) -> None:
 
         def on_iteration(run):
             m = run.completed[-1].metrics
-            live.print(f"iteration {run.completed[-1].index}/{iterations}: peak error "
-                       f"{_pct(m.peak_error)}, correlation {100 * m.correlation:.4f}%, "
-                       f"RMS error {_pct(m.rms_error)}, in-band RMS error "
-                       f"{_pct(m.bands.inband_rms_error)}")
+            live.print(f"pass {run.completed[-1].index}/{iterations}: error peak "
+                       f"{_pct(m.peak_error)}, RMS {_pct(m.rms_error)}, in-band "
+                       f"{_pct(m.bands.inband_rms_error)}; corr. "
+                       f"{100 * m.correlation:.4f}%", highlight=False)
 
         from rich.progress import Progress
 
