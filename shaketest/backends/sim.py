@@ -70,6 +70,7 @@ def plant_vector(plant: PlantParams) -> np.ndarray:
     else:
         pp[K.P_MASS] = pl.mass
         pp[K.P_MS] = 1.0
+    pp[K.P_INV_MASS], pp[K.P_INV_MS] = 1.0 / pp[K.P_MASS], 1.0 / pp[K.P_MS]
     pp[K.P_NY], pp[K.P_NV] = s.displacement_noise, s.velocity_noise
     pp[K.P_NP], pp[K.P_NA] = s.pressure_noise, s.acceleration_noise
     pp[K.P_DELAY] = 1.0 if s.computation_delay else 0.0

@@ -25,8 +25,8 @@ VALVE_IDEAL, VALVE_FIRST, VALVE_SECOND = 0, 1, 2
 # plant parameter vector layout
 (P_AREA, P_KQ, P_STIFF, P_KCE, P_BP, P_UMAX, P_VALVE, P_WV, P_ZV, P_FRICTION, P_S0, P_S1,
  P_S2, P_FC, P_FS, P_VS, P_SDOF, P_MASS, P_MS, P_KS, P_CS, P_NY, P_NV, P_NP, P_NA,
- P_DELAY, P_LEAD_B0, P_LEAD_B1, P_LEAD_A1) = range(29)
-N_PLANT_PARAMS = 29
+ P_DELAY, P_LEAD_B0, P_LEAD_B1, P_LEAD_A1, P_INV_MASS, P_INV_MS) = range(31)
+N_PLANT_PARAMS = 31
 
 # plant state layout
 X_Y, X_V, X_P, X_Z, X_XV1, X_XV2, X_XS, X_VS = range(8)
@@ -85,11 +85,11 @@ def _rates(x, u, pp, dx, psi_v):
         spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - v)
         force += spring
         dx[X_XS] = x[X_VS]
-        dx[X_VS] = -spring / pp[P_MS]
+        dx[X_VS] = -spring * pp[P_INV_MS]
     else:
         dx[X_XS] = 0.0
         dx[X_VS] = 0.0
-    acc = force / pp[P_MASS]
+    acc = force * pp[P_INV_MASS]  # reciprocals: a division costs several multiplications
     dx[X_Y] = v
     dx[X_V] = acc
     dx[X_P] = pp[P_STIFF] * (pp[P_KQ] * uv - pp[P_AREA] * v - pp[P_KCE] * p)
