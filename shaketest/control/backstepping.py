@@ -31,7 +31,7 @@ ZH0, ZH1 = 1, 2
 EST = 3
 STATE_SIZE = EST + robust.STATE_SIZE
 #: first of the estimator's corners in the parameter vector
-CP_FILTER = 19
+CP_FILTER = 21
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,8 @@ def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
                      gains.mu1, k["k2"], k["k4"], k["k5"], k["k6"],
                      -s0 / m, -(s1 + s2 + bp) / m, -s1 / m,
                      max(s0, 1e-300), f.coulomb, f.static, f.stribeck_velocity,
-                     plant.hydraulics.max_voltage, *gains.corners().vector()])
+                     plant.hydraulics.max_voltage, 1.0 / gains.lambda2, 1.0 / (k["k2"] * k["k6"]),
+                     *gains.corners().vector()])
 
 
 @njit(cache=True, error_model="numpy")
@@ -81,6 +82,7 @@ def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
     k2, k4, k5, k6 = cp[7], cp[8], cp[9], cp[10]
     b0, b1, b2 = cp[11], cp[12], cp[13]
     s0, fc, fs, vs, umax = cp[14], cp[15], cp[16], cp[17], cp[18]
+    inv_lam2, inv_k2k6 = cp[19], cp[20]  # reciprocals: the law runs 10 000 times a second
     wf = cp[CP_FILTER:]
     es = cs[EST:]
     y, v, p = robust.estimate(ym, vm, pm, am, wf, k4, k5, k6, es, dt)
@@ -94,7 +96,7 @@ def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
             - c1 * (v - r1) + r2)
     e3 = k2 * p - phi1
     dphi = -(b1 + c1 + c3) + b2 * zh1 * dps
-    w = e2 - dphi * e3 / lam2
+    w = e2 - dphi * e3 * inv_lam2
     iota0 = -mu0 * w
     iota1 = mu1 * ps * w
     zh0_dot = v - ps * zh0 + iota0
@@ -104,7 +106,7 @@ def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
     phi2 = (-(1.0 + c2 + c1 * c3) * (v - r1) - c2 * c3 * e1 + (c1 + c3) * r2 + r3
             - b0 * zh0_dot + b2 * ps * zh1_dot - dh_dot)
     vhat_dot = a_model + dh
-    u = (-c4 * e3 - lam2 * e2 - k2 * k4 * v - k2 * k5 * p + phi2 + dphi * vhat_dot) / (k2 * k6)
+    u = (-c4 * e3 - lam2 * e2 - k2 * k4 * v - k2 * k5 * p + phi2 + dphi * vhat_dot) * inv_k2k6
 
     cs[0] = chi + e1 * dt
     a, e = relax_factor(ps, dt)
