@@ -1,7 +1,7 @@
 """PID displacement loop without friction compensation (the paper's comparison controller).
 
 Units (the paper does not state them; these give the velocity constant ~165 1/s and ~61° phase
-margin on the paper's table, see shared/README):
+margin on the paper's table, docs/theory.md §3.1):
 
 * P = 2.5 V/mm  → ``kp = 2500`` V/m
 * I = 0.05 V/(mm·s) → ``ki = 50`` V/(m·s)

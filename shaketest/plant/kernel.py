@@ -3,7 +3,7 @@
 One control sample: measure (with optional noise), compute u with the selected controller, apply
 it (optionally one sample late) over the control interval, advance the plant ``substeps`` times
 and the command filter once. The plant step is Strang-split: the stiff LuGre bristle state z takes
-exact exponential half-steps (stable for any |v|/g(v), ERRATA B.5) around an RK4 step of the
+exact exponential half-steps (stable for any |v|/g(v), docs/theory.md §2) around an RK4 step of the
 hydraulic/mechanical states with z frozen. Every array argument is state carried across frames.
 """
 
@@ -52,7 +52,7 @@ def _psi(v, pp):
 
 @njit(cache=True, error_model="numpy")
 def _friction_force(v, z, psi_v, pp):
-    """LuGre F_f = σ0 z + σ1 ż + σ2 v (ERRATA A.1), N, with ż = v − ψ(v) z; ``psi_v`` = ψ(v)."""
+    """LuGre F_f = σ0 z + σ1 ż + σ2 v, N, with ż = v − ψ(v) z (docs/theory.md §2); ψ(v) given."""
     if pp[P_FRICTION] == 0.0:
         return 0.0
     zdot = v - psi_v * z

@@ -1,4 +1,4 @@
-"""LuGre friction, paper Eqs. 1–3 as corrected in ERRATA A.1–A.2.
+"""LuGre friction, paper Eqs. 1–3 as corrected in docs/theory.md §2 and §7 C1–C2.
 
     dz/dt = v − ψ(v) z,   ψ(v) = σ0 |v| / G(v),   G(v) = σ0 g(v) = F_c + (F_s − F_c) e^{−(v/v_s)²}
     F_f   = σ0 z + σ1 dz/dt + σ2 v
@@ -30,7 +30,7 @@ def psi(v, sigma0, f_c, f_s, v_s):
 
 @njit(cache=True, error_model="numpy")
 def psi_and_prime(v, sigma0, f_c, f_s, v_s):
-    """(ψ(v), dψ/dv), 1/s and s/m², with one exponential (ERRATA B.3, sgn(0) = 0).
+    """(ψ(v), dψ/dv), 1/s and s/m², with one exponential (docs/theory.md §3.3.3, sgn(0) = 0).
 
     dψ/dv = σ0 [sgn(v) G − |v| G′] / G², G′ = −2 (F_s − F_c) v/v_s² e^{−(v/v_s)²}.
     """
@@ -58,7 +58,7 @@ def relax_with(x, drive, dt, a, e):
 
 @njit(cache=True, error_model="numpy")
 def relax(x, drive, rate, dt):
-    """Exact step of dx/dt = drive − rate·x over ``dt`` for frozen drive and rate (ERRATA B.5).
+    """Exact step of dx/dt = drive − rate·x over ``dt``, drive and rate frozen (docs/theory.md §2).
 
     ``x+ = x e^{−rate dt} + drive dt (1 − e^{−rate dt})/(rate dt)``; stable for any rate ≥ 0.
     """
