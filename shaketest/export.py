@@ -79,7 +79,7 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
         return art.trace("drive", "drive"), None, prov
     complete = [e["index"] for e in art.attrs.get("iterations", []) if e["complete"]]
     if not complete:
-        raise ArtifactError(f"{path}: no complete pass to export; finish the run with "
+        raise ArtifactError(f"{path}: no complete pass to take the drive from; finish the run with "
                             "`shaketest iterate ... --resume`")
     chosen = complete[-1] if pass_index is None else pass_index
     if chosen not in complete:

@@ -15,13 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .artifacts import Artifact, file_digest, read_artifact
+from .artifacts import Artifact, file_digest
 from .bandlimited import HALF_WIDTH
-from .errors import ArtifactError, InputError
+from .errors import InputError
 from .limits import AT_REST, require_within_limits
 from .trace import Trace
 
-ARTIFACT_KINDS = ("drive", "iterate")
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 
@@ -39,18 +38,6 @@ def _is_hdf5(path: Path) -> bool:
             return f.read(8) == _HDF5_SIGNATURE
     except OSError:
         return False
-
-
-def _artifact_drive(path: Path) -> tuple[Trace, dict]:
-    art = read_artifact(path, kind=ARTIFACT_KINDS)
-    if art.kind == "drive":
-        return art.trace("drive"), {"kind": "drive"}
-    passes = [e["index"] for e in art.attrs.get("iterations", []) if e.get("complete")]
-    if not passes:
-        raise ArtifactError(f"{path}: iterate artifact has no complete pass to play; "
-                            "run `shaketest iterate --resume` first")
-    return art.trace(f"iterations/{passes[-1]:02d}/drive"), {"kind": "iterate",
-                                                            "iteration": passes[-1]}
 
 
 def load_drive(path, units: str | None = None, rate: float | None = None) -> Prepared:
@@ -79,7 +66,11 @@ def load_drive(path, units: str | None = None, rate: float | None = None) -> Pre
         drive = read_drive_csv(path, units, rate)
         kind = {"kind": "csv", "units_given": units, "rate_given": rate}
     else:
-        drive, kind = _artifact_drive(path)
+        from .export import stored_drive
+
+        drive, chosen, prov = stored_drive(path)  # the last complete pass of an iterate run
+        kind = {"kind": prov["kind"]} if chosen is None else {"kind": "iterate",
+                                                              "iteration": chosen}
         if units is not None and units.strip().lower() != "m":
             raise InputError(f"{path}: an artifact's drive is in m; drop --units {units}")
         if rate is not None and not np.isclose(rate, drive.fs):
