@@ -34,10 +34,15 @@ def test_an_inverse_of_another_rate_is_refused(paper_inverse, tmp_path, capsys):
 
 
 def test_an_inverse_of_another_table_is_warned_of(paper_inverse, tmp_path, capsys):
-    code, _, err = run_cli(["iterate", "--plant", "lab", "--controller", "pid",
-                            "--inverse", paper_inverse, "--iterations", "1", "--pga", "0.1",
-                            "--output", tmp_path / "run.h5"], capsys)
+    import json
+
+    code, out, err = run_cli(["iterate", "--plant", "lab", "--controller", "pid",
+                              "--inverse", paper_inverse, "--iterations", "1", "--pga", "0.1",
+                              "--output", tmp_path / "run.h5", "--json"], capsys)
     assert code == 0, err
+    result = json.loads(out)  # the JSON carries the conditioning and the verdict too
+    assert result["conditioning"]["pga_g"] == pytest.approx(0.1)
+    assert isinstance(result["passed"], bool)
     assert "warning:" in err and "identified on another table" in err
     assert "sim:paper/pid" in err and "sim:lab/pid" in err
     assert read_artifact(tmp_path / "run.h5", "iterate").status == "complete"

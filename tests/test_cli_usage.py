@@ -95,3 +95,10 @@ def test_closed_pipe_exits_cleanly():
                           stdin=subprocess.DEVNULL, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_many_passes_are_announced_before_anything_runs():
+    done = run("iterate", "--iterations", "1000", "--record", "no-such-record")
+    assert done.returncode == 2  # the record is refused, after the warning
+    assert "warning: --iterations 1000: every pass plays the whole record" in done.stderr
+    assert "passes stop once they no longer improve" in done.stderr

@@ -9,6 +9,9 @@ import typer
 from ..units import G
 from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
 
+#: more passes than a lab plays in practice: the command says what that costs
+MANY_PASSES = 20
+
 
 def _pct(fraction: float) -> str:
     """Percent with two decimals, or two significant digits below 0.1 % (never "0.00 %")."""
@@ -88,6 +91,12 @@ def register(app: typer.Typer) -> None:
                               config=cfg, inverse=None if inverse is None else str(inverse),
                               units=units, dt=dt)
         target = resume if resume is not None else output
+        if iterations > MANY_PASSES:
+            err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
+                              f"record on the table and is stored in {target}; "
+                              + ("passes stop once they no longer improve"
+                                 if stop_on_stall else "--no-stop-on-stall plays them all"),
+                              highlight=False)
         live = err_console if json_out else console
 
         def on_iteration(run):
@@ -125,7 +134,8 @@ def register(app: typer.Typer) -> None:
                         "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
                                        for it in run.completed],
                         "final": final.as_dict(), "stop_reason": stop,
-                        "passed": final.passed})
+                        "passed": final.passed,
+                        "conditioning": run.reference.meta.get("conditioning", {})})
             return
         cond = run.reference.meta.get("conditioning", {})
         if cond:
