@@ -233,3 +233,14 @@ def test_cli_no_fit_stroke_refuses(cli):
     assert res.exit_code != 0
     assert isinstance(res.exception, LimitError)
     assert "displacement" in str(res.exception) and "50 mm" in str(res.exception)
+
+
+def test_cli_show_fits_the_drive_to_the_table_of_plant(cli, tmp_path):
+    big = tmp_path / "big.toml"
+    big.write_text('base = "paper"\n[limits]\nstroke = 0.1\n')  # a ±100 mm table
+    on_paper = json.loads(cli("records", "show", "elcentro", "--pga", "0.26", "--json").output)
+    on_big = json.loads(cli("records", "show", "elcentro", "--pga", "0.26", "--plant", str(big),
+                            "--json").output)
+    assert on_paper["conditioned"]["corner_raised"]  # ±50 mm: the corner goes up
+    assert not on_big["conditioned"]["corner_raised"]  # ±100 mm holds the whole band
+    assert on_big["conditioned"]["pgd_mm"] > 50.0

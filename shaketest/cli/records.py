@@ -56,9 +56,12 @@ def register(app: typer.Typer) -> None:
                                          "state them: g, m/s^2, cm/s^2."),
         dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
                                         "a one-column file."),
+        plant: str = typer.Option("paper", "--plant", help="The table the drive is fitted to "
+                                  "(its stroke, limits, mass): a preset or a TOML file."),
         json_out: bool = typer.Option(False, "--json", help="Print JSON instead."),
     ):
-        """PGA, PGV, PGD, duration, Arias intensity, D5-95; with --pga, the conditioned drive."""
+        """PGA, PGV, PGD, duration, Arias intensity, D5-95; with --pga, the drive conditioned
+        for the table of --plant."""
         from ..metrics import intensity_measures
         from ..records import read_record
         from .output import console, print_json
@@ -67,9 +70,13 @@ def register(app: typer.Typer) -> None:
         im = intensity_measures(acc)
         cond = None
         if pga is not None:
+            from ..backends import make_backend
             from ..conditioning import condition
 
-            cond = condition(acc, pga, band=band, fit_stroke=fit_stroke)
+            table = make_backend("sim", plant=plant).describe()
+            cond = condition(acc, pga, band=band, fs_out=table.fs, limits=table.limits,
+                             fit_stroke=fit_stroke, moving_mass=table.moving_mass,
+                             friction_force=table.friction_force, specimen=table.specimen)
         info = {k: acc.meta.get(k) for k in ("name", "source_file", "component", "format",
                                                "original_dt", "original_npts",
                                                "original_units")}
