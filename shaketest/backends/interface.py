@@ -90,6 +90,20 @@ class Response:
         return self.trace("displacement")
 
     @staticmethod
+    def consume(parts: list[Response]) -> Response:
+        """:meth:`concatenate`, releasing each frame's copy of a channel as soon as it is
+        joined, so a long pass holds its response once rather than twice; ``parts`` are left
+        without channels."""
+        if not parts:
+            raise ValueError("no frames to concatenate")
+        joined = {}
+        for name in list(parts[0].channels):
+            joined[name] = np.concatenate([p.channels[name] for p in parts])
+            for p in parts:
+                del p.channels[name]
+        return Response(joined, parts[0].fs, dict(parts[0].units))
+
+    @staticmethod
     def concatenate(parts: list[Response]) -> Response:
         if not parts:
             raise ValueError("no frames to concatenate")
@@ -218,4 +232,4 @@ def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
         why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
         raise PlaybackInterrupted(f"playback stopped after {done} of {n_frames} "
                                   f"frames: {why}", partial, done) from exc
-    return Response.concatenate(parts)
+    return Response.consume(parts)  # nothing else holds the frames
