@@ -109,21 +109,42 @@ def sigint_raises_keyboard_interrupt():
         signal.signal(signal.SIGINT, previous)
 
 
-class FaultProxy:
-    """Forward TCP between a client and ``target``; ``stall()`` freezes both directions,
-    ``corrupt_downstream(data)`` injects bytes towards the client."""
+class _Relay:
+    """A loopback listener in front of ``target``; ``close()`` ends it and every connection it
+    relayed. Subclasses set their own state, then call ``_start()`` to accept."""
 
     def __init__(self, target: tuple[str, int]):
         self.target = target
         self.listener = socket.create_server(("127.0.0.1", 0))
-        self.listener.settimeout(POLL * 10)
         self.address = self.listener.getsockname()[:2]
-        self.stalled = threading.Event()
-        self._inject: list[bytes] = []
         self._stop = threading.Event()
         self._sockets: list[socket.socket] = []
-        self._threads = [threading.Thread(target=self._accept, daemon=True)]
+        self._threads: list[threading.Thread] = []
+
+    def _start(self) -> None:
+        self._threads.append(threading.Thread(target=self._accept, daemon=True))
         self._threads[0].start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self.listener.close()
+        for s in self._sockets:
+            with contextlib.suppress(OSError):
+                s.close()
+        for t in self._threads:
+            t.join(WAIT)
+
+
+class FaultProxy(_Relay):
+    """Forward TCP between a client and ``target``; ``stall()`` freezes both directions,
+    ``corrupt_downstream(data)`` injects bytes towards the client."""
+
+    def __init__(self, target: tuple[str, int]):
+        super().__init__(target)
+        self.listener.settimeout(POLL * 10)
+        self.stalled = threading.Event()
+        self._inject: list[bytes] = []
+        self._start()
 
     def stall(self) -> None:
         self.stalled.set()
@@ -170,15 +191,6 @@ class FaultProxy:
                 break
         with contextlib.suppress(OSError):
             dst.shutdown(socket.SHUT_WR)
-
-    def close(self) -> None:
-        self._stop.set()
-        self.listener.close()
-        for s in self._sockets:
-            with contextlib.suppress(OSError):
-                s.close()
-        for t in self._threads:
-            t.join(WAIT)
 
 
 #: the table a drive artifact says it was made for (the paper's envelope)
@@ -273,19 +285,16 @@ def rewrite_header(message: bytes, edit) -> bytes:
     return PREFIX.pack(message[:4], len(new), payload_len) + new + rest
 
 
-class EditingProxy:
+class EditingProxy(_Relay):
     """A man in the middle without the token: forwards client→rig bytes as they are, and
     rig→client *messages* through ``edit(index, message) -> list of messages to forward``
     (drop one with [], duplicate with [m, m], or alter it)."""
 
     def __init__(self, target: tuple[str, int], edit):
-        self.target, self.edit = target, edit
-        self.listener = socket.create_server(("127.0.0.1", 0))
-        self.address = self.listener.getsockname()[:2]
+        super().__init__(target)
+        self.edit = edit
         self.seen: list[bytes] = []
-        self._sockets: list[socket.socket] = []
-        self._threads = [threading.Thread(target=self._accept, daemon=True)]
-        self._threads[0].start()
+        self._start()
 
     def _accept(self) -> None:
         try:
@@ -318,14 +327,6 @@ class EditingProxy:
                         dst.sendall(out)
         with contextlib.suppress(OSError):
             dst.shutdown(socket.SHUT_WR)
-
-    def close(self) -> None:
-        self.listener.close()
-        for s in self._sockets:
-            with contextlib.suppress(OSError):
-                s.close()
-        for t in self._threads:
-            t.join(WAIT)
 
 
 class ScriptedRig:
