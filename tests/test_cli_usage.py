@@ -4,6 +4,7 @@ Run through the installed console script, so the test sees what a user sees with
 typer/click the dependency bounds allow (typer >= 0.22 raises its own vendored click).
 """
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -106,3 +107,16 @@ def test_many_passes_are_announced_before_anything_runs():
     assert done.returncode == 2  # the record is refused, after the warning
     assert "warning: --iterations 1000: every pass plays the whole record" in done.stderr
     assert "passes stop once they no longer improve" in done.stderr
+
+
+def test_command_list_keeps_whole_summaries():
+    # click ends a summary at the first full stop: "Impedance (Eq. 32)…" once listed as
+    # "Impedance (Eq." (the commands with an equation number now give their own)
+    done = subprocess.run([str(SCRIPT), "--help"], capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=120, env={**os.environ,
+                                                                      "COLUMNS": "80"})
+    listed = [line.split(None, 1) for line in done.stdout.splitlines()
+              if line.startswith("  ") and len(line.split(None, 1)) == 2]
+    assert {"identify", "invert", "iterate"} <= {name for name, _ in listed}
+    cut = [summary for _, summary in listed if summary.rstrip().endswith(("Eq.", "e.g.", "i.e."))]
+    assert not cut, cut

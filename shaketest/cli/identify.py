@@ -113,7 +113,8 @@ def register(app: typer.Typer) -> None:
             ("drive RMS / peak", f"{info['drive_rms_mm']:.3f} / {info['drive_peak_mm']:.3f} mm"),
             ("channels", ", ".join(info["channels"]))], [info["artifact"]])
 
-    @app.command()
+    # click ends a short help at the first full stop, which "Eq. 32" would be
+    @app.command(short_help="Impedance H and H⁻¹ = S_ii/S_io from a pretest (Eq 32).")
     def identify(
         pretest_file: Path | None = typer.Argument(None, metavar="[PRETEST]", help="Pretest "
                                                    "artifact; without it the pretest is run."),
@@ -162,7 +163,7 @@ def register(app: typer.Typer) -> None:
                _impedance_rows(s) + [("Welch segments", f"{imp.spectra.n_segments} × "
                                       f"{imp.spectra.nperseg} samples, Hann, 50 %")], written)
 
-    @app.command()
+    @app.command(short_help="Inverse impulse response h⁻¹ = IFFT(H⁻¹) as a FIR (Eq 33).")
     def invert(impedance: Path = typer.Argument(..., help="Impedance artifact."),
                output: Path = typer.Option(Path("inverse.h5"), "--output", "-o",
                                            help="HDF5 inverse artifact to write."),
