@@ -4,8 +4,8 @@
 the run, the artifact), after one untimed run so the caches are warm. The memory of a 1-hour
 record is the peak resident set size (``wait4``'s ``ru_maxrss``) of ``shaketest iterate`` on
 a record made by repeating El Centro, each copy tapered to rest, to one hour (a CSV with a
-``time,acc_g`` header), with the pretest and one pass. The issue asks for at most 2 s and
-under 1 GB.
+``time,acc_g`` header), with the pretest and one pass. The targets are at most 2 s and under
+1 GB; :func:`warm_iterate_breakdown` shows why the first is not met (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -43,6 +43,50 @@ def warm_iterate_wall_time() -> dict:
         _run(args)  # warms the numba cache and the files the imports read
         wall, _ = _run(args)
     return {"warm_cli_wall_s": wall}
+
+
+#: a child process timing one import after numpy (which every command loads first)
+_TIMED_IMPORT = ("import time, numpy; t = time.perf_counter(); import {module}; "
+                 "print(time.perf_counter() - t)")
+
+
+def _child_seconds(code: str) -> float:
+    """What a fresh interpreter running ``code`` prints (a time in s); raises if it fails."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return float(out.stdout.strip())
+
+
+def _interpreter_seconds() -> float:
+    """Wall time of a fresh interpreter that imports numpy and exits, s (best of three)."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import numpy"], check=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def warm_iterate_breakdown(wall_s: float, simulated_s: float) -> dict:
+    """Where the ``wall_s`` of a new ``iterate --record elcentro`` process goes, each part
+    measured on its own in a fresh process with warm caches (docs/architecture.md, start-up).
+
+    The floor no change outside the kernel can lower: the interpreter with numpy, numba with
+    the compiled kernel loaded from its cache (``import shaketest.backends.sim``), and the
+    ``simulated_s`` of the run at the kernel's measured real-time factor (backstepping on
+    ``paper``). scipy.signal's import is measured apart; the rest is identification, inversion,
+    metrics, the artifact and the terminal.
+    """
+    from .kernel import kernel_rtf
+
+    interpreter = _interpreter_seconds()
+    numba_kernel = _child_seconds(_TIMED_IMPORT.format(module="shaketest.backends.sim"))
+    scipy_signal = _child_seconds(_TIMED_IMPORT.format(module="scipy.signal"))
+    simulation = simulated_s / kernel_rtf("backstepping")["real_time_factor"]
+    floor = interpreter + numba_kernel + simulation
+    return {"interpreter_and_numpy_s": interpreter, "numba_and_kernel_load_s": numba_kernel,
+            "simulation_s": simulation, "floor_s": floor, "scipy_signal_import_s": scipy_signal,
+            "rest_s": wall_s - floor - scipy_signal}
 
 
 def hour_record(path: Path, hours: float = 1.0) -> Path:

@@ -65,9 +65,11 @@ def run_all(sections=SECTIONS) -> dict:
 
         out["kernel"] = kernel.run()
     if "iterate" in sections:
-        from .startup import hour_record_memory, warm_iterate_wall_time
+        from .startup import hour_record_memory, warm_iterate_breakdown, warm_iterate_wall_time
 
-        out["iterate"] = {**elcentro_wall_time(), **warm_iterate_wall_time(),
+        inproc, warm = elcentro_wall_time(), warm_iterate_wall_time()
+        out["iterate"] = {**inproc, **warm,
+                          **warm_iterate_breakdown(warm["warm_cli_wall_s"], inproc["simulated_s"]),
                           **hour_record_memory()}
     if "rig" in sections:
         from .rig import protocol_overhead
