@@ -129,15 +129,33 @@ def read_mimo_impedance(path) -> tuple[MimoImpedance, Artifact]:
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise ArtifactError(f"{path}: impedance attribute {exc} is missing or malformed; "
                             "re-make it with `shaketest identify`") from None
+    return checked_impedance(path, frf, art.array("H_inv"), band, cmin, kmax,
+                             float(art.attrs["fs"]), sp, art.array("H_inv_raw")), art
+
+
+def checked_impedance(path, frf: Frf, H_inv: np.ndarray, band: tuple[float, float],
+                      coherence_min: float, condition_max: float, fs: float, spectra=None,
+                      inverse_raw: np.ndarray | None = None,
+                      fix: str = "re-make it with `shaketest identify`") -> MimoImpedance:
+    """The :class:`MimoImpedance` of a stored H and H⁺, after checking that H⁺ is the
+    regularised inverse of H: λ(f) and H⁺ are recomputed from H, the multiple coherence and the
+    thresholds, and must equal the stored ``H_inv`` (else the file was edited). ``inverse_raw``
+    None: pinv(H), recomputed. ``fix`` ends the error message.
+
+    Raises
+    ------
+    ArtifactError
+        No coherence, or an H⁺ that is not the inverse of H.
+    """
     if frf.coherence is None:
-        raise ArtifactError(f"{path}: multi-channel impedance without 'coherence'; re-make it "
-                            "with `shaketest identify`")
-    lam = tikhonov_lambda(frf.H, frf.coherence, cmin, kmax)
-    H_inv = tikhonov_inverse(frf.H, lam, frf.frequency, band)
-    if not np.allclose(H_inv, art.array("H_inv"), rtol=1e-12, atol=0):
+        raise ArtifactError(f"{path}: multi-channel impedance without 'coherence'; {fix}")
+    lam = tikhonov_lambda(frf.H, frf.coherence, coherence_min, condition_max)
+    expected = tikhonov_inverse(frf.H, lam, frf.frequency, band)
+    if H_inv.shape != expected.shape or not np.allclose(expected, H_inv, rtol=1e-12, atol=0):
         raise ArtifactError(f"{path}: H_inv is not the regularised inverse of H; the file was "
-                            "edited or is corrupt, re-make it with `shaketest identify`")
-    inverse = Frf(frf.frequency, art.array("H_inv"), frf.outputs, frf.inputs,
-                  frf.output_units, frf.input_units, fs=frf.fs)
-    return MimoImpedance(frf, inverse, art.array("H_inv_raw"), lam, band, cmin, kmax,
-                         float(art.attrs["fs"]), sp), art
+                            f"edited or is corrupt, {fix}")
+    inverse = Frf(frf.frequency, H_inv, frf.outputs, frf.inputs, frf.output_units,
+                  frf.input_units, fs=frf.fs)
+    raw = np.linalg.pinv(frf.H, rcond=1e-12) if inverse_raw is None else inverse_raw
+    return MimoImpedance(frf, inverse, raw, lam, band, coherence_min, condition_max, fs,
+                         spectra)

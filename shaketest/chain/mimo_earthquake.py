@@ -5,10 +5,11 @@
 the record's components per axis (:mod:`.components`), plays the MIMO pretest
 (:mod:`.mimo_pretest`), identifies H1 and its Tikhonov pseudo-inverse
 (:func:`shaketest.chain.mimo_identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
-and writes the ``iterate-mimo`` artifact after every pass. Each pass (and the pretest) runs on a
-fresh session whose sensor noise is seeded ``seed + pass`` (see
-:func:`shaketest.chain.earthquake.pass_backend`: one noise realisation repeated every pass would
-be learnt by the drive update).
+and writes the ``iterate-mimo`` artifact once the pretest is identified and after every pass.
+Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
+(see :func:`shaketest.chain.earthquake.pass_backend`: one noise realisation repeated every pass
+would be learnt by the drive update); the pass number also keeps a resumed run
+(:mod:`.mimo_resume`) identical to an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from ..backends.interface import PlaybackInterrupted
 from ..errors import BackendError
 from .iterate import IterateConfig
 from .pretest import PretestConfig
+from .stopped import mark_stopped
 
 
 @dataclass
@@ -68,76 +70,112 @@ def dof_noise(params, dofs) -> np.ndarray:
     return sigma * np.linalg.norm(R, axis=1)[:len(dofs)]
 
 
-def prepare_run(test: MimoEarthquakeTest, on_frame=None):
-    """Condition the components, play the pretest, identify: a :class:`MimoRun` and its source."""
+def new_run(test: MimoEarthquakeTest) -> tuple:
+    """The run before its pretest: the components conditioned per axis, no impedance yet;
+    and its ``source`` (the table's provenance)."""
     from .components import condition_components, select_components
-    from .mimo_identify import identify_mimo
     from .mimo_iterate import MimoRun
-    from .mimo_pretest import run_mimo_pretest
 
     params = test.params()
-    backend = test.new_backend()
-    info = backend.describe()
+    info = test.new_backend().describe()
     chosen = select_components(test.record, info.dofs, test.components, test.axes)
-    ref, ref_d, cond = condition_components(chosen, info, params.total_mass, test.pga_g,
-                                            test.config.band, test.fit_stroke)
+    ref, ref_d, _ = condition_components(chosen, info, params.total_mass, test.pga_g,
+                                         test.config.band, test.fit_stroke)
     test.config.check(ref.channel(0))
-    with backend:
+    run = MimoRun(ref, ref_d, None, test.config, tuple(chosen), info,
+                  dof_noise(params, info.dofs))
+    return run, {"backend": info.provenance, "backend_name": info.name}
+
+
+def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -> None:
+    """Play the MIMO pretest on a fresh session and set ``run.impedance`` (H1, H⁺) and
+    ``source["identification"]``."""
+    from .mimo_identify import identify_mimo
+    from .mimo_pretest import run_mimo_pretest
+
+    with test.new_backend() as backend:
         pt = run_mimo_pretest(backend, test.pretest, on_frame)
     mimp = identify_mimo(pt.drive, pt.response, test.config.band)
     sel = mimp.in_band()
-    ident = {"pretest": "run in-line, uncorrelated noise on every DOF at once",
-             "coherence_min_in_band": mimp.frf.coherence[sel].min(axis=0).tolist(),
-             "condition_max_in_band": float(mimp.frf.condition[sel].max()),
-             "regularised_fraction": float(np.mean(mimp.lam[sel] > 0))}
-    source = {"backend": info.provenance, "backend_name": info.name, "identification": ident}
-    run = MimoRun(ref, ref_d, mimp, test.config, tuple(chosen), info,
-                  dof_noise(params, info.dofs))
-    return run, source
+    source["identification"] = {
+        "pretest": "run in-line, uncorrelated noise on every DOF at once",
+        "coherence_min_in_band": mimp.frf.coherence[sel].min(axis=0).tolist(),
+        "condition_max_in_band": float(mimp.frf.condition[sel].max()),
+        "regularised_fraction": float(np.mean(mimp.lam[sel] > 0))}
+    run.impedance = mimp
 
 
-def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, on_pass=None,
-                             on_frame=None):
-    """Run the test; ``output`` (a path) is written after every pass. Returns the MimoRun.
+def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool = False,
+                             on_pass=None, on_frame=None):
+    """Run (or, ``resume``, continue) the test; ``output`` (a path) is written as soon as the
+    pretest is identified and after every pass. Returns the MimoRun.
+
+    A resumed run starts from the last complete pass stored in ``output``
+    (:func:`shaketest.chain.mimo_resume.resume_mimo_run`) and plays the pass it stopped in again;
+    pass k's noise is seeded ``seed + k`` (counting the baseline), so it ends exactly as the
+    run would have without the interruption.
 
     Raises
     ------
     BackendError
-        If playback was interrupted; the artifact then holds the passes done, marked
-        incomplete with the reason.
+        If playback was interrupted; the artifact then holds the passes done and the frames of
+        the pass it stopped in, marked incomplete with the reason (and the interlock trip).
+    InputError
+        ``resume`` with a file of another test, or of a run stopped before its identification.
     """
     from .mimo_iterate import run_mimo_pass
-    from .mimo_iterate_artifact import mimo_iterate_artifact
+    from .mimo_iterate_artifact import NOT_STARTED, mimo_iterate_artifact
 
-    run, source = prepare_run(test, on_frame)
     params = test.parameters()
+
+    def save(reason=None, stop=None):
+        if output is not None:
+            art = mimo_iterate_artifact(run, params, source, reason)
+            if stop is not None:
+                mark_stopped(art, stop)
+            write_artifact(output, art)
+
+    if resume:
+        from .mimo_resume import resume_mimo_run
+
+        run, source = resume_mimo_run(output, test, test.new_backend().describe())
+    else:
+        run, source = new_run(test)
+        try:
+            identify_table(test, run, source, on_frame)
+        except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
+            save(str(exc), exc)
+            raise BackendError(f"pretest: {exc}; the run in {output} (incomplete) has no "
+                               "identification to resume from, start it again") from exc
+        save(NOT_STARTED)  # a stop in pass 1 keeps the pretest's identification
     baseline = test.baseline if test.baseline is not None else len(run.driven) < len(
         [d for d in run.dofs if d != "yaw"])
-
-    def save(reason=None):
-        if output is not None:
-            write_artifact(output, mimo_iterate_artifact(run, params, source, reason))
 
     def play(compensation):
         with test.new_backend(1 + len(run.passes) + (run.baseline is not None)) as backend:
             p = run_mimo_pass(backend, run, compensation, on_frame)
         if compensation == "diagonal":
             run.baseline = p
+        elif run.stop_reason is not None and len(run.driven) >= 2:
+            run.rotd = last_pass_rotd(run)
         save()
         if on_pass is not None:
             on_pass(run, p)
 
     try:
-        if baseline:
+        if baseline and run.baseline is None:
             play("diagonal")
         while run.stop_reason is None:
             play("matrix")
     except PlaybackInterrupted as exc:
-        save(str(exc))
-        raise BackendError(f"{exc}; the passes done are in {output} (incomplete)") from exc
-    if len(run.driven) >= 2:  # the horizontal pair's RotD, reference against the last pass
-        from .mimo_metrics import rotd_ratio
-
-        run.rotd = rotd_ratio(run.reference, run.passes[-1].acceleration)
-        save()
+        save(str(exc), exc)
+        raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
+                           "continue with --resume") from exc
     return run
+
+
+def last_pass_rotd(run) -> dict | None:
+    """The horizontal pair's RotD, reference against the last pass."""
+    from .mimo_metrics import rotd_ratio
+
+    return rotd_ratio(run.reference, run.passes[-1].acceleration)

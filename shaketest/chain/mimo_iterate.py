@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..backends.interface import PlaybackInterrupted
 from ..signals.frf import Frf
 from ..signals.trace import Trace
 from .framing import EDGE_SECONDS, frame_bounds, rest_taper, splice_window
@@ -75,7 +76,11 @@ def displacement_matrix_inverse(mimp: MimoImpedance, taps: int,
 
 @dataclass
 class MimoPass:
-    """One pass: the DOF drive and DOF accelerations (n × DOF), every channel, and its metrics."""
+    """One pass: the DOF drive and DOF accelerations (n × DOF), every channel, and its metrics.
+
+    A pass cut short (:attr:`MimoRun.partial`) has no metrics, and ``frames_done`` of its
+    ``n_frames`` frames whole (its series may run into the frame a trip stopped).
+    """
 
     index: int
     compensation: str
@@ -83,7 +88,13 @@ class MimoPass:
     acceleration: Trace
     displacement: Trace
     result: object  # MultiAxisResult: every measured channel
-    metrics: PassMetrics
+    metrics: PassMetrics | None
+    frames_done: int | None = None
+    n_frames: int | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.metrics is not None
 
 
 @dataclass
@@ -92,12 +103,14 @@ class MimoRun:
 
     ``reference`` and ``reference_displacement`` are (n × DOF), m/s² and m (a zero column for
     an axis not driven); ``driven`` names the DOF with a reference. ``baseline`` is an optional
-    pass with the diagonal-only inverse, played before the iteration and not part of it.
+    pass with the diagonal-only inverse, played before the iteration and not part of it;
+    ``partial`` the pass playback stopped in, as far as it was measured. ``impedance`` is None
+    until the pretest is identified.
     """
 
     reference: Trace
     reference_displacement: Trace
-    impedance: MimoImpedance
+    impedance: MimoImpedance | None
     config: IterateConfig
     driven: tuple[str, ...]
     info: object  # MultiAxisInfo
@@ -105,6 +118,7 @@ class MimoRun:
     passes: list = field(default_factory=list)
     baseline: MimoPass | None = None
     rotd: dict | None = None  # RotD of the last pass against the reference (mimo_metrics)
+    partial: MimoPass | None = None
 
     @property
     def dofs(self) -> tuple[str, ...]:
@@ -167,6 +181,7 @@ def run_mimo_pass(backend, run: MimoRun, compensation: str = "matrix",
     matrix pass by β T⁺ * e_d.
     """
     cfg = run.config
+    run.partial = None
     inverse = displacement_matrix_inverse(run.impedance, cfg.taps, compensation)
     if compensation == "diagonal" or not run.passes:
         base, error, gain = None, run.reference_displacement.data, 1.0
@@ -175,20 +190,42 @@ def run_mimo_pass(backend, run: MimoRun, compensation: str = "matrix",
         base, error, gain = last.drive.data, error_displacement(run, last.acceleration), cfg.beta
     player = MatrixFramePlayer(run, base, error, gain, inverse)
     backend.check(player.drive)  # the whole pass, before anything moves
-    result = play_dof_frames(backend, player.frames(), len(player.bounds), on_frame)
-    fs, dofs = run.reference.fs, run.dofs
-    drive = run.reference.with_data(np.concatenate(player.played), units=run.info.drive_units,
-                                    name="drive")
-    acc = dof_acceleration(result, dofs, fs)
-    disp = Trace(np.column_stack([result[f"{d}.displacement"] for d in dofs]), fs,
-                 tuple(result.unit(f"{d}.displacement") for d in dofs), "displacement", {},
-                 dofs)
     index = 0 if compensation == "diagonal" else len(run.passes) + 1
+    try:
+        result = play_dof_frames(backend, player.frames(), len(player.bounds), on_frame)
+    except PlaybackInterrupted as exc:
+        run.partial = _cut_short(run, index, compensation, player, exc)
+        raise
+    drive, acc, disp = _series(run, player.played, result)
     p = MimoPass(index, compensation, drive, acc, disp, result,
                  pass_metrics(run, acc, disp, result))
     if compensation == "matrix":
         run.passes.append(p)
     return p
+
+
+def _series(run: MimoRun, played: list, result) -> tuple[Trace, Trace, Trace]:
+    """The DOF drive, acceleration and displacement (n × DOF) of the frames ``played`` and
+    their ``result`` (the drive cut to the samples measured)."""
+    fs, dofs = run.reference.fs, run.dofs
+    n = result.data.shape[0]
+    drive = run.reference.with_data(np.concatenate(played)[:n], units=run.info.drive_units,
+                                    name="drive")
+    acc = dof_acceleration(result, dofs, fs)
+    disp = Trace(np.column_stack([result[f"{d}.displacement"] for d in dofs]), fs,
+                 tuple(result.unit(f"{d}.displacement") for d in dofs), "displacement", {},
+                 dofs)
+    return drive, acc, disp
+
+
+def _cut_short(run: MimoRun, index: int, compensation: str, player: MatrixFramePlayer,
+               exc: PlaybackInterrupted) -> MimoPass | None:
+    """The pass as far as it was measured when playback stopped (None if nothing was)."""
+    if exc.partial is None:
+        return None
+    drive, acc, disp = _series(run, player.played, exc.partial)
+    return MimoPass(index, compensation, drive, acc, disp, exc.partial, None,
+                    exc.frames_done, len(player.bounds))
 
 
 def run_mimo_iterations(make_backend: Callable, run: MimoRun, baseline: bool = False,

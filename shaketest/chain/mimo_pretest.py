@@ -27,6 +27,7 @@ from ..backends.interface import PlaybackInterrupted
 from ..backends.multiaxis_sim import MultiAxisResult
 from ..signals.trace import Trace
 from .pretest import PretestConfig, noise_drive
+from .stopped import trip_of
 
 #: frames of a played multi-axis drive, s
 FRAME_SECONDS = 5.0
@@ -51,7 +52,8 @@ def play_dof_frames(backend, frames, n_frames: int, on_frame=None) -> MultiAxisR
     ------
     PlaybackInterrupted
         On any failure (a refused frame, a trip, Ctrl-C), after ramping the table down; its
-        ``partial`` is None (the multi-axis frames are kept by the caller's ``on_frame``).
+        ``partial`` is what was measured (:func:`measured_so_far`) and ``frames_done`` the
+        whole frames among it.
     """
     parts: list[MultiAxisResult] = []
     try:
@@ -66,8 +68,24 @@ def play_dof_frames(backend, frames, n_frames: int, on_frame=None) -> MultiAxisR
             pass
         why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
         raise PlaybackInterrupted(f"playback stopped after {len(parts)} of {n_frames} frames: "
-                                  f"{why}", None, len(parts)) from exc
+                                  f"{why}", measured_so_far(parts, exc), len(parts)) from exc
     return join_results(parts)
+
+
+def measured_so_far(parts: list[MultiAxisResult], exc: BaseException):
+    """The whole frames played and, after an interlock trip, the tripped frame up to the trip
+    (its ``partial``), cut before the first sample that is not finite; None if nothing."""
+    tripped = getattr(trip_of(exc), "partial", None)
+    if isinstance(tripped, MultiAxisResult):
+        parts = parts + [tripped]
+    if not parts:
+        return None
+    joined = join_results(parts)
+    bad = np.flatnonzero(~np.all(np.isfinite(joined.data), axis=1))
+    n = int(bad[0]) if bad.size else joined.data.shape[0]
+    if n == 0:
+        return None
+    return MultiAxisResult(joined.data[:n], joined.names, joined.units, joined.fs)
 
 
 def dof_noise_drive(config: PretestConfig, info) -> Trace:

@@ -42,6 +42,15 @@ def finite_part(response: Response | None) -> Response | None:
                     response.fs, dict(response.units))
 
 
+def as_response(result) -> Response | None:
+    """A multi-axis :class:`~shaketest.backends.multiaxis_sim.MultiAxisResult` (n × channels,
+    ``names``, ``units``) as a :class:`Response` of the same channels; a Response or None as is."""
+    if result is None or isinstance(result, Response):
+        return result
+    return Response({n: result.data[:, k] for k, n in enumerate(result.names)}, result.fs,
+                    dict(zip(result.names, result.units, strict=True)))
+
+
 def measured(exc: PlaybackInterrupted) -> Response | None:
     """The finite part of everything measured before playback stopped."""
     return finite_part(exc.partial)
@@ -55,7 +64,7 @@ def mark_stopped(art, exc: BaseException) -> None:
     if trip is None:
         return
     art.attrs["interlock_trip"] = trip.as_dict()
-    ramp = finite_part(trip.ramp_down)
+    ramp = finite_part(as_response(trip.ramp_down))  # a multi-axis trip's too
     if ramp is not None:
         for name, data in ramp.channels.items():
             art.add(f"interlock_trip/ramp_down/{name}", data, ramp.units[name])

@@ -105,8 +105,9 @@ def register(app: typer.Typer) -> None:
                                 specimen=specimen, pga=pga, band=tuple(band),
                                 fit_stroke=fit_stroke, controller=controller, plant=plant,
                                 backend=backend, seed=seed, config=cfg, output=output,
-                                unsupported={"--resume": resume, "--inverse": inverse,
-                                             "--units": units, "--dt": dt},
+                                resume=resume,
+                                unsupported={"--inverse": inverse, "--units": units,
+                                             "--dt": dt},
                                 json_out=json_out)
         if components or axes or specimen:
             from ..errors import InputError

@@ -30,24 +30,27 @@ def _table(run, title):
         t.add_column("yaw/limit", justify="right")
         t.add_column("fight/rated", justify="right")
     rows = ([run.baseline] if run.baseline is not None else []) + run.passes
-    for p in rows:
-        m = p.metrics
+    for p in rows:  # as stored: a resumed run's earlier passes are read back so
+        m = p.metrics.as_dict()
         cells = [str(p.index)]
         for d in run.driven:
-            a = m.axes[d]
-            cells += [f"{100 * a.correlation:.3f}%", _pct(a.peak_error),
-                      _pct(a.bands.inband_rms_error)]
+            a = m["axes"][d]
+            cells += [f"{100 * a['correlation']:.3f}%", _pct(a["peak_error_fraction"]),
+                      _pct(a["inband_rms_error_fraction"])]
         for d in undriven:
-            cells += [_pct(m.coupling[d]), _pct(m.coupling_inband[d])]
+            cells += [_pct(m["coupling_rms_fraction"][d]),
+                      _pct(m["coupling_inband_rms_fraction"][d])]
         if "yaw" in run.dofs:
-            cells += [_pct(m.yaw_fraction), _pct(m.force_fight_fraction or 0.0)]
+            cells += [_pct(m["yaw_peak_fraction_of_limit"]),
+                      _pct(m["force_fight_peak_fraction_of_rated"] or 0.0)]
         t.add_row(*cells)
     return t
 
 
 def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, controller,
-                 plant, backend, seed, config, output, unsupported, json_out) -> None:
-    """Run the MIMO chain and print one row per pass (``unsupported``: option -> given)."""
+                 plant, backend, seed, config, output, resume, unsupported, json_out) -> None:
+    """Run (``resume``: continue that file) the MIMO chain and print one row per pass
+    (``unsupported``: option -> given)."""
     from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
     from .output import console, err_console, print_json
 
@@ -68,7 +71,9 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
         live.print(f"pass {p.index} ({p.compensation}): worst in-band error {_pct(worst)}",
                    highlight=False)
 
-    run = run_mimo_earthquake_test(test, output, on_pass=on_pass)
+    if resume is not None:
+        output = resume
+    run = run_mimo_earthquake_test(test, output, resume=resume is not None, on_pass=on_pass)
     rotd = run.rotd
     if json_out:
         print_json({"artifact": str(output), "record": record, "plant": plant,
