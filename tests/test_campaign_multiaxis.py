@@ -1,8 +1,10 @@
 """Campaigns on a multi-axis table: the MIMO earthquake test as a campaign run, its keys refused
-on a single-axis plant, resume-skip of a complete run, the summary's per-axis figures."""
+on a single-axis plant, resume-skip of a complete run, an interrupted run continued from its
+last complete pass, the summary's per-axis figures."""
 
 import pytest
 from cli_helpers import run_cli
+from mimo_failing import assert_same_file, patch_play
 
 from shaketest.artifacts import read_artifact
 from shaketest.campaign.plan import load_campaign
@@ -59,6 +61,25 @@ def test_a_complete_mimo_run_is_skipped_on_resume(done):
     campaign, _, base = done
     again = run_campaign(campaign, base / "out", workers=1)
     assert [o.status for o in again.outcomes] == ["skipped"]
+
+
+def test_an_interrupted_mimo_run_resumes_from_its_last_complete_pass(done, tmp_path,
+                                                                      monkeypatch):
+    campaign, _, base = done
+    (spec,) = campaign.runs
+    out = tmp_path / "out"
+    patch_play(monkeypatch, fail=(2, 1), exc=RuntimeError("link lost"))  # pass 1, frame 2
+    (failed,) = run_campaign(campaign, out, workers=1).outcomes
+    assert failed.status == "failed" and "link lost" in failed.error
+    stopped = read_artifact(artifact_path(out, spec.name), "iterate-mimo",
+                            allow_incomplete=True)
+    assert stopped.has("baseline/acceleration") and stopped.attrs["partial_pass"]["index"] == 1
+    monkeypatch.undo()
+    log = patch_play(monkeypatch)
+    (outcome,) = run_campaign(campaign, out, workers=1).outcomes
+    assert outcome.status == "done", outcome.error
+    assert {seed for seed, _ in log} == {2}  # pass 1 only: no pretest, no baseline again
+    assert_same_file(artifact_path(out, spec.name), artifact_path(base / "out", spec.name))
 
 
 def test_summary_shows_per_axis_figures_and_a_verdict(done):

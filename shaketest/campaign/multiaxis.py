@@ -5,8 +5,9 @@ An ``iterate`` run whose plant is multi-axis (:func:`shaketest.plant.multiaxis_m
 the decision ``shaketest iterate`` makes) runs
 :func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test` and writes an ``iterate-mimo``
 artifact. Its keys ``components`` and ``axes`` are checked with the parsers of
-:mod:`shaketest.chain.components`, the same ones the command line uses. A MIMO run cannot be
-continued mid-run: an incomplete artifact fails the campaign's check and the run starts again.
+:mod:`shaketest.chain.components`, the same ones the command line uses. An interrupted MIMO run
+continues from its last complete pass (:mod:`shaketest.chain.mimo_resume`), as a single-axis
+one does.
 """
 
 from __future__ import annotations
@@ -167,11 +168,24 @@ def flat_metrics(metrics: dict) -> dict:
 
 
 def run_mimo(spec, plant: str, path) -> tuple[dict, float]:
-    """Run one multi-axis campaign run from the start; (summary metrics, table time in s)."""
+    """Run one multi-axis campaign run; (summary metrics, table time in s).
+
+    An interrupted ``iterate-mimo`` artifact at ``path`` is continued from its last complete
+    pass; one that cannot be (another test, a run stopped before its identification) is
+    started again.
+    """
     from ..chain.mimo_earthquake import run_mimo_earthquake_test
+    from ..errors import InputError
+    from .run import resumable
 
     test = mimo_test(spec.parameters, plant, spec.record)
-    run = run_mimo_earthquake_test(test, path)
+    resume = resumable(path, "iterate-mimo")
+    try:
+        run = run_mimo_earthquake_test(test, path, resume=resume)
+    except InputError:
+        if not resume:
+            raise
+        run = run_mimo_earthquake_test(test, path, resume=False)
     passes = ([run.baseline] if run.baseline is not None else []) + run.passes
     played = test.pretest.duration + sum(p.drive.duration for p in passes)
     return flat_metrics(run.passes[-1].metrics.as_dict()), played

@@ -102,13 +102,13 @@ def _run_sine(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     return result.metrics(), result.drive.duration
 
 
-def _resumable(path: Path) -> bool:
-    """True if ``path`` is an interrupted iterate artifact that can be continued."""
+def resumable(path: Path, kind: str = "iterate") -> bool:
+    """True if ``path`` is an interrupted ``kind`` artifact that can be continued."""
     from ..artifacts import read_artifact
     from ..errors import ShaketestError
 
     try:
-        return read_artifact(path, "iterate", allow_incomplete=True).status != "complete"
+        return read_artifact(path, kind, allow_incomplete=True).status != "complete"
     except ShaketestError:
         return False
 
@@ -119,13 +119,13 @@ def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     from .inputs import iterate_test
     from .multiaxis import is_multiaxis_plant, run_mimo
 
-    if is_multiaxis_plant(plant):  # never resumed mid-run: an incomplete one starts again
+    if is_multiaxis_plant(plant):  # resumed from its last complete pass, as below
         return run_mimo(spec, plant, path)
     test = iterate_test(spec.parameters, plant=plant, record=spec.record)
-    resume = _resumable(path)
+    resume = resumable(path)
     try:
         run = run_earthquake_test(test, path, resume=resume)
-    except InputError:
+    except InputError:  # not the same test, or stopped before its pretest: start again
         if not resume:
             raise
         run = run_earthquake_test(test, path, resume=False)
