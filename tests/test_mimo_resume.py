@@ -95,11 +95,18 @@ def test_a_resumed_run_writes_the_artifact_of_an_uninterrupted_one(whole, stoppe
     assert_same_file(path, whole)
 
 
-def test_report_shows_the_complete_passes_of_a_stopped_run_only(stopped):
+def test_report_shows_the_complete_passes_of_a_stopped_run_only(stopped, tmp_path, capsys):
     art = load_run(stopped)
     axes = analyse_axes(art, DEFAULT_TOLERANCE)
     assert [p.iteration for p in axes.passes] == [0, 1] and axes.agrees
     assert np.array_equal(axes.achieved.data, art.array("passes/1/acceleration"))
+    code, out, _ = run_cli(["report", stopped, "--output", tmp_path / "report", "--format",
+                            "html", "--json"], capsys)
+    (run,) = json.loads(out)["runs"]
+    assert code == 0 and run["status"] == "incomplete"
+    assert [p["iteration"] for p in run["passes"]] == [0, 1]
+    html = (tmp_path / "report" / "report.html").read_text()
+    assert "pass 2 stopped after 2 of 3 frames, stored under partial/ and not shown" in html
 
 
 def test_an_interlock_trip_in_the_baseline_keeps_the_tripped_frame_and_resumes(whole, tmp_path,

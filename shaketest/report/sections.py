@@ -98,7 +98,7 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
     art, lines, alerts = a.run.art, [], []
     if art.status != "complete":
         alerts.append(f"INCOMPLETE run ({art.attrs.get('incomplete_reason', 'interrupted')}): "
-                      "shown up to its last complete pass")
+                      f"shown up to its last complete pass{_cut_short(art)}")
     if a.check is not None:
         (lines if a.check.passed else alerts).append(a.check.line())
     for axis, check in (a.axes.checks.items() if a.axes is not None else ()):
@@ -124,6 +124,15 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
         lines.append(f"Mean coherence in band {s['mean_coherence']:.4f}, worst "
                      f"{s['min_coherence']:.4f} at {s['worst_frequency_hz']:.3g} Hz.")
     return alerts + lines, alerts
+
+
+def _cut_short(art) -> str:
+    """What an interrupted multi-axis run holds of the pass it stopped in (``partial_pass``)."""
+    p = art.attrs.get("partial_pass") if art.kind == "iterate-mimo" else None
+    if not isinstance(p, dict):
+        return ""
+    return (f"; pass {p.get('index')} stopped after {p.get('frames_done')} of "
+            f"{p.get('n_frames')} frames, stored under partial/ and not shown")
 
 
 def passes_table(rc: Recomputation) -> Table:
