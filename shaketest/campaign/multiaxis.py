@@ -167,19 +167,17 @@ def flat_metrics(metrics: dict) -> dict:
     return out
 
 
-def run_mimo(spec, plant: str, path) -> tuple[dict, float]:
+def run_mimo(spec, plant: str, path, resume: bool = False) -> tuple[dict, float]:
     """Run one multi-axis campaign run; (summary metrics, table time in s).
 
-    An interrupted ``iterate-mimo`` artifact at ``path`` is continued from its last complete
-    pass; one that cannot be (another test, a run stopped before its identification) is
-    started again.
+    ``resume``: continue the interrupted ``iterate-mimo`` artifact at ``path`` from its last
+    complete pass; one that cannot be (another test, a run stopped before its identification)
+    is started again.
     """
     from ..chain.mimo_earthquake import run_mimo_earthquake_test
     from ..errors import InputError
-    from .run import resumable
 
     test = mimo_test(spec.parameters, plant, spec.record)
-    resume = resumable(path, "iterate-mimo")
     try:
         run = run_mimo_earthquake_test(test, path, resume=resume)
     except InputError:

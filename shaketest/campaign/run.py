@@ -102,7 +102,7 @@ def _run_sine(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     return result.metrics(), result.drive.duration
 
 
-def resumable(path: Path, kind: str = "iterate") -> bool:
+def _resumable(path: Path, kind: str = "iterate") -> bool:
     """True if ``path`` is an interrupted ``kind`` artifact that can be continued."""
     from ..artifacts import read_artifact
     from ..errors import ShaketestError
@@ -120,9 +120,9 @@ def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     from .multiaxis import is_multiaxis_plant, run_mimo
 
     if is_multiaxis_plant(plant):  # resumed from its last complete pass, as below
-        return run_mimo(spec, plant, path)
+        return run_mimo(spec, plant, path, _resumable(path, "iterate-mimo"))
     test = iterate_test(spec.parameters, plant=plant, record=spec.record)
-    resume = resumable(path)
+    resume = _resumable(path)
     try:
         run = run_earthquake_test(test, path, resume=resume)
     except InputError:  # not the same test, or stopped before its pretest: start again
