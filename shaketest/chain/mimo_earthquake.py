@@ -105,6 +105,70 @@ def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -
     run.impedance = mimp
 
 
+class MimoTestRun:
+    """One run of ``test`` written to ``output`` (None: kept in memory only): started afresh
+    (:meth:`start`) or from the file (:meth:`resume`), then played pass by pass (:meth:`play`)."""
+
+    def __init__(self, test: MimoEarthquakeTest, output=None, on_pass=None, on_frame=None):
+        self.test, self.output, self.on_pass, self.on_frame = test, output, on_pass, on_frame
+        self.parameters = test.parameters()
+        self.run = self.source = None
+
+    def save(self, reason: str | None = None, stop: BaseException | None = None) -> None:
+        """Write the run as it stands (``reason``: why it is incomplete; ``stop``: the
+        interruption, recorded with :func:`~shaketest.chain.stopped.mark_stopped`)."""
+        from .mimo_iterate_artifact import mimo_iterate_artifact
+
+        if self.output is None:
+            return
+        art = mimo_iterate_artifact(self.run, self.parameters, self.source, reason)
+        if stop is not None:
+            mark_stopped(art, stop)
+        write_artifact(self.output, art)
+
+    def start(self) -> None:
+        """Condition the components, play the pretest, identify; write the run."""
+        from .mimo_iterate_artifact import NOT_STARTED
+
+        self.run, self.source = new_run(self.test)
+        try:
+            identify_table(self.test, self.run, self.source, self.on_frame)
+        except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
+            self.save(str(exc), exc)
+            raise BackendError(f"pretest: {exc}; the run in {self.output} (incomplete) has no "
+                               "identification to resume from, start it again") from exc
+        self.save(NOT_STARTED)  # a stop in pass 1 keeps the pretest's identification
+
+    def resume(self) -> None:
+        """Read the run back up to its last complete pass (:mod:`.mimo_resume`)."""
+        from .mimo_resume import resume_mimo_run
+
+        self.run, self.source = resume_mimo_run(self.output, self.test,
+                                                self.test.new_backend().describe())
+
+    @property
+    def wants_baseline(self) -> bool:
+        """The diagonal baseline is played when asked, or by default when an axis is undriven."""
+        if self.test.baseline is not None:
+            return self.test.baseline
+        return len(self.run.driven) < len([d for d in self.run.dofs if d != "yaw"])
+
+    def play(self, compensation: str) -> None:
+        """One pass on a fresh session seeded ``seed + k`` (pass k, the baseline counted)."""
+        from .mimo_iterate import run_mimo_pass
+
+        run = self.run
+        with self.test.new_backend(1 + len(run.passes) + (run.baseline is not None)) as table:
+            p = run_mimo_pass(table, run, compensation, self.on_frame)
+        if compensation == "diagonal":
+            run.baseline = p
+        elif run.stop_reason is not None and len(run.driven) >= 2:
+            run.rotd = last_pass_rotd(run)
+        self.save()
+        if self.on_pass is not None:
+            self.on_pass(run, p)
+
+
 def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool = False,
                              on_pass=None, on_frame=None):
     """Run (or, ``resume``, continue) the test; ``output`` (a path) is written as soon as the
@@ -123,55 +187,21 @@ def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool
     InputError
         ``resume`` with a file of another test, or of a run stopped before its identification.
     """
-    from .mimo_iterate import run_mimo_pass
-    from .mimo_iterate_artifact import NOT_STARTED, mimo_iterate_artifact
-
-    params = test.parameters()
-
-    def save(reason=None, stop=None):
-        if output is not None:
-            art = mimo_iterate_artifact(run, params, source, reason)
-            if stop is not None:
-                mark_stopped(art, stop)
-            write_artifact(output, art)
-
+    this = MimoTestRun(test, output, on_pass, on_frame)
     if resume:
-        from .mimo_resume import resume_mimo_run
-
-        run, source = resume_mimo_run(output, test, test.new_backend().describe())
+        this.resume()
     else:
-        run, source = new_run(test)
-        try:
-            identify_table(test, run, source, on_frame)
-        except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
-            save(str(exc), exc)
-            raise BackendError(f"pretest: {exc}; the run in {output} (incomplete) has no "
-                               "identification to resume from, start it again") from exc
-        save(NOT_STARTED)  # a stop in pass 1 keeps the pretest's identification
-    baseline = test.baseline if test.baseline is not None else len(run.driven) < len(
-        [d for d in run.dofs if d != "yaw"])
-
-    def play(compensation):
-        with test.new_backend(1 + len(run.passes) + (run.baseline is not None)) as backend:
-            p = run_mimo_pass(backend, run, compensation, on_frame)
-        if compensation == "diagonal":
-            run.baseline = p
-        elif run.stop_reason is not None and len(run.driven) >= 2:
-            run.rotd = last_pass_rotd(run)
-        save()
-        if on_pass is not None:
-            on_pass(run, p)
-
+        this.start()
     try:
-        if baseline and run.baseline is None:
-            play("diagonal")
-        while run.stop_reason is None:
-            play("matrix")
+        if this.wants_baseline and this.run.baseline is None:
+            this.play("diagonal")
+        while this.run.stop_reason is None:
+            this.play("matrix")
     except PlaybackInterrupted as exc:
-        save(str(exc), exc)
+        this.save(str(exc), exc)
         raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
                            "continue with --resume") from exc
-    return run
+    return this.run
 
 
 def last_pass_rotd(run) -> dict | None:
