@@ -196,3 +196,19 @@ def test_iterate_resume_continues_a_multiaxis_run(tmp_path, capsys, monkeypatch)
     data = json.loads(out)
     assert data["artifact"] == str(path) and [m["iteration"] for m in data["iterations"]] == [1]
     assert read_artifact(path, "iterate-mimo").attrs["partial_pass"] is None
+
+
+@pytest.mark.parametrize("plant", ["biaxial-lab", "3dof-lab"])
+def test_both_axes_driven_resume_identically(plant, tmp_path, monkeypatch):
+    """No baseline (seed 2 is pass 2), the RotD of the last pass, declared sensor noise, and on
+    3dof yaw and the force fight."""
+    whole, path = tmp_path / "whole.h5", tmp_path / "run.h5"
+    run_mimo_earthquake_test(_test(plant=plant, axes=None), whole)
+    patch_play(monkeypatch, fail=(2, 1), exc=RuntimeError("link lost"))
+    with pytest.raises(BackendError, match="link lost"):
+        run_mimo_earthquake_test(_test(plant=plant, axes=None), path)
+    monkeypatch.undo()
+    run = run_mimo_earthquake_test(_test(plant=plant, axes=None), path, resume=True)
+    assert run.baseline is None and run.rotd is not None
+    assert_same_file(path, whole)
+    assert read_artifact(path, "iterate-mimo").has("passes/2/force_fight") == (plant == "3dof-lab")
