@@ -83,3 +83,52 @@ def test_bad_requests_are_refused(run_file, tmp_path, capsys):
                        "--output", str(tmp_path / "x.csv")], capsys)
     assert code == 2 and "--pass 9 is not a complete pass" in err
     assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.fixture
+def mimo_file(tmp_path):
+    """An iterate-mimo artifact of a 3-DOF table: passes 1 and 2 complete, pass 3 cut short
+    (stored under ``partial/``, not listed in ``metrics``)."""
+    art = Artifact("iterate-mimo", status="incomplete")
+    for key, k in (("passes/1", 1), ("passes/2", 2), ("partial", 3)):
+        data = np.column_stack([_drive(k), -0.5 * _drive(k), 0.02 * _drive(k)])
+        art.add_trace(f"{key}/drive", Trace(data, FS, ("m", "m", "rad"), "drive",
+                                            channel_names=("x", "y", "yaw")))
+    art.attrs.update(metrics=[{"index": 1}, {"index": 2}], dofs=["x", "y", "yaw"],
+                     parameters={"record": "elcentro", "plant": "3dof"},
+                     partial_pass={"index": 3}, incomplete_reason="interrupted")
+    return write_artifact(tmp_path / "mimo.h5", art)
+
+
+def _dof_drive(k: int, units_per_m: float = 1.0) -> np.ndarray:
+    return np.column_stack([_drive(k) * units_per_m, -0.5 * _drive(k) * units_per_m,
+                            0.02 * _drive(k)])
+
+
+def test_a_multi_axis_run_exports_one_channel_per_dof(mimo_file, tmp_path, capsys):
+    from rpc_reader.rpc_reader import ReadRPC
+    from scipy.io import loadmat
+
+    drive, chosen, prov = stored_drive(mimo_file)
+    assert chosen == 2 and drive.channels == ("x", "y", "yaw") and prov["backend"] == "3dof"
+    with pytest.raises(InputError, match=r"--pass 3 is not a complete pass .*complete: 1, 2"):
+        stored_drive(mimo_file, 3)  # the partial pass is never exported
+    done = export_drive(mimo_file, "rpc3", tmp_path / "dof.drv", pass_index=1, units="mm")
+    assert done.channel_units == ("mm", "mm", "rad") and done.channels == ("x", "y", "yaw")
+    reader = ReadRPC(tmp_path / "dof.drv")
+    reader.import_rpc_data_from_file()
+    capsys.readouterr()
+    headers, data = reader.get_headers(), reader.get_data()
+    assert int(headers["CHANNELS"]) == 3 and headers["SHAKETEST.PASS"] == "1"
+    assert [headers[f"UNITS.CHAN_{k}"] for k in (1, 2, 3)] == ["mm", "mm", "rad"]
+    assert [headers[f"DESC.CHAN_{k}"] for k in (1, 2, 3)] == ["drive_x", "drive_y", "drive_yaw"]
+    np.testing.assert_array_equal(data[:5000].astype(np.float32),
+                                  _dof_drive(1, 1e3).astype(np.float32))
+    csv = export_drive(mimo_file, "csv", tmp_path / "dof.csv").path
+    assert "time [s],x [m],y [m],yaw [rad]\n" in csv.read_text()
+    table = np.loadtxt(csv, delimiter=",", comments="#", skiprows=10)
+    np.testing.assert_allclose(table[:, 1:], _dof_drive(2), rtol=1e-8, atol=1e-12)
+    mat = loadmat(export_drive(mimo_file, "mat", tmp_path / "dof.mat").path)
+    np.testing.assert_array_equal(mat["drive"], _dof_drive(2))
+    assert [str(u[0]) for u in mat["units"][0]] == ["m", "m", "rad"]
+    assert [str(c[0]) for c in mat["channels"][0]] == ["x", "y", "yaw"]

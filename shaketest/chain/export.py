@@ -1,15 +1,22 @@
 """Export a drive for a commercial controller: MTS RPC III, CSV with units, MATLAB.
 
 The drive exported is the displacement command of one pass of an ``iterate`` run (the last
-complete pass by default: the drive whose response was measured and accepted), or of a ``drive``
-artifact. Every file carries its units, sample rate and where it came from (the artifact, the
-pass, the record, the table), in the form its readers expect:
+complete pass by default: the drive whose response was measured and accepted), of an
+``iterate-mimo`` run (one channel per DOF, ``x``, ``y`` and ``yaw``: what a multi-axis
+controller's DOF drive files hold), or of a ``drive`` artifact. Every file carries its units,
+sample rate and where it came from (the artifact, the pass, the record, the table), in the form
+its readers expect:
 
-- RPC III (``.rsp``/``.tim``/``.drv``): one 32-bit floating-point channel ``drive``, written
-  with the ``rpc3-file`` package; ``DELTA_T`` is the sample interval and ``UNITS.CHAN_1`` the
-  unit; provenance goes in ``SHAKETEST.*`` header keys.
-- CSV: ``# key: value`` provenance lines, then ``time [s],drive [m]``.
-- MAT (MATLAB 5): variables ``drive`` (column), ``time``, ``fs``, ``units`` and ``source``.
+- RPC III (``.rsp``/``.tim``/``.drv``): one 32-bit floating-point channel per drive channel
+  (``drive``, or ``drive_x``, ``drive_y`` ...), written with the ``rpc3-file`` package;
+  ``DELTA_T`` is the sample interval and ``UNITS.CHAN_k`` the units; provenance goes in
+  ``SHAKETEST.*`` header keys.
+- CSV: ``# key: value`` provenance lines, then ``time [s],drive [m]`` (several channels:
+  ``time [s],x [m],y [m],yaw [rad]``).
+- MAT (MATLAB 5): variables ``drive`` (samples × channels), ``time``, ``fs``, ``units``
+  (one per channel when there are several), ``channels`` and ``source``.
+
+``--units mm`` scales the channels in metres; a yaw channel stays in radians.
 
 Files are written under a temporary name and renamed, so a reader never sees half a file.
 """
@@ -43,42 +50,64 @@ class ExportedDrive:
     pass_index: int | None
     npts: int
     fs: float
-    units: str
-    peak: float  # in ``units``
+    units: str  # of the channels in metres as exported (m or mm)
+    peak: float  # the largest of ``peaks``' channels in ``units``
+    channels: tuple[str, ...] = ("drive",)
+    channel_units: tuple[str, ...] = ()
+    peaks: tuple[float, ...] = ()  # per channel, in its ``channel_units``
 
     def as_dict(self) -> dict:
         return {"path": str(self.path), "format": self.format, "pass": self.pass_index,
-                "npts": self.npts, "fs_hz": self.fs, "units": self.units, "peak": self.peak}
+                "npts": self.npts, "fs_hz": self.fs, "units": self.units, "peak": self.peak,
+                "channels": list(self.channels), "channel_units": list(self.channel_units),
+                "peaks": list(self.peaks)}
 
 
 def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None, dict]:
-    """The drive (m) of an ``iterate`` pass or a ``drive`` artifact, with its provenance.
+    """The drive of an ``iterate`` or ``iterate-mimo`` pass or a ``drive`` artifact, with its
+    provenance.
 
     Parameters
     ----------
     path : path-like
-        An ``iterate`` artifact (complete or not: only complete passes are exported) or a
-        ``drive`` artifact.
+        An ``iterate`` or ``iterate-mimo`` artifact (complete or not: only complete passes are
+        exported) or a ``drive`` artifact.
     pass_index : int, optional
         The pass (1-based, as the iterate table numbers them); default the last complete one.
 
     Returns
     -------
     drive : Trace
+        m (one channel), or one channel per DOF (m, and rad for yaw).
     pass_index : int or None
         The pass exported (None for a ``drive`` artifact).
     provenance : dict
         ``artifact``, ``kind``, ``record``, ``backend`` and ``pass`` where known.
     """
-    art = read_artifact(path, ("iterate", "drive"), allow_incomplete=True)
+    art = read_artifact(path, ("iterate", "iterate-mimo", "drive"), allow_incomplete=True)
     params = art.attrs.get("parameters", {})
+    table = (params.get("backend") or (art.attrs.get("source") or {}).get("backend_name")
+             or params.get("plant", ""))
     prov = {"artifact": str(Path(path).resolve()), "kind": art.kind,
-            "record": str(params.get("record", "")), "backend": str(params.get("backend", ""))}
+            "record": str(params.get("record", "")), "backend": str(table)}
     if art.kind == "drive":
         if pass_index is not None:
             raise InputError(f"{path}: a drive artifact has no passes; drop --pass")
         return art.trace("drive", "drive"), None, prov
-    complete = [e["index"] for e in art.attrs.get("iterations", []) if e["complete"]]
+    chosen = _chosen_pass(path, _complete_passes(art), pass_index)
+    prov["pass"] = chosen
+    key = f"iterations/{chosen:02d}/drive" if art.kind == "iterate" else f"passes/{chosen}/drive"
+    return art.trace(key, "drive"), chosen, prov
+
+
+def _complete_passes(art) -> list[int]:
+    """The complete passes' numbers (an iterate-mimo artifact lists metrics of those only)."""
+    if art.kind == "iterate":
+        return [e["index"] for e in art.attrs.get("iterations", []) if e["complete"]]
+    return [int(e["index"]) for e in art.attrs.get("metrics") or []]
+
+
+def _chosen_pass(path, complete: list[int], pass_index: int | None) -> int:
     if not complete:
         raise ArtifactError(f"{path}: no complete pass to take the drive from; finish the run with "
                             "`shaketest iterate ... --resume`")
@@ -86,8 +115,17 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
     if chosen not in complete:
         raise InputError(f"{path}: --pass {chosen} is not a complete pass of this run "
                          f"(complete: {', '.join(map(str, complete))})")
-    prov["pass"] = chosen
-    return art.trace(f"iterations/{chosen:02d}/drive", "drive"), chosen, prov
+    return chosen
+
+
+def _columns(drive: Trace, units: str) -> tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]:
+    """(samples × channels) in the export units, the channel names and their units: channels
+    in metres scaled to ``units``, any other (yaw, rad) as stored."""
+    stored = drive.channel_units
+    factor = np.array([UNITS[units] if u == "m" else 1.0 for u in stored])
+    names = ("drive",) if drive.n_channels == 1 else drive.channels
+    return (drive.as_2d() * factor, names,
+            tuple(units if u == "m" else u for u in stored))
 
 
 def export_drive(run_path, fmt: str, output, pass_index: int | None = None,
@@ -107,10 +145,12 @@ def export_drive(run_path, fmt: str, output, pass_index: int | None = None,
     if output.exists() and output.resolve() == Path(run_path).resolve():
         raise InputError(f"{output}: the output is the input artifact; choose another --output")
     drive, chosen, prov = stored_drive(run_path, pass_index)
-    data = drive.data * UNITS[units]
-    _WRITERS[fmt](output, data, drive.fs, units, prov)
+    data, names, channel_units = _columns(drive, units)
+    _WRITERS[fmt](output, data, drive.fs, names, channel_units, prov)
+    peaks = tuple(float(np.max(np.abs(c))) if c.size else 0.0 for c in data.T)
+    in_metres = [p for p, u in zip(peaks, channel_units) if u == units]
     return ExportedDrive(output, fmt, chosen, drive.npts, drive.fs, units,
-                         float(np.max(np.abs(data))) if data.size else 0.0)
+                         max(in_metres, default=0.0), names, channel_units, peaks)
 
 
 def _atomic(output: Path, write, suffix: str = "") -> None:
@@ -129,50 +169,54 @@ def _atomic(output: Path, write, suffix: str = "") -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _provenance_lines(prov: dict, fs: float, units: str) -> list[tuple[str, str]]:
+def _provenance_lines(prov: dict, fs: float, units: tuple[str, ...]) -> list[tuple[str, str]]:
     from .. import __version__
 
-    items = [("quantity", "displacement command (drive)"), ("units", units),
+    items = [("quantity", "displacement command (drive)"), ("units", ",".join(units)),
              ("sample_rate_hz", f"{fs:.12g}"), ("shaketest_version", __version__)]
     return items + [(k, str(v)) for k, v in prov.items() if v not in ("", None)]
 
 
-def _write_csv(output: Path, data: np.ndarray, fs: float, units: str, prov: dict) -> None:
+def _write_csv(output: Path, data: np.ndarray, fs: float, names, units, prov: dict) -> None:
     def write(tmp):
         with open(tmp, "w", encoding="utf-8") as f:
             for key, value in _provenance_lines(prov, fs, units):
                 f.write(f"# {key}: {value}\n")
-            f.write(f"time [s],drive [{units}]\n")
-            t = np.arange(data.size) / fs
+            f.write(",".join(["time [s]"] + [f"{n} [{u}]" for n, u in zip(names, units)]) + "\n")
+            t = np.arange(data.shape[0]) / fs
             np.savetxt(f, np.column_stack([t, data]), delimiter=",", fmt="%.9g")
     _atomic(output, write)
 
 
-def _write_mat(output: Path, data: np.ndarray, fs: float, units: str, prov: dict) -> None:
+def _write_mat(output: Path, data: np.ndarray, fs: float, names, units, prov: dict) -> None:
     from scipy.io import savemat
 
     source = {k: str(v) for k, v in _provenance_lines(prov, fs, units)}
+    one = len(names) == 1
+    variables = {"drive": data, "time": (np.arange(data.shape[0]) / fs).reshape(-1, 1),
+                 "fs": float(fs), "units": units[0] if one else np.array(units, dtype=object),
+                 "channels": names[0] if one else np.array(names, dtype=object),
+                 "source": source}
 
     def write(tmp):
         with open(tmp, "wb") as f:
-            savemat(f, {"drive": data.reshape(-1, 1), "time": (np.arange(data.size) / fs)
-                        .reshape(-1, 1), "fs": float(fs), "units": units, "source": source},
-                    do_compression=True)
+            savemat(f, variables, do_compression=True)
     _atomic(output, write)
 
 
-def _write_rpc3(output: Path, data: np.ndarray, fs: float, units: str, prov: dict) -> None:
+def _write_rpc3(output: Path, data: np.ndarray, fs: float, names, units, prov: dict) -> None:
     import rpc3
     import rpc3.rpc3
 
     rpc3.rpc3.progressbar = False  # its tqdm bar would land in our stderr
     extra = {f"SHAKETEST.{k.upper()}"[:RPC_KEY_MAX]: str(v)[-RPC_VALUE_MAX + 1:]
              for k, v in _provenance_lines(prov, fs, units)}
-    channel = rpc3.Channel(name="drive", unit=units, dt=1.0 / fs,
-                           data=data.astype(np.float32))
+    channels = [rpc3.Channel(name=n if n == "drive" else f"drive_{n}", unit=u, dt=1.0 / fs,
+                             data=data[:, k].astype(np.float32))
+                for k, (n, u) in enumerate(zip(names, units))]
 
     def write(tmp):
-        rpc3.write(str(tmp), [channel], datatype=float, overwrite=True, extra_params=extra)
+        rpc3.write(str(tmp), channels, datatype=float, overwrite=True, extra_params=extra)
     _atomic(output, write, suffix=".rsp")  # rpc3 appends '.rpc' to any other extension
 
 

@@ -13,7 +13,8 @@ from .common import JSON
 def register(app: typer.Typer) -> None:
     @app.command("export")
     def export(
-        run: Path = typer.Argument(..., help="An iterate artifact (or a drive artifact)."),
+        run: Path = typer.Argument(..., help="An iterate or iterate-mimo artifact (or a drive "
+                                   "artifact)."),
         fmt: str = typer.Option(..., "--format", help="rpc3 (MTS RPC III), csv or mat."),
         output: Path = typer.Option(..., "--output", "-o", help="File to write."),
         pass_index: int | None = typer.Option(None, "--pass", min=1, help="Pass to export "
@@ -31,5 +32,8 @@ def register(app: typer.Typer) -> None:
             print_json(done.as_dict())
             return
         which = f"pass {done.pass_index}" if done.pass_index else "drive"
+        peaks = ", ".join(f"{n} {p:.4g} {u}" for n, p, u in zip(done.channels, done.peaks,
+                                                               done.channel_units))
         console.print(f"{which} of {run}: {done.npts} samples at {done.fs:g} Hz, peak "
-                      f"{done.peak:.4g} {done.units} -> {done.path} ({done.format})")
+                      f"{peaks if len(done.channels) > 1 else f'{done.peak:.4g} {done.units}'}"
+                      f" -> {done.path} ({done.format})")
