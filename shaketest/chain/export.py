@@ -148,7 +148,7 @@ def export_drive(run_path, fmt: str, output, pass_index: int | None = None,
     data, names, channel_units = _columns(drive, units)
     _WRITERS[fmt](output, data, drive.fs, names, channel_units, prov)
     peaks = tuple(float(np.max(np.abs(c))) if c.size else 0.0 for c in data.T)
-    in_metres = [p for p, u in zip(peaks, channel_units) if u == units]
+    in_metres = [p for p, u in zip(peaks, channel_units, strict=True) if u == units]
     return ExportedDrive(output, fmt, chosen, drive.npts, drive.fs, units,
                          max(in_metres, default=0.0), names, channel_units, peaks)
 
@@ -182,7 +182,8 @@ def _write_csv(output: Path, data: np.ndarray, fs: float, names, units, prov: di
         with open(tmp, "w", encoding="utf-8") as f:
             for key, value in _provenance_lines(prov, fs, units):
                 f.write(f"# {key}: {value}\n")
-            f.write(",".join(["time [s]"] + [f"{n} [{u}]" for n, u in zip(names, units)]) + "\n")
+            columns = [f"{n} [{u}]" for n, u in zip(names, units, strict=True)]
+            f.write(",".join(["time [s]", *columns]) + "\n")
             t = np.arange(data.shape[0]) / fs
             np.savetxt(f, np.column_stack([t, data]), delimiter=",", fmt="%.9g")
     _atomic(output, write)
@@ -213,7 +214,7 @@ def _write_rpc3(output: Path, data: np.ndarray, fs: float, names, units, prov: d
              for k, v in _provenance_lines(prov, fs, units)}
     channels = [rpc3.Channel(name=n if n == "drive" else f"drive_{n}", unit=u, dt=1.0 / fs,
                              data=data[:, k].astype(np.float32))
-                for k, (n, u) in enumerate(zip(names, units))]
+                for k, (n, u) in enumerate(zip(names, units, strict=True))]
 
     def write(tmp):
         rpc3.write(str(tmp), channels, datatype=float, overwrite=True, extra_params=extra)

@@ -32,8 +32,8 @@ def register(app: typer.Typer) -> None:
             print_json(done.as_dict())
             return
         which = f"pass {done.pass_index}" if done.pass_index else "drive"
-        peaks = ", ".join(f"{n} {p:.4g} {u}" for n, p, u in zip(done.channels, done.peaks,
-                                                               done.channel_units))
+        per_channel = zip(done.channels, done.peaks, done.channel_units, strict=True)
+        peaks = ", ".join(f"{n} {p:.4g} {u}" for n, p, u in per_channel)
         console.print(f"{which} of {run}: {done.npts} samples at {done.fs:g} Hz, peak "
                       f"{peaks if len(done.channels) > 1 else f'{done.peak:.4g} {done.units}'}"
                       f" -> {done.path} ({done.format})")
