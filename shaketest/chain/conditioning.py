@@ -42,6 +42,7 @@ from ..defaults import (
 )
 from ..errors import InputError, LimitError
 from ..safety.limits import Specimen, TableLimits, drive_exceedances
+from ..signals.integration import baseline_correct, cosine_taper, leapfrog_integral
 from ..signals.trace import Trace
 from ..signals.units import G
 
@@ -261,7 +262,7 @@ def _prepare(record: Trace, fs_out: float, ramp_s: float) -> np.ndarray:
     from scipy.signal import resample_poly
 
     x = record.data - np.mean(record.data)
-    x = x * _taper(x.size, int(round(ramp_s * record.fs)))
+    x = x * cosine_taper(x.size, int(round(ramp_s * record.fs)))
     ratio = Fraction(fs_out / record.fs).limit_denominator(1000)
     if abs(ratio.numerator / ratio.denominator * record.fs - fs_out) > 1e-6 * fs_out:
         raise InputError(f"fs_out: {fs_out:g} Hz is not a simple ratio of the record's "
@@ -269,17 +270,6 @@ def _prepare(record: Trace, fs_out: float, ramp_s: float) -> np.ndarray:
     if ratio == 1:
         return x
     return resample_poly(x, ratio.numerator, ratio.denominator)
-
-
-def _taper(n: int, nramp: int) -> np.ndarray:
-    """Ones with raised-cosine ramps of ``nramp`` samples at both ends (0 at the ends)."""
-    w = np.ones(n)
-    nramp = min(nramp, n // 2)
-    if nramp > 0:
-        r = 0.5 * (1 - np.cos(np.pi * np.arange(nramp) / nramp))
-        w[:nramp] = r
-        w[n - nramp:] = r[::-1]
-    return w
 
 
 def _bandpass(x: np.ndarray, fs: float, band, order: int) -> tuple[np.ndarray, int]:
@@ -301,43 +291,19 @@ def _bandpass(x: np.ndarray, fs: float, band, order: int) -> tuple[np.ndarray, i
     return y, npad
 
 
-def _leapfrog(a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(d, v_half): ``d[n+1] - 2d[n] + d[n-1] = a[n] dt²``, ``d[0] = 0``, rest before."""
-    v_half = np.cumsum(a) * dt  # velocity between samples n and n+1
-    d = np.concatenate([[0.0], np.cumsum(v_half[:-1]) * dt])
-    return d, v_half
-
-
-def _baseline(a: np.ndarray, dt: float) -> tuple[np.ndarray, float]:
-    """Subtract c1 sin(πs) + c2 sin(2πs) so the final velocity and displacement are zero."""
-    n = a.size
-    s = np.arange(n) / (n - 1)
-    basis = [np.sin(np.pi * s), np.sin(2 * np.pi * s)]
-
-    def ends(x):
-        d, vh = _leapfrog(x, dt)
-        return np.array([vh[-1], d[-1] + vh[-1] * dt])  # final velocity, next displacement
-
-    m = np.column_stack([ends(b) for b in basis])
-    c = np.linalg.solve(m, ends(a))
-    corr = c[0] * basis[0] + c[1] * basis[1]
-    peak = np.max(np.abs(a))
-    return a - corr, float(np.max(np.abs(corr)) / peak) if peak > 0 else 0.0
-
-
 def _design(base: np.ndarray, fs: float, band, pga: float, order: int,
             ramp_s: float) -> _Design:
     """Steps 3–6 of the module docstring for one band."""
     dt = 1.0 / fs
     a, npad = _bandpass(base, fs, band, order)
-    a, correction = _baseline(a, dt)
-    d, _ = _leapfrog(a, dt)
+    a, correction = baseline_correct(a, dt)
+    d, _ = leapfrog_integral(a, dt)
     loud = np.flatnonzero((np.abs(d) > _QUIET * np.max(np.abs(d)))
                           | (np.abs(a) > _QUIET * np.max(np.abs(a))))
     nramp = max(2, int(round(ramp_s * fs)))
     i0 = max(0, loud[0] - nramp)
     i1 = min(d.size, loud[-1] + 1 + nramp)
-    d = d[i0:i1] * _taper(i1 - i0, nramp)
+    d = d[i0:i1] * cosine_taper(i1 - i0, nramp)
     d = np.pad(d, nramp)
     a = np.zeros_like(d)
     a[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / dt**2
