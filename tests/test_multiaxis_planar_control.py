@@ -53,3 +53,34 @@ def test_y_reversing_while_x_slides_has_no_friction_compensation_spike(preset):
     smooth F(|v|) v_y/|v|. Measured: 18 % / 21 % with the scalar model, 1.1 % / 7 % planar."""
     assert _reversal_spike(preset, scalar_friction=False) <= 0.10
     assert _reversal_spike(preset, scalar_friction=True) > 0.15
+
+
+def _y_response_to_x_alone(preset, scalar_friction=False):
+    """Y's RMS acceleration over X's, total and above 20 Hz (after the 1 s ramp), with Y
+    commanded at rest and X driven 20 mm at 0.5 Hz plus 2 mm at 4 Hz (specimen on)."""
+    fs = 1000
+    t = np.arange(4 * fs) / fs
+    ramp = 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, 1.0))
+    dx = ramp * (0.02 * np.sin(2 * np.pi * 0.5 * t) + 0.002 * np.sin(2 * np.pi * 4 * t))
+    sim = MultiAxisSim(load_multiaxis(preset, {"specimen.enabled": True}), "backstepping")
+    if scalar_friction:
+        sim._step = backstepping_step
+        sim._mp[MK.M_VT_SLOT] = -1.0
+    r = sim.run(np.column_stack([dx, np.zeros_like(dx)]))
+    ax, ay = r["true.x.acceleration"][fs:], r["true.y.acceleration"][fs:]
+    hf = sosfiltfilt(butter(4, 20.0, "high", fs=fs, output="sos"), r["true.y.acceleration"])[fs:]
+    rms = lambda a: float(np.sqrt(np.mean(a ** 2)))  # noqa: E731
+    return rms(ay) / rms(ax), rms(hf) / rms(ax)
+
+
+def test_x_reversals_make_no_burst_on_y_at_rest():
+    """While X slides, the stiffness observer's correction ι0 (the loop's error, here the
+    rotated specimen's Y force) must not be forgotten at ψ of X's speed: its part ι0/ψ(s) in
+    the friction estimate would jump at each of X's reversals. Measured on ``biaxial``: with
+    the correction at ψ(s) 1.02 % (0.71 % above 20 Hz), at ψ(v) 0.36 % (0.018 %); the scalar
+    model 0.39 % (0.097 %)."""
+    total, high = _y_response_to_x_alone("biaxial")
+    total_scalar, high_scalar = _y_response_to_x_alone("biaxial", scalar_friction=True)
+    assert high <= 0.05e-2
+    assert high <= 0.5 * high_scalar
+    assert total <= total_scalar

@@ -24,7 +24,7 @@ from numba import njit
 
 from . import robust
 from .jit_cache import configure as _configure_jit_cache
-from .lugre import planar_psi_and_prime, relax_factor, relax_with
+from .lugre import planar_psi_and_prime, psi, relax_factor, relax_with
 from .robust import FilterCorners
 
 _configure_jit_cache()  # before any @njit: numba picks its cache folder at decoration
@@ -81,14 +81,20 @@ def backstepping_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
     ``ym, vm, pm, am`` are the measured displacement, velocity, pressure and acceleration (SI);
     the law uses their estimates and the load-force estimate d̂ (docs/control-design.md §2–3).
     """
-    return backstepping_law(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, cs[EST:], 0.0, dt)
+    return backstepping_law(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, cs[EST:], 0.0, cs[:0], dt)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def backstepping_law(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, es, vt, dt):
+def backstepping_law(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, es, vt, zb, dt):
     """The law of :func:`backstepping_step`, with the estimator state ``es`` and the velocity
     ``vt`` normal to the actuator's line (m/s; 0 on a single-axis table, where ψ is that of
     ``v``; on a planar bearing ψ is that of the speed, :func:`.lugre.planar_psi_and_prime`).
+
+    ``zb`` is empty on a single-axis table; on a planar bearing it holds the model's own bristle
+    ζ (m, no correction: ζ′ = v − ψ(s) ζ). While ``vt`` ≠ 0 the stiffness observer is then
+    ẑ0 = ζ + η0 with its correction η0′ = ι0 − ψ(v) η0 relaxing at ψ of the actuator's own
+    stroke rate, not at ψ of the speed (docs/multiaxis.md §5); with ``vt`` = 0 both rates are
+    ψ(v) and the update is the single-axis one, bit for bit.
     """
     c1, c2, c3, c4, lam2, mu0, mu1 = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6]
     k2, k4, k5, k6 = cp[7], cp[8], cp[9], cp[10]
@@ -110,7 +116,14 @@ def backstepping_law(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, es, vt, dt):
     w = e2 - dphi * e3 * inv_lam2
     iota0 = -mu0 * w
     iota1 = mu1 * ps * w
-    zh0_dot = v - ps * zh0 + iota0
+    split = vt != 0.0 and zb.shape[0] > 0
+    zeta = ps_own = 0.0
+    if split:  # ẑ0 = ζ + η0: the bristle at ψ(s), the correction η0 = ẑ0 − ζ at ψ(v)
+        zeta = zb[0]
+        ps_own = psi(v, s0, fc, fs, vs)
+        zh0_dot = (v - ps * zeta) + (iota0 - ps_own * (zh0 - zeta))
+    else:
+        zh0_dot = v - ps * zh0 + iota0
     zh1_dot = v - ps * zh1 + iota1
     a_model = k2 * p + b0 * zh0 + b1 * v - b2 * ps * zh1
     dh_dot = robust.load_rate(am, a_model, wf, es)
@@ -121,7 +134,15 @@ def backstepping_law(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, es, vt, dt):
 
     cs[0] = chi + e1 * dt
     a, e = relax_factor(ps, dt)
-    cs[1] = relax_with(zh0, v + iota0, dt, a, e)
+    if split:
+        zeta_new = relax_with(zeta, v, dt, a, e)
+        a_own, e_own = relax_factor(ps_own, dt)
+        cs[1] = zeta_new + relax_with(zh0 - zeta, iota0, dt, a_own, e_own)
+        zb[0] = zeta_new
+    else:
+        cs[1] = relax_with(zh0, v + iota0, dt, a, e)
+        if zb.shape[0] > 0:
+            zb[0] = relax_with(zb[0], v, dt, a, e)
     cs[2] = relax_with(zh1, v + iota1, dt, a, e)
     es[robust.S_D] = dh + dh_dot * dt
     u = min(max(u, -umax), umax)
