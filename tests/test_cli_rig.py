@@ -19,7 +19,8 @@ from shaketest.artifacts import read_artifact
 from shaketest.backends.auth import TOKEN_ENV
 from shaketest.backends.interface import play_drive
 
-STARTUP = 60.0  # s: a fresh interpreter importing numpy/scipy/numba and loading the cache
+STARTUP = 180.0  # s: a fresh interpreter importing numpy/scipy/numba and loading the cache
+# (or compiling the kernels, about 10 s on an idle machine, when the cache is cold: a fresh clone)
 
 
 def unwrapped(text: str) -> str:
