@@ -24,41 +24,7 @@ from numba import njit, types
 
 from ..control.lugre import psi, relax_factor, relax_with
 from ..control.step import STEP_TYPE
-from .kernel import (  # the valve lead, one actuator's loop row: kernel._valve_lead
-    D_NONFINITE,
-    IL_DT,
-    L_ACC,
-    L_DPREV,
-    L_UPREV,
-    P_AREA,
-    P_BP,
-    P_DELAY,
-    P_FC,
-    P_FRICTION,
-    P_FS,
-    P_KCE,
-    P_KQ,
-    P_NA,
-    P_NP,
-    P_NV,
-    P_NY,
-    P_S0,
-    P_S1,
-    P_S2,
-    P_STIFF,
-    P_VALVE,
-    P_VS,
-    P_WV,
-    P_ZV,
-    S_COUNT,
-    S_TIME,
-    S_TRIP,
-    S_VALUE,
-    VALVE_FIRST,
-    VALVE_IDEAL,
-    _valve_lead,
-    interlock_step,
-)
+from . import kernel as K  # the single-axis actuator: its parameter layout, valve lead, interlocks
 
 # state: platen q = (x, y, θ) and q̇, bristle vector z, specimen position and velocity (absolute),
 # then per actuator [p_L, valve state 1, valve state 2]
@@ -122,20 +88,20 @@ def specimen_force(x, mp):
 @njit(cache=True, error_model="numpy")
 def planar_psi(vx, vy, pp):
     """ψ(|v|) = σ0 |v|/G(|v|), 1/s, of the planar bearing (0 with friction off)."""
-    if pp[P_FRICTION] == 0.0:
+    if pp[K.P_FRICTION] == 0.0:
         return 0.0
-    return psi(math.sqrt(vx * vx + vy * vy), pp[P_S0], pp[P_FC], pp[P_FS], pp[P_VS])
+    return psi(math.sqrt(vx * vx + vy * vy), pp[K.P_S0], pp[K.P_FC], pp[K.P_FS], pp[K.P_VS])
 
 
 @njit(cache=True, error_model="numpy")
 def planar_friction(x, psi_v, pp):
     """F = σ0 z + σ1 z′ + σ2 v, N (vector), z′ = v − ψ(|v|) z (docs §1); ψ given."""
-    if pp[P_FRICTION] == 0.0:
+    if pp[K.P_FRICTION] == 0.0:
         return 0.0, 0.0
     vx, vy = x[X_QD], x[X_QD + 1]
     zx, zy = x[X_Z], x[X_Z + 1]
-    fx = pp[P_S0] * zx + pp[P_S1] * (vx - psi_v * zx) + pp[P_S2] * vx
-    fy = pp[P_S0] * zy + pp[P_S1] * (vy - psi_v * zy) + pp[P_S2] * vy
+    fx = pp[K.P_S0] * zx + pp[K.P_S1] * (vx - psi_v * zx) + pp[K.P_S2] * vx
+    fy = pp[K.P_S0] * zy + pp[K.P_S1] * (vy - psi_v * zy) + pp[K.P_S2] * vy
     return fx, fy
 
 
@@ -144,28 +110,28 @@ def rates(x, u, pp, mp, ga, dx, psi_v):
     """Time derivatives of every state but z (frozen); platen acceleration in dx[X_QD:]."""
     qx = qy = qt = 0.0
     inv_l = mp[M_INV_L]
-    kind = pp[P_VALVE]
+    kind = pp[K.P_VALVE]
     for i in range(ga.shape[0]):
         b = X_ACT + ACT_STRIDE * i
-        if kind == VALVE_IDEAL:
+        if kind == K.VALVE_IDEAL:
             uv = u[i]
             dx[b + 1] = 0.0
             dx[b + 2] = 0.0
-        elif kind == VALVE_FIRST:
+        elif kind == K.VALVE_FIRST:
             uv = x[b + 1]
-            dx[b + 1] = pp[P_WV] * (u[i] - uv)
+            dx[b + 1] = pp[K.P_WV] * (u[i] - uv)
             dx[b + 2] = 0.0
         else:
             uv = x[b + 1]
             dx[b + 1] = x[b + 2]
-            dx[b + 2] = pp[P_WV] ** 2 * (u[i] - uv) - 2.0 * pp[P_ZV] * pp[P_WV] * x[b + 2]
+            dx[b + 2] = pp[K.P_WV] ** 2 * (u[i] - uv) - 2.0 * pp[K.P_ZV] * pp[K.P_WV] * x[b + 2]
         _, j0, j1, j2, _ = line(x, ga, i, inv_l)
         vi = j0 * x[X_QD] + j1 * x[X_QD + 1] + j2 * x[X_QD + 2]
-        f = pp[P_AREA] * x[b] - pp[P_BP] * vi
+        f = pp[K.P_AREA] * x[b] - pp[K.P_BP] * vi
         qx += j0 * f
         qy += j1 * f
         qt += j2 * f
-        dx[b] = pp[P_STIFF] * (pp[P_KQ] * uv - pp[P_AREA] * vi - pp[P_KCE] * x[b])
+        dx[b] = pp[K.P_STIFF] * (pp[K.P_KQ] * uv - pp[K.P_AREA] * vi - pp[K.P_KCE] * x[b])
     fx, fy = planar_friction(x, psi_v, pp)
     qx -= fx
     qy -= fy
@@ -197,7 +163,7 @@ def _relax_bristles(x, pp, h, cache):
         cache[0], cache[1] = vx, vy
         cache[2] = planar_psi(vx, vy, pp)
         cache[3], cache[4] = relax_factor(cache[2], h)
-    if pp[P_FRICTION] != 0.0:
+    if pp[K.P_FRICTION] != 0.0:
         x[X_Z] = relax_with(x[X_Z], vx, h, cache[3], cache[4])
         x[X_Z + 1] = relax_with(x[X_Z + 1], vy, h, cache[3], cache[4])
 
@@ -229,10 +195,10 @@ def _control(i, x, pp, mp, ga, step, cp, cs, rf, loop, nz, dt):
     ell, j0, j1, j2, _ = line(x, ga, i, mp[M_INV_L])
     vi = j0 * x[X_QD] + j1 * x[X_QD + 1] + j2 * x[X_QD + 2]
     ym = ga[i, G_GAIN] * ell + nz[0]
-    vm, pm, am = vi + nz[1], x[X_ACT + ACT_STRIDE * i] + nz[2], loop[i, L_ACC] + nz[3]
+    vm, pm, am = vi + nz[1], x[X_ACT + ACT_STRIDE * i] + nz[2], loop[i, K.L_ACC] + nz[3]
     r = rf[i]
     u = step(ym, vm, pm, am, r[0], r[1], r[2], r[3], cp[i], cs[i], dt)
-    return _valve_lead(u, pp, loop[i]), pm
+    return K._valve_lead(u, pp, loop[i]), pm
 
 
 @njit(cache=True, error_model="numpy")
@@ -273,14 +239,14 @@ def _record(row, x, pp, mp, ga, zh0, zh1, cs, rf, loop, ul, nl, qdd, psi_v, bala
         c = C_ACT + A_STRIDE * i
         ell, j0, j1, j2, _ = line(x, ga, i, mp[M_INV_L])
         p = x[X_ACT + ACT_STRIDE * i]
-        fight += ga[i, G_NULL] * pp[P_AREA] * p
+        fight += ga[i, G_NULL] * pp[K.P_AREA] * p
         row[c + A_DISP] = ga[i, G_GAIN] * ell + nl[i, 0]
         row[c + A_VEL] = j0 * x[X_QD] + j1 * x[X_QD + 1] + j2 * x[X_QD + 2] + nl[i, 1]
         row[c + A_PRESSURE] = p + nl[i, 2]
         row[c + A_VOLTAGE] = ul[i]
-        row[c + A_ACC] = loop[i, L_ACC] + nl[i, 3]
+        row[c + A_ACC] = loop[i, K.L_ACC] + nl[i, 3]
         row[c + A_REF] = rf[i, 0]
-        row[c + A_FORCE] = pp[P_AREA] * p
+        row[c + A_FORCE] = pp[K.P_AREA] * p
         row[c + A_ZH0] = cs[i, zh0] if zh0 >= 0 else 0.0
         row[c + A_ZH1] = cs[i, zh1] if zh1 >= 0 else 0.0
     row[C_FIGHT] = fight
@@ -334,8 +300,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, mp, ga, step, cp, x, cs, rf, ad, bd, n
     Returns
     -------
     int
-        Rows filled: N, or fewer if an actuator's interlock tripped (``ist[i, S_TRIP]``) or a
-        state stopped being finite (``ist[0, S_TRIP] = D_NONFINITE``).
+        Rows filled: N, or fewer if an actuator's interlock tripped (``ist[i, K.S_TRIP]``) or a
+        state stopped being finite (``ist[0, K.S_TRIP] = K.D_NONFINITE``).
     """
     n_act = ga.shape[0]
     h = dt / n_sub
@@ -348,8 +314,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, mp, ga, step, cp, x, cs, rf, ad, bd, n
     ul = np.zeros(n_act)
     rnew = np.empty(4)
     qdd = np.zeros(3)
-    watch = np.empty(2)  # one actuator's [stroke, stroke rate] for interlock_step
-    area = pp[P_AREA]
+    watch = np.empty(2)  # one actuator's [stroke, stroke rate] for K.interlock_step
+    area = pp[K.P_AREA]
     j = 0
     slot = int(mp[M_VT_SLOT])
     for k in range(cmd.shape[0]):
@@ -357,17 +323,17 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, mp, ga, step, cp, x, cs, rf, ad, bd, n
             fight = 0.0
             if noisy:
                 for i in range(n_act):
-                    nl[i, 0] = pp[P_NY] * noise[j, i, 0]
-                    nl[i, 1] = pp[P_NV] * noise[j, i, 1]
-                    nl[i, 2] = pp[P_NP] * noise[j, i, 2]
-                    nl[i, 3] = pp[P_NA] * noise[j, i, 3]
+                    nl[i, 0] = pp[K.P_NY] * noise[j, i, 0]
+                    nl[i, 1] = pp[K.P_NV] * noise[j, i, 1]
+                    nl[i, 2] = pp[K.P_NP] * noise[j, i, 2]
+                    nl[i, 3] = pp[K.P_NA] * noise[j, i, 3]
             if slot >= 0:
                 _normal_velocities(x, ga, mp, nl, cs, slot)
             for i in range(n_act):
                 u, pm = _control(i, x, pp, mp, ga, step, cp, cs, rf, loop, nl[i], dt)
                 fight += ga[i, G_NULL] * area * pm
-                ul[i] = loop[i, L_UPREV] if pp[P_DELAY] != 0.0 else u
-                loop[i, L_UPREV] = u
+                ul[i] = loop[i, K.L_UPREV] if pp[K.P_DELAY] != 0.0 else u
+                loop[i, K.L_UPREV] = u
             for _ in range(n_sub):
                 plant_step(x, ul, pp, mp, ga, h, work, cache)
             rates(x, ul, pp, mp, ga, work[0], cache[2])
@@ -382,11 +348,11 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, mp, ga, step, cp, x, cs, rf, ad, bd, n
                 acc_i = j0 * qdd[0] + j1 * qdd[1] + j2 * qdd[2] + mp[M_INV_L] * sdot * sdot
                 watch[0] = ell
                 watch[1] = j0 * x[X_QD] + j1 * x[X_QD + 1] + j2 * x[X_QD + 2]
-                if interlock_step(watch, acc_i, area * x[X_ACT + ACT_STRIDE * i], rf[i, 0], il,
+                if K.interlock_step(watch, acc_i, area * x[X_ACT + ACT_STRIDE * i], rf[i, 0], il,
                                   ist[i]):
                     return k  # the frame stops here: rows 0..k-1 are complete
-                loop[i, L_ACC] = acc_i
-                d0 = loop[i, L_DPREV]
+                loop[i, K.L_ACC] = acc_i
+                d0 = loop[i, K.L_DPREV]
                 d = d0 + (cmd[k, i] - d0) * (s + 1) / n_ctrl + balance[0] * ga[i, G_NULL]
                 for r in range(4):
                     acc_r = bd[r] * d
@@ -397,14 +363,14 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, mp, ga, step, cp, x, cs, rf, ad, bd, n
                     rf[i, r] = rnew[r]
             j += 1
         for i in range(n_act):
-            loop[i, L_DPREV] = cmd[k, i]
+            loop[i, K.L_DPREV] = cmd[k, i]
         _record(out[k], x, pp, mp, ga, zh0, zh1, cs, rf, loop, ul, nl, qdd, cache[2],
                 balance[0])
         total = 0.0
         for i in range(x.shape[0]):
             total += x[i]
         if not np.isfinite(total):
-            ist[0, S_TRIP], ist[0, S_VALUE] = D_NONFINITE, total
-            ist[0, S_TIME] = ist[0, S_COUNT] * il[IL_DT]
+            ist[0, K.S_TRIP], ist[0, K.S_VALUE] = K.D_NONFINITE, total
+            ist[0, K.S_TIME] = ist[0, K.S_COUNT] * il[K.IL_DT]
             return k
     return cmd.shape[0]
