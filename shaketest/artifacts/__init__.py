@@ -23,8 +23,10 @@ from .model import (
     file_digest,
     read_artifact,
     remove_stale_temporaries,
+    trace_dataset,
 )
 from .writer import ArtifactWriter, write_artifact
 
 __all__ = ["KINDS", "TMP_MARK", "Artifact", "ArtifactWriter", "Dataset", "command_line",
-           "file_digest", "read_artifact", "remove_stale_temporaries", "write_artifact"]
+           "file_digest", "read_artifact", "remove_stale_temporaries", "trace_dataset",
+           "write_artifact"]

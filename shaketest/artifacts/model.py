@@ -69,12 +69,7 @@ class Artifact:
         fs = self.attrs.setdefault("fs", float(trace.fs))
         if not np.isclose(fs, trace.fs):
             raise ValueError(f"trace {key!r} has fs={trace.fs} Hz, artifact has fs={fs} Hz")
-        if trace.data.ndim == 1:
-            self.add(key, trace.data, trace.units)
-            return
-        units = sorted(set(trace.channel_units))
-        self.add(key, trace.data, units[0] if len(units) == 1 else "per channel",
-                 channels=list(trace.channels), channel_units=list(trace.channel_units))
+        self.datasets[key] = trace_dataset(trace)
 
     def array(self, key: str) -> np.ndarray:
         try:
@@ -107,6 +102,17 @@ class Artifact:
         """Dataset keys below a group, e.g. ``keys_under("iterations")``."""
         p = prefix.rstrip("/") + "/"
         return sorted(k for k in self.datasets if k.startswith(p))
+
+
+def trace_dataset(trace: Trace) -> Dataset:
+    """A trace as it is stored: one channel with its units; several (n × channels) with the
+    attributes ``channels`` and ``channel_units`` and their common unit or ``per channel``."""
+    if trace.data.ndim == 1:
+        return Dataset(np.asarray(trace.data), trace.units)
+    units = sorted(set(trace.channel_units))
+    return Dataset(np.asarray(trace.data), units[0] if len(units) == 1 else "per channel",
+                   {"channels": list(trace.channels),
+                    "channel_units": list(trace.channel_units)})
 
 
 def command_line() -> str:

@@ -89,6 +89,13 @@ class ArtifactWriter:
         if key in self.file.attrs:
             del self.file.attrs[key]
 
+    def set_status(self, status: str, attrs: dict) -> None:
+        """Set ``status`` and the root ``attrs``; an ``incomplete_reason`` not among them (the
+        artifact is complete now) is removed."""
+        self.set_attrs(status=status, **attrs)
+        if "incomplete_reason" not in attrs:
+            self.delete_attr("incomplete_reason")
+
     def add(self, key: str, ds: Dataset) -> None:
         """Store ``ds`` under ``key``, replacing a dataset already there."""
         _require_finite(self.path, Artifact(self.artifact.kind, {key: ds}))
@@ -101,14 +108,24 @@ class ArtifactWriter:
         if key in self.file:
             del self.file[key]
 
-    def extendable(self, key: str, units: str, chunk: int = 1 << 14) -> None:
-        """An empty float dataset that :meth:`append` grows (chunked, unlimited length)."""
-        d = self.file.create_dataset(key, shape=(0,), maxshape=(None,), dtype=float,
-                                     chunks=(chunk,), track_times=False)
+    def move(self, source: str, dest: str) -> None:
+        """Rename a dataset or group written earlier (its data is not copied)."""
+        self.file.move(source, dest)
+
+    def extendable(self, key: str, units: str, chunk: int = 1 << 14, columns: int | None = None,
+                   **attrs) -> None:
+        """An empty float dataset that :meth:`append` grows (chunked, unlimited length), of
+        shape (0,) or, with ``columns``, (0 × columns); ``attrs`` are its attributes."""
+        tail = () if columns is None else (int(columns),)
+        d = self.file.create_dataset(key, shape=(0, *tail), maxshape=(None, *tail), dtype=float,
+                                     chunks=(chunk, *tail), track_times=False)
         d.attrs["units"] = units
+        for k, v in attrs.items():
+            d.attrs[k] = _encode_attr(v)
 
     def append(self, key: str, data) -> None:
-        """Append finite samples to an :meth:`extendable` dataset."""
+        """Append finite samples (rows, for a dataset of several columns) to an
+        :meth:`extendable` dataset."""
         data = np.asarray(data, dtype=float)
         if not np.all(np.isfinite(data)):
             raise ArtifactError(f"{self.path}: refusing to append NaN or inf to '{key}' "
@@ -118,11 +135,25 @@ class ArtifactWriter:
         if data.size == 0:
             return
         d = self.file[key].id  # the low-level calls: a third of the high-level's cost
+        if data.shape[1:] != d.shape[1:]:
+            raise ArtifactError(f"{self.path}: rows of shape {data.shape[1:]} do not fit "
+                                f"'{key}' of shape {d.shape}")
         n = d.shape[0]
-        d.set_extent((n + data.size,))
+        d.set_extent((n + data.shape[0], *d.shape[1:]))
         space = d.get_space()
-        space.select_hyperslab((n,), (data.size,))
-        d.write(h5py.h5s.create_simple((data.size,)), space, np.ascontiguousarray(data))
+        space.select_hyperslab((n, *(0,) * (data.ndim - 1)), data.shape)
+        d.write(h5py.h5s.create_simple(data.shape), space, np.ascontiguousarray(data))
+
+    def extend_to(self, key: str, ds: Dataset) -> None:
+        """Make ``key`` hold ``ds``. An :meth:`extendable` dataset holding at most as many rows
+        (taken to be ``ds``'s first: a step stored as it was measured) gets the rows missing;
+        any other is stored anew unless it has ``ds``'s shape already."""
+        have, data = self.file.get(key), np.asarray(ds.data)
+        if (have is not None and have.maxshape[0] is None and have.shape[1:] == data.shape[1:]
+                and have.shape[0] <= data.shape[0]):
+            self.append(key, data[have.shape[0]:])
+        elif have is None or have.shape != data.shape:
+            self.add(key, ds)
 
     def flush(self) -> None:
         """Hand what was written so far to the operating system (h5py ``flush``)."""

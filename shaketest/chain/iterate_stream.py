@@ -10,7 +10,10 @@ metrics and the run's status are set and the file is renamed to the artifact's n
 stops early (an interlock trip, a failure, Ctrl-C) the finite samples measured so far stay,
 the reason and any trip are recorded, the artifact is ``incomplete`` and resumable, as
 docs/artifacts.md describes. The name always holds a whole snapshot: after a ``kill -9`` it is
-the one before the pass, and the pass is played again on ``--resume``.
+the one before the pass, and the pass is played again on ``--resume``; the frames of the pass
+are in the temporary file until the next write in the folder (what that keeps, and what not:
+:mod:`shaketest.artifacts.stream`, whose :class:`~shaketest.artifacts.stream.StepStream` this
+and the multi-axis stream share).
 
 A pass then holds in memory only the channels the metrics and the next pass use
 (:data:`~shaketest.backends.interface.REQUIRED_CHANNELS`), not every channel of a long record.
@@ -20,24 +23,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..artifacts import Artifact, ArtifactWriter
+from ..artifacts import Artifact, Dataset
+from ..artifacts.stream import StepStream
 from ..backends.interface import Response
 from .impedance_artifact import add_impedance_group
 from .iterate_artifact import iterate_artifact, run_attrs
 from .stopped import mark_stopped
 
 
-def finite_length(drive: np.ndarray, response: Response) -> int:
-    """Samples of a frame before the first NaN or inf in any channel (all of them if none)."""
-    n = min(drive.size, response.npts)
-    for data in response.channels.values():
-        bad = np.flatnonzero(~np.isfinite(np.asarray(data[:n])))
-        if bad.size:
-            n = int(bad[0])
-    return n
-
-
-class PassStream:
+class PassStream(StepStream):
     """Writes each pass of a run to the artifact ``output`` as its frames are measured.
 
     ``parameters``, ``source``, ``conditioning`` and ``initial`` (the first impedance) are
@@ -45,14 +39,9 @@ class PassStream:
     """
 
     def __init__(self, output, parameters: dict, source: dict, conditioning: dict, initial):
-        self.output = output
+        super().__init__(output)
         self.parameters, self.source, self.conditioning = parameters, source, conditioning
         self.initial = initial
-        self.writer: ArtifactWriter | None = None
-
-    @property
-    def active(self) -> bool:
-        return self.writer is not None
 
     def begin(self, run, index: int, n_frames: int) -> None:
         """Open the pass: the snapshot so far plus the pass's empty datasets."""
@@ -64,35 +53,30 @@ class PassStream:
              "metrics": None}]
         art.attrs["iterations"] = self.entries
         self.key = f"iterations/{index:02d}"
-        self.writer = ArtifactWriter(self.output, art)
+        self.open(art)
         self.writer.extendable(f"{self.key}/drive", "m")
         self.channels: dict | None = None
-        self.cut = False  # a frame held NaN/inf: nothing after it is stored
-        self.writer.flush()
+        self.progress()
 
     def frame(self, drive: np.ndarray, response: Response, whole: bool = True) -> None:
         """Append one measured frame (``whole`` False: the frame a stop cut short)."""
-        w = self.writer
-        if w is None or self.cut:
+        if not self.taking:
             return
         if self.channels is None:
             self.channels = dict(response.units)
-            for name, units in self.channels.items():
-                w.extendable(f"{self.key}/response/{name}", units)
-        n = finite_length(drive, response)
-        self.cut = n < response.npts
-        w.append(f"{self.key}/drive", drive[:n])
-        for name in self.channels:
-            w.append(f"{self.key}/response/{name}", response.channels[name][:n])
+        pieces = {f"{self.key}/drive": Dataset(drive, "m")}
+        for name, units in self.channels.items():
+            pieces[f"{self.key}/response/{name}"] = Dataset(response.channels[name], units)
+        self.append_finite(pieces)
         if whole:
             self.entries[-1]["frames_done"] += 1
-            w.set_attrs(iterations=self.entries)
-        w.flush()
+            self.progress(iterations=self.entries)
+        else:
+            self.progress()
 
     def end(self, run, reason: str | None = None, stop: BaseException | None = None) -> None:
         """Close the pass: its metrics (or why it stopped), the run's status; rename."""
-        w, self.writer = self.writer, None
-        try:
+        with self.closing() as w:
             status, attrs = run_attrs(run, self.parameters, self.source, self.conditioning,
                                       reason)
             extra = Artifact("iterate")
@@ -101,20 +85,8 @@ class PassStream:
                 mark_stopped(extra, stop)
                 attrs.update(extra.attrs)
                 status = extra.status
-            w.set_attrs(status=status, **attrs)
-            if "incomplete_reason" not in attrs:
-                w.delete_attr("incomplete_reason")
+            w.set_status(status, attrs)
             for key, ds in extra.datasets.items():
                 w.add(key, ds)
             if not any(e["index"] == self.entries[-1]["index"] for e in attrs["iterations"]):
                 w.remove(self.key)  # stopped before its first frame was measured
-            w.commit()
-        except BaseException:
-            w.discard()
-            raise
-
-    def discard(self) -> None:
-        """Drop the pass being written (the artifact keeps its previous snapshot)."""
-        if self.writer is not None:
-            self.writer.discard()
-            self.writer = None
