@@ -112,14 +112,18 @@ class MimoTestRun:
     def __init__(self, test: MimoEarthquakeTest, output=None, on_pass=None, on_frame=None):
         self.test, self.output, self.on_pass, self.on_frame = test, output, on_pass, on_frame
         self.parameters = test.parameters()
-        self.run = self.source = None
+        self.run = self.source = self.stream = None
 
     def save(self, reason: str | None = None, stop: BaseException | None = None) -> None:
         """Write the run as it stands (``reason``: why it is incomplete; ``stop``: the
-        interruption, recorded with :func:`~shaketest.chain.stopped.mark_stopped`)."""
+        interruption, recorded with :func:`~shaketest.chain.stopped.mark_stopped`); a pass
+        being written frame by frame is closed in its file (:mod:`.mimo_iterate_stream`)."""
         from .mimo_iterate_artifact import mimo_iterate_artifact
 
         if self.output is None:
+            return
+        if self.stream is not None and self.stream.active:
+            self.stream.end(self.run, reason, stop)
             return
         art = mimo_iterate_artifact(self.run, self.parameters, self.source, reason)
         if stop is not None:
@@ -154,12 +158,16 @@ class MimoTestRun:
         return len(self.run.driven) < len([d for d in self.run.dofs if d != "yaw"])
 
     def play(self, compensation: str) -> None:
-        """One pass on a fresh session seeded ``seed + k`` (pass k, the baseline counted)."""
+        """One pass on a fresh session seeded ``seed + k`` (pass k, the baseline counted),
+        written to the file frame by frame as it is measured."""
         from .mimo_iterate import run_mimo_pass
+        from .mimo_iterate_stream import MimoPassStream
 
         run = self.run
+        if self.output is not None:
+            self.stream = MimoPassStream(self.output, self.parameters, self.source)
         with self.test.new_backend(1 + len(run.passes) + (run.baseline is not None)) as table:
-            p = run_mimo_pass(table, run, compensation, self.on_frame)
+            p = run_mimo_pass(table, run, compensation, self.on_frame, self.stream)
         if compensation == "diagonal":
             run.baseline = p
         elif run.stop_reason is not None and len(run.driven) >= 2:
@@ -167,6 +175,11 @@ class MimoTestRun:
         self.save()
         if self.on_pass is not None:
             self.on_pass(run, p)
+
+    def discard(self) -> None:
+        """Drop a pass still being written (the file keeps its last snapshot)."""
+        if self.stream is not None:
+            self.stream.discard()
 
 
 def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool = False,
@@ -201,6 +214,8 @@ def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool
         this.save(str(exc), exc)
         raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
                            "continue with --resume") from exc
+    finally:
+        this.discard()  # any other error mid-pass: the file keeps its last snapshot
     return this.run
 
 

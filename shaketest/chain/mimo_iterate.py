@@ -173,12 +173,15 @@ class MatrixFramePlayer:
 
 
 def run_mimo_pass(backend, run: MimoRun, compensation: str = "matrix",
-                  on_frame=None) -> MimoPass:
+                  on_frame=None, sink=None) -> MimoPass:
     """Play one pass on an open multi-axis session; the iteration's passes are appended to
     ``run.passes``, a diagonal baseline is returned only.
 
     The first matrix pass (and the baseline) plays T⁺ * r_d; later ones correct the last
-    matrix pass by β T⁺ * e_d.
+    matrix pass by β T⁺ * e_d. With ``sink``
+    (:class:`shaketest.chain.mimo_iterate_stream.MimoPassStream`) the pass is opened in it
+    before its first frame and every frame goes to it as soon as it is measured, before
+    ``on_frame`` sees it.
     """
     cfg = run.config
     run.partial = None
@@ -191,12 +194,15 @@ def run_mimo_pass(backend, run: MimoRun, compensation: str = "matrix",
     player = MatrixFramePlayer(run, base, error, gain, inverse)
     backend.check(player.drive)  # the whole pass, before anything moves
     index = 0 if compensation == "diagonal" else len(run.passes) + 1
+    if sink is not None:
+        sink.begin(run, index, compensation, len(player.bounds))
     try:
-        result = play_dof_frames(backend, player.frames(), len(player.bounds), on_frame)
+        result = play_dof_frames(backend, player.frames(), len(player.bounds),
+                                 _stored_first(player, sink, on_frame))
     except PlaybackInterrupted as exc:
         run.partial = _cut_short(run, index, compensation, player, exc)
         raise
-    drive, acc, disp = _series(run, player.played, result)
+    drive, acc, disp = pass_series(run, player.played, result)
     p = MimoPass(index, compensation, drive, acc, disp, result,
                  pass_metrics(run, acc, disp, result))
     if compensation == "matrix":
@@ -204,7 +210,19 @@ def run_mimo_pass(backend, run: MimoRun, compensation: str = "matrix",
     return p
 
 
-def _series(run: MimoRun, played: list, result) -> tuple[Trace, Trace, Trace]:
+def _stored_first(player: MatrixFramePlayer, sink, on_frame):
+    """The frame callback: frame j to ``sink`` (its drive as played), then ``on_frame``."""
+    if sink is None:
+        return on_frame
+
+    def observe(j: int, n: int, result) -> None:
+        sink.frame(player.played[j], result)
+        if on_frame is not None:
+            on_frame(j, n, result)
+    return observe
+
+
+def pass_series(run: MimoRun, played: list, result) -> tuple[Trace, Trace, Trace]:
     """The DOF drive, acceleration and displacement (n × DOF) of the frames ``played`` and
     their ``result`` (the drive cut to the samples measured)."""
     fs, dofs = run.reference.fs, run.dofs
@@ -223,7 +241,7 @@ def _cut_short(run: MimoRun, index: int, compensation: str, player: MatrixFrameP
     """The pass as far as it was measured when playback stopped (None if nothing was)."""
     if exc.partial is None:
         return None
-    drive, acc, disp = _series(run, player.played, exc.partial)
+    drive, acc, disp = pass_series(run, player.played, exc.partial)
     return MimoPass(index, compensation, drive, acc, disp, exc.partial, None,
                     exc.frames_done, len(player.bounds))
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..artifacts import Artifact, read_artifact
+from ..artifacts import Artifact, Dataset, read_artifact, trace_dataset
 from .mimo_artifact import add_frf_group, read_frf_group
 
 KIND = "iterate-mimo"
@@ -36,12 +36,25 @@ MORE_PASSES = "more passes to play"
 NOT_STARTED = "pretest identified; no pass played yet"
 
 
-def _add_pass(art: Artifact, prefix: str, p) -> None:
-    art.add_trace(f"{prefix}/drive", p.drive)
-    art.add_trace(f"{prefix}/acceleration", p.acceleration)
-    art.add_trace(f"{prefix}/displacement", p.displacement)
+def in_progress(index: int) -> str:
+    """The reason stored while pass ``index`` (0: the baseline) is being measured."""
+    return "baseline pass in progress" if index == 0 else f"pass {index} in progress"
+
+
+def pass_datasets(p) -> dict[str, Dataset]:
+    """The datasets of a pass (a :class:`~shaketest.chain.mimo_iterate.MimoPass`, or a frame of
+    one) by their name in its group: drive, acceleration, displacement, and force_fight where
+    the table measures one."""
+    out = {"drive": trace_dataset(p.drive), "acceleration": trace_dataset(p.acceleration),
+           "displacement": trace_dataset(p.displacement)}
     if "force_fight" in p.result.names:
-        art.add(f"{prefix}/force_fight", p.result["force_fight"], "N")
+        out["force_fight"] = Dataset(np.asarray(p.result["force_fight"]), "N")
+    return out
+
+
+def _add_pass(art: Artifact, prefix: str, p) -> None:
+    for name, ds in pass_datasets(p).items():
+        art.datasets[f"{prefix}/{name}"] = ds
 
 
 def mimo_iterate_artifact(run, parameters: dict, source: dict,
