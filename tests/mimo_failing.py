@@ -5,6 +5,7 @@ uses): it logs each frame as ``(session seed, frame)`` (a run's pretest has the 
 pass k ``seed + k`` counting the baseline) and, at ``fail``, raises ``exc`` before the frame
 moves, or plays the frame and raises an interlock trip ``trip_samples`` into it, as the
 simulator's own interlocks do (:class:`~shaketest.backends.multiaxis_sim.MultiAxisTrip`).
+:func:`short_test` is the short run the resume and stream tests stop and compare.
 """
 
 import h5py
@@ -12,6 +13,29 @@ import numpy as np
 
 from shaketest.backends.multiaxis_backend import MultiAxisSimBackend
 from shaketest.backends.multiaxis_sim import MultiAxisResult, MultiAxisTrip
+from shaketest.chain.framing import frame_bounds
+from shaketest.chain.iterate import IterateConfig
+from shaketest.chain.mimo_earthquake import MimoEarthquakeTest
+from shaketest.chain.pretest import PretestConfig
+
+SHORT = "northridge-sylmar-090"
+
+
+def short_test(**kw) -> MimoEarthquakeTest:
+    """X driven by the 20 s Northridge-Sylmar record at 0.1 g on the biaxial table, a 20 s
+    pretest, the diagonal baseline and two passes of three frames; its sessions are seeded 0
+    (the pretest), 1 (the baseline), 2 and 3 (passes 1 and 2)."""
+    args = dict(record=SHORT, pga_g=0.1, plant="biaxial", axes="x",
+                config=IterateConfig(iterations=2, online_update=False, stop_on_stall=False),
+                pretest=PretestConfig(duration=20.0, ramp=2.0))
+    return MimoEarthquakeTest(**{**args, **kw})
+
+
+def pass_bounds(art):
+    """The frames (start, stop) of a pass of the run in ``art``."""
+    return frame_bounds(art.array("reference").shape[0],
+                        int(round(art.attrs["parameters"]["config"]["frame_seconds"]
+                                  * art.attrs["fs"])))
 
 
 def _rows(result, start, stop):

@@ -14,40 +14,24 @@ import h5py
 import numpy as np
 import pytest
 from cli_helpers import run_cli
-from mimo_failing import assert_same_file, patch_play
+from mimo_failing import SHORT, assert_same_file, pass_bounds, patch_play, short_test
 
 from shaketest.artifacts import file_digest, read_artifact
-from shaketest.chain.framing import frame_bounds
 from shaketest.chain.iterate import IterateConfig
-from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
+from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
 from shaketest.chain.pretest import PretestConfig
 from shaketest.errors import ArtifactError, BackendError, InputError
 from shaketest.report.acceptance import DEFAULT_TOLERANCE
 from shaketest.report.axes import analyse_axes
 from shaketest.report.runs import load_run
 
-SHORT = "northridge-sylmar-090"
 PASS_2 = 3  # session seed of pass 2 (seed 0 + 1 + one pass + the baseline)
-
-
-def _test(**kw):
-    args = dict(record=SHORT, pga_g=0.1, plant="biaxial", axes="x",
-                config=IterateConfig(iterations=2, online_update=False, stop_on_stall=False),
-                pretest=PretestConfig(duration=20.0, ramp=2.0))
-    return MimoEarthquakeTest(**{**args, **kw})
-
-
-def _bounds(art):
-    """The frames (start, stop) of a pass of the run in ``art``."""
-    return frame_bounds(art.array("reference").shape[0],
-                        int(round(art.attrs["parameters"]["config"]["frame_seconds"]
-                                  * art.attrs["fs"])))
 
 
 @pytest.fixture(scope="module")
 def whole(tmp_path_factory):
     path = tmp_path_factory.mktemp("mimo-whole") / "run.h5"
-    run_mimo_earthquake_test(_test(), path)
+    run_mimo_earthquake_test(short_test(), path)
     return path
 
 
@@ -58,7 +42,7 @@ def stopped(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         patch_play(mp, fail=(PASS_2, 2), exc=RuntimeError("link lost"))
         with pytest.raises(BackendError, match="continue with --resume"):
-            run_mimo_earthquake_test(_test(), path)
+            run_mimo_earthquake_test(short_test(), path)
     return path
 
 
@@ -71,7 +55,7 @@ def _copy(path, tmp_path):
 def test_the_pass_playback_stopped_in_is_kept_as_far_as_it_was_measured(whole, stopped):
     art = read_artifact(stopped, "iterate-mimo", allow_incomplete=True)
     assert art.status == "incomplete" and "link lost" in art.attrs["incomplete_reason"]
-    n = _bounds(art)[1][1]  # two whole frames
+    n = pass_bounds(art)[1][1]  # two whole frames
     assert art.attrs["partial_pass"] == {"index": 2, "compensation": "matrix",
                                          "frames_done": 2, "n_frames": 3, "samples": n}
     assert [m["index"] for m in art.attrs["metrics"]] == [1] and not art.has("passes/2/drive")
@@ -88,7 +72,7 @@ def test_a_resumed_run_writes_the_artifact_of_an_uninterrupted_one(whole, stoppe
                                                                    monkeypatch):
     path = _copy(stopped, tmp_path)
     log = patch_play(monkeypatch)
-    run = run_mimo_earthquake_test(_test(), path, resume=True)
+    run = run_mimo_earthquake_test(short_test(), path, resume=True)
     assert {seed for seed, _ in log} == {PASS_2}  # no pretest, baseline or pass 1 again
     assert [p.index for p in run.passes] == [1, 2] and run.baseline is not None
     assert read_artifact(path, "iterate-mimo").status == "complete"
@@ -114,12 +98,12 @@ def test_an_interlock_trip_in_the_baseline_keeps_the_tripped_frame_and_resumes(w
     path = tmp_path / "run.h5"
     patch_play(monkeypatch, fail=(1, 1), trip_samples=1234)
     with pytest.raises(BackendError, match="interlock tripped"):
-        run_mimo_earthquake_test(_test(), path)
+        run_mimo_earthquake_test(short_test(), path)
     art = read_artifact(path, "iterate-mimo", allow_incomplete=True)
     trip = art.attrs["interlock_trip"]
     assert trip["detector"] == "displacement" and trip["limit"] == 0.05
     assert art.array("interlock_trip/ramp_down/x.acceleration").shape == (50,)
-    n = _bounds(art)[0][1] + 1234  # one whole frame and the tripped one up to the trip
+    n = pass_bounds(art)[0][1] + 1234  # one whole frame and the tripped one up to the trip
     entry = art.attrs["partial_pass"]
     assert (entry["index"], entry["compensation"], entry["frames_done"], entry["samples"]) == (
         0, "diagonal", 1, n)
@@ -129,7 +113,7 @@ def test_an_interlock_trip_in_the_baseline_keeps_the_tripped_frame_and_resumes(w
     with pytest.raises(ArtifactError, match="nothing complete to show"):
         load_run(path)  # the cut-short baseline is no pass to show
     monkeypatch.undo()
-    run_mimo_earthquake_test(_test(), path, resume=True)
+    run_mimo_earthquake_test(short_test(), path, resume=True)
     assert_same_file(path, whole)
 
 
@@ -137,12 +121,12 @@ def test_a_run_stopped_in_its_pretest_is_not_resumed(tmp_path, monkeypatch):
     path = tmp_path / "run.h5"
     patch_play(monkeypatch, fail=(0, 1), exc=RuntimeError("link lost"))
     with pytest.raises(BackendError, match="no identification to resume from"):
-        run_mimo_earthquake_test(_test(), path)
+        run_mimo_earthquake_test(short_test(), path)
     art = read_artifact(path, "iterate-mimo", allow_incomplete=True)
     assert art.has("reference") and not art.has("impedance/H")
     with pytest.raises(InputError, match=f"{path}: the run stopped before its pretest was "
                                          r"identified .*link lost.*without --resume"):
-        run_mimo_earthquake_test(_test(), path, resume=True)
+        run_mimo_earthquake_test(short_test(), path, resume=True)
 
 
 @pytest.mark.parametrize("change, key", [
@@ -162,7 +146,7 @@ def test_resume_with_another_test_is_refused_naming_the_key(stopped, tmp_path, c
     before = file_digest(path)
     with pytest.raises(InputError, match=rf"^{path}: resume file has {key} = .* but this "
                                          "command asks for .*; resume with the same options"):
-        run_mimo_earthquake_test(_test(**change), path, resume=True)
+        run_mimo_earthquake_test(short_test(**change), path, resume=True)
     assert file_digest(path) == before
 
 
@@ -171,12 +155,12 @@ def test_an_edited_inverse_or_a_file_without_thresholds_is_refused(stopped, tmp_
     with h5py.File(path, "r+") as f:
         f["impedance/H_inv"][10] *= 1.01
     with pytest.raises(ArtifactError, match="H_inv is not the regularised inverse of H"):
-        run_mimo_earthquake_test(_test(), path, resume=True)
+        run_mimo_earthquake_test(short_test(), path, resume=True)
     path = _copy(stopped, tmp_path)
     with h5py.File(path, "r+") as f:
         del f.attrs["condition_max"]
     with pytest.raises(InputError, match="'condition_max' is missing .*without --resume"):
-        run_mimo_earthquake_test(_test(), path, resume=True)
+        run_mimo_earthquake_test(short_test(), path, resume=True)
 
 
 def test_iterate_resume_continues_a_multiaxis_run(tmp_path, capsys, monkeypatch):
@@ -203,12 +187,12 @@ def test_both_axes_driven_resume_identically(plant, tmp_path, monkeypatch):
     """No baseline (seed 2 is pass 2), the RotD of the last pass, declared sensor noise, and on
     3dof yaw and the force fight."""
     whole, path = tmp_path / "whole.h5", tmp_path / "run.h5"
-    run_mimo_earthquake_test(_test(plant=plant, axes=None), whole)
+    run_mimo_earthquake_test(short_test(plant=plant, axes=None), whole)
     patch_play(monkeypatch, fail=(2, 1), exc=RuntimeError("link lost"))
     with pytest.raises(BackendError, match="link lost"):
-        run_mimo_earthquake_test(_test(plant=plant, axes=None), path)
+        run_mimo_earthquake_test(short_test(plant=plant, axes=None), path)
     monkeypatch.undo()
-    run = run_mimo_earthquake_test(_test(plant=plant, axes=None), path, resume=True)
+    run = run_mimo_earthquake_test(short_test(plant=plant, axes=None), path, resume=True)
     assert run.baseline is None and run.rotd is not None
     assert_same_file(path, whole)
     assert read_artifact(path, "iterate-mimo").has("passes/2/force_fight") == (plant == "3dof-lab")
