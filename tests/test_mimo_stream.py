@@ -21,7 +21,8 @@ import shaketest.artifacts as artifacts
 from shaketest.artifacts import ArtifactWriter, read_artifact, write_artifact
 from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
 from shaketest.chain.mimo_iterate_artifact import MORE_PASSES, in_progress, mimo_iterate_artifact
-from shaketest.errors import ArtifactError
+from shaketest.chain.stopped import mark_stopped
+from shaketest.errors import ArtifactError, BackendError
 
 KIND = "iterate-mimo"
 SERIES = ("drive", "acceleration", "displacement")
@@ -101,6 +102,21 @@ def test_a_streamed_run_ends_with_the_file_written_at_once(watched, tmp_path):
                                                   stored.attrs["source"]))
     assert_same_file(out, at_once)
     assert _temporaries(out.parent) == []
+
+
+def test_a_pass_stopped_by_a_trip_ends_with_the_file_written_at_once(tmp_path, monkeypatch):
+    path, runs = tmp_path / "run.h5", []
+    patch_play(monkeypatch, fail=(PASS_2, 1), trip_samples=1234)  # pass 2, its second frame
+    with pytest.raises(BackendError, match="interlock tripped") as info:
+        run_mimo_earthquake_test(short_test(), path, on_pass=lambda run, p: runs.append(run))
+    stop = info.value.__cause__
+    art = read_artifact(path, KIND, allow_incomplete=True)
+    assert art.attrs["partial_pass"]["samples"] == pass_bounds(art)[0][1] + 1234
+    at_once = mimo_iterate_artifact(runs[-1], short_test().parameters(), art.attrs["source"],
+                                    str(stop))
+    mark_stopped(at_once, stop)
+    write_artifact(tmp_path / "at-once.h5", at_once)
+    assert_same_file(path, tmp_path / "at-once.h5")
 
 
 def test_a_kill_9_mid_pass_keeps_the_last_snapshot_and_the_frames_and_resumes(watched,

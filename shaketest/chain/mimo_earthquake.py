@@ -5,7 +5,8 @@
 the record's components per axis (:mod:`.components`), plays the MIMO pretest
 (:mod:`.mimo_pretest`), identifies H1 and its Tikhonov pseudo-inverse
 (:func:`shaketest.chain.mimo_identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
-and writes the ``iterate-mimo`` artifact once the pretest is identified and after every pass.
+and writes the ``iterate-mimo`` artifact once the pretest is identified and every pass frame
+by frame as it is measured (:mod:`.mimo_iterate_stream`).
 Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
 (see :func:`shaketest.chain.earthquake.pass_backend`: one noise realisation repeated every pass
 would be learnt by the drive update); the pass number also keeps a resumed run
@@ -185,7 +186,9 @@ class MimoTestRun:
 def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool = False,
                              on_pass=None, on_frame=None):
     """Run (or, ``resume``, continue) the test; ``output`` (a path) is written as soon as the
-    pretest is identified and after every pass. Returns the MimoRun.
+    pretest is identified and every pass frame by frame as it is measured (after a ``kill -9``
+    it holds the run before the pass, the pass's frames are in its temporary file:
+    :mod:`.mimo_iterate_stream`). Returns the MimoRun.
 
     A resumed run starts from the last complete pass stored in ``output``
     (:func:`shaketest.chain.mimo_resume.resume_mimo_run`) and plays the pass it stopped in again;

@@ -17,7 +17,8 @@ kept as far as it was measured under ``partial/`` (drive, acceleration, displace
 by the root attribute ``partial_pass`` (``index``, 0 for the baseline; ``compensation``;
 ``frames_done`` of ``n_frames``; ``samples``). It is no complete pass: it has no entry in
 ``metrics`` and readers of passes never see it. ``--resume`` drops it and plays it again
-(:mod:`shaketest.chain.mimo_resume`).
+(:mod:`shaketest.chain.mimo_resume`). A pass being measured is there too, in the artifact's
+temporary file, frame by frame (:mod:`shaketest.chain.mimo_iterate_stream`).
 """
 
 from __future__ import annotations
