@@ -54,15 +54,16 @@ def _temporaries(folder):
 
 @pytest.fixture(scope="module")
 def watched(tmp_path_factory):
-    """The whole run, and (pass index, frame, copy of the temporary file after that frame)."""
-    folder = tmp_path_factory.mktemp("mimo-watched")
+    """The whole run, and (frame, copy of the temporary file after that frame) of every frame
+    of its passes, in order."""
+    folder, seen = tmp_path_factory.mktemp("mimo-watched"), tmp_path_factory.mktemp("seen")
     out, copies = folder / "run.h5", []
 
     def on_frame(j, n, result):
         tmp = [p for p in folder.iterdir() if artifacts.TMP_MARK in p.name]
         if tmp:  # a pass (the pretest is written once identified)
             assert len(tmp) == 1
-            copy = folder.parent / f"seen-{len(copies)}.h5"
+            copy = seen / f"{len(copies)}.h5"
             shutil.copyfile(tmp[0], copy)
             copies.append((j, copy))
 
