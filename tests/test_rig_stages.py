@@ -29,7 +29,7 @@ from shaketest.backends.sim import SimBackend
 from shaketest.cli.main import main
 
 ITERATIONS = "2"  # for the fault tests; the same-numbers test runs the default 5
-STARTUP = 180.0  # s for an emulator subprocess to start (imports, compile cache; a cold cache compiles)
+STARTUP = 180.0  # s for an emulator subprocess to start (imports; a cold cache compiles)
 TESTS = Path(__file__).resolve().parent
 VOLATILE = {"artifact", "backend", "backend_name"}  # where a run's output names its table
 
