@@ -50,6 +50,30 @@ def test_stale_temporaries_of_dead_writers_are_removed_on_the_next_write(tmp_pat
     assert remove_stale_temporaries(tmp_path) == []
 
 
+def test_a_killed_writers_streamed_pass_is_kept_not_removed(tmp_path):
+    from shaketest.errors import ShaketestWarning
+
+    writer = subprocess.Popen([sys.executable, "-c", "pass"])
+    writer.wait()  # exited and reaped: its pid is dead
+    measured = Artifact("iterate", status="incomplete", attrs={"fs": 1000.0,
+                                                                "incomplete_reason": "pass 2"})
+    measured.add("iterations/02/drive", np.arange(5.0), "m")
+    write_artifact(tmp_path / "frames.h5", measured)
+    done = Artifact("sine", attrs={"fs": 1000.0})  # a complete snapshot, killed before its rename
+    done.add("response/acceleration", np.zeros(3), "m/s^2")
+    write_artifact(tmp_path / "done.h5", done)
+    stale = tmp_path / f".run.h5.tmp-{writer.pid}"
+    os.replace(tmp_path / "frames.h5", stale)  # as a killed stream leaves it
+    finished = tmp_path / f".sine.h5.tmp-{writer.pid}"
+    os.replace(tmp_path / "done.h5", finished)
+    with pytest.warns(ShaketestWarning, match=rf"run\.killed-{writer.pid}\.h5: the frames"):
+        write_artifact(tmp_path / "next.h5", _art(np.zeros(3)))
+    kept = tmp_path / f"run.killed-{writer.pid}.h5"
+    assert not stale.exists() and not finished.exists() and _temporaries(tmp_path) == []
+    art = read_artifact(kept, "iterate", allow_incomplete=True)
+    assert np.array_equal(art.array("iterations/02/drive"), np.arange(5.0))
+
+
 def test_the_file_and_its_folder_are_flushed_around_the_rename(tmp_path, monkeypatch):
     events = []
     real_fsync, real_replace = os.fsync, os.replace

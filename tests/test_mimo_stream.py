@@ -22,7 +22,7 @@ from shaketest.artifacts import ArtifactWriter, read_artifact, write_artifact
 from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
 from shaketest.chain.mimo_iterate_artifact import MORE_PASSES, in_progress, mimo_iterate_artifact
 from shaketest.chain.stopped import mark_stopped
-from shaketest.errors import ArtifactError, BackendError
+from shaketest.errors import ArtifactError, BackendError, ShaketestWarning
 
 KIND = "iterate-mimo"
 SERIES = ("drive", "acceleration", "displacement")
@@ -156,9 +156,13 @@ def test_a_kill_9_mid_pass_keeps_the_last_snapshot_and_the_frames_and_resumes(wa
                 assert np.array_equal(art.array(f"{group}/{name}"),
                                       whole.array(f"{group}/{name}")), (group, name)
     log = patch_play(monkeypatch)
-    run_mimo_earthquake_test(short_test(), path, resume=True)
+    with pytest.warns(ShaketestWarning, match=rf"run\.killed-{proc.pid}\.h5: the frames"):
+        run_mimo_earthquake_test(short_test(), path, resume=True)
     assert {seed for seed, _ in log} == {PASS_2}  # only pass 2, played again
-    assert _temporaries(tmp_path) == []  # the killed writer's file went on the next write
+    assert _temporaries(tmp_path) == []  # the killed writer's file: kept by the next write
+    kept = read_artifact(tmp_path / f"run.killed-{proc.pid}.h5", KIND, allow_incomplete=True)
+    for name in SERIES:
+        assert np.array_equal(kept.array(f"partial/{name}"), whole.array(f"passes/2/{name}")[:n])
     assert_same_file(path, watched[0])
 
 

@@ -9,12 +9,13 @@ import hashlib
 import json
 import os
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ArtifactError, InputError
+from ..errors import ArtifactError, InputError, ShaketestWarning
 from ..signals.trace import Trace
 
 #: kind -> (schema version written and read, command that makes it)
@@ -184,11 +185,44 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+#: kinds whose temporary file may hold a pass measured frame by frame (artifacts/stream.py)
+STREAMED_KINDS = ("iterate", "iterate-mimo")
+#: what a killed writer's streamed measurement is renamed to: ``<stem>.killed-<pid><suffix>``
+KILLED_MARK = ".killed-"
+
+
+def _streamed_measurement(path: Path) -> bool:
+    """True if ``path`` opens as an incomplete artifact of a streamed kind: a pass a killed
+    writer was measuring frame by frame (a file cut in the middle of a write does not open)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return (f.attrs.get("kind") in STREAMED_KINDS
+                    and f.attrs.get("status") == "incomplete")
+    except (OSError, ValueError, KeyError):
+        return False
+
+
+def _keep_killed(entry: Path, final_name: str, pid: str) -> Path:
+    """Rename a killed writer's measurement to a visible ``<stem>.killed-<pid><suffix>``."""
+    final = Path(final_name)
+    kept = entry.with_name(f"{final.stem}{KILLED_MARK}{pid}{final.suffix}")
+    os.replace(entry, kept)
+    warnings.warn(ShaketestWarning(
+        f"{kept}: the frames a killed run had measured in its last pass, kept (the run's "
+        f"artifact holds the passes before it; --resume plays that pass again)"), stacklevel=2)
+    return kept
+
+
 def remove_stale_temporaries(folder) -> list[Path]:
-    """Remove ``.X.tmp-PID`` files in ``folder`` whose process is dead; return them.
+    """Clear ``.X.tmp-PID`` files in ``folder`` whose process is dead; return those removed.
 
     A writer killed between creating its temporary file and the rename leaves one behind; a
-    live writer's file (this process included) is never touched.
+    live writer's file (this process included) is never touched. One that opens as an
+    incomplete ``iterate`` or ``iterate-mimo`` artifact holds frames measured before a kill
+    (artifacts/stream.py): nothing measured is thrown away, so it is renamed beside the
+    artifact to ``<stem>.killed-<pid><suffix>`` (``run.killed-4242.h5``), with a warning.
     """
     removed = []
     try:
@@ -203,12 +237,15 @@ def remove_stale_temporaries(folder) -> list[Path]:
         if int(pid) == os.getpid() or _pid_alive(int(pid)) or not entry.is_file():
             continue
         try:
+            if _streamed_measurement(entry):
+                _keep_killed(entry, head[1:], pid)
+                continue
             entry.unlink()
             removed.append(entry)
-        except FileNotFoundError:  # another writer removed it first
+        except FileNotFoundError:  # another writer cleared it first
             pass
         except OSError:
-            pass  # not ours to remove (permissions): leave it
+            pass  # not ours to clear (permissions): leave it
     return removed
 
 

@@ -11,9 +11,10 @@ ends the file is completed and renamed to the artifact's name (:meth:`~StepStrea
 What that keeps: the artifact's name always holds a whole snapshot, the one before the step
 until the step ends (renames are fsynced: also after a power cut). The pieces are flushed to
 the operating system, not fsynced: after a ``kill -9`` between two pieces the temporary file
-``.<name>.tmp-<pid>`` holds the step up to its last piece, readable as an artifact, until the
-next write in that folder removes it (:func:`~.model.remove_stale_temporaries`); a kill in the
-middle of a write, or a power cut, may leave it unreadable or short.
+``.<name>.tmp-<pid>`` holds the step up to its last piece, readable as an artifact; the next
+write in that folder renames it to ``<stem>.killed-<pid><suffix>`` and says so
+(:func:`~.model.remove_stale_temporaries`). A kill in the middle of a write, or a power cut, may
+leave it unreadable or short; an unreadable one is removed.
 """
 
 from __future__ import annotations
