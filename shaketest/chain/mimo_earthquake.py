@@ -21,7 +21,7 @@ import numpy as np
 
 from ..artifacts import write_artifact
 from ..backends.interface import PlaybackInterrupted
-from ..errors import BackendError
+from ..errors import BackendError, InputError
 from .iterate import IterateConfig
 from .pretest import PretestConfig
 from .stopped import mark_stopped
@@ -47,6 +47,7 @@ class MimoEarthquakeTest:
     config: IterateConfig = field(default_factory=lambda: IterateConfig(online_update=False))
     pretest: PretestConfig = field(default_factory=PretestConfig)
     baseline: bool | None = None  # None: only when some axis is undriven
+    inverse: str | None = None  # an earlier identification, instead of a pretest (mimo_given)
 
     def params(self):
         from ..plant.multiaxis_model import load_multiaxis
@@ -132,17 +133,33 @@ class MimoTestRun:
         write_artifact(self.output, art)
 
     def start(self) -> None:
-        """Condition the components, play the pretest, identify; write the run."""
+        """Condition the components, play the pretest and identify (or take the test's
+        ``inverse``, :mod:`.mimo_given`); write the run."""
         from .mimo_iterate_artifact import NOT_STARTED
 
         self.run, self.source = new_run(self.test)
-        try:
-            identify_table(self.test, self.run, self.source, self.on_frame)
-        except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
-            self.save(str(exc), exc)
-            raise BackendError(f"pretest: {exc}; the run in {self.output} (incomplete) has no "
-                               "identification to resume from, start it again") from exc
-        self.save(NOT_STARTED)  # a stop in pass 1 keeps the pretest's identification
+        if self.test.inverse is not None:
+            self.take_identification(self.test.inverse)
+        else:
+            try:
+                identify_table(self.test, self.run, self.source, self.on_frame)
+            except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
+                self.save(str(exc), exc)
+                raise BackendError(f"pretest: {exc}; the run in {self.output} (incomplete) has "
+                                   "no identification to resume from, start it again") from exc
+        self.save(NOT_STARTED)  # a stop in pass 1 keeps the identification
+
+    def take_identification(self, path) -> None:
+        """The run's H and H⁺ from an earlier identification, checked against this table."""
+        from pathlib import Path
+
+        from .mimo_given import given_identification
+
+        if self.output is not None and Path(path).resolve() == Path(self.output).resolve():
+            raise InputError(f"{self.output}: the output is the --inverse input; choose "
+                             "another --output")
+        self.run.impedance, self.source["identification"] = given_identification(
+            path, self.run.info, self.test.config.band)
 
     def resume(self) -> None:
         """Read the run back up to its last complete pass (:mod:`.mimo_resume`)."""

@@ -75,7 +75,9 @@ def register(app: typer.Typer) -> None:
                                             help="Re-identify H⁻¹ after every frame."),
                 inverse: Path = typer.Option(None, "--inverse",
                                              help="Inverse or impedance artifact to start "
-                                                  "from (default: run the pretest chain)."),
+                                                  "from (default: run the pretest chain); on "
+                                                  "a multi-axis plant an earlier iterate run "
+                                                  "or impedance."),
                 output: Path = typer.Option(Path("run.h5"), "--output", "-o"),
                 resume: Path = typer.Option(None, "--resume",
                                             help="Continue this interrupted run."),
@@ -105,9 +107,8 @@ def register(app: typer.Typer) -> None:
                                 specimen=specimen, pga=pga, band=tuple(band),
                                 fit_stroke=fit_stroke, controller=controller, plant=plant,
                                 backend=backend, seed=seed, config=cfg, output=output,
-                                resume=resume,
-                                unsupported={"--inverse": inverse, "--units": units,
-                                             "--dt": dt},
+                                resume=resume, inverse=inverse,
+                                unsupported={"--units": units, "--dt": dt},
                                 json_out=json_out)
         if components or axes or specimen:
             from ..errors import InputError

@@ -48,9 +48,10 @@ def _table(run, title):
 
 
 def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, controller,
-                 plant, backend, seed, config, output, resume, unsupported, json_out) -> None:
-    """Run (``resume``: continue that file) the MIMO chain and print one row per pass
-    (``unsupported``: option -> given)."""
+                 plant, backend, seed, config, output, resume, inverse, unsupported,
+                 json_out) -> None:
+    """Run (``resume``: continue that file; ``inverse``: with an earlier identification) the
+    MIMO chain and print one row per pass (``unsupported``: option -> given)."""
     from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
     from .output import console, err_console, print_json
 
@@ -63,7 +64,8 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
     test = MimoEarthquakeTest(record=record, pga_g=pga, plant=plant, controller=controller,
                               seed=seed, components=components, axes=axes,
                               fit_stroke=fit_stroke, config=config,
-                              plant_overrides={"specimen.enabled": True} if specimen else {})
+                              plant_overrides={"specimen.enabled": True} if specimen else {},
+                              inverse=None if inverse is None else str(inverse))
     live = err_console if json_out else console
 
     def on_pass(run, p):
