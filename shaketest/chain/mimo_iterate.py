@@ -27,7 +27,6 @@ removes is measured (:mod:`shaketest.chain.mimo_metrics`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -244,20 +243,3 @@ def _cut_short(run: MimoRun, index: int, compensation: str, player: MatrixFrameP
     drive, acc, disp = pass_series(run, player.played, exc.partial)
     return MimoPass(index, compensation, drive, acc, disp, exc.partial, None,
                     exc.frames_done, len(player.bounds))
-
-
-def run_mimo_iterations(make_backend: Callable, run: MimoRun, baseline: bool = False,
-                        on_pass: Callable | None = None, on_frame=None) -> MimoRun:
-    """Passes until ``run.stop_reason``, each on a fresh session (``baseline``: first one pass
-    with the diagonal-only inverse, kept as ``run.baseline``)."""
-    if baseline and run.baseline is None:
-        with make_backend() as backend:
-            run.baseline = run_mimo_pass(backend, run, "diagonal", on_frame)
-        if on_pass is not None:
-            on_pass(run, run.baseline)
-    while run.stop_reason is None:
-        with make_backend() as backend:
-            p = run_mimo_pass(backend, run, "matrix", on_frame)
-        if on_pass is not None:
-            on_pass(run, p)
-    return run
