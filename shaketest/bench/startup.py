@@ -67,22 +67,26 @@ def _interpreter_seconds() -> float:
     return best
 
 
-def warm_iterate_breakdown(wall_s: float, simulated_s: float) -> dict:
+def warm_iterate_breakdown(wall_s: float, simulated_s: float,
+                           real_time_factor: float | None = None) -> dict:
     """Where the ``wall_s`` of a new ``iterate --record elcentro`` process goes, each part
     measured on its own in a fresh process with warm caches (docs/architecture.md, start-up).
 
     The floor no change outside the kernel can lower: the interpreter with numpy, numba with
     the compiled kernel loaded from its cache (``import shaketest.backends.sim``), and the
     ``simulated_s`` of the run at the kernel's measured real-time factor (backstepping on
-    ``paper``). scipy.signal's import is measured apart; the rest is identification, inversion,
-    metrics, the artifact and the terminal.
+    ``paper``; ``real_time_factor`` when the kernel benchmark has just measured it).
+    scipy.signal's import is measured apart; the rest is identification, inversion, metrics,
+    the artifact and the terminal.
     """
     from .kernel import kernel_rtf
 
     interpreter = _interpreter_seconds()
     numba_kernel = _child_seconds(_TIMED_IMPORT.format(module="shaketest.backends.sim"))
     scipy_signal = _child_seconds(_TIMED_IMPORT.format(module="scipy.signal"))
-    simulation = simulated_s / kernel_rtf("backstepping")["real_time_factor"]
+    if real_time_factor is None:
+        real_time_factor = kernel_rtf("backstepping")["real_time_factor"]
+    simulation = simulated_s / real_time_factor
     floor = interpreter + numba_kernel + simulation
     return {"interpreter_and_numpy_s": interpreter, "numba_and_kernel_load_s": numba_kernel,
             "simulation_s": simulation, "floor_s": floor, "scipy_signal_import_s": scipy_signal,

@@ -68,8 +68,11 @@ def run_all(sections=SECTIONS) -> dict:
         from .startup import hour_record_memory, warm_iterate_breakdown, warm_iterate_wall_time
 
         inproc, warm = elcentro_wall_time(), warm_iterate_wall_time()
+        rtf = next((r["real_time_factor"] for r in out.get("kernel", [])
+                    if r["controller"] == "backstepping"), None)  # measured just before
         out["iterate"] = {**inproc, **warm,
-                          **warm_iterate_breakdown(warm["warm_cli_wall_s"], inproc["simulated_s"]),
+                          **warm_iterate_breakdown(warm["warm_cli_wall_s"], inproc["simulated_s"],
+                                                   rtf),
                           **hour_record_memory()}
     if "rig" in sections:
         from .rig import protocol_overhead
