@@ -109,6 +109,42 @@ OOB_NOISE_FACTOR = 3.0
 #: ... or this fraction of the reference's RMS, whichever is larger
 OOB_REFERENCE_FRACTION = 0.02
 
+# --- the acceptance specification (docs/acceptance.md, "The acceptance specification") ---------
+# Every criterion a run is judged on, with its default threshold. A plant file's, a campaign's
+# ``[acceptance]`` table and ``--accept NAME=VALUE`` override them (in that order).
+
+#: in-band correlation of achieved and reference, at least: 0.99 is lab practice for an
+#: iterated earthquake test (no standard sets it); noise alone caps it at 1/√(1 + ε_floor²)
+ACCEPT_CORRELATION = 0.99
+#: in-band RMS error, at most (fraction): 3 %, lab practice for an iterated test (no standard
+#: sets it; the sensor floor of `lab` at 0.2 g is 0.7–1.2 %)
+ACCEPT_INBAND_RMS_ERROR = 0.03
+#: largest instantaneous error over the reference's peak, at most (fraction): the PGA
+#: tolerance below applied to every sample (no standard sets it)
+ACCEPT_INSTANTANEOUS_PEAK_ERROR = 0.10
+#: PGA error |PGA_a − PGA_r|/PGA_r, at most (fraction): ±10 %, the usual lab tolerance on the
+#: peak of a reproduced record (no standard sets it)
+ACCEPT_PGA_ERROR = 0.10
+#: content of the 50–500 Hz band over what the sensor noise alone puts there, at most: 5×
+#: (no standard; the inner loop's friction spikes and noise show here, docs/acceptance.md)
+ACCEPT_HIGH_BAND_RATIO = 5.0
+#: sine test: acceleration distortion re the fundamental, at most (%): 25 %, IEC 60068-2-6
+ACCEPT_SINE_DISTORTION_PCT = 25.0
+#: sine test: fundamental acceleration amplitude error, at most (%): ±15 % at the reference
+#: point, IEC 60068-2-6
+ACCEPT_SINE_AMPLITUDE_ERROR_PCT = 15.0
+#: a failing criterion whose threshold lies below its noise floor reads "at the floor" while
+#: its value is at most this multiple of the floor: the iteration settles at 1.3–1.4 × the
+#: sensor floor (docs/acceptance.md, "Noise fed back into the drive")
+AT_FLOOR_FACTOR = 1.5
+#: a criterion that worsens in each of this many consecutive passes is warned of
+WORSENING_PASSES = 2
+#: ... and by at least this fraction in all over those passes
+WORSENING_FRACTION = 0.03
+#: the stall stop needs this many consecutive passes that do not improve on the best before
+#: them (one noisy pass is not a trend)
+STALL_PASSES = 2
+
 # --- friction identification (docs/friction-identification.md) ---------------------------------
 
 #: velocity levels of the Stribeck runs, log-spaced: enough points to fit F_c, F_s, v_s, σ2

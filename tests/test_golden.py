@@ -43,3 +43,27 @@ def test_the_chain_reproduces_the_golden_artifacts(chain):
     if not same_platform:
         pytest.skip("golden digests were made on another platform: summaries agree to 1e-9, "
                     "bit-identity not checked")
+
+
+def test_the_keys_added_since_the_digests_are_in_the_iterate_artifacts(tmp_path):
+    """The digests leave out :data:`golden.golden.ADDED`; the artifacts must still carry them
+    (every pass's instantaneous peak error, the best pass and its verdict)."""
+    import h5py
+    from golden.golden import ADDED
+
+    from shaketest.cli.main import main
+
+    out = tmp_path / "run.h5"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            main(["iterate", "--plant", "paper", "--iterations", "1", "--frame", "10",
+                  "-o", str(out), "--json"])
+        except SystemExit as exc:
+            assert exc.code in (0, None)
+    with h5py.File(out, "r") as f:
+        attrs = {k: json.loads(v) if isinstance(v, str) else v for k, v in f.attrs.items()}
+    root = ADDED - {"instantaneous_peak_error_fraction"}
+    assert root <= set(attrs), root - set(attrs)
+    assert "instantaneous_peak_error_fraction" in attrs["final_metrics"]
+    assert attrs["best_pass"] == 1 and isinstance(attrs["verdict"]["passed"], bool)

@@ -237,7 +237,7 @@ def check_playable(params: dict, plant, loc_of, record_seconds: float | None) ->
             raise loc_of("frame_seconds").error(f"does not fit the record: {exc}") from None
 
 
-def iterate_test(params: dict, plant: str, record: str):
+def iterate_test(params: dict, plant: str, record: str, acceptance: dict | None = None):
     """The :class:`EarthquakeTest` of an iterate run (``plant``, ``record`` as resolved)."""
     from ..chain.earthquake import EarthquakeTest
     from ..chain.iterate import IterateConfig
@@ -252,4 +252,4 @@ def iterate_test(params: dict, plant: str, record: str):
     return EarthquakeTest(record=record, pga_g=params["pga_g"], fit_stroke=params["fit_stroke"],
                           controller=params["controller"], plant=plant,
                           backend=params["backend"], seed=params["seed"], config=config,
-                          pretest=pretest)
+                          pretest=pretest, acceptance=dict(acceptance or {}))

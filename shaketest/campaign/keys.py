@@ -201,7 +201,7 @@ def run_keys() -> dict[str, Key]:
 #: keys of the [campaign] table
 CAMPAIGN_KEYS = {"name": _text, "description": _text}
 #: the tables a campaign file may have
-TOP_LEVEL = ("campaign", "defaults", "matrix", "run")
+TOP_LEVEL = ("campaign", "defaults", "matrix", "run", "acceptance")
 
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\" ]+?)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r'^\s*("[^"]*"|[A-Za-z0-9_\-]+(?:\s*\.\s*[A-Za-z0-9_\-]+)*)\s*=')

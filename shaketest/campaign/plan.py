@@ -81,6 +81,9 @@ class RunSpec:
     plant_base: str
     plant_overrides: dict
     origin: str
+    #: the campaign's ``[acceptance]`` (and ``--accept``): how the run is judged, not what it
+    #: measures, so it is not part of its name (docs/acceptance.md)
+    acceptance: dict = field(default_factory=dict)
 
     @property
     def on_rig(self) -> bool:
@@ -97,6 +100,15 @@ class Campaign:
     description: str
     runs: list = field(default_factory=list)
     file_sha256: str = ""
+    acceptance: dict = field(default_factory=dict)
+
+    def with_acceptance(self, extra: dict) -> Campaign:
+        """The campaign with ``extra`` thresholds (``--accept``) over its ``[acceptance]``."""
+        from dataclasses import replace
+
+        spec = {**self.acceptance, **(extra or {})}
+        return replace(self, acceptance=spec,
+                       runs=[replace(r, acceptance=spec) for r in self.runs])
 
 
 def _read(path: Path) -> tuple[str, dict]:
@@ -264,6 +276,7 @@ def load_campaign(path) -> Campaign:
             raise Location(file, lines, ("campaign",), key).error(
                 f"is unknown (known: {', '.join(CAMPAIGN_KEYS)})")
         _checked(Location(file, lines, ("campaign",), key), Key((), CAMPAIGN_KEYS[key]), value)
+    acceptance = _acceptance(doc, file, lines)
     cache = InputCache(path.parent)
     runs, seen = [], {}
     for values, where, table, origin in _sources(doc, file, lines, keys):
@@ -275,7 +288,25 @@ def load_campaign(path) -> Campaign:
             raise fallback.error(f"repeats {seen[name]} exactly (same run {name})")
         seen[name] = origin
         runs.append(RunSpec(name, params["kind"], params, resolved.inputs, resolved.record,
-                            resolved.plant_base, resolved.plant_overrides, origin))
+                            resolved.plant_base, resolved.plant_overrides, origin,
+                            acceptance))
     return Campaign(path, meta.get("name", path.stem), meta.get("description", ""), runs,
-                    file_digest(path))
+                    file_digest(path), acceptance)
+
+
+def _acceptance(doc: dict, file: str, lines: KeyLines) -> dict:
+    """The ``[acceptance]`` table, every name and threshold checked."""
+    from ..signals.criteria import resolve_spec
+
+    table = doc.get("acceptance", {})
+    loc = Location(file, lines, ("acceptance",))
+    if not isinstance(table, dict):
+        raise loc.error("must be a table of criterion = threshold")
+    for key, value in table.items():
+        try:
+            resolve_spec({key: value})
+        except InputError as exc:
+            raise Location(file, lines, ("acceptance",), key).error(
+                str(exc).split(": ", 1)[1]) from None
+    return dict(table)
 

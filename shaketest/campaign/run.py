@@ -121,7 +121,8 @@ def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
 
     if is_multiaxis_plant(plant):  # resumed from its last complete pass, as below
         return run_mimo(spec, plant, path, _resumable(path, "iterate-mimo"))
-    test = iterate_test(spec.parameters, plant=plant, record=spec.record)
+    test = iterate_test(spec.parameters, plant=plant, record=spec.record,
+                        acceptance=spec.acceptance)
     resume = _resumable(path)
     try:
         run = run_earthquake_test(test, path, resume=resume)

@@ -1,8 +1,10 @@
-"""One table of a campaign: a row per run with its parameters and final metrics.
+"""One table of a campaign: a row per run with its parameters and its best pass's metrics.
 
 Rows come from the output folder alone: the manifest (planned runs, finished runs with their
 artifact SHA-256), the artifacts (final metrics, read back and checked), and the error files
-of failed runs. An earthquake run's ``acceptance`` is PASS or FAIL (:func:`acceptance`). A
+of failed runs. An earthquake run's ``acceptance`` is its verdict (PASS, FAIL or "FAIL, at the
+floor"), and ``accept_<criterion>`` each criterion's, all from the one judge
+(:func:`shaketest.signals.criteria.judge`, docs/acceptance.md) on the best pass. A
 run's ``status`` is ``done`` (artifact verified), ``changed`` (the artifact
 is missing or no longer matches its recorded SHA-256), ``failed`` or ``pending``.
 
@@ -68,9 +70,10 @@ def _flat(prefix: str, d: dict) -> dict:
     return out
 
 
-def _artifact_metrics(path: Path, kind: str) -> dict:
-    """Final metrics of a run's artifact; of a multi-axis run its per-axis figures
-    (:func:`shaketest.campaign.multiaxis.flat_metrics`) and ``acceptance``."""
+def _artifact_metrics(path: Path, kind: str, accept: dict | None = None) -> dict:
+    """Metrics of a run's artifact (an iterate run's best pass, with its verdict); of a
+    multi-axis run its per-axis figures (:func:`shaketest.campaign.multiaxis.flat_metrics`) and
+    ``acceptance``."""
     from ..artifacts import read_artifact
     from .multiaxis import ITERATE_KINDS, flat_metrics
 
@@ -79,7 +82,39 @@ def _artifact_metrics(path: Path, kind: str) -> dict:
         last = (art.attrs.get("metrics") or [{}])[-1]
         return dict(flat_metrics(last), axes_driven=",".join(art.attrs.get("driven", [])),
                     acceptance=mimo_acceptance(last))
-    return dict(art.attrs.get("final_metrics" if kind == "iterate" else "metrics") or {})
+    if kind == "iterate":
+        return iterate_verdict_columns(art, accept)
+    return dict(art.attrs.get("metrics") or {})
+
+
+def iterate_verdict_columns(art, accept: dict | None = None) -> dict:
+    """The best pass's stored metrics, ``best_pass``, ``acceptance`` (the verdict's banner) and
+    an ``accept_<criterion>`` column per criterion, judged under the run's stored
+    specification with ``accept`` over it."""
+    from ..report.verdicts import measured_floors, report_spec
+    from ..signals.criteria import NoiseContext, best_index, judge
+
+    entries = [e for e in art.attrs.get("iterations") or [] if e.get("complete")
+               and e.get("metrics")]
+    if not entries:
+        return {}
+    spec = report_spec(art, None, accept)
+    band = (art.attrs.get("conditioning") or {}).get("band_hz") or \
+        (art.attrs.get("parameters") or {}).get("band")
+    from ..chain.iterate_artifact import NOISE_KEY
+
+    noise = float((art.attrs.get("source") or {}).get(NOISE_KEY) or 0.0)
+    ctx = NoiseContext.of(art.array("reference/acceleration"), float(art.attrs["fs"]), band,
+                          noise)
+    floors = measured_floors(art)
+    verdicts = [judge(e["metrics"], spec, ctx, e["index"], floors) for e in entries]
+    i = best_index(verdicts, [e["metrics"].get("inband_rms_error_fraction", 0.0)
+                              for e in entries])
+    v = verdicts[i]
+    out = dict(entries[i]["metrics"], best_pass=entries[i]["index"], acceptance=v.banner())
+    for c in v.criteria:
+        out[f"accept_{c.name}"] = c.text()
+    return out
 
 
 def mimo_acceptance(metrics: dict) -> str:
@@ -91,7 +126,8 @@ def mimo_acceptance(metrics: dict) -> str:
     return "FAIL" if "FAIL" in verdicts else "PASS"
 
 
-def _row(output: Path, name: str, plan: dict, entry: dict | None) -> dict:
+def _row(output: Path, name: str, plan: dict, entry: dict | None,
+         accept: dict | None = None) -> dict:
     from ..artifacts import file_digest
     from ..errors import ShaketestError
 
@@ -101,14 +137,12 @@ def _row(output: Path, name: str, plan: dict, entry: dict | None) -> dict:
         row["wall_s"], row["simulated_s"] = entry.get("wall_s"), entry.get("simulated_s")
         ok = path.is_file() and file_digest(path) == entry.get("sha256")
         try:
-            metrics = _artifact_metrics(path, row["kind"]) if ok else {}
+            metrics = _artifact_metrics(path, row["kind"], accept) if ok else {}
         except ShaketestError as exc:
             ok, row["error"] = False, str(exc)
             metrics = {}
         row["status"] = "done" if ok else "changed"
         row.update(_flat("", metrics))
-        if ok and row["kind"] == "iterate" and "acceptance" not in metrics:
-            row["acceptance"] = acceptance(metrics)
     elif err.is_file():
         failure = json.loads(err.read_text(encoding="utf-8"))
         row["status"], row["error"] = "failed", failure.get("error", "")
@@ -118,10 +152,11 @@ def _row(output: Path, name: str, plan: dict, entry: dict | None) -> dict:
 
 
 def acceptance(metrics: dict) -> str:
-    """``PASS`` or ``FAIL`` of an earthquake run's final metrics: the out-of-band check
+    """``PASS`` or ``FAIL`` of a multi-axis run's axis: the out-of-band check
     (:func:`shaketest.signals.band_metrics.out_of_band_threshold`) and TRS/RRS within the report's
     default band (:data:`shaketest.report.acceptance.DEFAULT_TOLERANCE`); ``""`` for an
-    artifact made before the out-of-band check existed.
+    artifact made before the out-of-band check existed. (A single-axis run is judged on every
+    criterion, :func:`iterate_verdict_columns`.)
     """
     from ..report.acceptance import DEFAULT_TOLERANCE
 
@@ -146,7 +181,7 @@ def per_axis_text(row: dict) -> str:
     return "; ".join(parts)
 
 
-def summary_rows(output) -> list[dict]:
+def summary_rows(output, accept: dict | None = None) -> list[dict]:
     """A row per run planned in ``output`` (in plan order), with parameters and metrics.
 
     Raises
@@ -164,7 +199,8 @@ def summary_rows(output) -> list[dict]:
     plans = {p["name"]: p for p in manifest.get("planned", [])}
     for name, entry in manifest["runs"].items():
         plans.setdefault(name, {"kind": entry["kind"], "parameters": entry["parameters"]})
-    return [_row(output, name, plan, manifest["runs"].get(name)) for name, plan in plans.items()]
+    return [_row(output, name, plan, manifest["runs"].get(name), accept)
+            for name, plan in plans.items()]
 
 
 def columns(rows: list[dict]) -> list[str]:
@@ -297,12 +333,13 @@ def _save(fig, path: Path, dpi: int) -> Path:
     return path
 
 
-def write_summary(output) -> tuple[list[dict], list[Path]]:
-    """Rows of the campaign in ``output``, written as CSV, HDF5 and PNG figures there."""
+def write_summary(output, accept: dict | None = None) -> tuple[list[dict], list[Path]]:
+    """Rows of the campaign in ``output``, written as CSV, HDF5 and PNG figures there;
+    ``accept`` thresholds over each run's own (``--accept``)."""
     from ..artifacts import write_artifact
 
     output = Path(output)
-    rows = summary_rows(output)
+    rows = summary_rows(output, accept)
     paths = [write_csv(rows, output / SUMMARY_CSV),
              write_artifact(output / SUMMARY_H5, summary_artifact(rows, output),
                             command=f"shaketest campaign summary {output}")]

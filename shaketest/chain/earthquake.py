@@ -46,6 +46,17 @@ class EarthquakeTest:
     inverse: str | None = None
     units: str | None = None
     dt: float | None = None
+    #: thresholds over the plant file's ``[acceptance]`` (a campaign's, then ``--accept``)
+    acceptance: dict = field(default_factory=dict)
+
+    def acceptance_spec(self) -> dict:
+        """The specification the run is judged on: the defaults, the plant file's
+        ``[acceptance]``, then :attr:`acceptance` (docs/acceptance.md)."""
+        from ..plant.presets import plant_acceptance
+        from ..signals.criteria import resolve_spec
+
+        return resolve_spec((plant_acceptance(self.plant), f"{self.plant}: [acceptance]"),
+                            (self.acceptance, "--accept"))
 
     def parameters(self) -> dict:
         return {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
@@ -124,6 +135,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     from .iterate import IterationRun
 
     params = test.parameters()
+    spec = test.acceptance_spec()  # a bad [acceptance] is refused before anything is played
     info = test.new_backend().describe()
     initial = source = conditioning = None
 
@@ -142,6 +154,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
     if resume:
         run, initial, source = resume_run(output, params)
+        run.acceptance = spec
         conditioning = run.reference.meta["conditioning"]
     else:
         from .conditioning import condition_record
@@ -170,7 +183,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
             raise BackendError(f"pretest: {exc}; the run in {output} (incomplete) has no "
                                "identification to resume from, start it again") from exc
         run = IterationRun(reference, displacement, initial, test.config,
-                           acceleration_noise=info.acceleration_noise)
+                           acceleration_noise=info.acceleration_noise, acceptance=spec)
         source["identification"] = ident
         save(run, NOT_STARTED)  # a kill during pass 1 keeps the pretest's identification
 

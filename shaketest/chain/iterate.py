@@ -162,6 +162,9 @@ class IterationRun:
     acceleration_noise: float = 0.0  # declared sensor noise, m/s² RMS (BackendInfo)
     #: what the metrics of every pass share: the reference's PSD and response spectrum
     metrics_cache: dict = field(default_factory=dict, repr=False, compare=False)
+    #: the acceptance specification the passes are judged on
+    #: (:func:`shaketest.signals.criteria.resolve_spec`; None: the defaults)
+    acceptance: dict | None = None
 
     @property
     def completed(self) -> list:
@@ -181,6 +184,40 @@ class IterationRun:
         errors = [it.metrics.bands.inband_rms_error for it in self.completed]
         return stop_reason(errors, self.config.until, self.config.iterations,
                            self.config.stop_on_stall)
+
+
+    @property
+    def noise_context(self):
+        """The reference and declared noise the verdict's floors come from
+        (:class:`shaketest.signals.criteria.NoiseContext`), computed once."""
+        from ..signals.criteria import NoiseContext
+
+        ctx = self.metrics_cache.get("noise_context")
+        if ctx is None:
+            ctx = NoiseContext.of(self.reference.data, self.reference.fs, self.signal_band,
+                                  self.acceleration_noise)
+            self.metrics_cache["noise_context"] = ctx
+        return ctx
+
+    def verdicts(self) -> list:
+        """The :class:`~shaketest.signals.criteria.Verdict` of every complete pass."""
+        from ..signals.criteria import judge
+
+        ctx = self.noise_context
+        return [judge(it.metrics.as_dict(), self.acceptance, ctx, it.index)
+                for it in self.completed]
+
+    @property
+    def best(self) -> Iteration | None:
+        """The best complete pass (:func:`shaketest.signals.criteria.best_index`): the fewest
+        failing criteria, then the lowest in-band RMS error."""
+        from ..signals.criteria import best_index
+
+        done = self.completed
+        if not done:
+            return None
+        errors = [it.metrics.bands.inband_rms_error for it in done]
+        return done[best_index(self.verdicts(), errors)]
 
 
 def displacement_inverse(imp: Impedance, taps: int) -> InverseFilter:

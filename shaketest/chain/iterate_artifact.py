@@ -4,8 +4,10 @@ Layout (see docs/artifacts.md): ``reference/acceleration`` (m/s²), ``reference/
 (m); ``impedance/initial/*`` and ``impedance/current/*`` (frequency, H, H_inv_raw, H_inv,
 coherence, weight); ``iterations/NN/drive`` (m) and ``iterations/NN/response/<channel>``; root
 attributes ``parameters``, ``source``, ``conditioning``, ``iterations`` (one entry per pass with
-its metrics, ``complete``, ``frames_done``) and ``final_metrics``. A pass cut short is stored
-with ``complete = false`` and the artifact's ``status`` is ``incomplete`` with the reason.
+its metrics, ``complete``, ``frames_done``), ``final_metrics`` (the last pass's),
+``best_pass``, ``verdict``, ``acceptance`` and ``noise_context`` (docs/acceptance.md). A pass
+cut short is stored with ``complete = false`` and the artifact's ``status`` is ``incomplete``
+with the reason.
 """
 
 from __future__ import annotations
@@ -75,11 +77,28 @@ def run_attrs(run: IterationRun, parameters: dict, source: dict, conditioning: d
                  iterations=entries)
     if run.completed:
         attrs["final_metrics"] = run.completed[-1].metrics.as_dict()
+        attrs.update(verdict_attrs(run))
     if stop is not None:
         attrs["stop_reason"] = stop
     if not done:
         attrs["incomplete_reason"] = reason or "interrupted"
     return ("complete" if done else "incomplete"), attrs
+
+
+def verdict_attrs(run: IterationRun) -> dict:
+    """``best_pass``, its ``verdict`` (with the warnings of criteria that worsen pass after
+    pass), the ``acceptance`` specification it was judged on and the ``noise_context`` of its
+    floors (docs/acceptance.md)."""
+    from ..signals.criteria import best_index, resolve_spec, worsening
+
+    done = run.completed
+    verdicts = run.verdicts()
+    i = best_index(verdicts, [it.metrics.bands.inband_rms_error for it in done])
+    best = verdicts[i]
+    best.warnings = worsening(verdicts)
+    return {"best_pass": done[i].index, "verdict": best.as_dict(),
+            "acceptance": resolve_spec(run.acceptance or {}),
+            "noise_context": run.noise_context.as_dict()}
 
 
 def unidentified_artifact(reference: Trace, reference_displacement: Trace, parameters: dict,

@@ -17,17 +17,19 @@ far above the noise ``W = 1`` and nothing changes; where it is down at the noise
 left alone, so the noise is not written into it. With no declared noise ``W = 1`` everywhere.
 
 Convergence stop. After each complete pass the in-band RMS error (:mod:`.band_metrics`) is
-compared with the target ``until`` (a fraction) and with the previous pass: a pass that
-improves on the best so far by less than :data:`shaketest.defaults.STALL_FRACTION` ends the
-iteration with a warning (the drive update has nothing more to give; more passes only wear the
-table).
+compared with the target ``until`` (a fraction) and with the passes before it. The stall stop
+needs a trend, not one noisy pass: the iteration ends with a warning once
+:data:`shaketest.defaults.STALL_PASSES` consecutive passes each improve on the best before them
+by less than :data:`shaketest.defaults.STALL_FRACTION` (the drive update has nothing more to
+give; more passes only wear the table). A single pass that comes out a little worse, as sensor
+noise makes some passes, does not stop the run, and the run keeps its best pass either way.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..defaults import STALL_FRACTION, UPDATE_NOISE_MARGIN, UPDATE_SMOOTH_HZ
+from ..defaults import STALL_FRACTION, STALL_PASSES, UPDATE_NOISE_MARGIN, UPDATE_SMOOTH_HZ
 
 
 def noise_weight(spectrum: np.ndarray, df: float, npts: int, noise_rms: float) -> np.ndarray:
@@ -79,12 +81,23 @@ def stop_reason(errors: list[float], until: float | None, iterations: int,
     if until is not None and last <= until:
         return (f"converged: in-band RMS error {100 * last:.3g} % <= --until "
                 f"{100 * until:g} % after pass {len(errors)}")
-    if stall and len(errors) >= 2:
-        best = min(errors[:-1])
-        if last > (1.0 - STALL_FRACTION) * best:
-            return (f"stalled: pass {len(errors)} in-band RMS error {100 * last:.3g} % does "
-                    f"not improve on {100 * best:.3g} % by {100 * STALL_FRACTION:g} %; "
-                    "further passes would not help")
+    if stall and stalled(errors):
+        best = min(errors[:-STALL_PASSES])
+        return (f"stalled: passes {len(errors) - STALL_PASSES + 1}–{len(errors)} in-band RMS "
+                f"errors {', '.join(f'{100 * e:.3g} %' for e in errors[-STALL_PASSES:])} do "
+                f"not improve on {100 * best:.3g} % by {100 * STALL_FRACTION:g} %; further "
+                "passes would not help")
     if len(errors) >= iterations:
         return f"done: {iterations} passes"
     return None
+
+
+def stalled(errors: list[float], passes: int = STALL_PASSES) -> bool:
+    """True when each of the last ``passes`` in-band errors improves on the best before it by
+    less than :data:`shaketest.defaults.STALL_FRACTION` (see module doc)."""
+    if len(errors) < passes + 1:
+        return False
+    for i in range(len(errors) - passes, len(errors)):
+        if errors[i] <= (1.0 - STALL_FRACTION) * min(errors[:i]):
+            return False
+    return True

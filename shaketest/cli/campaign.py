@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON
+from .common import ACCEPT, JSON
 
 PLAN = typer.Argument(..., help="Campaign file (TOML), see docs/campaigns.md.")
 #: width of the progress bar, characters (leaves room for the counts on 80 columns)
@@ -40,7 +40,7 @@ def _progress_line(p) -> str:
 
 
 def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, yes: bool,
-         json_out: bool) -> None:
+         json_out: bool, accept=None) -> None:
     from rich.progress import (
         BarColumn,
         Progress,
@@ -51,9 +51,10 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
 
     from ..campaign.plan import load_campaign
     from ..campaign.runner import CampaignError, cpu_workers, run_campaign
+    from ..signals.criteria import parse_accept
     from .output import console, err_console, print_json
 
-    campaign = load_campaign(plan)
+    campaign = load_campaign(plan).with_acceptance(parse_accept(accept))
     live = err_console if json_out else console
     workers = workers or cpu_workers()
     columns = (TextColumn("{task.description}"), BarColumn(bar_width=BAR_WIDTH),
@@ -95,6 +96,13 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
                             "retry them")
 
 
+def failing_text(row: dict) -> str:
+    """The criteria a run does not meet, with their verdicts (``accept_*`` columns)."""
+    bad = [f"{k[len('accept_'):]}: {v}" for k, v in row.items()
+           if k.startswith("accept_") and v not in ("PASS", "n/a")]
+    return "; ".join(bad) or ("—" if not any(k.startswith("accept_") for k in row) else "")
+
+
 def _summary_table(rows: list[dict]):
     from rich.table import Table
     from rich.text import Text
@@ -106,9 +114,10 @@ def _summary_table(rows: list[dict]):
     t = Table(title=f"campaign: {len(rows)} runs")
     t.add_column("run", overflow="fold")
     t.add_column("status")
-    for col in ("accept.", "peak err", "RMS err", "corr.", "in-band err", "out-of-band mg",
+    for col in ("verdict", "PGA err", "RMS err", "corr.", "in-band err", "out-of-band mg",
                 "acc THD"):
         t.add_column(col, justify="right")
+    t.add_column("criteria not met", overflow="fold")
     if multiaxis:  # driven axis: correlation/peak error; undriven: coupling
         t.add_column("per axis (corr./peak)", overflow="fold")
     for r in rows:
@@ -117,7 +126,7 @@ def _summary_table(rows: list[dict]):
                  pct(r.get("peak_error_fraction")), pct(r.get("rms_error_fraction")),
                  corr_pct(r.get("correlation")), pct(r.get("inband_rms_error_fraction")),
                  "—" if oob is None else f"{1e3 * oob:.2f}",
-                 "—" if thd is None else f"{thd:.2f} %"]
+                 "—" if thd is None else f"{thd:.2f} %", failing_text(r)]
         t.add_row(*cells, *([per_axis_text(r) or "—"] if multiaxis else []))
     return t
 
@@ -154,18 +163,20 @@ def register(app: typer.Typer) -> None:
                                                "there (output folder shared by workers)."),
             yes: bool = typer.Option(False, "--yes", "-y",
                                      help="Do not ask before each run on a real table."),
+            accept: list[str] = ACCEPT,
             json_out: bool = JSON):
         """Run a campaign; re-running skips runs already complete and verified."""
-        _run(plan, output, workers, scheduler, yes, json_out)
+        _run(plan, output, workers, scheduler, yes, json_out, accept)
 
     @sub.command("summary")
     def summary(directory: Path = typer.Argument(..., help="Output folder of a campaign."),
-                json_out: bool = JSON):
+                accept: list[str] = ACCEPT, json_out: bool = JSON):
         """One table of every run (CSV, HDF5, terminal) and summary figures (PNG)."""
         from ..campaign.summary import write_summary
+        from ..signals.criteria import parse_accept
         from .output import console, print_json
 
-        rows, paths = write_summary(directory)
+        rows, paths = write_summary(directory, parse_accept(accept))
         if json_out:
             print_json({"rows": rows, "files": [str(p) for p in paths]})
             return

@@ -35,3 +35,26 @@ def frame_progress(description: str, enabled: bool = True):
             progress.update(task, total=n, completed=i + 1)
 
         yield on_frame
+ACCEPT = typer.Option(None, "--accept", metavar="NAME=VALUE",
+                      help="Acceptance threshold over the defaults and the plant file's "
+                           "[acceptance], e.g. inband_rms_error=0.02 (repeatable; names in "
+                           "docs/acceptance.md).")
+
+
+def verdict_table(verdict, title: str):
+    """A :class:`shaketest.signals.criteria.Verdict` as a rich table, failing rows in red."""
+    from rich import box
+    from rich.table import Table
+
+    from ..signals.criteria import format_value
+
+    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
+              title_justify="left")
+    for col in ("criterion", "value", "threshold", "floor", "verdict"):
+        t.add_column(col, justify="left" if col == "criterion" else "right", no_wrap=True)
+    for c in verdict.criteria:
+        style = None if c.passed else "bold red"
+        t.add_row(c.name, format_value(c.name, c.value),
+                  f"{'≤' if c.direction == 'max' else '≥'} {format_value(c.name, c.threshold)}",
+                  format_value(c.name, c.floor), c.text(), style=style)
+    return t

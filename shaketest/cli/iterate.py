@@ -8,7 +8,7 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
+from .common import ACCEPT, BACKEND, CONTROLLER, JSON, PLANT, SEED, verdict_table
 
 
 def _pct(fraction: float) -> str:
@@ -17,21 +17,23 @@ def _pct(fraction: float) -> str:
     return f"{value:.2f}%" if abs(value) >= 0.1 or value == 0 else f"{value:.2g}%"
 
 
-def _summary_table(run, title):
-    """One row per pass, narrow enough for 80 columns (the report has every metric)."""
+def _summary_table(run, title, best=None):
+    """One row per pass, narrow enough for 80 columns (the report has every metric); the best
+    pass is marked ``*``."""
     from rich import box
     from rich.table import Table
 
     t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
-              caption="errors: peak, RMS, in-band RMS (%); >band: out-of-band RMS; disp: "
-                      "displacement peak", caption_justify="left")
-    for col in ("#", "peak", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
+              caption="errors: PGA, RMS, in-band RMS (%); >band: out-of-band RMS; disp: "
+                      "displacement peak; * the best pass", caption_justify="left")
+    for col in ("#", "PGA", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
                 "disp"):
         t.add_column(col, justify="right", no_wrap=True)
     for it in run.completed:
         m, b = it.metrics, it.metrics.bands
         oob = f"{1e3 * b.out_of_band_error / G:.2f}{'' if b.out_of_band_passed else ' FAIL'}"
-        t.add_row(str(it.index), _pct(m.peak_error), _pct(m.rms_error),
+        mark = "*" if best is not None and it.index == best else ""
+        t.add_row(f"{it.index}{mark}", _pct(m.peak_error), _pct(m.rms_error),
                   f"{100 * m.correlation:.4f}%", _pct(b.inband_rms_error), oob,
                   f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
                   _pct(m.displacement_peak_error or 0.0))
@@ -88,12 +90,16 @@ def register(app: typer.Typer) -> None:
                                          "these axes (e.g. x), zero reference on the others."),
                 specimen: bool = typer.Option(False, "--specimen", help="Multi-axis plant: "
                                               "put the preset's rotated 2-DOF specimen on."),
+                accept: list[str] = ACCEPT,
                 json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
         from ..plant.multiaxis_model import is_multiaxis
+        from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json
+
+        accepted = parse_accept(accept)
 
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
@@ -118,7 +124,7 @@ def register(app: typer.Typer) -> None:
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
-                              units=units, dt=dt)
+                              units=units, dt=dt, acceptance=accepted)
         target = resume if resume is not None else output
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
@@ -153,17 +159,26 @@ def register(app: typer.Typer) -> None:
 
             run = run_earthquake_test(test, target, resume=resume is not None,
                                       on_iteration=on_pass, on_frame=on_frame)
-        final = run.completed[-1].metrics
+        from ..chain.iterate_artifact import verdict_attrs
+
+        judged = verdict_attrs(run)
+        verdict, best = judged["verdict"], judged["best_pass"]
         stop = run.stop_reason or ""
         if stop.startswith("stalled"):
             err_console.print(f"[bold yellow]warning: {stop}[/]", highlight=False)
+        for w in verdict["warnings"]:
+            err_console.print(f"[bold yellow]warning: {w}[/]", highlight=False)
         if json_out:
+            final = run.completed[-1].metrics
             print_json({"artifact": str(target), "record": record, "pga_g": pga,
                         "controller": controller, "plant": plant,
                         "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
                                        for it in run.completed],
-                        "final": final.as_dict(), "stop_reason": stop,
-                        "passed": final.passed,
+                        "final": final.as_dict(), "best_pass": best,
+                        "best": next(it for it in run.completed
+                                     if it.index == best).metrics.as_dict(),
+                        "stop_reason": stop, "passed": verdict["passed"], "verdict": verdict,
+                        "acceptance": judged["acceptance"],
                         "conditioning": run.reference.meta.get("conditioning", {})})
             return
         cond = run.reference.meta.get("conditioning", {})
@@ -173,12 +188,15 @@ def register(app: typer.Typer) -> None:
                           f"{raised}, PGA {cond['pga_g']:.3f} g, PGV {cond['pgv_m_per_s']:.3f} "
                           f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
                           f"changed by {100 * cond['spectrum_change_fraction']:.1f} %")
-        console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
-        if not final.passed:
-            console.print(f"[bold red]FAIL: out-of-band error "
-                          f"{1e3 * final.bands.out_of_band_error / G:.3g} mg RMS above the "
-                          f"{1e3 * final.bands.out_of_band_threshold / G:.3g} mg threshold[/]",
-                          highlight=False)
+        console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}",
+                                     best))
+        from ..signals.criteria import judge
+
+        v = judge(next(it for it in run.completed if it.index == best).metrics.as_dict(),
+                  judged["acceptance"], run.noise_context, best)
+        console.print(verdict_table(v, f"verdict of the best pass ({best})"))
+        colour = "green" if v.passed else "bold red"
+        console.print(f"[{colour}]{v.line()}[/]", highlight=False)
         if stop and not stop.startswith("done"):
             console.print(stop, highlight=False)
         console.print(f"artifact: {target}")

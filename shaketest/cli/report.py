@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import JSON
+from .common import ACCEPT, JSON
 
 STRICT_FAILURE_EXIT = 1  # distinct from bad input (2) and backend failure (3)
 FORMAT = typer.Option(",".join(defaults.REPORT_FORMATS), "--format",
@@ -29,10 +29,25 @@ def rich_table(table):
 
 def print_summary(result, console) -> None:
     """Summary tables, PASS/FAIL and agreement lines, and where the files went."""
+    if result.banner:
+        colour = "green" if result.banner.startswith("PASS") else "bold red"
+        console.print(f"[{colour}]{result.banner}[/]", highlight=False)
     for table in result.summary:
         console.print(rich_table(table))
     for run in result.runs:
-        if run["status"] != "complete":
+        if run.get("trip"):
+            t = run["trip"]
+            console.print(f"[bold red]{run['label']}: stopped in the {t['stage']}: {t['what']}, "
+                          f"{t['when']}; the table: {t['rest']}[/]", highlight=False)
+        v = run.get("verdict")
+        if v:
+            colour = "green" if v["passed"] else "bold red"
+            at = f" (pass {v['iteration']}, the best)" if v.get("iteration") else ""
+            console.print(f"[{colour}]{run['label']}{at}: {v['line']}[/]", highlight=False)
+            for w in v.get("warnings", []):
+                console.print(f"[bold yellow]{run['label']}: warning: {w}[/]",
+                              highlight=False)
+        if run["status"] != "complete" and not run.get("trip"):
             console.print(f"[bold yellow]{run['label']}: INCOMPLETE run, shown up to its last "
                           "complete pass[/]", highlight=False)
         rs = run.get("response_spectrum")
@@ -66,9 +81,10 @@ def register(app: typer.Typer) -> None:
                    help="Response-spectrum band LO HI as fractions of the reference."),
                strict: bool = typer.Option(
                    False, "--strict",
-                   help="Exit 1 if a response spectrum fails its band, the out-of-band error "
-                        "exceeds its threshold, a stored metric does not reproduce, or a run "
-                        "is incomplete (for scripts and CI)."),
+                   help="Exit 1 if a run's verdict fails (any acceptance criterion, "
+                        "docs/acceptance.md), an interlock stopped it, a stored metric does "
+                        "not reproduce, or a run is incomplete (for scripts and CI)."),
+               accept: list[str] = ACCEPT,
                json_out: bool = JSON):
         """Report: the paper's figures, response spectra and acceptance, as HTML, PDF, PNG.
 
@@ -77,9 +93,11 @@ def register(app: typer.Typer) -> None:
 
         matplotlib.use("Agg")
         from ..report.build import build_report
+        from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json
 
-        result = build_report(artifacts, output, formats, tuple(tolerance))
+        result = build_report(artifacts, output, formats, tuple(tolerance),
+                              accept=parse_accept(accept))
         if json_out:
             print_json(result.as_dict())
         else:

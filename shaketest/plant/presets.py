@@ -41,7 +41,8 @@ def controller_gains() -> dict:
 def may_be_zero() -> set:
     """:data:`MAY_BE_ZERO` and every registered controller's gains that may be zero."""
     return MAY_BE_ZERO.union(*(c.may_be_zero for c in registry.all_controllers()))
-TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks", *SECTIONS}
+TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks",
+             "acceptance", *SECTIONS}
 
 
 def preset_names() -> list[str]:
@@ -196,6 +197,31 @@ def _model_valve(model: dict, valve_lag: float, path: Path) -> Valve | None:
                           f"[controller_model.valve] (set valve_lag = 0 to use the declared "
                           f"valve)")
     return valve
+
+
+def plant_acceptance(name_or_path: str = PLANT) -> dict:
+    """The plant file's ``[acceptance]`` table (criterion name → threshold), checked; empty
+    when it has none (docs/acceptance.md, "The acceptance specification").
+
+    Raises
+    ------
+    PresetError
+        Not a table, or an unknown criterion or bad value, naming the file.
+    """
+    from ..errors import InputError
+    from ..signals.criteria import resolve_spec
+
+    if "://" in str(name_or_path):
+        return {}
+    raw, path = _raw(name_or_path)
+    table = raw.get("acceptance", {})
+    if not isinstance(table, dict):
+        raise PresetError(f"{path}: 'acceptance' must be a table of criterion = threshold")
+    try:
+        resolve_spec((table, f"{path}: [acceptance]"))
+    except InputError as exc:
+        raise PresetError(str(exc)) from None
+    return dict(table)
 
 
 def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> PlantParams:

@@ -42,7 +42,8 @@ ITERATE_KEYS = ("peak_error_fraction", "rms_error_fraction", "correlation",
 #: band metrics (:mod:`shaketest.signals.band_metrics`), compared where the artifact stores them
 #: (artifacts made before they existed carry none)
 BAND_KEYS = ("inband_rms_error_fraction", "inband_correlation", "out_of_band_error_g",
-             "out_of_band_threshold_g", "high_band_rms_g", "high_band_noise_g")
+             "out_of_band_threshold_g", "high_band_rms_g", "high_band_noise_g",
+             "instantaneous_peak_error_fraction")
 #: relative agreement required between stored and recomputed values
 REL_TOL = 1e-6
 
@@ -75,10 +76,20 @@ class Recomputation:
     stored_final: dict
     passes: list = field(default_factory=list)
     disagreements: list = field(default_factory=list)
+    #: the pass the report shows and judges (an iterate run's best pass; None: the last)
+    best: int | None = None
 
     @property
     def agrees(self) -> bool:
         return not self.disagreements
+
+    @property
+    def shown(self) -> dict:
+        """The metrics of the pass shown: the best pass, else the last (``final``)."""
+        for p in self.passes:
+            if p["iteration"] == self.best:
+                return {k: v for k, v in p.items() if k != "iteration"}
+        return self.final
 
 
 def _close(a, b) -> bool:
@@ -127,11 +138,12 @@ def recompute_iterate(art: Artifact) -> Recomputation:
     band = iterate_band(art)
     extra = {"signal_band": signal_band(art), "acceleration_noise": declared_noise(art)}
     passes, bad = [], []
+    cache: dict = {}  # the reference's PSD and response spectrum, once for every pass
     for entry in art.attrs.get("iterations") or []:
         if not entry.get("complete"):
             continue
         acc, disp = achieved(art, entry["index"])
-        m = compute_metrics(ref, acc, band, ref_d, disp, **extra).as_dict()
+        m = compute_metrics(ref, acc, band, ref_d, disp, cache=cache, **extra).as_dict()
         passes.append(dict(m, iteration=entry["index"]))
         bad += compare(entry.get("metrics") or {}, m, ITERATE_KEYS,
                        f"iteration {entry['index']}")
@@ -282,14 +294,16 @@ def spectrum_check(reference, achieved, tolerance=DEFAULT_TOLERANCE, band=SPECTR
     return SpectrumCheck(f, rr, ra, check_tolerance(tolerance), damping)
 
 
-def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE) -> SpectrumCheck:
-    """:func:`spectrum_check` of an iterate run's last complete pass, in its metrics' band."""
+def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
+                           index: int | None = None) -> SpectrumCheck:
+    """:func:`spectrum_check` of an iterate run's pass ``index`` (default: the last complete),
+    in its metrics' band."""
     from ..chain.iterate_artifact import achieved
 
     fm = art.attrs.get("final_metrics") or {}
     band = tuple(fm.get("spectrum_band_hz") or SPECTRUM_BAND_HZ)
     damping = float(fm.get("damping_ratio", SPECTRUM_DAMPING))
-    acc, _ = achieved(art)
+    acc, _ = achieved(art, index)
     return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)
 
 

@@ -63,6 +63,7 @@ class ReportResult:
     pdf_figure_pages: int = 0
     runs: list = field(default_factory=list)
     summary: list = field(default_factory=list)
+    banner: str = ""
 
     @property
     def agrees(self) -> bool:
@@ -76,15 +77,19 @@ class ReportResult:
         (docs/acceptance.md), a stored metric that does not reproduce, an incomplete run."""
         found = []
         for run in self.runs:
+            trip = run.get("trip")
+            if trip:
+                found.append(f"{run['label']}: stopped in the {trip['stage']}: {trip['what']}, "
+                             f"{trip['when']}")
+            verdict = run.get("verdict")
+            if verdict and not verdict["passed"]:
+                found.append(f"{run['label']}: {verdict['line']}")
             rs = run.get("response_spectrum")
-            if rs and not rs["passed"]:
+            if rs and not rs["passed"] and not verdict:  # multi-axis runs
                 found.append(f"{run['label']}: response spectrum FAIL")
-            oob = run.get("out_of_band")
-            if oob and not oob["passed"]:
-                found.append(f"{run['label']}: out-of-band error FAIL")
             if not run.get("agrees", True):
                 found.append(f"{run['label']}: stored metrics disagree with the stored series")
-            if run["status"] != "complete":
+            if run["status"] != "complete" and not trip:
                 found.append(f"{run['label']}: run incomplete")
         return found
 
@@ -92,7 +97,8 @@ class ReportResult:
         return {"output_dir": str(self.output_dir), "files": [str(f) for f in self.files],
                 "figures": self.figures, "pdf_pages": self.pdf_pages,
                 "pdf_figure_pages": self.pdf_figure_pages, "agrees": self.agrees,
-                "failures": self.failures,
+                "failures": self.failures, "banner": self.banner,
+                "passed": not self.failures,
                 "runs": self.runs, "tables": [t.as_dict() for t in self.summary],
                 "shaketest_version": __version__}
 
@@ -192,8 +198,23 @@ def _facts(runs, tolerance) -> list[str]:
             "series and compared with the stored value."]
 
 
+def banner(analyses) -> str:
+    """``PASS`` when every judged run passes and none tripped, else ``FAIL``, with counts."""
+    judged = [a for a in analyses if a.verdict is not None]
+    tripped = [a for a in analyses if a.run.group == "tripped"]
+    failed = [a for a in judged if not a.verdict.verdict.passed]
+    if not judged and not tripped:
+        return ""
+    if not failed and not tripped:
+        return f"PASS — {len(judged)} of {len(judged)} judged run(s) pass every criterion"
+    parts = [f"{len(failed)} of {len(judged)} judged run(s) fail"] if judged else []
+    parts += [f"{len(tripped)} stopped by an interlock"] if tripped else []
+    return "FAIL — " + ", ".join(parts)
+
+
 def build_report(paths, output_dir, formats=FORMATS, tolerance=DEFAULT_TOLERANCE,
-                 extra_tables=(), title: str = "shaketest report") -> ReportResult:
+                 extra_tables=(), title: str = "shaketest report",
+                 accept: dict | None = None) -> ReportResult:
     """Write the report of the artifacts ``paths`` into ``output_dir``.
 
     Parameters
@@ -209,6 +230,8 @@ def build_report(paths, output_dir, formats=FORMATS, tolerance=DEFAULT_TOLERANCE
     extra_tables : sequence of Table
         Tables shown first (e.g. the paper's numbers beside ours, by ``shaketest reproduce``).
     title : str
+    accept : dict, optional
+        Acceptance thresholds over each run's own (``--accept``, docs/acceptance.md).
 
     Raises
     ------
@@ -221,15 +244,16 @@ def build_report(paths, output_dir, formats=FORMATS, tolerance=DEFAULT_TOLERANCE
     formats = parse_formats(formats)
     tolerance = check_tolerance(tolerance)
     runs = load_runs(paths)
-    analyses = [analyse(r, tolerance) for r in runs]
+    analyses = [analyse(r, tolerance, accept) for r in runs]
     content = ReportContent(title, _facts(runs, tolerance),
-                            list(extra_tables) + summary_tables(analyses), [])
+                            summary_tables(analyses) + list(extra_tables), [],
+                            banner=banner(analyses))
     plan = comparison_sections(analyses)
     plan += [(run_section(a, i + 1), run_plots(a, f"{i + 1:02d}-{a.run.kind}", tolerance))
              for i, a in enumerate(analyses)]
     output_dir = Path(output_dir)
     result = ReportResult(output_dir, runs=[run_json(a) for a in analyses],
-                          summary=content.summary)
+                          summary=content.summary, banner=content.banner)
     with staging(output_dir) as tmp:
         names = _write(tmp, content, plan, formats, result)
         result.files = publish(tmp, output_dir, names)

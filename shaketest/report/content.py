@@ -46,6 +46,8 @@ class ReportContent:
     facts: list
     summary: list
     sections: list
+    #: the one-line PASS/FAIL of the whole report (empty: nothing judged)
+    banner: str = ""
 
     def all_figures(self) -> list[RenderedFigure]:
         return [f for s in self.sections for f in s.figures]

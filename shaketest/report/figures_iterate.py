@@ -19,11 +19,12 @@ from .runs import Run
 from .style import Plot
 
 
-def pass_text(run: Run) -> str:
-    """``iteration k of n`` for the last complete pass."""
+def pass_text(run: Run, rc: Recomputation | None = None) -> str:
+    """``best pass k of n`` for the pass shown (``iteration k of n`` when it is the last)."""
     done = [e["index"] for e in run.art.attrs["iterations"] if e.get("complete")]
     asked = (run.parameters.get("config") or {}).get("iterations", len(done))
-    return f"iteration {done[-1]} of {asked}"
+    k = rc.best if rc is not None and rc.best is not None else done[-1]
+    return f"{'best pass' if k != done[-1] else 'iteration'} {k} of {asked}"
 
 
 def _time_axes(axes, t, ref, ach, ref_d, ach_d, label_ach, error: bool):
@@ -34,16 +35,18 @@ def _time_axes(axes, t, ref, ach, ref_d, ach_d, label_ach, error: bool):
     def line(ax, y, **kw):
         ax.plot(*style.envelope(t, y), **kw)
 
-    line(a0, style.to_g(ref.data), color=style.REFERENCE, lw=0.9, label="reference")
-    line(a0, style.to_g(ach.data), color=style.ACHIEVED, lw=0.7, alpha=0.85, label=label_ach)
+    # the achieved trace below, the reference drawn over it thin and dark: visible where the
+    # two agree to the line width, which is where a run is good
+    line(a0, style.to_g(ach.data), color=style.ACHIEVED, lw=1.4, alpha=0.7, label=label_ach)
+    line(a0, style.to_g(ref.data), color="black", lw=0.6, zorder=3, label="reference")
     a0.set_ylabel("acceleration (g)")
     if error:
         line(rows[1], style.to_g(ach.data - ref.data), color="tab:purple", lw=0.6,
              label="achieved − reference")
         rows[1].set_ylabel("acc. error (g)")
-    line(a1, style.to_mm(ref_d.data), color=style.REFERENCE, lw=0.9, label="reference")
-    line(a1, style.to_mm(ach_d.data), color=style.ACHIEVED, lw=0.7, alpha=0.85,
+    line(a1, style.to_mm(ach_d.data), color=style.ACHIEVED, lw=1.4, alpha=0.7,
          label="achieved")
+    line(a1, style.to_mm(ref_d.data), color="black", lw=0.6, zorder=3, label="reference")
     a1.set_ylabel("displacement (mm)")
     a1.set_xlabel("time (s)")
     for ax in rows:
@@ -51,40 +54,52 @@ def _time_axes(axes, t, ref, ach, ref_d, ach_d, label_ach, error: bool):
 
 
 def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]:
-    """Whole-record and strongest-5-s reference vs achieved acceleration and displacement."""
+    """The whole record (acceleration, its error under it, displacement) and a zoom on the
+    strongest 5 s beside one on the largest instantaneous error, of the pass shown."""
     art = run.art
     ref = art.trace("reference/acceleration")
     ref_d = art.trace("reference/displacement")
-    acc, disp = achieved(art)
-    m = rc.final
-    label = (f"achieved (peak error {style.pct(m['peak_error_fraction'])}, "
+    acc, disp = achieved(art, rc.best)
+    m = rc.shown
+    label = (f"achieved (PGA error {style.pct(m['peak_error_fraction'])}, "
              f"correlation {style.corr_pct(m['correlation'])})")
     start, stop = style.strongest_window(ref)
     t = ref.time
-    fig, axes = style.new_figure(3, 1, f"{run.title} — {pass_text(run)}: "
-                                 "reference vs achieved", sharex=True,
-                                 gridspec_kw={"height_ratios": [2, 1, 2]})
+    what = pass_text(run, rc)
+    fig, axes = style.new_figure(3, 1, f"{run.title} — {what}: reference vs achieved",
+                                 sharex=True, gridspec_kw={"height_ratios": [2, 1, 2]})
     _time_axes(axes, t, ref, acc, ref_d, disp, label, error=True)
     for ax in axes.flat:
         ax.axvspan(t[start], t[stop - 1], color="0.88", zorder=0)
     axes[0, 0].set_title(f"shaded: strongest 5 s ({t[start]:.1f}–{t[stop - 1]:.1f} s), "
                          "zoomed in the next figure", fontsize=9)
     whole = Plot(f"{prefix}-time-histories", (
-        f"{run.title}, {pass_text(run)}: reference and achieved table acceleration (g, top), "
-        "the acceleration error (g, middle) and the displacement (mm, bottom) over the whole "
-        "record, as the paper's Figs. 12–13. Metrics recomputed from these series: peak "
-        f"error {style.pct(m['peak_error_fraction'])}, RMS error "
-        f"{style.pct(m['rms_error_fraction'])}, displacement peak error "
+        f"{run.title}, {what}: reference (black) and achieved table acceleration (g, top), "
+        "the acceleration error under it (g, middle) and the displacement (mm, bottom) over "
+        "the whole record, as the paper's Figs. 12–13. Metrics recomputed from these series: "
+        f"PGA error {style.pct(m['peak_error_fraction'])}, largest instantaneous error "
+        f"{style.pct(m.get('instantaneous_peak_error_fraction'))} of the reference's peak, "
+        f"RMS error {style.pct(m['rms_error_fraction'])}, displacement peak error "
         f"{style.pct(m['displacement_peak_error_fraction'])}."), fig)
-    fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run)}: strongest 5 s",
-                                 sharex=True)
-    sl = slice(start, stop)
-    _time_axes(axes, t[sl], ref.slice(start, stop), acc.slice(start, stop),
-               ref_d.slice(start, stop), disp.slice(start, stop), "achieved", error=False)
+    err = acc.data - ref.data
+    k = int(np.argmax(np.abs(err)))
+    half = int(round(0.5 * ref.fs))
+    lo, hi = max(0, k - half), min(ref.npts, k + half)
+    fig, axes = style.new_figure(3, 2, f"{run.title} — {what}: strongest 5 s and the "
+                                 "largest error", gridspec_kw={"height_ratios": [2, 1, 2]})
+    for col, (a, b) in enumerate(((start, stop), (lo, hi))):
+        sl = slice(a, b)
+        _time_axes(axes[:, col:col + 1], t[sl], ref.slice(a, b), acc.slice(a, b),
+                   ref_d.slice(a, b), disp.slice(a, b), "achieved", error=True)
+    axes[1, 1].axvline(t[k], color=style.OUTSIDE, lw=0.8, ls="--")
+    axes[0, 1].set_title(f"±0.5 s about the largest error, {1e3 * abs(err[k]) / 9.80665:.3g}"
+                         f" mg at t = {t[k]:.3f} s", fontsize=9)
+    axes[0, 0].set_title(f"strongest 5 s, {t[start]:.2f}–{t[stop - 1]:.2f} s", fontsize=9)
     zoom = Plot(f"{prefix}-time-zoom", (
-        f"{run.title}, {pass_text(run)}: the 5 s of the reference with the most energy "
-        f"(Σa², {t[start]:.2f}–{t[stop - 1]:.2f} s), reference and achieved acceleration (g) "
-        "and displacement (mm)."), fig)
+        f"{run.title}, {what}: left, the 5 s of the reference with the most energy (Σa², "
+        f"{t[start]:.2f}–{t[stop - 1]:.2f} s); right, ±0.5 s about the largest instantaneous "
+        f"error ({1e3 * abs(err[k]) / 9.80665:.3g} mg at t = {t[k]:.3f} s). Reference (black) "
+        "and achieved acceleration (g), the error (g) and displacement (mm)."), fig)
     return [whole, zoom]
 
 
@@ -92,12 +107,12 @@ def psd_figure(run: Run, rc: Recomputation, prefix: str) -> Plot:
     """Welch PSDs (g²/Hz) of reference and achieved acceleration and their difference."""
     art = run.art
     ref = art.trace("reference/acceleration")
-    acc, _ = achieved(art)
+    acc, _ = achieved(art, rc.best)
     f, pr = welch_psd(ref)
     _, pa = welch_psd(acc)
     lo, hi = iterate_band(art)
     show = (f > 0) & (f <= 1.25 * hi)
-    fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run)}: acceleration PSD",
+    fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run, rc)}: acceleration PSD",
                                  sharex=True)
     a0, a1 = axes[0, 0], axes[1, 0]
     a0.semilogy(f[show], pr[show], color=style.REFERENCE, lw=1.0, label="reference")
@@ -119,66 +134,94 @@ def psd_figure(run: Run, rc: Recomputation, prefix: str) -> Plot:
                  fontsize=9)
     a1.set_ylim(bottom=max(dev[inband].max() * 1e-6, 1e-16))
     return Plot(f"{prefix}-psd", (
-        f"{run.title}, {pass_text(run)}: PSD of reference and achieved acceleration (g²/Hz, "
+        f"{run.title}, {pass_text(run, rc)}: PSD of reference and achieved acceleration (g²/Hz, "
         "top) and their absolute difference (bottom), as the paper's Figs. 14–15. The peak "
-        f"deviation in the {lo:g}–{hi:g} Hz band is {rc.final['psd_deviation_g2_per_hz']:.3g} "
+        f"deviation in the {lo:g}–{hi:g} Hz band is {rc.shown['psd_deviation_g2_per_hz']:.3g} "
         "g²/Hz."), fig)
 
 
-#: (key, axis label, scale to display) of the convergence panels
-CONVERGENCE = (("peak_error_fraction", "peak error (%)", 100.0),
+#: (criterion or metric key, axis label, scale to display) of the convergence panels: every
+#: criterion of the verdict (TRS/RRS lowest and highest on one), then two metrics judged by none
+CONVERGENCE = (("correlation", "1 − in-band correlation", 1.0),
+               ("inband_rms_error", "in-band RMS error (%)", 100.0),
+               ("instantaneous_peak_error", "largest instantaneous error (%)", 100.0),
+               ("pga_error", "PGA error (%)", 100.0),
+               ("out_of_band_error", "out-of-band error (mg)", 1e3),
+               ("high_band_ratio", "50–500 Hz / sensor noise", 1.0),
+               ("trs_rrs", "TRS/RRS lowest and highest", 1.0),
                ("rms_error_fraction", "RMS error (%)", 100.0),
-               ("one_minus_correlation", "1 − correlation", 1.0),
-               ("psd_deviation_g2_per_hz", "PSD deviation (g²/Hz)", 1.0),
-               ("displacement_peak_error_fraction", "displacement peak error (%)", 100.0),
-               ("trs_rrs", "TRS/RRS min and max", 1.0))
+               ("displacement_peak_error_fraction", "displacement peak error (%)", 100.0))
 
 
-def _series(passes: list, key: str):
-    if key == "one_minus_correlation":
-        return [1.0 - p["correlation"] for p in passes]
-    return [p.get(key) for p in passes]
+def _criterion_panel(ax, verdicts, name: str, scale: float, best) -> None:
+    """Values per pass of one criterion with its threshold (dashed) and floor (dotted)."""
+    x = [v.iteration for v in verdicts]
+    cs = [next(c for c in v.criteria if c.name == name) for v in verdicts]
+    flip = name == "correlation"
+
+    def y(val):
+        return None if val is None else scale * ((1.0 - val) if flip else val)
+
+    ys = [y(c.value) for c in cs]
+    ax.plot(x, ys, "o-", color="tab:blue", ms=4, label="value")
+    bad = [(xi, yi) for xi, yi, c in zip(x, ys, cs, strict=True) if not c.passed]
+    if bad:
+        ax.plot(*zip(*bad, strict=True), "o", color=style.OUTSIDE, ms=6, label="failing")
+    ax.axhline(y(cs[-1].threshold), color=style.OUTSIDE, ls="--", lw=1, label="threshold")
+    if cs[-1].floor is not None:
+        ax.axhline(y(cs[-1].floor), color="0.4", ls=":", lw=1.2, label="noise floor")
+    if best in x:
+        ax.plot([best], [ys[x.index(best)]], "o", mfc="none", mec="black", ms=11,
+                label="best pass")
+    style.log_or_linear(ax, [v for v in ys if v is not None]
+                        + [y(cs[-1].threshold)] + ([y(cs[-1].floor)] if cs[-1].floor else []))
 
 
-def convergence_figure(run: Run, rc: Recomputation, tolerance, prefix: str) -> Plot:
-    """Every metric against the pass number: stored (line) and recomputed (crosses)."""
+def convergence_figure(run: Run, rc: Recomputation, tolerance, prefix: str,
+                       rv=None) -> Plot:
+    """Every criterion (and two more metrics) against the pass number, with its threshold and
+    noise floor; the best pass ringed."""
     stored = [dict(e["metrics"], iteration=e["index"]) for e in run.art.attrs["iterations"]
               if e.get("complete") and e.get("metrics")]
-    fig, axes = style.new_figure(2, 3, f"{run.title}: convergence over the passes")
+    fig, axes = style.new_figure(3, 3, f"{run.title}: every criterion over the passes")
     for ax, (key, label, scale) in zip(axes.flat, CONVERGENCE, strict=True):
         if key == "trs_rrs":
             for k, mk in (("trs_rrs_ratio_min", "v"), ("trs_rrs_ratio_max", "^")):
-                ax.plot([p["iteration"] for p in stored], _series(stored, k), mk + "-",
-                        color="tab:blue", label=k.replace("trs_rrs_ratio_", "stored "))
-                ax.plot([p["iteration"] for p in rc.passes], _series(rc.passes, k), "x",
-                        color="black", ms=7)
-            for y in (1 + tolerance[0], 1 + tolerance[1]):
-                ax.axhline(y, color=style.BAND, ls="--", lw=1)
+                ax.plot([p["iteration"] for p in rc.passes], [p[k] for p in rc.passes],
+                        mk + "-", color="tab:blue", ms=4)
+            lo, hi = ((rv.spec["trs_rrs_min"], rv.spec["trs_rrs_max"]) if rv is not None
+                      else (1 + tolerance[0], 1 + tolerance[1]))
+            for yv in (lo, hi):
+                ax.axhline(yv, color=style.OUTSIDE, ls="--", lw=1)
+        elif rv is not None and key in {c.name for c in rv.verdict.criteria}:
+            _criterion_panel(ax, rv.passes, key, scale, rv.best)
         else:
-            ys = [None if v is None else scale * v for v in _series(stored, key)]
-            ax.plot([p["iteration"] for p in stored], ys, "o-", color="tab:blue",
+            ys = [None if p.get(key) is None else scale * p[key] for p in stored]
+            ax.plot([p["iteration"] for p in stored], ys, "o-", color="tab:blue", ms=4,
                     label="stored")
-            yr = [None if v is None else scale * v for v in _series(rc.passes, key)]
+            yr = [None if p.get(key) is None else scale * p[key] for p in rc.passes]
             ax.plot([p["iteration"] for p in rc.passes], yr, "x", color="black", ms=7,
                     label="recomputed")
             style.log_or_linear(ax, ys)
-        ax.set_ylabel(label, fontsize=9)
-        ax.set_xlabel("iteration")
+        ax.set_ylabel(label, fontsize=8)
+        ax.set_xlabel("pass")
         ax.xaxis.get_major_locator().set_params(integer=True)
-    style.legend(axes[0, 0])
-    style.legend(axes[1, 2], loc="lower right")
+    style.legend(axes[0, 1])
     return Plot(f"{prefix}-convergence", (
-        f"{run.title}: every metric against the pass number. Lines with circles are the "
-        "values stored in the artifact, crosses the values recomputed by this report from "
-        "the stored series; dashed lines on the TRS/RRS panel are the tolerance band."), fig)
+        f"{run.title}: every acceptance criterion against the pass number, recomputed from the "
+        "stored series: red dashed lines are the thresholds, grey dotted lines the noise "
+        "floors (what the declared sensor noise alone gives), red dots failing values, the "
+        "ring the best pass (the one judged and shown). The last two panels are metrics no "
+        "criterion judges (stored: line, recomputed: crosses)."), fig)
 
 
-def spectrum_figure(run: Run, check: SpectrumCheck, prefix: str) -> Plot:
+def spectrum_figure(run: Run, check: SpectrumCheck, prefix: str,
+                    rc: Recomputation | None = None) -> Plot:
     """5 %-damped PSA (g) of achieved vs reference with the tolerance band, and the ratio."""
     f = check.frequencies
     rr, ra = style.to_g(check.psa_reference), style.to_g(check.psa_achieved)
     lo, hi = check.tolerance
-    fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run)}: response spectrum",
+    fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run, rc)}: response spectrum",
                                  sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     a0, a1 = axes[0, 0], axes[1, 0]
     a0.fill_between(f, rr * (1 + lo), rr * (1 + hi), color=style.BAND, alpha=0.2,
@@ -202,13 +245,13 @@ def spectrum_figure(run: Run, check: SpectrumCheck, prefix: str) -> Plot:
     style.legend(a0, loc="lower center", ncols=3)
     style.legend(a1, loc="upper left")
     return Plot(f"{prefix}-response-spectrum", (
-        f"{run.title}, {pass_text(run)}: {100 * check.damping:g} %-damped pseudo-acceleration "
+        f"{run.title}, {pass_text(run, rc)}: {100 * check.damping:g} %-damped pseudo-acceleration "
         "response spectra (g) of achieved (TRS) and reference (RRS) motion with the tolerance "
         f"band, and their ratio. {verdict}: {check.line().split(': ', 1)[1]}."), fig)
 
 
 def iterate_figures(run: Run, rc: Recomputation, check: SpectrumCheck, tolerance,
-                    prefix: str) -> list[Plot]:
+                    prefix: str, rv=None) -> list[Plot]:
     """All figures of one iterate run, in report order."""
     curves = iterate_impedances(run)
     band = run.art.datasets["impedance/initial/frequency"].attrs.get("band")
@@ -220,5 +263,5 @@ def iterate_figures(run: Run, rc: Recomputation, check: SpectrumCheck, tolerance
                 "acceleration) identified by the pretest (initial) and as updated frame by "
                 "frame during the run (current): magnitude, phase and coherence, as the "
                 "paper's Figs. 10–11."), imp),
-            convergence_figure(run, rc, tolerance, prefix),
-            spectrum_figure(run, check, prefix)]
+            convergence_figure(run, rc, tolerance, prefix, rv),
+            spectrum_figure(run, check, prefix, rc)]

@@ -33,6 +33,11 @@ figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: 0.9em; color: #333; margin-top: 0.3em; }
 pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }
 .facts { color: #555; font-size: 0.9em; }
+.banner { font-size: 1.4em; font-weight: bold; padding: 0.4em 0.7em; margin: 0.5em 0 1em 0;
+          border-radius: 4px; }
+.banner.pass { background: #e3f4e3; color: #135e13; border: 2px solid #2e8b2e; }
+.banner.fail { background: #fde8e8; color: #8b0000; border: 2px solid #c22; }
+section.summary { page-break-after: always; }
 """
 
 
@@ -83,7 +88,12 @@ def render_html(content: ReportContent) -> str:
     facts = "<br>".join(esc(f) for f in content.facts)
     summary = "\n".join(table_html(t) for t in content.summary)
     sections = "\n".join(section_html(s) for s in content.sections)
+    banner = ""
+    if content.banner:
+        kind = "pass" if content.banner.startswith("PASS") else "fail"
+        banner = f'<div class="banner {kind}" id="verdict">{esc(content.banner)}</div>'
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             f"<title>{esc(content.title)}</title><style>{CSS}</style></head>\n<body>\n"
-            f"<h1>{esc(content.title)}</h1><p class=\"facts\">{facts}</p>\n"
-            f"{summary}\n{sections}\n</body></html>\n")
+            f'<section class="summary"><h1>{esc(content.title)}</h1>{banner}\n'
+            f"{summary}\n<p class=\"facts\">{facts}</p></section>\n"
+            f"{sections}\n</body></html>\n")

@@ -74,11 +74,12 @@ class PdfReport:
 
 
 def cover_lines(content: ReportContent) -> list[str]:
-    """Header facts and summary tables as text."""
-    lines = list(content.facts) + [""]
+    """The PASS/FAIL banner and the summary tables (the verdict first), then the header facts,
+    as text."""
+    lines = [f"VERDICT: {content.banner}", ""] if content.banner else []
     for t in content.summary:
         lines += table_lines(t) + [""]
-    return lines
+    return lines + list(content.facts)
 
 
 def section_lines(section: Section) -> list[str]:

@@ -64,7 +64,10 @@ class Run:
     @property
     def group(self) -> str:
         """The kind, with ``-axes`` for a multi-channel run (shown and tabulated apart); a
-        multi-axis iterate run (``iterate-mimo``) is ``iterate-axes``."""
+        multi-axis iterate run (``iterate-mimo``) is ``iterate-axes``; a run an interlock
+        stopped before anything complete was measured is ``tripped``."""
+        if stopped_empty(self.art):
+            return "tripped"
         if not is_multichannel(self.art):
             return self.kind
         return "iterate-axes" if self.kind == "iterate-mimo" else f"{self.kind}-axes"
@@ -91,6 +94,8 @@ def load_run(path) -> Artifact:
     if art.kind not in REPORTABLE:
         raise ArtifactError(f"{path}: is a '{art.kind}' artifact; `shaketest report` shows "
                             f"{', '.join(REPORTABLE)} artifacts")
+    if stopped_empty(art):  # what tripped is the finding: nothing else to check
+        return art
     attrs, datasets = (REQUIRED_AXES if is_multichannel(art) else REQUIRED)[art.kind]
     for name in attrs:
         if name not in art.attrs:
@@ -106,6 +111,16 @@ def load_run(path) -> Artifact:
             raise ArtifactError(f"{path}: artifact is incomplete ({reason}) and has nothing "
                                 "complete to show; re-run or --resume it")
     return art
+
+
+def stopped_empty(art: Artifact) -> bool:
+    """An interlock stopped the run before any pass (or the test) was measured complete: the
+    report shows what tripped, when and how the table came to rest (:mod:`.trips`)."""
+    if art.status == "complete" or not art.attrs.get("interlock_trip"):
+        return False
+    if art.kind == "iterate":
+        return not any(e.get("complete") for e in art.attrs.get("iterations") or [])
+    return art.kind in ("sine", "pretest")
 
 
 def describe(art: Artifact) -> tuple[str, str]:

@@ -30,6 +30,7 @@ from .runs import REPORTABLE, Run
 from .tables import ITERATE_ROWS, Table, check_table, impedance_summary, impedance_table
 from .tables import summary_table as metrics_table
 from .tables_axes import axes_passes_table, axes_summary_table, coupling_table, frf_summary_table
+from .verdicts import RunVerdict, iterate_verdict, passes_verdict_table, sine_verdict, verdict_table
 
 #: root attributes shown as tables instead of in the provenance block
 SHOWN_ELSEWHERE = {"iterations", "final_metrics", "metrics", "distortion_acceleration",
@@ -49,19 +50,27 @@ class Analysis:
     check: SpectrumCheck | None = None
     summary: dict = field(default_factory=dict)
     axes: AxesAnalysis | None = None
+    verdict: RunVerdict | None = None
 
 
-def analyse(run: Run, tolerance) -> Analysis:
-    """Recompute the run's metrics (and, for iterate, its response-spectrum check)."""
+def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
+    """Recompute the run's metrics, judge them (:mod:`.verdicts`) and, for iterate, check the
+    response spectrum of the best pass."""
     if run.group == "iterate-axes":
         return Analysis(run, axes=analyse_axes(run.art, tolerance))
     if run.group == "impedance-axes":
         return Analysis(run, summary=axes_impedance_summary(run.art))
+    if run.group == "tripped":
+        return Analysis(run)
     if run.kind == "iterate":
-        return Analysis(run, recompute_iterate(run.art),
-                        iterate_spectrum_check(run.art, tolerance))
+        rc = recompute_iterate(run.art)
+        rv = iterate_verdict(run.art, rc, tolerance, accept)
+        rc.best = rv.best
+        return Analysis(run, rc, iterate_spectrum_check(run.art, tolerance, rv.best),
+                        verdict=rv)
     if run.kind == "sine":
-        return Analysis(run, recompute_sine(run.art))
+        rc = recompute_sine(run.art)
+        return Analysis(run, rc, verdict=sine_verdict(run.art, rc, accept))
     return Analysis(run, summary=impedance_summary(run))
 
 
@@ -73,12 +82,19 @@ def by_kind(analyses) -> dict:
         for g in (k, f"{k}-axes"):
             key = GROUP.get(g, g)
             groups.setdefault(key, []).extend(a for a in analyses if a.run.group == g)
+    groups["tripped"] = [a for a in analyses if a.run.group == "tripped"]
     return {k: v for k, v in groups.items() if v}
 
 
 def summary_tables(analyses) -> list[Table]:
-    """One metrics table per kind, a column per run."""
+    """The verdict first (a table per kind judged, a column per run), then one metrics table
+    per kind."""
     out = []
+    for group in by_kind(analyses).values():
+        judged = [a for a in group if a.verdict is not None]
+        if judged:
+            out.append(verdict_table([a.run.label for a in judged],
+                                     [a.verdict.verdict for a in judged]))
     for kind, group in by_kind(analyses).items():
         runs = [a.run for a in group]
         if kind == "iterate-axes":
@@ -88,9 +104,20 @@ def summary_tables(analyses) -> list[Table]:
         elif kind in ("iterate", "sine"):
             checks = [a.check for a in group] if kind == "iterate" else None
             out.append(metrics_table(kind, runs, [a.recomputation for a in group], checks))
+        elif kind == "tripped":
+            out.append(trips_table(group))
         else:
             out.append(impedance_table(runs))
     return out
+
+
+def trips_table(group) -> Table:
+    """Runs stopped before a pass was measured: what tripped and when."""
+    from .trips import trip_summary
+
+    rows = [[a.run.label, *trip_summary(a.run.art)[:3]] for a in group]
+    return Table("Stopped before a pass was measured", ["run", "stage", "what stopped it",
+                                                        "when"], rows, [True] * len(rows))
 
 
 def findings(a: Analysis) -> tuple[list[str], list[str]]:
@@ -99,14 +126,23 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
     if art.status != "complete":
         alerts.append(f"INCOMPLETE run ({art.attrs.get('incomplete_reason', 'interrupted')}): "
                       f"shown up to its last complete pass{_cut_short(art)}")
+    if a.verdict is not None:
+        v = a.verdict.verdict
+        where = f"pass {v.iteration} (the best): " if v.iteration is not None else ""
+        (lines if v.passed else alerts).append(f"VERDICT {where}{v.line()}")
+        alerts += [f"WARNING: {w}" for w in v.warnings]
+    if a.run.group == "tripped" or art.attrs.get("interlock_trip"):
+        from .trips import trip_lines
+
+        alerts += trip_lines(art)
     if a.check is not None:
         (lines if a.check.passed else alerts).append(a.check.line())
     for axis, check in (a.axes.checks.items() if a.axes is not None else ()):
         (lines if check.passed else alerts).append(f"axis {axis}: {check.line()}")
-    oob = out_of_band_line(a.recomputation.final) if a.recomputation and a.run.kind == "iterate" \
+    oob = out_of_band_line(a.recomputation.shown) if a.recomputation and a.run.kind == "iterate" \
         else None
     if oob is not None:
-        (lines if a.recomputation.final["out_of_band_passed"] else alerts).append(oob)
+        (lines if a.recomputation.shown["out_of_band_passed"] else alerts).append(oob)
     if a.axes is not None and a.axes.agrees:
         lines.append(f"The stored per-axis metrics of all {len(a.axes.passes)} passes are "
                      "reproduced by recomputing them from the stored time series.")
@@ -136,10 +172,11 @@ def _cut_short(art) -> str:
 
 
 def passes_table(rc: Recomputation) -> Table:
-    """Recomputed metrics of every complete pass (rows) of an iterate run."""
-    rows = [[str(p["iteration"])] + [fmt(p.get(key)) for _, key, fmt in ITERATE_ROWS]
-            for p in rc.passes]
-    return Table("Metrics per pass (recomputed)", ["pass"] + [r[0] for r in ITERATE_ROWS],
+    """Recomputed metrics of every complete pass (rows) of an iterate run, the best marked."""
+    rows = [[f"{p['iteration']}{'*' if p['iteration'] == rc.best else ''}"]
+            + [fmt(p.get(key)) for _, key, fmt in ITERATE_ROWS] for p in rc.passes]
+    return Table("Metrics per pass (recomputed; * the best pass)",
+                 ["pass"] + [r[0] for r in ITERATE_ROWS],
                  rows, [False] * len(rows))
 
 
@@ -157,6 +194,10 @@ def run_section(a: Analysis, number: int) -> Section:
     tables = []
     if a.axes is not None:
         tables += [t for t in (axes_passes_table(a.axes), coupling_table(a.axes)) if t]
+    if a.verdict is not None:
+        tables.append(verdict_table([run.label], [a.verdict.verdict]))
+        if a.verdict.passes:
+            tables.append(passes_verdict_table(a.verdict))
     if a.recomputation is not None:
         tables.append(check_table(run.kind, a.recomputation))
         if run.kind == "iterate":
@@ -172,8 +213,13 @@ def run_plots(a: Analysis, prefix: str, tolerance):
         return partial(axes_figures, run, a.axes, prefix)
     if run.group == "impedance-axes":
         return partial(impedance_grid_figures, run, prefix)
+    if run.group == "tripped":
+        from .trips import trip_figures
+
+        return partial(trip_figures, run, prefix)
     if run.kind == "iterate":
-        return partial(iterate_figures, run, a.recomputation, a.check, tolerance, prefix)
+        return partial(iterate_figures, run, a.recomputation, a.check, tolerance, prefix,
+                       a.verdict)
     if run.kind == "sine":
         return partial(sine_figures, run, a.recomputation, prefix)
     return partial(impedance_figures, run, prefix)
@@ -195,7 +241,7 @@ def comparison_sections(analyses) -> list:
     """(Section, factory) for every kind with two or more runs."""
     out = []
     for kind, group in by_kind(analyses).items():
-        if len(group) < 2 or kind.endswith("-axes"):  # multi-channel runs: a section each
+        if len(group) < 2 or kind.endswith("-axes") or kind == "tripped":  # a section each
             continue
         labels = ", ".join(a.run.label for a in group)
         out.append((Section(f"Comparison of {KIND_NAMES[kind]}: {labels}"),
@@ -213,9 +259,22 @@ def run_json(a: Analysis) -> dict:
                    disagreements=[str(d) for d in rc.disagreements])
         if rc.passes:
             out["passes"] = rc.passes
-    if run.kind == "iterate" and rc is not None and "out_of_band_passed" in rc.final:
-        out["out_of_band"] = {"passed": rc.final["out_of_band_passed"],
-                              "line": out_of_band_line(rc.final)}
+    if run.kind == "iterate" and rc is not None and "out_of_band_passed" in rc.shown:
+        out["out_of_band"] = {"passed": rc.shown["out_of_band_passed"],
+                              "line": out_of_band_line(rc.shown)}
+    if a.verdict is not None:
+        out["verdict"] = a.verdict.verdict.as_dict()
+        out["passed"] = a.verdict.verdict.passed
+        if a.verdict.passes:
+            out["best_pass"] = a.verdict.best
+            out["best_metrics"] = rc.shown
+            out["pass_verdicts"] = [v.as_dict() for v in a.verdict.passes]
+        if a.verdict.context is not None:
+            out["noise_context"] = a.verdict.context.as_dict()
+    if a.run.group == "tripped" or a.run.art.attrs.get("interlock_trip"):
+        from .trips import trip_json
+
+        out["trip"] = trip_json(a.run.art)
     if a.check is not None:
         out["response_spectrum"] = {"passed": a.check.passed, "line": a.check.line(),
                                     "tolerance": list(a.check.tolerance),

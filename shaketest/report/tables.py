@@ -49,7 +49,8 @@ def _ratio(x) -> str:
 
 
 #: (row label, key, formatter) of iterate metrics
-ITERATE_ROWS = (("peak error", "peak_error_fraction", style.pct),
+ITERATE_ROWS = (("PGA error", "peak_error_fraction", style.pct),
+                ("instantaneous peak error", "instantaneous_peak_error_fraction", style.pct),
                 ("RMS error", "rms_error_fraction", style.pct),
                 ("correlation", "correlation", style.corr_pct),
                 ("in-band RMS error", "inband_rms_error_fraction", style.pct),
@@ -77,11 +78,11 @@ SINE_ROWS = (("acceleration THD (re fundamental)", "acc_thd_fundamental_pct", _p
 def summary_table(kind: str, runs, recomputations, checks=None) -> Table:
     """One metrics table for the runs of ``kind``, a column per run (recomputed values)."""
     spec = ITERATE_ROWS if kind == "iterate" else SINE_ROWS
-    rows = [[label] + [fmt(rc.final.get(key)) for rc in recomputations]
+    rows = [[label] + [fmt(rc.shown.get(key)) for rc in recomputations]
             for label, key, fmt in spec]
     flags = [False] * len(rows)
     if kind == "iterate":
-        oob = [rc.final.get("out_of_band_passed") for rc in recomputations]
+        oob = [rc.shown.get("out_of_band_passed") for rc in recomputations]
         rows.append(["out-of-band check"] + [
             "—" if ok is None else "PASS" if ok else "FAIL" for ok in oob])
         flags.append(any(ok is False for ok in oob))
@@ -92,7 +93,7 @@ def summary_table(kind: str, runs, recomputations, checks=None) -> Table:
     rows.append(["stored metrics reproduced"] + [
         "yes" if rc.agrees else f"NO ({len(rc.disagreements)})" for rc in recomputations])
     flags.append(not all(rc.agrees for rc in recomputations))
-    title = ("Earthquake tests (last complete pass)" if kind == "iterate"
+    title = ("Earthquake tests (best pass)" if kind == "iterate"
              else "Sine tests (steady state)")
     return Table(title, ["metric"] + [r.label for r in runs], rows, flags,
                  "Values recomputed by this report from the series stored in each artifact.")
@@ -108,7 +109,8 @@ def check_table(kind: str, rc) -> Table:
                      "DISAGREES" if key in bad else "agrees"])
         flags.append(key in bad)
     other = [str(d) for d in rc.disagreements if d.where not in ("final_metrics", "metrics")]
-    return Table("Stored vs recomputed metrics", ["metric", "stored", "recomputed", ""],
+    return Table("Stored vs recomputed metrics" + (" (last pass)" if kind == "iterate" else ""),
+                 ["metric", "stored", "recomputed", ""],
                  rows, flags, "; ".join(other) if other else
                  "Every stored pass agrees with its recomputation." if kind == "iterate"
                  else "")

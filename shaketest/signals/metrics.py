@@ -50,7 +50,7 @@ class Metrics:
     Parameters
     ----------
     peak_error : float
-        ``|max|a| - max|r|| / max|r|``.
+        The PGA error ``|max|a| - max|r|| / max|r|``.
     rms_error : float
         ``rms(a - r) / rms(r)``.
     correlation : float
@@ -69,6 +69,9 @@ class Metrics:
         Damping ratio of the response spectra.
     bands : BandMetrics or None
         In-band, out-of-band and high-band figures (:mod:`shaketest.signals.band_metrics`).
+    instantaneous_peak_error : float or None
+        ``max|a - r| / max|r|``: the largest instantaneous error over the reference's peak
+        (distinct from the PGA error, which compares two peaks that need not coincide).
     """
 
     peak_error: float
@@ -82,6 +85,7 @@ class Metrics:
     spectrum_band: tuple
     damping: float
     bands: BandMetrics | None = None
+    instantaneous_peak_error: float | None = None
 
     @property
     def passed(self) -> bool:
@@ -103,6 +107,8 @@ class Metrics:
             "spectrum_band_hz": list(self.spectrum_band),
             "damping_ratio": self.damping,
             **bands,
+            **({} if self.instantaneous_peak_error is None else
+               {"instantaneous_peak_error_fraction": self.instantaneous_peak_error}),
         }
 
 
@@ -304,6 +310,7 @@ def compute_metrics(reference: Trace, achieved: Trace, band=BAND_HZ,
     if r_peak == 0:
         raise InputError("metrics: the reference acceleration is identically zero")
     peak_err = abs(np.max(np.abs(a)) - r_peak) / r_peak
+    inst_err = float(np.max(np.abs(a - r)) / r_peak)
     rms_err = np.sqrt(np.mean((a - r) ** 2)) / r_rms
     corr = float(np.corrcoef(r, a)[0, 1]) if np.std(a) > 0 else 0.0
     cache = {} if cache is None else cache
@@ -329,7 +336,7 @@ def compute_metrics(reference: Trace, achieved: Trace, band=BAND_HZ,
                    float(ratio.min()), float(ratio.max()), tuple(band), tuple(spectrum_band),
                    damping, band_metrics(r, a, reference.fs,
                                          band if signal_band is None else signal_band,
-                                         acceleration_noise))
+                                         acceleration_noise), inst_err)
 
 
 def _same_shape(ref: Trace, ach: Trace, units: str) -> None:

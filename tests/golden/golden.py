@@ -24,6 +24,12 @@ GOLDEN_FILE = Path(__file__).with_name("digests.json")
 # Keys that name the run, not its result (anywhere in an attribute, or in a JSON attribute).
 VOLATILE = {"created", "command", "plant_source", "source_file", "file_digest", "impedance",
             "inverse", "pretest_file", "shaketest_version", "path", "file"}
+# Keys added to the artifacts after the digests were made: left out of the digests, so every
+# object that existed keeps its digest, and checked to be present by tests/test_golden.py.
+# (The verdict of an iterate run: docs/acceptance.md, "The acceptance specification".)
+ADDED = {"best_pass", "verdict", "acceptance", "noise_context",
+         "instantaneous_peak_error_fraction"}
+SCRUBBED = VOLATILE | ADDED
 
 # (artifact name, command line); each stage reads the artifacts written before it.
 STAGES = {
@@ -63,7 +69,7 @@ def platform_fingerprint():
 
 def _scrub(value):
     if isinstance(value, dict):
-        return {k: _scrub(v) for k, v in sorted(value.items()) if k not in VOLATILE}
+        return {k: _scrub(v) for k, v in sorted(value.items()) if k not in SCRUBBED}
     if isinstance(value, list):
         return [_scrub(v) for v in value]
     return value
@@ -87,7 +93,8 @@ def digest_artifact(path):
     with h5py.File(path, "r") as f:
         def visit(name, obj):
             entry = {}
-            attrs = {k: _attr_text(k, v) for k, v in sorted(obj.attrs.items()) if k not in VOLATILE}
+            attrs = {k: _attr_text(k, v) for k, v in sorted(obj.attrs.items())
+                     if k not in SCRUBBED}
             h = hashlib.sha256(json.dumps(attrs, sort_keys=True).encode())
             if isinstance(obj, h5py.Dataset):
                 data = np.ascontiguousarray(obj[()])

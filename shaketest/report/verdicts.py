@@ -1,0 +1,116 @@
+"""The report's verdicts: every pass of an iterate run, every sine test, judged by the one judge
+(:mod:`shaketest.signals.criteria`) on the series the report recomputed, under the
+specification the run was made with (its ``acceptance`` attribute), the report's
+``--tolerance`` and its ``--accept`` (in that order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..artifacts import Artifact
+from ..defaults import SPECTRUM_TOLERANCE
+from ..signals.criteria import (
+    NoiseContext,
+    Verdict,
+    best_index,
+    format_value,
+    judge,
+    judge_sine,
+    resolve_spec,
+    worsening,
+)
+from .acceptance import Recomputation, declared_noise, signal_band
+from .tables import Table
+
+
+@dataclass
+class RunVerdict:
+    """The verdict of one run's best pass, beside those of all its passes."""
+
+    verdict: Verdict
+    passes: list
+    best: int | None
+    context: NoiseContext | None
+    spec: dict
+
+
+def report_spec(art: Artifact, tolerance=None, accept: dict | None = None) -> dict:
+    """The run's stored ``acceptance``, the report's ``--tolerance`` (when not the default)
+    and ``--accept``, over the defaults."""
+    layers = [((art.attrs.get("acceptance") or {}), f"{art.path}: acceptance")]
+    if tolerance is not None and tuple(tolerance) != tuple(SPECTRUM_TOLERANCE):
+        layers.append(({"trs_rrs_min": 1 + tolerance[0], "trs_rrs_max": 1 + tolerance[1]},
+                       "--tolerance"))
+    layers.append((accept or {}, "--accept"))
+    return resolve_spec(*layers)
+
+
+def measured_floors(art: Artifact) -> dict | None:
+    """Floors measured by a replay with new noise (``noise_floor_measured``), if stored."""
+    stored = art.attrs.get("noise_floor_measured")
+    return dict(stored.get("floors") or {}) if isinstance(stored, dict) else None
+
+
+def iterate_verdict(art: Artifact, rc: Recomputation, tolerance=None,
+                    accept: dict | None = None) -> RunVerdict:
+    """Every recomputed pass judged; the best (:func:`~shaketest.signals.criteria.best_index`)
+    carries the warnings of criteria worsening pass after pass."""
+    spec = report_spec(art, tolerance, accept)
+    ctx = NoiseContext.of(art.array("reference/acceleration"), float(art.attrs["fs"]),
+                          signal_band(art), declared_noise(art))
+    floors = measured_floors(art)
+    passes = [judge(p, spec, ctx, p["iteration"], floors) for p in rc.passes]
+    i = best_index(passes, [p.get("inband_rms_error_fraction", 0.0) for p in rc.passes])
+    best = passes[i]
+    best.warnings = worsening(passes)
+    return RunVerdict(best, passes, rc.passes[i]["iteration"], ctx, spec)
+
+
+def sine_verdict(art: Artifact, rc: Recomputation, accept: dict | None = None) -> RunVerdict:
+    """The sine test's distortion and amplitude error judged."""
+    spec = report_spec(art, None, accept)
+    return RunVerdict(judge_sine(rc.final, spec), [], None, None, spec)
+
+
+def verdict_table(labels: list, verdicts: list) -> Table:
+    """The verdict first: a row per criterion, a column per run (value, threshold, verdict),
+    then the banner."""
+    names = [c.name for c in verdicts[0].criteria]
+    rows, flags = [], []
+    for i, name in enumerate(names):
+        row, bad = [name], False
+        for v in verdicts:
+            c = v.criteria[i] if i < len(v.criteria) and v.criteria[i].name == name else None
+            if c is None:
+                row.append("—")
+                continue
+            sign = "≤" if c.direction == "max" else "≥"
+            floor = "" if c.floor is None else f", floor {format_value(name, c.floor)}"
+            row.append(f"{format_value(name, c.value)} ({sign} "
+                       f"{format_value(name, c.threshold)}{floor}): {c.text()}")
+            bad = bad or not c.passed
+        rows.append(row)
+        flags.append(bad)
+    rows.append(["verdict"] + [v.banner() for v in verdicts])
+    flags.append(not all(v.passed for v in verdicts))
+    passes = [f"pass {v.iteration}" for v in verdicts if v.iteration is not None]
+    note = ("Every criterion judged on the values recomputed from the stored series"
+            + (f" ({', '.join(passes)}: the best pass of each run)" if passes else "")
+            + ". The floor is what the declared sensor noise alone would give; a threshold "
+            "below it reads 'at the floor (×F)', F the value over the floor.")
+    return Table("Verdict", ["criterion"] + list(labels), rows, flags, note)
+
+
+def passes_verdict_table(rv: RunVerdict) -> Table:
+    """Every criterion per pass (rows: passes), the best pass marked ``*``."""
+    names = [c.name for c in rv.verdict.criteria]
+    rows, flags = [], []
+    for v in rv.passes:
+        mark = "*" if v.iteration == rv.best else ""
+        rows.append([f"{v.iteration}{mark}"] + [
+            f"{format_value(c.name, c.value)}{'' if c.passed else ' ✗'}" for c in v.criteria]
+            + [v.banner()])
+        flags.append(False)
+    return Table("Criteria per pass (recomputed; * the best pass, ✗ failing)",
+                 ["pass"] + names + ["verdict"], rows, flags)

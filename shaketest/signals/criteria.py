@@ -1,0 +1,427 @@
+"""The acceptance specification and its one judge (docs/acceptance.md, "The acceptance
+specification").
+
+Every earthquake run, sine test and sweep is judged here and nowhere else: ``iterate``'s text
+and ``--json``, ``report`` (and ``--strict``) and the campaign summary all call :func:`judge`
+(or :func:`judge_sine`, :func:`judge_sweep`) and show its :class:`Verdict`. ``passed`` means
+every criterion holds.
+
+A criterion that noise limits carries its **floor**: the value the declared sensor noise alone
+would give on this table and record (:class:`NoiseContext`). A failing criterion whose
+threshold is stricter than its floor reads "at the floor (×F)", F the value over the floor,
+while F is at most :data:`shaketest.defaults.AT_FLOOR_FACTOR`; the threshold stays what it is
+and the criterion still fails.
+
+Inputs are the metric dicts of :meth:`shaketest.signals.metrics.Metrics.as_dict` (accelerations
+in g, errors as fractions); the noise and the reference in SI (m/s²).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..defaults import (
+    ACCEPT_CORRELATION,
+    ACCEPT_HIGH_BAND_RATIO,
+    ACCEPT_INBAND_RMS_ERROR,
+    ACCEPT_INSTANTANEOUS_PEAK_ERROR,
+    ACCEPT_PGA_ERROR,
+    ACCEPT_SINE_AMPLITUDE_ERROR_PCT,
+    ACCEPT_SINE_DISTORTION_PCT,
+    AT_FLOOR_FACTOR,
+    OOB_NOISE_FACTOR,
+    OOB_REFERENCE_FRACTION,
+    SPECTRUM_TOLERANCE,
+    WORSENING_FRACTION,
+    WORSENING_PASSES,
+)
+from ..errors import InputError
+from .band_metrics import band_rms, noise_in_band
+from .units import G
+
+#: (name, metric key, "max" (value <= threshold) or "min" (value >= threshold), what it is,
+#: default threshold, source) of an earthquake run's criteria, in the order they are shown
+EARTHQUAKE = (
+    ("correlation", "inband_correlation", "min", "in-band correlation",
+     ACCEPT_CORRELATION, "lab practice"),
+    ("inband_rms_error", "inband_rms_error_fraction", "max", "in-band RMS error",
+     ACCEPT_INBAND_RMS_ERROR, "lab practice"),
+    ("instantaneous_peak_error", "instantaneous_peak_error_fraction", "max",
+     "largest instantaneous error / reference peak", ACCEPT_INSTANTANEOUS_PEAK_ERROR,
+     "lab practice"),
+    ("pga_error", "peak_error_fraction", "max", "PGA error", ACCEPT_PGA_ERROR,
+     "lab practice"),
+    ("out_of_band_error", "out_of_band_error_g", "max", "out-of-band error RMS (g)", None,
+     "max(3 σ, 2 % of reference RMS), docs/acceptance.md"),
+    ("high_band_ratio", "high_band_noise_ratio", "max", "50–500 Hz content / sensor noise",
+     ACCEPT_HIGH_BAND_RATIO, "lab practice"),
+    ("trs_rrs_min", "trs_rrs_ratio_min", "min", "TRS/RRS, lowest", 1 + SPECTRUM_TOLERANCE[0],
+     "−10 %/+30 %, the usual qualification band"),
+    ("trs_rrs_max", "trs_rrs_ratio_max", "max", "TRS/RRS, highest", 1 + SPECTRUM_TOLERANCE[1],
+     "−10 %/+30 %, the usual qualification band"),
+)
+#: settings of the out-of-band threshold, settable like the thresholds
+OOB_SETTINGS = {"out_of_band_noise_factor": OOB_NOISE_FACTOR,
+                "out_of_band_reference_fraction": OOB_REFERENCE_FRACTION}
+#: (name, metric key, direction, what, default, source) of a sine test's and a sweep's
+SINE = (("sine_distortion_pct", "acc_thd_fundamental_pct", "max",
+         "acceleration distortion re fundamental (%)", ACCEPT_SINE_DISTORTION_PCT,
+         "IEC 60068-2-6"),
+        ("sine_amplitude_error_pct", "amplitude_error_pct", "max",
+         "fundamental amplitude error (%)", ACCEPT_SINE_AMPLITUDE_ERROR_PCT, "IEC 60068-2-6"))
+SWEEP = (("sine_distortion_pct", "thd_max_pct", "max", "largest distortion (%)",
+          ACCEPT_SINE_DISTORTION_PCT, "IEC 60068-2-6"),
+         ("sine_amplitude_error_pct", "amplitude_error_max_pct", "max",
+          "largest amplitude error outside resonances (%)", ACCEPT_SINE_AMPLITUDE_ERROR_PCT,
+          "IEC 60068-2-6"))
+
+
+def default_spec() -> dict:
+    """Every settable name with its default (out-of-band threshold: its two settings)."""
+    spec = {name: thr for name, _, _, _, thr, _ in EARTHQUAKE + SINE if thr is not None}
+    return {**spec, **OOB_SETTINGS}
+
+
+def resolve_spec(*layers, where: str = "[acceptance]") -> dict:
+    """The defaults overlaid with each of ``layers`` (dicts, later ones win), every name and
+    value checked.
+
+    Parameters
+    ----------
+    layers : dict or (dict, str)
+        A table, or a table and where it came from (named in errors).
+
+    Raises
+    ------
+    InputError
+        An unknown name or a value that is not a finite number, naming where it came from.
+    """
+    spec = default_spec()
+    for layer in layers:
+        table, source = layer if isinstance(layer, tuple) else (layer, where)
+        for name, value in (table or {}).items():
+            if name not in spec:
+                raise InputError(f"{source}: unknown acceptance criterion '{name}' (known: "
+                                 f"{', '.join(spec)})")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value >= 0):
+                raise InputError(f"{source}: acceptance '{name}' = {value!r} must be a "
+                                 "number >= 0")
+            spec[name] = float(value)
+    return spec
+
+
+def parse_accept(items, where: str = "--accept") -> dict:
+    """``["inband_rms_error=0.02", ...]`` as a table for :func:`resolve_spec`.
+
+    Raises
+    ------
+    InputError
+        An item that is not ``NAME=NUMBER``.
+    """
+    out = {}
+    for item in items or ():
+        name, sep, value = str(item).partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise InputError(f"{where} {item!r}: give NAME=VALUE, e.g. {where} "
+                             "inband_rms_error=0.02")
+    resolve_spec((out, where))
+    return out
+
+
+@dataclass(frozen=True)
+class NoiseContext:
+    """What the floors and the out-of-band threshold depend on: the reference and the noise.
+
+    Parameters
+    ----------
+    acceleration_noise : float
+        Declared sensor noise, m/s² RMS at ``fs`` (0: none declared, no floors).
+    fs : float
+        Data rate, Hz.
+    samples : int
+        Record length, samples.
+    band : (float, float)
+        The reference's band, Hz.
+    reference_rms, reference_inband_rms, reference_peak : float
+        RMS, RMS within ``band`` and peak of the reference, m/s².
+    """
+
+    acceleration_noise: float
+    fs: float
+    samples: int
+    band: tuple
+    reference_rms: float
+    reference_inband_rms: float
+    reference_peak: float
+
+    @classmethod
+    def of(cls, reference: np.ndarray, fs: float, band, acceleration_noise: float):
+        """The context of a reference acceleration (m/s²) in its band (Hz)."""
+        r = np.asarray(reference, dtype=float)
+        return cls(float(acceleration_noise), float(fs), int(r.size),
+                   (float(band[0]), float(band[1])), float(np.sqrt(np.mean(r * r))),
+                   band_rms(r, fs, float(band[0]), float(band[1])),
+                   float(np.max(np.abs(r))))
+
+    def out_of_band_threshold(self, spec: dict) -> float:
+        """The out-of-band error allowed, m/s² (docs/acceptance.md)."""
+        return max(spec["out_of_band_noise_factor"] * self.acceleration_noise,
+                   spec["out_of_band_reference_fraction"] * self.reference_rms)
+
+    def floors(self) -> dict:
+        """The value of each noise-limited criterion with sensor noise alone (None: not
+        noise-limited, or no noise declared).
+
+        * in-band RMS error ``σ_B / rms(B(r))``, σ_B the noise in the band;
+        * in-band correlation ``1/√(1 + ε²)`` with that ε (a ceiling);
+        * instantaneous peak error: the median largest |noise| of ``samples`` independent
+          samples, ``σ Φ⁻¹((1 + 2^(−1/N))/2)``, over the reference's peak;
+        * out-of-band error: the noise above the band, ``σ √((fs/2 − hi)/(fs/2))``, in g;
+        * 50–500 Hz ratio: 1 (the noise alone is that content).
+        """
+        s = self.acceleration_noise
+        if s <= 0 or self.reference_inband_rms <= 0:
+            return {}
+        from scipy.special import ndtri
+
+        lo, hi = self.band
+        eps = noise_in_band(s, self.fs, lo, hi) / self.reference_inband_rms
+        n = max(self.samples, 1)
+        peak = s * float(ndtri((1.0 + 2.0 ** (-1.0 / n)) / 2.0))
+        return {"correlation": 1.0 / math.sqrt(1.0 + eps * eps), "inband_rms_error": eps,
+                "instantaneous_peak_error": peak / self.reference_peak,
+                "out_of_band_error": noise_in_band(s, self.fs, hi, None) / G,
+                "high_band_ratio": 1.0}
+
+    def as_dict(self) -> dict:
+        return {"acceleration_noise_m_per_s2": self.acceleration_noise, "fs": self.fs,
+                "samples": self.samples, "band_hz": list(self.band),
+                "reference_rms_m_per_s2": self.reference_rms,
+                "reference_inband_rms_m_per_s2": self.reference_inband_rms,
+                "reference_peak_m_per_s2": self.reference_peak, "floors": self.floors()}
+
+
+@dataclass(frozen=True)
+class CriterionResult:
+    """One criterion judged: its value against its threshold, beside its floor."""
+
+    name: str
+    what: str
+    direction: str
+    value: float | None
+    threshold: float
+    floor: float | None = None
+    floor_measured: float | None = None
+
+    @property
+    def passed(self) -> bool:
+        """Holds; a criterion without a value (none declared to measure it) is not judged."""
+        if self.value is None:
+            return True
+        if self.direction == "max":
+            return self.value <= self.threshold
+        return self.value >= self.threshold
+
+    @property
+    def below_floor(self) -> bool:
+        """The threshold is stricter than what noise alone allows (measured floor first)."""
+        floor = self.floor_measured if self.floor_measured is not None else self.floor
+        if floor is None:
+            return False
+        return self.threshold < floor if self.direction == "max" else self.threshold > floor
+
+    @property
+    def factor(self) -> float | None:
+        """The value over its floor (for a ``min`` criterion its shortfall from 1 over the
+        floor's): 1 at the floor, 3 three times the noise's own."""
+        floor = self.floor_measured if self.floor_measured is not None else self.floor
+        if floor is None or self.value is None:
+            return None
+        if self.direction == "max":
+            return self.value / floor if floor > 0 else None
+        return (1.0 - self.value) / (1.0 - floor) if floor < 1 else None
+
+    @property
+    def status(self) -> str:
+        """``PASS``, ``FAIL``, ``AT FLOOR`` (failing, the threshold below the floor and the
+        value within :data:`~shaketest.defaults.AT_FLOOR_FACTOR` of it) or ``n/a``."""
+        if self.value is None:
+            return "n/a"
+        if self.passed:
+            return "PASS"
+        f = self.factor
+        if self.below_floor and f is not None and f <= AT_FLOOR_FACTOR:
+            return "AT FLOOR"
+        return "FAIL"
+
+    def text(self) -> str:
+        """``PASS``, ``FAIL``, ``at the floor (×1.06)`` or ``FAIL (threshold below the floor;
+        ×2.3 the floor)``."""
+        s, f = self.status, self.factor
+        if s == "AT FLOOR":
+            return f"at the floor (×{f:.2f})"
+        if s == "FAIL" and self.below_floor and f is not None:
+            return f"FAIL (threshold below the floor; ×{f:.2f} the floor)"
+        return s
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "value": self.value, "threshold": self.threshold,
+                "floor": self.floor, "floor_measured": self.floor_measured,
+                "passed": self.passed, "status": self.status, "verdict": self.text(),
+                "direction": self.direction, "what": self.what, "factor": self.factor}
+
+
+@dataclass
+class Verdict:
+    """Every criterion of one run (one pass) judged; ``passed`` when each holds."""
+
+    criteria: list
+    iteration: int | None = None
+    warnings: list = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.criteria)
+
+    @property
+    def failing(self) -> list:
+        return [c for c in self.criteria if not c.passed]
+
+    def banner(self) -> str:
+        """``PASS`` or ``FAIL`` (``FAIL, at the floor`` when only floor-limited ones fail)."""
+        if self.passed:
+            return "PASS"
+        if all(c.status == "AT FLOOR" for c in self.failing):
+            return "FAIL, at the floor"
+        return "FAIL"
+
+    def line(self) -> str:
+        """One line: ``FAIL: in-band RMS error 3.2 % > 3 % (at the floor (×1.06)); ...``."""
+        if self.passed:
+            return f"PASS: all {len(self.criteria)} criteria hold"
+        parts = [f"{c.name} {_fmt(c.name, c.value)} "
+                 f"{'>' if c.direction == 'max' else '<'} {_fmt(c.name, c.threshold)}"
+                 f" ({c.text()})" for c in self.failing]
+        return f"{self.banner()}: " + "; ".join(parts)
+
+    def as_dict(self) -> dict:
+        return {"passed": self.passed, "banner": self.banner(), "iteration": self.iteration,
+                "criteria": [c.as_dict() for c in self.criteria], "warnings": self.warnings,
+                "line": self.line()}
+
+
+def _fmt(name: str, value) -> str:
+    """A criterion's value as text in its natural unit."""
+    if value is None:
+        return "—"
+    if name in ("correlation",):
+        return f"{100 * value:.3f} %"
+    if name.endswith("_pct"):
+        return f"{value:.3g} %"
+    if name in ("inband_rms_error", "instantaneous_peak_error", "pga_error"):
+        return f"{100 * value:.3g} %" if 100 * value < 9.95 else f"{100 * value:.2f} %"
+    if name == "out_of_band_error":
+        return f"{1e3 * value:.3g} mg"
+    return f"{value:.3g}"
+
+
+def format_value(name: str, value) -> str:
+    """:func:`_fmt` for the report's tables."""
+    return _fmt(name, value)
+
+
+def judge(metrics: dict, spec: dict | None, context: NoiseContext,
+          iteration: int | None = None, measured_floors: dict | None = None) -> Verdict:
+    """The verdict of an earthquake run's metrics (one pass) under ``spec``.
+
+    Parameters
+    ----------
+    metrics : dict
+        :meth:`~shaketest.signals.metrics.Metrics.as_dict` of the pass.
+    spec : dict or None
+        :func:`resolve_spec` output (None: the defaults).
+    context : NoiseContext
+        The reference and declared noise of the run.
+    iteration : int, optional
+        The pass judged (shown).
+    measured_floors : dict, optional
+        Floors measured by a replay (criterion name → value), shown beside the computed ones
+        and used for "at the floor" when given.
+    """
+    spec = resolve_spec(spec or {})
+    floors = context.floors()
+    measured = measured_floors or {}
+    out = []
+    for name, key, direction, what, _, _ in EARTHQUAKE:
+        if name == "out_of_band_error":
+            threshold = context.out_of_band_threshold(spec) / G
+        else:
+            threshold = spec[name]
+        value = metrics.get(key)
+        out.append(CriterionResult(name, what, direction,
+                                   None if value is None else float(value), threshold,
+                                   floors.get(name), measured.get(name)))
+    return Verdict(out, iteration)
+
+
+def judge_sine(metrics: dict, spec: dict | None = None) -> Verdict:
+    """The verdict of a sine test's metrics (:meth:`shaketest.chain.sine.SineResult.metrics`):
+    distortion and the fundamental's amplitude error against the demanded amplitude."""
+    spec = resolve_spec(spec or {})
+    m = dict(metrics)
+    if m.get("acc_fundamental_g") is not None and m.get("amplitude_g"):
+        m["amplitude_error_pct"] = 100 * abs(m["acc_fundamental_g"] / m["amplitude_g"] - 1)
+    return Verdict([CriterionResult(name, what, d, _num(m.get(key)), spec[name])
+                    for name, key, d, what, _, _ in SINE])
+
+
+def judge_sweep(summary: dict, spec: dict | None = None) -> Verdict:
+    """The verdict of a sweep's summary (:meth:`shaketest.qualification.sweep_result
+    .SweepResult.summary`): largest distortion and amplitude error outside the resonances."""
+    spec = resolve_spec(spec or {})
+    return Verdict([CriterionResult(name, what, d, _num(summary.get(key)), spec[name])
+                    for name, key, d, what, _, _ in SWEEP])
+
+
+def _num(x):
+    return None if x is None else float(x)
+
+
+def worsening(verdicts: list[Verdict]) -> list[str]:
+    """Warnings for every criterion that worsened in each of the last
+    :data:`~shaketest.defaults.WORSENING_PASSES` passes, by at least
+    :data:`~shaketest.defaults.WORSENING_FRACTION` in all (``verdicts`` in pass order)."""
+    k = WORSENING_PASSES
+    if len(verdicts) < k + 1:
+        return []
+    out = []
+    for i, c in enumerate(verdicts[-1].criteria):
+        vals = [v.criteria[i].value for v in verdicts[-(k + 1):]]
+        if any(x is None for x in vals):
+            continue
+        sign = 1.0 if c.direction == "max" else -1.0
+        steps = [sign * (b - a) for a, b in zip(vals, vals[1:], strict=False)]
+        badness = [sign * x if c.direction == "max" else 1.0 - x for x in vals]
+        total = (badness[-1] - badness[0]) / abs(badness[0]) if badness[0] else 0.0
+        if all(s > 0 for s in steps) and total >= WORSENING_FRACTION:
+            first = verdicts[-(k + 1)].iteration
+            out.append(f"{c.name} worsened in each of the last {k} passes: "
+                       f"{_fmt(c.name, vals[0])} (pass {first}) → "
+                       f"{_fmt(c.name, vals[-1])} (pass {verdicts[-1].iteration})")
+    return out
+
+
+def best_index(verdicts: list[Verdict], inband_errors: list[float]) -> int:
+    """Position of the best pass: the fewest failing criteria, then the lowest in-band RMS
+    error (what the drive update minimises), then the earliest."""
+    keys = [(len(v.failing), e, i) for i, (v, e) in enumerate(zip(verdicts, inband_errors,
+                                                                  strict=True))]
+    return min(keys)[2]
