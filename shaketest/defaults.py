@@ -133,10 +133,6 @@ ACCEPT_SINE_DISTORTION_PCT = 25.0
 #: sine test: fundamental acceleration amplitude error, at most (%): ±15 % at the reference
 #: point, IEC 60068-2-6
 ACCEPT_SINE_AMPLITUDE_ERROR_PCT = 15.0
-#: a failing criterion whose threshold lies below its noise floor reads "at the floor" while
-#: its value is at most this multiple of the floor: the iteration settles at 1.3–1.4 × the
-#: sensor floor (docs/acceptance.md, "Noise fed back into the drive")
-AT_FLOOR_FACTOR = 1.5
 #: a criterion that worsens in each of this many consecutive passes is warned of
 WORSENING_PASSES = 2
 #: ... and by at least this fraction in all over those passes

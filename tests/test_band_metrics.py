@@ -148,5 +148,6 @@ def test_stop_reasons():
     assert stop_reason([0.1, 0.05], None, 5) is None
     assert stop_reason([0.1, 0.05], 0.06, 5).startswith("converged")
     stalled = 0.05 * (1 - STALL_FRACTION / 2)
-    assert stop_reason([0.1, 0.05, stalled], None, 5).startswith("stalled")
+    assert stop_reason([0.1, 0.05, stalled], None, 5) is None  # one pass is not a trend
+    assert stop_reason([0.1, 0.05, stalled, stalled], None, 5).startswith("stalled")
     assert stop_reason([0.1, 0.05, 0.04], None, 3).startswith("done")

@@ -254,7 +254,7 @@ def test_bad_campaign_file_names_line_and_key_before_running(case, tmp_path, cap
 def test_summary_table_csv_hdf5_and_figures(engines, capsys):
     import csv
 
-    from shaketest.campaign.summary import acceptance
+    from shaketest.campaign.summary import iterate_verdict_columns
 
     campaign, _, dirs = engines
     code, stdout, _ = run_cli(["campaign", "summary", str(dirs["pool"]), "--json"], capsys)
@@ -263,11 +263,15 @@ def test_summary_table_csv_hdf5_and_figures(engines, capsys):
     assert [r["name"] for r in rows] == [s.name for s in campaign.runs]
     quake = rows[-1]
     art = read_artifact(artifact_path(dirs["pool"], quake["name"]), "iterate")
-    assert quake["peak_error_fraction"] == art.attrs["final_metrics"]["peak_error_fraction"]
+    best = next(e["metrics"] for e in art.attrs["iterations"]
+                if e["index"] == art.attrs["best_pass"])
+    assert quake["best_pass"] == art.attrs["best_pass"]
+    assert quake["peak_error_fraction"] == best["peak_error_fraction"]
     assert quake["friction_scale"] == 2.0 and quake["status"] == "done"
-    assert quake["acceptance"] == acceptance(art.attrs["final_metrics"]) != ""
+    assert quake["acceptance"] == art.attrs["verdict"]["banner"] != ""
+    assert quake["acceptance"] == iterate_verdict_columns(art)["acceptance"]
     assert quake["inband_rms_error_fraction"] == pytest.approx(
-        art.attrs["final_metrics"]["inband_rms_error_fraction"])
+        best["inband_rms_error_fraction"])
     with open(dirs["pool"] / "summary.csv", newline="") as f:
         table = list(csv.DictReader(f))
     assert len(table) == 5 and float(table[0]["acc_thd_fundamental_pct"]) == pytest.approx(

@@ -63,7 +63,7 @@ def test_the_keys_added_since_the_digests_are_in_the_iterate_artifacts(tmp_path)
             assert exc.code in (0, None)
     with h5py.File(out, "r") as f:
         attrs = {k: json.loads(v) if isinstance(v, str) else v for k, v in f.attrs.items()}
-    root = ADDED - {"instantaneous_peak_error_fraction"}
+    root = ADDED - {"instantaneous_peak_error_fraction", "noise_floor_measured"}  # (asked for)
     assert root <= set(attrs), root - set(attrs)
     assert "instantaneous_peak_error_fraction" in attrs["final_metrics"]
     assert attrs["best_pass"] == 1 and isinstance(attrs["verdict"]["passed"], bool)

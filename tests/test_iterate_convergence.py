@@ -29,13 +29,15 @@ def test_until_stops_once_the_in_band_error_is_reached(tmp_path):
 
 
 def test_stall_stop_can_be_switched_off():
-    """The same errors stop a run that stops on stall, not one that does not."""
+    """The same errors stop a run that stops on stall, not one that does not (two passes in
+    a row without improvement: one is not a trend)."""
     from shaketest.chain.update import stop_reason
 
-    errors = [0.05, 0.0499]
+    errors = [0.05, 0.0499, 0.0498]
+    assert stop_reason(errors[:2], None, 5) is None
     assert stop_reason(errors, None, 5).startswith("stalled")
     assert stop_reason(errors, None, 5, stall=False) is None
-    assert stop_reason(errors, None, 2, stall=False).startswith("done")
+    assert stop_reason(errors, None, 3, stall=False).startswith("done")
     assert IterateConfig().stop_on_stall is True
 
 

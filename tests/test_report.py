@@ -221,7 +221,9 @@ def test_spectrum_check_fails_and_names_the_frequencies(tmp_path):
     high = f[direct > 1.3]
     assert high.size and high.min() > 8
     assert f"{high.min():.3g}" in rs["line"] and "high" in rs["line"]
-    assert result.summary[0].rows[-2][1].startswith("FAIL")
+    table = next(t for t in result.summary if t.title.startswith("Earthquake"))
+    assert table.rows[-2][1].startswith("FAIL")
+    assert result.summary[0].title == "Verdict"  # the verdict comes first
 
 
 def _ring(r):
@@ -237,10 +239,12 @@ def test_out_of_band_error_fails_even_when_the_spectrum_passes(tmp_path, capsys)
     run = result.runs[0]
     assert run["response_spectrum"]["passed"] and run["agrees"]
     assert not run["out_of_band"]["passed"] and run["out_of_band"]["line"].startswith("FAIL")
-    assert result.failures == [f"{run['label']}: out-of-band error FAIL"]
+    failing = [c["name"] for c in run["verdict"]["criteria"] if not c["passed"]]
+    assert "out_of_band_error" in failing and not run["passed"]
+    assert result.failures == [f"{run['label']}: {run['verdict']['line']}"]
     args = ["report", str(tmp_path / "o.h5"), "--format", "html", "--strict"]
     code, stdout, err = run_cli(args + ["--output", str(tmp_path / "strict")], capsys)
-    assert code == 1 and "out-of-band error FAIL" in err
+    assert code == 1 and "out_of_band_error" in err
     code, stdout, _ = run_cli(args + ["--output", str(tmp_path / "j"), "--json"], capsys)
     out = json.loads(stdout)
     assert code == 1 and out["runs"][0]["out_of_band"]["passed"] is False
@@ -273,7 +277,7 @@ def test_strict_exits_1_on_a_failed_spectrum_and_still_writes_the_report(tmp_pat
     code, stdout, err = run_cli(args + ["--output", str(tmp_path / "strict"), "--strict"],
                                 capsys)
     assert code == 1 and "FAIL" in stdout
-    assert "1 finding(s)" in err and "response spectrum FAIL" in err
+    assert "1 finding(s)" in err and "trs_rrs_max" in err  # TRS/RRS above +30 % above 8 Hz
     assert (tmp_path / "strict" / "report.html").is_file()
 
 

@@ -239,7 +239,7 @@ def test_single_axis_iterate_report_is_drawn_as_before(tmp_path):
     assert res.figures == [f"01-iterate-{g}.png" for g in
                            ["time-histories", "time-zoom", "psd", "impedance", "convergence",
                             "response-spectrum"]]
-    assert res.summary[0].title == "Earthquake tests (last complete pass)"
+    assert [t.title for t in res.summary] == ["Verdict", "Earthquake tests (best pass)"]
     assert "axes" not in res.runs[0]
     json.dumps(res.as_dict())
 

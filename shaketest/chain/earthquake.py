@@ -48,6 +48,9 @@ class EarthquakeTest:
     dt: float | None = None
     #: thresholds over the plant file's ``[acceptance]`` (a campaign's, then ``--accept``)
     acceptance: dict = field(default_factory=dict)
+    #: after the passes, play the best pass's drive once more with new noise to measure the
+    #: noise floor (:mod:`shaketest.chain.floor_replay`)
+    measure_floor: bool = False
 
     def acceptance_spec(self) -> dict:
         """The specification the run is judged on: the defaults, the plant file's
@@ -197,4 +200,10 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                            f"continue with --resume") from exc
     finally:
         stream.discard()  # anything else (kill): the artifact keeps its last snapshot
+    if test.measure_floor and run.completed:
+        from .floor_replay import replay_best
+
+        run.measured_floor = replay_best(test, run)
+        write_artifact(output, iterate_artifact(run, initial, params, source, conditioning,
+                                                previous=output))
     return run

@@ -73,7 +73,9 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
         An ``iterate`` or ``iterate-mimo`` artifact (complete or not: only complete passes are
         exported) or a ``drive`` artifact.
     pass_index : int, optional
-        The pass (1-based, as the iterate table numbers them); default the last complete one.
+        The pass (1-based, as the iterate table numbers them); default the run's best pass
+        (``best_pass``, docs/acceptance.md), else (an artifact made before it) the last
+        complete one.
 
     Returns
     -------
@@ -94,7 +96,11 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
         if pass_index is not None:
             raise InputError(f"{path}: a drive artifact has no passes; drop --pass")
         return art.trace("drive", "drive"), None, prov
-    chosen = _chosen_pass(path, _complete_passes(art), pass_index)
+    complete = _complete_passes(art)
+    best = art.attrs.get("best_pass") if art.kind == "iterate" else None
+    if pass_index is None and best is not None and int(best) in complete:
+        pass_index = int(best)
+    chosen = _chosen_pass(path, complete, pass_index)
     prov["pass"] = chosen
     key = f"iterations/{chosen:02d}/drive" if art.kind == "iterate" else f"passes/{chosen}/drive"
     return art.trace(key, "drive"), chosen, prov

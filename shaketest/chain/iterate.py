@@ -165,6 +165,8 @@ class IterationRun:
     #: the acceptance specification the passes are judged on
     #: (:func:`shaketest.signals.criteria.resolve_spec`; None: the defaults)
     acceptance: dict | None = None
+    #: the floors measured by replaying the best pass (:mod:`shaketest.chain.floor_replay`)
+    measured_floor: dict | None = None
 
     @property
     def completed(self) -> list:
@@ -204,7 +206,8 @@ class IterationRun:
         from ..signals.criteria import judge
 
         ctx = self.noise_context
-        return [judge(it.metrics.as_dict(), self.acceptance, ctx, it.index)
+        floors = (self.measured_floor or {}).get("floors")
+        return [judge(it.metrics.as_dict(), self.acceptance, ctx, it.index, floors)
                 for it in self.completed]
 
     @property

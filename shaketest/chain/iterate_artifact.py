@@ -96,9 +96,12 @@ def verdict_attrs(run: IterationRun) -> dict:
     i = best_index(verdicts, [it.metrics.bands.inband_rms_error for it in done])
     best = verdicts[i]
     best.warnings = worsening(verdicts)
-    return {"best_pass": done[i].index, "verdict": best.as_dict(),
-            "acceptance": resolve_spec(run.acceptance or {}),
-            "noise_context": run.noise_context.as_dict()}
+    out = {"best_pass": done[i].index, "verdict": best.as_dict(),
+           "acceptance": resolve_spec(run.acceptance or {}),
+           "noise_context": run.noise_context.as_dict()}
+    if run.measured_floor is not None:
+        out["noise_floor_measured"] = run.measured_floor
+    return out
 
 
 def unidentified_artifact(reference: Trace, reference_displacement: Trace, parameters: dict,

@@ -48,13 +48,27 @@ def verdict_table(verdict, title: str):
 
     from ..signals.criteria import format_value
 
+    measured = any(c.floor_measured is not None for c in verdict.criteria)
     t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
               title_justify="left")
-    for col in ("criterion", "value", "threshold", "floor", "verdict"):
+    cols = ("criterion", "value", "threshold", "floor") + (("measured",) if measured else ())
+    for col in cols + ("verdict",):
         t.add_column(col, justify="left" if col == "criterion" else "right", no_wrap=True)
     for c in verdict.criteria:
-        style = None if c.passed else "bold red"
-        t.add_row(c.name, format_value(c.name, c.value),
-                  f"{'≤' if c.direction == 'max' else '≥'} {format_value(c.name, c.threshold)}",
-                  format_value(c.name, c.floor), c.text(), style=style)
+        cells = [c.name, format_value(c.name, c.value),
+                 f"{'≤' if c.direction == 'max' else '≥'} {format_value(c.name, c.threshold)}",
+                 format_value(c.name, c.floor)]
+        if measured:
+            cells.append(format_value(c.name, c.floor_measured))
+        t.add_row(*cells, c.text(), style=None if c.passed else "bold red")
     return t
+
+
+def judged(plant: str, accept) -> dict:
+    """The acceptance specification of a command on ``plant``: the defaults, the plant file's
+    ``[acceptance]``, then ``--accept`` (docs/acceptance.md)."""
+    from ..plant.presets import plant_acceptance
+    from ..signals.criteria import parse_accept, resolve_spec
+
+    return resolve_spec((plant_acceptance(plant), f"{plant}: [acceptance]"),
+                        (parse_accept(accept), "--accept"))

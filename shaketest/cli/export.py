@@ -18,12 +18,13 @@ def register(app: typer.Typer) -> None:
         fmt: str = typer.Option(..., "--format", help="rpc3 (MTS RPC III), csv or mat."),
         output: Path = typer.Option(..., "--output", "-o", help="File to write."),
         pass_index: int | None = typer.Option(None, "--pass", min=1, help="Pass to export "
-                                              "(default: the last complete one)."),
+                                              "(default: the run's best pass, else the last "
+                                              "complete one)."),
         units: str = typer.Option(defaults.EXPORT_UNITS, "--units",
                                   help="Drive units in the file: m or mm."),
         json_out: bool = JSON,
     ):
-        """Write the drive of the last (or a chosen) pass with its units, rate and provenance."""
+        """Write the drive of the best (or a chosen) pass with its units, rate and provenance."""
         from ..chain.export import export_drive
         from .output import console, print_json
 

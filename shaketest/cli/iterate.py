@@ -91,6 +91,9 @@ def register(app: typer.Typer) -> None:
                 specimen: bool = typer.Option(False, "--specimen", help="Multi-axis plant: "
                                               "put the preset's rotated 2-DOF specimen on."),
                 accept: list[str] = ACCEPT,
+                measure_floor: bool = typer.Option(
+                    False, "--measure-floor", help="After the passes, play the best pass's "
+                    "drive once more with new sensor noise to measure the noise floor."),
                 json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
@@ -124,7 +127,8 @@ def register(app: typer.Typer) -> None:
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
-                              units=units, dt=dt, acceptance=accepted)
+                              units=units, dt=dt, acceptance=accepted,
+                              measure_floor=measure_floor)
         target = resume if resume is not None else output
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
@@ -179,6 +183,7 @@ def register(app: typer.Typer) -> None:
                                      if it.index == best).metrics.as_dict(),
                         "stop_reason": stop, "passed": verdict["passed"], "verdict": verdict,
                         "acceptance": judged["acceptance"],
+                        "noise_floor_measured": judged.get("noise_floor_measured"),
                         "conditioning": run.reference.meta.get("conditioning", {})})
             return
         cond = run.reference.meta.get("conditioning", {})
@@ -193,7 +198,8 @@ def register(app: typer.Typer) -> None:
         from ..signals.criteria import judge
 
         v = judge(next(it for it in run.completed if it.index == best).metrics.as_dict(),
-                  judged["acceptance"], run.noise_context, best)
+                  judged["acceptance"], run.noise_context, best,
+                  (run.measured_floor or {}).get("floors"))
         console.print(verdict_table(v, f"verdict of the best pass ({best})"))
         colour = "green" if v.passed else "bold red"
         console.print(f"[{colour}]{v.line()}[/]", highlight=False)

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import ACCEPT, BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, judged
 
 
 def register(app: typer.Typer) -> None:
@@ -19,22 +19,27 @@ def register(app: typer.Typer) -> None:
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
+             accept: list[str] = ACCEPT,
              json_out: bool = JSON):
         """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
         from ..backends import make_backend
         from ..chain.sine import SineSpec, sine_stage
+        from ..signals.criteria import judge_sine
         from ..signals.units import G
         from .output import console, print_json
 
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
+        acceptance = judged(plant, accept)  # a bad threshold is refused before playing
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
         with table, frame_progress(f"sine {freq:g} Hz", not json_out) as on_frame:
             result = sine_stage(table, spec, params, output, on_frame)
         m = result.metrics()
+        verdict = judge_sine(m, acceptance)
         if json_out:
-            print_json({"artifact": str(output), "backend": table.info.name, **m})
+            print_json({"artifact": str(output), "backend": table.info.name, **m,
+                        "passed": verdict.passed, "verdict": verdict.as_dict()})
             return
         from rich.table import Table
 
@@ -54,4 +59,6 @@ def register(app: typer.Typer) -> None:
         for row in rows:
             t.add_row(*row)
         console.print(t)
+        colour = "green" if verdict.passed else "bold red"
+        console.print(f"[{colour}]{verdict.line()}[/]", highlight=False)
         console.print(f"artifact: {output}")

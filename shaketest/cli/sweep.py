@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import ACCEPT, BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, judged
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
                         help="Measured specimen acceleration channel (default: the "
@@ -24,14 +24,17 @@ def register(app: typer.Typer) -> None:
               plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
+              accept: list[str] = ACCEPT,
               json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
         from ..backends import make_backend
         from ..qualification.sweep import SweepSpec
         from ..qualification.sweep_result import sweep_stage
+        from ..signals.criteria import judge_sweep
         from ..signals.units import G
         from .output import console, print_json
 
+        acceptance = judged(plant, accept)  # a bad threshold is refused before playing
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
@@ -42,8 +45,10 @@ def register(app: typer.Typer) -> None:
             result = sweep_stage(table, spec, params, output,
                                  specimen_channel=specimen_channel, on_frame=on_frame)
         summary = result.summary()
+        verdict = judge_sweep(summary, acceptance)
         if json_out:
-            print_json({**summary, "artifact": str(output), "backend": table.info.name})
+            print_json({**summary, "artifact": str(output), "backend": table.info.name,
+                        "passed": verdict.passed, "verdict": verdict.as_dict()})
             return
         m = result.metrics()
         console.print(f"sweep {f_start:g}-{f_stop:g} Hz at {rate:g} oct/min, {amplitude:g} g "
@@ -55,6 +60,8 @@ def register(app: typer.Typer) -> None:
                       f"amplitude error: max {m['amplitude_error_max_all_pct']:.2f} %")
         console.print(f"harmonic distortion (2-5): median {m['thd_median_pct']:.2f} %, "
                       f"max {m['thd_max_pct']:.2f} %")
+        colour = "green" if verdict.passed else "bold red"
+        console.print(f"[{colour}]{verdict.line()}[/]", highlight=False)
         from rich.table import Table
 
         t = Table(title="per third of an octave")

@@ -30,7 +30,15 @@ from .runs import REPORTABLE, Run
 from .tables import ITERATE_ROWS, Table, check_table, impedance_summary, impedance_table
 from .tables import summary_table as metrics_table
 from .tables_axes import axes_passes_table, axes_summary_table, coupling_table, frf_summary_table
-from .verdicts import RunVerdict, iterate_verdict, passes_verdict_table, sine_verdict, verdict_table
+from .verdicts import (
+    RunVerdict,
+    iterate_verdict,
+    lab_scores,
+    passes_verdict_table,
+    scores_table,
+    sine_verdict,
+    verdict_table,
+)
 
 #: root attributes shown as tables instead of in the provenance block
 SHOWN_ELSEWHERE = {"iterations", "final_metrics", "metrics", "distortion_acceleration",
@@ -51,6 +59,7 @@ class Analysis:
     summary: dict = field(default_factory=dict)
     axes: AxesAnalysis | None = None
     verdict: RunVerdict | None = None
+    scores: dict = field(default_factory=dict)
 
 
 def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
@@ -66,8 +75,8 @@ def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
         rc = recompute_iterate(run.art)
         rv = iterate_verdict(run.art, rc, tolerance, accept)
         rc.best = rv.best
-        return Analysis(run, rc, iterate_spectrum_check(run.art, tolerance, rv.best),
-                        verdict=rv)
+        check = iterate_spectrum_check(run.art, tolerance, rv.best)
+        return Analysis(run, rc, check, verdict=rv, scores=lab_scores(run.art, rc, check))
     if run.kind == "sine":
         rc = recompute_sine(run.art)
         return Analysis(run, rc, verdict=sine_verdict(run.art, rc, accept))
@@ -135,6 +144,9 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
         from .trips import trip_lines
 
         alerts += trip_lines(art)
+    stop = art.attrs.get("stop_reason") or ""
+    if stop and not stop.startswith("done"):
+        lines.append(f"The passes stopped: {stop}.")
     if a.check is not None:
         (lines if a.check.passed else alerts).append(a.check.line())
     for axis, check in (a.axes.checks.items() if a.axes is not None else ()):
@@ -198,6 +210,8 @@ def run_section(a: Analysis, number: int) -> Section:
         tables.append(verdict_table([run.label], [a.verdict.verdict]))
         if a.verdict.passes:
             tables.append(passes_verdict_table(a.verdict))
+    if a.scores:
+        tables.append(scores_table(a.scores))
     if a.recomputation is not None:
         tables.append(check_table(run.kind, a.recomputation))
         if run.kind == "iterate":
@@ -218,11 +232,19 @@ def run_plots(a: Analysis, prefix: str, tolerance):
 
         return partial(trip_figures, run, prefix)
     if run.kind == "iterate":
-        return partial(iterate_figures, run, a.recomputation, a.check, tolerance, prefix,
-                       a.verdict)
+        return partial(_with_trip, partial(iterate_figures, run, a.recomputation, a.check,
+                                           tolerance, prefix, a.verdict), run, prefix)
     if run.kind == "sine":
         return partial(sine_figures, run, a.recomputation, prefix)
     return partial(impedance_figures, run, prefix)
+
+
+def _with_trip(figures, run: Run, prefix: str):
+    """``figures()``, then the ramp-down after an interlock trip if the run had one."""
+    from .trips import trip_figures
+
+    return figures() + (trip_figures(run, prefix) if run.art.attrs.get("interlock_trip")
+                        else [])
 
 
 def _comparison_factory(kind: str, group):
@@ -271,6 +293,8 @@ def run_json(a: Analysis) -> dict:
             out["pass_verdicts"] = [v.as_dict() for v in a.verdict.passes]
         if a.verdict.context is not None:
             out["noise_context"] = a.verdict.context.as_dict()
+    if a.scores:
+        out["scores"] = a.scores
     if a.run.group == "tripped" or a.run.art.attrs.get("interlock_trip"):
         from .trips import trip_json
 

@@ -50,9 +50,11 @@ def trip_summary(art: Artifact) -> tuple[str, str, str, str]:
     """(stage, what stopped it, when, how the table came to rest)."""
     trip = art.attrs.get("interlock_trip")
     if trip:
-        limit = trip.get("limit")
-        what = (f"interlock {trip.get('detector')}: {trip.get('value')} {trip.get('units')}"
-                + (f" > {limit} {trip.get('units')}" if limit is not None else ""))
+        limit, value = trip.get("limit"), trip.get("value")
+        value = f"{value:.4g}" if isinstance(value, (int, float)) else str(value)
+        what = (f"interlock {trip.get('detector')}: {value} {trip.get('units')}"
+                + (f" > {limit:.4g} {trip.get('units')}" if isinstance(limit, (int, float))
+                   else ""))
         when = f"t = {float(trip.get('time', 0.0)):.4f} s into the {stage_of(art)}"
     else:
         what = str(art.attrs.get("incomplete_reason") or art.attrs.get("stop_reason") or "—")

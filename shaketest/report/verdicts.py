@@ -73,6 +73,40 @@ def sine_verdict(art: Artifact, rc: Recomputation, accept: dict | None = None) -
     return RunVerdict(judge_sine(rc.final, spec), [], None, None, spec)
 
 
+def lab_scores(art: Artifact, rc: Recomputation, check) -> dict:
+    """Anderson's (2004) score and the NCREE triple of the pass shown
+    (:mod:`shaketest.signals.gof`), from the spectra of its response-spectrum check."""
+    from ..chain.iterate_artifact import achieved
+    from ..signals.gof import anderson, ncree
+
+    r = art.array("reference/acceleration")
+    a = achieved(art, rc.best)[0].data
+    fs = float(art.attrs["fs"])
+    lo, hi = check.tolerance
+    return {"pass": rc.best,
+            "anderson": anderson(r, a, fs, signal_band(art), check.psa_reference,
+                                 check.psa_achieved).as_dict(),
+            "ncree": ncree(r, a, check.psa_reference, check.psa_achieved, (lo, hi)).as_dict()}
+
+
+def scores_table(scores: dict) -> Table:
+    """The scores as a table, with their references."""
+    a, n = scores["anderson"], scores["ncree"]
+    rows = [[f"Anderson C{i + 1}: {k.replace('_', ' ')}", f"{v:.2f}"]
+            for i, (k, v) in enumerate(a["scores"].items())]
+    rows += [["Anderson overall (0–10)", f"{a['overall']:.2f} ({a['rating']})"],
+             ["NCREE: acceleration RMS error",
+              f"{100 * n['acceleration_rms_error_fraction']:.2f} %"],
+             ["NCREE: share of Sa outside tolerance",
+              f"{100 * n['sa_outside_tolerance_fraction']:.1f} %"],
+             ["NCREE: PGA error ratio", f"{100 * n['pga_error_ratio']:+.2f} %"]]
+    return Table(f"Goodness-of-fit scores labs compare with (pass {scores['pass']})",
+                 ["score", "value"], rows, [False] * len(rows),
+                 f"{a['reference']}; above 8 excellent, 6–8 good, 4–6 fair, below 4 poor. "
+                 f"NCREE: {n['reference']}; Sa tolerance {100 * n['tolerance'][0]:+.0f} %/"
+                 f"{100 * n['tolerance'][1]:+.0f} % at the report's spectrum frequencies.")
+
+
 def verdict_table(labels: list, verdicts: list) -> Table:
     """The verdict first: a row per criterion, a column per run (value, threshold, verdict),
     then the banner."""
@@ -87,6 +121,8 @@ def verdict_table(labels: list, verdicts: list) -> Table:
                 continue
             sign = "≤" if c.direction == "max" else "≥"
             floor = "" if c.floor is None else f", floor {format_value(name, c.floor)}"
+            if c.floor_measured is not None:
+                floor += f", measured {format_value(name, c.floor_measured)}"
             row.append(f"{format_value(name, c.value)} ({sign} "
                        f"{format_value(name, c.threshold)}{floor}): {c.text()}")
             bad = bad or not c.passed

@@ -8,9 +8,9 @@ every criterion holds.
 
 A criterion that noise limits carries its **floor**: the value the declared sensor noise alone
 would give on this table and record (:class:`NoiseContext`). A failing criterion whose
-threshold is stricter than its floor reads "at the floor (×F)", F the value over the floor,
-while F is at most :data:`shaketest.defaults.AT_FLOOR_FACTOR`; the threshold stays what it is
-and the criterion still fails.
+threshold is stricter than its floor reads "at the floor (×F)" instead of a bare FAIL, F the
+value over the floor (1: the noise's own value); the threshold stays what it is and the
+criterion still fails: no table can meet it with this sensor.
 
 Inputs are the metric dicts of :meth:`shaketest.signals.metrics.Metrics.as_dict` (accelerations
 in g, errors as fractions); the noise and the reference in SI (m/s²).
@@ -21,8 +21,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..defaults import (
     ACCEPT_CORRELATION,
     ACCEPT_HIGH_BAND_RATIO,
@@ -31,7 +29,6 @@ from ..defaults import (
     ACCEPT_PGA_ERROR,
     ACCEPT_SINE_AMPLITUDE_ERROR_PCT,
     ACCEPT_SINE_DISTORTION_PCT,
-    AT_FLOOR_FACTOR,
     OOB_NOISE_FACTOR,
     OOB_REFERENCE_FRACTION,
     SPECTRUM_TOLERANCE,
@@ -39,8 +36,11 @@ from ..defaults import (
     WORSENING_PASSES,
 )
 from ..errors import InputError
-from .band_metrics import band_rms, noise_in_band
+from .noise_floor import NoiseContext
 from .units import G
+
+__all__ = ["NoiseContext", "Verdict", "CriterionResult", "judge", "judge_sine", "judge_sweep",
+           "resolve_spec", "parse_accept", "worsening", "best_index", "format_value"]
 
 #: (name, metric key, "max" (value <= threshold) or "min" (value >= threshold), what it is,
 #: default threshold, source) of an earthquake run's criteria, in the order they are shown
@@ -137,79 +137,6 @@ def parse_accept(items, where: str = "--accept") -> dict:
 
 
 @dataclass(frozen=True)
-class NoiseContext:
-    """What the floors and the out-of-band threshold depend on: the reference and the noise.
-
-    Parameters
-    ----------
-    acceleration_noise : float
-        Declared sensor noise, m/s² RMS at ``fs`` (0: none declared, no floors).
-    fs : float
-        Data rate, Hz.
-    samples : int
-        Record length, samples.
-    band : (float, float)
-        The reference's band, Hz.
-    reference_rms, reference_inband_rms, reference_peak : float
-        RMS, RMS within ``band`` and peak of the reference, m/s².
-    """
-
-    acceleration_noise: float
-    fs: float
-    samples: int
-    band: tuple
-    reference_rms: float
-    reference_inband_rms: float
-    reference_peak: float
-
-    @classmethod
-    def of(cls, reference: np.ndarray, fs: float, band, acceleration_noise: float):
-        """The context of a reference acceleration (m/s²) in its band (Hz)."""
-        r = np.asarray(reference, dtype=float)
-        return cls(float(acceleration_noise), float(fs), int(r.size),
-                   (float(band[0]), float(band[1])), float(np.sqrt(np.mean(r * r))),
-                   band_rms(r, fs, float(band[0]), float(band[1])),
-                   float(np.max(np.abs(r))))
-
-    def out_of_band_threshold(self, spec: dict) -> float:
-        """The out-of-band error allowed, m/s² (docs/acceptance.md)."""
-        return max(spec["out_of_band_noise_factor"] * self.acceleration_noise,
-                   spec["out_of_band_reference_fraction"] * self.reference_rms)
-
-    def floors(self) -> dict:
-        """The value of each noise-limited criterion with sensor noise alone (None: not
-        noise-limited, or no noise declared).
-
-        * in-band RMS error ``σ_B / rms(B(r))``, σ_B the noise in the band;
-        * in-band correlation ``1/√(1 + ε²)`` with that ε (a ceiling);
-        * instantaneous peak error: the median largest |noise| of ``samples`` independent
-          samples, ``σ Φ⁻¹((1 + 2^(−1/N))/2)``, over the reference's peak;
-        * out-of-band error: the noise above the band, ``σ √((fs/2 − hi)/(fs/2))``, in g;
-        * 50–500 Hz ratio: 1 (the noise alone is that content).
-        """
-        s = self.acceleration_noise
-        if s <= 0 or self.reference_inband_rms <= 0:
-            return {}
-        from scipy.special import ndtri
-
-        lo, hi = self.band
-        eps = noise_in_band(s, self.fs, lo, hi) / self.reference_inband_rms
-        n = max(self.samples, 1)
-        peak = s * float(ndtri((1.0 + 2.0 ** (-1.0 / n)) / 2.0))
-        return {"correlation": 1.0 / math.sqrt(1.0 + eps * eps), "inband_rms_error": eps,
-                "instantaneous_peak_error": peak / self.reference_peak,
-                "out_of_band_error": noise_in_band(s, self.fs, hi, None) / G,
-                "high_band_ratio": 1.0}
-
-    def as_dict(self) -> dict:
-        return {"acceleration_noise_m_per_s2": self.acceleration_noise, "fs": self.fs,
-                "samples": self.samples, "band_hz": list(self.band),
-                "reference_rms_m_per_s2": self.reference_rms,
-                "reference_inband_rms_m_per_s2": self.reference_inband_rms,
-                "reference_peak_m_per_s2": self.reference_peak, "floors": self.floors()}
-
-
-@dataclass(frozen=True)
 class CriterionResult:
     """One criterion judged: its value against its threshold, beside its floor."""
 
@@ -251,26 +178,19 @@ class CriterionResult:
 
     @property
     def status(self) -> str:
-        """``PASS``, ``FAIL``, ``AT FLOOR`` (failing, the threshold below the floor and the
-        value within :data:`~shaketest.defaults.AT_FLOOR_FACTOR` of it) or ``n/a``."""
+        """``PASS``, ``FAIL``, ``AT FLOOR`` (failing with the threshold below the floor) or
+        ``n/a``."""
         if self.value is None:
             return "n/a"
         if self.passed:
             return "PASS"
-        f = self.factor
-        if self.below_floor and f is not None and f <= AT_FLOOR_FACTOR:
-            return "AT FLOOR"
-        return "FAIL"
+        return "AT FLOOR" if self.below_floor and self.factor is not None else "FAIL"
 
     def text(self) -> str:
-        """``PASS``, ``FAIL``, ``at the floor (×1.06)`` or ``FAIL (threshold below the floor;
-        ×2.3 the floor)``."""
-        s, f = self.status, self.factor
-        if s == "AT FLOOR":
-            return f"at the floor (×{f:.2f})"
-        if s == "FAIL" and self.below_floor and f is not None:
-            return f"FAIL (threshold below the floor; ×{f:.2f} the floor)"
-        return s
+        """``PASS``, ``FAIL``, ``n/a`` or ``at the floor (×1.06)``."""
+        if self.status == "AT FLOOR":
+            return f"at the floor (×{self.factor:.2f})"
+        return self.status
 
     def as_dict(self) -> dict:
         return {"name": self.name, "value": self.value, "threshold": self.threshold,
@@ -309,7 +229,7 @@ class Verdict:
             return f"PASS: all {len(self.criteria)} criteria hold"
         parts = [f"{c.name} {_fmt(c.name, c.value)} "
                  f"{'>' if c.direction == 'max' else '<'} {_fmt(c.name, c.threshold)}"
-                 f" ({c.text()})" for c in self.failing]
+                 + (f" ({c.text()})" if c.status == "AT FLOOR" else "") for c in self.failing]
         return f"{self.banner()}: " + "; ".join(parts)
 
     def as_dict(self) -> dict:

@@ -27,7 +27,7 @@ VOLATILE = {"created", "command", "plant_source", "source_file", "file_digest", 
 # Keys added to the artifacts after the digests were made: left out of the digests, so every
 # object that existed keeps its digest, and checked to be present by tests/test_golden.py.
 # (The verdict of an iterate run: docs/acceptance.md, "The acceptance specification".)
-ADDED = {"best_pass", "verdict", "acceptance", "noise_context",
+ADDED = {"best_pass", "verdict", "acceptance", "noise_context", "noise_floor_measured",
          "instantaneous_peak_error_fraction"}
 SCRUBBED = VOLATILE | ADDED
 
