@@ -248,7 +248,7 @@ def test_out_of_band_error_fails_even_when_the_spectrum_passes(tmp_path, capsys)
     code, stdout, _ = run_cli(args + ["--output", str(tmp_path / "j"), "--json"], capsys)
     out = json.loads(stdout)
     assert code == 1 and out["runs"][0]["out_of_band"]["passed"] is False
-    assert any("out-of-band" in f for f in out["failures"])
+    assert any("out_of_band_error" in f for f in out["failures"])
 
 
 def test_artifact_without_band_metrics_is_judged_not_flagged(tmp_path):

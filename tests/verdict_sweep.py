@@ -22,7 +22,7 @@ name = "verdict-sweep"
 pga_g = 0.15
 iterations = 3
 pretest_duration_s = 30.0
-[matrix]
+[[matrix]]
 record = ["northridge-sylmar-090", "lomaprieta-corralitos-000", "sanfernando-pacoima-164",
           "elcentro-270"]
 plant = ["lab", "lab-specimen-light", "lab-specimen-heavy", "noisy.toml"]
@@ -50,8 +50,10 @@ def main(out: Path) -> int:
             return exc.code or 0
         return 0
 
-    call(["campaign", "run", out / "plan.toml", "-o", out / "runs", "--workers", "2", "--yes",
-          "--json"])
+    code = call(["campaign", "run", out / "plan.toml", "-o", out / "runs", "--workers", "1",
+                 "--yes", "--json"])
+    if code:
+        return code
     paths = sorted((out / "runs" / "runs").glob("*.h5"))
     # what `report --json` says of each run, without drawing forty runs' figures
     from shaketest.report.runs import load_runs

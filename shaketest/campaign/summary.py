@@ -242,8 +242,9 @@ def summary_artifact(rows: list[dict], output: Path):
         values = [r.get(col) for r in rows]
         units = column_units(col, values)
         if units == "-":
-            art.add(f"columns/{col}", np.array(["" if v is None else str(v) for v in values],
-                                               dtype=bytes), units)
+            # UTF-8 bytes: a verdict reads "at the floor (×1.06)"
+            art.add(f"columns/{col}", np.array(["" if v is None else str(v).encode()
+                                                for v in values], dtype=bytes), units)
             continue
         missing = np.array([v is None for v in values])
         data = np.array([0.0 if v is None else float(v) for v in values])

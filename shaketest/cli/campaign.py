@@ -98,7 +98,7 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
 
 def failing_text(row: dict) -> str:
     """The criteria a run does not meet, with their verdicts (``accept_*`` columns)."""
-    bad = [f"{k[len('accept_'):]}: {v}" for k, v in row.items()
+    bad = [k[len("accept_"):] + ("" if v == "FAIL" else f" {v}") for k, v in row.items()
            if k.startswith("accept_") and v not in ("PASS", "n/a")]
     return "; ".join(bad) or ("—" if not any(k.startswith("accept_") for k in row) else "")
 
@@ -111,13 +111,17 @@ def _summary_table(rows: list[dict]):
     from ..report.style import corr_pct, pct
 
     multiaxis = any(r.get("axes_driven") for r in rows)
+    sine = any(r.get("acc_thd_fundamental_pct") is not None for r in rows)
+    judged = any(k.startswith("accept_") for r in rows for k in r)
     t = Table(title=f"campaign: {len(rows)} runs")
     t.add_column("run", overflow="fold")
     t.add_column("status")
-    for col in ("verdict", "PGA err", "RMS err", "corr.", "in-band err", "out-of-band mg",
-                "acc THD"):
+    for col in ("verdict", "PGA err", "RMS err", "corr.", "in-band err", "out-of-band mg"):
         t.add_column(col, justify="right")
-    t.add_column("criteria not met", overflow="fold")
+    if sine:
+        t.add_column("acc THD", justify="right")
+    if judged:  # the criteria of the verdict a run does not meet
+        t.add_column("not met", overflow="fold")
     if multiaxis:  # driven axis: correlation/peak error; undriven: coupling
         t.add_column("per axis (corr./peak)", overflow="fold")
     for r in rows:
@@ -125,8 +129,9 @@ def _summary_table(rows: list[dict]):
         cells = [Text(r["name"]), r["status"], r.get("acceptance") or "—",
                  pct(r.get("peak_error_fraction")), pct(r.get("rms_error_fraction")),
                  corr_pct(r.get("correlation")), pct(r.get("inband_rms_error_fraction")),
-                 "—" if oob is None else f"{1e3 * oob:.2f}",
-                 "—" if thd is None else f"{thd:.2f} %", failing_text(r)]
+                 "—" if oob is None else f"{1e3 * oob:.2f}"]
+        cells += ["—" if thd is None else f"{thd:.2f} %"] if sine else []
+        cells += [failing_text(r)] if judged else []
         t.add_row(*cells, *([per_axis_text(r) or "—"] if multiaxis else []))
     return t
 

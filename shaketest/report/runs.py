@@ -52,6 +52,8 @@ class Run:
     art: Artifact
     label: str
     title: str
+    #: the pass the report shows and judges (an iterate run's best; None: the last)
+    shown_pass: int | None = None
 
     @property
     def kind(self) -> str:

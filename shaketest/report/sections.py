@@ -74,7 +74,7 @@ def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
     if run.kind == "iterate":
         rc = recompute_iterate(run.art)
         rv = iterate_verdict(run.art, rc, tolerance, accept)
-        rc.best = rv.best
+        rc.best = run.shown_pass = rv.best
         check = iterate_spectrum_check(run.art, tolerance, rv.best)
         return Analysis(run, rc, check, verdict=rv, scores=lab_scores(run.art, rc, check))
     if run.kind == "sine":
@@ -206,10 +206,8 @@ def run_section(a: Analysis, number: int) -> Section:
     tables = []
     if a.axes is not None:
         tables += [t for t in (axes_passes_table(a.axes), coupling_table(a.axes)) if t]
-    if a.verdict is not None:
-        tables.append(verdict_table([run.label], [a.verdict.verdict]))
-        if a.verdict.passes:
-            tables.append(passes_verdict_table(a.verdict))
+    if a.verdict is not None and a.verdict.passes:  # the verdict itself opens the report
+        tables.append(passes_verdict_table(a.verdict))
     if a.scores:
         tables.append(scores_table(a.scores))
     if a.recomputation is not None:

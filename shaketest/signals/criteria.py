@@ -226,7 +226,10 @@ class Verdict:
     def line(self) -> str:
         """One line: ``FAIL: in-band RMS error 3.2 % > 3 % (at the floor (×1.06)); ...``."""
         if self.passed:
-            return f"PASS: all {len(self.criteria)} criteria hold"
+            na = sum(c.value is None for c in self.criteria)
+            return (f"PASS: all {len(self.criteria) - na} criteria judged hold"
+                    + (f" ({na} not judged: no value, e.g. no sensor noise declared)"
+                       if na else ""))
         parts = [f"{c.name} {_fmt(c.name, c.value)} "
                  f"{'>' if c.direction == 'max' else '<'} {_fmt(c.name, c.threshold)}"
                  + (f" ({c.text()})" if c.status == "AT FLOOR" else "") for c in self.failing]

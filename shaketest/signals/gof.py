@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import SPECTRUM_TOLERANCE
 from .units import G
 
 #: Anderson's ten measures, in his order (C1 … C10)
@@ -156,7 +157,7 @@ class NcreeScore:
 
 
 def ncree(reference: np.ndarray, achieved: np.ndarray, psa_reference: np.ndarray,
-          psa_achieved: np.ndarray, tolerance=(-0.10, 0.30)) -> NcreeScore:
+          psa_achieved: np.ndarray, tolerance=SPECTRUM_TOLERANCE) -> NcreeScore:
     """The NCREE triple of ``achieved`` against ``reference`` (m/s²), the Sa share over the
     frequencies the spectra are given at, ``tolerance`` (below, above) as fractions."""
     r, a = np.asarray(reference, float), np.asarray(achieved, float)
