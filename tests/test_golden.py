@@ -51,6 +51,7 @@ def test_the_keys_added_since_the_digests_are_in_the_iterate_artifacts(tmp_path)
     import h5py
     from golden.golden import ADDED
 
+    from shaketest.artifacts import read_artifact
     from shaketest.cli.main import main
 
     out = tmp_path / "run.h5"
@@ -62,7 +63,9 @@ def test_the_keys_added_since_the_digests_are_in_the_iterate_artifacts(tmp_path)
         except SystemExit as exc:
             assert exc.code in (0, None)
     with h5py.File(out, "r") as f:
-        attrs = {k: json.loads(v) if isinstance(v, str) else v for k, v in f.attrs.items()}
+        names = set(f.attrs)
+    attrs = read_artifact(out, "iterate").attrs
+    assert {"best_pass", "verdict"} <= names
     root = ADDED - {"instantaneous_peak_error_fraction", "noise_floor_measured"}  # (asked for)
     assert root <= set(attrs), root - set(attrs)
     assert "instantaneous_peak_error_fraction" in attrs["final_metrics"]
