@@ -78,6 +78,8 @@ class Recomputation:
     disagreements: list = field(default_factory=list)
     #: the pass the report shows and judges (an iterate run's best pass; None: the last)
     best: int | None = None
+    #: what the passes' metrics shared (the reference's PSD and response spectrum)
+    cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def agrees(self) -> bool:
@@ -152,7 +154,7 @@ def recompute_iterate(art: Artifact) -> Recomputation:
     final = {k: v for k, v in passes[-1].items() if k != "iteration"}
     stored_final = art.attrs.get("final_metrics") or {}
     bad += compare(stored_final, final, ITERATE_KEYS, "final_metrics")
-    return Recomputation(final, stored_final, passes, bad)
+    return Recomputation(final, stored_final, passes, bad, cache=cache)
 
 
 #: sine metrics compared (the keys of SineResult.metrics())
@@ -295,15 +297,22 @@ def spectrum_check(reference, achieved, tolerance=DEFAULT_TOLERANCE, band=SPECTR
 
 
 def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
-                           index: int | None = None) -> SpectrumCheck:
+                           index: int | None = None, cache: dict | None = None) -> SpectrumCheck:
     """:func:`spectrum_check` of an iterate run's pass ``index`` (default: the last complete),
-    in its metrics' band."""
+    in its metrics' band; the reference's spectrum is taken from ``cache`` (the
+    :func:`recompute_iterate` metrics' own) when it holds it at these frequencies."""
     from ..chain.iterate_artifact import achieved
 
     fm = art.attrs.get("final_metrics") or {}
     band = tuple(fm.get("spectrum_band_hz") or SPECTRUM_BAND_HZ)
     damping = float(fm.get("damping_ratio", SPECTRUM_DAMPING))
     acc, _ = achieved(art, index)
+    f = np.geomspace(band[0], band[1], SPECTRUM_POINTS)
+    cached = cache or {}
+    if (cached.get("key", (None,) * 4)[2:] == (band, damping)
+            and np.array_equal(cached.get("spectrum_frequencies"), f)):
+        return SpectrumCheck(f, cached["psa"], response_spectrum(acc, f, damping).psa,
+                             check_tolerance(tolerance), damping)
     return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)
 
 

@@ -53,6 +53,18 @@ def _time_axes(axes, t, ref, ach, ref_d, ach_d, label_ach, error: bool):
         style.legend(ax, headroom=0.3, loc="upper right", ncols=2)
 
 
+def _zoom_axes(a0, a1, t, ref, ach) -> None:
+    """Reference over achieved acceleration (g) on ``a0``, their difference (g) on ``a1``."""
+    a0.plot(t, style.to_g(ach), color=style.ACHIEVED, lw=1.4, alpha=0.7, label="achieved")
+    a0.plot(t, style.to_g(ref), color="black", lw=0.6, zorder=3, label="reference")
+    a1.plot(t, style.to_g(ach - ref), color="tab:purple", lw=0.6, label="achieved − reference")
+    a0.set_ylabel("acceleration (g)")
+    a1.set_ylabel("acc. error (g)")
+    a1.set_xlabel("time (s)")
+    a1.sharex(a0)
+    style.legend(a0, headroom=0.3, loc="upper right", ncols=2)
+
+
 def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]:
     """The whole record (acceleration, its error under it, displacement) and a zoom on the
     strongest 5 s beside one on the largest instantaneous error, of the pass shown."""
@@ -85,12 +97,10 @@ def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]
     k = int(np.argmax(np.abs(err)))
     half = int(round(0.5 * ref.fs))
     lo, hi = max(0, k - half), min(ref.npts, k + half)
-    fig, axes = style.new_figure(3, 2, f"{run.title} — {what}: strongest 5 s and the "
-                                 "largest error", gridspec_kw={"height_ratios": [2, 1, 2]})
+    fig, axes = style.new_figure(2, 2, f"{run.title} — {what}: strongest 5 s and the "
+                                 "largest error", gridspec_kw={"height_ratios": [2, 1]})
     for col, (a, b) in enumerate(((start, stop), (lo, hi))):
-        sl = slice(a, b)
-        _time_axes(axes[:, col:col + 1], t[sl], ref.slice(a, b), acc.slice(a, b),
-                   ref_d.slice(a, b), disp.slice(a, b), "achieved", error=True)
+        _zoom_axes(axes[0, col], axes[1, col], t[a:b], ref.data[a:b], acc.data[a:b])
     axes[1, 1].axvline(t[k], color=style.OUTSIDE, lw=0.8, ls="--")
     axes[0, 1].set_title(f"±0.5 s about the largest error, {1e3 * abs(err[k]) / 9.80665:.3g}"
                          f" mg at t = {t[k]:.3f} s", fontsize=9)
@@ -99,7 +109,7 @@ def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]
         f"{run.title}, {what}: left, the 5 s of the reference with the most energy (Σa², "
         f"{t[start]:.2f}–{t[stop - 1]:.2f} s); right, ±0.5 s about the largest instantaneous "
         f"error ({1e3 * abs(err[k]) / 9.80665:.3g} mg at t = {t[k]:.3f} s). Reference (black) "
-        "and achieved acceleration (g), the error (g) and displacement (mm)."), fig)
+        "and achieved acceleration (g) with the error (g) under them."), fig)
     return [whole, zoom]
 
 
@@ -141,7 +151,8 @@ def psd_figure(run: Run, rc: Recomputation, prefix: str) -> Plot:
 
 
 #: (criterion or metric key, axis label, scale to display) of the convergence panels: every
-#: criterion of the verdict (TRS/RRS lowest and highest on one), then two metrics judged by none
+#: criterion of the verdict (TRS/RRS lowest and highest on one), then the broadband RMS error
+#: (judged by none; the per-pass table has every metric)
 CONVERGENCE = (("correlation", "1 − in-band correlation", 1.0),
                ("inband_rms_error", "in-band RMS error (%)", 100.0),
                ("instantaneous_peak_error", "largest instantaneous error (%)", 100.0),
@@ -149,8 +160,7 @@ CONVERGENCE = (("correlation", "1 − in-band correlation", 1.0),
                ("out_of_band_error", "out-of-band error (mg)", 1e3),
                ("high_band_ratio", "50–500 Hz / sensor noise", 1.0),
                ("trs_rrs", "TRS/RRS lowest and highest", 1.0),
-               ("rms_error_fraction", "RMS error (%)", 100.0),
-               ("displacement_peak_error_fraction", "displacement peak error (%)", 100.0))
+               ("rms_error_fraction", "RMS error (%)", 100.0))
 
 
 def _criterion_panel(ax, verdicts, name: str, scale: float, best) -> None:
@@ -183,7 +193,7 @@ def convergence_figure(run: Run, rc: Recomputation, tolerance, prefix: str,
     noise floor; the best pass ringed."""
     stored = [dict(e["metrics"], iteration=e["index"]) for e in run.art.attrs["iterations"]
               if e.get("complete") and e.get("metrics")]
-    fig, axes = style.new_figure(3, 3, f"{run.title}: every criterion over the passes")
+    fig, axes = style.new_figure(2, 4, f"{run.title}: every criterion over the passes")
     for ax, (key, label, scale) in zip(axes.flat, CONVERGENCE, strict=True):
         if key == "trs_rrs":
             for k, mk in (("trs_rrs_ratio_min", "v"), ("trs_rrs_ratio_max", "^")):
@@ -211,8 +221,8 @@ def convergence_figure(run: Run, rc: Recomputation, tolerance, prefix: str,
         f"{run.title}: every acceptance criterion against the pass number, recomputed from the "
         "stored series: red dashed lines are the thresholds, grey dotted lines the noise "
         "floors (what the declared sensor noise alone gives), red dots failing values, the "
-        "ring the best pass (the one judged and shown). The last two panels are metrics no "
-        "criterion judges (stored: line, recomputed: crosses)."), fig)
+        "ring the best pass (the one judged and shown). The last panel is the broadband RMS "
+        "error, which no criterion judges (stored: line, recomputed: crosses)."), fig)
 
 
 def spectrum_figure(run: Run, check: SpectrumCheck, prefix: str,

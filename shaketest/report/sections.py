@@ -75,7 +75,7 @@ def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
         rc = recompute_iterate(run.art)
         rv = iterate_verdict(run.art, rc, tolerance, accept)
         rc.best = run.shown_pass = rv.best
-        check = iterate_spectrum_check(run.art, tolerance, rv.best)
+        check = iterate_spectrum_check(run.art, tolerance, rv.best, rc.cache)
         return Analysis(run, rc, check, verdict=rv, scores=lab_scores(run.art, rc, check))
     if run.kind == "sine":
         rc = recompute_sine(run.art)
