@@ -30,7 +30,7 @@ fallback_step = tvc_kernel_step
 
 def fallback_gains(plant) -> np.ndarray:
     """TVC parameters of the fallback loop: kd = 2π f A/K_q, no v or a feedback, feedforward."""
-    h = plant.hydraulics
+    h = plant.controller_hydraulics  # the controller's knowledge, not the truth
     kd = 2 * math.pi * FALLBACK_HZ * h.piston_area / h.flow_gain
     return tvc.parameter_vector(TVCGains(kd=kd, kv=0.0, ka=0.0, feedforward=True), plant)
 

@@ -62,15 +62,16 @@ class BacksteppingGains:
 def parameter_vector(gains: BacksteppingGains, plant) -> np.ndarray:
     """Packed gains and the controller's own model for :func:`backstepping_step`."""
     m = plant.controller_mass
-    k = plant.k_coefficients(mass=m)
+    k = plant.controller_k_coefficients()
     f = plant.controller_friction
     s0, s1, s2 = (f.sigma0, f.sigma1, f.sigma2) if f.enabled else (0.0, 0.0, 0.0)
-    bp = plant.hydraulics.viscous_damping
+    bp = plant.controller_hydraulics.viscous_damping
     return np.array([gains.c1, gains.c2, gains.c3, gains.c4, gains.lambda2, gains.mu0,
                      gains.mu1, k["k2"], k["k4"], k["k5"], k["k6"],
                      -s0 / m, -(s1 + s2 + bp) / m, -s1 / m,
                      max(s0, 1e-300), f.coulomb, f.static, f.stribeck_velocity,
-                     plant.hydraulics.max_voltage, 1.0 / gains.lambda2, 1.0 / (k["k2"] * k["k6"]),
+                     plant.controller_hydraulics.max_voltage, 1.0 / gains.lambda2,
+                     1.0 / (k["k2"] * k["k6"]),
                      *gains.corners().vector()])
 
 

@@ -58,7 +58,7 @@ def tvc_law(plant, gains, meas, u_prev, r, s):
     dt = 1.0 / plant.timing.control_rate
     r0, r1, r2, r3 = r, s * r, s**2 * r, s**3 * r
     y_hat, v_hat = estimates(gains, {}, meas, u_prev, s, dt)[:2]
-    h, m = plant.hydraulics, plant.controller_mass
+    h, m = plant.controller_hydraulics, plant.controller_mass
     ff = 1.0 if gains.feedforward else 0.0
     kq, area = h.flow_gain, h.piston_area
     forward = ff * (area / kq * r1 + h.flow_pressure_coeff * m / (area * kq) * r2
@@ -73,7 +73,7 @@ def backstepping_law(plant, gains, meas, u_prev, r, s):
     dt = 1.0 / plant.timing.control_rate
     r0, r1, r2, r3 = r, s * r, s**2 * r, s**3 * r
     g = gains
-    k = plant.k_coefficients(mass=plant.controller_mass)
+    k = plant.controller_k_coefficients()
     y, v, p, d, d_rate = estimates(g, k, meas, u_prev, s, dt)
     e1 = y - r0
     e2 = v - r1 + g.c1 * e1 + g.c2 * e1 * integral(s, dt)

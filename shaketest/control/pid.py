@@ -43,7 +43,8 @@ class PIDGains:
 def parameter_vector(gains: PIDGains, plant) -> np.ndarray:
     """Packed parameters for :func:`pid_step`."""
     corners = FilterCorners(position_filter=gains.position_filter).vector()
-    return np.array([gains.kp, gains.ki, gains.kd, plant.hydraulics.max_voltage, *corners])
+    return np.array([gains.kp, gains.ki, gains.kd, plant.controller_hydraulics.max_voltage,
+                     *corners])
 
 
 @njit(cache=True, error_model="numpy")

@@ -41,7 +41,7 @@ class TVCGains:
 
 
 def parameter_vector(gains: TVCGains, plant) -> np.ndarray:
-    h = plant.hydraulics
+    h = plant.controller_hydraulics
     m = plant.controller_mass
     kq, a = h.flow_gain, h.piston_area
     ff = 1.0 if gains.feedforward else 0.0

@@ -118,6 +118,11 @@ class PlantParams:
     #: the valve the controllers are told of (``[controller_model.valve]``), cancelled by their
     #: lead (plant/valve_lead.py); None = only ``model_valve_lag``
     model_valve: Valve | None = None
+    #: the hydraulics, payload and sensors the controllers are told of
+    #: (``[controller_model.hydraulics]``, ``.payload``, ``.sensors``); None = the plant's own
+    model_hydraulics: Hydraulics | None = None
+    model_payload: Payload | None = None
+    model_sensors: Sensors | None = None
     #: tuned gains of each inner-loop controller, by name (pid, backstepping, tvc)
     gains: dict = field(default_factory=dict)
     source: str = ""
@@ -135,12 +140,37 @@ class PlantParams:
         return self.model_friction if self.model_friction is not None else self.friction
 
     @property
-    def controller_mass(self) -> float:
-        return self.model_mass if self.model_mass is not None else self.payload.total_mass
+    def controller_hydraulics(self) -> Hydraulics:
+        """The hydraulics the controllers compute with (their model, else the plant's)."""
+        return self.model_hydraulics if self.model_hydraulics is not None else self.hydraulics
 
-    def k_coefficients(self, mass: float | None = None) -> dict:
-        """k1..k6 of Eq. 8 (k5 includes leakage C_tc)."""
-        h = self.hydraulics
+    @property
+    def controller_payload(self) -> Payload:
+        """The payload (and specimen) the controllers are told of, else the plant's."""
+        return self.model_payload if self.model_payload is not None else self.payload
+
+    @property
+    def controller_sensors(self) -> Sensors:
+        """The sensor noise the controllers' design assumes, else the plant's."""
+        return self.model_sensors if self.model_sensors is not None else self.sensors
+
+    @property
+    def controller_mass(self) -> float:
+        """``controller_model.mass``, else the model payload's total mass, else the plant's."""
+        if self.model_mass is not None:
+            return self.model_mass
+        return self.controller_payload.total_mass
+
+    def controller_k_coefficients(self) -> dict:
+        """k1..k6 of Eq. 8 as the controllers know them: their hydraulics and their mass."""
+        return self.k_coefficients(mass=self.controller_mass,
+                                   hydraulics=self.controller_hydraulics)
+
+    def k_coefficients(self, mass: float | None = None,
+                       hydraulics: Hydraulics | None = None) -> dict:
+        """k1..k6 of Eq. 8 (k5 includes leakage C_tc), of the plant's hydraulics and moving
+        mass unless ``hydraulics`` (a model's) and ``mass`` (kg) are given."""
+        h = self.hydraulics if hydraulics is None else hydraulics
         m = self.payload.total_mass if mass is None else mass
         c = 4.0 * h.bulk_modulus / h.volume
         return {"k1": 0.0 - h.viscous_damping / m, "k2": h.piston_area / m, "k3": -1.0 / m,

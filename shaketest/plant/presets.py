@@ -17,6 +17,7 @@ from ..errors import PresetError
 from ..safety.interlocks import Interlocks
 from ..safety.limits import TableLimits
 from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
+from .table import split_spec, with_controller_of
 
 PRESET_DIR = Path(__file__).with_name("presets")
 
@@ -24,7 +25,8 @@ SECTIONS = {"hydraulics": Hydraulics, "valve": Valve, "friction": Friction,
             "payload": Payload, "sensors": Sensors, "timing": Timing, "limits": TableLimits}
 CHOICES = {("valve", "model"): ("ideal", "first-order", "second-order"),
            ("controller_model.valve", "model"): ("ideal", "first-order", "second-order"),
-           ("payload", "type"): ("rigid", "sdof")}
+           ("payload", "type"): ("rigid", "sdof"),
+           ("controller_model.payload", "type"): ("rigid", "sdof")}
 #: keys that may be zero (everything else numeric must be > 0), besides the gains each
 #: controller's registry entry lists (:func:`may_be_zero`)
 MAY_BE_ZERO = {"leakage", "viscous_damping", "displacement_noise", "velocity_noise",
@@ -41,7 +43,15 @@ def controller_gains() -> dict:
 def may_be_zero() -> set:
     """:data:`MAY_BE_ZERO` and every registered controller's gains that may be zero."""
     return MAY_BE_ZERO.union(*(c.may_be_zero for c in registry.all_controllers()))
-TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks", *SECTIONS}
+#: ``[commissioning]`` is what ``shaketest commission`` measured (fit, margins, provenance):
+#: read by the tools that report it, not by the plant
+TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks",
+             "commissioning", *SECTIONS}
+#: sections of ``[controller_model]`` written as the plant's own, each key defaulting to the
+#: plant's: what the controllers are told of instead of the truth (docs/control-design.md §6)
+MODEL_SECTIONS = {"hydraulics": Hydraulics, "payload": Payload, "sensors": Sensors,
+                  "friction": Friction}
+MODEL_KEYS = ("friction", "mass", "valve_lag", "valve", "hydraulics", "payload", "sensors")
 
 
 def preset_names() -> list[str]:
@@ -198,6 +208,17 @@ def _model_valve(model: dict, valve_lag: float, path: Path) -> Valve | None:
     return valve
 
 
+def _model_section(model: dict, key: str, own, path: Path):
+    """``[controller_model.<key>]`` over the plant's own section (keys it leaves out are the
+    plant's), or None when the file does not state it."""
+    if key not in model:
+        return None
+    if not isinstance(model[key], dict):
+        raise PresetError(f"{path}: 'controller_model.{key}' must be a table")
+    return _build(MODEL_SECTIONS[key], {**dataclasses.asdict(own), **model[key]},
+                  f"controller_model.{key}", path)
+
+
 def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> PlantParams:
     """Load and validate a preset by name (``paper``, ``linear``, ``lab``) or TOML path.
 
@@ -212,6 +233,10 @@ def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> Pla
     PresetError
         Naming the file and the key that is wrong.
     """
+    plant_spec, table = split_spec(name_or_path)
+    if table is not None:  # PLANT@TABLE.toml: the plant with the table's controllers
+        return with_controller_of(load_preset(plant_spec, overrides), load_preset(table),
+                                  name=str(name_or_path))
     raw, path = _raw(name_or_path)
     if overrides:
         raw = apply_overrides(raw, overrides)
@@ -235,27 +260,26 @@ def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> Pla
     for key, cls in known.items():
         gains[key] = _build(cls, ctrl.get(key, {}), f"controllers.{key}", path)
     model = raw.get("controller_model", {})
-    extra = sorted(set(model) - {"friction", "mass", "valve_lag", "valve"})
+    if not isinstance(model, dict):
+        raise PresetError(f"{path}: 'controller_model' must be a table")
+    extra = sorted(set(model) - set(MODEL_KEYS))
     if extra:
         raise PresetError(f"{path}: unknown key 'controller_model.{extra[0]}' "
-                          f"(known: friction, mass, valve_lag, valve)")
+                          f"(known: {', '.join(MODEL_KEYS)})")
     valve_lag = model.get("valve_lag", 0.0)
     if isinstance(valve_lag, bool) or not isinstance(valve_lag, (int, float)) or valve_lag < 0:
         raise PresetError(f"{path}: 'controller_model.valve_lag' must be a time >= 0 s")
     model_valve = _model_valve(model, valve_lag, path)
-    model_friction = None  # keys it leaves out are the plant's own
-    if "friction" in model:
-        if not isinstance(model["friction"], dict):
-            raise PresetError(f"{path}: 'controller_model.friction' must be a table")
-        model_friction = _build(Friction, {**dataclasses.asdict(kwargs["friction"]),
-                                           **model["friction"]}, "controller_model.friction", path)
+    sections = {key: _model_section(model, key, kwargs[key], path) for key in MODEL_SECTIONS}
     model_mass = model.get("mass")
     if model_mass is not None and (not isinstance(model_mass, (int, float)) or model_mass <= 0):
         raise PresetError(f"{path}: 'controller_model.mass' must be a positive number of kg")
     name = path.stem if path.parent == PRESET_DIR else str(path)
     interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], kwargs["timing"],
                              path)
-    plant = PlantParams(interlocks=interlocks, name=name, model_friction=model_friction,
+    plant = PlantParams(interlocks=interlocks, name=name, model_friction=sections["friction"],
+                        model_hydraulics=sections["hydraulics"],
+                        model_payload=sections["payload"], model_sensors=sections["sensors"],
                         model_mass=None if model_mass is None else float(model_mass),
                         model_valve_lag=float(valve_lag), model_valve=model_valve,
                         gains=gains, source=str(path), **kwargs)

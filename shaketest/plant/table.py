@@ -1,0 +1,50 @@
+"""A table's controller settings carried from one plant to another (``--table TABLE.toml``).
+
+A plant file holds two things: the table as it is (``[hydraulics]``, ``[valve]``, ... the truth
+the simulator plays) and what the controllers know and do (``[controllers.*]`` and
+``[controller_model]``). A commissioned ``TABLE.toml`` (docs/commissioning.md) is a plant file
+whose truth is the fitted model. :func:`with_controller_of` gives a plant the controllers of
+another, so the same simulated table can be run with the settings a commissioning designed;
+the spec ``PLANT@TABLE.toml`` (:func:`split_spec`) names that combination wherever a plant name
+goes (``--plant`` with ``--table``, a campaign's ``table`` key).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from .model import PlantParams
+
+#: separates a plant from the table whose controller settings it runs with
+TABLE_SEPARATOR = "@"
+
+
+def controller_view(plant: PlantParams) -> dict:
+    """Everything the controllers of ``plant`` know and use, as PlantParams fields."""
+    return {"gains": dict(plant.gains), "model_hydraulics": plant.controller_hydraulics,
+            "model_payload": plant.controller_payload,
+            "model_sensors": plant.controller_sensors,
+            "model_friction": plant.controller_friction, "model_mass": plant.controller_mass,
+            "model_valve": plant.model_valve, "model_valve_lag": plant.model_valve_lag}
+
+
+def with_controller_of(truth: PlantParams, knower: PlantParams,
+                       name: str | None = None) -> PlantParams:
+    """``truth`` played with the controllers of ``knower``: its gains and every quantity of
+    its controller model (stated explicitly, so nothing of the truth leaks into them)."""
+    return dataclasses.replace(truth, **controller_view(knower),
+                               name=name or f"{truth.name}{TABLE_SEPARATOR}{knower.name}")
+
+
+def join_spec(plant: str, table: str | None) -> str:
+    """The plant spec that runs ``plant`` with the controllers of ``table`` (None: unchanged)."""
+    return plant if table is None else f"{plant}{TABLE_SEPARATOR}{table}"
+
+
+def split_spec(spec: str) -> tuple[str, str | None]:
+    """(plant, table or None) of a spec from :func:`join_spec`: split at the last separator
+    followed by a ``.toml`` path, so a path that merely contains one is left whole."""
+    head, sep, tail = str(spec).rpartition(TABLE_SEPARATOR)
+    if sep and head and tail.endswith(".toml"):
+        return head, tail
+    return str(spec), None
