@@ -15,6 +15,24 @@ CONTROLLER = typer.Option(defaults.CONTROLLER, "--controller",
                           help=f"Inner loop: {registry.choices_text()}.")
 BACKEND = typer.Option(defaults.BACKEND, "--backend",
                        help="sim (simulated table), rig://HOST:PORT or files:DIR.")
+
+
+def _with_table(ctx: typer.Context, table: str | None) -> str | None:
+    """Run the plant of ``--plant`` with the controllers of ``--table`` (plant/table.py)."""
+    if table is not None and "plant" in ctx.params:
+        from ..plant.table import join_spec
+
+        if not str(table).endswith(".toml"):
+            raise typer.BadParameter(f"{table}: a table file ends in .toml (written by "
+                                     f"`shaketest commission`, or any plant file)")
+        ctx.params["plant"] = join_spec(ctx.params["plant"], table)
+    return table
+
+
+#: declared after ``--plant`` in every command: its callback rewrites the plant spec
+TABLE = typer.Option(None, "--table", callback=_with_table,
+                     help="TABLE.toml whose [controllers.*] and [controller_model] the plant "
+                          "of --plant runs with (a commissioned table, docs/commissioning.md).")
 SEED = typer.Option(defaults.SEED, "--seed", help="Seed for sensor noise and random drives.")
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
 

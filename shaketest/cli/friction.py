@@ -11,7 +11,7 @@ import typer
 
 from .. import defaults
 from ..control import registry
-from .common import BACKEND, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, JSON, PLANT, SEED, TABLE, frame_progress
 
 #: PID by default: it needs no friction model, so it runs on a table nobody has identified yet
 ID_CONTROLLER = typer.Option("pid", "--controller", help="Inner loop during the test: "
@@ -55,7 +55,8 @@ def register(app: typer.Typer) -> None:
                                no_args_is_help=True)
 
     @friction_app.command("identify")
-    def identify(plant: str = PLANT, backend: str = BACKEND, controller: str = ID_CONTROLLER,
+    def identify(plant: str = PLANT, table: str = TABLE,
+                 backend: str = BACKEND, controller: str = ID_CONTROLLER,
                  seed: int = SEED,
                  output: Path = typer.Option(Path("friction.h5"), "--output", "-o",
                                              help="HDF5 friction artifact to write."),

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress
 
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
@@ -92,7 +92,8 @@ def _impedance_rows(s: dict) -> list[tuple[str, str]]:
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def pretest(plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+    def pretest(plant: str = PLANT, table: str = TABLE,
+                controller: str = CONTROLLER, backend: str = BACKEND,
                 band: tuple[float, float] = BAND, level: str = LEVEL,
                 duration: float = DURATION, seed: int = SEED, white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
@@ -128,7 +129,8 @@ def register(app: typer.Typer) -> None:
                                    "(noise-robust, between h1 and h2)."),
         nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
-        plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+        plant: str = PLANT, table: str = TABLE,
+        controller: str = CONTROLLER, backend: str = BACKEND,
         level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "

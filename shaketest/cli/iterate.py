@@ -8,7 +8,7 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE
 
 
 def _pct(fraction: float) -> str:
@@ -57,7 +57,8 @@ def register(app: typer.Typer) -> None:
                                                 "--fit-stroke/--no-fit-stroke",
                                                 help="Raise the high-pass corner to fit the "
                                                      "stroke (default) or refuse."),
-                controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+                controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+                backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
                                                help="Most passes."),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress
 
 
 def register(app: typer.Typer) -> None:
@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
                                        "m, mm or cm."),
              rate: float = typer.Option(None, "--rate",
                                         help="Sample rate, Hz, of a CSV without a time column."),
-             backend: str = BACKEND, plant: str = PLANT, controller: str = CONTROLLER,
+             backend: str = BACKEND, plant: str = PLANT, table: str = TABLE,
+             controller: str = CONTROLLER,
              seed: int = SEED,
              output: Path = typer.Option(Path("play.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress
 
 
 def register(app: typer.Typer) -> None:
@@ -15,7 +15,8 @@ def register(app: typer.Typer) -> None:
     def sine(freq: float = typer.Option(defaults.SINE_FREQ_HZ, "--freq", help="Frequency, Hz."),
              amplitude: float = typer.Option(defaults.SINE_AMPLITUDE_G, "--amplitude",
                                              help="Table acceleration amplitude, g."),
-             controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+             controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+             backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
                         help="Measured specimen acceleration channel (default: the "
@@ -21,7 +21,7 @@ def register(app: typer.Typer) -> None:
               amplitude: float = typer.Option(0.1, "--amplitude",
                                               help="Table acceleration amplitude, g."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
-              plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               json_out: bool = JSON):
@@ -86,7 +86,7 @@ def register(app: typer.Typer) -> None:
                                              help="Peak of the beat envelope, g."),
              pause: float = typer.Option(2.0, "--pause", help="Pause after each beat, s."),
              specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
-             plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+             plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              json_out: bool = JSON):
