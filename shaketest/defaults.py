@@ -143,3 +143,21 @@ EXPORT_UNITS = "m"
 SINE_FREQ_HZ = 2.0
 #: sine test table-acceleration amplitude, g
 SINE_AMPLITUDE_G = 0.2
+
+# --- commissioning a table (docs/commissioning.md) -----------------------------------------------
+
+#: bandwidth, Hz, of the first-contact displacement loop: far below any oil column (≥ 30 Hz) and
+#: valve, so its gain margin is ≥ 2ζ_h ω_h / ω_probe whatever the valve (docs/commissioning.md §1)
+COMMISSION_PROBE_HZ = 1.0
+#: RMS of the measuring drive as a share of each limit (stroke, velocity, acceleration, force):
+#: peaks near a fifth of the envelope, on a table of any size
+COMMISSION_LEVEL_FRACTION = 0.04
+#: length of the measuring drive, s: twelve 8 s segments, half overlapped, for the spectra
+COMMISSION_DRIVE_S = 56.0
+#: spectral segment, s: 0.125 Hz resolution, to see a 2 Hz specimen at a few % damping
+COMMISSION_SEGMENT_S = 8.0
+#: hold at rest for the sensor noise, s
+COMMISSION_HOLD_S = 4.0
+#: top of the measuring band, Hz (capped at 0.35 × the data rate): above the 60–150 Hz valves
+#: and 30–150 Hz oil columns a commissioning is meant to fit
+COMMISSION_TOP_HZ = 300.0

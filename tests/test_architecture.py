@@ -29,6 +29,7 @@ LAYERS = {
     "shaketest.backends": 5,
     "shaketest.chain": 6,
     "shaketest.friction": 7,
+    "shaketest.commission": 7,  # plays drives on a backend and fits the table, as friction/
     "shaketest.qualification": 7,  # sweep, beat, RRS and synthesis: built on the chain
     "shaketest.report": 8,
     "shaketest.campaign": 9,

@@ -1,0 +1,244 @@
+"""The table's model fitted to the commissioning's spectra (docs/commissioning.md §3–4).
+
+Two equations hold frequency by frequency between the measured responses to the drive, with
+only the data sheet's piston area A known (cross-spectra with the drive written U, V, P, Acc):
+
+    Newton:      A P = [m_t + m_s T_s(s)] Acc + c V + k V/s                        (§3.1)
+    continuity:  K_q G_v(s) e^{−sT/2} U = A V + (C s + K_ce) P,   C = V_t/(4 β_e)  (§3.2)
+
+T_s(s) = (2ζ_s ω_s s + ω_s²)/(s² + 2ζ_s ω_s s + ω_s²) is the specimen's transmissibility, c
+and k the friction's equivalent damping and pre-sliding stiffness at the drive's level (the
+statistical linearisation a least-squares fit to a random drive gives), G_v the valve (first
+order ω_v/(s + ω_v) or second order ω_v²/(s² + 2ζ_v ω_v s + ω_v²)) and T the control interval
+(the half-sample hold). Both are linear in every unknown but the specimen's (ω_s, ζ_s) and the
+valve's (ω_v, ζ_v): those are searched and refined by nonlinear least squares with the linear
+ones solved exactly inside (variable projection). Standard errors come from the Jacobian of the
+whole problem at the optimum and the residual's variance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: a specimen is reported when its mass is at least this share of the table's and its model
+#: lowers the residual by at least a third (otherwise the rigid model explains the data)
+SPECIMEN_MASS_SHARE = 0.03
+SPECIMEN_GAIN = 2.0 / 3.0
+#: a second-order valve is reported when it lowers the residual by a quarter over first order
+SECOND_ORDER_GAIN = 0.75
+#: control samples by which the flow lags the recorded valve command: −0.5, because the value
+#: recorded at a sample instant was held over the control interval before it (centred half an
+#: interval earlier); checked on the friction-free simulated table (tests/test_commission.py)
+HOLD_SAMPLES = -0.5
+
+
+@dataclass
+class Estimate:
+    """A fitted value and its standard error, SI."""
+
+    value: float
+    error: float
+
+    def as_dict(self) -> dict:
+        return {"value": self.value, "error": self.error}
+
+
+@dataclass
+class MechanicsFit:
+    """Newton's equation fitted: moving mass, the specimen if any, friction's linear part."""
+
+    table_mass: Estimate
+    specimen_mass: Estimate | None
+    specimen_frequency: Estimate | None
+    specimen_damping: Estimate | None
+    damping: float      # N·s/m, c
+    stiffness: float    # N/m, k
+    residual: float     # relative RMS residual of the equation
+
+    @property
+    def total_mass(self) -> float:
+        return self.table_mass.value + (self.specimen_mass.value if self.specimen_mass else 0.0)
+
+    @property
+    def total_mass_error(self) -> float:
+        e2 = self.table_mass.error**2 + (self.specimen_mass.error**2 if self.specimen_mass else 0)
+        return math.sqrt(e2)
+
+
+@dataclass
+class HydraulicsFit:
+    """The continuity equation fitted: flow gain, oil compliance, leakage, valve."""
+
+    flow_gain: Estimate         # K_q, m³/(s·V)
+    compliance: Estimate        # C = V_t/(4β_e), m³/Pa
+    leakage: float              # K_ce, m³/(Pa·s)
+    valve_order: int            # 1 or 2
+    valve_bandwidth: Estimate   # Hz (−3 dB of a first order, natural frequency of a second)
+    valve_damping: Estimate | None
+    residual: float
+
+
+def _band(freq, coherence, low, high, floor=0.5):
+    return (freq >= low) & (freq <= high) & (coherence >= floor)
+
+
+def transmissibility(s, fn, zeta):
+    """T_s(s): absolute specimen acceleration per table acceleration."""
+    w = 2 * np.pi * fn
+    return (2 * zeta * w * s + w * w) / (s * s + 2 * zeta * w * s + w * w)
+
+
+def _solve(columns: list, rhs: np.ndarray, weight: np.ndarray):
+    """Weighted complex linear least squares: real unknowns x with Σ x_i col_i ≈ rhs."""
+    a = np.stack([c * weight for c in columns], axis=1)
+    b = rhs * weight
+    ar = np.concatenate([a.real, a.imag])
+    br = np.concatenate([b.real, b.imag])
+    norm = np.linalg.norm(ar, axis=0)  # the unknowns differ by 20 decades: scale the columns
+    x, *_ = np.linalg.lstsq(ar / norm, br, rcond=None)
+    x = x / norm
+    res = br - ar @ x
+    return x, res
+
+
+def _errors(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
+    dof = max(res.size - jac.shape[1], 1)
+    norm = np.linalg.norm(jac, axis=0)
+    norm[norm == 0] = 1.0
+    js = jac / norm
+    cov = np.linalg.pinv(js.T @ js) * float(res @ res) / dof
+    return np.sqrt(np.abs(np.diag(cov))) / norm
+
+
+def fit_mechanics(freq, spectra, coherence, area: float, low=1.0, high=None) -> MechanicsFit:
+    """Fit Newton's equation (§3.1), rigid and with an SDOF specimen; keep what the data need."""
+    from scipy.optimize import least_squares
+
+    high = high if high is not None else freq[-1]
+    sel = _band(freq, np.minimum(coherence["pressure"], coherence["acceleration"]), low, high)
+    f = freq[sel]
+    s = 2j * np.pi * f
+    p, v, acc = spectra["pressure"][sel], spectra["velocity"][sel], spectra["acceleration"][sel]
+    lhs = area * p
+    weight = 1.0 / np.abs(lhs)
+    rigid_cols = [acc, v, v / s]
+    x0, r0 = _solve(rigid_cols, lhs, weight)
+
+    def residual(theta):
+        cols = [acc, acc * transmissibility(s, theta[0], theta[1]), v, v / s]
+        return _solve(cols, lhs, weight)[1]
+
+    best = None
+    for fn in np.geomspace(max(low, 1.0), 25.0, 120):
+        for zeta in (0.005, 0.01, 0.02, 0.035, 0.05, 0.08, 0.12):
+            cost = float(np.sum(residual((fn, zeta)) ** 2))
+            if best is None or cost < best[0]:
+                best = (cost, fn, zeta)
+    opt = least_squares(residual, [best[1], best[2]], bounds=([0.5, 1e-4], [60.0, 0.5]),
+                        x_scale=[best[1], 0.01])
+    fn, zeta = opt.x
+    cols = [acc, acc * transmissibility(s, fn, zeta), v, v / s]
+    x, r = _solve(cols, lhs, weight)
+    rigid_cost, sdof_cost = float(r0 @ r0), float(r @ r)
+    n = r.size
+    if x[1] > SPECIMEN_MASS_SHARE * x[0] and sdof_cost < SPECIMEN_GAIN * rigid_cost:
+        err = _errors(_full_jacobian(lambda th: _full_mech(th, s, acc, v, lhs, weight),
+                                     np.array([x[0], x[1], fn, zeta, x[2], x[3]])), r)
+        return MechanicsFit(Estimate(x[0], err[0]), Estimate(x[1], err[1]), Estimate(fn, err[2]),
+                            Estimate(zeta, err[3]), x[2], x[3], math.sqrt(sdof_cost / n))
+    err = _errors(_real_jac(rigid_cols, weight), r0)
+    return MechanicsFit(Estimate(x0[0], err[0]), None, None, None, x0[1], x0[2],
+                        math.sqrt(rigid_cost / n))
+
+
+def _real_jac(columns, weight):
+    a = np.stack([c * weight for c in columns], axis=1)
+    return np.concatenate([a.real, a.imag])
+
+
+def _full_mech(th, s, acc, v, lhs, weight):
+    mt, ms, fn, zeta, c, k = th
+    model = (mt + ms * transmissibility(s, fn, zeta)) * acc + c * v + k * v / s
+    e = (lhs - model) * weight
+    return np.concatenate([e.real, e.imag])
+
+
+def _full_jacobian(fun, x, rel=1e-6):
+    f0 = fun(x)
+    jac = np.empty((f0.size, x.size))
+    for i in range(x.size):
+        h = rel * max(abs(x[i]), 1e-12)
+        xp = x.copy()
+        xp[i] += h
+        jac[:, i] = -(fun(xp) - f0) / h  # fun is the residual (data − model)
+    return jac
+
+
+def valve_response(s, order: int, fv: float, zeta: float = 1.0):
+    """G_v(s) of a first- or second-order valve of bandwidth ``fv`` Hz."""
+    w = 2 * np.pi * fv
+    if order == 1:
+        return w / (s + w)
+    return w * w / (s * s + 2 * zeta * w * s + w * w)
+
+
+def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low=2.0,
+                   high=None, orders=(1, 2)) -> HydraulicsFit:
+    """Fit the continuity equation (§3.2) with a first- and a second-order valve (``orders``:
+    the valve orders tried; a data sheet that states the order gives one)."""
+    from scipy.optimize import least_squares
+
+    high = high if high is not None else freq[-1]
+    coh = np.minimum.reduce([coherence[k] for k in ("voltage", "velocity", "pressure")])
+    sel = _band(freq, coh, low, high)
+    f = freq[sel]
+    s = 2j * np.pi * f
+    u, v, p = spectra["voltage"][sel], spectra["velocity"][sel], spectra["pressure"][sel]
+    hold = np.exp(-s * HOLD_SAMPLES * control_dt)
+    rhs = area * v
+    weight = 1.0 / np.abs(rhs)
+
+    def columns(order, theta):
+        g = valve_response(s, order, theta[0], theta[1] if order == 2 else 1.0)
+        return [g * hold * u, -s * p, -p]
+
+    def residual(order):
+        return lambda theta: _solve(columns(order, theta), rhs, weight)[1]
+
+    fits = {}
+    candidates = {1: [(fv,) for fv in np.geomspace(20, 600, 40)],
+                  2: [(fv, z) for fv in np.geomspace(20, 600, 30) for z in (0.3, 0.5, 0.7, 1.0)]}
+    for order, starts in ((k, candidates[k]) for k in orders):
+        fun = residual(order)
+        best = min(starts, key=lambda th: float(np.sum(fun(th) ** 2)))
+        lo, hi = ([5.0], [5000.0]) if order == 1 else ([5.0, 0.1], [5000.0, 2.0])
+        opt = least_squares(fun, best, bounds=(lo, hi), x_scale=[best[0]] + [0.1] * (order - 1))
+        fits[order] = (float(np.sum(opt.fun ** 2)), opt.x)
+    order = orders[0]
+    if len(fits) == 2:
+        order = 2 if (fits[2][0] < SECOND_ORDER_GAIN * fits[1][0] and fits[2][1][1] < 1.2) else 1
+    theta = fits[order][1]
+    x, r = _solve(columns(order, theta), rhs, weight)
+
+    def full(th):
+        kq, c, kce = th[-3:]
+        g = valve_response(s, order, th[0], th[1] if order == 2 else 1.0)
+        e = (rhs - (kq * g * hold * u - (c * s + kce) * p)) * weight
+        return np.concatenate([e.real, e.imag])
+
+    err = _errors(_full_jacobian(full, np.array([*theta, *x])), r)
+    damping = Estimate(float(theta[1]), float(err[1])) if order == 2 else None
+    return HydraulicsFit(Estimate(x[0], err[order]), Estimate(x[1], err[order + 1]),
+                         float(max(x[2], 0.0)), order, Estimate(float(theta[0]), float(err[0])),
+                         damping, math.sqrt(float(r @ r) / r.size))
+
+
+def oil_column(hyd: HydraulicsFit, area: float, mass: float) -> tuple[float, float]:
+    """(frequency Hz, damping ratio) of the oil column on ``mass``: ω_h² = A²/(C m),
+    ζ_h = K_ce/(2A) √(m/C) (the plant's own definitions, plant/model.py)."""
+    c = hyd.compliance.value
+    return (math.sqrt(area**2 / (c * mass)) / (2 * math.pi),
+            hyd.leakage / (2 * area) * math.sqrt(mass / c))

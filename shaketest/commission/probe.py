@@ -1,0 +1,164 @@
+"""First contact with an unknown table and the measurements a commissioning fits.
+
+The table is first held by a low-gain displacement loop with the data sheet's feedforward
+(docs/commissioning.md §1): its crossover, ``COMMISSION_PROBE_HZ``, is so far below any oil
+column and valve that its stability does not depend on them. It then holds still (the sensor
+noise of every channel) and plays a random drive whose acceleration is white over the measuring
+band, scaled so that each of its RMS displacement, velocity, acceleration and force is a small
+share of the declared envelope (§2). The spectra are cross-spectra with the drive: the drive is
+the one signal no sensor noise or feedback reaches, so ratios of them are unbiased frequency
+responses (§3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..backends.interface import play_drive
+from ..control.tvc import TVCGains
+from ..defaults import (
+    COMMISSION_DRIVE_S,
+    COMMISSION_HOLD_S,
+    COMMISSION_LEVEL_FRACTION,
+    COMMISSION_PROBE_HZ,
+    COMMISSION_SEGMENT_S,
+    COMMISSION_TOP_HZ,
+    SEED,
+)
+from ..errors import InputError
+from ..signals.trace import Trace
+
+#: the controller the first-contact loop is (its kd alone, with feedforward)
+PROBE_CONTROLLER = "tvc"
+#: channels a commissioning needs from the table (name -> what it gives)
+NEEDED = {"voltage": "the valve command u", "pressure": "the load pressure",
+          "velocity": "the table velocity", "acceleration": "the table acceleration",
+          "displacement": "the table displacement"}
+RAMP_S = 2.0  # cosine ramps at either end of the drive, s; left out of the spectra
+
+
+@dataclass(frozen=True)
+class ProbeConfig:
+    """What the commissioning plays (docs/commissioning.md §1–2)."""
+
+    probe_hz: float = COMMISSION_PROBE_HZ
+    level_fraction: float = COMMISSION_LEVEL_FRACTION
+    seconds: float = COMMISSION_DRIVE_S
+    segment: float = COMMISSION_SEGMENT_S
+    hold: float = COMMISSION_HOLD_S
+    top_hz: float = COMMISSION_TOP_HZ
+    seed: int = SEED
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Measurements:
+    """Cross-spectra with the drive and the noise at rest, all SI.
+
+    ``spectra[name]`` is S_{r,x}(f) of channel x with the drive r (x's units · m / Hz); the
+    frequency response from u to x is ``spectra[x] / spectra["voltage"]``.
+    """
+
+    fs: float
+    frequency: np.ndarray
+    spectra: dict
+    coherence: dict
+    noise: dict
+    levels: dict
+    peaks: dict = field(default_factory=dict)
+
+
+def probe_settings(datasheet, probe_hz: float = COMMISSION_PROBE_HZ):
+    """The data sheet with the first-contact loop as its TVC gains and no valve lead.
+
+    kd = 2π f_probe A/K_q (a displacement loop of velocity constant 2π f_probe on the data
+    sheet's flow gain), no velocity or acceleration feedback, the data sheet's feedforward.
+    """
+    h = datasheet.controller_hydraulics
+    kd = 2 * math.pi * probe_hz * h.piston_area / h.flow_gain
+    gains = dict(datasheet.gains, tvc=TVCGains(kd=kd, kv=0.0, ka=0.0, feedforward=True))
+    return dataclasses.replace(datasheet, gains=gains, model_valve=None, model_valve_lag=0.0)
+
+
+def check_channels(info) -> None:
+    """Refuse, before anything moves, a table that does not report what the fit needs."""
+    missing = [f"{name} ({what})" for name, what in NEEDED.items() if name not in info.channels]
+    if missing:
+        raise InputError(f"backend {info.name}: commissioning needs the channels "
+                         f"{', '.join(missing)}; declare them in the rig's handshake")
+
+
+def measuring_drive(limits, mass: float, fs: float, config: ProbeConfig) -> Trace:
+    """Random drive, m: acceleration white from 1 Hz to the top of the band, cosine ramps.
+
+    Scaled so that RMS displacement, velocity, acceleration and force (``mass`` × acceleration)
+    are each at most ``level_fraction`` of ``limits``: whichever binds sets the level, so a
+    short stroke lowers it instead of refusing it.
+    """
+    n = int(round(config.seconds * fs))
+    rng = np.random.default_rng(config.seed)
+    f = np.fft.rfftfreq(n, 1.0 / fs)
+    top = min(config.top_hz, 0.35 * fs)
+    shape = np.where((f >= 1.0) & (f <= top), 1.0, 0.0)
+    edge = (f > 0.5) & (f < 1.0)
+    shape[edge] = np.sin(0.5 * np.pi * (f[edge] - 0.5) / 0.5) ** 2
+    spec = shape * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
+    w = 2 * np.pi * np.where(f > 0, f, 1.0)
+    disp = np.fft.irfft(-spec / w**2, n)
+    vel = np.fft.irfft(1j * spec / w, n)
+    acc = np.fft.irfft(spec, n)
+    ramp = _ramp(n, int(RAMP_S * fs))
+    rms = {"stroke": np.std(disp), "velocity": np.std(vel), "acceleration": np.std(acc),
+           "force": mass * np.std(acc)}
+    scale = min(config.level_fraction * _scalar(getattr(limits, k)) / v for k, v in rms.items())
+    return Trace(disp * scale * ramp, fs, "m", "commissioning drive",
+                 meta={"rms": {k: float(v * scale) for k, v in rms.items()}})
+
+
+def _scalar(value) -> float:
+    return float(min(value)) if isinstance(value, tuple) else float(value)
+
+
+def _ramp(n: int, m: int) -> np.ndarray:
+    w = np.ones(n)
+    r = 0.5 * (1 - np.cos(np.pi * np.arange(m) / m))
+    w[:m], w[n - m:] = r, r[::-1]
+    return w
+
+
+def hold_noise(backend, config: ProbeConfig) -> dict:
+    """RMS of every channel while the table holds still, SI (its mean removed)."""
+    fs = backend.info.fs
+    response = play_drive(backend, Trace(np.zeros(int(config.hold * fs)), fs, "m", "hold"))
+    skip = int(0.25 * response.npts)  # the loop settles from first contact
+    return {name: float(np.std(x[skip:] - np.mean(x[skip:])))
+            for name, x in response.channels.items() if name in NEEDED}
+
+
+def measure(backend, datasheet_mass: float, config: ProbeConfig) -> Measurements:
+    """Hold, then play the measuring drive on an open session and form the spectra."""
+    from scipy.signal import coherence, csd
+
+    info = backend.info
+    check_channels(info)
+    noise = hold_noise(backend, config)
+    drive = measuring_drive(info.limits, datasheet_mass, info.fs, config)
+    response = play_drive(backend, drive)
+    fs = info.fs
+    skip = int(RAMP_S * fs)
+    r = drive.data[skip:-skip]
+    nper = int(config.segment * fs)
+    spectra, coh = {}, {}
+    for name in NEEDED:
+        x = response.channels[name][skip:-skip]
+        f, s = csd(r, x, fs=fs, nperseg=nper)
+        spectra[name] = s
+        coh[name] = coherence(r, x, fs=fs, nperseg=nper)[1]
+    peaks = {name: float(np.max(np.abs(response.channels[name]))) for name in NEEDED}
+    return Measurements(fs, f, spectra, coh, noise, drive.meta["rms"], peaks)
