@@ -33,6 +33,9 @@ SECOND_ORDER_GAIN = 0.75
 #: recorded at a sample instant was held over the control interval before it (centred half an
 #: interval earlier); checked on the friction-free simulated table (tests/test_commission.py)
 HOLD_SAMPLES = -0.5
+#: the oil compliance is sought within this factor of the data sheet's (oil column frequency
+#: within a factor 2): a second-order valve with rigid oil otherwise mimics a rigid table
+COMPLIANCE_SPAN = 4.0
 
 
 @dataclass
@@ -81,8 +84,16 @@ class HydraulicsFit:
     residual: float
 
 
-def _band(freq, coherence, low, high, floor=0.5):
+def _band(freq, coherence, low, high, floor=0.8):
     return (freq >= low) & (freq <= high) & (coherence >= floor)
+
+
+def reliability(coherence: np.ndarray) -> np.ndarray:
+    """1/(relative standard deviation) of a frequency-response estimate, up to a constant:
+    √(γ²/(1 − γ²)) (Bendat & Piersol's random error of a frequency response), capped at
+    γ² = 0.999 so that no bin outweighs the others a thousandfold."""
+    g = np.minimum(coherence, 0.999)
+    return np.sqrt(g / (1.0 - g))
 
 
 def transmissibility(s, fn, zeta):
@@ -91,14 +102,21 @@ def transmissibility(s, fn, zeta):
     return (2 * zeta * w * s + w * w) / (s * s + 2 * zeta * w * s + w * w)
 
 
-def _solve(columns: list, rhs: np.ndarray, weight: np.ndarray):
-    """Weighted complex linear least squares: real unknowns x with Σ x_i col_i ≈ rhs."""
+def _solve(columns: list, rhs: np.ndarray, weight: np.ndarray, bounds=None):
+    """Weighted complex linear least squares: real unknowns x with Σ x_i col_i ≈ rhs, within
+    ``bounds`` ((lows, highs), SI) when given."""
+    from scipy.optimize import lsq_linear
+
     a = np.stack([c * weight for c in columns], axis=1)
     b = rhs * weight
     ar = np.concatenate([a.real, a.imag])
     br = np.concatenate([b.real, b.imag])
     norm = np.linalg.norm(ar, axis=0)  # the unknowns differ by 20 decades: scale the columns
-    x, *_ = np.linalg.lstsq(ar / norm, br, rcond=None)
+    if bounds is None:
+        x, *_ = np.linalg.lstsq(ar / norm, br, rcond=None)
+    else:
+        lo, hi = (np.asarray(v, dtype=float) * norm for v in bounds)
+        x = lsq_linear(ar / norm, br, bounds=(lo, hi), method="bvls").x
     x = x / norm
     res = br - ar @ x
     return x, res
@@ -123,7 +141,7 @@ def fit_mechanics(freq, spectra, coherence, area: float, low=1.0, high=None) -> 
     s = 2j * np.pi * f
     p, v, acc = spectra["pressure"][sel], spectra["velocity"][sel], spectra["acceleration"][sel]
     lhs = area * p
-    weight = 1.0 / np.abs(lhs)
+    weight = reliability(coherence["pressure"][sel]) / np.abs(lhs)
     rigid_cols = [acc, v, v / s]
     x0, r0 = _solve(rigid_cols, lhs, weight)
 
@@ -186,9 +204,13 @@ def valve_response(s, order: int, fv: float, zeta: float = 1.0):
 
 
 def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low=2.0,
-                   high=None, orders=(1, 2)) -> HydraulicsFit:
-    """Fit the continuity equation (§3.2) with a first- and a second-order valve (``orders``:
-    the valve orders tried; a data sheet that states the order gives one)."""
+                   high=None, orders=(1, 2), compliance=None) -> HydraulicsFit:
+    """Fit the continuity equation (§3.2) with a first- and a second-order valve.
+
+    ``orders`` are the valve orders tried (a data sheet that states the order gives one);
+    ``compliance`` (m³/Pa), the data sheet's V_t/(4β_e), bounds C within a factor
+    COMPLIANCE_SPAN of it: the oil is neither rigid nor a gas (§3.2, why a bound is needed).
+    """
     from scipy.optimize import least_squares
 
     high = high if high is not None else freq[-1]
@@ -199,14 +221,19 @@ def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low
     u, v, p = spectra["voltage"][sel], spectra["velocity"][sel], spectra["pressure"][sel]
     hold = np.exp(-s * HOLD_SAMPLES * control_dt)
     rhs = area * v
-    weight = 1.0 / np.abs(rhs)
+    weight = reliability(coh[sel]) / np.abs(rhs)
 
     def columns(order, theta):
         g = valve_response(s, order, theta[0], theta[1] if order == 2 else 1.0)
         return [g * hold * u, -s * p, -p]
 
+    bounds = None
+    if compliance is not None:
+        bounds = ([0.0, compliance / COMPLIANCE_SPAN, 0.0],
+                  [np.inf, compliance * COMPLIANCE_SPAN, np.inf])
+
     def residual(order):
-        return lambda theta: _solve(columns(order, theta), rhs, weight)[1]
+        return lambda theta: _solve(columns(order, theta), rhs, weight, bounds)[1]
 
     fits = {}
     candidates = {1: [(fv,) for fv in np.geomspace(20, 600, 40)],
@@ -221,7 +248,7 @@ def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low
     if len(fits) == 2:
         order = 2 if (fits[2][0] < SECOND_ORDER_GAIN * fits[1][0] and fits[2][1][1] < 1.2) else 1
     theta = fits[order][1]
-    x, r = _solve(columns(order, theta), rhs, weight)
+    x, r = _solve(columns(order, theta), rhs, weight, bounds)
 
     def full(th):
         kq, c, kce = th[-3:]
@@ -242,3 +269,4 @@ def oil_column(hyd: HydraulicsFit, area: float, mass: float) -> tuple[float, flo
     c = hyd.compliance.value
     return (math.sqrt(area**2 / (c * mass)) / (2 * math.pi),
             hyd.leakage / (2 * area) * math.sqrt(mass / c))
+

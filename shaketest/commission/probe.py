@@ -105,7 +105,9 @@ def measuring_drive(limits, mass: float, fs: float, config: ProbeConfig) -> Trac
     rng = np.random.default_rng(config.seed)
     f = np.fft.rfftfreq(n, 1.0 / fs)
     top = min(config.top_hz, 0.35 * fs)
-    shape = np.where((f >= 1.0) & (f <= top), 1.0, 0.0)
+    # acceleration amplitude rising as √f: the table's response falls above its oil column and
+    # command filter, and the low frequencies have coherence to spare
+    shape = np.where((f >= 1.0) & (f <= top), np.sqrt(np.maximum(f, 1.0)), 0.0)
     edge = (f > 0.5) & (f < 1.0)
     shape[edge] = np.sin(0.5 * np.pi * (f[edge] - 0.5) / 0.5) ** 2
     spec = shape * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
