@@ -161,3 +161,19 @@ COMMISSION_HOLD_S = 4.0
 #: top of the measuring band, Hz (capped at 0.35 × the data rate): above the 60–150 Hz valves
 #: and 30–150 Hz oil columns a commissioning is meant to fit
 COMMISSION_TOP_HZ = 300.0
+#: top of the specimen drive, Hz: twice the highest specimen frequency a commissioning looks for
+#: (15 Hz), so the resonance and the mass line above it are both in the data
+COMMISSION_LOW_TOP_HZ = 30.0
+#: margins every designed inner loop must meet over the fitted model and its uncertainty: the
+#: usual robustness floor of a servo loop (min |1 + L| ≥ 0.5 bounds the sensitivity peak at 6 dB)
+COMMISSION_MODULUS_MARGIN = 0.5
+#: gain margin, dB: the loop survives a doubling of its gain (a flow gain or mass error of 2×)
+COMMISSION_GAIN_MARGIN_DB = 6.0
+#: phase margin, degrees: the loop survives 30° of unmodelled lag (a valve or delay error)
+COMMISSION_PHASE_MARGIN_DEG = 30.0
+#: top of the band the continuity equation is fitted over, Hz: the equation holds to 1 % up to
+#: here on the simulated table, and the response's coherence falls above the oil column
+COMMISSION_FIT_TOP_HZ = 100.0
+#: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
+#: commissioned (about 10 s) and runs El Centro with three controllers (about 15 s)
+BENCH_COMMISSION_TABLES = 3

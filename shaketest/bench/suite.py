@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
-SECTIONS = ("kernel", "iterate", "rig", "campaign", "limits", "multiaxis")
+SECTIONS = ("kernel", "iterate", "rig", "campaign", "limits", "multiaxis", "commissioning")
 
 
 def elcentro_wall_time() -> dict:
@@ -88,4 +88,8 @@ def run_all(sections=SECTIONS) -> dict:
         from . import multiaxis
 
         out["multiaxis"] = multiaxis.run()
+    if "commissioning" in sections:
+        from . import commissioning
+
+        out["commissioning"] = commissioning.run()
     return out

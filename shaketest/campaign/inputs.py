@@ -178,6 +178,13 @@ class InputCache:
         except ShaketestError as exc:
             raise loc_of("record").error(f"names no readable record: {exc}") from None
         base = self.plant_base(params["plant"])
+        if params.get("table"):  # the plant with a commissioned table's controllers
+            from ..plant.table import join_spec
+
+            table = self._path(params["table"])
+            if table is None:
+                raise loc_of("table").error(f"names no file: {params['table']}")
+            base = join_spec(base, str(table))
         if params["backend"] != "sim":
             return Resolved(record, base, {}, inputs)
         overrides = dict(params["plant_overrides"])

@@ -97,6 +97,13 @@ def _optional_frequency(value):
     return _number(what="a frequency in Hz")(value)
 
 
+def _table_file(value):
+    text = _text(value)
+    if not text.endswith(".toml"):
+        raise ValueError("must be a TABLE.toml file (written by `shaketest commission`)")
+    return text
+
+
 def _optional_mass(value):
     if value is False:
         return None
@@ -174,6 +181,7 @@ def run_keys() -> dict[str, Key]:
                            required=True),
         "controller": Key(both, _controller, test.controller),
         "plant": Key(both, _text, test.plant),
+        "table": Key(both, _table_file, None, sim_only=True),
         "friction_scale": Key(both, _number(what="a factor"), 1.0, sim_only=True),
         "model_friction_scaled": Key(both, _boolean, False, sim_only=True),
         "specimen_frequency_hz": Key(both, _optional_frequency, None, sim_only=True),

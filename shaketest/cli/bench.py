@@ -78,3 +78,8 @@ def register(app: typer.Typer) -> None:
                 console.print(_dict_table(title, results[key]))
         if "multiaxis" in results:
             console.print(_multiaxis_table(results["multiaxis"]))
+        if "commissioning" in results:
+            from ..bench.commissioning import summary
+
+            console.print(_dict_table("commissioning unseen tables (held-out seeds)",
+                                      summary(results["commissioning"])))

@@ -57,6 +57,7 @@ COMMAND_MODULES = [
     "qualify",
     "identify",
     "friction",
+    "commission",
     "campaign",
     "report",
     "export",

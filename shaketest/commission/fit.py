@@ -131,6 +131,57 @@ def _errors(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
     return np.sqrt(np.abs(np.diag(cov))) / norm
 
 
+def fit_specimen_masses(freq, spectra, coherence, area: float, fn: float, zeta: float,
+                        low=20.0, high=100.0) -> MechanicsFit:
+    """Newton's equation (§3.1) with the specimen's (ω_s, ζ_s) given, for (m_t, m_s, c, k)."""
+    sel = _band(freq, np.minimum(coherence["pressure"], coherence["acceleration"]), low, high)
+    s = 2j * np.pi * freq[sel]
+    p, v, acc = spectra["pressure"][sel], spectra["velocity"][sel], spectra["acceleration"][sel]
+    lhs = area * p
+    weight = reliability(coherence["pressure"][sel]) / np.abs(lhs)
+    cols = [acc, acc * transmissibility(s, fn, zeta), v, v / s]
+    x, r = _solve(cols, lhs, weight)
+    err = _errors(_real_jac(cols, weight), r)
+    return MechanicsFit(Estimate(x[0], err[0]), Estimate(x[1], err[1]), Estimate(fn, 0.0),
+                        Estimate(zeta, 0.0), x[2], x[3], math.sqrt(float(r @ r) / r.size))
+
+
+def fit_specimen(freq, spectra, coherence, area: float, table_mass: float, low=1.0,
+                 high=30.0) -> MechanicsFit:
+    """The specimen (m_s, ω_s, ζ_s) with the table's own mass m_t given (from
+    :func:`fit_specimen_masses` above the specimens' band): A P − m_t Acc = m_s T_s Acc + c V
+    + k V/s, (ω_s, ζ_s) searched from the fit of :func:`fit_mechanics`' grid."""
+    from scipy.optimize import least_squares
+
+    sel = _band(freq, np.minimum(coherence["pressure"], coherence["acceleration"]), low, high)
+    s = 2j * np.pi * freq[sel]
+    p, v, acc = spectra["pressure"][sel], spectra["velocity"][sel], spectra["acceleration"][sel]
+    lhs = area * p - table_mass * acc
+    weight = reliability(coherence["pressure"][sel]) / np.abs(area * p)
+
+    def residual(theta):
+        return _solve([acc * transmissibility(s, theta[0], theta[1]), v, v / s], lhs,
+                      weight)[1]
+
+    grid = [(fn, z) for fn in np.geomspace(max(low, 1.0), 25.0, 120)
+            for z in (0.005, 0.01, 0.02, 0.035, 0.05, 0.08, 0.12)]
+    start = min(grid, key=lambda th: float(np.sum(residual(th) ** 2)))
+    opt = least_squares(residual, start, bounds=([0.5, 1e-4], [60.0, 0.5]),
+                        x_scale=[start[0], 0.01])
+    fn, zeta = opt.x
+    cols = [acc * transmissibility(s, fn, zeta), v, v / s]
+    x, r = _solve(cols, lhs, weight)
+
+    def full(th):
+        model = th[0] * acc * transmissibility(s, th[1], th[2]) + th[3] * v + th[4] * v / s
+        e = (lhs - model) * weight
+        return np.concatenate([e.real, e.imag])
+
+    err = _errors(_full_jacobian(full, np.array([x[0], fn, zeta, x[1], x[2]])), r)
+    return MechanicsFit(Estimate(table_mass, 0.0), Estimate(x[0], err[0]), Estimate(fn, err[1]),
+                        Estimate(zeta, err[2]), x[1], x[2], math.sqrt(float(r @ r) / r.size))
+
+
 def fit_mechanics(freq, spectra, coherence, area: float, low=1.0, high=None) -> MechanicsFit:
     """Fit Newton's equation (§3.1), rigid and with an SDOF specimen; keep what the data need."""
     from scipy.optimize import least_squares
@@ -162,7 +213,7 @@ def fit_mechanics(freq, spectra, coherence, area: float, low=1.0, high=None) -> 
     x, r = _solve(cols, lhs, weight)
     rigid_cost, sdof_cost = float(r0 @ r0), float(r @ r)
     n = r.size
-    if x[1] > SPECIMEN_MASS_SHARE * x[0] and sdof_cost < SPECIMEN_GAIN * rigid_cost:
+    if x[1] > SPECIMEN_MASS_SHARE * abs(x[0]) and sdof_cost < SPECIMEN_GAIN * rigid_cost:
         err = _errors(_full_jacobian(lambda th: _full_mech(th, s, acc, v, lhs, weight),
                                      np.array([x[0], x[1], fn, zeta, x[2], x[3]])), r)
         return MechanicsFit(Estimate(x[0], err[0]), Estimate(x[1], err[1]), Estimate(fn, err[2]),

@@ -24,6 +24,7 @@ from ..defaults import (
     COMMISSION_DRIVE_S,
     COMMISSION_HOLD_S,
     COMMISSION_LEVEL_FRACTION,
+    COMMISSION_LOW_TOP_HZ,
     COMMISSION_PROBE_HZ,
     COMMISSION_SEGMENT_S,
     COMMISSION_TOP_HZ,
@@ -72,6 +73,9 @@ class Measurements:
     noise: dict
     levels: dict
     peaks: dict = field(default_factory=dict)
+    #: the same from the specimen drive (1 Hz to COMMISSION_LOW_TOP_HZ, flat acceleration)
+    low_spectra: dict = field(default_factory=dict)
+    low_coherence: dict = field(default_factory=dict)
 
 
 def probe_settings(datasheet, probe_hz: float = COMMISSION_PROBE_HZ):
@@ -94,20 +98,24 @@ def check_channels(info) -> None:
                          f"{', '.join(missing)}; declare them in the rig's handshake")
 
 
-def measuring_drive(limits, mass: float, fs: float, config: ProbeConfig) -> Trace:
-    """Random drive, m: acceleration white from 1 Hz to the top of the band, cosine ramps.
+def measuring_drive(limits, mass: float, fs: float, config: ProbeConfig,
+                    top: float | None = None, tilt: float = 0.5, seed_offset: int = 0) -> Trace:
+    """Random drive, m: acceleration amplitude ∝ f^tilt from 1 Hz to ``top`` (default the
+    measuring band's), cosine ramps.
 
-    Scaled so that RMS displacement, velocity, acceleration and force (``mass`` × acceleration)
-    are each at most ``level_fraction`` of ``limits``: whichever binds sets the level, so a
-    short stroke lowers it instead of refusing it.
+    The broadband drive's acceleration rises as √f (``tilt`` 0.5): the table's response falls
+    above its oil column and command filter, and the low frequencies have coherence to spare.
+    The specimen drive (``tilt`` 0, ``top`` COMMISSION_LOW_TOP_HZ) puts all of its acceleration
+    where specimens resonate, so that inertia outweighs friction there. Scaled so that RMS
+    displacement, velocity, acceleration and force (``mass`` × acceleration) are each at most
+    ``level_fraction`` of ``limits``: whichever binds sets the level, so a short stroke lowers
+    it instead of refusing it.
     """
     n = int(round(config.seconds * fs))
-    rng = np.random.default_rng(config.seed)
+    rng = np.random.default_rng(config.seed + seed_offset)
     f = np.fft.rfftfreq(n, 1.0 / fs)
-    top = min(config.top_hz, 0.35 * fs)
-    # acceleration amplitude rising as √f: the table's response falls above its oil column and
-    # command filter, and the low frequencies have coherence to spare
-    shape = np.where((f >= 1.0) & (f <= top), np.sqrt(np.maximum(f, 1.0)), 0.0)
+    top = min(config.top_hz if top is None else top, 0.35 * fs)
+    shape = np.where((f >= 1.0) & (f <= top), np.maximum(f, 1.0) ** tilt, 0.0)
     edge = (f > 0.5) & (f < 1.0)
     shape[edge] = np.sin(0.5 * np.pi * (f[edge] - 0.5) / 0.5) ** 2
     spec = shape * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
@@ -118,12 +126,13 @@ def measuring_drive(limits, mass: float, fs: float, config: ProbeConfig) -> Trac
     ramp = _ramp(n, int(RAMP_S * fs))
     rms = {"stroke": np.std(disp), "velocity": np.std(vel), "acceleration": np.std(acc),
            "force": mass * np.std(acc)}
-    scale = min(config.level_fraction * _scalar(getattr(limits, k)) / v for k, v in rms.items())
+    scale = min(config.level_fraction * scalar(getattr(limits, k)) / v for k, v in rms.items())
     return Trace(disp * scale * ramp, fs, "m", "commissioning drive",
                  meta={"rms": {k: float(v * scale) for k, v in rms.items()}})
 
 
-def _scalar(value) -> float:
+def scalar(value) -> float:
+    """A limit as one number: the smallest over the channels when given per channel."""
     return float(min(value)) if isinstance(value, tuple) else float(value)
 
 
@@ -150,17 +159,20 @@ def measure(backend, datasheet_mass: float, config: ProbeConfig) -> Measurements
     info = backend.info
     check_channels(info)
     noise = hold_noise(backend, config)
-    drive = measuring_drive(info.limits, datasheet_mass, info.fs, config)
-    response = play_drive(backend, drive)
     fs = info.fs
     skip = int(RAMP_S * fs)
-    r = drive.data[skip:-skip]
     nper = int(config.segment * fs)
-    spectra, coh = {}, {}
-    for name in NEEDED:
-        x = response.channels[name][skip:-skip]
-        f, s = csd(r, x, fs=fs, nperseg=nper)
-        spectra[name] = s
-        coh[name] = coherence(r, x, fs=fs, nperseg=nper)[1]
-    peaks = {name: float(np.max(np.abs(response.channels[name]))) for name in NEEDED}
-    return Measurements(fs, f, spectra, coh, noise, drive.meta["rms"], peaks)
+    out, peaks = [], {name: 0.0 for name in NEEDED}
+    for top, tilt, offset in ((None, 0.5, 0), (COMMISSION_LOW_TOP_HZ, 0.0, 1)):
+        drive = measuring_drive(info.limits, datasheet_mass, fs, config, top, tilt, offset)
+        response = play_drive(backend, drive)
+        r = drive.data[skip:-skip]
+        spectra, coh = {}, {}
+        for name in NEEDED:
+            x = response.channels[name][skip:-skip]
+            f, spectra[name] = csd(r, x, fs=fs, nperseg=nper)
+            coh[name] = coherence(r, x, fs=fs, nperseg=nper)[1]
+            peaks[name] = max(peaks[name], float(np.max(np.abs(response.channels[name]))))
+        out.append((spectra, coh, drive.meta["rms"]))
+    (spectra, coh, levels), (low, low_coh, _) = out
+    return Measurements(fs, f, spectra, coh, noise, levels, peaks, low, low_coh)

@@ -48,3 +48,24 @@ def split_spec(spec: str) -> tuple[str, str | None]:
     if sep and head and tail.endswith(".toml"):
         return head, tail
     return str(spec), None
+
+
+def knowledge_of(plant: PlantParams) -> PlantParams:
+    """What the controllers of ``plant`` know, as a plant of its own (a data sheet): its
+    controller model in place of its truth. A preset without ``[controller_model]`` knows its
+    truth; one with it knows only what it states."""
+    from .model import Valve
+
+    valve = plant.model_valve
+    if valve is None:
+        tau = plant.model_valve_lag
+        valve = (Valve("first-order", 1.0 / (2 * 3.141592653589793 * tau), 1.0) if tau > 0
+                 else Valve("ideal", plant.valve.bandwidth, plant.valve.damping))
+    payload = plant.controller_payload
+    if plant.model_mass is not None and payload.type == "rigid":
+        payload = dataclasses.replace(payload, mass=plant.model_mass)
+    return dataclasses.replace(plant, hydraulics=plant.controller_hydraulics, valve=valve,
+                               payload=payload, sensors=plant.controller_sensors,
+                               friction=plant.controller_friction, model_hydraulics=None,
+                               model_payload=None, model_sensors=None, model_friction=None,
+                               model_mass=None, name=f"{plant.name} (data sheet)")

@@ -1,0 +1,72 @@
+"""`shaketest commission`: measure an unknown table, fit it, design its loops (TABLE.toml).
+
+Method and equations: docs/commissioning.md.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import BACKEND, JSON, PLANT, SEED
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def commission(plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+                   datasheet: str = typer.Option(None, "--datasheet", help="Plant file of what "
+                                                 "the lab knows (default: what the controllers "
+                                                 "of --plant know, its [controller_model])."),
+                   output: Path = typer.Option(Path("TABLE.toml"), "--output", "-o"),
+                   json_out: bool = JSON):
+        """Commission a table: first contact, measure, fit, design gains, write TABLE.toml."""
+        from ..backends.url import parse_backend_url
+        from ..commission.run import commission as run
+        from ..commission.run import provenance, table_opener
+        from ..commission.twin import write_table
+        from ..errors import InputError
+        from ..plant.presets import load_preset
+        from ..plant.table import knowledge_of
+        from .output import console, print_json
+
+        if output.suffix != ".toml":
+            raise InputError(f"--output {output}: a table file ends in .toml")
+        sim = parse_backend_url(backend).kind == "sim"
+        if not sim and datasheet is None:
+            raise InputError(f"--backend {backend}: give the table's --datasheet (a plant "
+                             f"file of its nominal hydraulics, mass and limits)")
+        truth = load_preset(plant) if sim else None
+        ds = load_preset(datasheet) if datasheet else knowledge_of(truth)
+        result = run(table_opener(backend, truth, seed), ds)
+        write_table(output, result.twin, f"commissioned from {result.info.name}",
+                    provenance(result, datasheet or ""))
+        summary = result.summary(str(output))
+        if json_out:
+            print_json(summary)
+            return
+        _print(console, summary, sim)
+
+
+
+def _print(console, s: dict, sim: bool) -> None:
+    v, o = s["valve"], s["oil_column"]
+    console.print(f"valve: order {v['order']}, {v['bandwidth_hz']:.1f} Hz"
+                  + (f", ζ {v['damping']:.2f}" if v["damping"] else ""), highlight=False)
+    console.print(f"oil column: {o['frequency_hz']:.1f} Hz, ζ {o['damping']:.2f}; moving "
+                  f"mass {s['moving_mass_kg']:.1f} kg", highlight=False)
+    sp = s["specimen"]
+    console.print("specimen: " + (f"{sp['mass_kg']:.1f} kg at {sp['frequency_hz']:.2f} Hz, ζ "
+                                  f"{sp['damping']:.3f}" if sp else "none found"),
+                  highlight=False)
+    for name, d in s["margins"].items():
+        verdict = "meets the margins" if d["met"] else f"does not (limited by {d['limiting']})"
+        gains = ", ".join(f"{k} = {val:g}" for k, val in d["gains"].items()
+                          if not isinstance(val, bool))
+        console.print(f"{name}: modulus {d['modulus_margin']:.2f}, gain "
+                      f"{d.get('gain_margin_db', float('inf')):.1f} dB, phase "
+                      f"{d.get('phase_margin_deg', 180.0):.0f}° — {verdict}", highlight=False)
+        if not sim:  # the rig's own controller closes the loop: the operator sets these
+            console.print(f"  set the rig's {name} to: {gains}", highlight=False)
+    console.print(f"table: {s['table']}", highlight=False)
+

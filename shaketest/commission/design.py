@@ -1,0 +1,119 @@
+"""Inner-loop gains designed on the fitted model, against margins (docs/commissioning.md §6).
+
+Each controller has a family of gains ordered from the fastest to the slowest; the design is
+the fastest member whose friction-free loop (plant/linear.py) meets every margin on the fitted
+model and on its uncertainty corners. Where none does, the member with the best modulus margin
+is reported with the part of the table nearest the frequency where the loop comes closest to −1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..defaults import (
+    COMMISSION_GAIN_MARGIN_DB,
+    COMMISSION_MODULUS_MARGIN,
+    COMMISSION_PHASE_MARGIN_DEG,
+)
+from ..plant.linear import loop_margins
+
+#: crossover frequencies tried for PID and TVC, Hz, fastest first
+CROSSOVERS_HZ = tuple(float(f) for f in np.geomspace(40.0, 1.0, 17))
+#: backstepping's λ² tried, 1/s², largest first (λ² sets how hard e2 is driven: its loop's speed)
+LAMBDA2 = (3e5, 2e5, 1e5, 7e4, 5e4, 3e4, 2e4, 1e4, 5e3)
+#: PID's integral per proportional gain, 1/s, and TVC's velocity and acceleration feedback per
+#: displacement gain, s and s²: the paper's ratios (presets/paper.toml), kept as the gains scale
+PID_KI_RATIO = 0.02
+TVC_KV_RATIO = 8e-4
+TVC_KA_RATIO = 8e-6
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Required margins (defaults.py)."""
+
+    modulus: float = COMMISSION_MODULUS_MARGIN
+    gain_db: float = COMMISSION_GAIN_MARGIN_DB
+    phase_deg: float = COMMISSION_PHASE_MARGIN_DEG
+
+    def met(self, m: dict) -> bool:
+        return (m["modulus_margin"] >= self.modulus
+                and m.get("gain_margin_db", math.inf) >= self.gain_db
+                and m.get("phase_margin_deg", 180.0) >= self.phase_deg)
+
+
+@dataclass
+class Design:
+    """One controller's design: its gains, margins (worst over the corners) and verdict."""
+
+    controller: str
+    gains: object
+    margins: dict
+    met: bool
+    limiting: str | None
+
+    def as_dict(self) -> dict:
+        return {"gains": dataclasses.asdict(self.gains), "met": self.met,
+                "limiting": self.limiting, **self.margins}
+
+
+def candidates(controller: str, twin) -> list:
+    """The family of ``controller``'s gains on ``twin``, fastest first; the data sheet's
+    filter corners (the twin's own gains) are kept."""
+    h = twin.controller_hydraulics
+    per_hz = 2 * math.pi * h.piston_area / h.flow_gain  # V/m per Hz of velocity constant
+    base = twin.gains[controller]
+    if controller == "pid":
+        return [dataclasses.replace(base, kp=f * per_hz, ki=PID_KI_RATIO * f * per_hz, kd=0.0)
+                for f in CROSSOVERS_HZ]
+    if controller == "tvc":
+        return [dataclasses.replace(base, kd=f * per_hz, kv=TVC_KV_RATIO * f * per_hz,
+                                    ka=TVC_KA_RATIO * f * per_hz, feedforward=True)
+                for f in CROSSOVERS_HZ]
+    return [dataclasses.replace(base, lambda2=lam) for lam in LAMBDA2]
+
+
+def worst_margins(plants, controller: str, gains, freqs) -> dict:
+    """Margins of ``gains`` on each plant; the worst of each figure."""
+    worst = None
+    for p in plants:
+        p = dataclasses.replace(p, gains={**p.gains, controller: gains})
+        m = loop_margins(p, controller, freqs)
+        if worst is None:
+            worst = dict(m)
+            continue
+        for key, better in (("modulus_margin", min), ("gain_margin_db", min),
+                            ("phase_margin_deg", min)):
+            if key in m:
+                worst[key] = better(worst.get(key, m[key]), m[key])
+                if worst[key] == m[key] and key == "modulus_margin":
+                    worst["modulus_margin_hz"] = m["modulus_margin_hz"]
+    return worst
+
+
+def limiting_part(hz: float, parts: dict) -> str:
+    """The table's part whose frequency is nearest ``hz`` (log distance): valve, oil column,
+    specimen; or the crossover when none is within a factor 1.5."""
+    near = {name: abs(math.log(hz / f)) for name, f in parts.items() if f}
+    name = min(near, key=near.get) if near else None
+    return name if name is not None and near[name] < math.log(1.5) else "crossover"
+
+
+def design(controller: str, twin, corners: list, parts: dict,
+           margins: Margins = Margins()) -> Design:
+    """The fastest member of the family meeting ``margins`` on ``twin`` and ``corners``."""
+    freqs = np.geomspace(0.05, 0.5 * twin.timing.control_rate, 4000)
+    best = None
+    for gains in candidates(controller, twin):
+        m = worst_margins([twin, *corners], controller, gains, freqs)
+        if margins.met(m):
+            return Design(controller, gains, m, True, None)
+        if best is None or m["modulus_margin"] > best[1]["modulus_margin"]:
+            best = (gains, m)
+    gains, m = best
+    return Design(controller, gains, m, False, limiting_part(m["modulus_margin_hz"], parts))
+

@@ -1,0 +1,224 @@
+"""``shaketest commission``: measure the table, fit it, design its loops, write TABLE.toml.
+
+The commissioner is given two things only: a way to open the table with given controller
+settings (``open_table(settings, controller)``: the simulator builds its session from them, a
+rig ignores them, its own controller being set by the operator) and the data sheet (a plant
+whose controller model is what the lab knows). It reads nothing else of the table: every
+number it writes is measured through the Backend interface (docs/commissioning.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import hashlib
+from dataclasses import dataclass
+
+from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ
+from . import fit as F
+from .design import Design, Margins, design
+from .probe import PROBE_CONTROLLER, Measurements, ProbeConfig, measure, probe_settings, scalar
+from .twin import twin_plant
+
+CONTROLLERS = ("pid", "tvc", "backstepping")
+#: the uncertainty corners the designs must also hold on: ± this many standard errors of the
+#: valve bandwidth and the oil compliance, and at least the floor share
+CORNER_SIGMAS = 2.0
+CORNER_FLOOR = 0.05
+#: a specimen fit is believed only within these bounds (else the rigid fit above the
+#: specimens' band gives the moving mass): damping below the search's edge, a mass up to ten
+#: times the table's
+SPECIMEN_DAMPING_MAX = 0.3
+SPECIMEN_MASS_MAX = 10.0
+#: a rigid table's mass is fitted from here up, where inertia outweighs friction
+RIGID_BAND_HZ = 20.0
+
+
+@dataclass
+class Commissioning:
+    """Everything a commissioning measured, fitted and designed."""
+
+    measurements: Measurements
+    mechanics: F.MechanicsFit
+    hydraulics: F.HydraulicsFit
+    oil_column: tuple
+    twin: object
+    designs: dict
+    info: object
+    config: ProbeConfig
+
+    def summary(self, table_path: str | None = None) -> dict:
+        """The ``--json`` object (docs/commissioning.md §7)."""
+        hyd, mech = self.hydraulics, self.mechanics
+        spec = None
+        if mech.specimen_mass is not None:
+            spec = {"mass_kg": mech.specimen_mass.value,
+                    "mass_error_kg": mech.specimen_mass.error,
+                    "frequency_hz": mech.specimen_frequency.value,
+                    "frequency_error_hz": mech.specimen_frequency.error,
+                    "damping": mech.specimen_damping.value}
+        fr = self.twin.friction
+        return {
+            "backend": self.info.name,
+            "valve": {"order": hyd.valve_order, "bandwidth_hz": hyd.valve_bandwidth.value,
+                      "bandwidth_error_hz": hyd.valve_bandwidth.error,
+                      "damping": hyd.valve_damping.value if hyd.valve_damping else None},
+            "oil_column": {"frequency_hz": self.oil_column[0], "damping": self.oil_column[1]},
+            "flow_gain_m3_per_s_v": hyd.flow_gain.value,
+            "oil_compliance_m3_per_pa": hyd.compliance.value,
+            "moving_mass_kg": mech.total_mass, "moving_mass_error_kg": mech.total_mass_error,
+            "specimen": spec,
+            "friction": {"source": "data sheet (not identified)",
+                         "coulomb_n": fr.coulomb, "static_n": fr.static},
+            "noise": dict(self.measurements.noise),
+            "levels": dict(self.measurements.levels),
+            "headroom": self.headroom(),
+            "margins": {k: d.as_dict() for k, d in self.designs.items()},
+            "table": table_path}
+
+    def headroom(self) -> dict:
+        """How far the table's envelope is from what its hydraulics can give, and how much of
+        it the commissioning used: flow-limited velocity K_q u_max/A and stall force A p_s
+        over the limits (> 1: the limit binds before the hydraulics), peak used over limit."""
+        h, lim, peaks = self.twin.hydraulics, self.info.limits, self.measurements.peaks
+        return {"velocity": h.flow_gain * h.max_voltage / h.piston_area / scalar(lim.velocity),
+                "force": h.piston_area * h.supply_pressure / scalar(lim.force),
+                "stroke_used": peaks["displacement"] / scalar(lim.stroke),
+                "velocity_used": peaks["velocity"] / scalar(lim.velocity),
+                "acceleration_used": peaks["acceleration"] / scalar(lim.acceleration)}
+
+
+def fit_mechanics(m: Measurements, area: float) -> F.MechanicsFit:
+    """Newton's equation in three steps (docs/commissioning.md §3.1): is there a specimen, and
+    at what (ω_s, ζ_s) (the specimen drive, up to COMMISSION_LOW_TOP_HZ); the table's own mass
+    from the broadband drive above RIGID_BAND_HZ, where inertia outweighs friction; the
+    specimen's mass from the specimen drive with that table mass given. Without a believable
+    specimen, the rigid mass above RIGID_BAND_HZ."""
+    low = F.fit_mechanics(m.frequency, m.low_spectra, m.low_coherence, area, low=1.0,
+                          high=COMMISSION_LOW_TOP_HZ)
+    if low.specimen_mass is not None and low.specimen_damping.value <= SPECIMEN_DAMPING_MAX:
+        fn, zeta = low.specimen_frequency.value, low.specimen_damping.value
+        upper = F.fit_specimen_masses(m.frequency, m.spectra, m.coherence, area, fn, zeta,
+                                      low=RIGID_BAND_HZ, high=COMMISSION_FIT_TOP_HZ)
+        spec = F.fit_specimen(m.frequency, m.low_spectra, m.low_coherence, area,
+                              upper.table_mass.value, high=COMMISSION_LOW_TOP_HZ)
+        if (0 < spec.specimen_mass.value <= SPECIMEN_MASS_MAX * upper.table_mass.value
+                and spec.specimen_damping.value <= SPECIMEN_DAMPING_MAX):
+            return dataclasses.replace(spec, table_mass=upper.table_mass)
+    rigid = F.fit_mechanics(m.frequency, m.spectra, m.coherence, area, low=RIGID_BAND_HZ,
+                            high=COMMISSION_FIT_TOP_HZ)
+    return dataclasses.replace(rigid, specimen_mass=None, specimen_frequency=None,
+                               specimen_damping=None)
+
+
+def corners(twin, hyd: F.HydraulicsFit) -> list:
+    """The twin at the uncertainty corners: a slower valve with softer oil, and the reverse."""
+    dv = max(CORNER_SIGMAS * hyd.valve_bandwidth.error / hyd.valve_bandwidth.value,
+             CORNER_FLOOR)
+    dc = max(CORNER_SIGMAS * hyd.compliance.error / hyd.compliance.value, CORNER_FLOOR)
+    out = []
+    for sv, sc in ((-1, +1), (+1, -1)):
+        valve = dataclasses.replace(twin.valve, bandwidth=twin.valve.bandwidth * (1 + sv * dv))
+        h = dataclasses.replace(twin.hydraulics,
+                                bulk_modulus=twin.hydraulics.bulk_modulus / (1 + sc * dc))
+        out.append(dataclasses.replace(twin, valve=valve, hydraulics=h))  # lead stays nominal
+    return out
+
+
+def _parts(twin, oil_hz: float) -> dict:
+    pl = twin.payload
+    return {"valve": twin.valve.bandwidth, "oil column": oil_hz,
+            "specimen": pl.specimen_frequency if pl.type == "sdof" else None}
+
+
+def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
+               margins: Margins = Margins()) -> Commissioning:
+    """Measure, fit and design (docs/commissioning.md §1–6).
+
+    Parameters
+    ----------
+    open_table : callable
+        ``open_table(settings, controller) -> Backend``: a session of the table whose inner
+        loop runs ``controller`` with the gains and controller model of ``settings`` (a plant).
+    datasheet : PlantParams
+        What the lab knows: its controller model is the nominal table (A_p, V_t, β_e, K_q,
+        mass, friction, limits, timing); nothing else of the table is read.
+    """
+    ds = datasheet
+    table = open_table(probe_settings(ds, config.probe_hz), PROBE_CONTROLLER)
+    with table:
+        m = measure(table, ds.controller_mass, config)
+        info = table.describe()
+    area = ds.controller_hydraulics.piston_area
+    h = ds.controller_hydraulics
+    mech = fit_mechanics(m, area)
+    hyd = F.fit_hydraulics(m.frequency, m.spectra, m.coherence, area,
+                           1.0 / ds.timing.control_rate, high=COMMISSION_FIT_TOP_HZ,
+                           compliance=h.volume / (4 * h.bulk_modulus))
+    oil = F.oil_column(hyd, area, mech.total_mass)
+    ds = dataclasses.replace(ds, limits=info.limits)  # the table's declared envelope
+    twin = twin_plant(ds, mech, hyd, m.noise)
+    linear = dataclasses.replace(twin, friction=dataclasses.replace(twin.friction,
+                                                                    enabled=False))
+    designs: dict[str, Design] = {}
+    for name in CONTROLLERS:
+        designs[name] = design(name, linear, corners(linear, hyd), _parts(twin, oil[0]),
+                               margins)
+    twin = dataclasses.replace(twin, gains={**twin.gains,
+                                            **{k: d.gains for k, d in designs.items()}})
+    return Commissioning(m, mech, hyd, oil, twin, designs, info, config)
+
+
+def provenance(result: Commissioning, datasheet_source: str) -> dict:
+    """The ``[commissioning]`` table of TABLE.toml: fit, errors, margins, provenance."""
+    def digest(path):
+        try:
+            with open(path, "rb") as f:
+                return hashlib.sha256(f.read()).hexdigest()
+        except OSError:
+            return ""
+
+    s = result.summary()
+    mech, hyd = result.mechanics, result.hydraulics
+    fit = {"moving_mass_kg": mech.total_mass, "moving_mass_error_kg": mech.total_mass_error,
+           "table_mass_kg": mech.table_mass.value,
+           "valve_order": hyd.valve_order, "valve_bandwidth_hz": hyd.valve_bandwidth.value,
+           "valve_bandwidth_error_hz": hyd.valve_bandwidth.error,
+           "valve_damping": hyd.valve_damping.value if hyd.valve_damping else None,
+           "flow_gain_m3_per_s_v": hyd.flow_gain.value,
+           "flow_gain_error": hyd.flow_gain.error,
+           "oil_compliance_m3_per_pa": hyd.compliance.value,
+           "oil_compliance_error": hyd.compliance.error,
+           "oil_column_hz": result.oil_column[0], "oil_column_damping": result.oil_column[1],
+           "newton_residual": mech.residual, "continuity_residual": hyd.residual}
+    if mech.specimen_mass is not None:
+        fit.update(specimen_mass_kg=mech.specimen_mass.value,
+                   specimen_mass_error_kg=mech.specimen_mass.error,
+                   specimen_frequency_hz=mech.specimen_frequency.value,
+                   specimen_frequency_error_hz=mech.specimen_frequency.error,
+                   specimen_damping=mech.specimen_damping.value)
+    margins = {}
+    for k, d in result.designs.items():
+        margins[k] = {key: v for key, v in d.as_dict().items()
+                      if key != "gains" and v is not None and not isinstance(v, dict)}
+    return {"backend": result.info.name,
+            "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "datasheet": datasheet_source, "datasheet_sha256": digest(datasheet_source),
+            "probe": result.config.as_dict(), "fit": fit,
+            "noise": s["noise"], "levels": s["levels"], "headroom": s["headroom"],
+            "margins": margins}
+
+
+
+def table_opener(backend: str, plant=None, seed: int = 0):
+    """``open_table`` for :func:`commission`: the simulator of ``plant`` with the given
+    settings, or a rig / file table as it is (its own controller is the operator's)."""
+    from ..backends import make_backend, parse_backend_url
+
+    if parse_backend_url(backend).kind == "sim":
+        from ..backends.sim import SimBackend
+        from ..plant.table import with_controller_of
+
+        return lambda settings, controller: SimBackend(with_controller_of(plant, settings),
+                                                       controller, seed)
+    return lambda settings, controller: make_backend(backend)

@@ -1,0 +1,88 @@
+"""`shaketest commission` end to end: its JSON fields, TABLE.toml usable as --plant and as
+--table, and a commissioner that never sees the truth."""
+
+import json
+import tomllib
+
+import pytest
+from typer.testing import CliRunner
+
+from shaketest.backends.sim import SimBackend
+from shaketest.cli.main import app
+from shaketest.commission.run import commission
+from shaketest.plant.presets import load_preset
+from shaketest.plant.table import knowledge_of, with_controller_of
+
+
+@pytest.fixture(scope="module")
+def commissioned(tmp_path_factory):
+    out = tmp_path_factory.mktemp("c") / "TABLE.toml"
+    res = CliRunner().invoke(app, ["commission", "--plant", "lab", "--output", str(out),
+                                   "--json"])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout), out
+
+
+def test_the_json_has_every_field(commissioned):
+    s, out = commissioned
+    assert set(s["valve"]) >= {"order", "bandwidth_hz", "damping"}
+    assert set(s["oil_column"]) >= {"frequency_hz", "damping"}
+    for key in ("moving_mass_kg", "specimen", "friction", "noise", "margins", "table"):
+        assert key in s
+    assert set(s["margins"]) == {"pid", "tvc", "backstepping"} and s["table"] == str(out)
+    # lab: a 100 Hz first-order valve, a 71.6 Hz oil column, 200 kg (plant/presets)
+    assert s["valve"]["order"] == 1
+    assert s["valve"]["bandwidth_hz"] == pytest.approx(100.0, rel=0.10)
+    assert s["oil_column"]["frequency_hz"] == pytest.approx(71.575, rel=0.05)
+    assert s["moving_mass_kg"] == pytest.approx(200.0, rel=0.03)
+    assert s["noise"]["acceleration"] == pytest.approx(0.01, rel=0.1)
+
+
+def test_the_table_file_is_a_plant_and_a_table(commissioned):
+    s, out = commissioned
+    twin = load_preset(str(out))
+    assert twin.valve.bandwidth == pytest.approx(s["valve"]["bandwidth_hz"])
+    assert twin.model_valve == twin.valve  # the controllers cancel the fitted valve
+    doc = tomllib.loads(out.read_text())
+    assert doc["commissioning"]["backend"].startswith("sim:")
+    assert "margins" in doc["commissioning"] and "date" in doc["commissioning"]
+    for name, d in s["margins"].items():
+        for key, value in d["gains"].items():
+            assert doc["controllers"][name][key] == pytest.approx(value)
+    on_lab = load_preset(f"lab@{out}")
+    assert on_lab.hydraulics == load_preset("lab").hydraulics
+    assert on_lab.controller_hydraulics == twin.hydraulics
+
+
+def test_the_commissioner_never_sees_the_truth():
+    """A table whose truth is far from its data sheet: the fit follows the table, and the
+    commissioner is handed only sessions without a ``plant`` attribute."""
+    truth = load_preset("lab", {"valve.bandwidth": 70.0, "payload.mass": 260.0,
+                                "hydraulics.bulk_modulus": 9e8})
+    seen = []
+
+    class Hidden:
+        def __init__(self, backend):
+            self._b, self.info = backend, backend.describe()
+
+        def __getattr__(self, name):
+            seen.append(name)
+            if name in ("open", "play", "ramp_down", "close", "describe"):
+                return getattr(self._b, name)
+            raise AttributeError(name)
+
+        def __enter__(self):
+            self._b.open()
+            return self
+
+        def __exit__(self, *exc):
+            self._b.close()
+
+    result = commission(lambda st, c: Hidden(SimBackend(with_controller_of(truth, st), c)),
+                        knowledge_of(load_preset("lab")))
+    assert set(seen) <= {"open", "play", "ramp_down", "close", "describe"}
+    s = result.summary()
+    assert s["valve"]["bandwidth_hz"] == pytest.approx(70.0, rel=0.10)
+    assert s["moving_mass_kg"] == pytest.approx(260.0, rel=0.03)
+    assert s["oil_column"]["frequency_hz"] == pytest.approx(
+        truth.derived()["oil-column frequency"], rel=0.05)
