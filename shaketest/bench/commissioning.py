@@ -24,8 +24,9 @@ from ..plant.paper import paper_plant
 from ..plant.presets import load_preset
 from ..signals.units import G
 
-#: first reported seed; seeds below it are for tuning
-HELD_OUT_SEED = 1000
+#: first reported seed. Seeds 0–3 were looked at while the method was written (tuning); seeds
+#: 1000–1002 were run once with an earlier version of it and so are not held out either
+HELD_OUT_SEED = 2000
 RECORDS = ("elcentro",)
 CONTROLLERS = ("pid", "tvc", "backstepping")
 PASSES = 5
@@ -40,7 +41,7 @@ def draw_table(seed: int):
     table_mass = total / (1.0 + ratio)
     area = paper.hydraulics.piston_area * total / 200.0
     f_oil = float(rng.uniform(30.0, 150.0))
-    beta = 7e8 * float(rng.uniform(0.7, 1.3))
+    beta = paper.hydraulics.bulk_modulus * float(rng.uniform(0.7, 1.3))
     compliance = area**2 / (total * (2 * math.pi * f_oil) ** 2)
     volume = 4 * beta * compliance
     zeta_h = float(rng.uniform(0.1, 0.6))
@@ -75,7 +76,8 @@ def draw_table(seed: int):
                                 limits=limits, interlocks=None, model_friction=None,
                                 model_valve_lag=0.0, model_valve=None, source="")
     weighed = total * float(rng.uniform(0.95, 1.05))
-    sheet_h = dataclasses.replace(h, bulk_modulus=7e8, flow_pressure_coeff=3.5e-11 * share,
+    sheet_h = dataclasses.replace(h, bulk_modulus=paper.hydraulics.bulk_modulus,
+                                  flow_pressure_coeff=paper.hydraulics.flow_pressure_coeff * share,
                                   valve_flow_gain=h.valve_flow_gain * float(
                                       rng.uniform(0.8, 1.25)))
     datasheet = dataclasses.replace(
