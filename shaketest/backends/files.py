@@ -31,6 +31,7 @@ import numpy as np
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
 from ..errors import BackendError, InputError
 from ..safety.limits import Specimen, TableLimits
+from .codes import MAX_FS
 from .declaration import drive_channels
 from .files_axes import (
     axes_interlocks,
@@ -39,6 +40,7 @@ from .files_axes import (
     drive_axes,
     is_size,
     response_channels,
+    size_kind,
 )
 from .files_response import (
     MARKER_SUFFIX,
@@ -105,10 +107,17 @@ def _stderr_prompt(text: str) -> None:
 def _positive(table: dict, key: str, where: str, allow_zero: bool = False) -> float:
     value = table.get(key)
     if not is_size(value, allow_zero):
-        kind = "non-negative" if allow_zero else "positive"
-        raise InputError(f"{where}: '{key}' must be a {kind} number, got {value!r}; "
-                         f"example:\n{declaration_example()}")
+        raise InputError(f"{where}: '{key}' must be a {size_kind(allow_zero)}, got "
+                         f"{value!r}; example:\n{declaration_example()}")
     return float(value)
+
+
+def _rate(decl: dict, path: Path) -> float:
+    fs = _positive(decl, "fs", str(path))
+    if fs > MAX_FS:
+        raise InputError(f"{path}: 'fs' = {fs:g} Hz is above {MAX_FS:g} Hz; give the rate of "
+                         "the drive and response files")
+    return fs
 
 
 def _specimen(decl: dict, path: Path) -> Specimen | None:
@@ -176,7 +185,7 @@ def _load(directory) -> tuple[BackendInfo, float, dict | None]:
         specimen, channels, drives = None, response_channels(axes), tuple(n for n, _ in axes)
     info = BackendInfo(
         name=f"files:{directory} ({decl.get('name', 'file exchange')})",
-        fs=_positive(decl, "fs", str(path)), channels=channels or dict(REQUIRED_CHANNELS),
+        fs=_rate(decl, path), channels=channels or dict(REQUIRED_CHANNELS),
         limits=table_limits, moving_mass=mass, friction_force=friction,
         provenance={"backend": "files", "directory": str(directory),
                     "declaration_sha256": file_digest(path)},

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..safety.limits import TableLimits
+from .codes import MAX_QUANTITY
 from .declaration import DRIVE_UNITS, axis_channels
 from .files_response import parse_interlocks
 
@@ -32,16 +33,23 @@ force = 22200.0
 
 
 def is_size(value, allow_zero: bool) -> bool:
-    """True for a finite positive number (or non-negative with ``allow_zero``), not a bool."""
+    """True for a finite positive number (or non-negative with ``allow_zero``) of at most
+    :data:`~.codes.MAX_QUANTITY`, not a bool: a declared ``stroke = 1e308`` would overflow
+    the limit check's arithmetic, and no table has a quantity near 10⁹ SI."""
     return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and (value >= 0 if allow_zero else value > 0))
+            and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+            and value <= MAX_QUANTITY)
+
+
+def size_kind(allow_zero: bool) -> str:
+    """How :func:`is_size` is said in an error."""
+    return f"{'non-negative' if allow_zero else 'positive'} number up to {MAX_QUANTITY:g}"
 
 
 def _number(value, where: str, allow_zero: bool) -> float:
     if not is_size(value, allow_zero):
-        kind = "non-negative" if allow_zero else "positive"
-        raise InputError(f"{where} must be a {kind} number, got {value!r}; example:\n"
-                         f"{MULTI_EXAMPLE}")
+        raise InputError(f"{where} must be a {size_kind(allow_zero)}, got {value!r}; "
+                         f"example:\n{MULTI_EXAMPLE}")
     return float(value)
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..safety.interlocks import DETECTOR_UNITS, Interlocks, InterlockTrip
+from .codes import MAX_QUANTITY
 
 MARKER_SUFFIX = ".done"
 MARKER_KEYS = {"session": str, "frame": int, "samples": int, "sha256": str}
@@ -158,8 +159,9 @@ def parse_interlocks(table, limits, where: str, example: str) -> Interlocks:
                          f"{', '.join(defaults)}")
     for key, value in table.items():
         if (not isinstance(value, (int, float)) or isinstance(value, bool)
-                or not math.isfinite(value) or value <= 0):
-            raise InputError(f"{where} [interlocks]: '{key}' must be a positive number (SI), "
+                or not math.isfinite(value) or not 0 < value <= MAX_QUANTITY):
+            raise InputError(f"{where} [interlocks]: '{key}' must be a positive number up to "
+                             f"{MAX_QUANTITY:g} (SI), "
                              f"got {value!r}")
         defaults[key] = float(value)
     return Interlocks(**defaults)

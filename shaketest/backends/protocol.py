@@ -33,6 +33,7 @@ from .codes import (  # noqa: F401  (re-exported: the names both ends use)
     MAX_INT_DIGITS,
     MAX_NAME,
     MAX_PAYLOAD_BYTES,
+    MAX_QUANTITY,
     MAX_SEQ,
     MAX_TEXT,
     MIN_HEADER_BYTES,
@@ -84,8 +85,7 @@ def encode(mtype: MsgType, fields: dict | None = None, payload=None) -> bytes:
         if data.size != shape[0] * shape[1]:
             raise _framing(f"'{mtype}' payload has {data.size} values, header announces "
                            f"{shape[0]} x {shape[1]}")
-        if not np.all(np.isfinite(data)):
-            raise ProtocolError(ErrorCode.BAD_VALUE, f"'{mtype}' payload contains NaN or inf")
+        _check_samples(mtype, data)
         body = data.tobytes()
     elif payload is not None:
         raise _framing(f"'{mtype}' messages carry no payload")
@@ -239,9 +239,18 @@ def decode_body(header: bytes, payload: bytes, sealed: bool = False) -> Message:
     if shape is None:
         return Message(mtype, fields, None, sealed)
     data = np.frombuffer(payload, dtype=SAMPLE_DTYPE).astype(float).reshape(shape)
+    _check_samples(mtype, data)
+    return Message(mtype, fields, data, sealed)
+
+
+def _check_samples(mtype: MsgType, data: np.ndarray) -> None:
+    """Every sample finite and within ±:data:`MAX_QUANTITY` (SI), before anything computes
+    with it: a 1e308 in a drive would overflow the limit check's arithmetic."""
     if not np.all(np.isfinite(data)):
         raise ProtocolError(ErrorCode.BAD_VALUE, f"'{mtype}' payload contains NaN or inf")
-    return Message(mtype, fields, data, sealed)
+    if data.size and np.max(np.abs(data)) > MAX_QUANTITY:
+        raise ProtocolError(ErrorCode.BAD_VALUE, f"'{mtype}' payload has a sample of magnitude "
+                            f"{np.max(np.abs(data)):.3g}, beyond {MAX_QUANTITY:g} (SI)")
 
 
 def decode(data: bytes, key: bytes | None = None, expected: int = 0) -> Message:

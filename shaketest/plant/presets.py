@@ -19,6 +19,10 @@ from ..safety.limits import TableLimits
 from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
 
 PRESET_DIR = Path(__file__).with_name("presets")
+#: largest magnitude of any number in a plant file (SI): the stiffest parameter of a hydraulic
+#: table, the bulk modulus, is below 10⁹ Pa; far larger values (``stroke = 1e308``) would
+#: overflow the kernel's and the limit check's arithmetic instead of being refused here
+LARGEST_VALUE = 1.0e12
 
 SECTIONS = {"hydraulics": Hydraulics, "valve": Valve, "friction": Friction,
             "payload": Payload, "sensors": Sensors, "timing": Timing, "limits": TableLimits}
@@ -131,8 +135,9 @@ def _build(cls, table: dict, where: str, path: Path):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise PresetError(f"{path}: '{full}' must be a number, got {value!r}")
             value = float(value)
-            if not (value == value and abs(value) != float("inf")):
-                raise PresetError(f"{path}: '{full}' must be finite, got {value!r}")
+            if not (value == value and abs(value) <= LARGEST_VALUE):
+                raise PresetError(f"{path}: '{full}' must be finite and at most "
+                                  f"{LARGEST_VALUE:g} (SI), got {value!r}")
             if value < 0 or (value == 0 and key not in may_be_zero()):
                 raise PresetError(f"{path}: '{full}' must be positive, got {value!r}")
         values[key] = value

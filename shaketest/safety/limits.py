@@ -35,6 +35,16 @@ AT_REST.setflags(write=False)  # a shared default: never to be changed in place
 
 _LIMIT_FIELDS = ("stroke", "velocity", "acceleration", "force")
 
+#: m: the largest command magnitude the reconstruction is evaluated for. No table's stroke is
+#: near it, and below it no step of the check can overflow (the continuation multiplies a
+#: sample by at most 4K² + 3, the acceleration weights by fs², the force by the moving mass);
+#: a drive with a larger sample is refused on that sample alone, before any arithmetic
+#: (docs/limit-check.md, section 3), so a 1e308 never becomes inf − inf = NaN, "within" a limit.
+LARGEST_COMMAND = 1.0e9
+#: Hz, kg, N: the largest rate, moving mass and friction the check computes with (same reason)
+LARGEST_RATE = 1.0e9
+LARGEST_MASS = 1.0e15
+
 
 @dataclass(frozen=True)
 class TableLimits:
@@ -176,17 +186,17 @@ class Exceedance:
     time: float
 
     def __str__(self) -> str:
-        over = 100.0 * (self.peak / self.limit - 1.0)
-        if self.units == "m/s^2":
-            peak, limit, units = self.peak / G, self.limit / G, "g"
-        elif self.units == "m":
-            peak, limit, units = self.peak * 1e3, self.limit * 1e3, "mm"
-        elif self.units == "N":
-            peak, limit, units = self.peak / 1e3, self.limit / 1e3, "kN"
-        else:
+        scale, units = {"m/s^2": (1.0 / G, "g"), "m": (1e3, "mm"),
+                        "N": (1e-3, "kN")}.get(self.units, (1.0, self.units))
+        peak, limit = self.peak * scale, self.limit * scale
+        if not np.isfinite(peak):  # a huge sample: shown in SI rather than as "inf mm"
             peak, limit, units = self.peak, self.limit, self.units
+        ratio = self.peak / self.limit if self.limit > 0 else np.inf
+        over = (f"by {100.0 * (ratio - 1.0):.1f} %" if ratio < 1e4
+                else f"{ratio:.3g} times over" if np.isfinite(ratio)
+                else "by more than 1e300 times")
         return (f"{self.quantity} {peak:.4g} {units} exceeds {limit:.4g} {units} "
-                f"by {over:.1f} % at t = {self.time:.3f} s")
+                f"{over} at t = {self.time:.3f} s")
 
 
 COARSE_POINTS = 4  # instants per sample of the first look: peaks found to within 10.1 %
@@ -301,16 +311,40 @@ def drive_exceedances(drive: Trace, limits: TableLimits, moving_mass: float,
         return []
     if not np.all(np.isfinite(drive.data)):
         return [Exceedance("drive (NaN/inf samples)", float("inf"), 0.0, "m", 0.0)]
-    z, origin, seam = _joined(held, np.asarray(drive.data, dtype=float))
+    _require_computable(drive.fs, moving_mass, friction_force, held)
+    x = np.asarray(drive.data, dtype=float)
+    big = int(np.argmax(np.abs(x)))
+    if abs(x[big]) > LARGEST_COMMAND:  # judged on the sample itself, which is exact
+        return [Exceedance("displacement", float(abs(x[big])), limits.stroke, "m",
+                           float(big * drive.dt))]
+    z, origin, seam = _joined(held, x)
     preroll = 0 if specimen is None else int(np.ceil(specimen.memory_seconds() * drive.fs))
     peaks, where = _judged_peaks(z, origin - seam, origin + drive.npts - 1, seam > 0,
                                  drive.fs, limits, (moving_mass, friction_force, specimen),
                                  preroll)
+    peaks = np.where(np.isnan(peaks), np.inf, peaks)  # a NaN is never "within" a limit
     lims = (limits.stroke, limits.velocity, limits.acceleration, limits.force)
     return [Exceedance(name, float(peak), lim, units,
                        float((at / FINE_POINTS - origin) * drive.dt))
             for (name, units), peak, lim, at in zip(_QUANTITIES, peaks, lims, where, strict=True)
             if peak > lim]
+
+
+def _require_computable(fs: float, moving_mass: float, friction_force: float, held) -> None:
+    """Refuse inputs with which the check's arithmetic could overflow (see
+    :data:`LARGEST_COMMAND`): a rate, mass or friction beyond its bound, held commands that
+    are not finite or beyond :data:`LARGEST_COMMAND`."""
+    if not (np.isfinite(fs) and 0 < fs <= LARGEST_RATE):
+        raise InputError(f"limit check: the drive's rate {fs!r} Hz is not in (0, "
+                         f"{LARGEST_RATE:g}] Hz; give the table's data rate")
+    for name, value in (("moving mass", moving_mass), ("friction force", friction_force)):
+        if not (np.isfinite(value) and 0 <= value <= LARGEST_MASS):
+            raise InputError(f"limit check: the table's {name} {value!r} is not in [0, "
+                             f"{LARGEST_MASS:g}] (SI); declare the table's real value")
+    h = np.asarray(held, dtype=float)
+    if h.size and not (np.all(np.isfinite(h)) and np.max(np.abs(h)) <= LARGEST_COMMAND):
+        raise InputError(f"limit check: held commands must be finite and within "
+                         f"±{LARGEST_COMMAND:g} m")
 
 
 def _per_channel(value, k: int):

@@ -6,7 +6,8 @@ weighted by a Kaiser-windowed sinc kernel of half-width :data:`HALF_WIDTH` sampl
 that polynomials up to degree :data:`MOMENTS` (and their derivatives) are reproduced exactly.
 This module evaluates that reconstruction and its first two derivatives at ``points`` evenly
 spaced instants per sample interval, and states how far the largest of those values can lie
-below the true peak (:func:`underestimate`).
+below the true peak (:func:`underestimate`). It computes with the samples as given: the
+caller keeps them small enough not to overflow (``shaketest.safety.limits.LARGEST_COMMAND``).
 """
 
 from __future__ import annotations
