@@ -129,6 +129,15 @@ RIG_HANDSHAKE_TIMEOUT_S = 2.0
 
 #: longest wait, s, for a prompt answer from a rig (connect, handshake steps, confirmations)
 RIG_TIMEOUT_S = 5.0
+#: least estimated entropy, bits, of a rig token: a recorded handshake lets anyone test guesses
+#: offline, and 2⁹⁶ guesses are beyond any search; a 16-letter word estimates at most 75
+RIG_TOKEN_MIN_BITS = 96.0
+#: failed authentications from one address answered at once; a mistyped token is not an attack
+RIG_AUTH_FREE_FAILURES = 3
+#: s the next attempt waits after the first failure beyond those, doubling with each further
+#: failure, up to RIG_AUTH_BACKOFF_MAX_S: a guesser gets about one try a minute
+RIG_AUTH_BACKOFF_S = 1.0
+RIG_AUTH_BACKOFF_MAX_S = 60.0
 
 # --- outputs ------------------------------------------------------------------------------------
 

@@ -21,7 +21,7 @@ from shaketest.backends.protocol import PREFIX, PROTOCOL_VERSION, MsgType
 from shaketest.backends.rig import RigBackend
 from shaketest.backends.transport import Connection
 
-TOKEN = b"test-token-0123456789abcdef"
+TOKEN = b"c60d5bc0751d46d05805aed41f8a831db1ed2cef0c269fc33f6a3433f2ffc5b8"  # as `rig token new`
 HEARTBEAT = 0.3  # s, rig's heartbeat timeout in tests
 TIMEOUT = 0.5  # s, client's prompt-answer timeout in tests
 WAIT = 3.0  # s, bound on any polling loop in a test

@@ -42,7 +42,7 @@ def test_rig_check_prints_the_declaration(monkeypatch, capsys):
 
 
 def test_rig_check_with_a_wrong_token_fails_with_one_line(monkeypatch, capsys):
-    monkeypatch.setenv(TOKEN_ENV, "not-the-token-at-all")
+    monkeypatch.setenv(TOKEN_ENV, "9e4b0d27c1f3a85e6d2c7b19f0a4e3d5")  # strong, but not the rig's
     with running_emulator() as emu:
         code, _, err = run_cli(["rig", "check", emu.url, "--timeout", "1"], capsys)
     assert code == 3 and err.startswith("error: ") and "AUTH_FAILED" in err

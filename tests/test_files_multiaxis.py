@@ -143,7 +143,8 @@ def test_the_declaration_has_per_axis_limits_and_the_check_names_the_axis(tmp_pa
 @pytest.mark.parametrize("change, message", [
     ('stroke = [0.05, 0.04]', "'stroke' has 3 values for 2 drive channels"),
     ('drive_channels = [["x", "m"], ["y", "m"]]', "'drive_channels' must list two or more"),
-    ('moving_mass = [200.0, 200.0]', "'moving_mass' must be a positive number up to 1e\\+09, got -1"),
+    ('moving_mass = [200.0, 200.0]',
+     "'moving_mass' must be a positive number up to 1e\\+09, got -1"),
 ])
 def test_a_bad_multi_axis_declaration_is_one_line_naming_the_key(tmp_path, change, message):
     bad = {"stroke = [0.05, 0.04]": "stroke = [0.05, 0.04, 0.03]",

@@ -284,15 +284,19 @@ def test_altered_replayed_and_reordered_sealed_messages_are_refused():
         assert info.value.code is code
 
 
+T1 = "9f3c61d0a7b24e58c1e6f0293ad47b15"  # 32 random hex digits (16 bytes): strong enough
+T2 = "Qm7x-Lp2Vr9k_Zt4Nw8sJc6Hd3Fb5Ga1Ye0u"  # random letters, digits and signs
+
+
 def test_token_from_env_file_and_refusals(tmp_path):
-    assert auth.load_token(env={auth.TOKEN_ENV: "t" * 20 + "\n"}) == b"t" * 20
+    assert auth.load_token(env={auth.TOKEN_ENV: T1 + "\n"}) == T1.encode()
     # ASCII whitespace only is stripped; a non-breaking space is part of the token
-    assert auth.load_token(env={auth.TOKEN_ENV: "\u00a0" + "t" * 20}) == b"\xc2\xa0" + b"t" * 20
+    assert auth.load_token(env={auth.TOKEN_ENV: "\u00a0" + T1}) == b"\xc2\xa0" + T1.encode()
     f = tmp_path / "rig.token"
-    f.write_text("s" * 32 + "\n")
+    f.write_text(T2 + "\n")
     os.chmod(f, 0o600)
-    assert auth.load_token(env={auth.TOKEN_FILE_ENV: str(f)}) == b"s" * 32
-    assert auth.load_token(f, env={auth.TOKEN_ENV: "other" * 5}) == b"s" * 32  # file wins
+    assert auth.load_token(env={auth.TOKEN_FILE_ENV: str(f)}) == T2.encode()
+    assert auth.load_token(f, env={auth.TOKEN_ENV: T1}) == T2.encode()  # file wins
     with pytest.raises(InputError, match="SHAKETEST_RIG_TOKEN"):
         auth.load_token(env={})
     with pytest.raises(InputError, match="at least 16"):

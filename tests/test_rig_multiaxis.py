@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rig_helpers import TIMEOUT, client, raw_connection, running_emulator
+from rig_helpers import TIMEOUT, TOKEN, client, raw_connection, running_emulator
 
 from shaketest.backends.auth import client_mac, new_nonce, session_keys
 from shaketest.backends.codes import ErrorCode, MsgType, ProtocolError
@@ -16,7 +16,6 @@ from shaketest.backends.multiaxis_table import MultiAxisTable, served_channels
 from shaketest.errors import LimitError
 from shaketest.signals.trace import Trace
 
-TOKEN = b"test-token-0123456789abcdef"
 FS = 1000.0
 
 

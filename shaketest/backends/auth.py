@@ -19,17 +19,24 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import math
 import os
 import secrets
 import stat
+from collections import Counter
 from pathlib import Path
 
+from ..defaults import RIG_TOKEN_MIN_BITS
 from ..errors import InputError
 from .codes import NONCE_BYTES
 
 TOKEN_ENV = "SHAKETEST_RIG_TOKEN"
 TOKEN_FILE_ENV = "SHAKETEST_RIG_TOKEN_FILE"
 MIN_TOKEN_BYTES = 16
+NEW_TOKEN_BYTES = 32  # what `shaketest rig token new` draws: 256 bits
+#: the byte classes a token's characters are drawn from, and how many each has
+_CLASSES = ((range(0x61, 0x7B), 26), (range(0x41, 0x5B), 26), (range(0x30, 0x3A), 10),
+            (range(0x21, 0x7F), 33), (range(0x80, 0x100), 128))
 CLIENT_LABEL = b"shaketest-rig/2 client"
 KEYS_INFO = b"shaketest-rig/2 session keys"
 KEY_BYTES = 32  # per direction
@@ -37,8 +44,7 @@ ASCII_WHITESPACE = b" \t\n\r\x0b\x0c"
 _PRIVATE_MODE_MASK = stat.S_IRWXG | stat.S_IRWXO  # group/other permission bits
 
 _HOW = (f"set {TOKEN_ENV}, or pass --token-file FILE (or set {TOKEN_FILE_ENV}); make one with "
-        "`python -c 'import secrets; print(secrets.token_hex(32))' > rig.token && "
-        "chmod 600 rig.token`")
+        "`shaketest rig token new --output rig.token`")
 
 
 def load_token(token_file: str | os.PathLike | None = None, env=None) -> bytes:
@@ -78,7 +84,49 @@ def _checked(token: bytes, where: str) -> bytes:
     if len(token) < MIN_TOKEN_BYTES:
         raise InputError(f"{where}: rig token is {len(token)} bytes, at least "
                          f"{MIN_TOKEN_BYTES} are needed; {_HOW}")
+    bits = token_bits(token)
+    if bits < RIG_TOKEN_MIN_BITS:
+        raise InputError(f"{where}: rig token looks guessable (about {bits:.0f} bits of entropy "
+                         f"estimated, at least {RIG_TOKEN_MIN_BITS:g} are needed: a word, a "
+                         f"pattern or too short); {_HOW}")
     return token
+
+
+def token_bits(token: bytes) -> float:
+    """An estimate, in bits, of how hard ``token`` is to guess (docs/rig-protocol.md, "Token").
+
+    ``n · H`` with n the bytes that are not the third or later of a run (the same byte again,
+    or one more or one less than the byte before: ``aaaa``, ``abcd``, ``4321``) and H the
+    Miller–Madow estimate of the entropy per byte of the token's own byte frequencies, at most
+    log2 of its number of distinct bytes and of P, the size of the character classes it uses
+    (lowercase 26, uppercase 26, digits 10, other ASCII 33, non-ASCII 128). A random token
+    scores near its true entropy (64 hex digits: 230–256 of 256 bits); English words repeat
+    letters and score far lower (a 16-letter word below 16 · log2 16 = 64). It cannot tell a
+    long passphrase of words from random letters: make tokens at random
+    (:func:`new_token`).
+    """
+    n = len(token)
+    if n == 0:
+        return 0.0
+    counts = Counter(token)
+    h = -sum(c / n * math.log2(c / n) for c in counts.values())
+    h += (len(counts) - 1) / (2.0 * n * math.log(2.0))  # Miller–Madow: plug-in reads low
+    used = set(token)
+    pool, seen = 0, set()
+    for members, size in _CLASSES:
+        inside = used & set(members) - seen
+        if inside:
+            pool += size
+            seen |= inside
+    steps = [b - a for a, b in zip(token, token[1:], strict=False)]
+    runs = sum(1 for s0, s1 in zip(steps, steps[1:], strict=False)
+               if s0 == s1 and abs(s0) <= 1)
+    return (n - runs) * min(h, math.log2(max(pool, 2)), math.log2(max(len(counts), 2)))
+
+
+def new_token() -> str:
+    """A fresh token: :data:`NEW_TOKEN_BYTES` random bytes as lowercase hex digits."""
+    return secrets.token_hex(NEW_TOKEN_BYTES)
 
 
 def new_nonce() -> str:

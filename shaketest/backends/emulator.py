@@ -19,14 +19,11 @@ from __future__ import annotations
 
 import collections
 import ipaddress
-import json
-import os
 import socket
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 from ..defaults import RIG_HANDSHAKE_TIMEOUT_S, RIG_HEARTBEAT_TIMEOUT_S, RIG_PORT
 from ..errors import InputError
@@ -34,6 +31,11 @@ from .codes import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError, rig_versions
 from .emulator_session import RigSession
 from .gate import Gate
 from .interface import Backend
+from .latch import clear_latch, marker_latch, read_latch, remove_record, write_marker
+from .latch import marker_path as marker_path_of
+from .latch import now as latch_time
+from .latch import write_record as write_latch_record
+from .throttle import AuthThrottle
 from .transport import Connection
 
 LOOPBACK = "127.0.0.1"
@@ -89,29 +91,6 @@ class EmulatorConfig:
     latch_file: str | None = None
 
 
-def read_latch(path: str | os.PathLike) -> dict | None:
-    """The latch recorded in ``path`` ({"reason", "time"}), or None if the table is cleared."""
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        return None
-    except OSError as exc:
-        return {"reason": f"latch file {path} unreadable ({exc.strerror})", "time": ""}
-    try:
-        data = json.loads(text)
-        return {"reason": str(data["reason"]), "time": str(data.get("time", ""))}
-    except (ValueError, KeyError, TypeError):
-        return {"reason": f"latch file {path} present (unparsable)", "time": ""}
-
-
-def clear_latch(path: str | os.PathLike) -> dict | None:
-    """Clear the latch in ``path`` (the operator has inspected the table); returns what it
-    said, or None if there was none."""
-    latch = read_latch(path)
-    Path(path).unlink(missing_ok=True)
-    return latch
-
-
 def resolve_listen_address(host: str, allow_remote: bool) -> tuple[int, str]:
     """(address family, numeric address) for ``host``, refusing non-loopback without permission.
 
@@ -145,10 +124,15 @@ class RigEmulator:
     config : EmulatorConfig, optional
     on_event : callable, optional
         Called with a one-line description of each connection, refusal and ramp-down.
+    clock : callable, optional
+        Monotonic seconds for the failed-authentication throttle (:mod:`.throttle`); tests
+        pass their own.
     """
 
     def __init__(self, backend: Backend, token: bytes, config: EmulatorConfig | None = None,
-                 on_event: Callable[[str], None] | None = None):
+                 on_event: Callable[[str], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.throttle = AuthThrottle(clock=clock)
         self.backend = backend
         self.token = token
         self.config = config or EmulatorConfig()
@@ -157,7 +141,9 @@ class RigEmulator:
         self.frames_played = 0
         self.sessions_served = 0
         self._moved = False
-        self._latch: dict | None = None  # in memory when config.latch_file is None
+        #: the latch in memory: always when config.latch_file is None, else only while the
+        #: file could not be written (retried at every look)
+        self._latch: dict | None = None
         self._lock = threading.Lock()
         self._active: RigSession | None = None
         self._threads: set[threading.Thread] = set()
@@ -171,7 +157,9 @@ class RigEmulator:
 
     # ---- life cycle -------------------------------------------------------------------------
     def start(self) -> RigEmulator:
-        """Bind and start accepting in a background thread; returns self."""
+        """Latch if the last rig stopped with the table away from rest; bind and start
+        accepting in a background thread; returns self."""
+        self._recover()
         family, numeric = resolve_listen_address(self.config.host, self.config.allow_remote)
         try:
             listener = socket.create_server((numeric, self.config.port), family=family,
@@ -185,7 +173,8 @@ class RigEmulator:
         gate = Gate(listener, self.token, handshake_timeout=self.config.handshake_timeout,
                     max_handshakes=self.config.max_handshakes,
                     on_authenticated=self._authenticated, event=self.event,
-                    stopping=self._stop.is_set, poll=ACCEPT_POLL, versions=self.versions)
+                    stopping=self._stop.is_set, poll=ACCEPT_POLL, versions=self.versions,
+                    throttle=self.throttle)
         self._gate = gate
         self._acceptor = threading.Thread(target=gate.run, name="rig-gate", daemon=True)
         self._acceptor.start()
@@ -244,29 +233,54 @@ class RigEmulator:
         pending = len(gate.pending) if gate is not None else 0
         return pending + sum(t.is_alive() for t in list(self._threads))
 
-    # ---- the "table not safe" latch -----------------------------------------------------------
+    # ---- the "table not safe" latch (docs/rig-protocol.md, "Obligations"; :mod:`.latch`) ------
     @property
     def latch(self) -> dict | None:
         """Why the table is not safe ({"reason", "time"}), or None when it may be used."""
-        if self.config.latch_file is not None:
-            return read_latch(self.config.latch_file)
-        return self._latch
+        path = self.config.latch_file
+        if path is None:
+            return self._latch
+        if self._latch is not None and self._write_latch(self._latch):
+            self._latch = None  # now on disk, where `rig clear` can lift it
+        return read_latch(path) or self._latch
 
     def set_latch(self, reason: str) -> None:
-        """Refuse every new session until the operator clears it (a ramp-down failed)."""
-        latch = {"reason": reason, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        self._latch = latch
-        if self.config.latch_file is not None:
-            try:
-                Path(self.config.latch_file).write_text(json.dumps(latch) + "\n")
-            except OSError as exc:
-                self.event(f"cannot write latch file {self.config.latch_file}: {exc}")
+        """Refuse every new session until the operator clears it (a ramp-down failed or was
+        never confirmed). Written durably before this returns; kept in memory (and refused
+        on) if the file cannot be written."""
+        latch = {"reason": reason, "time": latch_time()}
+        if self.config.latch_file is None or not self._write_latch(latch):
+            self._latch = latch
         self.event(f"TABLE NOT SAFE, new sessions refused until cleared: {reason}")
+
+    def _write_latch(self, latch: dict) -> bool:
+        try:
+            write_latch_record(self.config.latch_file, latch)
+        except OSError as exc:
+            if self._latch is None:  # said once, not at every retry
+                self.event(f"cannot write latch file {self.config.latch_file} "
+                           f"({exc.strerror or exc}): the latch is kept in memory, every "
+                           "session is refused until this rig is stopped")
+            return False
+        return True
 
     def clear_latch(self) -> None:
         self._latch = None
         if self.config.latch_file is not None:
             clear_latch(self.config.latch_file)
+
+    def _recover(self) -> None:
+        """A marker left by a rig that stopped away from rest becomes the latch."""
+        if self.config.latch_file is None:
+            return
+        left = marker_latch(self.config.latch_file)
+        if left is not None:
+            self.set_latch(f"{left['reason']}, since {left['time']}")
+            if self._latch is None:  # the latch is on disk: the marker has done its work
+                try:
+                    remove_record(marker_path_of(self.config.latch_file))
+                except OSError:
+                    pass
 
     @property
     def stopping(self) -> bool:
@@ -298,10 +312,27 @@ class RigEmulator:
                 self._active = None
 
     def mark_moved(self) -> None:
+        """The table is about to leave rest: record it durably first (the marker of
+        :mod:`.latch`), so that a rig killed from here on latches at its next start.
+
+        Raises
+        ------
+        OSError
+            If the marker cannot be written; nothing may move then.
+        """
+        if not self._moved and self.config.latch_file is not None:
+            write_marker(self.config.latch_file)
+            self.event(f"table leaving rest (recorded in {marker_path_of(self.config.latch_file)})")
         self._moved = True
 
     def mark_at_rest(self) -> None:
+        """A ramp-down was confirmed: the table is at rest, the marker goes."""
         self._moved = False
+        if self.config.latch_file is not None:
+            try:
+                remove_record(marker_path_of(self.config.latch_file))
+            except OSError as exc:  # it stays: the next start latches, the safe side
+                self.event(f"cannot remove {marker_path_of(self.config.latch_file)}: {exc}")
 
     def count_frame(self) -> None:
         self.frames_played += 1

@@ -22,7 +22,15 @@ from ..errors import LimitError
 from ..safety.interlocks import InterlockTrip
 from ..safety.limits import HELD_SAMPLES, held_samples, require_within_limits
 from ..signals.trace import Trace
-from .codes import WIRE_CODE_LIMIT, ErrorCode, Message, MsgType, ProtocolError, rig_versions
+from .codes import (
+    MAX_QUANTITY,
+    WIRE_CODE_LIMIT,
+    ErrorCode,
+    Message,
+    MsgType,
+    ProtocolError,
+    rig_versions,
+)
 from .declaration import declare, drive_channels, trip_fields
 from .interface import Backend, BackendInfo
 from .transport import Connection
@@ -161,7 +169,12 @@ class RigSession:
             self.emu.event(f"{self.conn.peer}: {refusal}")
             self.conn.send_error(ErrorCode.LIMIT_EXCEEDED, refusal, fatal=False)
             return True
-        self.emu.mark_moved()
+        try:
+            self.emu.mark_moved()
+        except OSError as exc:
+            raise ProtocolError(ErrorCode.BACKEND_FAILURE, f"cannot record that the table "
+                                f"leaves rest ({exc.strerror or exc}), so nothing was played; "
+                                "make the rig's latch folder writable") from None
         response = self._busy(lambda: self.emu.backend.play(drive), n / self.info.fs)
         self.seq = seq  # the frame was played: its seq is used up
         rows = self._rows(response, n)
@@ -222,9 +235,11 @@ class RigSession:
         rows = []
         for name in self.info.channels:
             data = np.asarray(response.channels.get(name, ()), dtype=float)
-            if data.shape != (n,) or not np.all(np.isfinite(data)):
+            if (data.shape != (n,) or not np.all(np.isfinite(data))
+                    or np.max(np.abs(data), initial=0.0) > MAX_QUANTITY):
                 raise ProtocolError(ErrorCode.BACKEND_FAILURE, f"backend returned a bad "
-                                    f"'{name}' channel (shape {data.shape}, or NaN/inf)")
+                                    f"'{name}' channel (shape {data.shape}, NaN/inf, or "
+                                    f"beyond ±{MAX_QUANTITY:g})")
             rows.append(data)
         return np.vstack(rows)
 

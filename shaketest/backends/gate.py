@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from .auth import client_mac, macs_equal, new_nonce, session_keys
 from .codes import PROTOCOL_VERSION, ErrorCode, MsgType, ProtocolError
+from .throttle import AuthThrottle
 from .transport import RECV_CHUNK, Connection
 
 CLOSE_LINGER = 1.0  # s a refused peer has to hang up first (so it reads the error)
@@ -33,6 +34,7 @@ class Pending:
 
     conn: Connection
     deadline: float
+    host: str = ""  # the peer's address, without the port: what failed attempts count against
     nonce: str | None = None  # the challenge sent, once hello was accepted
     version: int = 0  # the version agreed in the challenge
     closing: bool = False
@@ -62,8 +64,10 @@ class Gate:
     def __init__(self, listener: socket.socket, token: bytes, *, handshake_timeout: float,
                  max_handshakes: int, on_authenticated: Callable[[Connection, int], None],
                  event: Callable[[str], None], stopping: Callable[[], bool], poll: float,
-                 versions: tuple[int, ...] = (PROTOCOL_VERSION,)):
+                 versions: tuple[int, ...] = (PROTOCOL_VERSION,),
+                 throttle: AuthThrottle | None = None):
         self.listener, self.token = listener, token
+        self.throttle = throttle or AuthThrottle()
         self.handshake_timeout, self.max_handshakes = handshake_timeout, max_handshakes
         self.on_authenticated, self.event, self.stopping, self.poll = (
             on_authenticated, event, stopping, poll)
@@ -107,7 +111,8 @@ class Gate:
             if len(self.pending) >= self.max_handshakes:
                 self._evict_oldest()
             conn = Connection(sock, f"{addr[0]}:{addr[1]}", SEND_TIMEOUT)
-            self.pending[sock] = Pending(conn, time.monotonic() + self.handshake_timeout)
+            self.pending[sock] = Pending(conn, time.monotonic() + self.handshake_timeout,
+                                         host=str(addr[0]))
             self.sel.register(sock, selectors.EVENT_READ)
 
     def _evict_oldest(self) -> None:
@@ -181,10 +186,17 @@ class Gate:
         if msg.type is not MsgType.AUTH:
             raise ProtocolError(ErrorCode.UNEXPECTED_MESSAGE, f"expected 'auth', got '{msg.type}'")
         client_nonce = msg.fields["client_nonce"]
+        wait = self.throttle.wait(p.host)
+        if wait > 0:  # not even checked: a guesser learns nothing from it
+            raise ProtocolError(ErrorCode.AUTH_FAILED, f"too many failed authentications from "
+                                f"{p.host}; the next attempt is checked in {wait:.1f} s")
         if not macs_equal(client_mac(self.token, p.nonce, client_nonce, p.version),
                           msg.fields["mac"]):
+            delay = self.throttle.failed(p.host)
+            later = f"; the next attempt from {p.host} is checked in {delay:g} s" if delay else ""
             raise ProtocolError(ErrorCode.AUTH_FAILED, "authentication failed: the client's "
-                                "token does not match the rig's")
+                                f"token does not match the rig's{later}")
+        self.throttle.succeeded(p.host)
         to_rig, to_client = session_keys(self.token, p.nonce, client_nonce, p.version)
         self.pending.pop(p.conn.sock)
         self.sel.unregister(p.conn.sock)

@@ -7,6 +7,7 @@ The rig token is never a command-line value: it comes from ``SHAKETEST_RIG_TOKEN
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -206,10 +207,15 @@ def register(app: typer.Typer) -> None:
     @rig_app.command("clear")
     def clear(latch_file: Path = LATCH_FILE):
         """Declare the table safe again after a failed ramp-down (inspect it first)."""
-        from ..backends.emulator import clear_latch
+        from ..backends.latch import clear_latch
+        from ..errors import InputError
         from .output import console
 
-        latch = clear_latch(latch_file)
+        try:
+            latch = clear_latch(latch_file)
+        except OSError as exc:
+            raise InputError(f"{latch_file}: cannot remove the latch ({exc.strerror or exc}); "
+                             "remove it by hand once the table has been inspected") from None
         if latch is None:
             console.print(f"{latch_file}: no latch; the rig was not refusing sessions")
             return
@@ -241,4 +247,33 @@ def register(app: typer.Typer) -> None:
         console.print(f"wrote {path}: {npts} samples at {art.attrs['fs']:g} Hz, response "
                       f"channels {', '.join(channels)}")
 
+    token_app = typer.Typer(help="The rig token: the secret a rig and its clients share.",
+                            no_args_is_help=True)
+
+    @token_app.command("new")
+    def token_new(output: Path = typer.Option(None, "--output", "-o", help="File to create "
+                                              "(mode 600, never overwritten); default: print "
+                                              "the token.")):
+        """Make a new random rig token (32 random bytes as 64 hex digits)."""
+        from ..backends.auth import new_token
+        from ..errors import InputError
+
+        token = new_token()
+        if output is None:
+            typer.echo(token)
+            return
+        try:
+            fd = os.open(output, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            raise InputError(f"{output}: exists; a token file is never overwritten (remove it "
+                             "first, or pick another --output)") from None
+        except OSError as exc:
+            raise InputError(f"{output}: cannot create ({exc.strerror}); pick another "
+                             "--output") from None
+        with os.fdopen(fd, "w") as f:
+            f.write(token + "\n")
+        typer.echo(f"wrote a new rig token to {output} (readable by you only); give the rig "
+                   "and its clients the same file, or set SHAKETEST_RIG_TOKEN")
+
+    rig_app.add_typer(token_app, name="token")
     app.add_typer(rig_app, name="rig")
