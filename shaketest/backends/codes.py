@@ -8,6 +8,7 @@ without cycles.
 
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass, field
 from enum import IntEnum, StrEnum
@@ -51,6 +52,25 @@ EXTENSION_PREFIX = "x_"  # header fields a reader ignores (unless this version d
 MIN_HEADER_BYTES = 2  # "{}"
 MAX_VERSION = 0xFFFF
 WIRE_CODE_LIMIT = 100  # error codes at or above this are local-only and never sent
+#: a channel name (docs/rig-protocol.md, "Channels"): ASCII letters, digits, ``_`` and ``-``,
+#: in parts joined by single dots (``x.acceleration``, ``act.x1.force``), starting with a
+#: letter. Names become HDF5 paths (``response/<name>``) and CSV headers: a ``/`` would nest
+#: groups, ``.`` or ``..`` name the group itself, and non-ASCII is not what every lab tool reads.
+CHANNEL_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*")
+#: a unit: printable ASCII without spaces (``m/s^2``; a torque is ``N*m`` on the wire)
+UNIT_NAME = re.compile(r"[!-~]+")
+
+
+def channel_name_problem(name: str, max_len: int = 64) -> str:
+    """Why ``name`` is not a safe channel name ('' when it is)."""
+    if not isinstance(name, str) or not name:
+        return "is empty"
+    if len(name) > max_len:
+        return f"is longer than {max_len} characters"
+    if not CHANNEL_NAME.fullmatch(name):
+        return ("must be ASCII letters, digits, '_' and '-', in parts joined by single dots, "
+                "starting with a letter (e.g. 'x.acceleration')")
+    return ""
 
 
 def rig_versions(n_drive_channels: int) -> tuple[int, ...]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..safety.limits import TableLimits
-from .codes import MAX_QUANTITY
+from .codes import MAX_QUANTITY, channel_name_problem
 from .declaration import DRIVE_UNITS, axis_channels
 from .files_response import parse_interlocks
 
@@ -82,9 +82,10 @@ def drive_axes(decl: dict, path: Path) -> list[tuple[str, str]] | None:
         for c in raw))
     axes = [tuple(c) for c in raw] if ok else []
     if not ok or len({n for n, _ in axes}) != len(axes) or any(
-            u not in DRIVE_UNITS or "." in n for n, u in axes):
+            u not in DRIVE_UNITS or "." in n or channel_name_problem(n) for n, u in axes):
         raise InputError(f"{path}: 'drive_channels' must list two or more [name, units] "
-                         f"pairs, names unique and without '.', units "
+                         f"pairs, names unique ASCII letters, digits, '_' or '-' starting "
+                         f"with a letter, units "
                          f"{' or '.join(DRIVE_UNITS)}; example:\n{MULTI_EXAMPLE}")
     return axes
 

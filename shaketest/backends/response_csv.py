@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..signals.units import G
+from .codes import channel_name_problem
 
 #: unit as written -> (SI unit, factor to SI)
 UNITS = {
@@ -186,6 +187,11 @@ def read_response_csv(path, fs: float | None = None, n_samples: int | None = Non
     names = [c[0] for c in columns]
     if len(set(names)) != len(names):
         raise InputError(f"{path}, line {rows[0][0]}: repeated column names {names}")
+    for column in names:
+        problem = channel_name_problem(column)
+        if problem:  # it would become a channel, and an HDF5 path, under this name
+            raise InputError(f"{path}, line {rows[0][0]}: column name {column[:64]!r} "
+                             f"{problem}; rename the column")
     data = _values(path, rows[1:], len(columns))
     table = {name: data[:, i] * factor for i, (name, _, factor) in enumerate(columns)}
     units = {name: si for name, si, _ in columns}

@@ -27,10 +27,12 @@ from .codes import (
     MAX_VERSION,
     MAX_VERSIONS,
     NONCE_BYTES,
+    UNIT_NAME,
     WIRE_CODE_LIMIT,
     ErrorCode,
     MsgType,
     ProtocolError,
+    channel_name_problem,
 )
 
 Checker = Callable[[str, object], object]
@@ -100,7 +102,8 @@ def error_code(name, value):
 
 
 def channels(name, value):
-    """A list of 1..32 ``[name, units]`` pairs with unique, non-empty names."""
+    """A list of 1..32 ``[name, units]`` pairs with unique names of the safe set
+    (:data:`~.codes.CHANNEL_NAME`) and ASCII units (:data:`~.codes.UNIT_NAME`)."""
     if not isinstance(value, list) or not 1 <= len(value) <= MAX_CHANNELS:
         raise _bad(name, f"must be a list of 1..{MAX_CHANNELS} [name, units] pairs")
     out, seen = [], set()
@@ -108,8 +111,14 @@ def channels(name, value):
         if not (isinstance(item, list) and len(item) == 2):
             raise _bad(name, "entries must be [name, units] pairs")
         ch, units = (text(MAX_NAME)(name, v) for v in item)
-        if not ch or ch in seen:
-            raise _bad(name, f"has an empty or repeated channel name {ch!r}")
+        problem = channel_name_problem(ch, MAX_NAME)
+        if problem:
+            raise _bad(name, f"channel name {ch[:MAX_NAME]!r} {problem}")
+        if ch in seen:
+            raise _bad(name, f"has a repeated channel name {ch!r}")
+        if not UNIT_NAME.fullmatch(units):
+            raise _bad(name, f"channel {ch!r} has units {units!r}; units are printable ASCII "
+                       "without spaces (m/s^2, N*m)")
         seen.add(ch)
         out.append((ch, units))
     return out
