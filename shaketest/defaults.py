@@ -138,6 +138,12 @@ RIG_AUTH_FREE_FAILURES = 3
 #: failure, up to RIG_AUTH_BACKOFF_MAX_S: a guesser gets about one try a minute
 RIG_AUTH_BACKOFF_S = 1.0
 RIG_AUTH_BACKOFF_MAX_S = 60.0
+#: bytes a response file of the files:DIR exchange may have (rig.toml 'max_response_bytes'):
+#: 64 MiB holds a 4-minute frame at 1 kHz of 10 columns written with 17 digits; parsing one
+#: costs a few times its size in memory, and a file past it is refused unread
+FILES_MAX_RESPONSE_BYTES = 64 * 1024 * 1024
+#: the most 'max_response_bytes' may declare: 1 GiB (a bigger answer is not one frame's)
+FILES_MAX_RESPONSE_BYTES_CAP = 1024 * 1024 * 1024
 
 # --- outputs ------------------------------------------------------------------------------------
 

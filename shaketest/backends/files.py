@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
+from ..defaults import FILES_MAX_RESPONSE_BYTES, FILES_MAX_RESPONSE_BYTES_CAP
 from ..errors import BackendError, InputError
 from ..safety.limits import Specimen, TableLimits
 from .codes import MAX_FS
@@ -148,8 +149,9 @@ def load_declaration(directory) -> tuple[BackendInfo, float]:
     return _load(directory)[:2]
 
 
-def _load(directory) -> tuple[BackendInfo, float, dict | None]:
-    """:func:`load_declaration` and, for several axes, each axis's (interlocks, units)."""
+def _load(directory) -> tuple[BackendInfo, float, dict | None, int]:
+    """:func:`load_declaration`, for several axes each axis's (interlocks, units), and the
+    largest response file read, bytes."""
     path = Path(directory) / DECLARATION_FILE
     if not path.is_file():
         raise InputError(f"{path}: files:{directory} needs this file declaring the table; "
@@ -195,7 +197,17 @@ def _load(directory) -> tuple[BackendInfo, float, dict | None]:
                                      "acceleration_noise", str(path), allow_zero=True),
         drive_channels=drives)
     timeout = _positive({"timeout": decl.get("timeout", DEFAULT_TIMEOUT)}, "timeout", str(path))
-    return info, timeout, per_axis
+    return info, timeout, per_axis, _response_limit(decl, path)
+
+
+def _response_limit(decl: dict, path: Path) -> int:
+    """``max_response_bytes``: the largest response file read (refused unread beyond)."""
+    value = decl.get("max_response_bytes", FILES_MAX_RESPONSE_BYTES)
+    if (isinstance(value, bool) or not isinstance(value, int)
+            or not 1 <= value <= FILES_MAX_RESPONSE_BYTES_CAP):
+        raise InputError(f"{path}: 'max_response_bytes' must be a whole number of bytes from 1 "
+                         f"to {FILES_MAX_RESPONSE_BYTES_CAP}, got {value!r}")
+    return value
 
 
 def _peaks(x: np.ndarray, axes) -> str:
@@ -238,6 +250,8 @@ class FileBackend(Backend):
         self.frame = 0
         self.samples_played = 0
         self._axes: dict | None = None  # several axes: each one's (interlocks, units)
+        self.max_response_bytes = FILES_MAX_RESPONSE_BYTES
+        self._unmatched: dict = {}  # response files seen not to match their marker, by name
 
     def describe(self) -> BackendInfo:
         """The declared table (``rig.toml``), without starting a session."""
@@ -245,7 +259,8 @@ class FileBackend(Backend):
 
     def open(self) -> BackendInfo:
         """Read the declaration and start a fresh session folder."""
-        self.info, declared_timeout, self._axes = _load(self.directory)
+        self.info, declared_timeout, self._axes, self.max_response_bytes = _load(
+            self.directory)
         self.timeout = self._timeout_override or declared_timeout
         stamp = time.strftime("%Y%m%d-%H%M%S")
         for n in range(MAX_SESSIONS_PER_SECOND):
@@ -297,6 +312,7 @@ class FileBackend(Backend):
             f"is complete write {marker_name} (session = \"{self.session_id}\", frame = "
             f"{self.frame}, samples = {n}, sha256 = \"<hex>\"); waiting up to "
             f"{self.timeout:g} s")
+        self._unmatched.clear()
         table = self._wait_for(self.frame, n)
         t0, self.samples_played = self.samples_played / self.info.fs, self.samples_played + n
         check_interlocks(table.channels, self.info.interlocks, self.info.fs, t0, self._axes)
@@ -309,7 +325,8 @@ class FileBackend(Backend):
         name = marker.get("file", response_name)
         if not isinstance(name, str):
             raise InputError(f"{self.session_dir / marker_name}: 'file' must be a file name")
-        text = complete_text(self.session_dir, name, marker, marker_name)
+        text = complete_text(self.session_dir, name, marker, marker_name,
+                             self.max_response_bytes, self._unmatched)
         required = dict(self.info.channels) if self._axes else None
         return read_response_csv(self.session_dir / name, fs=self.info.fs, n_samples=n,
                                  text=text, required=required)

@@ -15,16 +15,22 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import stat
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from ..defaults import FILES_MAX_RESPONSE_BYTES
 from ..errors import InputError
 from ..safety.interlocks import DETECTOR_UNITS, Interlocks, InterlockTrip
 from .codes import MAX_QUANTITY
 
 MARKER_SUFFIX = ".done"
+MAX_MARKER_BYTES = 64 * 1024  # a marker is four lines; nothing longer is read
+READ_CHUNK = 1 << 20  # bytes read (and hashed) at a time
+LIMIT_HINT = ("; export only the drive's samples and columns, or raise 'max_response_bytes' "
+              "in rig.toml")
 MARKER_KEYS = {"session": str, "frame": int, "samples": int, "sha256": str}
 #: detectors a response file can feed: measured channel -> detector
 CHANNEL_DETECTORS = {"displacement": "displacement", "velocity": "velocity",
@@ -36,15 +42,22 @@ class NotYet(Exception):
     whose bytes do not match the marker's digest (yet). The message says which."""
 
 
-def read_inside(folder: Path, name: str, what: str) -> bytes:
-    """Bytes of ``folder/name``: a plain file directly in ``folder``, never through a symlink.
+def read_inside(folder: Path, name: str, what: str, limit: int = MAX_MARKER_BYTES,
+                digest: dict | None = None) -> bytes:
+    """Bytes of ``folder/name``: a plain file directly in ``folder``, never through a symlink or
+    a hard link, read in chunks and never more than ``limit`` bytes.
+
+    With ``digest`` ({"sha256": hex, "cache": dict}), the bytes are hashed as they are read and
+    must have that SHA-256; a file whose size, time and identity have not changed since it last
+    failed to match is not read again.
 
     Raises
     ------
     NotYet
-        If it does not exist (yet).
+        If it does not exist (yet), or (``digest``) its bytes do not match (yet).
     InputError
-        A name with a folder part, a symlink, something that is not a regular file.
+        A name with a folder part, a symlink, a hard link, something that is not a regular
+        file, or a file larger than ``limit``.
     """
     if not name or Path(name).name != name or name in (".", ".."):
         raise InputError(f"{folder}: {what} {name!r} is not a file name in the session folder; "
@@ -60,9 +73,39 @@ def read_inside(folder: Path, name: str, what: str) -> bytes:
     except OSError as exc:
         raise InputError(f"{path}: cannot open {what} ({exc.strerror})") from None
     with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"{path}: {what} is not a regular file")
+        if st.st_nlink > 1:  # another name for it may lie anywhere on the file system
+            raise InputError(f"{path}: {what} is a hard link ({st.st_nlink} names); write the "
+                             "file itself in the session folder")
         if not os.path.samefile(os.path.dirname(os.path.realpath(path)), folder):
             raise InputError(f"{path}: {what} lies outside the session folder {folder}")
-        return f.read()
+        if st.st_size > limit:
+            raise InputError(f"{path}: {what} is {st.st_size} bytes, over the {limit}-byte "
+                             f"limit{LIMIT_HINT if limit != MAX_MARKER_BYTES else ''}")
+        identity = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        if digest is not None and digest["cache"].get(name, (None,))[0] == identity:
+            raise NotYet(digest["cache"][name][1])  # unchanged since it last did not match
+        return _read_bounded(f, path, what, limit, digest, name, identity)
+
+
+def _read_bounded(f, path: Path, what: str, limit: int, digest: dict | None, name: str,
+                  identity: tuple) -> bytes:
+    data, hasher = bytearray(), hashlib.sha256()
+    while chunk := f.read(READ_CHUNK):
+        data += chunk
+        hasher.update(chunk)
+        if len(data) > limit:  # it grew while being read
+            raise InputError(f"{path}: {what} grew past the {limit}-byte limit while it was "
+                             "read; write it whole before its marker")
+    if digest is not None and hasher.hexdigest() != digest["sha256"].lower():
+        why = (f"{path}: SHA-256 {hasher.hexdigest()[:12]}… does not match "
+               f"{digest['marker']}'s {digest['sha256'][:12]}… (still being written, or "
+               "corrupt)")
+        digest["cache"][name] = (identity, why)
+        raise NotYet(why)
+    return bytes(data)
 
 
 def read_marker(folder: Path, name: str, session: str, frame: int, samples: int) -> dict:
@@ -97,20 +140,21 @@ def read_marker(folder: Path, name: str, session: str, frame: int, samples: int)
     return marker
 
 
-def complete_text(folder: Path, name: str, marker: dict, marker_name: str) -> str:
-    """The response file's text, once its bytes match the marker's SHA-256.
+def complete_text(folder: Path, name: str, marker: dict, marker_name: str,
+                  limit: int = FILES_MAX_RESPONSE_BYTES, cache: dict | None = None) -> str:
+    """The response file's text, once its bytes (at most ``limit``) match the marker's SHA-256.
+
+    ``cache`` (kept by the caller across polls) spares reading again a file that has not
+    changed since it last did not match.
 
     Raises
     ------
     NotYet
         Missing, or not (yet) the bytes the marker declares.
     """
-    data = read_inside(folder, name, "response file")
-    digest = hashlib.sha256(data).hexdigest()
-    if digest != marker["sha256"].lower():
-        raise NotYet(f"{folder / name}: SHA-256 {digest[:12]}… does not match "
-                     f"{marker_name}'s {marker['sha256'][:12]}… (still being written, or "
-                     "corrupt)")
+    data = read_inside(folder, name, "response file", limit, {
+        "sha256": marker["sha256"], "marker": marker_name,
+        "cache": {} if cache is None else cache})
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -288,7 +288,8 @@ def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
         if isinstance(exc, InterlockTrip) and exc.partial is not None:
             parts.append(exc.partial)  # the tripped frame, measured up to the trip
         partial = Response.concatenate(parts) if parts else None
-        why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        why = ("interrupted by user" if isinstance(exc, KeyboardInterrupt)
+               else str(exc) or type(exc).__name__)  # MemoryError() says nothing itself
         raise PlaybackInterrupted(f"playback stopped after {done} of {n_frames} "
                                   f"frames: {why}", partial, done) from exc
     return Response.consume(parts) if keep else None  # nothing else holds the frames

@@ -66,7 +66,8 @@ def play_dof_frames(backend, frames, n_frames: int, on_frame=None) -> MultiAxisR
             backend.ramp_down()
         except Exception:  # the original failure is the one to report
             pass
-        why = "interrupted by user" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        why = ("interrupted by user" if isinstance(exc, KeyboardInterrupt)
+               else str(exc) or type(exc).__name__)  # MemoryError() says nothing itself
         raise PlaybackInterrupted(f"playback stopped after {len(parts)} of {n_frames} frames: "
                                   f"{why}", measured_so_far(parts, exc), len(parts)) from exc
     return join_results(parts)
