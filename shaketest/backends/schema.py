@@ -72,8 +72,12 @@ def text(max_len: int) -> Checker:
     def check(name, value):
         if not isinstance(value, str):
             raise _bad(name, f"must be a string, got {type(value).__name__}")
-        if len(value) > max_len:
+        if len(value) > max_len:  # characters are Unicode code points
             raise _bad(name, f"is longer than {max_len} characters")
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:  # a lone surrogate escape (\ud800) is no character
+            raise _bad(name, "is not valid Unicode (a lone surrogate)") from None
         return value
     return check
 
