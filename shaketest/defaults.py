@@ -135,8 +135,9 @@ RIG_TOKEN_MIN_BITS = 96.0
 #: failed authentications from one address answered at once; a mistyped token is not an attack
 RIG_AUTH_FREE_FAILURES = 3
 #: s the next attempt waits after the first failure beyond those, doubling with each further
-#: failure, up to RIG_AUTH_BACKOFF_MAX_S: a guesser gets about one try a minute
+#: failure up to RIG_AUTH_BACKOFF_MAX_S
 RIG_AUTH_BACKOFF_S = 1.0
+#: s, the longest wait between two checked attempts: a guesser gets one try a minute
 RIG_AUTH_BACKOFF_MAX_S = 60.0
 #: bytes a response file of the files:DIR exchange may have (rig.toml 'max_response_bytes'):
 #: 64 MiB holds a 4-minute frame at 1 kHz of 10 columns written with 17 digits; parsing one
