@@ -116,3 +116,17 @@ def test_table_limits_of_inf_still_mean_no_limit():
     x = np.sin(np.linspace(0, 2 * np.pi, 2000)) * 0.01
     limits = TableLimits(0.05, np.inf, np.inf, np.inf)
     assert drive_exceedances(Trace(x, FS, "m", "drive"), limits, 100.0) == []
+
+
+@pytest.mark.parametrize("cell, column", [("1e308", "displacement"), ("1e308", "time"),
+                                          ("1e307", "acceleration")])
+def test_a_response_file_with_a_huge_value_is_refused(tmp_path, cell, column):
+    from shaketest.backends.response_csv import read_response_csv
+
+    rows = [[f"{k / FS:.3f}", "0", "0"] for k in range(10)]
+    rows[5][["time", "acceleration", "displacement"].index(column)] = cell
+    path = tmp_path / "response.csv"
+    path.write_text("time_s,acceleration_g,displacement_m\n"
+                    + "".join(",".join(r) + "\n" for r in rows))
+    with pytest.raises(InputError, match=f"column '{column}' has a value of magnitude"):
+        read_response_csv(path, fs=FS, n_samples=10)

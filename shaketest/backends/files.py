@@ -29,15 +29,15 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
-from ..defaults import FILES_MAX_RESPONSE_BYTES, FILES_MAX_RESPONSE_BYTES_CAP
+from ..defaults import FILES_MAX_RESPONSE_BYTES
 from ..errors import BackendError, InputError
 from ..safety.limits import Specimen, TableLimits
-from .codes import MAX_FS
 from .declaration import drive_channels
 from .files_axes import (
     axes_interlocks,
     axes_limits,
     axis_values,
+    declared_rate,
     drive_axes,
     is_size,
     response_channels,
@@ -50,6 +50,7 @@ from .files_response import (
     complete_text,
     parse_interlocks,
     read_marker,
+    response_limit,
 )
 from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .response_csv import read_response_csv, write_drive_csv
@@ -111,14 +112,6 @@ def _positive(table: dict, key: str, where: str, allow_zero: bool = False) -> fl
         raise InputError(f"{where}: '{key}' must be a {size_kind(allow_zero)}, got "
                          f"{value!r}; example:\n{declaration_example()}")
     return float(value)
-
-
-def _rate(decl: dict, path: Path) -> float:
-    fs = _positive(decl, "fs", str(path))
-    if fs > MAX_FS:
-        raise InputError(f"{path}: 'fs' = {fs:g} Hz is above {MAX_FS:g} Hz; give the rate of "
-                         "the drive and response files")
-    return fs
 
 
 def _specimen(decl: dict, path: Path) -> Specimen | None:
@@ -187,7 +180,7 @@ def _load(directory) -> tuple[BackendInfo, float, dict | None, int]:
         specimen, channels, drives = None, response_channels(axes), tuple(n for n, _ in axes)
     info = BackendInfo(
         name=f"files:{directory} ({decl.get('name', 'file exchange')})",
-        fs=_rate(decl, path), channels=channels or dict(REQUIRED_CHANNELS),
+        fs=declared_rate(decl, path, _positive), channels=channels or dict(REQUIRED_CHANNELS),
         limits=table_limits, moving_mass=mass, friction_force=friction,
         provenance={"backend": "files", "directory": str(directory),
                     "declaration_sha256": file_digest(path)},
@@ -197,17 +190,8 @@ def _load(directory) -> tuple[BackendInfo, float, dict | None, int]:
                                      "acceleration_noise", str(path), allow_zero=True),
         drive_channels=drives)
     timeout = _positive({"timeout": decl.get("timeout", DEFAULT_TIMEOUT)}, "timeout", str(path))
-    return info, timeout, per_axis, _response_limit(decl, path)
+    return info, timeout, per_axis, response_limit(decl, path)
 
-
-def _response_limit(decl: dict, path: Path) -> int:
-    """``max_response_bytes``: the largest response file read (refused unread beyond)."""
-    value = decl.get("max_response_bytes", FILES_MAX_RESPONSE_BYTES)
-    if (isinstance(value, bool) or not isinstance(value, int)
-            or not 1 <= value <= FILES_MAX_RESPONSE_BYTES_CAP):
-        raise InputError(f"{path}: 'max_response_bytes' must be a whole number of bytes from 1 "
-                         f"to {FILES_MAX_RESPONSE_BYTES_CAP}, got {value!r}")
-    return value
 
 
 def _peaks(x: np.ndarray, axes) -> str:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..safety.limits import TableLimits
-from .codes import MAX_QUANTITY, channel_name_problem
+from .codes import MAX_FS, MAX_QUANTITY, channel_name_problem
 from .declaration import DRIVE_UNITS, axis_channels
 from .files_response import parse_interlocks
 
@@ -44,6 +44,15 @@ def is_size(value, allow_zero: bool) -> bool:
 def size_kind(allow_zero: bool) -> str:
     """How :func:`is_size` is said in an error."""
     return f"{'non-negative' if allow_zero else 'positive'} number up to {MAX_QUANTITY:g}"
+
+
+def declared_rate(decl: dict, path: Path, positive) -> float:
+    """``fs`` of a declaration: positive (``positive`` says how) and at most MAX_FS."""
+    fs = positive(decl, "fs", str(path))
+    if fs > MAX_FS:
+        raise InputError(f"{path}: 'fs' = {fs:g} Hz is above {MAX_FS:g} Hz; give the rate of "
+                         "the drive and response files")
+    return fs
 
 
 def _number(value, where: str, allow_zero: bool) -> float:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..defaults import FILES_MAX_RESPONSE_BYTES
+from ..defaults import FILES_MAX_RESPONSE_BYTES, FILES_MAX_RESPONSE_BYTES_CAP
 from ..errors import InputError
 from ..safety.interlocks import DETECTOR_UNITS, Interlocks, InterlockTrip
 from .codes import MAX_QUANTITY
@@ -159,6 +159,16 @@ def complete_text(folder: Path, name: str, marker: dict, marker_name: str,
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(f"{folder / name}: not UTF-8 text ({exc})") from None
+
+
+def response_limit(decl: dict, path: Path) -> int:
+    """``max_response_bytes``: the largest response file read (refused unread beyond)."""
+    value = decl.get("max_response_bytes", FILES_MAX_RESPONSE_BYTES)
+    if (isinstance(value, bool) or not isinstance(value, int)
+            or not 1 <= value <= FILES_MAX_RESPONSE_BYTES_CAP):
+        raise InputError(f"{path}: 'max_response_bytes' must be a whole number of bytes from 1 "
+                         f"to {FILES_MAX_RESPONSE_BYTES_CAP}, got {value!r}")
+    return value
 
 
 def check_interlocks(channels: dict, interlocks: Interlocks, fs: float, t0: float,

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..signals.units import G
-from .codes import channel_name_problem
+from .codes import MAX_QUANTITY, channel_name_problem
 
 #: unit as written -> (SI unit, factor to SI)
 UNITS = {
@@ -194,6 +194,11 @@ def read_response_csv(path, fs: float | None = None, n_samples: int | None = Non
                              f"{problem}; rename the column")
     data = _values(path, rows[1:], len(columns))
     table = {name: data[:, i] * factor for i, (name, _, factor) in enumerate(columns)}
+    for name, values in table.items():  # before anything computes with them (the rate, SI)
+        if values.size and not np.max(np.abs(values)) <= MAX_QUANTITY:
+            raise InputError(f"{path}: column '{name}' has a value of magnitude "
+                             f"{np.max(np.abs(values)):.3g}, beyond {MAX_QUANTITY:g} (SI); "
+                             "export the measured values")
     units = {name: si for name, si, _ in columns}
     rate = _rate(path, table.pop("time", None), meta, fs)
     units.pop("time", None)
