@@ -100,7 +100,7 @@ def token_bits(token: bytes) -> float:
     Miller–Madow estimate of the entropy per byte of the token's own byte frequencies, at most
     log2 of its number of distinct bytes and of P, the size of the character classes it uses
     (lowercase 26, uppercase 26, digits 10, other ASCII 33, non-ASCII 128). A random token
-    scores near its true entropy (64 hex digits: 230–256 of 256 bits); English words repeat
+    scores near its true entropy (64 hex digits: 223–256 of 256 bits); English words repeat
     letters and score far lower (a 16-letter word below 16 · log2 16 = 64). It cannot tell a
     long passphrase of words from random letters: make tokens at random
     (:func:`new_token`).
