@@ -76,7 +76,9 @@ class EmulatorConfig:
         Unauthenticated connections held at once; a new one beyond drops the oldest.
     latch_file : str or None
         Where the "table not safe" latch is kept (it then outlives the process and is
-        cleared by deleting the file, ``shaketest rig clear``); None keeps it in memory only.
+        cleared by deleting the file, ``shaketest rig clear``), and beside it the marker
+        ``<latch_file>.moving`` while the table is away from rest (:mod:`.latch`); None keeps
+        the latch in memory only, and writes no marker.
     """
 
     host: str = LOOPBACK

@@ -18,8 +18,9 @@ from .common import CONTROLLER, JSON, PLANT, SEED
 
 DEFAULT_LATCH = "rig-not-safe.json"  # where `rig serve` records a failed ramp-down
 LATCH_FILE = typer.Option(Path(DEFAULT_LATCH), "--latch-file", help="File recording that a "
-                          "ramp-down failed: while it exists, `rig serve` refuses every session "
-                          "(TABLE_NOT_SAFE); `rig clear` removes it.")
+                          "ramp-down failed or was never confirmed: while it exists, `rig serve` "
+                          "refuses every session (TABLE_NOT_SAFE); `rig clear` removes it. "
+                          "FILE.moving beside it marks the table away from rest.")
 TOKEN_FILE = typer.Option(None, "--token-file", help="File holding the rig token (chmod 600); "
                           "default: $SHAKETEST_RIG_TOKEN or $SHAKETEST_RIG_TOKEN_FILE.")
 
