@@ -69,6 +69,7 @@ fs = 1000.0            # Hz, rate of drive and response files
 moving_mass = {mass:<9.1f}# kg, table + payload
 friction_force = 0.0   # N, largest expected friction (added to the force check)
 timeout = 600.0        # s to wait for each response file (optional)
+# max_response_bytes = 67108864   # largest response file read, bytes (optional; 64 MiB)
 # acceleration_noise = 0.02   # m/s^2 RMS of the acceleration sensor at fs (optional)
 
 [limits]               # peak values, SI, symmetric
