@@ -36,6 +36,9 @@ def test_the_json_has_every_field(commissioned):
     assert s["oil_column"]["frequency_hz"] == pytest.approx(71.575, rel=0.05)
     assert s["moving_mass_kg"] == pytest.approx(200.0, rel=0.03)
     assert s["noise"]["acceleration"] == pytest.approx(0.01, rel=0.1)
+    # the designed backstepping loop on the table against its twin's analytic FRF
+    v = s["verification"]
+    assert v["tripped"] is None and v["median_difference"] < 0.03
 
 
 def test_the_table_file_is_a_plant_and_a_table(commissioned):

@@ -68,5 +68,12 @@ def _print(console, s: dict, sim: bool) -> None:
                       f"{d.get('phase_margin_deg', 180.0):.0f}° — {verdict}", highlight=False)
         if not sim:  # the rig's own controller closes the loop: the operator sets these
             console.print(f"  set the rig's {name} to: {gains}", highlight=False)
+    v = s.get("verification")
+    if v:
+        console.print("verification (backstepping, drive → acceleration, table vs twin): "
+                      + (f"tripped: {v['tripped']}" if v["tripped"] else
+                         f"median {100 * v['median_difference']:.1f} %, largest "
+                         f"{100 * v['max_difference']:.1f} % over {v['band_hz'][0]:g}–"
+                         f"{v['band_hz'][1]:g} Hz"), highlight=False)
     console.print(f"table: {s['table']}", highlight=False)
 

@@ -46,6 +46,7 @@ class Commissioning:
     designs: dict
     info: object
     config: ProbeConfig
+    verification: dict | None = None
 
     def summary(self, table_path: str | None = None) -> dict:
         """The ``--json`` object (docs/commissioning.md §7)."""
@@ -74,6 +75,7 @@ class Commissioning:
             "levels": dict(self.measurements.levels),
             "headroom": self.headroom(),
             "margins": {k: d.as_dict() for k, d in self.designs.items()},
+            "verification": self.verification,
             "table": table_path}
 
     def headroom(self) -> dict:
@@ -132,7 +134,7 @@ def _parts(twin, oil_hz: float) -> dict:
 
 
 def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
-               margins: Margins = Margins()) -> Commissioning:
+               margins: Margins = Margins(), check: bool = True) -> Commissioning:
     """Measure, fit and design (docs/commissioning.md §1–6).
 
     Parameters
@@ -166,7 +168,12 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
                                margins)
     twin = dataclasses.replace(twin, gains={**twin.gains,
                                             **{k: d.gains for k, d in designs.items()}})
-    return Commissioning(m, mech, hyd, oil, twin, designs, info, config)
+    checked = None
+    if check and designs["backstepping"].met:
+        from .verify import verify
+
+        checked = verify(open_table, twin, config)
+    return Commissioning(m, mech, hyd, oil, twin, designs, info, config, checked)
 
 
 def provenance(result: Commissioning, datasheet_source: str) -> dict:
@@ -206,7 +213,9 @@ def provenance(result: Commissioning, datasheet_source: str) -> dict:
             "datasheet": datasheet_source, "datasheet_sha256": digest(datasheet_source),
             "probe": result.config.as_dict(), "fit": fit,
             "noise": s["noise"], "levels": s["levels"], "headroom": s["headroom"],
-            "margins": margins}
+            "margins": margins,
+            "verification": {k: v for k, v in (result.verification or {}).items()
+                             if v is not None}}
 
 
 
