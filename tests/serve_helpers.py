@@ -15,6 +15,13 @@ STARTUP = 180.0  # s: bound on a fresh interpreter importing numpy/scipy/numba, 
 ANSWER = 60.0  # s: bound on a running rig answering
 
 
+def _default_signals():
+    """The child's own dispositions: started from a shell that ignores SIGINT (a background
+    job, nohup) it would inherit SIG_IGN and never see the Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 class Rig:
     """`shaketest rig serve` in a child process, its stderr read line by line by a thread."""
 
@@ -29,7 +36,7 @@ class Rig:
             [sys.executable, "-m", "shaketest.cli.main", "rig", "serve", "--port", "0",
              "--plant", plant, "--token-file", str(token), "--latch-file", str(self.latch)],
             stderr=subprocess.PIPE, text=True, env=env,
-            preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
+            preexec_fn=_default_signals)
         self.lines: queue.Queue = queue.Queue()
         self.seen: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()

@@ -3,7 +3,6 @@ numbers)."""
 
 import json
 import os
-import re
 import select
 import signal
 import subprocess
@@ -175,34 +174,20 @@ def test_rig_check_prints_the_channels_and_per_channel_limits_of_a_multi_axis_ri
         assert wait_until(lambda: not emu.busy)
 
 
-def test_rig_serve_serves_a_multi_axis_preset(tmp_path, sigint):
-    token_file = tmp_path / "rig.token"
-    token_file.write_text(TOKEN.decode() + "\n")
-    token_file.chmod(0o600)
-    env = {k: v for k, v in os.environ.items() if not k.startswith("SHAKETEST_RIG")}
-    proc = subprocess.Popen([sys.executable, "-m", "shaketest.cli.main", "rig", "serve",
-                             "--port", "0", "--plant", "biaxial", "--token-file",
-                             str(token_file), "--latch-file", str(tmp_path / "latch.json")],
-                            stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+def test_rig_serve_serves_a_multi_axis_preset(tmp_path):
+    from serve_helpers import ANSWER, Rig
+
+    served = Rig(tmp_path, plant="biaxial")  # its stderr read by a thread: no line is missed
     try:
-        assert select.select([proc.stderr], [], [], STARTUP)[0], "rig serve did not start"
-        first = ""
-        while "Ctrl-C to stop" not in first:  # the announcement: the server is ready
-            assert select.select([proc.stderr], [], [], STARTUP)[0], "rig serve did not start"
-            line = proc.stderr.readline()
-            assert line, "rig serve ended before announcing itself"
-            first += line
-        port = int(re.search(r"127\.0\.0\.1:(\d+)", first).group(1))
-        with client(("127.0.0.1", port), timeout=STARTUP) as rig:
+        with client(("127.0.0.1", served.port), timeout=STARTUP) as rig:
             assert rig.info.drive_channels == ("x", "y")
             response = rig.play(np.zeros((50, 2)))
             assert response.npts == 50 and "y.acceleration" in response.channels
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=WAIT * 3)
-        assert proc.returncode == 0
-        assert "protocol v3, drive channels x (m), y (m)" in unwrapped(first + err)
-        assert "stopped after 1 sessions and 1 frames; table at rest: True" in unwrapped(err)
+        served.proc.send_signal(signal.SIGINT)
+        served.wait_for("stopped after", ANSWER)
+        assert served.proc.wait(ANSWER) == 0
+        text = unwrapped("".join(served.seen))
+        assert "protocol v3, drive channels x (m), y (m)" in text
+        assert "stopped after 1 sessions and 1 frames; table at rest: True" in text
     finally:
-        proc.kill()
-        proc.wait(WAIT)
+        served.stop()
