@@ -89,3 +89,33 @@ def test_the_commissioner_never_sees_the_truth():
     assert s["moving_mass_kg"] == pytest.approx(260.0, rel=0.03)
     assert s["oil_column"]["frequency_hz"] == pytest.approx(
         truth.derived()["oil-column frequency"], rel=0.05)
+
+
+def test_a_rehearsed_run_starts_the_table_from_the_twins_drive(commissioned, tmp_path):
+    import h5py
+    import numpy as np
+
+    _, table = commissioned
+    out = tmp_path / "run.h5"
+    res = CliRunner().invoke(app, ["iterate", "--plant", "lab", "--table", str(table),
+                                   "--rehearse", "--iterations", "1", "--pga", "0.15",
+                                   "--output", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    r = json.loads(res.stdout)["rehearsal"]
+    twin = tmp_path / "run.twin.h5"
+    assert r["twin_artifact"] == str(twin) and r["twin_passes"] == 1
+    with h5py.File(twin) as t, h5py.File(out) as a:
+        # the table's first pass plays the twin's last drive (to the rounding of the splice
+        # crossfade, which blends a drive with itself)
+        np.testing.assert_allclose(a["iterations/01/drive"][()], t["iterations/01/drive"][()],
+                                   rtol=1e-12, atol=1e-15)
+        assert "rehearsal" in a.attrs["source"]
+    # the twin predicts the table's first pass: within a percentage point in band
+    assert abs(r["first_pass_inband"] - r["predicted_inband"]) < 0.01
+
+
+def test_rehearse_needs_a_table(tmp_path):
+    res = CliRunner().invoke(app, ["iterate", "--plant", "lab", "--rehearse", "--output",
+                                   str(tmp_path / "r.h5")])
+    assert res.exit_code != 0 and "--rehearse needs --table" in str(res.exception)
+    assert not (tmp_path / "r.h5").exists()

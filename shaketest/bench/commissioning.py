@@ -129,18 +129,27 @@ def true_margins(result, truth) -> dict:
 
 
 def run_case(truth_path: str, table_path: str, record: str, controller: str,
-             out_dir: Path, seed: int) -> dict:
-    """One record × controller on the true table with the commissioned settings."""
+             out_dir: Path, seed: int, rehearse: bool = False) -> dict:
+    """One record × controller on the true table with the commissioned settings (rehearsed on
+    the twin first when ``rehearse``)."""
     from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from ..chain.iterate import IterateConfig
+    from ..chain.rehearse import rehearsal_record, run_rehearsed_test
     from ..errors import ShaketestError
     from ..plant.table import join_spec
 
     test = EarthquakeTest(record=record, pga_g=0.15, controller=controller,
                           plant=join_spec(truth_path, table_path), seed=seed,
                           config=IterateConfig(iterations=PASSES))
+    out = out_dir / f"{controller}-{record}{'-rehearsed' if rehearse else ''}.h5"
     try:
-        run = run_earthquake_test(test, out_dir / f"{controller}-{record}.h5")
+        if rehearse:
+            twin_out = out.with_name(f"{out.stem}.twin.h5")
+            twin_run, run = run_rehearsed_test(test, table_path, out, twin_out)
+            first = run.completed[0].metrics
+            return {"predicted_inband": rehearsal_record(twin_run, twin_out)[
+                "predicted_inband"], "first_pass_inband": float(first.bands.inband_rms_error)}
+        run = run_earthquake_test(test, out)
     except ShaketestError as exc:
         return {"error": str(exc)}
     m = run.completed[-1].metrics
@@ -178,9 +187,12 @@ def run(tables: int = BENCH_COMMISSION_TABLES, first_seed: int = HELD_OUT_SEED,
                 sections.pop("controller_model")
                 (tmp / "truth.toml").write_text(toml_text(sections))
                 write_table(tmp / "TABLE.toml", result.twin, "bench", {})
-                row["runs"] = {f"{c}/{r}": run_case(str(tmp / "truth.toml"),
-                                                    str(tmp / "TABLE.toml"), r, c, tmp, seed)
+                truth_file, table_file = str(tmp / "truth.toml"), str(tmp / "TABLE.toml")
+                row["runs"] = {f"{c}/{r}": run_case(truth_file, table_file, r, c, tmp, seed)
                                for c in CONTROLLERS for r in RECORDS}
+                row["rehearsed"] = {f"backstepping/{r}": run_case(
+                    truth_file, table_file, r, "backstepping", tmp, seed, rehearse=True)
+                    for r in RECORDS}
         rows.append(row)
     return rows
 
@@ -193,6 +205,7 @@ def summary(rows: list[dict]) -> dict:
     runs = [x for r in rows for x in r.get("runs", {}).values() if "error" not in x]
     bs = [x for r in rows for k, x in r.get("runs", {}).items()
           if k.startswith("backstepping") and "error" not in x]
+    rehearsed = [x for r in rows for x in r.get("rehearsed", {}).values() if "error" not in x]
     counts = {
             "tables": len(rows),
             "commission_failed": sum("commission_error" in r for r in rows),
@@ -208,7 +221,10 @@ def summary(rows: list[dict]) -> dict:
                                                  for x in r.get("runs", {}).values()),
             "backstepping_corr_99_inband_2pct": sum(
                 x["correlation"] >= 0.99 and x["inband"] <= 0.02 for x in bs),
-            "backstepping_runs": len(bs)}
+            "backstepping_runs": len(bs),
+            "rehearsed_runs": len(rehearsed),
+            "rehearsed_first_pass_within_3pct": sum(x["first_pass_inband"] <= 0.03
+                                                    for x in rehearsed)}
     return {k: int(v) for k, v in counts.items()}
 
 

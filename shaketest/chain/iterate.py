@@ -313,8 +313,12 @@ def next_pass_inputs(run: IterationRun) -> tuple[np.ndarray | None, Trace, float
             run.config.beta)
 
 
-def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None) -> Iteration:
+def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
+             inputs: tuple | None = None) -> Iteration:
     """Play one pass on an open backend and append it to ``run``.
+
+    ``inputs`` (base drive, error, gain) replace :func:`next_pass_inputs` (a rehearsed first
+    pass plays the twin's drive: chain/rehearse.py).
 
     With ``sink`` (:class:`shaketest.chain.iterate_stream.PassStream`) every frame's drive and
     response go to it as each frame is measured, and the pass keeps in memory only the
@@ -326,7 +330,7 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None) -> I
         After appending the partial pass (frames measured so far) to ``run``; the impedance is
         put back as it was before the pass, so a resumed run repeats the pass exactly.
     """
-    base, error, gain = next_pass_inputs(run)
+    base, error, gain = inputs if inputs is not None else next_pass_inputs(run)
     start_impedance = run.impedance
     keep = None if sink is None else set(REQUIRED_CHANNELS)
     player = FramePlayer(run, base, error, gain, backend.info, on_frame, keep, sink)

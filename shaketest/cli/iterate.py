@@ -38,6 +38,13 @@ def _summary_table(run, title):
     return t
 
 
+def _rehearsal(twin_run, run, twin_output) -> dict:
+    from ..chain.rehearse import rehearsal_record
+
+    return {**rehearsal_record(twin_run, twin_output),
+            "first_pass_inband": run.completed[0].metrics.bands.inband_rms_error}
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def iterate(record: str = typer.Option(defaults.RECORD, "--record",
@@ -89,6 +96,10 @@ def register(app: typer.Typer) -> None:
                                          "these axes (e.g. x), zero reference on the others."),
                 specimen: bool = typer.Option(False, "--specimen", help="Multi-axis plant: "
                                               "put the preset's rotated 2-DOF specimen on."),
+                rehearse: bool = typer.Option(False, "--rehearse", help="With --table: run "
+                                              "the test on the table's twin first, then "
+                                              "start the table from the twin's drive "
+                                              "(the twin's run in OUTPUT.twin.h5)."),
                 json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
@@ -116,6 +127,11 @@ def register(app: typer.Typer) -> None:
 
             raise InputError(f"--components, --axes and --specimen need a multi-axis plant "
                              f"(biaxial, 3dof, ...), not {plant}")
+        if rehearse and (table is None or resume is not None):
+            from ..errors import InputError
+
+            raise InputError("--rehearse needs --table TABLE.toml (the twin) and cannot "
+                             "--resume")
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
@@ -152,8 +168,15 @@ def register(app: typer.Typer) -> None:
                 progress.reset(task)
                 on_iteration(run)
 
-            run = run_earthquake_test(test, target, resume=resume is not None,
-                                      on_iteration=on_pass, on_frame=on_frame)
+            if rehearse:
+                from ..chain.rehearse import run_rehearsed_test
+
+                twin_output = target.with_name(f"{target.stem}.twin{target.suffix}")
+                twin_run, run = run_rehearsed_test(test, table, target, twin_output,
+                                                   on_iteration=on_pass, on_frame=on_frame)
+            else:
+                run = run_earthquake_test(test, target, resume=resume is not None,
+                                          on_iteration=on_pass, on_frame=on_frame)
         final = run.completed[-1].metrics
         stop = run.stop_reason or ""
         if stop.startswith("stalled"):
@@ -165,7 +188,9 @@ def register(app: typer.Typer) -> None:
                                        for it in run.completed],
                         "final": final.as_dict(), "stop_reason": stop,
                         "passed": final.passed,
-                        "conditioning": run.reference.meta.get("conditioning", {})})
+                        "conditioning": run.reference.meta.get("conditioning", {}),
+                        **({"rehearsal": _rehearsal(twin_run, run, twin_output)}
+                           if rehearse else {})})
             return
         cond = run.reference.meta.get("conditioning", {})
         if cond:
@@ -182,4 +207,9 @@ def register(app: typer.Typer) -> None:
                           highlight=False)
         if stop and not stop.startswith("done"):
             console.print(stop, highlight=False)
+        if rehearse:
+            r = _rehearsal(twin_run, run, twin_output)
+            console.print(f"rehearsed on the twin ({r['twin_artifact']}): first pass in-band "
+                          f"predicted {_pct(r['predicted_inband'])}, on the table "
+                          f"{_pct(r['first_pass_inband'])}", highlight=False)
         console.print(f"artifact: {target}")
