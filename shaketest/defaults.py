@@ -191,5 +191,5 @@ COMMISSION_PHASE_MARGIN_DEG = 30.0
 #: here on the simulated table, and the response's coherence falls above the oil column
 COMMISSION_FIT_TOP_HZ = 100.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
-#: commissioned (about 10 s) and runs El Centro with three controllers (about 15 s)
+#: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
 BENCH_COMMISSION_TABLES = 3
