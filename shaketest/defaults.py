@@ -143,3 +143,16 @@ EXPORT_UNITS = "m"
 SINE_FREQ_HZ = 2.0
 #: sine test table-acceleration amplitude, g
 SINE_AMPLITUDE_G = 0.2
+
+# --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
+
+#: D5-95 a synthesis aims above the required strong motion, s: the motion's own D5-95 scatters
+#: a few tenths of a second about its envelope's with the random phases and the table fit
+STRONG_MOTION_MARGIN_S = 0.5
+#: threshold of the bracketed duration, g: Bolt's (1973) 0.05 g, the usual one
+BRACKETED_THRESHOLD_G = 0.05
+#: margin kept inside both TRS/RRS bounds, a fraction of each bound: 5 % keeps a motion
+#: compliant through the scatter of a table run (sensor noise, friction, a new seed)
+TRS_MARGIN = 0.05
+#: rigid frequency, Hz: AC156's and IEEE 693's spectra reach their zero-period acceleration here
+RIGID_FREQUENCY_HZ = 33.0

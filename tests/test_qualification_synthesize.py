@@ -12,7 +12,12 @@ from scipy.signal import lsim
 from shaketest.plant.paper import paper_limits, paper_moving_mass
 from shaketest.qualification.compliance import spectrum_compliance
 from shaketest.qualification.rrs import RRS, ac156, ieee693, write_rrs
-from shaketest.qualification.synthesize import DurationCheck, envelope_for, synthesize
+from shaketest.qualification.synthesize import (
+    DurationCheck,
+    Envelope,
+    envelope_for,
+    synthesize,
+)
 from shaketest.safety.limits import TableLimits, require_within_limits
 from shaketest.signals.records import read_record
 from shaketest.signals.units import G
@@ -56,7 +61,8 @@ def test_ac156_motion_meets_the_rrs_on_a_table_with_the_stroke(ac156_big):
     require_within_limits(syn.conditioned.displacement, BIG, PAPER_MOVING_MASS)
     _at_rest_at_both_ends(syn)
     assert not syn.conditioned.corner_raised
-    assert syn.duration.passed and syn.duration.total == 30 and syn.duration.strong == 20
+    assert syn.duration.passed and syn.duration.total == 30 and syn.duration.strong >= 20
+    assert syn.duration.strong_measure == "D5-95" and syn.duration.plateau > 20
     # it needs more than the paper's table has: 90 % of ±50 mm and 0.6 m/s
     assert syn.conditioned.pgd > 0.9 * PAPER_LIMITS.stroke
     assert syn.conditioned.pgv > 0.9 * PAPER_LIMITS.velocity
@@ -130,13 +136,14 @@ def test_seed_record_is_matched_keeping_its_own_strong_motion():
 
 
 def test_envelope_and_duration_rules():
-    env = envelope_for(30, 20)
-    assert (env.rise, env.strong, env.decay) == pytest.approx((3.0, 20.0, 7.0))
+    env = Envelope(3.0, 20.0, 7.0)
     e = env(np.array([0.0, 1.5, 3.0, 13.0, 23.0, 30.0]))
     np.testing.assert_allclose(e, [0, 0.25, 1, 1, 1, np.exp(-4)])
-    assert not DurationCheck(25, 20, "envelope plateau", 19).passed
-    assert not DurationCheck(30, 15, "envelope plateau", 14).passed
-    assert DurationCheck(30, 20, "envelope plateau", 19).passed
+    solved = envelope_for(30, 20)  # the plateau that gives the D5-95 asked for, plus margin
+    assert solved.total == pytest.approx(30) and solved.strong > 20
+    assert not DurationCheck(25, 21, 24).passed  # total short
+    assert not DurationCheck(30, 19.2, 28, plateau=20.0).passed  # D5-95 short
+    assert DurationCheck(30, 20.2, 28).passed
 
 
 def test_ac156_scaled_to_what_the_paper_table_holds_meets_it():

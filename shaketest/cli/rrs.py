@@ -80,7 +80,8 @@ def register(app: typer.Typer) -> None:
     def synthesize_cmd(
         rrs_file: Path = typer.Option(..., "--rrs", help="RRS file (`shaketest rrs`)."),
         duration: float = typer.Option(30.0, "--duration", help="Total duration, s."),
-        strong: float = typer.Option(20.0, "--strong", help="Strong-motion plateau, s."),
+        strong: float = typer.Option(20.0, "--strong", help="Strong motion (D5-95) the "
+                                     "motion must reach, s."),
         seed_record: str | None = typer.Option(None, "--seed-record", help="Match this record "
                                                "(name or file) instead of random phases."),
         seed: int = typer.Option(0, "--seed", help="Seed of the random phases."),
@@ -118,7 +119,7 @@ def register(app: typer.Typer) -> None:
                               highlight=False)
         if not syn.duration.passed:
             d = syn.duration
-            err_console.print(f"warning: duration {d.total:g} s / strong motion {d.strong:.1f} s"
+            err_console.print(f"warning: duration {d.total:g} s / strong motion {d.strong:.2f} s"
                               f" ({d.strong_measure}) is short of AC156's {d.required_total:g}"
                               f" s / {d.required_strong:g} s", highlight=False)
 
@@ -176,8 +177,12 @@ def _print_synthesis(syn, output, plant: str) -> None:
         ("PGA", f"{d.pga / 9.80665:.3f} g"), ("peak velocity", f"{d.pgv:.3f} m/s"),
         ("peak displacement", f"{1e3 * d.pgd:.1f} mm"),
         ("high-pass corner", f"{d.band[0]:.3g} Hz" + (" (raised)" if d.corner_raised else "")),
-        ("duration / strong motion", f"{du.total:g} s / {du.strong:.1f} s ({du.strong_measure})"),
-        ("D5-95", f"{du.d5_95:.1f} s"), ("matching iterations", str(syn.iterations)),
+        ("TRS/RRS margin", f"{100 * c.margin:.1f} % inside the nearer bound at "
+                           f"{c.margin_hz:.3g} Hz"),
+        ("duration / strong motion", f"{du.total:g} s / {du.strong:.2f} s ({du.strong_measure})"),
+        ("bracketed duration", f"{du.bracketed:.1f} s (|a| >= "
+                               f"{du.bracketed_threshold / 9.80665:g} g)"),
+        ("matching iterations", str(syn.iterations)),
     ):
         t.add_row(label, value)
     console.print(t)

@@ -41,6 +41,8 @@ class SpectrumCompliance:
         (lower, upper) bounds of TRS/RRS.
     required_share : float
         Share of points that must lie within the bounds.
+    per_octave : int
+        Points per octave (12: the suite's; 6: the 1/6-octave TRS many labs report).
     """
 
     frequencies: np.ndarray
@@ -49,6 +51,7 @@ class SpectrumCompliance:
     damping: float
     tolerance: tuple = TOLERANCE
     required_share: float = REQUIRED_SHARE
+    per_octave: int = POINTS_PER_OCTAVE
 
     @property
     def ratio(self) -> np.ndarray:
@@ -71,6 +74,23 @@ class SpectrumCompliance:
         return self.share_within >= self.required_share
 
     @property
+    def margins(self) -> np.ndarray:
+        """How far inside the nearer bound each point lies, a fraction of that bound:
+        ``min(ratio/lower − 1, 1 − ratio/upper)``; negative outside the bounds."""
+        lo, hi = self.tolerance
+        return np.minimum(self.ratio / lo - 1.0, 1.0 - self.ratio / hi)
+
+    @property
+    def margin(self) -> float:
+        """The smallest of :attr:`margins`: how far the worst point lies inside the bounds."""
+        return float(self.margins.min())
+
+    @property
+    def margin_hz(self) -> float:
+        """Frequency of the worst point, Hz."""
+        return float(self.frequencies[int(np.argmin(self.margins))])
+
+    @property
     def compliant_from(self) -> float | None:
         """Lowest frequency (Hz) from which every point up to the top complies, or None."""
         bad = np.flatnonzero(~self.within)
@@ -89,6 +109,10 @@ class SpectrumCompliance:
                 "passed": self.passed, "ratio_min": float(self.ratio.min()),
                 "ratio_max": float(self.ratio.max()),
                 "compliant_from_hz": self.compliant_from,
+                "per_octave": self.per_octave,
+                "margin": self.margin, "margin_at_hz": self.margin_hz,
+                "ratio_max_at_hz": float(self.frequencies[int(np.argmax(self.ratio))]),
+                "ratio_min_at_hz": float(self.frequencies[int(np.argmin(self.ratio))]),
                 "failing_hz": [float(f) for f in self.frequencies[~self.within]],
                 "trs_g": (self.trs / G).tolist(), "rrs_g": (self.rrs / G).tolist(),
                 "frequencies_hz": self.frequencies.tolist()}
@@ -106,4 +130,5 @@ def spectrum_compliance(acc: Trace, rrs: RRS, band=AC156_BAND,
     """Judge the response spectrum of ``acc`` (m/s²) against ``rrs`` over ``band`` (Hz)."""
     f = judged_points(rrs, band, per_octave)
     trs = response_spectrum(acc, f, rrs.damping).psa
-    return SpectrumCompliance(f, trs, rrs.at(f), rrs.damping, tuple(tolerance), required_share)
+    return SpectrumCompliance(f, trs, rrs.at(f), rrs.damping, tuple(tolerance), required_share,
+                              per_octave)

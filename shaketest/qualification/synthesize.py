@@ -28,82 +28,29 @@ from fractions import Fraction
 import numpy as np
 
 from ..chain.conditioning import Conditioned, condition
+from ..defaults import STRONG_MOTION_MARGIN_S
 from ..errors import InputError
 from ..safety.limits import Specimen, TableLimits
-from ..signals.metrics import intensity_measures, response_spectrum
 from ..signals.trace import Trace
 from ..signals.units import G
-from .compliance import SpectrumCompliance, spectrum_compliance
+from .compliance import SpectrumCompliance
+from .duration import (
+    MIN_STRONG_S,
+    MIN_TOTAL_S,
+    DurationCheck,
+    Envelope,
+    durations_of,
+    envelope_for,
+)
+from .matching import AIM, held_peak, match, refine
 from .rrs import RRS, octave_points
 
-#: AC156 duration rules this module checks: total and strong-motion duration, s.
-MIN_TOTAL_S, MIN_STRONG_S = 30.0, 20.0
+__all__ = ["MIN_STRONG_S", "MIN_TOTAL_S", "DurationCheck", "Envelope", "Synthesis",
+           "envelope_for", "synthesize", "write_motion"]
+
+_DURATION_ATTEMPTS = 3  # syntheses with a widened envelope before a short D5-95 is reported
 SYNTHESIS_FS = 200.0  # Hz: rate of the matching (content up to 50 Hz)
 MATCH_TOP_HZ = 50.0  # matching holds the RRS's last value (its ZPA) up to here
-AIM = 1.08  # matching aims at the geometric centre of the 0.9-1.3 tolerance
-_CONVERGED = 0.05  # inner loop stops when every point is within 5 % of the aim
-_PATIENCE = 5  # ... or when its largest error has not improved for this many iterations
-
-
-@dataclass(frozen=True)
-class Envelope:
-    """Strong-motion envelope: quadratic rise, plateau of 1, exponential decay (s).
-
-    ``e(t) = (t/t_r)²`` for ``t < t_r``, 1 for ``t_r <= t <= t_r + t_s``, then
-    ``exp(-4 (t - t_r - t_s)/t_d)`` (down to 1.8 % at the end).
-    """
-
-    rise: float
-    strong: float
-    decay: float
-
-    @property
-    def total(self) -> float:
-        return self.rise + self.strong + self.decay
-
-    def __call__(self, t: np.ndarray) -> np.ndarray:
-        t = np.asarray(t, dtype=float)
-        up = np.clip(t / self.rise, 0, 1) ** 2 if self.rise > 0 else np.ones_like(t)
-        late = np.clip(t - self.rise - self.strong, 0, None)
-        down = np.exp(-4 * late / self.decay) if self.decay > 0 else (late == 0) * 1.0
-        return up * down
-
-
-def envelope_for(duration: float, strong: float) -> Envelope:
-    """Envelope of ``duration`` s with a ``strong`` s plateau: 30 % of the rest to rise."""
-    if not (math.isfinite(duration) and duration > 0):
-        raise InputError(f"--duration: {duration:g} s must be positive")
-    if not (math.isfinite(strong) and 0 < strong <= duration):
-        raise InputError(f"--strong: {strong:g} s must be positive and at most the "
-                         f"{duration:g} s --duration")
-    rest = duration - strong
-    return Envelope(0.3 * rest, strong, 0.7 * rest)
-
-
-@dataclass(frozen=True)
-class DurationCheck:
-    """The motion's durations against AC156's rules (s).
-
-    ``strong`` is the envelope's plateau for a random-phase motion and the significant
-    duration D5-95 for a seed record (which has no designed plateau).
-    """
-
-    total: float
-    strong: float
-    strong_measure: str
-    d5_95: float
-    required_total: float = MIN_TOTAL_S
-    required_strong: float = MIN_STRONG_S
-
-    @property
-    def passed(self) -> bool:
-        return self.total >= self.required_total and self.strong >= self.required_strong
-
-    def as_dict(self) -> dict:
-        return {"total_s": self.total, "strong_motion_s": self.strong,
-                "strong_motion_measure": self.strong_measure, "d5_95_s": self.d5_95,
-                "required_total_s": self.required_total,
-                "required_strong_motion_s": self.required_strong, "passed": self.passed}
 
 
 @dataclass(frozen=True)
@@ -156,8 +103,9 @@ def synthesize(rrs: RRS, duration: float = 30.0, strong: float = 20.0, seed: int
     rrs : RRS
         Required response spectrum; matched at its own damping.
     duration, strong : float
-        Total length and strong-motion plateau of the random-phase motion, s (a seed record
-        keeps its own shape inside ``duration``).
+        Total length and strong motion (D5-95) of the random-phase motion, s: its envelope's
+        plateau is solved for so that the motion's own D5-95 reaches ``strong``, and widened
+        if it falls short (a seed record keeps its own shape inside ``duration``).
     seed : int
         Seed of the random phases.
     seed_record : str, optional
@@ -190,20 +138,50 @@ def synthesize(rrs: RRS, duration: float = 30.0, strong: float = 20.0, seed: int
                          f"{2 * highpass:g} Hz (twice the high-pass corner) to "
                          f"{MATCH_TOP_HZ:g} Hz; trim the RRS file to that band (for "
                          "IEEE 693: shaketest rrs ieee693 --low 1)")
+    table = (fs_out, highpass, limits, moving_mass, friction_force, specimen)
+    margin = STRONG_MOTION_MARGIN_S
+    for attempt in range(_DURATION_ATTEMPTS):
+        syn = _synthesize_once(rrs, duration, strong, margin, seed, seed_record, table,
+                               iterations, refinements)
+        short = strong - syn.duration.d5_95
+        if seed_record is not None or short <= 0 or syn.duration.plateau >= duration:
+            break
+        # the phases put less of the Arias intensity in the plateau than the envelope alone
+        # would: widen it by what was missing, plus the margin again
+        margin += short + STRONG_MOTION_MARGIN_S
+        if attempt + 1 < _DURATION_ATTEMPTS:
+            syn.notes.append(f"D5-95 {syn.duration.d5_95:.2f} s < {strong:g} s: "
+                             f"envelope widened (aim {strong + margin:.2f} s)")
+    return syn
+
+
+def _synthesize_once(rrs, duration, strong, margin, seed, seed_record, table, iterations,
+                     refinements) -> Synthesis:
+    """One synthesis whose envelope aims at a D5-95 of ``strong + margin`` s."""
+    fs_out, highpass, limits, moving_mass, friction_force, specimen = table
+    lo, hi = rrs.band
     fs = SYNTHESIS_FS
-    shape, spectrum, env, notes = _start(rrs, duration, strong, seed, seed_record, fs)
+    shape, spectrum, env, notes = _start(rrs, duration, strong, margin, seed, seed_record, fs)
     freqs = _matching_points(lo)
     target = AIM * rrs.at(np.clip(freqs, lo, hi))
-    spectrum, count = _match(spectrum, shape, fs, freqs, target, rrs.damping, iterations)
+    fb = np.fft.rfftfreq(shape.size, 1 / fs)
+    cap = AIM * float(rrs.psa[-1])  # the peak a rigid oscillator reads: the aim at the ZPA
+    window = _band_window(fb, lo)
+
+    def hold(sp):
+        return held_peak(sp, shape, window, cap)
+
+    spectrum, count = match(spectrum, shape, fs, freqs, target, rrs.damping, iterations,
+                            cap, window)
     notes.append(f"frequency-domain matching: {count} iterations at {freqs.size} points "
-                 f"({freqs[0]:.3g}-{freqs[-1]:.3g} Hz), aim {AIM:g} x RRS")
+                 f"({freqs[0]:.3g}-{freqs[-1]:.3g} Hz), aim {AIM:g} x RRS, peak held at "
+                 f"{AIM:g} x ZPA")
 
     def fit_of(sp):
         return _fit(sp, shape, fs, fs_out, highpass, limits, moving_mass, friction_force,
                     specimen)
 
-    fb = np.fft.rfftfreq(shape.size, 1 / fs)
-    fit, judged, passes = _refine(fit_of, spectrum, fb, freqs, target, rrs, refinements)
+    fit, judged, passes = refine(fit_of, spectrum, fb, freqs, target, rrs, refinements, hold)
     notes += fit.notes
     motion = Trace(fit.acceleration.data, fit.acceleration.fs, "m/s^2", "acceleration",
                    dict(fit.acceleration.meta, rrs=rrs.source, seed=seed,
@@ -212,50 +190,23 @@ def synthesize(rrs: RRS, duration: float = 30.0, strong: float = 20.0, seed: int
                      count + passes, rrs, seed, seed_record, notes)
 
 
-def _start(rrs, duration, strong, seed, seed_record, fs):
+def _start(rrs, duration, strong, margin, seed, seed_record, fs):
     """(envelope samples, rfft, Envelope or None, notes) of the motion matching starts from."""
     if seed_record is not None:
         shape, spectrum, note = _record_start(seed_record, duration, fs, rrs.band[0])
         return shape, spectrum, None, [note]
-    env = envelope_for(duration, strong)
+    env = envelope_for(duration, strong, margin)
     n = int(round(duration * fs))
     spectrum = _random_start(rrs, n, fs, np.random.default_rng(seed))
     return env(np.arange(n) / fs), spectrum, env, [
-        f"random-phase start (seed {seed}), envelope rise {env.rise:.1f} s, strong "
-        f"{env.strong:.1f} s, decay {env.decay:.1f} s"]
+        f"random-phase start (seed {seed}), envelope rise {env.rise:.1f} s, plateau "
+        f"{env.strong:.1f} s, decay {env.decay:.1f} s (its D5-95: {env.d5_95:.2f} s)"]
 
 
 def _durations(env: Envelope | None, total: float, motion: Trace) -> DurationCheck:
-    """The envelope's plateau as the strong motion, or D5-95 for a seed record."""
-    d595 = float(intensity_measures(motion).significant_duration)
-    if env is None:
-        return DurationCheck(total, d595, "D5-95", d595)
-    return DurationCheck(env.total, env.strong, "envelope plateau", d595)
-
-
-def _refine(fit_of, spectrum, fb, freqs, target, rrs, passes):
-    """Fit the motion to the table, then re-match on the fitted motion up to ``passes`` times;
-    (best fit, its compliance, passes run), the best by share of points within tolerance.
-
-    If the fit had to raise the high-pass corner, points below twice the corner are not
-    pushed up: there only the stroke limits them.
-    """
-    fit = fit_of(spectrum)
-    judged = spectrum_compliance(fit.acceleration, rrs)
-    best = (fit, judged)
-    for done in range(passes):
-        if judged.within.all():
-            return (*best, done)
-        ratio = target / response_spectrum(fit.acceleration, freqs, rrs.damping).psa
-        if fit.corner_raised:
-            low = freqs < 2 * fit.band[0]
-            ratio[low] = np.minimum(ratio[low], 1.0)
-        spectrum = spectrum * _gain(fb, freqs, ratio)
-        fit = fit_of(spectrum)
-        judged = spectrum_compliance(fit.acceleration, rrs)
-        if judged.share_within >= best[1].share_within:
-            best = (fit, judged)
-    return (*best, passes)
+    """The motion's durations: its own D5-95 as the strong motion, with the designed
+    envelope's plateau beside it (none for a seed record)."""
+    return durations_of(motion, total, None if env is None else env.strong)
 
 
 def _matching_points(lo: float) -> np.ndarray:
@@ -308,39 +259,6 @@ def _record_start(name: str, duration: float, fs: float, lo: float):
     note = (f"seed record '{rec.meta.get('name', name)}' ({rec.duration:.1f} s at "
             f"{rec.fs:g} Hz), resampled to {fs:g} Hz in {duration:g} s")
     return np.ones(n), spectrum, note
-
-
-def _match(spectrum, shape, fs, freqs, target, damping, iterations):
-    """Scale Fourier amplitudes by target/PSA (phases kept); (best spectrum, iterations).
-
-    Stops when every point is within :data:`_CONVERGED` of the target, or when the largest
-    error has not improved for :data:`_PATIENCE` iterations (the update does not converge
-    everywhere: it settles at a few per cent), and returns the best spectrum seen.
-    """
-    n = shape.size
-    fb = np.fft.rfftfreq(n, 1 / fs)
-    best, best_err, since = spectrum, math.inf, 0
-    for count in range(1, iterations + 1):
-        a = np.fft.irfft(spectrum, n) * shape
-        ratio = target / response_spectrum(Trace(a, fs, "m/s^2"), freqs, damping).psa
-        err = float(np.max(np.abs(np.log(ratio))))
-        best, best_err, since = ((spectrum, err, 0) if err < best_err
-                                 else (best, best_err, since + 1))
-        if err < math.log(1 + _CONVERGED) or since >= _PATIENCE:
-            return best, count
-        spectrum = spectrum * _gain(fb, freqs, ratio)
-    return best, iterations
-
-
-def _gain(fb: np.ndarray, freqs: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-    """Ratio at the FFT bins: log-log interpolation, held beyond the last point, fading to 1
-    over the half octave below the first."""
-    g = np.exp(np.interp(np.log(np.maximum(fb, 1e-9)), np.log(freqs), np.log(ratio)))
-    below = fb < freqs[0]
-    fade = np.clip(np.log(np.maximum(fb[below], 1e-9) / (freqs[0] / math.sqrt(2)))
-                   / math.log(math.sqrt(2)), 0, 1)
-    g[below] = 1 + (g[below] - 1) * fade
-    return g
 
 
 def _fit(spectrum, shape, fs, fs_out, highpass, limits, moving_mass, friction_force,

@@ -1,6 +1,8 @@
-"""The judgement of a qualification run on one axis: TRS against RRS, the PGA and duration
-checks, and the shift of the specimen's resonances between the searches before and after the
-test (docs/qualification-sequence.md, section 4).
+"""The judgement of a qualification run on one axis: TRS against RRS at 1/12 and 1/6 octave,
+the ZPA at the rigid frequency, the PGA, the durations of the motion and of the table motion
+(D5-95), the margin the TRS keeps inside its bounds, and the shift of the specimen's resonances
+between the searches before and after the test, with what a reviewer should look at listed as
+anomalies (docs/qualification-sequence.md, section 4).
 """
 
 from __future__ import annotations
@@ -9,13 +11,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..signals.metrics import intensity_measures
+from ..defaults import RIGID_FREQUENCY_HZ, TRS_MARGIN
+from ..signals.metrics import response_spectrum
 from ..signals.trace import Trace
 from ..signals.units import G
+from .anomalies import axis_anomalies
 from .compliance import TOLERANCE, SpectrumCompliance, spectrum_compliance
+from .duration import DurationCheck, durations_of
 from .resonance import Resonance
 from .rrs import RRS
-from .synthesize import DurationCheck
+
+#: the sixth-octave TRS reported and judged beside the suite's twelfth-octave one
+SIXTH_OCTAVE = 6
 
 
 @dataclass(frozen=True)
@@ -81,46 +88,118 @@ class PGACheck:
 
 
 @dataclass(frozen=True)
+class ZPACheck:
+    """The TRS at the rigid frequency (the test's zero-period acceleration) against the RRS
+    there, within the spectrum's tolerance; the table's PGA beside it, since a rigid oscillator
+    reads the peak of its base's motion (m/s², Hz)."""
+
+    frequency: float
+    trs: float
+    rrs: float
+    pga: float
+    tolerance: tuple = TOLERANCE
+
+    @property
+    def ratio(self) -> float:
+        return self.trs / self.rrs
+
+    @property
+    def rigidity(self) -> float:
+        """TRS at the rigid frequency over the PGA: 1 for a motion rigid there."""
+        return self.trs / self.pga
+
+    @property
+    def passed(self) -> bool:
+        lo, hi = self.tolerance
+        return lo <= self.ratio <= hi
+
+    def as_dict(self) -> dict:
+        return {"frequency_hz": self.frequency, "trs_g": self.trs / G, "rrs_g": self.rrs / G,
+                "ratio": self.ratio, "tolerance": list(self.tolerance), "pga_g": self.pga / G,
+                "trs_over_pga": self.rigidity, "passed": self.passed}
+
+
+def zpa_check(acc: Trace, rrs: RRS, frequency: float = RIGID_FREQUENCY_HZ) -> ZPACheck:
+    """The ZPA check of ``acc`` (m/s²) at ``frequency`` (Hz), or at the RRS's top if lower."""
+    f = min(frequency, float(rrs.band[1]))
+    trs = float(response_spectrum(acc, np.array([f]), rrs.damping).psa[0])
+    return ZPACheck(f, trs, float(rrs.at(np.array([f]))[0]),
+                    float(np.max(np.abs(acc.data))))
+
+
+@dataclass(frozen=True)
 class AxisVerdict:
-    """Everything judged on one axis."""
+    """Everything judged on one axis: ``duration`` is the synthesised motion's,
+    ``table_duration`` the achieved table motion's; ``margin`` the margin the TRS should keep
+    inside both bounds (reported, and an anomaly when short; not a criterion of the
+    standard)."""
 
     axis: str
     trs: SpectrumCompliance
     pga: PGACheck
     duration: DurationCheck
-    achieved_d5_95: float
+    table_duration: DurationCheck
+    trs_sixth: SpectrumCompliance
+    zpa: ZPACheck
     shifts: list = field(default_factory=list)
     iterations: int = 0
+    margin: float = TRS_MARGIN
+
+    @property
+    def achieved_d5_95(self) -> float:
+        return self.table_duration.d5_95
 
     @property
     def damage_suspected(self) -> bool:
         return any(s.damage_suspected for s in self.shifts)
 
     @property
+    def margin_met(self) -> bool:
+        return self.trs.margin >= self.margin
+
+    @property
     def passed(self) -> bool:
-        return (self.trs.passed and self.pga.passed and self.duration.passed
+        return (self.trs.passed and self.trs_sixth.passed and self.zpa.passed
+                and self.pga.passed and self.duration.passed and self.table_duration.passed
                 and not self.damage_suspected)
 
+    @property
+    def anomalies(self) -> list[str]:
+        """What a reviewer should look at, in words: failed checks and near misses."""
+        return axis_anomalies(self)
+
     def as_dict(self) -> dict:
-        trs = {k: v for k, v in self.trs.as_dict().items()
-               if k not in ("trs_g", "rrs_g", "frequencies_hz")}
-        return {"axis": self.axis, "passed": self.passed, "trs": trs,
-                "pga": self.pga.as_dict(),
+        def brief(c):
+            return {k: v for k, v in c.as_dict().items()
+                    if k not in ("trs_g", "rrs_g", "frequencies_hz")}
+
+        return {"axis": self.axis, "passed": self.passed, "trs": brief(self.trs),
+                "trs_sixth_octave": brief(self.trs_sixth),
+                "margin": {"value": self.trs.margin, "at_hz": self.trs.margin_hz,
+                           "target": self.margin, "met": self.margin_met},
+                "zpa": self.zpa.as_dict(), "pga": self.pga.as_dict(),
                 "duration": dict(self.duration.as_dict(), achieved_d5_95_s=self.achieved_d5_95),
+                "table_duration": self.table_duration.as_dict(),
                 "resonances": [s.as_dict() for s in self.shifts],
-                "damage_suspected": self.damage_suspected, "iterations": self.iterations}
+                "damage_suspected": self.damage_suspected, "iterations": self.iterations,
+                "anomalies": self.anomalies}
 
 
 def judge_axis(axis: str, achieved: Trace, rrs: RRS, duration: DurationCheck,
                before: list[Resonance], after: list[Resonance], threshold: float,
-               share: float = 1.0, iterations: int = 0) -> AxisVerdict:
+               share: float = 1.0, iterations: int = 0,
+               margin: float = TRS_MARGIN) -> AxisVerdict:
     """Judge the achieved table acceleration (m/s²) of one axis.
 
-    ``share`` is the share of judged points that must lie within −10/+30 % of the RRS (1.0:
-    every point); ``threshold`` the relative frequency shift flagged as possible damage.
+    ``duration`` is the synthesised motion's; ``share`` the share of judged points that must
+    lie within −10/+30 % of the RRS (1.0: every point), at 1/12 and at 1/6 octave;
+    ``threshold`` the relative frequency shift flagged as possible damage; ``margin`` the
+    margin the TRS should keep inside both bounds.
     """
     trs = spectrum_compliance(achieved, rrs, required_share=share)
+    sixth = spectrum_compliance(achieved, rrs, per_octave=SIXTH_OCTAVE, required_share=share)
     pga = PGACheck(float(np.max(np.abs(achieved.data))), float(rrs.psa[-1]))
-    d595 = float(intensity_measures(achieved).significant_duration)
-    return AxisVerdict(axis, trs, pga, duration, d595,
-                       resonance_shifts(before, after, threshold), iterations)
+    table = durations_of(achieved, required_total=duration.required_total,
+                         required_strong=duration.required_strong)
+    return AxisVerdict(axis, trs, pga, duration, table, sixth, zpa_check(achieved, rrs),
+                       resonance_shifts(before, after, threshold), iterations, margin)

@@ -365,6 +365,23 @@ def intensity_measures(acc: Trace) -> IntensityMeasures:
                              float(np.max(np.abs(d))), acc.duration, ia, t5, t95)
 
 
+def bracketed_duration(acc: Trace, threshold: float) -> float:
+    """Bracketed duration (Bolt 1973), s: from the first to the last sample at which
+    ``|a| >= threshold`` (m/s²), linearly interpolated at both ends; 0 if never reached."""
+    a = np.abs(np.asarray(acc.data, dtype=float))
+    over = np.flatnonzero(a >= threshold)
+    if over.size == 0:
+        return 0.0
+    first, last = int(over[0]), int(over[-1])
+    t0 = first * acc.dt
+    if first > 0:  # where |a| rises through the threshold before the first exceedance
+        t0 -= (a[first] - threshold) / (a[first] - a[first - 1]) * acc.dt
+    t1 = last * acc.dt
+    if last < a.size - 1:  # where |a| falls back below the threshold after the last exceedance
+        t1 += (a[last] - threshold) / (a[last] - a[last + 1]) * acc.dt
+    return float(t1 - t0)
+
+
 def _crossing(x: np.ndarray, level: float, dt: float) -> float:
     """Time (s) where non-decreasing ``x`` first reaches ``level``, linearly interpolated."""
     i = int(np.searchsorted(x, level, side="left"))
