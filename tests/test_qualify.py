@@ -48,7 +48,7 @@ def test_plan_defaults_and_the_shipped_example():
     assert plan.axes == ("x",)
     assert plan.rrs == {"standard": "ac156", "file": None, "sds": 1.5, "z_over_h": 0.0}
     assert plan.sweep["rate"] == 2.0 and plan.sweep["specimen_channel"] is None
-    assert plan.judge == {"frequency_shift": 0.10, "share": 1.0}
+    assert plan.judge == {"frequency_shift": 0.10, "share": 1.0, "margin": 0.05}
     assert plan.iterate["band"] == [0.25, 50.0]
 
 

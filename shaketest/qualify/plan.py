@@ -24,6 +24,7 @@ from ..campaign.keys import (
     _number,
     _text,
 )
+from ..defaults import TRS_MARGIN
 from ..errors import InputError
 
 #: the axes a plan may list; z takes the vertical RRS
@@ -73,7 +74,9 @@ SCHEMA = {
               "amplitude": (_number(upper=5.0, what="an acceleration in g"), 0.1),
               "specimen_channel": (_text, None)},
     "judge": {"frequency_shift": (_fraction, FREQUENCY_SHIFT),
-              "share": (_share, 1.0)},
+              "share": (_share, 1.0),
+              "margin": (_number(positive=False, upper=0.15, what="a margin fraction"),
+                         TRS_MARGIN)},
 }
 TOP = {"axes": (_axes, ["x"])}
 

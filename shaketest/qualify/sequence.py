@@ -17,7 +17,6 @@ from ..backends import make_backend
 from ..errors import LimitError
 from ..qualification.compliance import spectrum_compliance
 from ..qualification.rrs import RRS, ac156, read_rrs, write_rrs
-from ..qualification.synthesize import DurationCheck
 from ..qualification.verdict import AxisVerdict, judge_axis
 from ..signals.units import G
 from .plan import QualifyPlan
@@ -37,6 +36,24 @@ class AxisRun:
     files: dict
     notes: list = field(default_factory=list)
     stop_reason: str = ""
+    synthesis: dict = field(default_factory=dict)
+
+    @property
+    def anomalies(self) -> list[str]:
+        """The verdict's anomalies and the run's own: the motion, its table fit and how the
+        passes stopped."""
+        out = list(self.verdict.anomalies)
+        fit = self.synthesis.get("conditioned", {})
+        if fit.get("corner_raised"):
+            out.append(f"synthesis: the table's stroke or velocity raised the high-pass corner "
+                       f"to {fit.get('highpass_corner_hz', 0):.3g} Hz")
+        margin = self.synthesis.get("compliance", {}).get("margin")
+        if margin is not None and margin < self.verdict.margin:
+            out.append(f"synthesis: the motion's TRS keeps only {100 * margin:.1f} % inside the "
+                       f"nearer bound (margin aimed at: {100 * self.verdict.margin:g} %)")
+        if not self.stop_reason.startswith("qualified"):
+            out.append(f"iteration stopped without the TRS margin: {self.stop_reason or '?'}")
+        return out
 
 
 @dataclass
@@ -57,9 +74,11 @@ class QualifyResult:
     def summary(self) -> dict:
         """The ``--json`` object."""
         return {"passed": self.passed, "verdict": "PASS" if self.passed else "FAIL",
-                "plan": str(self.plan.path), "table": self.plan.table,
+                "plan": str(self.plan.path), "table": self.plan.table, "rrs": self.plan.rrs,
+                "sweep": self.plan.sweep,
                 "output": str(self.output),
-                "axes": {a.axis: a.verdict.as_dict() for a in self.axes},
+                "axes": {a.axis: dict(a.verdict.as_dict(), anomalies=a.anomalies)
+                         for a in self.axes},
                 "axis_by_axis": len(self.axes) > 1, "steps_run": self.ran,
                 "steps_skipped": self.skipped, "report": self.report}
 
@@ -132,13 +151,24 @@ def _axis(plan: QualifyPlan, steps: Steps, axis: str, note) -> AxisRun:
     it = _iterate(plan, steps, axis, rrs, motion, note)
     post = _sweep(plan, steps, axis, "post-sweep", {"after": steps.digest(it)}, note)
     achieved, passes, stop = _achieved(steps.artifact(it))
-    verdict = judge_axis(axis, achieved, rrs, DurationCheck(**syn["duration"]),
+    verdict = judge_axis(axis, achieved, rrs, _motion_durations(steps.artifact(motion), syn),
                          read_resonances(steps.artifact(pre)),
                          read_resonances(steps.artifact(post)),
-                         plan.judge["frequency_shift"], plan.judge["share"], passes)
+                         plan.judge["frequency_shift"], plan.judge["share"], passes,
+                         plan.judge["margin"])
     files = {k: steps.artifact(v) for k, v in
              (("pre", pre), ("post", post), ("iterate", it), ("motion", motion))}
-    return AxisRun(axis, verdict, rrs, files, syn["notes"], stop)
+    return AxisRun(axis, verdict, rrs, files, syn["notes"], stop, syn)
+
+
+def _motion_durations(path, summary: dict):
+    """The durations of the motion file as measured on it (its D5-95, not the envelope's),
+    its designed total and plateau from the synthesis step."""
+    from ..qualification.duration import durations_of
+    from ..signals.records import read_record
+
+    d = summary["duration"]
+    return durations_of(read_record(path), d["total"], d.get("plateau"))
 
 
 def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note) -> str:
@@ -209,8 +239,8 @@ def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
             "or use a table with more stroke and velocity (docs/qualification-spectra.md)")
     write_motion(syn, steps.start(name, inputs, f"{axis}/motion.csv"))
     d = syn.duration
-    steps.finish(name, {"duration": {"total": d.total, "strong": d.strong,
-                                     "strong_measure": d.strong_measure, "d5_95": d.d5_95},
+    steps.finish(name, {"duration": {"total": d.total, "plateau": d.plateau,
+                                     "d5_95": d.d5_95, "bracketed": d.bracketed},
                         "compliance": c.as_dict(), "notes": syn.notes,
                         "conditioned": syn.conditioned.as_dict()})
     return name, steps.data["steps"][name]["summary"]
@@ -246,12 +276,13 @@ def _iterate(plan, steps: Steps, axis: str, rrs: RRS, motion: str, note) -> str:
     def complied(run) -> None:
         acc = run.reference.with_data(run.completed[-1].response.channels["acceleration"])
         c = spectrum_compliance(acc, rrs, required_share=plan.judge["share"])
-        if c.passed and run.stop_reason is None:
+        if _qualifies(c, plan.judge) and run.stop_reason is None:
             raise _Complied(f"qualified: TRS within {c.tolerance[0]:g}-{c.tolerance[1]:g} x "
                             f"RRS at {100 * c.share_within:.1f} % of {c.frequencies.size} "
-                            f"points after pass {len(run.completed)}")
+                            f"points, {100 * c.margin:.1f} % inside the nearer bound, after "
+                            f"pass {len(run.completed)}")
 
-    if resume and _last_pass_complies(path, rrs, plan.judge["share"]):
+    if resume and _last_pass_complies(path, rrs, plan.judge):
         steps.finish(name)
         return name
     try:
@@ -290,11 +321,17 @@ def _achieved(path):
     return achieved(art)[0], passes, str(art.attrs.get("stop_reason", ""))
 
 
-def _last_pass_complies(path, rrs: RRS, share: float) -> bool:
+def _qualifies(c, judge: dict) -> bool:
+    """The passes may stop: the TRS complies, and keeps the plan's margin inside both bounds
+    (when every point must comply; with a smaller share the worst points are allowed out)."""
+    return c.passed and (c.margin >= judge["margin"] or judge["share"] < 1.0)
+
+
+def _last_pass_complies(path, rrs: RRS, judge: dict) -> bool:
     from ..errors import ShaketestError
 
     try:
         acc = _achieved(path)[0]
     except ShaketestError:
         return False
-    return spectrum_compliance(acc, rrs, required_share=share).passed
+    return _qualifies(spectrum_compliance(acc, rrs, required_share=judge["share"]), judge)

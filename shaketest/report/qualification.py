@@ -1,7 +1,9 @@
-"""The qualification report: TRS against RRS with the −10/+30 % band, the PGA and duration
-checks, the resonance searches before and after the test and their shift, PASS/FAIL
-(docs/qualification-sequence.md, section 4). One self-contained ``report.html`` with a PNG per
-figure beside it, in the report's own style (:mod:`.style`, :mod:`.html`).
+"""The qualification report: the verdict and the anomaly log first, then per axis the RRS and
+its derivation, the checks with their values and thresholds, TRS against RRS with the
+−10/+30 % band (1/12 and 1/6 octave), the time histories, the resonance searches before and
+after the test and their shift; the table and its commissioning (docs/qualification-sequence.md,
+section 4). One self-contained ``report.html`` with a PNG per figure beside it, in the report's
+own style (:mod:`.style`, :mod:`.html`).
 """
 
 from __future__ import annotations
@@ -34,7 +36,13 @@ def trs_figure(axis: str, verdict) -> style.Plot:
     a0.set_ylim(0, 1.15 * max(hi * rrs.max(), trs.max()))
     a0.set_ylabel(f"PSA, {100 * c.damping:g} % damping (g)")
     a1.axhspan(lo, hi, color=style.BAND, alpha=0.2)
-    a1.semilogx(f, c.ratio, ".-", color="tab:blue", lw=0.8, ms=3, label="TRS/RRS")
+    a1.semilogx(f, c.ratio, ".-", color="tab:blue", lw=0.8, ms=3, label="TRS/RRS, 1/12 octave")
+    s6 = verdict.trs_sixth
+    a1.plot(s6.frequencies, s6.ratio, "s", mfc="none", color="tab:purple", ms=5,
+            label="TRS/RRS, 1/6 octave")
+    m = verdict.margin
+    for bound in (lo * (1 + m), hi * (1 - m)):
+        a1.axhline(bound, color=style.BAND, ls=":", lw=0.8)
     out = ~c.within
     if out.any():
         a1.plot(f[out], c.ratio[out], "o", color=style.OUTSIDE, label="outside tolerance")
@@ -47,7 +55,8 @@ def trs_figure(axis: str, verdict) -> style.Plot:
     return style.Plot(f"trs-{axis}", (
         f"Axis {axis}: {100 * c.damping:g} %-damped pseudo-acceleration spectrum of the "
         "achieved table acceleration (TRS) against the RRS with the tolerance band, and their "
-        f"ratio at 1/12-octave points. {_trs_line(c)}."), fig)
+        "ratio at 1/12-octave points (dots) and 1/6-octave points (squares); the dotted lines "
+        f"are the bounds less the {100 * verdict.margin:g} % margin. {_trs_line(c)}."), fig)
 
 
 def resonance_figure(axis: str, verdict, pre: Path, post: Path) -> style.Plot | None:
@@ -96,29 +105,49 @@ def _pf(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
 
+def _trs_row(label: str, c) -> list:
+    return [label, f"{100 * c.share_within:.1f} % of {c.frequencies.size} points "
+            f"(TRS/RRS {c.ratio.min():.3f}-{c.ratio.max():.3f})",
+            f"≥ {100 * c.required_share:g} % within {c.tolerance[0]:g}-{c.tolerance[1]:g}",
+            _pf(c.passed)]
+
+
+def _duration_rows(which: str, d) -> list:
+    return [[f"{which}: total duration", f"{d.total:.1f} s", f"≥ {d.required_total:g} s",
+             _pf(d.total_passed)],
+            [f"{which}: strong motion (D5-95, Arias)", f"{d.d5_95:.2f} s",
+             f"≥ {d.required_strong:g} s", _pf(d.strong_passed)],
+            [f"{which}: bracketed duration (|a| ≥ {d.bracketed_threshold / G:g} g)",
+             f"{d.bracketed:.1f} s", "reported", "—"]]
+
+
 def checks_table(v) -> Table:
-    """One row per check of an axis."""
-    p, d, c = v.pga, v.duration, v.trs
-    rows = [["TRS within −10/+30 % of the RRS", f"{100 * c.share_within:.1f} % of "
-             f"{c.frequencies.size} points", f"≥ {100 * c.required_share:g} %", _pf(c.passed)],
+    """One row per check of an axis: what was measured, against what, and the result."""
+    p, z, c = v.pga, v.zpa, v.trs
+    rows = [_trs_row("TRS within −10/+30 % of the RRS, 1/12 octave", c),
+            _trs_row("TRS within −10/+30 % of the RRS, 1/6 octave", v.trs_sixth),
+            ["TRS margin inside the nearer bound", f"{100 * c.margin:.1f} % at "
+             f"{c.margin_hz:.3g} Hz", f"≥ {100 * v.margin:g} % (aimed at; not a criterion)",
+             "met" if v.margin_met else "short"],
+            [f"ZPA: TRS at the rigid frequency {z.frequency:g} Hz", f"{z.trs / G:.3f} g = "
+             f"{z.ratio:.3f} × RRS (TRS/PGA {z.rigidity:.3f})",
+             f"{z.tolerance[0]:g}-{z.tolerance[1]:g} × {z.rrs / G:.3f} g", _pf(z.passed)],
             ["peak table acceleration", f"{p.pga / G:.3f} g",
              f"≥ {p.lower:g} × ZPA = {p.lower * p.zpa / G:.3f} g", _pf(p.passed)],
-            ["total duration", f"{d.total:.1f} s", f"≥ {d.required_total:g} s",
-             _pf(d.total >= d.required_total)],
-            [f"strong motion ({d.strong_measure})", f"{d.strong:.1f} s",
-             f"≥ {d.required_strong:g} s", _pf(d.strong >= d.required_strong)]]
+            *_duration_rows("motion", v.duration),
+            *_duration_rows("table motion", v.table_duration)]
     for s in v.shifts:
         shift = "lost" if s.shift is None else f"{100 * s.shift:+.3f} %"
         rows.append([f"resonance at {s.before.frequency_hz:.3f} Hz after the test", shift,
                      f"|shift| ≤ {100 * s.threshold:g} %",
                      "possible damage" if s.damage_suspected else "PASS"])
-    flags = [r[-1] != "PASS" for r in rows]
+    flags = [r[-1] not in ("PASS", "met", "—") for r in rows]
     return Table(f"Axis {v.axis}: checks", ["check", "measured", "required", "result"], rows,
-                 flags, note=f"achieved D5-95 significant duration {v.achieved_d5_95:.1f} s; "
-                 f"iteration passes: {v.iterations}")
+                 flags, note=f"iteration passes: {v.iterations}; the strong motion is the "
+                 "significant duration D5-95 of each motion itself")
 
 
-def resonance_table(v) -> Table:
+def resonance_table(v, sweep: dict | None = None) -> Table:
     rows = [[f"{s.before.frequency_hz:.4f}", f"{100 * s.before.damping_ratio:.2f}",
              "—" if s.after is None else f"{s.after.frequency_hz:.4f}",
              "—" if s.after is None else f"{100 * s.after.damping_ratio:.2f}",
@@ -126,7 +155,10 @@ def resonance_table(v) -> Table:
     return Table(f"Axis {v.axis}: resonances", ["before (Hz)", "ζ before (%)", "after (Hz)",
                                                 "ζ after (%)", "shift (%)"], rows,
                  [s.damage_suspected for s in v.shifts],
-                 note="" if v.shifts else "no resonance found before the test")
+                 note=("" if v.shifts else "no resonance found before the test; ") + (
+                     f"closed-loop sine sweeps {sweep['from']:g}-{sweep['to']:g} Hz at "
+                     f"{sweep['rate']:g} oct/min, {sweep['amplitude']:g} g, before and after "
+                     "the test" if sweep else ""))
 
 
 def write_qualification_report(output, summary: dict, axes: list, notes: list) -> dict:
@@ -135,15 +167,28 @@ def write_qualification_report(output, summary: dict, axes: list, notes: list) -
     from ..qualification.rrs import write_text_atomic
     from .build import render
     from .html import render_html
+    from .qualification_parts import (
+        anomaly_table,
+        rrs_derivation,
+        rrs_table,
+        table_section,
+        time_history_figure,
+    )
 
     output = Path(output)
     sections, pngs, number = [], [], 0
+    if summary.get("table"):
+        sections.append(table_section(summary["table"]))
     for run in axes:
         v = run.verdict
         sec = Section(f"Axis {run.axis} — {_pf(v.passed)}",
-                      lines=[_trs_line(v.trs), f"iteration: {run.stop_reason or 'stopped'}",
+                      lines=[_trs_line(v.trs),
+                             *(f"RRS: {line}" for line in
+                               rrs_derivation(summary.get("rrs", {}), run.axis, run.rrs)),
+                             f"iteration: {run.stop_reason or 'stopped'}",
                              *(f"synthesis: {n}" for n in run.notes)],
-                      tables=[checks_table(v), resonance_table(v)],
+                      tables=[checks_table(v), resonance_table(v, summary.get("sweep")),
+                              rrs_table(run.axis, run.rrs)],
                       provenance={"rrs": run.rrs.as_dict(),
                                   "files": {k: str(p) for k, p in run.files.items()}})
         if v.damage_suspected:
@@ -151,6 +196,7 @@ def write_qualification_report(output, summary: dict, axes: list, notes: list) -
             sec.lines.append(line)
             sec.alerts.append(line)
         for plot in (trs_figure(run.axis, v),
+                     time_history_figure(run.axis, run.files["iterate"]),
                      resonance_figure(run.axis, v, run.files["pre"], run.files["post"])):
             if plot is None:
                 continue
@@ -158,15 +204,17 @@ def write_qualification_report(output, summary: dict, axes: list, notes: list) -
             sec.figures.append(render(plot, number, output, None))
             pngs.append(str(output / f"{plot.slug}.png"))
         sections.append(sec)
-    overall = Table("Verdict", ["axis", "TRS", "PGA", "duration", "resonances", "overall"],
-                    [[a.axis, _pf(a.verdict.trs.passed), _pf(a.verdict.pga.passed),
-                      _pf(a.verdict.duration.passed),
+    overall = Table("Verdict", ["axis", "TRS 1/12", "TRS 1/6", "ZPA", "PGA", "duration",
+                                "resonances", "anomalies", "overall"],
+                    [[a.axis, _pf(a.verdict.trs.passed), _pf(a.verdict.trs_sixth.passed),
+                      _pf(a.verdict.zpa.passed), _pf(a.verdict.pga.passed),
+                      _pf(a.verdict.duration.passed and a.verdict.table_duration.passed),
                       "possible damage" if a.verdict.damage_suspected else "PASS",
-                      _pf(a.verdict.passed)] for a in axes],
+                      str(len(a.anomalies)), _pf(a.verdict.passed)] for a in axes],
                     [not a.verdict.passed for a in axes])
     content = ReportContent(f"Seismic qualification — {summary['verdict']}",
                             [f"plan: {summary['plan']}", *_table_facts(summary), *notes],
-                            [overall], sections)
+                            [overall, anomaly_table(axes)], sections)
     html = output / "report.html"
     write_text_atomic(html, render_html(content))
     js = output / "summary.json"
