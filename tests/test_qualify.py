@@ -5,6 +5,7 @@ manifest's resume, and a short sequence on the simulated lab table with its ligh
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from cli_helpers import run_cli
 
@@ -281,3 +282,64 @@ def test_an_interrupted_iteration_continues_on_resume_without_a_new_pretest(tmp_
     assert result.skipped == ["x/pre-sweep", "x/rrs", "x/synthesis"]
     assert len(pretests) == 1  # the identification kept in the incomplete artifact was reused
     assert result.axes[0].verdict.trs.share_within == 1.0
+
+
+# --- what a reviewer reads: the checks, the anomaly log, the report's parts --------------------
+
+def test_short_sequence_verdict_has_every_check_and_logs_what_failed(short_run):
+    tmp, _, result = short_run
+    run = result.axes[0]
+    v = run.verdict
+    assert v.trs_sixth.per_octave == 6 and v.trs_sixth.frequencies.size == 29
+    assert set(v.trs_sixth.frequencies[:-1]) <= set(v.trs.frequencies)  # every other point
+    assert v.zpa.frequency == 33.0 and v.zpa.trs == pytest.approx(v.trs.trs[-1], rel=1e-9)
+    assert v.zpa.pga == v.pga.pga
+    # the table motion's durations are measured on the achieved acceleration
+    from shaketest.qualification.duration import d5_95_of
+    from shaketest.qualify.sequence import _achieved
+
+    acc, _, _ = _achieved(run.files["iterate"])
+    assert v.table_duration.d5_95 == pytest.approx(d5_95_of(acc), rel=1e-12)
+    # 12 s with 8 s of strong motion: short of 30 s / 20 s, said in the anomaly log
+    assert any("motion: total duration 12.0 s < 30 s" in a for a in run.anomalies)
+    assert any("strong motion (D5-95)" in a for a in run.anomalies)
+    summary = json.loads((tmp / "out" / "summary.json").read_text())
+    x = summary["axes"]["x"]
+    assert x["anomalies"] == run.anomalies and x["zpa"]["frequency_hz"] == 33.0
+    assert x["margin"]["target"] == 0.05 and x["trs_sixth_octave"]["points"] == 29
+    html = (tmp / "out" / "report.html").read_text()
+    for words in ("Anomaly log", "required response spectrum", "A_FLX-H = S_DS (1 + 2 z/h)",
+                  "commissioning: none recorded", "1/6 octave", "bracketed duration",
+                  "ZPA: TRS at the rigid frequency 33 Hz", "oct/min"):
+        assert words in html, words
+    assert (tmp / "out" / "time-x.png").is_file()
+
+
+def test_a_trs_short_of_its_margin_is_an_anomaly_and_does_not_stop_the_passes(short_run):
+    from shaketest.qualification.compliance import SpectrumCompliance
+    from shaketest.qualify.sequence import _qualifies
+
+    _, _, result = short_run
+    v = dataclasses.replace(result.axes[0].verdict, margin=0.15)
+    assert v.trs.passed and not v.margin_met
+    assert any("keeps only" in a and "margin aimed at: 15 %" in a for a in v.anomalies)
+    f = np.array([2.0, 10.0, 33.0])
+    near = SpectrumCompliance(f, np.array([1.0, 1.0, 1.27]), np.ones(3), 0.05,
+                              required_share=1.0)
+    assert near.passed and near.margin == pytest.approx(1 - 1.27 / 1.3)
+    assert near.margin_hz == 33.0
+    judge = {"margin": 0.05, "share": 1.0}
+    assert not _qualifies(near, judge)  # inside the bounds, 2.3 % from the top: go on
+    inside = dataclasses.replace(near, trs=np.array([1.0, 1.0, 1.2]))
+    assert _qualifies(inside, judge)
+
+
+def test_commissioning_record_is_read_from_a_plant_file_that_has_one(tmp_path):
+    from shaketest.report.qualification_parts import commissioning_of
+
+    assert commissioning_of("lab-specimen-light") is None  # a preset: not commissioned
+    plant = tmp_path / "table.toml"
+    plant.write_text('[commissioning]\ndate = "2026-12-21"\nbackend = "rig://lab:50020"\n')
+    assert commissioning_of(str(plant)) == {"date": "2026-12-21", "backend": "rig://lab:50020"}
+    (tmp_path / "plain.toml").write_text("[limits]\nstroke = 0.05\n")
+    assert commissioning_of(str(tmp_path / "plain.toml")) is None
