@@ -21,11 +21,13 @@ import numpy as np
 from ..defaults import TRS_MARGIN
 from ..signals.metrics import response_spectrum
 from ..signals.trace import Trace
-from .compliance import spectrum_compliance
+from .compliance import TOLERANCE, spectrum_compliance
 
 AIM = 1.08  # matching aims at the geometric centre of the 0.9-1.3 tolerance
 _CONVERGED = 0.05  # inner loop stops when every point is within 5 % of the aim
 _PATIENCE = 5  # ... or when its largest error has not improved for this many iterations
+_LOW_FLOOR = 1.01  # stroke-bound points are pushed to 1 % above the lower bound less the margin
+_LOW_STEP = 1.1  # ... by at most 10 % a pass
 
 
 def held_peak(spectrum, shape, window, cap):
@@ -89,7 +91,9 @@ def refine(fit_of, spectrum, fb, freqs, target, rrs, passes, hold=None,
     passes run), the best by share of points within the bounds, then by margin.
 
     ``hold(spectrum)`` holds the peak before each fit. If the fit had to raise the high-pass
-    corner, points below twice the corner are not pushed up: there only the stroke limits them.
+    corner, points below twice the corner are pushed up only as far as just inside the lower
+    bound less the margin, and only on a motion that complies: there the stroke limits them,
+    and each push raises the corner.
     """
     hold = hold or (lambda sp: sp)
     fit = fit_of(hold(spectrum))
@@ -100,8 +104,15 @@ def refine(fit_of, spectrum, fb, freqs, target, rrs, passes, hold=None,
             return (*best, done)
         ratio = target / response_spectrum(fit.acceleration, freqs, rrs.damping).psa
         if fit.corner_raised:
+            # below twice the raised corner the stroke binds: a motion that complies has its
+            # points there pushed up only as far as just inside the lower bound less the
+            # margin, which costs the least stroke, by at most _LOW_STEP a pass; one that does
+            # not is left as it is (the table cannot hold it, and each push raises the corner)
             low = freqs < 2 * fit.band[0]
-            ratio[low] = np.minimum(ratio[low], 1.0)
+            floor = _LOW_FLOOR * TOLERANCE[0] * (1 + margin)
+            enough = ratio[low] * floor * rrs.at(np.clip(freqs[low], *rrs.band)) / target[low]
+            step = np.clip(enough, 1.0, _LOW_STEP) if judged.passed else 1.0
+            ratio[low] = np.minimum(ratio[low], step)
         spectrum = hold(spectrum * gain(fb, freqs, ratio))
         fit = fit_of(spectrum)
         judged = spectrum_compliance(fit.acceleration, rrs)
