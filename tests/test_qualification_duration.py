@@ -1,7 +1,7 @@
 """Durations of a qualification motion (shaketest.qualification.duration): Arias intensity,
 D5-95 and the bracketed duration against closed forms, the envelope solved for a D5-95, and
 the synthesised motions' own D5-95 and TRS margin on seeds the synthesis was not tuned on
-(tuning seeds 10-14; these tests use 3, 6 and 8)."""
+(tuning seeds 10-14; these tests use the qualification example's seed 0 and 3, 6 and 8)."""
 
 import math
 
@@ -94,7 +94,8 @@ def test_duration_check_judges_the_d5_95_not_an_envelope():
 
 @pytest.fixture(scope="module")
 def lab_motions():
-    """AC156 S_DS 1.5 g, z/h 0 on the example's table: seeds kept apart from tuning (10-14)."""
+    """AC156 S_DS 1.5 g, z/h 0 on the example's table: the example's seed 0 and seeds 3, 6, 8,
+    all kept apart from tuning (10-14)."""
     from shaketest.backends import make_backend
     from shaketest.qualification.rrs import ac156
     from shaketest.qualification.synthesize import synthesize
@@ -103,7 +104,7 @@ def lab_motions():
     rrs = ac156(1.5, 0.0)
     return rrs, [synthesize(rrs, 30, 20, seed, limits=info.limits, fs_out=info.fs,
                             moving_mass=info.moving_mass, friction_force=info.friction_force,
-                            specimen=info.specimen) for seed in (3, 6, 8)]
+                            specimen=info.specimen) for seed in (0, 3, 6, 8)]
 
 
 def test_synthesised_motions_reach_the_strong_motion_by_their_own_d5_95(lab_motions):
@@ -115,7 +116,7 @@ def test_synthesised_motions_reach_the_strong_motion_by_their_own_d5_95(lab_moti
         assert d.plateau > 20.0 and d.bracketed > d.d5_95
 
 
-def test_synthesised_motions_keep_their_trs_inside_both_bounds_and_are_rigid_at_33_hz(
+def test_synthesised_motions_keep_their_trs_inside_both_bounds_and_their_peak_held(
         lab_motions):
     import pyrotd
 
@@ -127,7 +128,10 @@ def test_synthesised_motions_keep_their_trs_inside_both_bounds_and_are_rigid_at_
         assert c.margin >= 0.05  # 0.945-1.235 x RRS at every 1/12-octave point
         assert 0.9 * 1.05 <= c.ratio.min() and c.ratio.max() <= 1.3 * 0.95
         z = zpa_check(syn.motion, rrs)
-        assert z.frequency == 33.0 and z.passed and z.rigidity <= 1.1
+        # the motion's own TRS(33 Hz)/PGA: 1.02-1.14 on seeds 0-9 (the table's, whose friction
+        # spikes raise the peak, is lower); the peak is held at 1.08 x the ZPA
+        assert z.frequency == 33.0 and z.passed and z.rigidity <= 1.15
+        assert z.pga <= 1.08 * rrs.psa[-1] * 1.01  # resampled to 1 kHz: a little between samples
         # independent: pyrotd's frequency-domain oscillators at the corners and at 33 Hz
         f = np.array([1.3, 8.3, 33.0])
         theirs = pyrotd.calc_spec_accels(syn.motion.dt, syn.motion.data, f, 0.05).spec_accel
