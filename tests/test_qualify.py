@@ -335,11 +335,18 @@ def test_a_trs_short_of_its_margin_is_an_anomaly_and_does_not_stop_the_passes(sh
 
 
 def test_commissioning_record_is_read_from_a_plant_file_that_has_one(tmp_path):
-    from shaketest.report.qualification_parts import commissioning_of
+    from shaketest.report.qualification_parts import commissioning_of, table_section
 
     assert commissioning_of("lab-specimen-light") is None  # a preset: not commissioned
     plant = tmp_path / "table.toml"
-    plant.write_text('[commissioning]\ndate = "2026-12-21"\nbackend = "rig://lab:50020"\n')
-    assert commissioning_of(str(plant)) == {"date": "2026-12-21", "backend": "rig://lab:50020"}
+    plant.write_text('[commissioning]\ndate = "2026-12-21"\nbackend = "rig://lab:50020"\n'
+                     "[commissioning.fit]\nmoving_mass_kg = 412.5\nvalve_bandwidth_hz = 96.0\n")
+    record = commissioning_of(str(plant))
+    assert record["date"] == "2026-12-21" and record["fit"]["moving_mass_kg"] == 412.5
+    section = table_section({"plant": str(plant), "backend": "sim", "controller": "pid",
+                             "seed": 0})
+    line = next(x for x in section.lines if x.startswith("commissioning:"))
+    assert "rig://lab:50020 on 2026-12-21" in line and "moving mass 412.5 kg" in line
+    assert "valve bandwidth 96 Hz" in line and section.provenance["commissioning"] == record
     (tmp_path / "plain.toml").write_text("[limits]\nstroke = 0.05\n")
     assert commissioning_of(str(tmp_path / "plain.toml")) is None

@@ -64,6 +64,20 @@ def commissioning_of(plant: str) -> dict | None:
     return found if isinstance(found, dict) else None
 
 
+def _commissioning_line(record: dict) -> str:
+    """The commissioning record in one line; the whole of it goes to the provenance."""
+    fit = record.get("fit") if isinstance(record.get("fit"), dict) else {}
+    parts = [f"{record.get('backend', '?')} on {record.get('date', '?')}"]
+    if record.get("datasheet"):
+        parts.append(f"data sheet {record['datasheet']}")
+    for key, label, unit in (("moving_mass_kg", "moving mass", "kg"),
+                             ("valve_bandwidth_hz", "valve bandwidth", "Hz"),
+                             ("oil_column_hz", "oil column", "Hz")):
+        if isinstance(fit.get(key), (int, float)):
+            parts.append(f"{label} {fit[key]:.4g} {unit}")
+    return ", ".join(parts) + " (the whole record under provenance)"
+
+
 def table_section(table: dict) -> Section:
     """The table the test ran on, and its commissioning record when it has one."""
     plant = table.get("base_plant", table.get("plant", "?"))
@@ -73,7 +87,7 @@ def table_section(table: dict) -> Section:
     if spec:
         lines.append("specimen: " + ", ".join(f"{k} {v:g}" for k, v in spec.items()))
     record = commissioning_of(str(plant))
-    lines.append("commissioning: " + ("see provenance" if record else
+    lines.append("commissioning: " + (_commissioning_line(record) if record else
                                       "none recorded (the plant is not from a commissioned "
                                       "table)"))
     return Section("Table", lines=lines, provenance={"table": table,
