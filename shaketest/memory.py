@@ -28,3 +28,34 @@ def release_free_memory() -> bool:
     """Return the heap's free pages to the operating system; True if it could (glibc)."""
     trim = _malloc_trim()
     return bool(trim(0)) if trim is not None else False
+
+
+def available_bytes() -> float | None:
+    """Memory a new allocation can get now, bytes: the system's available memory (Linux
+    ``MemAvailable``, else free physical pages), capped by the process's address-space limit;
+    None where neither can be read."""
+    free = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    free = float(line.split()[1]) * 1024
+                    break
+    except OSError:
+        pass
+    if free is None:
+        import os
+
+        try:
+            free = float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            free = None
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            free = float(soft) if free is None else min(free, float(soft))
+    except (ImportError, ValueError, OSError):
+        pass
+    return free

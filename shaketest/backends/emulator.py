@@ -28,6 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import numbers
 from ..defaults import RIG_HANDSHAKE_TIMEOUT_S, RIG_HEARTBEAT_TIMEOUT_S, RIG_PORT
 from ..errors import InputError
 from .codes import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError, rig_versions
@@ -87,6 +88,9 @@ class EmulatorConfig:
     check_frames: bool = True
     max_handshakes: int = DEFAULT_MAX_HANDSHAKES
     latch_file: str | None = None
+
+    def __post_init__(self):
+        numbers.port(self.port, "port")
 
 
 def read_latch(path: str | os.PathLike) -> dict | None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..control import planar_backstepping as planar
 from ..control import registry
 from ..errors import BackendError, InputError
@@ -94,7 +95,7 @@ class MultiAxisSim:
         self.params = load_multiaxis(params) if isinstance(params, str) else params
         entry = registry.get(controller)
         code = entry.code()
-        self.controller, self.seed = controller, seed
+        self.controller, self.seed = controller, numbers.seed(seed, "seed")
         p = self.params
         t = p.actuator.timing
         self.dt = 1.0 / t.control_rate

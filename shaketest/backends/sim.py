@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .. import numbers
 from ..control import registry
 from ..defaults import CONTROLLER, PLANT, SEED
 from ..errors import BackendError
@@ -140,7 +141,7 @@ class SimBackend(Backend):
         entry = registry.get(controller)
         code = entry.code()
         self.controller = controller
-        self.seed = seed
+        self.seed = numbers.seed(seed, "seed")
         t = self.plant.timing
         self.n_ctrl = int(round(t.control_rate / t.data_rate))
         self.dt = 1.0 / t.control_rate

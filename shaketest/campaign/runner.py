@@ -37,6 +37,8 @@ LOCK = ".campaign.lock"
 WORKER_PRELOAD = ("shaketest.campaign.threads", "shaketest.campaign.preload")
 #: seconds to wait for a Dask scheduler to answer
 CONNECT_TIMEOUT_S = 10
+#: schemes of a Dask scheduler's address that reach another machine
+SCHEDULER_SCHEMES = ("tcp", "tls")
 
 
 class CampaignError(ShaketestError):
@@ -197,6 +199,30 @@ def _result(fut, spec: RunSpec) -> RunOutcome:
                                                      f"{exc}")
 
 
+def check_scheduler(scheduler: str) -> str:
+    """``scheduler`` if it is a Dask scheduler's address ``tcp://HOST:PORT`` (or ``tls://``).
+
+    Raises
+    ------
+    InputError
+        Another scheme, no host, or a port that is not a TCP port.
+    """
+    from urllib.parse import urlsplit
+
+    from .. import numbers
+
+    fix = "give the scheduler's address as tcp://HOST:PORT (`dask scheduler` prints it)"
+    try:
+        url = urlsplit(scheduler)
+        port = url.port
+    except ValueError:
+        raise InputError(f"--scheduler {scheduler}: not an address; {fix}") from None
+    if url.scheme not in SCHEDULER_SCHEMES or not url.hostname or port is None:
+        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address; {fix}")
+    numbers.port(port, f"--scheduler {scheduler}: port")
+    return scheduler
+
+
 def connect(scheduler: str):
     """A :class:`distributed.Client` of the scheduler at ``scheduler`` (``tcp://HOST:PORT``).
 
@@ -289,6 +315,11 @@ def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | 
         Called with a :class:`CampaignProgress` at the start and after every run.
     """
     output = Path(output)
+    if scheduler is not None:
+        check_scheduler(scheduler)
+    if output.exists() and not output.is_dir():
+        raise InputError(f"--output {output}: is a file; a campaign writes a folder "
+                         "(manifest.json, runs/): name a new or existing folder")
     with _locked(output):
         manifest = read_manifest(output)
         manifest["campaign"] = {"file": str(campaign.path.resolve()), "name": campaign.name,

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import numbers
 from ..defaults import IDENTIFY_METHOD
 from ..errors import InputError
 from ..signals.frf import Frf
@@ -215,9 +216,10 @@ def cross_spectra(drive: Trace, response: Trace, band: tuple[float, float],
     for t in (drive, response):
         if not np.all(np.isfinite(t.data)):
             raise InputError(f"{t.name or 'signal'} contains NaN or inf samples")
-    nperseg = config.nperseg or default_nperseg(drive.fs, band, drive.npts)
-    if nperseg < 16 or nperseg % 2:
-        raise InputError(f"nperseg {nperseg}: need an even segment of at least 16 samples")
+    if config.nperseg is None:
+        nperseg = default_nperseg(drive.fs, band, drive.npts)
+    else:  # 0 is a bad segment, not the default
+        nperseg = numbers.nperseg(config.nperseg, "nperseg")
     if nperseg > drive.npts:
         raise InputError(f"nperseg {nperseg} exceeds the record's {drive.npts} samples")
     noverlap = int(round(config.overlap * nperseg))

@@ -15,11 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..errors import InputError
 from ..signals.trace import Trace
 
 #: default Tukey taper fraction of the FIR window (flat in the middle 75 %)
 TUKEY_ALPHA = 0.25
+#: longest FIR, in multiples of the default (8 cycles of the band's lower corner, whose ringing
+#: is down to 0.2 % above twice the corner): 16 times that adds nothing but cost, and a
+#: filter of 10⁸ taps takes minutes to design and gigabytes to hold
+MAX_TAPS_FACTOR = 16
 
 
 @dataclass(frozen=True)
@@ -170,9 +175,11 @@ def design_inverse(imp, taps: int | None = None, delay: int | None = None,
     if f.size < 2 or not np.allclose(f, np.arange(f.size) * fs / nfft, rtol=0, atol=1e-9 * fs):
         raise InputError("impedance frequencies are not an rfft grid k·fs/nfft; re-make it "
                          "with `shaketest identify`")
-    taps = default_taps(fs, imp.band) if taps is None else int(taps)
-    if taps < 8:
-        raise InputError(f"--taps {taps}: must be at least 8")
+    longest = MAX_TAPS_FACTOR * default_taps(fs, imp.band)
+    taps = default_taps(fs, imp.band) if taps is None else numbers.integer(
+        taps, "--taps", 8, longest, f"{MAX_TAPS_FACTOR} times the default, "
+        f"{8 * MAX_TAPS_FACTOR:g} cycles of the band's {imp.band[0]:g} Hz corner: the inverse "
+        "has rung out long before")
     delay = taps // 2 if delay is None else int(delay)
     if not 0 <= delay < taps:
         raise InputError(f"delay {delay} samples must lie in [0, {taps})")

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..defaults import (
     BACKEND,
     BAND_HZ,
@@ -112,6 +113,10 @@ def check_config(config: PretestConfig, fs: float) -> None:
         level, unit or spectrum name.
     """
     lo, hi = check_band(config.band, fs)
+    numbers.seed(config.seed)
+    duration = numbers.positive(config.duration, "--duration", "s")
+    numbers.require_memory(duration * fs, numbers.PLAYED_ARRAYS,
+                           f"--duration {duration:g} s: the pretest", "shorten --duration")
     if config.white not in WHITE:
         raise InputError(f"white={config.white!r}: choose one of {', '.join(WHITE)}")
     if config.level_units not in ("g", "mm") or not config.level > 0:

@@ -6,8 +6,36 @@ from contextlib import contextmanager
 
 import typer
 
-from .. import defaults
+from .. import defaults, numbers
 from ..control import registry
+
+
+def checked(check):
+    """A typer callback refusing a bad value with ``check(value, option)`` of
+    :mod:`shaketest.numbers` (one line, exit 2) while the command line is parsed, before
+    anything is read, allocated or played."""
+    def callback(ctx: typer.Context, param: typer.CallbackParam, value):
+        if value is None or ctx.resilient_parsing:
+            return value
+        return check(value, param.opts[0])
+
+    return callback
+
+
+def seed_option(help: str = "Seed for sensor noise and random drives.", default=defaults.SEED):
+    """``--seed``: an integer in 0 … 2³² − 1 (:func:`shaketest.numbers.seed`)."""
+    return typer.Option(default, "--seed", help=help, callback=checked(numbers.seed))
+
+
+def dt_option(help: str):
+    """``--dt``: a record's sample interval, s (:func:`shaketest.numbers.sample_interval`)."""
+    return typer.Option(None, "--dt", help=help, callback=checked(numbers.sample_interval))
+
+
+def port_option(default: int, help: str):
+    """``--port``: a TCP port, 0 … 65535 (:func:`shaketest.numbers.port`)."""
+    return typer.Option(default, "--port", help=help, callback=checked(numbers.port))
+
 
 PLANT = typer.Option(defaults.PLANT, "--plant",
                      help="Plant preset (paper, linear, lab) or TOML path.")
@@ -15,23 +43,35 @@ CONTROLLER = typer.Option(defaults.CONTROLLER, "--controller",
                           help=f"Inner loop: {registry.choices_text()}.")
 BACKEND = typer.Option(defaults.BACKEND, "--backend",
                        help="sim (simulated table), rig://HOST:PORT or files:DIR.")
-SEED = typer.Option(defaults.SEED, "--seed", help="Seed for sensor noise and random drives.")
+SEED = seed_option()
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
 
 
 @contextmanager
 def frame_progress(description: str, enabled: bool = True):
-    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback."""
+    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback.
+
+    The bar appears with the first frame, so an input refused before playback is the only
+    line printed.
+    """
     if not enabled:
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}"
-                  "/{task.total} frames"), TimeElapsedColumn(), transient=True) as progress:
-        task = progress.add_task(description, total=None)
+    progress = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
+        "{task.completed}/{task.total} frames"), TimeElapsedColumn(), transient=True)
+    task = progress.add_task(description, total=None)
+    started = []
 
-        def on_frame(i, n, _response):
-            progress.update(task, total=n, completed=i + 1)
+    def on_frame(i, n, _response):
+        if not started:
+            progress.start()
+            started.append(True)
+        progress.update(task, total=n, completed=i + 1)
 
+    try:
         yield on_frame
+    finally:
+        if started:
+            progress.stop()

@@ -7,8 +7,17 @@ from pathlib import Path
 
 import typer
 
-from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .. import defaults, numbers
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    PLANT,
+    SEED,
+    checked,
+    dt_option,
+    frame_progress,
+)
 
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
@@ -126,7 +135,8 @@ def register(app: typer.Typer) -> None:
         method: str = typer.Option(defaults.IDENTIFY_METHOD, "--method",
                                    help="h1 (Eq. 32: H⁻¹ = S_ii/S_io), h2, or hv "
                                    "(noise-robust, between h1 and h2)."),
-        nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
+        nperseg: int | None = typer.Option(None, "--nperseg", callback=checked(numbers.nperseg),
+                                           help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
         plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
         level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
@@ -200,8 +210,8 @@ def register(app: typer.Typer) -> None:
                                                "peak acceleration, g (default: the record's)."),
               units: str | None = typer.Option(None, "--units", help="Units of a file that "
                                                "does not state them: g, m/s^2, cm/s^2."),
-              dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, "
-                                              "of a one-column record file."),
+              dt: float | None = dt_option("Sample interval, s, of a one-column "
+                                                   "record file."),
               json_out: bool = JSON):
         """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
         from ..artifacts import write_artifact

@@ -8,7 +8,7 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, dt_option
 
 
 def _pct(fraction: float) -> str:
@@ -47,8 +47,8 @@ def register(app: typer.Typer) -> None:
                 units: str = typer.Option(None, "--units", help="Acceleration units of a "
                                           "record file that does not state them: g, m/s^2, "
                                           "cm/s^2."),
-                dt: float = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
-                                         "a one-column record file."),
+                dt: float = dt_option("Sample interval, s, of a one-column record "
+                                           "file."),
                 pga: float = typer.Option(defaults.PGA_G, "--pga",
                                           help="Target peak acceleration, g."),
                 band: tuple[float, float] = typer.Option(defaults.BAND_HZ, "--band",

@@ -7,6 +7,7 @@ import re
 import typer
 
 from .. import defaults
+from .common import dt_option
 
 
 def _short_event(event: str) -> str:
@@ -56,8 +57,7 @@ def register(app: typer.Typer) -> None:
                                         "the stroke (default), or refuse."),
         units: str | None = typer.Option(None, "--units", help="Units of a file that does not "
                                          "state them: g, m/s^2, cm/s^2."),
-        dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
-                                        "a one-column file."),
+        dt: float | None = dt_option("Sample interval, s, of a one-column file."),
         plant: str = typer.Option(defaults.PLANT, "--plant", help="The table the drive is "
                                   "fitted to (its stroke, limits, mass): a preset or a TOML "
                                   "file."),

@@ -13,7 +13,7 @@ import numpy as np
 import typer
 
 from .. import defaults
-from .common import CONTROLLER, JSON, PLANT, SEED
+from .common import CONTROLLER, JSON, PLANT, SEED, port_option
 
 DEFAULT_LATCH = "rig-not-safe.json"  # where `rig serve` records a failed ramp-down
 LATCH_FILE = typer.Option(Path(DEFAULT_LATCH), "--latch-file", help="File recording that a "
@@ -124,8 +124,7 @@ def register(app: typer.Typer) -> None:
     @rig_app.command("serve")
     def serve(plant: str = PLANT, controller: str = CONTROLLER, seed: int = SEED,
               host: str = typer.Option("127.0.0.1", "--host", help="Interface to listen on."),
-              port: int = typer.Option(defaults.RIG_PORT, "--port",
-                                       help="TCP port (0: any free)."),
+              port: int = port_option(defaults.RIG_PORT, "TCP port (0: any free)."),
               allow_remote: bool = typer.Option(False, "--allow-remote",
                                                 help="Permit a non-loopback --host."),
               heartbeat_timeout: float = typer.Option(

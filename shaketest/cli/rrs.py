@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON
+from .common import JSON, seed_option
 
 
 def register(app: typer.Typer) -> None:
@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
         strong: float = typer.Option(20.0, "--strong", help="Strong-motion plateau, s."),
         seed_record: str | None = typer.Option(None, "--seed-record", help="Match this record "
                                                "(name or file) instead of random phases."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the random phases."),
+        seed: int = seed_option("Seed of the random phases."),
         plant: str = typer.Option("paper", "--plant", help="The table the motion is fitted "
                                   "to (its stroke, limits, mass, rate): a preset or TOML."),
         output: Path = typer.Option(Path("motion.csv"), "--output",

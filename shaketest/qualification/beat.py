@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
 from ..errors import InputError
@@ -50,6 +51,10 @@ class BeatSpec:
             raise InputError(f"--pause {self.pause:g} s: the table returns to its centre "
                              f"during the pause; use at least one period, "
                              f"{1.0 / self.freq:.3g} s")
+        seconds = self.beats * (self.beat_seconds + self.pause)
+        numbers.require_memory(seconds * fs, numbers.PLAYED_ARRAYS,
+                               f"--cycles {self.cycles} --beats {self.beats}: the "
+                               f"{seconds:.3g} s beat test", "lower --cycles or --beats")
 
     @property
     def beat_seconds(self) -> float:

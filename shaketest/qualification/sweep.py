@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_frames
 from ..errors import InputError
 from ..safety.limits import AT_REST, held_samples, require_within_limits
@@ -56,6 +57,10 @@ class SweepSpec:
                              f"{self.amplitude / G:g}")
         if self.ramp_cycles < 1:
             raise InputError(f"ramp of {self.ramp_cycles} cycles: need at least 1")
+        seconds = self.sweep_seconds + self.ramp_cycles * (1 / self.f_start + 1 / self.f_stop)
+        numbers.require_memory(seconds * fs, numbers.PLAYED_ARRAYS,
+                               f"--rate {self.rate:g}: the {seconds:.3g} s sweep",
+                               "raise --rate or narrow --from/--to")
 
     @property
     def octave_seconds(self) -> float:

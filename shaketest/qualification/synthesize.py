@@ -27,6 +27,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from .. import numbers
 from ..chain.conditioning import Conditioned, condition
 from ..errors import InputError
 from ..safety.limits import Specimen, TableLimits
@@ -191,6 +192,10 @@ def synthesize(rrs: RRS, duration: float = 30.0, strong: float = 20.0, seed: int
                          f"{MATCH_TOP_HZ:g} Hz; trim the RRS file to that band (for "
                          "IEEE 693: shaketest rrs ieee693 --low 1)")
     fs = SYNTHESIS_FS
+    numbers.seed(seed)
+    duration = numbers.positive(duration, "--duration", "s")
+    numbers.require_memory(duration * fs_out, numbers.PLAYED_ARRAYS, f"--duration "
+                           f"{duration:g} s: the motion", "shorten --duration")
     shape, spectrum, env, notes = _start(rrs, duration, strong, seed, seed_record, fs)
     freqs = _matching_points(lo)
     target = AIM * rrs.at(np.clip(freqs, lo, hi))
