@@ -38,3 +38,9 @@ class BackendError(ShaketestError):
 
 class ShaketestWarning(UserWarning):
     """Something that works but is probably not what was meant (the CLI prints ``warning:``)."""
+
+
+class Interrupted(ShaketestError):
+    """Ctrl-C: the message says what was kept and how to continue (exit 128 + SIGINT)."""
+
+    exit_code = 130

@@ -12,7 +12,7 @@ import sys
 import typer
 
 from ..errors import ShaketestError
-from . import output
+from . import interrupts, output
 
 app = typer.Typer(
     name="shaketest",
@@ -31,6 +31,8 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
+#: a Ctrl-C before a command started: nothing of it ran
+STARTING = "interrupted while starting, before the command ran; nothing was written"
 #: exit code of a bug in shaketest itself (sysexits' EX_SOFTWARE)
 BUG_EXIT = 70
 _debug = {"traceback": False}
@@ -66,6 +68,7 @@ COMMAND_MODULES = [
 
 for _name in COMMAND_MODULES:
     importlib.import_module(f"{__package__}.{_name}").register(app)
+interrupts.wrap_commands(app)  # a Ctrl-C in any command says what it kept (cli/interrupts.py)
 
 
 def _is_a(exc: BaseException, class_name: str) -> bool:
@@ -150,7 +153,8 @@ def main(argv: list[str] | None = None) -> None:
     import warnings
 
     warnings.showwarning = _one_line_warning
-    as_json = "--json" in (sys.argv[1:] if argv is None else argv)
+    interrupts.ARGV[:] = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
+    as_json = "--json" in interrupts.ARGV
     try:
         code = app(args=argv, standalone_mode=False)  # a typer.Exit comes back as its code
         sys.stdout.flush()
@@ -161,11 +165,13 @@ def main(argv: list[str] | None = None) -> None:
         if bug is not None:
             _report_bug(bug, as_json, context=str(exc))
         _report_error(str(exc), exc.exit_code, as_json)
-    except KeyboardInterrupt:
-        _report_error("interrupted", 130, as_json)
+    except KeyboardInterrupt:  # outside any command: while the command line was read
+        _report_error(STARTING, 130, as_json)
     except Exception as exc:  # usage errors and aborts of whichever click typer uses; bugs
         _exit_on_usage_error(exc, as_json)
         _report_bug(exc, as_json)
+    if code == 130:  # typer's bare exit for a Ctrl-C it caught before any command ran
+        _report_error(STARTING, 130, as_json)
     if isinstance(code, int) and code:
         sys.exit(code)
 
