@@ -12,7 +12,7 @@ from cli_helpers import run_cli
 from shaketest.artifacts import read_artifact
 from shaketest.campaign.plan import load_campaign
 from shaketest.campaign.run import artifact_path, error_path, plant_path
-from shaketest.campaign.runner import read_manifest, run_campaign
+from shaketest.campaign.runner import CampaignInterrupted, read_manifest, run_campaign
 from shaketest.errors import InputError
 from shaketest.plant.presets import load_preset
 
@@ -144,7 +144,7 @@ def test_interrupted_campaign_resumes(tmp_path):
         if progress.done == 2:
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(CampaignInterrupted, match="2 of 4 runs are complete"):
         run_campaign(campaign, out, workers=1, on_progress=interrupt)
     assert len(read_manifest(out)["runs"]) == 2
     result = run_campaign(campaign, out, workers=1)

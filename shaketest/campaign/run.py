@@ -2,8 +2,10 @@
 
 :func:`execute_run` is what the process pool or the Dask workers call. It never raises for a
 failed run: the error comes back in the :class:`RunOutcome`, and the campaign records it. It
-writes only the run's own files under ``<output>/runs/``: the artifact ``<name>.h5`` and, when
-the plant differs from its preset, ``<name>.plant.toml``.
+writes only the run's own files under ``<output>/runs/``: the artifact ``<name>.h5``, when the
+plant differs from its preset ``<name>.plant.toml``, and once the artifact is complete its report
+``<name>.outcome.json`` (what the campaign records in its manifest). A Ctrl-C is not a failed
+run: it is raised again, to stop the campaign.
 """
 
 from __future__ import annotations
@@ -60,6 +62,44 @@ class RunOutcome:
 
 def artifact_path(output, name: str) -> Path:
     return Path(output) / RUNS_DIR / f"{name}.h5"
+
+
+def outcome_path(output, name: str) -> Path:
+    """The worker's report of a finished run, for the campaign to record if the answer itself
+    never reached it (the campaign was interrupted, or the worker stopped, in between)."""
+    return Path(output) / RUNS_DIR / f"{name}.outcome.json"
+
+
+def write_outcome(output, outcome: RunOutcome) -> None:
+    """:func:`outcome_path` written atomically (temporary file, then rename)."""
+    import json
+
+    path = outcome_path(output, outcome.name)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(outcome.as_dict()), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def read_outcome(output, name: str) -> RunOutcome | None:
+    """The report :func:`write_outcome` left for run ``name``, or None."""
+    import json
+
+    try:
+        data = json.loads(outcome_path(output, name).read_text(encoding="utf-8"))
+        return RunOutcome(**data)
+    except (OSError, ValueError, TypeError):
+        return None
+
+
+def _interrupt_behind(exc: BaseException) -> bool:
+    """Whether ``exc`` is, or was caused by, a Ctrl-C (playback turns one into an error)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def error_path(output, name: str) -> Path:
@@ -133,6 +173,25 @@ def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     return run.completed[-1].metrics.as_dict(), played
 
 
+def _report_if_complete(spec: RunSpec, output, started: float, host: str) -> None:
+    """A run stopped just after its artifact was completed (a Ctrl-C or the campaign stopping
+    its workers): report it, so the campaign records it instead of running it again."""
+    from ..artifacts import file_digest, read_artifact
+    from ..errors import ShaketestError
+    from .multiaxis import ITERATE_KINDS
+
+    path = artifact_path(output, spec.name)
+    try:
+        if path.stat().st_mtime < started:
+            return
+        art = read_artifact(path, ITERATE_KINDS if spec.kind == "iterate" else spec.kind)
+    except (OSError, ShaketestError):
+        return  # not written by this run, or not complete: it runs again
+    metrics = art.attrs.get("final_metrics") or art.attrs.get("metrics") or {}
+    write_outcome(output, RunOutcome(spec.name, "done", 0.0, 0.0, file_digest(path),
+                                     host=host, metrics=dict(metrics)))
+
+
 def execute_run(spec: RunSpec, output: str) -> RunOutcome:
     """Run one campaign run and write its artifact; errors are returned, not raised.
 
@@ -142,7 +201,7 @@ def execute_run(spec: RunSpec, output: str) -> RunOutcome:
     output : str
         Campaign output folder (must be the same path on every worker).
     """
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     host = f"{socket.gethostname()}:{os.getpid()}"
     path = artifact_path(output, spec.name)
     try:
@@ -151,9 +210,17 @@ def execute_run(spec: RunSpec, output: str) -> RunOutcome:
         metrics, played = runner(spec, plant, path)
         from ..artifacts import file_digest
 
-        return RunOutcome(spec.name, "done", time.perf_counter() - t0, played,
-                          file_digest(path), host=host, metrics=metrics)
+        outcome = RunOutcome(spec.name, "done", time.perf_counter() - t0, played,
+                             file_digest(path), host=host, metrics=metrics)
+        write_outcome(output, outcome)
+        return outcome
+    except KeyboardInterrupt:
+        _report_if_complete(spec, output, started, host)
+        raise
     except Exception as exc:  # a failed run is recorded, never stops the campaign
+        if _interrupt_behind(exc):  # ... but a Ctrl-C stops it, not the run
+            _report_if_complete(spec, output, started, host)
+            raise KeyboardInterrupt from exc
         return RunOutcome(spec.name, "failed", time.perf_counter() - t0,
                           error=f"{type(exc).__name__}: {exc}",
                           traceback=traceback.format_exc(), host=host)

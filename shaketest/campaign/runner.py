@@ -25,9 +25,16 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import BackendError, InputError, ShaketestError
+from ..errors import BackendError, InputError, Interrupted, ShaketestError
 from .plan import Campaign, RunSpec
-from .run import RunOutcome, artifact_path, error_path, execute_run
+from .run import (
+    RunOutcome,
+    artifact_path,
+    error_path,
+    execute_run,
+    outcome_path,
+    read_outcome,
+)
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "shaketest-campaign-manifest"
@@ -37,12 +44,18 @@ LOCK = ".campaign.lock"
 WORKER_PRELOAD = ("shaketest.campaign.threads", "shaketest.campaign.preload")
 #: seconds to wait for a Dask scheduler to answer
 CONNECT_TIMEOUT_S = 10
+#: seconds a stopped worker has to end its run before it is signalled again
+STOP_GRACE_S = 4.0
 #: schemes of a Dask scheduler's address that reach another machine
 SCHEDULER_SCHEMES = ("tcp", "tls")
 
 
 class CampaignError(ShaketestError):
     """The campaign ran, but some of its runs failed (their errors are in ``runs/``)."""
+
+
+class CampaignInterrupted(Interrupted):
+    """Ctrl-C: the workers are stopped and every run that finished is in the manifest."""
 
 
 @dataclass
@@ -134,6 +147,7 @@ def _record(output, manifest: dict, spec: RunSpec, outcome: RunOutcome) -> None:
             "metrics": outcome.metrics}
         write_manifest(output, manifest)
         err.unlink(missing_ok=True)
+        outcome_path(output, spec.name).unlink(missing_ok=True)  # the manifest has it now
         return
     manifest["runs"].pop(spec.name, None)
     write_manifest(output, manifest)
@@ -174,19 +188,49 @@ def _inline(specs: list, output: str, confirm=None) -> Iterator[tuple]:
         yield spec, execute_run(spec, output)
 
 
+def worker_signals() -> None:
+    """A pool worker's start. Ctrl-C, which a terminal sends to every process of the job, is
+    the campaign's to answer: the worker ignores it. The campaign stops a worker with SIGTERM,
+    which ends its run as a Ctrl-C would (playback ramped down, the artifact left incomplete or,
+    if it was just completed, reported: :func:`shaketest.campaign.run.execute_run`); a second
+    SIGTERM ends the process."""
+    import signal
+
+    def stop(_signum, _frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, stop)
+
+
+def _stop_workers(procs: list) -> None:
+    """End the pool's worker processes now, not after their current run: SIGTERM, and after
+    :data:`STOP_GRACE_S` another, then SIGKILL."""
+    for signal_them in ("terminate", "terminate", "kill"):
+        alive = [p for p in procs if p.is_alive()]
+        for proc in alive:
+            getattr(proc, signal_them)()
+        for proc in alive:
+            proc.join(STOP_GRACE_S / 2)
+
+
 def _pool(specs: list, output: str, workers: int) -> Iterator[tuple]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(list(WORKER_PRELOAD))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                             initializer=worker_signals) as pool:
         futures = {pool.submit(execute_run, s, output): s for s in specs}
         try:
             for fut in as_completed(futures):
                 yield futures[fut], _result(fut, futures[fut])
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
+        except BaseException:  # Ctrl-C, or the campaign closing this stream after one
+            workers = list((getattr(pool, "_processes", None) or {}).values())  # no public
+            pool.shutdown(wait=False, cancel_futures=True)  # handle; shutdown drops this one
+            _stop_workers(workers)
             raise
 
 
@@ -330,7 +374,40 @@ def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | 
                         on_progress)
 
 
+def _adopt_reports(campaign, output, manifest) -> int:
+    """Record every run whose worker reported it finished (``<name>.outcome.json``, with the
+    digest of the artifact still there) but whose answer never reached the manifest; how many."""
+    from ..artifacts import file_digest
+
+    adopted = 0
+    for spec in campaign.runs:
+        if verified(spec, output, manifest):
+            continue
+        outcome = read_outcome(output, spec.name)
+        path = artifact_path(output, spec.name)
+        if (outcome is None or outcome.status != "done" or not path.is_file()
+                or file_digest(path) != outcome.sha256):
+            continue
+        _record(output, manifest, spec, outcome)
+        adopted += verified(spec, output, manifest)
+    return adopted
+
+
+def _interrupted(campaign, output, manifest, streams) -> CampaignInterrupted:
+    """Stop the workers, record what finished, and say so."""
+    for stream in streams:
+        stream.close()  # a pool's workers are terminated (see _pool)
+    _adopt_reports(campaign, output, manifest)
+    done = sum(verified(s, output, manifest) for s in campaign.runs)
+    left = len(campaign.runs) - done
+    return CampaignInterrupted(
+        f"campaign interrupted: the workers are stopped; {done} of {len(campaign.runs)} runs "
+        f"are complete and recorded in {Path(output) / MANIFEST}; run the same command again "
+        f"to run the other {left} (it skips the complete ones)")
+
+
 def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progress):
+    _adopt_reports(campaign, output, manifest)  # finished before an interruption
     todo = [s for s in campaign.runs if not verified(s, output, manifest)]
     pending = {s.name for s in todo}
     outcomes = {s.name: RunOutcome(s.name, "skipped") for s in campaign.runs
@@ -340,17 +417,20 @@ def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progres
     engine, width = _engine(sims, output, workers, scheduler)
     phases = [(engine, width, len(sims)), (_inline(rigs, output, confirm), 1, len(rigs))]
     progress.running = min(width, len(sims)) if sims else min(1, len(rigs))
-    _notify(on_progress, progress)
-    for stream, width, count in phases:
-        left = count
-        for spec, outcome in stream:
-            _record(output, manifest, spec, outcome)
-            outcomes[spec.name] = outcome
-            left -= 1
-            progress.done += outcome.status == "done"
-            progress.failed += outcome.status == "failed"
-            progress.running, progress.last = min(width, left), outcome
-            _notify(on_progress, progress)
+    try:
+        _notify(on_progress, progress)
+        for stream, width, count in phases:
+            left = count
+            for spec, outcome in stream:
+                _record(output, manifest, spec, outcome)
+                outcomes[spec.name] = outcome
+                left -= 1
+                progress.done += outcome.status == "done"
+                progress.failed += outcome.status == "failed"
+                progress.running, progress.last = min(width, left), outcome
+                _notify(on_progress, progress)
+    except KeyboardInterrupt:
+        raise _interrupted(campaign, output, manifest, [s for s, _, _ in phases]) from None
     return CampaignResult([outcomes[s.name] for s in campaign.runs if s.name in outcomes],
                           [s.name for s in campaign.runs if s.name not in outcomes])
 
