@@ -157,7 +157,7 @@ MALFORMED = [
      "unknown acceleration units 'FURLONGS'"),
     ("conflict.AT2", _GOOD_AT2, "m/s^2", 3, "file states units 'G' but 'm/s^2' was given"),
     ("irregular.csv", _COLS.replace("0.02,0.3", "0.025,0.3"), None, 4, "irregular time step"),
-    ("backwards.csv", _COLS.replace("0.02,0.3", "0.00,0.3"), None, 4, "irregular time step"),
+    ("backwards.csv", _COLS.replace("0.02,0.3", "0.00,0.3"), None, 4, "time does not increase"),
     ("three.csv", _COLS.replace("0.01,0.2", "0.01,0.2,7"), None, 3, "3 columns, expected 2"),
     ("one.txt", "0.0\n0.1\n", "g", 1, "one column of samples and no time step"),
     ("header3.csv", "t,a,b\n0,1,2\n", None, 2, "3 columns, expected 2"),

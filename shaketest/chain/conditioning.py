@@ -47,6 +47,9 @@ from ..signals.trace import Trace
 from ..signals.units import G
 
 _QUIET = 1e-3  # fraction of the peak below which padding is dropped
+#: latest first sample of a record file's time column, s: files start at 0 or one step, or
+#: before 0 with pre-event samples; later than this, the file is a piece of a record
+RECORD_START_MAX_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -238,6 +241,7 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[
                          "acceleration in m/s^2 (read it with read_record)")
     if record.npts < 4:
         raise InputError(f"record {record.name!r} has {record.npts} samples, too short")
+    _check_record_span(record, band)
     if not (math.isfinite(pga_g) and pga_g > 0):
         raise InputError(f"pga: {pga_g} g is not a positive peak acceleration")
     if pga_g * G > limits.acceleration:
@@ -255,6 +259,26 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[
     if not ramp_s > 0:
         raise InputError(f"ramp_s: {ramp_s} s must be positive")
     return lo, hi
+
+
+def _check_record_span(record: Trace, band) -> None:
+    """Refuse what cannot be an earthquake record: shorter than one period of the band's
+    high-pass corner (the band's lowest frequency is not in it at all), or starting later than
+    :data:`RECORD_START_MAX_S` (a piece cut from a longer record, or a first column that is not
+    time). Pre-event samples at negative times are a record's own and are kept."""
+    name = record.meta.get("source_file") or record.meta.get("name") or record.name
+    lo = float(band[0])
+    if lo > 0 and record.duration < 1.0 / lo:
+        raise InputError(f"record {name}: {record.npts} samples, {record.duration:.3g} s, "
+                         f"shorter than one period of the {lo:g} Hz high-pass corner "
+                         f"({1.0 / lo:.3g} s): not an earthquake record; give the whole record "
+                         "or raise the band's low corner")
+    t0 = float(record.meta.get("t0", 0.0) or 0.0)
+    if t0 > RECORD_START_MAX_S:
+        raise InputError(f"record {name}: its time column starts at t = {t0:g} s; a record "
+                         f"starts at 0 (or before, with pre-event samples): this looks like a "
+                         "piece of a longer record, or its first column is not time; give the "
+                         "whole record or shift its time column to start at 0")
 
 
 def _prepare(record: Trace, fs_out: float, ramp_s: float) -> np.ndarray:

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import at2, columns, cosmos, knet
+from . import at2, columns, cosmos, csmip, knet
 from .common import UNIT_CHOICES, UNIT_FACTORS, Parsed, unit_factor
 
-READERS = (cosmos, knet, at2, columns)
+READERS = (cosmos, knet, at2, csmip, columns)
 
 __all__ = ["READERS", "UNIT_CHOICES", "UNIT_FACTORS", "Parsed", "reader_for", "unit_factor"]
 

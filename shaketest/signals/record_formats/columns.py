@@ -21,6 +21,8 @@ NAME = "columns"
 _STATED_UNITS = re.compile(r"\bunits?\s*[:=]\s*(\S+)", re.IGNORECASE)
 _STATED_DT = re.compile(r"\b(?:dt|time\s*step|sampling\s+interval)\s*[:=]\s*([0-9.eE+-]+)",
                         re.IGNORECASE)
+_LABELLED_ACCELERATION = re.compile(r"\bacc\w*\s*(?:in\s+)?[\[(]\s*([^\])]+?)\s*[\])]",
+                                    re.IGNORECASE)
 _BRACKETED = re.compile(r"[\[(]\s*([^\])]+?)\s*[\])]")
 _TIME_UNITS = {"s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3}
 _COMMENT = ("#", "%", "!", "//")
@@ -83,6 +85,10 @@ class _Header:
         u = _STATED_UNITS.search(raw)
         if u and is_unit(u.group(1).rstrip(".,;")):
             self.units = (u.group(1).rstrip(".,;"), lineno)
+        elif u:  # free text: "Units: time [s], acceleration [g]"
+            labelled = _LABELLED_ACCELERATION.search(raw)
+            if labelled and is_unit(labelled.group(1)):
+                self.units = (labelled.group(1).strip(), lineno)
         d = _STATED_DT.search(raw)
         if d:
             self.dt = (number(d.group(1), path, lineno), lineno)
@@ -125,7 +131,8 @@ def parse(path: Path, lines: list[str], units: str | None, dt: float | None) -> 
     if stated is None and labels is not None:
         found = label_units(labels[0][-1])
         stated = (found, labels[1]) if found else None
-    factor, unit_name = pick_units(path, stated, units, where[0])
+    # the samples are checked before the units are asked for: a bad file is named as such
+    # first, not after the user has been sent to find its units
     check_finite(data[:, -1], path, where)
     extra = {}
     if ncols == 1:
@@ -139,6 +146,7 @@ def parse(path: Path, lines: list[str], units: str | None, dt: float | None) -> 
             raise InputError(f"{path}, line {where[0]}: the time column's step is {step:.6g} s "
                              f"but --dt {dt} was given; drop --dt")
         extra["t0"] = float(t[0])
+    factor, unit_name = pick_units(path, stated, units, where[0])
     return Parsed(data[:, -1] * factor, step, NAME, unit_name, header.lines, extra)
 
 
@@ -159,6 +167,11 @@ def regular_step(t: np.ndarray, path: Path, where: list[int], rtol: float = 1e-2
     step = (t[-1] - t[0]) / (t.size - 1)
     steps = np.diff(t)
     bad = np.flatnonzero((steps <= 0) | (np.abs(steps - step) > rtol * abs(step)))
+    if bad.size and steps[bad[0]] <= 0:
+        i = bad[0]
+        raise InputError(f"{path}, line {where[i + 1]}: time does not increase (t = "
+                         f"{t[i + 1]:.6g} s after {t[i]:.6g} s); sort the rows by time or fix "
+                         "the time column")
     if bad.size:
         i = bad[0]
         raise InputError(f"{path}, line {where[i + 1]}: irregular time step {steps[i]:.6g} s "
