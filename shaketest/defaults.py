@@ -58,6 +58,11 @@ DRIVE_RATE_HZ = 1000.0
 STROKE_MARGIN = 0.9
 #: cosine ramps and still padding at each end of a conditioned drive, s
 CONDITION_RAMP_S = 0.5
+#: largest change of a record's 5 %-damped response spectrum over 1–20 Hz that fitting the
+#: stroke (raising the high-pass corner) may make without the user's consent, fraction: 10 %,
+#: the lower side of the TRS tolerance below: a larger loss alone would fail a TRS judged
+#: against the record as given (docs/acceptance.md, "Conditioning that changes the record")
+CONDITIONING_SPECTRUM_TOLERANCE = 0.10
 
 # --- iteration (Steps 3–8, docs/theory.md) -------------------------------------------------------
 

@@ -35,6 +35,7 @@ import numpy as np
 from ..defaults import (
     BAND_HZ,
     CONDITION_RAMP_S,
+    CONDITIONING_SPECTRUM_TOLERANCE,
     DRIVE_RATE_HZ,
     FIT_STROKE,
     SPECTRUM_BAND_HZ,
@@ -45,11 +46,10 @@ from ..safety.limits import Specimen, TableLimits, drive_exceedances
 from ..signals.integration import baseline_correct, cosine_taper, leapfrog_integral
 from ..signals.trace import Trace
 from ..signals.units import G
+from .record_checks import check_record_span
 
 _QUIET = 1e-3  # fraction of the peak below which padding is dropped
-#: latest first sample of a record file's time column, s: files start at 0 or one step, or
-#: before 0 with pre-event samples; later than this, the file is a piece of a record
-RECORD_START_MAX_S = 1.0
+
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,10 @@ class Conditioned:
         the requested band at the same PGA (both 1.0 when the corner was not raised).
     notes : list of str
         What was done, in words.
+    given_spectrum : (ndarray, ndarray) or None
+        When the corner was raised: the oscillator frequencies (Hz) and the 5 %-damped PSA
+        (m/s²) of the record as given (its requested band, at the same PGA), which the
+        achieved motion's TRS is also judged against.
     """
 
     acceleration: Trace
@@ -92,15 +96,36 @@ class Conditioned:
     spectrum_ratio_min: float = 1.0
     spectrum_ratio_max: float = 1.0
     notes: list = field(default_factory=list)
+    given_spectrum: tuple | None = None
 
+    @property
+    def within_tolerance(self) -> bool:
+        """Whether the stroke fit changed the response spectrum by at most
+        :data:`~shaketest.defaults.CONDITIONING_SPECTRUM_TOLERANCE`."""
+        return self.spectrum_change <= CONDITIONING_SPECTRUM_TOLERANCE
     @property
     def spectrum_change(self) -> float:
         """Largest relative change of the response spectrum over 1–20 Hz (fraction)."""
         return max(abs(self.spectrum_ratio_min - 1.0), abs(self.spectrum_ratio_max - 1.0))
 
-    def as_dict(self) -> dict:
-        """JSON-ready summary (no time series), units in the keys."""
-        return {"band_hz": list(self.band), "band_requested_hz": list(self.band_requested),
+    def judgement(self, accepted: bool = False) -> dict:
+        """What the stroke fit changed, against its tolerance (empty when it changed nothing):
+        ``spectrum_tolerance_fraction``, ``within_tolerance``, ``accepted_by_user`` and the
+        record-as-given spectrum ``given_psa_frequency_hz``/``given_psa_m_per_s2``."""
+        if not self.corner_raised or self.given_spectrum is None:
+            return {}
+        f, psa = self.given_spectrum
+        return {"spectrum_tolerance_fraction": CONDITIONING_SPECTRUM_TOLERANCE,
+                "within_tolerance": self.within_tolerance,
+                "accepted_by_user": bool(accepted and not self.within_tolerance),
+                "given_psa_frequency_hz": [float(x) for x in f],
+                "given_psa_m_per_s2": [float(x) for x in psa]}
+
+    def as_dict(self, accepted: bool = False) -> dict:
+        """JSON-ready summary (no time series), units in the keys; ``judgement``
+        (:meth:`judgement`) when the stroke fit raised the corner."""
+        judged = self.judgement(accepted)
+        out = {"band_hz": list(self.band), "band_requested_hz": list(self.band_requested),
                 "corner_raised": self.corner_raised, "highpass_corner_hz": self.band[0],
                 "pga_g": self.pga / G, "pgv_m_per_s": self.pgv, "pgd_mm": self.pgd * 1e3,
                 "scale_factor": self.scale_factor, "duration_s": self.displacement.duration,
@@ -108,6 +133,9 @@ class Conditioned:
                 "spectrum_ratio_min_1_20hz": self.spectrum_ratio_min,
                 "spectrum_ratio_max_1_20hz": self.spectrum_ratio_max,
                 "spectrum_change_fraction": self.spectrum_change, "notes": list(self.notes)}
+        if judged:
+            out["judgement"] = judged
+        return out
 
 
 @dataclass(frozen=True)
@@ -218,8 +246,9 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
     _refuse_if_exceeding(chosen, fs_out, limits, moving_mass, friction_force,
                          f"record '{name}' at {pga_g:g} g", specimen)
     ratio_min = ratio_max = 1.0
+    given = None
     if f_used != lo:
-        ratio_min, ratio_max = _spectrum_change(chosen, requested, fs_out)
+        ratio_min, ratio_max, given = _spectrum_change(chosen, requested, fs_out)
     meta = {"record": name, "source_file": record.meta.get("source_file", ""),
             "band_hz": [f_used, hi], "band_requested_hz": [lo, hi], "pga_g": pga_g,
             "scale_factor": chosen.scale, "filter": f"butterworth order {order} sosfiltfilt",
@@ -232,7 +261,7 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
         Trace(chosen.d, fs_out, "m", "displacement", meta, history=history),
         (f_used, hi), (lo, hi), f_used != lo, float(np.max(np.abs(chosen.a))),
         float(np.max(np.abs(chosen.v))), float(np.max(np.abs(chosen.d))), chosen.scale,
-        ratio_min, ratio_max, notes)
+        ratio_min, ratio_max, notes, given)
 
 
 def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[float, float]:
@@ -241,7 +270,7 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[
                          "acceleration in m/s^2 (read it with read_record)")
     if record.npts < 4:
         raise InputError(f"record {record.name!r} has {record.npts} samples, too short")
-    _check_record_span(record, band)
+    check_record_span(record, band)
     if not (math.isfinite(pga_g) and pga_g > 0):
         raise InputError(f"pga: {pga_g} g is not a positive peak acceleration")
     if pga_g * G > limits.acceleration:
@@ -259,26 +288,6 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[
     if not ramp_s > 0:
         raise InputError(f"ramp_s: {ramp_s} s must be positive")
     return lo, hi
-
-
-def _check_record_span(record: Trace, band) -> None:
-    """Refuse what cannot be an earthquake record: shorter than one period of the band's
-    high-pass corner (the band's lowest frequency is not in it at all), or starting later than
-    :data:`RECORD_START_MAX_S` (a piece cut from a longer record, or a first column that is not
-    time). Pre-event samples at negative times are a record's own and are kept."""
-    name = record.meta.get("source_file") or record.meta.get("name") or record.name
-    lo = float(band[0])
-    if lo > 0 and record.duration < 1.0 / lo:
-        raise InputError(f"record {name}: {record.npts} samples, {record.duration:.3g} s, "
-                         f"shorter than one period of the {lo:g} Hz high-pass corner "
-                         f"({1.0 / lo:.3g} s): not an earthquake record; give the whole record "
-                         "or raise the band's low corner")
-    t0 = float(record.meta.get("t0", 0.0) or 0.0)
-    if t0 > RECORD_START_MAX_S:
-        raise InputError(f"record {name}: its time column starts at t = {t0:g} s; a record "
-                         f"starts at 0 (or before, with pre-event samples): this looks like a "
-                         "piece of a longer record, or its first column is not time; give the "
-                         "whole record or shift its time column to start at 0")
 
 
 def _prepare(record: Trace, fs_out: float, ramp_s: float) -> np.ndarray:
@@ -380,12 +389,14 @@ def _refuse_if_exceeding(x: _Design, fs, limits, moving_mass, friction_force, wh
                          "band)", found)
 
 
-def _spectrum_change(chosen: _Design, requested: _Design, fs: float) -> tuple[float, float]:
-    """min and max of PSA(chosen)/PSA(requested), 5 % damping, 1–20 Hz."""
+def _spectrum_change(chosen: _Design, requested: _Design, fs: float):
+    """min and max of PSA(chosen)/PSA(requested), 5 % damping, 1–20 Hz, and (frequencies,
+    PSA(requested)): the record as given."""
     from ..signals.metrics import response_spectrum
 
     f = np.geomspace(*SPECTRUM_BAND_HZ, 40)
     ra = response_spectrum(Trace(chosen.a, fs, "m/s^2"), f).psa
     rr = response_spectrum(Trace(requested.a, fs, "m/s^2"), f).psa
     ratio = ra / rr
-    return float(ratio.min()), float(ratio.max())
+    return float(ratio.min()), float(ratio.max()), (f, rr)
+

@@ -6,6 +6,7 @@ This is what ``shaketest iterate`` and campaign runs call; it knows nothing of t
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -14,7 +15,7 @@ from ..artifacts import file_digest, read_artifact, write_artifact
 from ..backends import make_backend
 from ..backends.interface import PlaybackInterrupted
 from ..defaults import BACKEND, CONTROLLER, FIT_STROKE, PGA_G, PLANT, RECORD, SEED
-from ..errors import ArtifactError, BackendError
+from ..errors import ArtifactError, BackendError, ShaketestWarning
 from ..memory import release_free_memory
 from .iterate import IterateConfig, IterationRun, run_iterations
 from .iterate_artifact import (
@@ -26,6 +27,7 @@ from .iterate_artifact import (
 )
 from .iterate_stream import PassStream
 from .pretest import PretestConfig
+from .record_checks import judge_conditioning
 from .stopped import mark_stopped
 
 
@@ -46,13 +48,19 @@ class EarthquakeTest:
     inverse: str | None = None
     units: str | None = None
     dt: float | None = None
+    #: play the record even if the stroke fit changes its response spectrum by more than
+    #: :data:`~shaketest.defaults.CONDITIONING_SPECTRUM_TOLERANCE` (``--accept-conditioning``)
+    accept_conditioning: bool = False
 
     def parameters(self) -> dict:
-        return {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
-                "fit_stroke": self.fit_stroke, "controller": self.controller,
-                "plant": self.plant, "backend": self.backend, "seed": self.seed,
-                "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
-                "inverse": self.inverse, "units": self.units, "dt": self.dt}
+        params = {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
+                  "fit_stroke": self.fit_stroke, "controller": self.controller,
+                  "plant": self.plant, "backend": self.backend, "seed": self.seed,
+                  "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
+                  "inverse": self.inverse, "units": self.units, "dt": self.dt}
+        if self.accept_conditioning:  # stored only when given: earlier runs still resume
+            params["accept_conditioning"] = True
+        return params
 
     def new_backend(self):
         return make_backend(self.backend, plant=self.plant, controller=self.controller,
@@ -151,7 +159,10 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                                 test.fit_stroke, units=test.units, specimen=info.specimen,
                                 dt=test.dt)
         test.config.check(cond.acceleration)
-        conditioning = cond.as_dict()
+        changed = judge_conditioning(cond, test.accept_conditioning, test.record)
+        if changed is not None:  # printed, and stored below (conditioning["judgement"])
+            warnings.warn(ShaketestWarning(changed), stacklevel=2)
+        conditioning = cond.as_dict(accepted=test.accept_conditioning)
         reference = cond.acceleration.with_data(
             cond.acceleration.data, name="reference",
             meta={**cond.acceleration.meta, "conditioning": conditioning})

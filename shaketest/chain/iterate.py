@@ -35,7 +35,7 @@ and still removes 80 % or more of the error per pass.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -275,11 +275,21 @@ class FramePlayer:
 
 
 def iteration_metrics(run: IterationRun, response: Response) -> Metrics:
-    """Achieved vs reference (acceleration and displacement) over the whole pass."""
-    return compute_metrics(run.reference, response.acceleration, run.config.band,
-                           run.reference_displacement, response.displacement,
-                           signal_band=run.signal_band,
-                           acceleration_noise=run.acceleration_noise, cache=run.metrics_cache)
+    """Achieved vs reference (acceleration and displacement) over the whole pass; and, when the
+    stroke fit changed the record, the TRS against the record as given (``trs_given``)."""
+    m = compute_metrics(run.reference, response.acceleration, run.config.band,
+                        run.reference_displacement, response.displacement,
+                        signal_band=run.signal_band,
+                        acceleration_noise=run.acceleration_noise, cache=run.metrics_cache)
+    judged = run.reference.meta.get("conditioning", {}).get("judgement")
+    if not judged:
+        return m
+    from ..signals.metrics import response_spectrum
+
+    f = np.asarray(judged["given_psa_frequency_hz"])
+    ratio = (response_spectrum(response.acceleration, f).psa
+             / np.asarray(judged["given_psa_m_per_s2"]))
+    return replace(m, trs_given=(float(ratio.min()), float(ratio.max())))
 
 
 def double_integral(acc: Trace, band: tuple, noise_rms: float = 0.0) -> Trace:

@@ -17,6 +17,16 @@ def _pct(fraction: float) -> str:
     return f"{value:.2f}%" if abs(value) >= 0.1 or value == 0 else f"{value:.2g}%"
 
 
+def _judged(judgement) -> str:
+    """The conditioning's verdict, for the reference line ("" when nothing changed)."""
+    if not judgement:
+        return ""
+    tol = f"{100 * judgement['spectrum_tolerance_fraction']:g} %"
+    if judgement["within_tolerance"]:
+        return f", within the {tol} tolerance"
+    return f", beyond the {tol} tolerance (accepted with --accept-conditioning)"
+
+
 def _summary_table(run, title):
     """One row per pass, narrow enough for 80 columns (the report has every metric)."""
     from rich import box
@@ -57,6 +67,11 @@ def register(app: typer.Typer) -> None:
                                                 "--fit-stroke/--no-fit-stroke",
                                                 help="Raise the high-pass corner to fit the "
                                                      "stroke (default) or refuse."),
+                accept_conditioning: bool = typer.Option(
+                    False, "--accept-conditioning", help="Play the record even if fitting the "
+                    "stroke changes its response spectrum by more than "
+                    f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} % (its TRS is then "
+                    "also judged against the record as given)."),
                 controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
@@ -118,7 +133,7 @@ def register(app: typer.Typer) -> None:
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
-                              units=units, dt=dt)
+                              units=units, dt=dt, accept_conditioning=accept_conditioning)
         target = resume if resume is not None else output
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
@@ -172,9 +187,16 @@ def register(app: typer.Typer) -> None:
             console.print(f"reference: {cond['band_hz'][0]:.3g}–{cond['band_hz'][1]:.3g} Hz"
                           f"{raised}, PGA {cond['pga_g']:.3f} g, PGV {cond['pgv_m_per_s']:.3f} "
                           f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
-                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %")
+                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %"
+                          + _judged(cond.get("judgement")))
         console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
-        if not final.passed:
+        if final.trs_given is not None:
+            lo, hi = defaults.SPECTRUM_TOLERANCE
+            console.print(f"TRS against the record as given: {final.trs_given[0]:.2f}–"
+                          f"{final.trs_given[1]:.2f} (accepted {1 + lo:.2f}–{1 + hi:.2f}): "
+                          + ("PASS" if final.trs_given_passed else "[bold red]FAIL[/]"),
+                          highlight=False)
+        if not final.passed and not final.bands.out_of_band_passed:
             console.print(f"[bold red]FAIL: out-of-band error "
                           f"{1e3 * final.bands.out_of_band_error / G:.3g} mg RMS above the "
                           f"{1e3 * final.bands.out_of_band_threshold / G:.3g} mg threshold[/]",

@@ -16,7 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..defaults import BAND_HZ, SPECTRUM_BAND_HZ, SPECTRUM_DAMPING, SPECTRUM_POINTS
+from ..defaults import (
+    BAND_HZ,
+    SPECTRUM_BAND_HZ,
+    SPECTRUM_DAMPING,
+    SPECTRUM_POINTS,
+    SPECTRUM_TOLERANCE,
+)
 from ..errors import InputError
 from ..memory import release_free_memory
 from .band_metrics import BandMetrics, band_metrics
@@ -69,6 +75,9 @@ class Metrics:
         Damping ratio of the response spectra.
     bands : BandMetrics or None
         In-band, out-of-band and high-band figures (:mod:`shaketest.signals.band_metrics`).
+    trs_given : (float, float) or None
+        When the stroke fit changed the record: extremes of PSA_achieved over the PSA of the
+        record as given (its requested band), judged against the same tolerance as TRS/RRS.
     """
 
     peak_error: float
@@ -82,11 +91,22 @@ class Metrics:
     spectrum_band: tuple
     damping: float
     bands: BandMetrics | None = None
+    trs_given: tuple | None = None
+
+    @property
+    def trs_given_passed(self) -> bool:
+        """Whether the TRS against the record as given is within
+        :data:`~shaketest.defaults.SPECTRUM_TOLERANCE` (True when the record was not changed)."""
+        if self.trs_given is None:
+            return True
+        lo, hi = SPECTRUM_TOLERANCE
+        return 1 + lo <= self.trs_given[0] and self.trs_given[1] <= 1 + hi
 
     @property
     def passed(self) -> bool:
-        """False when the out-of-band error exceeds its threshold (docs/acceptance.md)."""
-        return self.bands is None or self.bands.out_of_band_passed
+        """False when the out-of-band error exceeds its threshold, or the TRS against the record
+        as given (when conditioning changed it) is outside its tolerance (docs/acceptance.md)."""
+        return (self.bands is None or self.bands.out_of_band_passed) and self.trs_given_passed
 
     def as_dict(self) -> dict:
         """JSON-ready dict with units in the keys."""
@@ -103,6 +123,9 @@ class Metrics:
             "spectrum_band_hz": list(self.spectrum_band),
             "damping_ratio": self.damping,
             **bands,
+            **({} if self.trs_given is None else {"trs_given": {
+                "ratio_min": self.trs_given[0], "ratio_max": self.trs_given[1],
+                "tolerance": list(SPECTRUM_TOLERANCE), "passed": self.trs_given_passed}}),
         }
 
 
