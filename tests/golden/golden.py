@@ -7,6 +7,8 @@ run rather than its result: timestamps, the command line, file paths and file di
 
 Regenerate (only when a change is *meant* to alter results, and say so in the commit):
     python tests/golden/golden.py --write
+Extend with the entries of keys added since (``ADDED``), every other entry kept as it is:
+    python tests/golden/golden.py --extend
 """
 
 import hashlib
@@ -61,9 +63,18 @@ def platform_fingerprint():
             "cpu": hashlib.sha256(cpu.encode()).hexdigest()[:16]}
 
 
+# Keys added to the artifacts after the digests were made (the conditioning's judgement and the
+# TRS against the record as given). They are kept out of every object's digest, so the digests
+# stay those of the artifacts as they were, and compared by value instead, as
+# "<object>#<attribute><path>" entries (numbers to 1e-9): the golden file was extended with
+# those entries, not regenerated.
+ADDED = {"judgement", "trs_given"}
+
+
 def _scrub(value):
     if isinstance(value, dict):
-        return {k: _scrub(v) for k, v in sorted(value.items()) if k not in VOLATILE}
+        return {k: _scrub(v) for k, v in sorted(value.items())
+                if k not in VOLATILE and k not in ADDED}
     if isinstance(value, list):
         return [_scrub(v) for v in value]
     return value
@@ -81,11 +92,42 @@ def _attr_text(key, value):
     return repr(np.asarray(value).tolist())
 
 
+def _added(value, where):
+    """(path, value) of every :data:`ADDED` key in a parsed attribute."""
+    if isinstance(value, dict):
+        for k, v in sorted(value.items()):
+            if k in ADDED:
+                yield f"{where}.{k}", _scrub(v)
+            elif k not in VOLATILE:
+                yield from _added(v, f"{where}.{k}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _added(v, f"{where}[{i}]")
+
+
+def _added_entries(name, attrs):
+    """{"<object>#<attribute><path>": {"value": ...}} of an object's :data:`ADDED` keys."""
+    out = {}
+    for key, value in sorted(attrs.items()):
+        if isinstance(value, bytes):
+            value = value.decode()
+        if isinstance(value, str):
+            try:
+                value = json.loads(value)
+            except ValueError:
+                continue
+        for where, found in _added(value, ""):
+            out[f"{name}#{key}{where}"] = {"value": found}
+    return out
+
+
 def digest_artifact(path):
-    """{object name: {"sha256", and for float data "summary": [mean, rms, min, max]}}."""
+    """{object name: {"sha256", and for float data "summary": [mean, rms, min, max]}}, and the
+    :data:`ADDED` keys' values."""
     out = {}
     with h5py.File(path, "r") as f:
         def visit(name, obj):
+            out.update(_added_entries(name, obj.attrs))
             entry = {}
             attrs = {k: _attr_text(k, v) for k, v in sorted(obj.attrs.items()) if k not in VOLATILE}
             h = hashlib.sha256(json.dumps(attrs, sort_keys=True).encode())
@@ -129,10 +171,21 @@ def run_chain(workdir):
 if __name__ == "__main__":
     import tempfile
 
-    if "--write" not in sys.argv:
-        sys.exit("usage: python tests/golden/golden.py --write")
+    if "--write" not in sys.argv and "--extend" not in sys.argv:
+        sys.exit("usage: python tests/golden/golden.py --write | --extend")
     with tempfile.TemporaryDirectory() as tmp:
         digests = run_chain(tmp)
+    if "--extend" in sys.argv:  # add the ADDED keys' entries; every other entry is kept as is
+        golden = json.loads(GOLDEN_FILE.read_text())
+        added = 0
+        for name, objects in digests.items():
+            for obj, entry in objects.items():
+                if "#" in obj and obj not in golden["artifacts"][name]:
+                    golden["artifacts"][name][obj] = entry
+                    added += 1
+        GOLDEN_FILE.write_text(json.dumps(golden, indent=1, sort_keys=True) + "\n")
+        print(f"extended {GOLDEN_FILE} by {added} entries")
+        sys.exit(0)
     GOLDEN_FILE.write_text(json.dumps({"platform": platform_fingerprint(), "artifacts": digests},
                                       indent=1, sort_keys=True) + "\n")
     print(f"wrote {GOLDEN_FILE} ({sum(len(d) for d in digests.values())} objects)")
