@@ -140,7 +140,7 @@ def test_apply_inverse_padding_is_aligned(lti):
 def test_bad_input_is_refused(lti):
     _, imp = lti
     inv = design_inverse(imp, taps=1024)
-    with pytest.raises(InputError, match="at least 8"):
+    with pytest.raises(InputError, match="--taps 4: must be in 8–"):
         design_inverse(imp, taps=4)
     with pytest.raises(InputError, match="delay"):
         design_inverse(imp, taps=64, delay=64)
