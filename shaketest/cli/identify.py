@@ -14,6 +14,7 @@ from .common import (
     JSON,
     PLANT,
     SEED,
+    TABLE,
     checked,
     dt_option,
     frame_progress,
@@ -101,7 +102,8 @@ def _impedance_rows(s: dict) -> list[tuple[str, str]]:
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def pretest(plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+    def pretest(plant: str = PLANT, table: str = TABLE,
+                controller: str = CONTROLLER, backend: str = BACKEND,
                 band: tuple[float, float] = BAND, level: str = LEVEL,
                 duration: float = DURATION, seed: int = SEED, white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
@@ -138,7 +140,8 @@ def register(app: typer.Typer) -> None:
         nperseg: int | None = typer.Option(None, "--nperseg", callback=checked(numbers.nperseg),
                                            help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
-        plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+        plant: str = PLANT, table: str = TABLE,
+        controller: str = CONTROLLER, backend: str = BACKEND,
         level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "

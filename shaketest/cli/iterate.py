@@ -8,7 +8,7 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, dt_option
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, dt_option
 
 
 def _pct(fraction: float) -> str:
@@ -72,7 +72,8 @@ def register(app: typer.Typer) -> None:
                     "stroke changes its response spectrum by more than "
                     f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} % (its TRS is then "
                     "also judged against the record as given)."),
-                controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+                controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+                backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
                                                help="Most passes."),

@@ -59,6 +59,7 @@ COMMAND_MODULES = [
     "qualify",
     "identify",
     "friction",
+    "commission",
     "campaign",
     "report",
     "export",
