@@ -14,6 +14,20 @@ import pytest
 from golden.golden import GOLDEN_FILE, platform_fingerprint, run_chain
 
 
+def _same(got, want) -> bool:
+    """Equal, numbers to 1e-9 relative."""
+    if isinstance(want, dict):
+        return isinstance(got, dict) and got.keys() == want.keys() and all(
+            _same(got[k], want[k]) for k in want)
+    if isinstance(want, list):
+        return isinstance(got, list) and len(got) == len(want) and all(
+            _same(g, w) for g, w in zip(got, want, strict=True))
+    if isinstance(want, float) and not isinstance(got, bool):
+        return isinstance(got, (int, float)) and bool(np.isclose(got, want, rtol=1e-9,
+                                                                 atol=1e-15))
+    return got == want
+
+
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory):
     with warnings.catch_warnings():
@@ -33,7 +47,10 @@ def test_the_chain_reproduces_the_golden_artifacts(chain):
             problems.append(f"{name}: objects differ: {missing}")
             continue
         for obj, want in objects.items():
-            if same_platform:
+            if "value" in want:  # a key added after the digests were made (golden.py, ADDED)
+                if not _same(got[obj]["value"], want["value"]):
+                    problems.append(f"{name}:{obj} {got[obj]['value']} != {want['value']}")
+            elif same_platform:
                 if got[obj]["sha256"] != want["sha256"]:
                     problems.append(f"{name}:{obj} is not bit-identical")
             elif "summary" in want and not np.allclose(got[obj]["summary"], want["summary"],

@@ -27,6 +27,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from .. import numbers
 from ..chain.conditioning import Conditioned, condition
 from ..defaults import STRONG_MOTION_MARGIN_S
 from ..errors import InputError
@@ -138,6 +139,10 @@ def synthesize(rrs: RRS, duration: float = 30.0, strong: float = 20.0, seed: int
                          f"{2 * highpass:g} Hz (twice the high-pass corner) to "
                          f"{MATCH_TOP_HZ:g} Hz; trim the RRS file to that band (for "
                          "IEEE 693: shaketest rrs ieee693 --low 1)")
+    numbers.seed(seed)
+    duration = numbers.positive(duration, "--duration", "s")
+    numbers.require_memory(duration * fs_out, numbers.PLAYED_ARRAYS, f"--duration "
+                           f"{duration:g} s: the motion", "shorten --duration")
     table = (fs_out, highpass, limits, moving_mass, friction_force, specimen)
     margin = STRONG_MOTION_MARGIN_S
     for attempt in range(_DURATION_ATTEMPTS):
