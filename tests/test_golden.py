@@ -1,9 +1,15 @@
 """The single-axis chain's artifacts are bit-identical to the golden digests (tests/golden/).
 
-On the platform the digests were made on (same numpy, scipy, numba, llvmlite and CPU), every
-dataset and attribute must hash the same. Elsewhere a different CPU or library may round the
-last bit differently, so there the float summaries must agree to 1e-9 instead, and the test
-says that bit-identity was not checked.
+On a platform that has digests (same numpy, scipy, numba, llvmlite and CPU: the reference file,
+or one under tests/golden/platforms/ made from the same code), every dataset and attribute must
+hash the same. Elsewhere a different CPU or library may round the last bit differently, so there
+the float summaries must agree to 1e-9 of the dataset's own scale instead, and the test says that
+bit-identity was not checked.
+
+Across platforms, H and the coherence are not compared: over all frequencies they are ratios of
+spectra, and outside the pretest's band both spectra are rounding noise (S_ii ~ 1e-34), so
+their summaries move by up to 1e-3 between CPUs. What is built from them in band (H_inv, the
+inverse filter, every drive and response) is compared.
 """
 
 import json
@@ -11,7 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
-from golden.golden import GOLDEN_FILE, platform_fingerprint, run_chain
+from golden.golden import GOLDEN_FILE, platform_digests, platform_fingerprint, run_chain
 
 
 def _same(got, want) -> bool:
@@ -28,6 +34,16 @@ def _same(got, want) -> bool:
     return got == want
 
 
+ILL_CONDITIONED = {"H", "coherence"}
+
+
+def _summaries_agree(got, want) -> bool:
+    """[mean, rms, min, max] equal to 1e-9 of the largest of them (a mean near zero or the
+    minimum of a spectrum far below its peak carries no significant digits of its own)."""
+    scale = max(abs(v) for v in want)
+    return bool(np.allclose(got, want, rtol=0, atol=1e-9 * scale + 1e-300))
+
+
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory):
     with warnings.catch_warnings():
@@ -37,7 +53,7 @@ def chain(tmp_path_factory):
 
 def test_the_chain_reproduces_the_golden_artifacts(chain):
     golden = json.loads(GOLDEN_FILE.read_text())
-    same_platform = golden["platform"] == platform_fingerprint()
+    bits = platform_digests(platform_fingerprint())
     assert sorted(chain) == sorted(golden["artifacts"])
     problems = []
     for name, objects in golden["artifacts"].items():
@@ -50,13 +66,13 @@ def test_the_chain_reproduces_the_golden_artifacts(chain):
             if "value" in want:  # a key added after the digests were made (golden.py, ADDED)
                 if not _same(got[obj]["value"], want["value"]):
                     problems.append(f"{name}:{obj} {got[obj]['value']} != {want['value']}")
-            elif same_platform:
-                if got[obj]["sha256"] != want["sha256"]:
+            elif bits is not None:
+                if got[obj]["sha256"] != bits[name][obj]:
                     problems.append(f"{name}:{obj} is not bit-identical")
-            elif "summary" in want and not np.allclose(got[obj]["summary"], want["summary"],
-                                                        rtol=1e-9, atol=1e-15):
+            elif ("summary" in want and obj.rsplit("/", 1)[-1] not in ILL_CONDITIONED
+                  and not _summaries_agree(got[obj]["summary"], want["summary"])):
                 problems.append(f"{name}:{obj} summary {got[obj]['summary']} != {want['summary']}")
     assert not problems, "\n".join(problems[:20])
-    if not same_platform:
+    if bits is None:
         pytest.skip("golden digests were made on another platform: summaries agree to 1e-9, "
                     "bit-identity not checked")

@@ -7,6 +7,9 @@ run rather than its result: timestamps, the command line, file paths and file di
 
 Regenerate (only when a change is *meant* to alter results, and say so in the commit):
     python tests/golden/golden.py --write
+Record this platform's bit-level digests of the same results (run at the commit the reference
+digests were made for, so that the code is the one they describe; see ``platforms/``):
+    python tests/golden/golden.py --platform
 Extend with the entries of keys added since (``ADDED``), every other entry kept as it is:
     python tests/golden/golden.py --extend
 """
@@ -22,6 +25,10 @@ import h5py
 import numpy as np
 
 GOLDEN_FILE = Path(__file__).with_name("digests.json")
+# Bit-level digests of the reference results on other platforms (CPU, library versions): a CPU
+# with other vector units rounds the kernel's last bits differently (responses agree to ~1e-12),
+# so bit-identity can only be checked against digests made on the same platform.
+PLATFORMS = Path(__file__).with_name("platforms")
 
 # Keys that name the run, not its result (anywhere in an attribute, or in a JSON attribute).
 VOLATILE = {"created", "command", "plant_source", "source_file", "file_digest", "impedance",
@@ -69,6 +76,23 @@ def platform_fingerprint():
 # "<object>#<attribute><path>" entries (numbers to 1e-9): the golden file was extended with
 # those entries, not regenerated.
 ADDED = {"judgement", "trs_given"}
+
+
+def platform_key(fingerprint):
+    """A short name for a platform fingerprint (the file name under ``platforms/``)."""
+    return hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def platform_digests(fingerprint):
+    """{artifact: {object: sha256}} made on this platform, or None."""
+    if json.loads(GOLDEN_FILE.read_text())["platform"] == fingerprint:
+        golden = json.loads(GOLDEN_FILE.read_text())["artifacts"]
+        return {a: {o: e["sha256"] for o, e in objs.items() if "sha256" in e}
+                for a, objs in golden.items()}
+    path = PLATFORMS / f"{platform_key(fingerprint)}.json"
+    if path.exists():
+        return json.loads(path.read_text())["sha256"]
+    return None
 
 
 def _scrub(value):
@@ -171,10 +195,19 @@ def run_chain(workdir):
 if __name__ == "__main__":
     import tempfile
 
-    if "--write" not in sys.argv and "--extend" not in sys.argv:
-        sys.exit("usage: python tests/golden/golden.py --write | --extend")
+    if not {"--write", "--extend", "--platform"} & set(sys.argv):
+        sys.exit("usage: python tests/golden/golden.py --write | --extend | --platform")
     with tempfile.TemporaryDirectory() as tmp:
         digests = run_chain(tmp)
+    if "--platform" in sys.argv:
+        fingerprint = platform_fingerprint()
+        PLATFORMS.mkdir(exist_ok=True)
+        path = PLATFORMS / f"{platform_key(fingerprint)}.json"
+        path.write_text(json.dumps({"platform": fingerprint, "sha256": {
+            a: {o: e["sha256"] for o, e in objs.items() if "sha256" in e}
+            for a, objs in digests.items()}}, indent=1, sort_keys=True) + "\n")
+        print(f"wrote {path}")
+        sys.exit(0)
     if "--extend" in sys.argv:  # add the ADDED keys' entries; every other entry is kept as is
         golden = json.loads(GOLDEN_FILE.read_text())
         added = 0
