@@ -38,6 +38,9 @@ BAND_HZ = (0.25, 20.0)
 PRETEST_LEVEL = 0.02
 #: units of PRETEST_LEVEL: "g" (table-acceleration RMS) or "mm" (drive RMS)
 PRETEST_LEVEL_UNITS = "g"
+#: lower a pretest level the table cannot play to one that fits STROKE_MARGIN of every limit
+#: (docs/safety.md): the pretest's level serves the identification, it is no test requirement
+FIT_PRETEST_LEVEL = True
 #: pretest length including ramps, s: 13 Welch averages of 2 cycles of 0.25 Hz at 1 kHz
 PRETEST_DURATION_S = 60.0
 #: quantity with a flat pretest spectrum: acceleration, so H has the same SNR across the band
@@ -54,7 +57,8 @@ REGULARIZE_COHERENCE_MIN = 0.9
 
 #: drive (data) rate of a conditioned record, Hz: the paper's 1 kHz controller data rate
 DRIVE_RATE_HZ = 1000.0
-#: fraction of the stroke and velocity limits a fitted drive may use: 10 % kept for tracking error
+#: fraction of the stroke and velocity limits a fitted drive may use: 10 % kept for tracking error;
+#: a level fitted to the table (the pretest's) keeps the same 10 % below every limit
 STROKE_MARGIN = 0.9
 #: cosine ramps and still padding at each end of a conditioned drive, s
 CONDITION_RAMP_S = 0.5
@@ -136,6 +140,26 @@ RIG_TIMEOUT_S = 5.0
 REPORT_FORMATS = ("html", "pdf", "png")
 #: units of an exported drive: SI, as the artifacts store it
 EXPORT_UNITS = "m"
+
+# --- resonant specimens and the amplitude of sine-type tests (docs/safety.md) -------------------
+
+#: peak absolute acceleration a specimen may see when its plant file declares no
+#: [specimen.limits], g: above the 1.7–3.3 g the shipped specimen presets reach in their
+#: documented sweeps and beats, below the 11 g an unguarded sine gave a 1.5 %-damped specimen
+SPECIMEN_ACCELERATION_LIMIT_G = 5.0
+#: peak drift (displacement relative to the table) a specimen may see by default, m: a
+#: conservative guard a lab replaces with its specimen's rating
+SPECIMEN_DRIFT_LIMIT_M = 0.05
+#: how far the table's fundamental may exceed the command (fraction of the command amplitude)
+#: in a sine, a beat or a sweep: past it the test stops and the table is ramped down
+AMPLITUDE_OVERSHOOT = 0.10
+#: a sine plays the rigid-table drive when the predicted table response is within this fraction
+#: of it, and the drive corrected by the prediction beyond it (so a table the sine already
+#: tracked plays exactly what it did)
+SINE_FEEDFORWARD_DEADBAND = 0.02
+#: largest correction of a drive by a predicted table response (either way): a prediction
+#: asking for more is not trusted and the test is refused
+FEEDFORWARD_MAX_GAIN = 4.0
 
 # --- the sine test ------------------------------------------------------------------------------
 

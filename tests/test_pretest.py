@@ -106,6 +106,7 @@ def test_run_pretest_records_every_channel_and_builds_the_artifact():
 def test_a_drive_over_the_limits_is_refused_before_moving():
     b = LTIBackend()
     with b:
-        with pytest.raises(LimitError, match="displacement"):
-            run_pretest(b, PretestConfig(band=(0.5, 20.0), duration=12.0, level=0.5))
+        with pytest.raises(LimitError, match="^pretest noise at 0.5 g RMS refused.*displacement"):
+            run_pretest(b, PretestConfig(band=(0.5, 20.0), duration=12.0, level=0.5,
+                                         fit_to_table=False))
         assert np.all(b.x == 0)

@@ -114,7 +114,9 @@ def test_compression_loop_holds_the_amplitude_where_the_open_loop_table_rolls_of
     spec = SweepSpec(4.0, 16.0, 6.0, 0.1 * G)
     table = LTIBackend(fn=10.0, zeta=0.25)
     with table:
-        open_loop = run_sweep(table, spec, SweepControl(gain=0.0, predict=False))
+        # the open loop overshoots by 11 %: the guard's bound is lifted for this reference run
+        open_loop = run_sweep(table, spec, SweepControl(gain=0.0, predict=False,
+                                                        overshoot=math.inf))
     with table:
         closed = run_sweep(table, spec)
     sweep = ~open_loop.cycles.ramp
@@ -280,7 +282,9 @@ def test_every_frame_is_checked_a_loop_driving_past_the_stroke_is_stopped(tmp_pa
     table = LTIBackend(fn=5.0, zeta=0.7, limits=TableLimits(0.6e-3, 0.6, 6 * G, 22.2e3))
     out = tmp_path / "sweep.h5"
     with pytest.raises(BackendError, match="displacement .* exceeds 0.6 mm"), table:
-        sweep_stage(table, SweepSpec(8.0, 16.0, 6.0, 0.1 * G), {}, out)
+        # a loop that may rise 1.5x per frame reaches the stroke (the default rises slowly)
+        sweep_stage(table, SweepSpec(8.0, 16.0, 6.0, 0.1 * G), {}, out,
+                    control=SweepControl(max_rise=1.5, overshoot=math.inf))
     art = read_artifact(out, "sweep", allow_incomplete=True)
     assert art.status == "incomplete" and "sweep frame" in art.attrs["incomplete_reason"]
     assert np.max(np.abs(art.array("drive"))) <= 0.6e-3

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import BackendError, InputError
 from ..safety.interlocks import Interlocks, InterlockTrip
 from ..safety.limits import Specimen, TableLimits, require_within_limits
+from ..safety.specimen import SpecimenLimits
 from ..signals.trace import Trace
 
 #: Channels every backend measures (name -> SI units).
@@ -57,6 +58,8 @@ class BackendInfo:
     drive_channels : tuple of str
         The drive channels the table takes, in the column order of a drive frame (one for a
         single-axis table).
+    specimen_limits : SpecimenLimits or None
+        What the specimen may take (:mod:`shaketest.safety.specimen`); None: the defaults.
     """
 
     name: str
@@ -70,6 +73,7 @@ class BackendInfo:
     interlocks: Interlocks | None = None
     acceleration_noise: float = 0.0
     drive_channels: tuple[str, ...] = ("drive",)
+    specimen_limits: SpecimenLimits | None = None
 
 
 @dataclass
@@ -181,6 +185,12 @@ class Backend(Session, ABC):
         moves. The default has none; a rig runs it after the declared-limit check."""
         return None
 
+    def response_model(self, f_hz: np.ndarray) -> np.ndarray | None:
+        """Predicted table displacement per drive displacement (complex) at ``f_hz`` (Hz) from
+        the backend's own linear model of the closed loop, or None when it has none (a rig):
+        sine-type tests then assume a table that follows its drive (docs/safety.md)."""
+        return None
+
     def describe(self) -> BackendInfo:
         """What the table declares, without playing anything.
 
@@ -193,7 +203,8 @@ class Backend(Session, ABC):
 
 
 def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
-               on_frame: Callable[[int, int, Response], None] | None = None) -> Response:
+               on_frame: Callable[[int, int, Response], None] | None = None,
+               what: str = "drive") -> Response:
     """Check ``drive`` against the table's limits, then play it frame by frame.
 
     Parameters
@@ -205,7 +216,10 @@ def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
     frame_samples : int, optional
         Samples per frame (default: 5 s of data).
     on_frame : callable, optional
-        Called as ``on_frame(index, n_frames, response)`` after each frame.
+        Called as ``on_frame(index, n_frames, response)`` after each frame; an exception it
+        raises stops playback (the table is ramped down, :func:`play_frames`).
+    what : str
+        What a refusal names: the stage and its level (``"beat 6 Hz at 0.2 g"``).
 
     Raises
     ------
@@ -220,7 +234,7 @@ def play_drive(backend: Backend, drive: Trace, frame_samples: int | None = None,
                            f"{info.fs} Hz; resample the drive")
     _require_channels(drive.n_channels, info)
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
-                          specimen=info.specimen)
+                          what=what, specimen=info.specimen)
     n = frame_samples or int(round(5.0 * info.fs))
     starts = range(0, drive.npts, n)
     return play_frames(backend, (drive.data[s:s + n] for s in starts), len(starts), on_frame)

@@ -167,6 +167,7 @@ class SimBackend(Backend):
             interlocks=self.plant.interlock_thresholds,
             # the kernel samples the sensor once per data sample: white, same RMS at fs
             acceleration_noise=self.plant.sensors.acceleration_noise,
+            specimen_limits=self.plant.specimen_limits,
             provenance={"backend": "sim", "plant": self.plant.name,
                         "plant_source": self.plant.source, "controller": controller,
                         "seed": seed, "control_rate_hz": t.control_rate,
@@ -183,6 +184,21 @@ class SimBackend(Backend):
 
     def describe(self) -> BackendInfo:
         return self.info
+
+    def response_model(self, f_hz: np.ndarray) -> np.ndarray:
+        """Y/D of the plant's friction-free closed loop (:func:`shaketest.plant.linear.
+        closed_loop_frf`, with the controller's filters, valve lead, specimen and command
+        filter): the simulator's linear model of itself; 1 at 0 Hz."""
+        from dataclasses import replace
+
+        from ..plant.linear import closed_loop_frf
+
+        f = np.asarray(f_hz, dtype=float)
+        plant = replace(self.plant, friction=replace(self.plant.friction, enabled=False))
+        pos = f > 0
+        out = np.ones(f.shape, dtype=complex)
+        out[pos] = closed_loop_frf(plant, self.controller, f[pos]) / -(2 * np.pi * f[pos]) ** 2
+        return out
 
     def open(self) -> BackendInfo:
         self._x = np.zeros(K.N_STATES)

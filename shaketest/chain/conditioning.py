@@ -241,7 +241,8 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[
     if not (math.isfinite(pga_g) and pga_g > 0):
         raise InputError(f"pga: {pga_g} g is not a positive peak acceleration")
     if pga_g * G > limits.acceleration:
-        raise LimitError(f"pga: {pga_g:g} g exceeds the table's {limits.acceleration / G:.3g} g "
+        raise LimitError(f"conditioning: pga {pga_g:g} g exceeds the table's "
+                         f"{limits.acceleration / G:.3g} g "
                          "acceleration limit; lower --pga")
     lo, hi = (float(b) for b in band)
     nyq = min(record.fs, fs_out) / 2
@@ -331,7 +332,8 @@ def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits):
         f_bad = float(f)
     if f_good is None:
         raise LimitError(
-            f"record '{name}' at {pga_g:g} g does not fit {margin:.0%} of the table's "
+            f"conditioning: record '{name}' at {pga_g:g} g does not fit {margin:.0%} of the "
+            f"table's "
             f"±{1e3 * limits.stroke:g} mm / {limits.velocity:g} m/s even with a {top:g} Hz "
             f"high-pass corner (peak {1e3 * np.max(np.abs(best.d)):.1f} mm, "
             f"{np.max(np.abs(best.v)):.3g} m/s); lower --pga")
@@ -350,7 +352,8 @@ def _refuse_if_exceeding(x: _Design, fs, limits, moving_mass, friction_force, wh
     found = drive_exceedances(Trace(x.d, fs, "m", "drive"), limits, moving_mass, friction_force,
                               specimen=specimen)
     if found:
-        raise LimitError(f"{what} refused, the drive would exceed the table's limits: "
+        raise LimitError(f"conditioning: {what} refused, the drive would exceed the table's "
+                         "limits: "
                          + "; ".join(str(e) for e in found)
                          + " (let the high-pass corner be raised, lower the PGA or narrow the "
                          "band)", found)

@@ -243,7 +243,7 @@ class FramePlayer:
             t0 = s / self.run.reference.fs
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
-                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=self.held,
+                                  what=f"drive frame {j + 1} (from t = {t0:.2f} s)", held=self.held,
                                   specimen=self.info.specimen)
             previous = drive
             self.held = np.concatenate([self.held, seg])[-self.n_held:]

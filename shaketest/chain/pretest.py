@@ -27,12 +27,14 @@ from ..defaults import (
     BACKEND,
     BAND_HZ,
     CONTROLLER,
+    FIT_PRETEST_LEVEL,
     PLANT,
     PRETEST_DURATION_S,
     PRETEST_LEVEL,
     PRETEST_LEVEL_UNITS,
     PRETEST_WHITE,
     SEED,
+    STROKE_MARGIN,
 )
 from ..errors import InputError
 from ..signals.trace import Trace
@@ -62,6 +64,10 @@ class PretestConfig:
         Which quantity has a flat spectrum in the band.
     ramp : float, optional
         Length of each ramp, s; default min(max(2 s, 1/lo), duration/4).
+    fit_to_table : bool
+        Lower ``level`` on a table that cannot play it to what fits within
+        :data:`~shaketest.defaults.STROKE_MARGIN` of every limit (:func:`fitted_config`),
+        rather than refuse; a level that fits is played as it is.
     """
 
     band: tuple[float, float] = BAND_HZ
@@ -71,6 +77,7 @@ class PretestConfig:
     seed: int = SEED
     white: str = PRETEST_WHITE
     ramp: float | None = None
+    fit_to_table: bool = FIT_PRETEST_LEVEL
 
     def ramp_seconds(self) -> float:
         if self.ramp is not None:
@@ -79,6 +86,7 @@ class PretestConfig:
 
     def as_dict(self) -> dict:
         d = asdict(self)
+        del d["fit_to_table"]  # how the level was chosen; a fitted level is in ``levels``
         d["band"] = list(self.band)
         d["ramp"] = self.ramp_seconds()
         return d
@@ -209,11 +217,42 @@ def table_attrs(info) -> dict:
             "specimen": info.specimen.as_dict() if info.specimen else None}
 
 
+def describe_level(config: PretestConfig) -> str:
+    """``pretest noise at 0.02 g RMS``: what a refusal names."""
+    return f"pretest noise at {config.level:.3g} {config.level_units} RMS"
+
+
+def fitted_config(config: PretestConfig, info) -> tuple[PretestConfig, dict]:
+    """The pretest the table ``info`` (a BackendInfo) can play, and what was changed.
+
+    With ``config.fit_to_table`` a level whose drive would come within
+    :data:`~shaketest.defaults.STROKE_MARGIN` of a limit is scaled down until it does not
+    (:func:`shaketest.safety.fit.fit_scale`); the drive is linear in the level, so the scaled
+    drive is the same noise, smaller. Returns the config to play and, when it was lowered,
+    ``{"level_fitted_from": …, "level_fitted_by": <limit>}`` (else ``{}``).
+    """
+    from dataclasses import replace
+
+    from ..safety.fit import fit_scale
+
+    if not config.fit_to_table:
+        return config, {}
+    fit = fit_scale(noise_drive(config, info.fs), info.limits, info.moving_mass,
+                    info.friction_force, STROKE_MARGIN, describe_level(config),
+                    specimen=info.specimen)
+    if not fit.fitted:
+        return config, {}
+    return (replace(config, level=config.level * fit.scale),
+            {"level_fitted_from": config.level, "level_fitted_by": fit.limiting})
+
+
 def run_pretest(backend, config: PretestConfig, on_frame=None) -> Pretest:
     """Make the noise drive for ``backend`` (an open session) and play it with ``play_drive``.
 
-    The limits are checked before anything moves
-    (:func:`shaketest.safety.limits.require_within_limits` via ``play_drive``).
+    A level the table cannot play is first lowered to one it can (:func:`fitted_config`,
+    unless ``config.fit_to_table`` is False); the limits are checked before anything moves
+    (:func:`shaketest.safety.limits.require_within_limits` via ``play_drive``), and a
+    refusal names the pretest.
 
     Raises
     ------
@@ -226,10 +265,11 @@ def run_pretest(backend, config: PretestConfig, on_frame=None) -> Pretest:
     """
     from ..backends.interface import play_drive
 
+    config, fitted = fitted_config(config, backend.info)
     drive = noise_drive(config, backend.info.fs)
-    response = play_drive(backend, drive, on_frame=on_frame)
+    response = play_drive(backend, drive, on_frame=on_frame, what=describe_level(config))
     nr = int(round(config.ramp_seconds() * drive.fs))
-    return Pretest(drive, response, backend.info, config, drive_levels(drive, nr))
+    return Pretest(drive, response, backend.info, config, {**drive_levels(drive, nr), **fitted})
 
 
 def pretest_artifact(pt: Pretest, backend_spec: str = "", extra: dict | None = None):
@@ -282,8 +322,9 @@ def pretest_stage(config, backend: str = BACKEND, plant: str = PLANT,
     except PlaybackInterrupted as exc:
         if output is None:
             raise
+        config, fitted = fitted_config(config, table.info)
         drive = noise_drive(config, table.info.fs)
-        art = pretest_artifact(Pretest(drive, measured(exc), table.info, config, {}), backend,
+        art = pretest_artifact(Pretest(drive, measured(exc), table.info, config, fitted), backend,
                                extra)
         mark_stopped(art, exc)
         write_artifact(output, art)

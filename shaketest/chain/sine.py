@@ -20,8 +20,10 @@ import numpy as np
 
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
+from ..defaults import AMPLITUDE_OVERSHOOT, SINE_FEEDFORWARD_DEADBAND
 from ..errors import InputError
 from ..safety.limits import require_within_limits
+from ..safety.specimen import require_specimen_within
 from ..signals.trace import Trace
 from ..signals.units import G
 
@@ -65,6 +67,8 @@ class SineResult:
     window: tuple[int, int]
     acceleration: Distortion | None
     displacement: Distortion | None
+    #: the drive's correction by the predicted table response (complex), None: rigid drive
+    feedforward: complex | None = None
 
     def metrics(self) -> dict:
         acc, disp = self.acceleration, self.displacement
@@ -83,9 +87,12 @@ class SineResult:
         }
 
 
-def sine_drive(spec: SineSpec, fs: float) -> tuple[Trace, tuple[int, int]]:
+def sine_drive(spec: SineSpec, fs: float,
+               feedforward: complex | None = None) -> tuple[Trace, tuple[int, int]]:
     """Displacement command y*(t) = (a/ω²) sin ωt with cosine ramps, and the steady window.
 
+    With ``feedforward`` g (complex, :mod:`shaketest.chain.amplitude`) the drive is
+    |g| (a/ω²) sin(ωt + arg g), so that a table whose response is R = 1/g follows the command.
     Returns the drive (m, at ``fs``) and the (start, stop) samples of the measuring window.
     """
     if not (spec.freq > 0 and math.isfinite(spec.freq)):
@@ -108,7 +115,11 @@ def sine_drive(spec: SineSpec, fs: float) -> tuple[Trace, tuple[int, int]]:
     env[up] = 0.5 * (1 - np.cos(np.pi * t[up] / ramp))
     down = t > steady
     env[down] = 0.5 * (1 + np.cos(np.pi * (t[down] - steady) / ramp))
-    drive = spec.displacement_amplitude * env * np.sin(2 * np.pi * spec.freq * t)
+    if feedforward is None:
+        drive = spec.displacement_amplitude * env * np.sin(2 * np.pi * spec.freq * t)
+    else:
+        drive = (abs(feedforward) * spec.displacement_amplitude * env
+                 * np.sin(2 * np.pi * spec.freq * t + np.angle(feedforward)))
     start = int(round(settle * fs))
     stop = start + int(round(n_meas * period * fs))
     return Trace(drive, fs, "m", "drive"), (start, stop)
@@ -136,23 +147,73 @@ def distortion(x: np.ndarray, fs: float, freq: float, target: float,
                       phase_deg=math.degrees(math.atan2(coef[1], coef[0])))
 
 
+def sine_feedforward(backend: Backend, spec: SineSpec) -> tuple[complex | None, complex]:
+    """(feedforward or None, predicted table response R) at the sine's frequency.
+
+    The rigid drive is kept where the predicted amplitude |R| is within
+    :data:`~shaketest.defaults.SINE_FEEDFORWARD_DEADBAND` of it; beyond, the drive is divided
+    by |R| (:func:`shaketest.chain.amplitude.feedforward_gain`, refused beyond its bound; the
+    phase is left alone, the sine holds an amplitude).
+    """
+    from .amplitude import feedforward_gain, table_ratio
+
+    ratio = complex(table_ratio(backend, [spec.freq])[0])
+    if abs(abs(ratio) - 1.0) <= SINE_FEEDFORWARD_DEADBAND:
+        return None, ratio
+    what = f"sine {spec.freq:g} Hz at {spec.amplitude / G:.3g} g"
+    return complex(abs(feedforward_gain(np.array([ratio]), what)[0])), ratio
+
+
+def sine_guard(spec: SineSpec, info, window_npts: int, on_frame=None):
+    """The :class:`~shaketest.chain.amplitude.OvershootGuard` of a sine of ``window_npts``
+    samples (its command A e(t) sin ωt rebuilt from the drive's envelope)."""
+    from .amplitude import OvershootGuard
+
+    t = np.arange(window_npts) / info.fs
+    unit, _ = sine_drive(SineSpec(spec.freq, (2 * np.pi * spec.freq) ** 2), info.fs)
+    command = spec.amplitude * unit.data  # A e(t) sin ωt: the drive's envelope and carrier
+    limit = None if info.specimen is None else _specimen_limit(info)
+    return OvershootGuard(command, 2 * np.pi * spec.freq * t, spec.amplitude,
+                          f"sine {spec.freq:g} Hz at {spec.amplitude / G:.3g} g",
+                          "specimen_acceleration" if "specimen_acceleration" in info.channels
+                          else None, limit, on_frame, fs=info.fs)
+
+
+def _specimen_limit(info) -> float:
+    from ..safety.specimen import SpecimenLimits
+
+    return (info.specimen_limits or SpecimenLimits()).acceleration
+
+
 def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     """Play the sine on an open backend and measure its steady-state distortion.
 
-    The drive is checked against the table's limits before anything moves.
+    Before anything moves the drive is corrected by the predicted table response where that
+    is more than a deadband off (:func:`sine_feedforward`), checked against the table's limits
+    and the specimen's (:func:`shaketest.safety.specimen.require_specimen_within`); while it
+    plays, a table that overshoots the command by more than the bound, or a specimen above its
+    limit, stops it (:class:`shaketest.chain.amplitude.OvershootGuard`).
     """
     info = backend.info
-    drive, (start, stop) = sine_drive(spec, info.fs)
+    what = f"sine {spec.freq} Hz at {spec.amplitude / G:.3g} g"
+    gain, _ = sine_feedforward(backend, spec)
+    drive, (start, stop) = sine_drive(spec, info.fs, gain)
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
-                          what=f"sine {spec.freq} Hz at {spec.amplitude / G:.3g} g",
-                          specimen=info.specimen)
-    response = play_drive(backend, drive, on_frame=on_frame)
+                          what=what, specimen=info.specimen)
+    guard = sine_guard(spec, info, drive.npts, on_frame)
+    from .amplitude import GUARD_FRAME_SECONDS
+
+    table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
+    require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
+                            spec.amplitude)
+    response = play_drive(backend, drive, frame_samples=int(round(GUARD_FRAME_SECONDS * info.fs)),
+                          on_frame=guard, what=what)
     t0 = start / info.fs
     acc = distortion(response.channels["acceleration"][start:stop], info.fs, spec.freq,
                      spec.amplitude, t0)
     disp = distortion(response.channels["displacement"][start:stop], info.fs, spec.freq,
                       spec.displacement_amplitude, t0)
-    return SineResult(spec, drive, response, (start, stop), acc, disp)
+    return SineResult(spec, drive, response, (start, stop), acc, disp, gain)
 
 
 def sine_artifact(result: SineResult, info, parameters: dict) -> Artifact:
@@ -164,6 +225,9 @@ def sine_artifact(result: SineResult, info, parameters: dict) -> Artifact:
     art = Artifact("sine", attrs={"fs": float(info.fs), "parameters": parameters,
                                   "source": info.provenance,
                                   "window": list(result.window)})
+    if result.feedforward is not None:
+        art.attrs["feedforward"] = {"gain": abs(result.feedforward),
+                                    "phase_deg": math.degrees(np.angle(result.feedforward))}
     if result.acceleration is not None:  # measured to the end
         art.attrs.update(metrics=result.metrics(),
                          distortion_acceleration=asdict(result.acceleration),
@@ -192,8 +256,9 @@ def sine_stage(backend: Backend, spec: SineSpec, parameters: dict, output,
     try:
         result = run_sine(backend, spec, on_frame)
     except PlaybackInterrupted as exc:
-        drive, window = sine_drive(spec, backend.info.fs)
-        art = sine_artifact(SineResult(spec, drive, measured(exc), window, None, None),
+        gain, _ = sine_feedforward(backend, spec)
+        drive, window = sine_drive(spec, backend.info.fs, gain)
+        art = sine_artifact(SineResult(spec, drive, measured(exc), window, None, None, gain),
                             backend.info, parameters)
         mark_stopped(art, exc)
         write_artifact(output, art)

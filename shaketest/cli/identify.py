@@ -14,6 +14,9 @@ BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI,
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
                      help="Noise level: table-acceleration RMS in g (0.02 or 0.02g) or drive "
                      "RMS in mm (0.5mm).")
+FIT_LEVEL = typer.Option(defaults.FIT_PRETEST_LEVEL, "--fit-level/--no-fit-level",
+                         help="Lower a level the table cannot play to one within 90 % of "
+                         "every limit, rather than refuse.")
 DURATION = typer.Option(defaults.PRETEST_DURATION_S, "--duration",
                         help="Pretest length including ramps, s.")
 WHITE = typer.Option(defaults.PRETEST_WHITE, "--white", help="Quantity with a flat spectrum in "
@@ -32,12 +35,13 @@ def _busy(description: str, quiet: bool):
         yield
 
 
-def _pretest_config(band, level, duration, seed, white):
+def _pretest_config(band, level, duration, seed, white, fit_level):
     from ..chain.pretest import PretestConfig, parse_level
 
     value, units = parse_level(level)
     return PretestConfig(band=(float(band[0]), float(band[1])), level=value,
-                         level_units=units, duration=duration, seed=seed, white=white)
+                         level_units=units, duration=duration, seed=seed, white=white,
+                         fit_to_table=fit_level)
 
 
 def _run_pretest(config, backend, plant, controller, seed, output: Path, quiet: bool) -> dict:
@@ -94,14 +98,15 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def pretest(plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
                 band: tuple[float, float] = BAND, level: str = LEVEL,
-                duration: float = DURATION, seed: int = SEED, white: str = WHITE,
+                fit_level: bool = FIT_LEVEL, duration: float = DURATION, seed: int = SEED,
+                white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
                                             help="HDF5 pretest artifact to write."),
                 json_out: bool = JSON):
         """White-noise pretest (Step 1): band-limited random drive, recorded response."""
         from .output import print_json
 
-        config = _pretest_config(band, level, duration, seed, white)
+        config = _pretest_config(band, level, duration, seed, white, fit_level)
         info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
         if json_out:
             print_json(info)
@@ -109,7 +114,9 @@ def register(app: typer.Typer) -> None:
         _print(f"pretest — {info['backend']}", [
             ("band", f"{band[0]:g}–{band[1]:g} Hz, {white}-white"),
             ("duration", f"{info['duration_s']:.1f} s at {info['fs_hz']:g} Hz"),
-            ("table acceleration RMS (from drive)", f"{info['acceleration_rms_g']:.4f} g"),
+            ("table acceleration RMS (from drive)", f"{info['acceleration_rms_g']:.4f} g"
+             + (f" (lowered from {info['level_fitted_from']:g} {config.level_units} to fit "
+                f"the {info['level_fitted_by']} limit)" if "level_fitted_from" in info else "")),
             ("drive RMS / peak", f"{info['drive_rms_mm']:.3f} / {info['drive_peak_mm']:.3f} mm"),
             ("channels", ", ".join(info["channels"]))], [info["artifact"]])
 
@@ -129,7 +136,8 @@ def register(app: typer.Typer) -> None:
         nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
         plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
-        level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
+        level: str = LEVEL, fit_level: bool = FIT_LEVEL, duration: float = DURATION,
+        seed: int = SEED, white: str = WHITE,
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "
                                                    "(default OUTPUT-pretest.h5)."),
@@ -142,7 +150,8 @@ def register(app: typer.Typer) -> None:
         out: dict = {}
         written = []
         if pretest_file is None:
-            config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white)
+            config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white,
+                                     fit_level)
             pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
             out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
                                           pretest_file, json_out)

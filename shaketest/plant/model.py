@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 from ..safety.interlocks import Interlocks
 from ..safety.limits import TableLimits
+from ..safety.specimen import SpecimenLimits
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,8 @@ class PlantParams:
     source: str = ""
     #: detector thresholds (the preset's ``[interlocks]`` over the defaults for ``limits``)
     interlocks: Interlocks | None = None
+    #: what the specimen may take (``[specimen.limits]``); None = the documented defaults
+    specimen_limits: SpecimenLimits | None = None
 
     @property
     def interlock_thresholds(self) -> Interlocks:

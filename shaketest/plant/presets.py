@@ -16,6 +16,7 @@ from ..defaults import PLANT
 from ..errors import PresetError
 from ..safety.interlocks import Interlocks
 from ..safety.limits import TableLimits
+from ..safety.specimen import SpecimenLimits
 from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
 
 PRESET_DIR = Path(__file__).with_name("presets")
@@ -41,7 +42,8 @@ def controller_gains() -> dict:
 def may_be_zero() -> set:
     """:data:`MAY_BE_ZERO` and every registered controller's gains that may be zero."""
     return MAY_BE_ZERO.union(*(c.may_be_zero for c in registry.all_controllers()))
-TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks", *SECTIONS}
+TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks", "specimen",
+             *SECTIONS}
 
 
 def preset_names() -> list[str]:
@@ -198,6 +200,18 @@ def _model_valve(model: dict, valve_lag: float, path: Path) -> Valve | None:
     return valve
 
 
+def _specimen_limits(table, path: Path) -> SpecimenLimits | None:
+    """``[specimen.limits]`` (acceleration m/s², relative_displacement m) over the defaults."""
+    if table is None:
+        return None
+    if not isinstance(table, dict) or set(table) - {"limits"}:
+        raise PresetError(f"{path}: '[specimen]' holds only a 'limits' table "
+                          f"([specimen.limits] acceleration, relative_displacement)")
+    defaults = SpecimenLimits().as_dict()
+    return _build(SpecimenLimits, {**defaults, **table.get("limits", {})}, "specimen.limits",
+                  path)
+
+
 def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> PlantParams:
     """Load and validate a preset by name (``paper``, ``linear``, ``lab``) or TOML path.
 
@@ -255,7 +269,9 @@ def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> Pla
     name = path.stem if path.parent == PRESET_DIR else str(path)
     interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], kwargs["timing"],
                              path)
-    plant = PlantParams(interlocks=interlocks, name=name, model_friction=model_friction,
+    specimen_limits = _specimen_limits(raw.get("specimen"), path)
+    plant = PlantParams(interlocks=interlocks, specimen_limits=specimen_limits, name=name,
+                        model_friction=model_friction,
                         model_mass=None if model_mass is None else float(model_mass),
                         model_valve_lag=float(valve_lag), model_valve=model_valve,
                         gains=gains, source=str(path), **kwargs)

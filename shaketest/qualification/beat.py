@@ -187,17 +187,51 @@ def measure_beats(bd: BeatDrive, spec: BeatSpec, response: Response,
     return out
 
 
+def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | None,
+               on_frame=None):
+    """Before anything moves: refuse a beat whose table the prediction puts more than the
+    overshoot bound over the command (the beat is played open loop), or whose specimen would
+    exceed its limits; then the :class:`~shaketest.chain.amplitude.OvershootGuard` that
+    watches it play (docs/safety.md)."""
+    from ..chain.amplitude import OvershootGuard, table_ratio
+    from ..defaults import AMPLITUDE_OVERSHOOT
+    from ..errors import LimitError
+    from ..safety.specimen import SpecimenLimits, require_specimen_within
+
+    info = backend.info
+    what = f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g"
+    ratio = float(np.abs(table_ratio(backend, [spec.freq])[0]))
+    if ratio > 1 + AMPLITUDE_OVERSHOOT:
+        raise LimitError(f"{what} refused: the table's predicted response at {spec.freq:g} Hz "
+                         f"is {ratio:.3g}× the command, more than the "
+                         f"{AMPLITUDE_OVERSHOOT:.0%} overshoot bound (a beat is played open "
+                         f"loop); choose another frequency, or retune the inner loop")
+    command = bd.command.data
+    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
+                            info.specimen_limits, what, spec.amplitude)
+    phase = 2 * np.pi * spec.freq * np.arange(command.size) / info.fs
+    return OvershootGuard(command, phase, spec.amplitude, what, channel,
+                          (info.specimen_limits or SpecimenLimits()).acceleration, on_frame,
+                          fs=info.fs)
+
+
 def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = None,
              on_frame=None) -> BeatResult:
     """Play the sine-beat on an open backend (limit-checked first) and measure each beat.
 
-    ``specimen_channel``: as for the sweep (:func:`.sweep_result.specimen_channel_of`).
+    ``specimen_channel``: as for the sweep (:func:`.sweep_result.specimen_channel_of`). The
+    prediction and the specimen's limits are checked first and the table watched while it
+    plays (:func:`beat_guard`).
     """
+    from ..chain.amplitude import GUARD_FRAME_SECONDS
     from .sweep_result import specimen_channel_of
 
     channel = specimen_channel_of(backend, specimen_channel)
     bd = beat_drive(spec, backend.info.fs)
-    response = play_drive(backend, bd.drive, on_frame=on_frame)
+    guard = beat_guard(backend, spec, bd, channel, on_frame)
+    response = play_drive(backend, bd.drive, on_frame=guard,
+                          frame_samples=int(round(GUARD_FRAME_SECONDS * backend.info.fs)),
+                          what=f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g")
     return BeatResult(spec, bd, response, channel, measure_beats(bd, spec, response, channel))
 
 

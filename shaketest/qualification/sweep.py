@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_frames
+from ..defaults import AMPLITUDE_OVERSHOOT
 from ..errors import InputError
 from ..safety.limits import AT_REST, held_samples, require_within_limits
 from ..signals.trace import Trace
@@ -73,7 +74,9 @@ class SweepControl:
     """The compression loop (docs/qualification-sweep.md §3).
 
     ``gain`` γ: the drive gain moves by (target/measured)^γ per frame (1: all at once);
-    ``max_step``: by at most this factor per frame; ``max_correction``: c stays within
+    ``max_step``: down by at most this factor per frame; ``max_rise``: up by at most this one
+    (half the overshoot bound: a gain that rises slowly cannot overshoot when the table's own
+    gain climbs back after a dip, and a falling one is safe); ``max_correction``: c stays within
     [1/max_correction, max_correction] of the rigid-table drive; ``frame_seconds``: the
     shortest frame (whole cycles), s; ``predict``: carry the correction on along its trend
     to where the next frame ends.
@@ -81,6 +84,8 @@ class SweepControl:
 
     gain: float = 0.8
     max_step: float = 1.5
+    max_rise: float = 1.5
+    overshoot: float = AMPLITUDE_OVERSHOOT
     max_correction: float = 4.0
     frame_seconds: float = 0.2
     predict: bool = True
@@ -182,6 +187,7 @@ class SweepPlayer:
         self.timeline, self.spec, self.control = timeline, spec, control
         self.info, self.on_frame = info, on_frame
         self.bounds = frame_bounds(timeline, control.frame_seconds)
+        self.base = nominal_drive(timeline, spec).data  # the rigid-table drive, c = 1
         self.gain = np.ones(timeline.npts)  # drive gain c at each sample, as played
         self.c_end = 1.0     # the gain at the end of the last frame produced
         self.c_next = 1.0    # the gain the next frame ramps to
@@ -196,7 +202,7 @@ class SweepPlayer:
         for j, (s, e) in enumerate(self.bounds):
             self.gain[s:e] = gain_ramp(self.c_end, self.c_next, e - s)
             self.c_end = self.c_next
-            seg = rigid_drive(tl.window(s, e), self.spec.amplitude, self.gain[s:e])
+            seg = self.base[s:e] * self.gain[s:e]
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
                                   what=f"sweep frame {j + 1} (from t = {s / tl.fs:.2f} s, "
@@ -240,7 +246,7 @@ class SweepPlayer:
         j = len(self.played)  # the frame this gain ends
         ahead = (self.bounds[j][1] / self.timeline.fs - t_mid) if j < len(self.bounds) else 0.0
         trend = np.exp(self._slope * ahead) if ctl.predict and self._slope is not None else 1.0
-        step = np.clip((c_ideal / c_bar) ** ctl.gain * trend, 1 / ctl.max_step, ctl.max_step)
+        step = np.clip((c_ideal / c_bar) ** ctl.gain * trend, 1 / ctl.max_step, ctl.max_rise)
         return float(np.clip(c_bar * step, 1 / ctl.max_correction, ctl.max_correction))
 
     @property
@@ -266,11 +272,15 @@ class PlayedSweep:
 
 
 def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepControl(),
-               on_frame=None) -> PlayedSweep:
+               on_frame=None, specimen_channel: str | None = None) -> PlayedSweep:
     """Play the closed-loop sweep on an open backend.
 
-    The rigid-table drive of the whole sweep is checked first (a sweep the table cannot do is
-    refused before anything moves), then every frame as it is made.
+    The rigid-table drive of the whole sweep is checked first, and the specimen's predicted response
+    against its limits (:func:`shaketest.safety.specimen.require_specimen_within`): a sweep
+    the table or the specimen cannot take is refused before anything moves; then every frame
+    as it is made. While it plays, the table's fundamental more than the bound over the
+    command, or a specimen above its limit, stops it (:class:`shaketest.chain.amplitude.
+    OvershootGuard`).
 
     Raises
     ------
@@ -278,15 +288,23 @@ def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepC
         With the frames measured so far (``partial``) and, as its ``sweep_drive`` attribute,
         the drive of the frames produced.
     """
+    from ..chain.amplitude import OvershootGuard
+    from ..safety.specimen import SpecimenLimits, require_specimen_within
+
     info = backend.info
     timeline = sweep_timeline(spec, info.fs)
-    require_within_limits(nominal_drive(timeline, spec), info.limits,
-                          info.moving_mass, info.friction_force,
-                          what=f"sweep {spec.f_start:g}-{spec.f_stop:g} Hz at "
-                               f"{spec.amplitude / G:.3g} g", specimen=info.specimen)
+    what = f"sweep {spec.f_start:g}-{spec.f_stop:g} Hz at {spec.amplitude / G:.3g} g"
+    require_within_limits(nominal_drive(timeline, spec), info.limits, info.moving_mass,
+                          info.friction_force, what=what, specimen=info.specimen)
+    command = spec.amplitude * timeline.envelope * np.sin(timeline.phase)
+    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
+                            info.specimen_limits, what, spec.amplitude)
     player = SweepPlayer(timeline, spec, control, info, on_frame)
+    guard = OvershootGuard(command, timeline.phase, spec.amplitude, what, specimen_channel,
+                           (info.specimen_limits or SpecimenLimits()).acceleration,
+                           player.observe, bound=control.overshoot, fs=info.fs)
     try:
-        response = play_frames(backend, player.frames(), len(player.bounds), player.observe)
+        response = play_frames(backend, player.frames(), len(player.bounds), guard)
     except PlaybackInterrupted as exc:
         exc.sweep_drive = Trace(player.drive, info.fs, "m", "drive")
         raise

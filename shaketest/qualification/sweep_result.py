@@ -157,7 +157,7 @@ def run_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepCo
     one the sweep is measured but no resonance is searched for.
     """
     channel = specimen_channel_of(backend, specimen_channel)
-    played = play_sweep(backend, spec, control, on_frame)
+    played = play_sweep(backend, spec, control, on_frame, specimen_channel=channel)
     timeline, response = played.timeline, played.response
     cycles = measure_cycles(timeline, spec, response, channel)
     result = SweepResult(spec, control, timeline, played.drive, played.drive_gain, response,

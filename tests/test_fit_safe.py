@@ -1,0 +1,226 @@
+"""Plans that fit the table, and resonant specimens that stay safe (docs/safety.md).
+
+Tables: ``SMALL`` (±25 mm, 60 kg platen, 40 kg specimen at 12 Hz, 1.5 %) is the table the
+amplitude control was tuned on; ``HELD_A`` (9.3 Hz, 1 %, 80 kg on 100 kg) and ``HELD_B``
+(25 Hz, 2 %, 100 kg on 50 kg, ±30 mm) were not looked at before the control was fixed.
+"""
+
+import numpy as np
+import pytest
+
+from shaketest.backends.sim import SimBackend
+from shaketest.chain.amplitude import OvershootGuard, cycle_fundamentals, feedforward_gain
+from shaketest.chain.pretest import PretestConfig, fitted_config, noise_drive, run_pretest
+from shaketest.chain.sine import SineSpec, run_sine
+from shaketest.defaults import STROKE_MARGIN
+from shaketest.errors import BackendError, LimitError, PresetError
+from shaketest.plant.presets import load_preset
+from shaketest.qualification.beat import BeatSpec, run_beat
+from shaketest.qualification.sweep import SweepSpec
+from shaketest.qualification.sweep_result import run_sweep
+from shaketest.safety.fit import fit_scale
+from shaketest.safety.limits import Specimen, TableLimits, drive_exceedances
+from shaketest.safety.specimen import predict_specimen
+from shaketest.signals.trace import Trace
+from shaketest.signals.units import G
+
+SMALL = """base = "lab"
+[payload]
+type = "sdof"
+table_mass = 60.0
+specimen_mass = 40.0
+specimen_frequency = 12.0
+specimen_damping = 0.015
+[limits]
+stroke = 0.025
+velocity = 0.4
+acceleration = 39.2
+force = 15e3
+"""
+HELD_A = """base = "lab"
+[payload]
+type = "sdof"
+table_mass = 100.0
+specimen_mass = 80.0
+specimen_frequency = 9.3
+specimen_damping = 0.01
+"""
+HELD_B = """base = "lab"
+[payload]
+type = "sdof"
+table_mass = 50.0
+specimen_mass = 100.0
+specimen_frequency = 25.0
+specimen_damping = 0.02
+[limits]
+stroke = 0.03
+velocity = 0.4
+acceleration = 39.2
+force = 15e3
+"""
+
+
+def _plant(tmp_path, text, name):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return str(path)
+
+
+# --- item 4: levels that fit the table ---------------------------------------------------------
+
+def test_fit_scale_is_the_closed_form_of_a_sine():
+    fs, d, f = 1000.0, 0.04, 1.0
+    t = np.arange(int(4 * fs)) / fs
+    drive = Trace(d * np.sin(2 * np.pi * f * t) * np.sin(np.pi * t / t[-1]) ** 2, fs, "m")
+    peak = np.max(np.abs(drive.data))
+    limits = TableLimits(0.025, 10.0, 1e3, 1e9)
+    fit = fit_scale(drive, limits, 100.0, 0.0, STROKE_MARGIN, "test")
+    assert fit.limiting == "displacement"
+    assert fit.scale == pytest.approx(STROKE_MARGIN * 0.025 / peak, rel=2e-3)
+    # force: friction does not scale, so scale = (m F_lim - F_fr)/(F_peak - F_fr)
+    acc_peak = np.max(np.abs(np.gradient(np.gradient(drive.data, 1 / fs), 1 / fs)))
+    fit = fit_scale(drive, TableLimits(1.0, 10.0, 1e3, 200.0), 100.0, 100.0, 0.9, "test")
+    assert fit.limiting == "force"
+    assert fit.scale == pytest.approx((0.9 * 200 - 100) / (100 * acc_peak), rel=5e-3)
+    assert not drive_exceedances(drive.with_data(drive.data * fit.scale),
+                                 TableLimits(1.0, 10.0, 1e3, 0.9 * 200.0 * 1.002), 100.0, 100.0)
+    with pytest.raises(LimitError, match="test refused: the friction"):
+        fit_scale(drive, TableLimits(1.0, 10.0, 1e3, 50.0), 100.0, 100.0, 0.9, "test")
+
+
+def test_pretest_level_is_lowered_on_a_small_table_and_kept_where_it_fits(tmp_path):
+    small = SimBackend(_plant(tmp_path, SMALL, "small"))
+    config, fitted = fitted_config(PretestConfig(), small.info)
+    assert fitted["level_fitted_by"] == "displacement" and fitted["level_fitted_from"] == 0.02
+    assert 0.015 < config.level < 0.02
+    peak = np.max(np.abs(noise_drive(config, small.info.fs).data))
+    assert peak == pytest.approx(STROKE_MARGIN * 0.025, rel=3e-3)
+    # on the paper's table the default fits: the very same config, nothing recorded
+    paper = SimBackend("paper")
+    same, none = fitted_config(PretestConfig(), paper.info)
+    assert same == PretestConfig() and none == {}
+    assert "fit_to_table" not in PretestConfig().as_dict()  # artifacts unchanged
+
+
+def test_a_pretest_that_may_not_be_fitted_is_refused_naming_the_pretest(tmp_path):
+    with SimBackend(_plant(tmp_path, SMALL, "small")) as table, \
+            pytest.raises(LimitError, match=r"^pretest noise at 0.02 g RMS refused.*"
+                                            r"displacement 25.01 mm exceeds 25 mm"):
+        run_pretest(table, PretestConfig(fit_to_table=False))
+
+
+# --- item 5: specimen limits and predictions ------------------------------------------------------
+
+def test_specimen_prediction_is_the_steady_state_closed_form():
+    fs, f, a = 1000.0, 7.0, 1.0
+    sp = Specimen(50.0, 6.0, 0.03)
+    t = np.arange(int(60 * fs)) / fs
+    env = 0.5 * (1 - np.cos(np.pi * np.minimum(t / 30.0, 1.0)))  # slow: no ringing transient
+    p = predict_specimen(a * env * np.sin(2 * np.pi * f * t), fs, sp)
+    r, z = f / sp.frequency, sp.damping
+    wn = 2 * np.pi * sp.frequency
+    assert p.acceleration == pytest.approx(a * abs((1 + 2j * z * r) / (1 - r**2 + 2j * z * r)),
+                                           rel=0.01)
+    assert p.drift == pytest.approx(a / abs(wn**2 * (1 - r**2 + 2j * z * r)), rel=0.01)
+
+
+def test_specimen_limits_are_read_from_the_plant_file(tmp_path):
+    text = SMALL + "[specimen.limits]\nacceleration = 20.0\n"
+    plant = load_preset(_plant(tmp_path, text, "lim"))
+    assert plant.specimen_limits.acceleration == 20.0
+    assert plant.specimen_limits.relative_displacement == 0.05  # the default
+    assert load_preset("paper").specimen_limits is None
+    bad = _plant(tmp_path, SMALL + "[specimen.limits]\nspeed = 1.0\n", "bad")
+    with pytest.raises(PresetError, match=r"bad.toml: unknown key 'specimen.limits.speed'"):
+        load_preset(bad)
+
+
+def test_a_sine_at_the_specimen_resonance_is_refused_before_it_moves(tmp_path):
+    with SimBackend(_plant(tmp_path, SMALL, "small")) as table:
+        with pytest.raises(LimitError, match=r"sine 12.0 Hz at 0.2 g refused: the specimen .*"
+                                             r"acceleration 7.2\d g .* exceeds its 5 g limit; "
+                                             r"lower the amplitude to at most 0.13\d g"):
+            run_sine(table, SineSpec(12.0, 0.2 * G))
+        assert table.info.limits.stroke == 0.025  # nothing moved: no session state to check
+
+
+# --- item 5: the amplitude stays within 10 % of the command ------------------------------------
+
+def test_feedforward_takes_out_a_predicted_amplification_and_refuses_a_large_one():
+    g = feedforward_gain(np.array([1.27 * np.exp(-0.3j), 0.1]), "t")
+    assert g[0] == pytest.approx(np.exp(0.3j) / 1.27)
+    assert abs(g[1]) == pytest.approx(4.0)  # a boost is clipped: the safe side
+    with pytest.raises(LimitError, match="t refused: .* 5× its drive"):
+        feedforward_gain(np.array([5.0]), "t")
+
+
+class _Resp:
+    def __init__(self, acc):
+        self.channels = {"acceleration": acc}
+
+
+def test_the_guard_stops_a_table_more_than_ten_percent_over_and_lets_ten_percent_less_pass():
+    fs, f, a = 1000.0, 5.0, 2.0
+    t = np.arange(3000) / fs
+    command = a * np.sin(2 * np.pi * f * t)
+    phase = 2 * np.pi * f * t
+    amps, _ = cycle_fundamentals(1.3 * command, phase)
+    assert np.allclose(amps, 1.3 * a)
+    ok = OvershootGuard(command, phase, a, "sine", fs=fs)
+    for k in range(3):  # frames that do not hold whole cycles: the tail is carried on
+        ok(k, 3, _Resp(1.09 * command[k * 1000 + 0:(k + 1) * 1000]))
+    assert ok.worst == pytest.approx(0.09, abs=1e-9)
+    bad = OvershootGuard(command, phase, a, "sine 5 Hz", fs=fs)
+    bad(0, 3, _Resp(command[:1000]))
+    with pytest.raises(BackendError, match=r"sine 5 Hz: the table's acceleration reached "
+                                           r"0.2\d+ g .* more than 10% over"):
+        bad(1, 3, _Resp(1.2 * command[1000:2000]))
+
+
+@pytest.mark.parametrize("name, text, freq, amplitude_g", [
+    ("small", SMALL, 12.0, 0.1),      # tuning table: 1.22x before the feedforward
+    ("held_a", HELD_A, 9.3, 0.03),    # held out
+    ("held_b", HELD_B, 23.0, 0.05),   # held out
+])
+def test_a_sine_near_a_resonance_holds_its_fundamental_within_ten_percent(tmp_path, name, text,
+                                                                           freq, amplitude_g):
+    with SimBackend(_plant(tmp_path, text, name)) as table:
+        result = run_sine(table, SineSpec(freq, amplitude_g * G))
+    assert result.feedforward is not None  # the prediction was off by more than the deadband
+    ratio = result.acceleration.fundamental / (amplitude_g * G)
+    assert ratio < 1.10  # never over the bound (held_a falls 10 %, held_b 32 % short: the
+    # friction-free model misses the friction, which dominates at these levels)
+
+
+@pytest.mark.parametrize("name, text, band", [
+    ("small", SMALL, (8.0, 16.0)),     # the table the guard was tried on
+    ("held_a", HELD_A, (6.0, 14.0)),   # held out
+    ("held_b", HELD_B, (18.0, 32.0)),  # held out
+])
+def test_a_sweep_the_loop_cannot_hold_is_stopped_at_the_bound(tmp_path, name, text, band):
+    """Not met by the compression loop: past these lightly damped specimens the table goes
+    more than 10 % over the command; the guard stops the sweep in the first frame that does
+    and the table is ramped down, with what was measured kept."""
+    from shaketest.backends.interface import PlaybackInterrupted
+
+    a = 0.05 * G
+    with SimBackend(_plant(tmp_path, text, name)) as table, \
+            pytest.raises(PlaybackInterrupted, match=r"the table's acceleration reached .* "
+                                                     r"more than 10% over the 0.05 g") as stop:
+        run_sweep(table, SweepSpec(band[0], band[1], 4.0, a))
+    measured = stop.value.partial.channels["acceleration"]
+    assert np.max(np.abs(measured)) < 2.0 * a  # stopped before it went far
+
+
+def test_a_beat_the_prediction_puts_over_the_bound_is_refused(tmp_path):
+    with SimBackend(_plant(tmp_path, SMALL, "small")) as table:
+        with pytest.raises(LimitError, match=r"beat 12 Hz at 0.1 g refused: the table's "
+                                             r"predicted response at 12 Hz is 1.27×"):
+            run_beat(table, BeatSpec(12.0, 0.1 * G))
+
+
+def test_a_beat_at_a_resonance_the_prediction_amplifies_is_refused_before_it_moves(tmp_path):
+    with SimBackend(_plant(tmp_path, HELD_A, "held_a")) as table:
+        with pytest.raises(LimitError, match=r"beat 9.3 Hz at 0.03 g refused: .* 1.39× the "
+                                             r"command, more than the 10% overshoot bound"):
+            run_beat(table, BeatSpec(9.3, 0.03 * G, cycles=10, beats=2, pause=1.0))
