@@ -282,9 +282,7 @@ def test_every_frame_is_checked_a_loop_driving_past_the_stroke_is_stopped(tmp_pa
     table = LTIBackend(fn=5.0, zeta=0.7, limits=TableLimits(0.6e-3, 0.6, 6 * G, 22.2e3))
     out = tmp_path / "sweep.h5"
     with pytest.raises(BackendError, match="displacement .* exceeds 0.6 mm"), table:
-        # a loop that may rise 1.5x per frame reaches the stroke (the default rises slowly)
-        sweep_stage(table, SweepSpec(8.0, 16.0, 6.0, 0.1 * G), {}, out,
-                    control=SweepControl(max_rise=1.5, overshoot=math.inf))
+        sweep_stage(table, SweepSpec(8.0, 16.0, 6.0, 0.1 * G), {}, out)
     art = read_artifact(out, "sweep", allow_incomplete=True)
     assert art.status == "incomplete" and "sweep frame" in art.attrs["incomplete_reason"]
     assert np.max(np.abs(art.array("drive"))) <= 0.6e-3

@@ -84,7 +84,6 @@ class SweepControl:
 
     gain: float = 0.8
     max_step: float = 1.5
-    max_rise: float = 1.5
     overshoot: float = AMPLITUDE_OVERSHOOT
     max_correction: float = 4.0
     frame_seconds: float = 0.2
@@ -246,7 +245,7 @@ class SweepPlayer:
         j = len(self.played)  # the frame this gain ends
         ahead = (self.bounds[j][1] / self.timeline.fs - t_mid) if j < len(self.bounds) else 0.0
         trend = np.exp(self._slope * ahead) if ctl.predict and self._slope is not None else 1.0
-        step = np.clip((c_ideal / c_bar) ** ctl.gain * trend, 1 / ctl.max_step, ctl.max_rise)
+        step = np.clip((c_ideal / c_bar) ** ctl.gain * trend, 1 / ctl.max_step, ctl.max_step)
         return float(np.clip(c_bar * step, 1 / ctl.max_correction, ctl.max_correction))
 
     @property
