@@ -38,8 +38,9 @@ BAND_HZ = (0.25, 20.0)
 PRETEST_LEVEL = 0.02
 #: units of PRETEST_LEVEL: "g" (table-acceleration RMS) or "mm" (drive RMS)
 PRETEST_LEVEL_UNITS = "g"
-#: lower a pretest level the table cannot play to one that fits STROKE_MARGIN of every limit
-#: (docs/safety.md): the pretest's level serves the identification, it is no test requirement
+#: lower the default pretest level on a table that cannot play it to one that fits STROKE_MARGIN
+#: of every limit (docs/safety.md): it serves the identification, it is no test requirement; a
+#: level the user gives is played or refused
 FIT_PRETEST_LEVEL = True
 #: pretest length including ramps, s: 13 Welch averages of 2 cycles of 0.25 Hz at 1 kHz
 PRETEST_DURATION_S = 60.0
@@ -153,9 +154,9 @@ SPECIMEN_DRIFT_LIMIT_M = 0.05
 #: how far the table's fundamental may exceed the command (fraction of the command amplitude)
 #: in a sine, a beat or a sweep: past it the test stops and the table is ramped down
 AMPLITUDE_OVERSHOOT = 0.10
-#: a sine plays the rigid-table drive when the predicted table response is within this fraction
-#: of it, and the drive corrected by the prediction beyond it (so a table the sine already
-#: tracked plays exactly what it did)
+#: a sine plays the rigid-table drive unless the predicted table response exceeds it by more
+#: than this fraction, and the drive cut by the prediction beyond it (so a table the sine
+#: already tracked plays exactly what it did)
 SINE_FEEDFORWARD_DEADBAND = 0.02
 #: largest correction of a drive by a predicted table response (either way): a prediction
 #: asking for more is not trusted and the test is refused

@@ -55,14 +55,8 @@ def test_force_limit_refused(tmp_path, capsys):
     m = __import__("re").search(r"force ([\d.]+) kN exceeds 22.2 kN", err)
     assert code != 0 and m, err
     # closed form: moving mass 500 kg x 5 g + 500 N of friction = 25.02 kN (the band-limited
-    # check reads the true peak; central differences read 24.84 kN), the drive raised by the
-    # feedforward 1/|R| of the table's predicted response at 20 Hz (docs/safety.md)
-    from shaketest.backends.sim import SimBackend
-
-    ratio = abs(SimBackend(str(heavy)).response_model(__import__("numpy").array([20.0]))[0])
-    assert abs(ratio - 1) > 0.02  # outside the deadband: corrected
-    assert float(m.group(1)) == pytest.approx((500.0 * 5 * 9.80665 / ratio + 500.0) / 1e3,
-                                              rel=2e-3)
+    # check reads the true peak; central differences read 24.84 kN)
+    assert float(m.group(1)) == pytest.approx((500.0 * 5 * 9.80665 + 500.0) / 1e3, rel=2e-3)
 
 
 @pytest.mark.parametrize("body, key", [

@@ -150,15 +150,17 @@ def distortion(x: np.ndarray, fs: float, freq: float, target: float,
 def sine_feedforward(backend: Backend, spec: SineSpec) -> tuple[complex | None, complex]:
     """(feedforward or None, predicted table response R) at the sine's frequency.
 
-    The rigid drive is kept where the predicted amplitude |R| is within
-    :data:`~shaketest.defaults.SINE_FEEDFORWARD_DEADBAND` of it; beyond, the drive is divided
+    The rigid drive is kept unless the predicted amplitude |R| is more than
+    :data:`~shaketest.defaults.SINE_FEEDFORWARD_DEADBAND` above 1; then the drive is divided
     by |R| (:func:`shaketest.chain.amplitude.feedforward_gain`, refused beyond its bound; the
-    phase is left alone, the sine holds an amplitude).
+    phase is left alone, the sine holds an amplitude). A table that falls short is not
+    boosted: a larger drive would be judged by the limit check as the rigid motion it asks
+    for, and a table short of its command is on the safe side.
     """
     from .amplitude import feedforward_gain, table_ratio
 
     ratio = complex(table_ratio(backend, [spec.freq])[0])
-    if abs(abs(ratio) - 1.0) <= SINE_FEEDFORWARD_DEADBAND:
+    if abs(ratio) <= 1.0 + SINE_FEEDFORWARD_DEADBAND:
         return None, ratio
     what = f"sine {spec.freq:g} Hz at {spec.amplitude / G:.3g} g"
     return complex(abs(feedforward_gain(np.array([ratio]), what)[0])), ratio

@@ -13,10 +13,8 @@ from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
                      help="Noise level: table-acceleration RMS in g (0.02 or 0.02g) or drive "
-                     "RMS in mm (0.5mm).")
-FIT_LEVEL = typer.Option(defaults.FIT_PRETEST_LEVEL, "--fit-level/--no-fit-level",
-                         help="Lower a level the table cannot play to one within 90 % of "
-                         "every limit, rather than refuse.")
+                     "RMS in mm (0.5mm). Not given, the default is lowered on a table that "
+                     "cannot play it; a level given is played or refused.")
 DURATION = typer.Option(defaults.PRETEST_DURATION_S, "--duration",
                         help="Pretest length including ramps, s.")
 WHITE = typer.Option(defaults.PRETEST_WHITE, "--white", help="Quantity with a flat spectrum in "
@@ -33,6 +31,13 @@ def _busy(description: str, quiet: bool):
 
     with err_console.status(description):
         yield
+
+
+def _level_given(ctx: typer.Context) -> bool:
+    """Whether ``--level`` was on the command line (a default level may be fitted); by the
+    source's name, as typer may bring its own copy of click's enum."""
+    source = ctx.get_parameter_source("level")
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
 
 
 def _pretest_config(band, level, duration, seed, white, fit_level):
@@ -96,17 +101,17 @@ def _impedance_rows(s: dict) -> list[tuple[str, str]]:
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def pretest(plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
-                band: tuple[float, float] = BAND, level: str = LEVEL,
-                fit_level: bool = FIT_LEVEL, duration: float = DURATION, seed: int = SEED,
-                white: str = WHITE,
+    def pretest(ctx: typer.Context, plant: str = PLANT, controller: str = CONTROLLER,
+                backend: str = BACKEND, band: tuple[float, float] = BAND, level: str = LEVEL,
+                duration: float = DURATION, seed: int = SEED, white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
                                             help="HDF5 pretest artifact to write."),
                 json_out: bool = JSON):
         """White-noise pretest (Step 1): band-limited random drive, recorded response."""
         from .output import print_json
 
-        config = _pretest_config(band, level, duration, seed, white, fit_level)
+        config = _pretest_config(band, level, duration, seed, white,
+                                 defaults.FIT_PRETEST_LEVEL and not _level_given(ctx))
         info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
         if json_out:
             print_json(info)
@@ -123,6 +128,7 @@ def register(app: typer.Typer) -> None:
     # click ends a short help at the first full stop, which "Eq. 32" would be
     @app.command(short_help="Impedance H and H⁻¹ = S_ii/S_io from a pretest (Eq 32).")
     def identify(
+        ctx: typer.Context,
         pretest_file: Path | None = typer.Argument(None, metavar="[PRETEST]", help="Pretest "
                                                    "artifact; without it the pretest is run."),
         output: Path = typer.Option(Path("impedance.h5"), "--output", "-o",
@@ -136,8 +142,7 @@ def register(app: typer.Typer) -> None:
         nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
         plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
-        level: str = LEVEL, fit_level: bool = FIT_LEVEL, duration: float = DURATION,
-        seed: int = SEED, white: str = WHITE,
+        level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "
                                                    "(default OUTPUT-pretest.h5)."),
@@ -151,7 +156,7 @@ def register(app: typer.Typer) -> None:
         written = []
         if pretest_file is None:
             config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white,
-                                     fit_level)
+                                     defaults.FIT_PRETEST_LEVEL and not _level_given(ctx))
             pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
             out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
                                           pretest_file, json_out)
