@@ -224,3 +224,40 @@ def test_a_beat_at_a_resonance_the_prediction_amplifies_is_refused_before_it_mov
         with pytest.raises(LimitError, match=r"beat 9.3 Hz at 0.03 g refused: .* 1.39× the "
                                              r"command, more than the 10% overshoot bound"):
             run_beat(table, BeatSpec(9.3, 0.03 * G, cycles=10, beats=2, pause=1.0))
+
+
+def test_a_default_sine_amplitude_is_lowered_to_fit_and_a_given_one_is_refused(tmp_path,
+                                                                              capsys):
+    from cli_helpers import run_cli
+
+    plant = _plant(tmp_path, SMALL, "small")
+    code, out, err = run_cli(["sine", "--freq", 0.5, "--plant", plant, "--output",
+                              tmp_path / "a.h5", "--json"], capsys)
+    assert code == 0 and "default amplitude lowered to 0.0226 g" in err
+    m = __import__("json").loads(out)
+    assert m["amplitude_g"] == pytest.approx(0.0226, rel=2e-3)
+    # 90 % of the 25 mm stroke: a/ω² = 0.9 × 25 mm (a hair under, the check's resolution)
+    assert m["disp_fundamental_mm"] == pytest.approx(22.5, rel=0.01)
+    code, _, err = run_cli(["sine", "--freq", 0.5, "--amplitude", 0.2, "--plant", plant,
+                            "--output", tmp_path / "b.h5"], capsys)
+    assert code == 2 and "sine 0.5 Hz at 0.2 g refused" in err and "displacement" in err
+
+
+def test_a_default_sweep_amplitude_is_lowered_on_a_small_table(tmp_path):
+    from shaketest.qualification.sweep import fitted_spec, nominal_drive, sweep_timeline
+
+    info = SimBackend(_plant(tmp_path, SMALL, "small")).info
+    spec = SweepSpec(1.0, 33.0, 2.0, 0.1 * G)
+    fitted = fitted_spec(spec, info)
+    assert fitted.amplitude < spec.amplitude
+    drive = nominal_drive(sweep_timeline(fitted, info.fs), fitted)
+    assert np.max(np.abs(drive.data)) <= 0.9 * 0.025 * 1.002
+    assert fitted_spec(spec, SimBackend("paper").info) is spec  # fits: unchanged
+
+
+def test_a_record_the_table_cannot_take_is_refused_naming_the_conditioning():
+    from shaketest.chain.conditioning import condition
+
+    record = Trace(np.sin(np.linspace(0, 20, 2000)), 100.0, "m/s^2", "r")
+    with pytest.raises(LimitError, match=r"^conditioning: pga 7 g exceeds the table's 6 g"):
+        condition(record, 7.0)

@@ -144,3 +144,23 @@ class OvershootGuard:
             raise BackendError(f"{self.what}: the specimen's acceleration reached "
                                f"{peak / G:.3g} g, above its {self.specimen_limit / G:.3g} g "
                                f"limit ([specimen.limits]); stopped and ramped down")
+
+
+def fitted_amplitude(drive, command: np.ndarray, info, amplitude: float, what: str) -> float:
+    """The largest amplitude ≤ ``amplitude`` (m/s²) whose ``drive`` (Trace, m, at that
+    amplitude) fits :data:`~shaketest.defaults.STROKE_MARGIN` of the table's limits and whose
+    commanded table acceleration ``command`` (m/s²), times the overshoot bound, keeps the
+    specimen within its limits: for a default level the user did not choose (docs/safety.md,
+    "Levels that fit the table")."""
+    from ..defaults import STROKE_MARGIN
+    from ..safety.fit import fit_scale
+    from ..safety.specimen import SpecimenLimits, predict_specimen
+
+    scale = fit_scale(drive, info.limits, info.moving_mass, info.friction_force, STROKE_MARGIN,
+                      what, specimen=info.specimen).scale
+    if info.specimen is not None:
+        lim = info.specimen_limits or SpecimenLimits()
+        p = predict_specimen((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen)
+        scale = min(scale, STROKE_MARGIN * lim.acceleration / p.acceleration,
+                    STROKE_MARGIN * lim.relative_displacement / p.drift)
+    return amplitude * min(1.0, scale)

@@ -166,6 +166,19 @@ def sine_feedforward(backend: Backend, spec: SineSpec) -> tuple[complex | None, 
     return complex(abs(feedforward_gain(np.array([ratio]), what)[0])), ratio
 
 
+def fitted_spec(spec: SineSpec, info) -> SineSpec:
+    """``spec`` with its amplitude lowered, where needed, to what the table and its specimen
+    can take with a margin (:func:`shaketest.chain.amplitude.fitted_amplitude`): for the
+    default amplitude, not one the user gave."""
+    from .amplitude import fitted_amplitude
+
+    drive, _ = sine_drive(spec, info.fs)
+    command = sine_guard(spec, info, drive.npts).command
+    a = fitted_amplitude(drive, command, info, spec.amplitude,
+                         f"sine {spec.freq:g} Hz at {spec.amplitude / G:.3g} g")
+    return spec if a >= spec.amplitude else SineSpec(spec.freq, a)
+
+
 def sine_guard(spec: SineSpec, info, window_npts: int, on_frame=None):
     """The :class:`~shaketest.chain.amplitude.OvershootGuard` of a sine of ``window_npts``
     samples (its command A e(t) sin ωt rebuilt from the drive's envelope)."""

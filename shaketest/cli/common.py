@@ -35,3 +35,11 @@ def frame_progress(description: str, enabled: bool = True):
             progress.update(task, total=n, completed=i + 1)
 
         yield on_frame
+
+
+def given(ctx: typer.Context, name: str) -> bool:
+    """Whether option ``name`` was on the command line, not its default (a default level may
+    be fitted to the table, a level the user gave is played or refused); by the source's
+    name, as typer may bring its own copy of click's enum."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")

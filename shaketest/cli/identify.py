@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, given
 
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
@@ -31,13 +31,6 @@ def _busy(description: str, quiet: bool):
 
     with err_console.status(description):
         yield
-
-
-def _level_given(ctx: typer.Context) -> bool:
-    """Whether ``--level`` was on the command line (a default level may be fitted); by the
-    source's name, as typer may bring its own copy of click's enum."""
-    source = ctx.get_parameter_source("level")
-    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
 
 
 def _pretest_config(band, level, duration, seed, white, fit_level):
@@ -111,7 +104,7 @@ def register(app: typer.Typer) -> None:
         from .output import print_json
 
         config = _pretest_config(band, level, duration, seed, white,
-                                 defaults.FIT_PRETEST_LEVEL and not _level_given(ctx))
+                                 defaults.FIT_PRETEST_LEVEL and not given(ctx, "level"))
         info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
         if json_out:
             print_json(info)
@@ -156,7 +149,7 @@ def register(app: typer.Typer) -> None:
         written = []
         if pretest_file is None:
             config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white,
-                                     defaults.FIT_PRETEST_LEVEL and not _level_given(ctx))
+                                     defaults.FIT_PRETEST_LEVEL and not given(ctx, "level"))
             pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
             out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
                                           pretest_file, json_out)

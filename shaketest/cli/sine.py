@@ -7,14 +7,17 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, given
 
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def sine(freq: float = typer.Option(defaults.SINE_FREQ_HZ, "--freq", help="Frequency, Hz."),
+    def sine(ctx: typer.Context,
+             freq: float = typer.Option(defaults.SINE_FREQ_HZ, "--freq", help="Frequency, Hz."),
              amplitude: float = typer.Option(defaults.SINE_AMPLITUDE_G, "--amplitude",
-                                             help="Table acceleration amplitude, g."),
+                                             help="Table acceleration amplitude, g (not "
+                                                  "given: the default, lowered to what the "
+                                                  "table and its specimen can take)."),
              controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
@@ -22,15 +25,23 @@ def register(app: typer.Typer) -> None:
              json_out: bool = JSON):
         """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
         from ..backends import make_backend
-        from ..chain.sine import SineSpec, sine_stage
+        from ..chain.sine import SineSpec, fitted_spec, sine_stage
         from ..signals.units import G
-        from .output import console, print_json
+        from .output import console, err_console, print_json
 
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
         with table, frame_progress(f"sine {freq:g} Hz", not json_out) as on_frame:
+            if not given(ctx, "amplitude"):
+                fitted = fitted_spec(spec, table.info)
+                if fitted is not spec:
+                    spec, amplitude = fitted, fitted.amplitude / G
+                    params.update(amplitude_g=amplitude, amplitude_fitted_from_g=params[
+                        "amplitude_g"])
+                    err_console.print(f"note: default amplitude lowered to {amplitude:.3g} g "
+                                      "to fit the table and its specimen", highlight=False)
             result = sine_stage(table, spec, params, output, on_frame)
         m = result.metrics()
         if json_out:

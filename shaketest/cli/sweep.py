@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, given
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
                         help="Measured specimen acceleration channel (default: the "
@@ -15,11 +15,14 @@ SPECIMEN = typer.Option(None, "--specimen-channel",
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def sweep(f_start: float = typer.Option(1.0, "--from", help="Start frequency, Hz."),
+    def sweep(ctx: typer.Context,
+              f_start: float = typer.Option(1.0, "--from", help="Start frequency, Hz."),
               f_stop: float = typer.Option(33.0, "--to", help="End frequency, Hz."),
               rate: float = typer.Option(2.0, "--rate", help="Sweep rate, octaves/minute."),
               amplitude: float = typer.Option(0.1, "--amplitude",
-                                              help="Table acceleration amplitude, g."),
+                                              help="Table acceleration amplitude, g (not "
+                                                   "given: 0.1, lowered to what the table and "
+                                                   "its specimen can take)."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
               plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
@@ -27,10 +30,10 @@ def register(app: typer.Typer) -> None:
               json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
         from ..backends import make_backend
-        from ..qualification.sweep import SweepSpec
+        from ..qualification.sweep import SweepSpec, fitted_spec
         from ..qualification.sweep_result import sweep_stage
         from ..signals.units import G
-        from .output import console, print_json
+        from .output import console, err_console, print_json
 
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
@@ -39,6 +42,14 @@ def register(app: typer.Typer) -> None:
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
         with table, frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
                                    not json_out) as on_frame:
+            if not given(ctx, "amplitude"):
+                fitted = fitted_spec(spec, table.info)
+                if fitted is not spec:
+                    spec, amplitude = fitted, fitted.amplitude / G
+                    params.update(amplitude_g=amplitude, amplitude_fitted_from_g=params[
+                        "amplitude_g"])
+                    err_console.print(f"note: default amplitude lowered to {amplitude:.3g} g "
+                                      "to fit the table and its specimen", highlight=False)
             result = sweep_stage(table, spec, params, output,
                                  specimen_channel=specimen_channel, on_frame=on_frame)
         summary = result.summary()

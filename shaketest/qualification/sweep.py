@@ -259,6 +259,22 @@ def nominal_drive(timeline: Timeline, spec: SweepSpec) -> Trace:
                  "m", "drive")
 
 
+def fitted_spec(spec: SweepSpec, info) -> SweepSpec:
+    """``spec`` with its amplitude lowered, where needed, to what the table and its specimen
+    can take with a margin (:func:`shaketest.chain.amplitude.fitted_amplitude`): for the
+    default amplitude, not one the user gave."""
+    from dataclasses import replace
+
+    from ..chain.amplitude import fitted_amplitude
+
+    timeline = sweep_timeline(spec, info.fs)
+    command = spec.amplitude * timeline.envelope * np.sin(timeline.phase)
+    a = fitted_amplitude(nominal_drive(timeline, spec), command, info, spec.amplitude,
+                         f"sweep {spec.f_start:g}-{spec.f_stop:g} Hz at "
+                         f"{spec.amplitude / G:.3g} g")
+    return spec if a >= spec.amplitude else replace(spec, amplitude=a)
+
+
 @dataclass(frozen=True)
 class PlayedSweep:
     """What :func:`play_sweep` played and measured: the command's timeline, the drive (m),
