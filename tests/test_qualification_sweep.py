@@ -195,7 +195,8 @@ def test_rigid_lab_sweep_has_no_specimen_channel_and_named_channels_are_checked(
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--from", 0.2, "--to", 2], "displacement .* exceeds 50 mm"),
+    # a given amplitude is refused (the default would be lowered to fit, test_fit_safe.py)
+    (["--from", 0.2, "--to", 2, "--amplitude", 0.1], "displacement .* exceeds 50 mm"),
     (["--rate", 0], "--rate 0"),
     (["--from", 5, "--to", 5], "same frequency"),
     (["--to", 200], "above a tenth"),
