@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..safety.limits import TableLimits
+from .codes import MAX_FS, MAX_QUANTITY, channel_name_problem
 from .declaration import DRIVE_UNITS, axis_channels
 from .files_response import parse_interlocks
 
@@ -32,16 +33,32 @@ force = 22200.0
 
 
 def is_size(value, allow_zero: bool) -> bool:
-    """True for a finite positive number (or non-negative with ``allow_zero``), not a bool."""
+    """True for a finite positive number (or non-negative with ``allow_zero``) of at most
+    :data:`~.codes.MAX_QUANTITY`, not a bool: a declared ``stroke = 1e308`` would overflow
+    the limit check's arithmetic, and no table has a quantity near 10⁹ SI."""
     return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and (value >= 0 if allow_zero else value > 0))
+            and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+            and value <= MAX_QUANTITY)
+
+
+def size_kind(allow_zero: bool) -> str:
+    """How :func:`is_size` is said in an error."""
+    return f"{'non-negative' if allow_zero else 'positive'} number up to {MAX_QUANTITY:g}"
+
+
+def declared_rate(decl: dict, path: Path, positive) -> float:
+    """``fs`` of a declaration: positive (``positive`` says how) and at most MAX_FS."""
+    fs = positive(decl, "fs", str(path))
+    if fs > MAX_FS:
+        raise InputError(f"{path}: 'fs' = {fs:g} Hz is above {MAX_FS:g} Hz; give the rate of "
+                         "the drive and response files")
+    return fs
 
 
 def _number(value, where: str, allow_zero: bool) -> float:
     if not is_size(value, allow_zero):
-        kind = "non-negative" if allow_zero else "positive"
-        raise InputError(f"{where} must be a {kind} number, got {value!r}; example:\n"
-                         f"{MULTI_EXAMPLE}")
+        raise InputError(f"{where} must be a {size_kind(allow_zero)}, got {value!r}; "
+                         f"example:\n{MULTI_EXAMPLE}")
     return float(value)
 
 
@@ -74,9 +91,10 @@ def drive_axes(decl: dict, path: Path) -> list[tuple[str, str]] | None:
         for c in raw))
     axes = [tuple(c) for c in raw] if ok else []
     if not ok or len({n for n, _ in axes}) != len(axes) or any(
-            u not in DRIVE_UNITS or "." in n for n, u in axes):
+            u not in DRIVE_UNITS or "." in n or channel_name_problem(n) for n, u in axes):
         raise InputError(f"{path}: 'drive_channels' must list two or more [name, units] "
-                         f"pairs, names unique and without '.', units "
+                         f"pairs, names unique ASCII letters, digits, '_' or '-' starting "
+                         f"with a letter, units "
                          f"{' or '.join(DRIVE_UNITS)}; example:\n{MULTI_EXAMPLE}")
     return axes
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..signals.units import G
+from .codes import MAX_QUANTITY, channel_name_problem
 
 #: unit as written -> (SI unit, factor to SI)
 UNITS = {
@@ -186,8 +187,18 @@ def read_response_csv(path, fs: float | None = None, n_samples: int | None = Non
     names = [c[0] for c in columns]
     if len(set(names)) != len(names):
         raise InputError(f"{path}, line {rows[0][0]}: repeated column names {names}")
+    for column in names:
+        problem = channel_name_problem(column)
+        if problem:  # it would become a channel, and an HDF5 path, under this name
+            raise InputError(f"{path}, line {rows[0][0]}: column name {column[:64]!r} "
+                             f"{problem}; rename the column")
     data = _values(path, rows[1:], len(columns))
     table = {name: data[:, i] * factor for i, (name, _, factor) in enumerate(columns)}
+    for name, values in table.items():  # before anything computes with them (the rate, SI)
+        if values.size and not np.max(np.abs(values)) <= MAX_QUANTITY:
+            raise InputError(f"{path}: column '{name}' has a value of magnitude "
+                             f"{np.max(np.abs(values)):.3g}, beyond {MAX_QUANTITY:g} (SI); "
+                             "export the measured values")
     units = {name: si for name, si, _ in columns}
     rate = _rate(path, table.pop("time", None), meta, fs)
     units.pop("time", None)

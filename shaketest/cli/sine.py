@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, given
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress, given
 
 
 def register(app: typer.Typer) -> None:
@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
                                              help="Table acceleration amplitude, g (not "
                                                   "given: the default, lowered to what the "
                                                   "table and its specimen can take)."),
-             controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+             controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+             backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),

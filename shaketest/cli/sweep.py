@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress, given
+from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress, given
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
                         help="Measured specimen acceleration channel (default: the "
@@ -24,7 +24,7 @@ def register(app: typer.Typer) -> None:
                                                    "given: 0.1, lowered to what the table and "
                                                    "its specimen can take)."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
-              plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               json_out: bool = JSON):
@@ -97,7 +97,7 @@ def register(app: typer.Typer) -> None:
                                              help="Peak of the beat envelope, g."),
              pause: float = typer.Option(2.0, "--pause", help="Pause after each beat, s."),
              specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
-             plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+             plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              json_out: bool = JSON):
