@@ -136,6 +136,12 @@ RIG_TIMEOUT_S = 5.0
 REPORT_FORMATS = ("html", "pdf", "png")
 #: units of an exported drive: SI, as the artifacts store it
 EXPORT_UNITS = "m"
+#: free space an output needs beyond its estimated size, as a fraction of it: HDF5's chunk
+#: and metadata overhead is a few per cent; the rest is room for an estimate that is short
+OUTPUT_SPACE_MARGIN = 0.25
+#: and in bytes on top: attributes, provenance and the file's own structures (a small
+#: artifact is mostly these)
+OUTPUT_SPACE_SLACK_BYTES = 1 << 20
 
 # --- the sine test ------------------------------------------------------------------------------
 

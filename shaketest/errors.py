@@ -11,7 +11,9 @@ class ShaketestError(Exception):
 
 
 class InputError(ShaketestError):
-    """A user-supplied value, file or record is invalid."""
+    """A user-supplied value, file or record is invalid; or an output that cannot be written
+    where asked (it exists, is an input, is a folder, is read-only, lacks room), refused before
+    anything moves (docs/artifacts.md, "Outputs")."""
 
 
 class PresetError(InputError):
@@ -19,7 +21,8 @@ class PresetError(InputError):
 
 
 class ArtifactError(ShaketestError):
-    """An HDF5 artifact is missing, foreign, of the wrong kind or version, or corrupt."""
+    """An HDF5 artifact is missing, foreign, of the wrong kind or version, or corrupt; or it
+    could not be written (the disk filled during the run)."""
 
 
 class LimitError(ShaketestError):

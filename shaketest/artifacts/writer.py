@@ -6,12 +6,15 @@
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
+from ..defaults import OUTPUT_SPACE_SLACK_BYTES
 from ..errors import ArtifactError
 from .model import (
     KINDS,
@@ -25,6 +28,22 @@ from .model import (
     command_line,
     remove_stale_temporaries,
 )
+from .outputs import SAMPLE_BYTES, free_bytes, is_out_of_space, size_text
+
+
+class _NoRoom(OSError):
+    """A write refused by :meth:`ArtifactWriter._room` (ENOSPC, before HDF5 saw it)."""
+
+
+def _group_bytes(obj) -> int:
+    """Bytes of the datasets in an HDF5 group (or of one dataset)."""
+    import h5py
+
+    if isinstance(obj, h5py.Dataset):
+        return int(obj.nbytes)
+    sizes = []
+    obj.visititems(lambda _, o: sizes.append(o.nbytes) if isinstance(o, h5py.Dataset) else None)
+    return int(sum(sizes))
 
 
 class ArtifactWriter:
@@ -54,27 +73,71 @@ class ArtifactWriter:
         remove_stale_temporaries(path.parent)
         self.artifact = artifact
         self.tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
+        self.failure: ArtifactError | None = None
         try:
-            self.file = f = h5py.File(self.tmp, "w")
-            f.attrs["kind"] = artifact.kind
-            f.attrs["schema_version"] = KINDS[artifact.kind][0]
-            f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-            f.attrs["shaketest_version"] = __version__
-            f.attrs["command"] = command if command is not None else command_line()
-            self.set_attrs(**{"status": artifact.status, **artifact.attrs})
-            for key, ds in artifact.datasets.items():
-                self._create(key, ds)
-            for key, (source, skey) in artifact.copies.items():
-                with h5py.File(source, "r") as src:
-                    src.copy(src[skey], f, name=key)
-        except OSError as exc:
-            self.discard()
-            raise ArtifactError(f"{path}: cannot write artifact ({exc})") from exc
+            with self._writing():
+                self._room(0)
+                self.file = f = h5py.File(self.tmp, "w")
+                f.attrs["kind"] = artifact.kind
+                f.attrs["schema_version"] = KINDS[artifact.kind][0]
+                f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+                f.attrs["shaketest_version"] = __version__
+                f.attrs["command"] = command if command is not None else command_line()
+                self.set_attrs(**{"status": artifact.status, **artifact.attrs})
+                for key, ds in artifact.datasets.items():
+                    self._create(key, ds)
+                for key, (source, skey) in artifact.copies.items():
+                    with h5py.File(source, "r") as src:
+                        self._room(_group_bytes(src[skey]))
+                        src.copy(src[skey], f, name=key)
         except BaseException:
             self.discard()
             raise
 
+    @contextmanager
+    def _writing(self):
+        """Turn a failed write into one :class:`ArtifactError` and drop the temporary file.
+
+        A full disk or a file system that fails under the writer reaches h5py as an
+        ``OSError`` or a ``RuntimeError``; after one, the HDF5 file is not written to again
+        (its state is unknown: closing it is all that is safe), the temporary file is removed
+        (on a full disk that also gives its space back) and every later call raises the same
+        error, so the first failure is the one reported (docs/artifacts.md, "Outputs").
+        """
+        if self.failure is not None:
+            raise self.failure
+        try:
+            yield
+        except (OSError, RuntimeError) as exc:
+            if is_out_of_space(exc):
+                detail = f": {exc.strerror}" if isinstance(exc, _NoRoom) else ""
+                why = (f"no space left on its file system{detail}; free space or choose "
+                       "another --output")
+            else:  # HDF5's messages run over several lines
+                why = " ".join(str(exc).split())
+            self.failure = ArtifactError(f"{self.path}: cannot write the artifact ({why})")
+            self.discard()
+            raise self.failure from exc
+
+    def _room(self, nbytes: int) -> None:
+        """Refuse a write the disk cannot take, before HDF5 is given it.
+
+        HDF5 keeps some of what it is given in its caches and writes it later; a write that
+        then fails leaves the library unable to close the file (with h5py 3.16 / HDF5 2.0 the
+        process ends in a segmentation fault). So every write needs its own size free plus
+        :data:`~shaketest.defaults.OUTPUT_SPACE_SLACK_BYTES` for what the caches still hold
+        and for closing the file: a full disk is then an error here, and the file closes."""
+        need = int(nbytes) + OUTPUT_SPACE_SLACK_BYTES
+        try:
+            free = free_bytes(self.tmp.parent)
+        except OSError:  # nothing to measure with: HDF5 will say
+            return
+        if free < need:
+            raise _NoRoom(errno.ENOSPC, f"{size_text(free)} free, the write needs "
+                          f"{size_text(need)} with the room kept to close the file")
+
     def _create(self, key: str, ds: Dataset) -> None:
+        self._room(np.asarray(ds.data).nbytes)
         d = self.file.create_dataset(key, data=ds.data, track_times=False)
         d.attrs["units"] = ds.units
         for k, v in ds.attrs.items():
@@ -82,12 +145,14 @@ class ArtifactWriter:
 
     def set_attrs(self, **attrs) -> None:
         """Set root attributes (dicts and lists stored as JSON, as on every artifact)."""
-        for key, value in attrs.items():
-            self.file.attrs[key] = _encode_attr(value)
+        with self._writing():
+            for key, value in attrs.items():
+                self.file.attrs[key] = _encode_attr(value)
 
     def delete_attr(self, key: str) -> None:
-        if key in self.file.attrs:
-            del self.file.attrs[key]
+        with self._writing():
+            if key in self.file.attrs:
+                del self.file.attrs[key]
 
     def set_status(self, status: str, attrs: dict) -> None:
         """Set ``status`` and the root ``attrs``; an ``incomplete_reason`` not among them (the
@@ -99,29 +164,34 @@ class ArtifactWriter:
     def add(self, key: str, ds: Dataset) -> None:
         """Store ``ds`` under ``key``, replacing a dataset already there."""
         _require_finite(self.path, Artifact(self.artifact.kind, {key: ds}))
-        if key in self.file:
-            del self.file[key]
-        self._create(key, ds)
+        with self._writing():
+            if key in self.file:
+                del self.file[key]
+            self._create(key, ds)
 
     def remove(self, key: str) -> None:
         """Remove a dataset or group written earlier."""
-        if key in self.file:
-            del self.file[key]
+        with self._writing():
+            if key in self.file:
+                del self.file[key]
 
     def move(self, source: str, dest: str) -> None:
         """Rename a dataset or group written earlier (its data is not copied)."""
-        self.file.move(source, dest)
+        with self._writing():
+            self.file.move(source, dest)
 
     def extendable(self, key: str, units: str, chunk: int = 1 << 14, columns: int | None = None,
                    **attrs) -> None:
         """An empty float dataset that :meth:`append` grows (chunked, unlimited length), of
         shape (0,) or, with ``columns``, (0 × columns); ``attrs`` are its attributes."""
         tail = () if columns is None else (int(columns),)
-        d = self.file.create_dataset(key, shape=(0, *tail), maxshape=(None, *tail), dtype=float,
-                                     chunks=(chunk, *tail), track_times=False)
-        d.attrs["units"] = units
-        for k, v in attrs.items():
-            d.attrs[k] = _encode_attr(v)
+        with self._writing():
+            self._room(0)
+            d = self.file.create_dataset(key, shape=(0, *tail), maxshape=(None, *tail),
+                                         dtype=float, chunks=(chunk, *tail), track_times=False)
+            d.attrs["units"] = units
+            for k, v in attrs.items():
+                d.attrs[k] = _encode_attr(v)
 
     def append(self, key: str, data) -> None:
         """Append finite samples (rows, for a dataset of several columns) to an
@@ -134,15 +204,18 @@ class ArtifactWriter:
 
         if data.size == 0:
             return
-        d = self.file[key].id  # the low-level calls: a third of the high-level's cost
-        if data.shape[1:] != d.shape[1:]:
-            raise ArtifactError(f"{self.path}: rows of shape {data.shape[1:]} do not fit "
-                                f"'{key}' of shape {d.shape}")
-        n = d.shape[0]
-        d.set_extent((n + data.shape[0], *d.shape[1:]))
-        space = d.get_space()
-        space.select_hyperslab((n, *(0,) * (data.ndim - 1)), data.shape)
-        d.write(h5py.h5s.create_simple(data.shape), space, np.ascontiguousarray(data))
+        with self._writing():
+            chunk = self.file[key].chunks  # a new chunk is allocated whole
+            self._room(max(data.nbytes, SAMPLE_BYTES * int(np.prod(chunk or (0,)))))
+            d = self.file[key].id  # the low-level calls: a third of the high-level's cost
+            if data.shape[1:] != d.shape[1:]:
+                raise ArtifactError(f"{self.path}: rows of shape {data.shape[1:]} do not fit "
+                                    f"'{key}' of shape {d.shape}")
+            n = d.shape[0]
+            d.set_extent((n + data.shape[0], *d.shape[1:]))
+            space = d.get_space()
+            space.select_hyperslab((n, *(0,) * (data.ndim - 1)), data.shape)
+            d.write(h5py.h5s.create_simple(data.shape), space, np.ascontiguousarray(data))
 
     def extend_to(self, key: str, ds: Dataset) -> None:
         """Make ``key`` hold ``ds``. An :meth:`extendable` dataset holding at most as many rows
@@ -157,18 +230,17 @@ class ArtifactWriter:
 
     def flush(self) -> None:
         """Hand what was written so far to the operating system (h5py ``flush``)."""
-        self.file.flush()
+        with self._writing():
+            self.file.flush()
 
     def commit(self) -> Path:
         """Close, fsync and rename the temporary file to ``path``; return ``path``."""
-        try:
+        with self._writing():
+            self._room(0)
             self.file.close()
             _fsync(self.tmp)
             os.replace(self.tmp, self.path)
             _fsync(self.path.parent)
-        except OSError as exc:
-            self.discard()
-            raise ArtifactError(f"{self.path}: cannot write artifact ({exc})") from exc
         self.artifact.path = self.path
         return self.path
 
@@ -180,7 +252,10 @@ class ArtifactWriter:
                 file.close()
             except Exception:  # already closed, or the file is gone: nothing to keep
                 pass
-        self.tmp.unlink(missing_ok=True)
+        try:
+            self.tmp.unlink(missing_ok=True)
+        except OSError:  # a folder gone read-only: the error that brought us here is the one
+            pass  # to report (remove_stale_temporaries clears it on a later write)
 
 
 def write_artifact(path, artifact: Artifact, command: str | None = None) -> Path:
