@@ -33,7 +33,7 @@ test: install
 
 demo: install
 	$(BIN)/shaketest iterate --record elcentro --pga 0.26 --controller backstepping \
-	    --plant paper --iterations 5 --output demo-out/elcentro.h5
+	    --plant paper --iterations 5 --output demo-out/elcentro.h5 --overwrite
 	$(BIN)/shaketest report demo-out/elcentro.h5 --output demo-out/report
 
 bench: install

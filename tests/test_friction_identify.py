@@ -211,8 +211,8 @@ def test_cli_artifact_and_block_give_backstepping_the_exact_thd(tmp_path, capsys
     assert np.sqrt(np.mean(resid**2)) == pytest.approx(summary["stribeck_rms_n"], rel=1e-6)
     assert art.trace("response/pressure").npts == art.trace("drive").npts
 
-    code, stdout, _ = run_cli(["friction", "identify", "--plant", "paper", "--output", out],
-                              capsys)
+    code, stdout, _ = run_cli(["friction", "identify", "--plant", "paper", "--output", out,
+                               "--overwrite"], capsys)
     block = stdout[stdout.index("[controller_model.friction]"):stdout.index("artifact:")]
     assert block.strip() == art.attrs["toml"]
     plant_file = tmp_path / "identified.toml"

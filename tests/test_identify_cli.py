@@ -201,3 +201,21 @@ def test_truncated_foreign_wrong_kind_and_nan(tmp_path, capsys, chain):
             tmp_path, "only excited")
     refused(["invert", chain["impedance"], "--taps", "4", "--output", out], capsys, tmp_path,
             "--taps")
+
+
+def test_iterate_never_writes_over_its_inverse(tmp_path, capsys, chain):
+    """`iterate --inverse X.h5 --output X.h5` would replace the identification it starts from;
+    refused before the table moves, with --overwrite too (docs/artifacts.md, "Outputs")."""
+    import shutil
+
+    from shaketest.artifacts import file_digest
+
+    inverse = tmp_path / "inverse.h5"
+    shutil.copy(chain["inverse"], inverse)
+    digest = file_digest(inverse)
+    for extra in ([], ["--overwrite"]):
+        code, _, err = run_cli(["iterate", "--plant", "linear", "--iterations", "1",
+                                "--inverse", inverse, "--output", inverse, *extra], capsys)
+        assert code == 2 and "is also this command's input (--inverse" in err, err
+        assert file_digest(inverse) == digest
+        read_artifact(inverse, "inverse")

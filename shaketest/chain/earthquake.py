@@ -109,6 +109,20 @@ def pass_backend(test: EarthquakeTest, run: IterationRun):
     return backend
 
 
+def _require_room(output, run, info, samples=None, passes=None) -> None:
+    """Refuse a run whose artifact the output's disk cannot hold, before the table moves: every
+    pass stores its drive and every channel, and while a pass is measured the snapshot before
+    it stays on disk beside the one being grown (docs/artifacts.md, "Outputs")."""
+    from ..artifacts.outputs import require_room, series_bytes
+
+    if run is not None:
+        samples = run.reference.npts
+        passes = run.config.iterations
+    per_pass = series_bytes(samples, len(info.channels) + 1)
+    final = series_bytes(samples, 2) + passes * per_pass
+    require_room(output, 2 * final - per_pass)
+
+
 def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                         on_iteration=None, on_frame=None) -> IterationRun:
     """Run (or resume) the test and keep ``output`` written after every pass.
@@ -143,6 +157,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     if resume:
         run, initial, source = resume_run(output, params)
         conditioning = run.reference.meta["conditioning"]
+        _require_room(output, run, info)
     else:
         from .conditioning import condition_record
 
@@ -160,6 +175,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         displacement = cond.displacement
         del cond  # its velocity is not needed: one long record's copy less
         release_free_memory()  # the conditioning's temporaries, under the passes
+        _require_room(output, None, info, reference.npts, test.config.iterations)
         try:
             initial, ident = initial_impedance(test, info, on_frame)
         except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
@@ -176,12 +192,18 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
     stream = PassStream(output, params, source, conditioning, initial)
     try:
-        run_iterations(partial(pass_backend, test, run), run, on_iteration=save,
-                       on_frame=on_frame, sink=stream)
-    except PlaybackInterrupted as exc:
-        save(run, str(exc), exc)
-        raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
-                           f"continue with --resume") from exc
+        try:
+            run_iterations(partial(pass_backend, test, run), run, on_iteration=save,
+                           on_frame=on_frame, sink=stream)
+        except PlaybackInterrupted as exc:
+            save(run, str(exc), exc)
+            raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
+                               f"continue with --resume") from exc
+    except ArtifactError as failed:  # the disk filled during the run (docs/artifacts.md)
+        if Path(output).is_file():
+            raise ArtifactError(f"{failed}; {output} keeps the passes before, continue with "
+                                "--resume once there is room") from failed
+        raise
     finally:
         stream.discard()  # anything else (kill): the artifact keeps its last snapshot
     return run

@@ -130,8 +130,9 @@ def play_artifact(prepared: Prepared, info, response, parameters: dict,
     return art
 
 
-def play(prepared: Prepared, table, parameters: dict, on_frame=None):
-    """Check the drive against ``table``'s declared limits, then play it.
+def play(prepared: Prepared, table, parameters: dict, on_frame=None, output=None):
+    """Check the drive against ``table``'s declared limits (and that ``output``, if given,
+    has room for its artifact), then play it.
 
     Returns
     -------
@@ -148,6 +149,10 @@ def play(prepared: Prepared, table, parameters: dict, on_frame=None):
 
     info = table.describe()
     check_drive(prepared, info)
+    if output is not None:  # the drive and every channel are stored
+        from ..artifacts.outputs import require_room, series_bytes
+
+        require_room(output, series_bytes(prepared.drive.npts, len(info.channels) + 1))
     with table:
         try:
             response = play_drive(table, prepared.drive, on_frame=on_frame)

@@ -278,6 +278,11 @@ def pretest_stage(config, backend: str = BACKEND, plant: str = PLANT,
     extra = {"backend": backend, "plant": plant, "controller": controller}
     try:
         with table:
+            if output is not None:  # the drive and every channel are stored
+                from ..artifacts.outputs import require_room, series_bytes
+
+                n = int(config.duration * table.info.fs) + 1
+                require_room(output, series_bytes(n, len(table.info.channels) + 1))
             pt = run_pretest(table, config, on_frame)
     except PlaybackInterrupted as exc:
         if output is None:

@@ -187,8 +187,11 @@ def sine_stage(backend: Backend, spec: SineSpec, parameters: dict, output,
         (:mod:`shaketest.chain.stopped`).
     """
     from ..artifacts import write_artifact
+    from ..artifacts.outputs import require_room, series_bytes
     from .stopped import mark_stopped, measured, stop_error
 
+    drive, _ = sine_drive(spec, backend.info.fs)  # the drive and every channel are stored
+    require_room(output, series_bytes(drive.npts, len(backend.info.channels) + 1))
     try:
         result = run_sine(backend, spec, on_frame)
     except PlaybackInterrupted as exc:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON
+from .common import JSON, checked_output
 
 PLAN = typer.Argument(..., help="Campaign file (TOML), see docs/campaigns.md.")
 #: width of the progress bar, characters (leaves room for the counts on 80 columns)
@@ -54,6 +54,7 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
     from .output import console, err_console, print_json
 
     campaign = load_campaign(plan)
+    checked_output(output, inputs={"PLAN": plan}, folder=True)
     live = err_console if json_out else console
     workers = workers or cpu_workers()
     columns = (TextColumn("{task.description}"), BarColumn(bar_width=BAR_WIDTH),

@@ -17,6 +17,25 @@ BACKEND = typer.Option(defaults.BACKEND, "--backend",
                        help="sim (simulated table), rig://HOST:PORT or files:DIR.")
 SEED = typer.Option(defaults.SEED, "--seed", help="Seed for sensor noise and random drives.")
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
+OVERWRITE = typer.Option(False, "--overwrite", help="Replace the output if it exists (without "
+                         "it an existing output is refused before anything runs).")
+
+
+def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,
+                   resume: bool = False, folder: bool = False, fills=()):
+    """``path`` checked as a command's output before anything moves
+    (:func:`shaketest.artifacts.outputs.check_output`); a folder made for it is named on
+    stderr, so a typing slip in a folder name is seen."""
+    from ..artifacts.outputs import check_output
+
+    out = check_output(path, inputs=inputs, overwrite=overwrite, resume=resume, folder=folder,
+                       fills=fills)
+    if out.created is not None:
+        from .output import err_console
+
+        err_console.print(f"created the folder {out.created} for {path}", highlight=False,
+                          soft_wrap=True)
+    return out.path
 
 
 @contextmanager

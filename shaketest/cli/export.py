@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import JSON
+from .common import JSON, OVERWRITE, checked_output
 
 
 def register(app: typer.Typer) -> None:
@@ -21,12 +21,14 @@ def register(app: typer.Typer) -> None:
                                               "(default: the last complete one)."),
         units: str = typer.Option(defaults.EXPORT_UNITS, "--units",
                                   help="Drive units in the file: m or mm."),
+        overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
     ):
         """Write the drive of the last (or a chosen) pass with its units, rate and provenance."""
         from ..chain.export import export_drive
         from .output import console, print_json
 
+        checked_output(output, inputs={"RUN": run}, overwrite=overwrite)
         done = export_drive(run, fmt, output, pass_index, units)
         if json_out:
             print_json(done.as_dict())

@@ -11,7 +11,7 @@ import typer
 
 from .. import defaults
 from ..control import registry
-from .common import BACKEND, JSON, PLANT, SEED, frame_progress
+from .common import BACKEND, JSON, OVERWRITE, PLANT, SEED, checked_output, frame_progress
 
 #: PID by default: it needs no friction model, so it runs on a table nobody has identified yet
 ID_CONTROLLER = typer.Option("pid", "--controller", help="Inner loop during the test: "
@@ -71,18 +71,15 @@ def register(app: typer.Typer) -> None:
                  piston_area: float | None = typer.Option(
                      None, "--piston-area", help="A_p, m², for a table whose force comes from "
                      "its load pressure (the simulator knows its own)."),
-                 json_out: bool = JSON):
+                 overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Stribeck runs and pre-sliding sines; fit F_c, F_s, v_s, σ2, σ0, σ1; print the TOML."""
         from ..artifacts import write_artifact
         from ..backends import make_backend
-        from ..errors import InputError
         from ..friction.artifact import friction_artifact, summary
         from ..friction.identify import identify_friction
         from .output import print_json
 
-        if output.is_dir():
-            raise InputError(f"--output {output}: is a directory; give a file such as "
-                             f"{output / 'friction.h5'}")
+        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
         config = _config(levels, v_min, v_max, amplitude_um)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         with table, frame_progress("friction identification", not json_out) as on_frame:

@@ -8,7 +8,16 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    checked_output,
+    frame_progress,
+)
 
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
@@ -97,10 +106,11 @@ def register(app: typer.Typer) -> None:
                 duration: float = DURATION, seed: int = SEED, white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
                                             help="HDF5 pretest artifact to write."),
-                json_out: bool = JSON):
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """White-noise pretest (Step 1): band-limited random drive, recorded response."""
         from .output import print_json
 
+        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
         config = _pretest_config(band, level, duration, seed, white)
         info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
         if json_out:
@@ -133,7 +143,7 @@ def register(app: typer.Typer) -> None:
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "
                                                    "(default OUTPUT-pretest.h5)."),
-        json_out: bool = JSON):
+        overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_ii/S_io, coherence, regularisation."""
         from ..artifacts import write_artifact
         from ..chain.impedance_artifact import identify_pretest
@@ -141,9 +151,18 @@ def register(app: typer.Typer) -> None:
 
         out: dict = {}
         written = []
+        checked_output(output, inputs={"PRETEST": pretest_file, "--plant": plant},
+                       overwrite=overwrite)
         if pretest_file is None:
             config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white)
             pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
+            checked_output(pretest_file, inputs={"--output": output, "--plant": plant},
+                           overwrite=overwrite)
+            if pretest_file.absolute() == output.absolute():
+                from ..errors import InputError
+
+                raise InputError(f"{output}: --pretest-output and --output are the same "
+                                 "file; the impedance would replace the pretest")
             out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
                                           pretest_file, json_out)
             written.append(str(pretest_file))
@@ -169,12 +188,13 @@ def register(app: typer.Typer) -> None:
                                            help="HDF5 inverse artifact to write."),
                taps: int | None = typer.Option(None, "--taps", help="FIR length, samples "
                                                "(default ≈ 8 cycles of LO, a power of two)."),
-               json_out: bool = JSON):
+               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Inverse impulse response h⁻¹ = IFFT(H⁻¹) (Eq. 33) as a delayed FIR, and its error."""
         from ..artifacts import write_artifact
         from ..chain.inverse_artifact import invert_impedance
         from .output import print_json
 
+        checked_output(output, inputs={"IMPEDANCE": impedance}, overwrite=overwrite)
         with _busy("inverting (IFFT of H⁻¹, Eq. 33)", json_out):
             inv, s, art = invert_impedance(impedance, taps)
         write_artifact(output, art)
@@ -202,12 +222,14 @@ def register(app: typer.Typer) -> None:
                                                "does not state them: g, m/s^2, cm/s^2."),
               dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, "
                                               "of a one-column record file."),
-              json_out: bool = JSON):
+              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
         from ..artifacts import write_artifact
         from ..chain.drive import drive_stage
         from .output import print_json
 
+        checked_output(output, inputs={"--record": record, "--inverse": inverse},
+                       overwrite=overwrite)
         with _busy(f"conditioning {record} and convolving with h⁻¹", json_out):
             fd, art = drive_stage(record, inverse, pga, units, dt)
         write_artifact(output, art)

@@ -8,7 +8,7 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED
+from .common import BACKEND, CONTROLLER, JSON, OVERWRITE, PLANT, SEED, checked_output
 
 
 def _pct(fraction: float) -> str:
@@ -88,13 +88,17 @@ def register(app: typer.Typer) -> None:
                                          "these axes (e.g. x), zero reference on the others."),
                 specimen: bool = typer.Option(False, "--specimen", help="Multi-axis plant: "
                                               "put the preset's rotated 2-DOF specimen on."),
-                json_out: bool = JSON):
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
         from ..plant.multiaxis_model import is_multiaxis
         from .output import console, err_console, print_json
 
+        target = resume if resume is not None else output
+        checked_output(target, inputs={"--record": record, "--inverse": inverse,
+                                       "--plant": plant}, overwrite=overwrite,
+                       resume=resume is not None)
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
                             online_update=online and not multiaxis, band=tuple(band),
@@ -119,7 +123,6 @@ def register(app: typer.Typer) -> None:
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
                               units=units, dt=dt)
-        target = resume if resume is not None else output
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
                               f"record on the table and is stored in {target}; "

@@ -6,7 +6,16 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    checked_output,
+    frame_progress,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -22,7 +31,7 @@ def register(app: typer.Typer) -> None:
              seed: int = SEED,
              output: Path = typer.Option(Path("play.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
-             json_out: bool = JSON):
+             overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Play a prepared drive after checking it against the table's limits
         (docs/limit-check.md); a drive over them is refused and nothing moves."""
         from ..artifacts import write_artifact
@@ -31,12 +40,13 @@ def register(app: typer.Typer) -> None:
         from ..chain.play import play as play_prepared
         from .output import console, print_json
 
+        checked_output(output, inputs={"FILE": file, "--plant": plant}, overwrite=overwrite)
         prepared = load_drive(file, units, rate)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"file": str(file), "units": units, "rate_hz": rate, "backend": backend,
                   "plant": plant, "controller": controller, "seed": seed}
         with frame_progress(f"play {file.name}", not json_out) as on_frame:
-            art, error = play_prepared(prepared, table, params, on_frame)
+            art, error = play_prepared(prepared, table, params, on_frame, output)
         write_artifact(output, art)
         if error is not None:
             from ..chain.stopped import stop_error

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON
+from .common import JSON, checked_output
 
 
 def register(app: typer.Typer) -> None:
@@ -25,6 +25,7 @@ def register(app: typer.Typer) -> None:
         from .output import console, err_console, print_json
 
         p = read_plan(plan)
+        checked_output(output, inputs={"PLAN": plan}, folder=True, resume=resume)
         if len(p.axes) > 1 and not json_out:
             console.print(AXIS_BY_AXIS)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import JSON
+from .common import JSON, OVERWRITE, checked_output
 
 STRICT_FAILURE_EXIT = 1  # distinct from bad input (2) and backend failure (3)
 FORMAT = typer.Option(",".join(defaults.REPORT_FORMATS), "--format",
@@ -79,6 +79,8 @@ def register(app: typer.Typer) -> None:
         from ..report.build import build_report
         from .output import console, err_console, print_json
 
+        checked_output(output, inputs={f"ARTIFACTS[{i}]": a for i, a in enumerate(artifacts)},
+                       folder=True)
         result = build_report(artifacts, output, formats, tuple(tolerance))
         if json_out:
             print_json(result.as_dict())
@@ -92,14 +94,16 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def reproduce(output: Path = typer.Option(Path("reproduce"), "--output", "-o",
                                               help="Directory for the artifacts and report."),
-                  formats: str = FORMAT, json_out: bool = JSON):
+                  formats: str = FORMAT, overwrite: bool = OVERWRITE,
+                  json_out: bool = JSON):
         """Run the paper's sine and El Centro experiments (PID, backstepping) and report."""
         import matplotlib
 
         matplotlib.use("Agg")
-        from ..report.reproduce import run_reproduce
+        from ..report.reproduce import ARTIFACT_NAMES, run_reproduce
         from .output import console, err_console, print_json
 
+        checked_output(output, folder=True, fills=ARTIFACT_NAMES, overwrite=overwrite)
         live = err_console if json_out else console
         result = run_reproduce(output, formats,
                                on_step=lambda s: live.print(f"[dim]running {s} …[/]"))

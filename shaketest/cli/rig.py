@@ -13,7 +13,7 @@ import numpy as np
 import typer
 
 from .. import defaults
-from .common import CONTROLLER, JSON, PLANT, SEED
+from .common import CONTROLLER, JSON, OVERWRITE, PLANT, SEED, checked_output
 
 DEFAULT_LATCH = "rig-not-safe.json"  # where `rig serve` records a failed ramp-down
 LATCH_FILE = typer.Option(Path(DEFAULT_LATCH), "--latch-file", help="File recording that a "
@@ -224,12 +224,14 @@ def register(app: typer.Typer) -> None:
                                            "whose drive was played."),
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
                                             help="pretest artifact to write."),
-                json_out: bool = JSON):
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Convert an exported response into a pretest artifact (drive + response/*)."""
         from ..artifacts import read_artifact
         from ..backends.files import import_response
         from .output import console, print_json
 
+        checked_output(output, inputs={"RESPONSE": response, "--drive": drive},
+                       overwrite=overwrite)
         path = import_response(response, drive, output)
         art = read_artifact(path, kind="pretest")
         channels = sorted(k.split("/", 1)[1] for k in art.keys_under("response"))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON
+from .common import JSON, OVERWRITE, checked_output
 
 
 def register(app: typer.Typer) -> None:
@@ -21,6 +21,7 @@ def register(app: typer.Typer) -> None:
                                            "(frequency [Hz], psa [g], '# damping:' line)."),
         output: Path | None = typer.Option(None, "--output", help="Write the checked RRS "
                                            "here (with --from)."),
+        overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
     ):
         """Required response spectra: `rrs ac156 ...` makes one, `rrs --from FILE` checks one."""
@@ -31,6 +32,8 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(0)
         from ..qualification.rrs import read_rrs, write_rrs
 
+        if output is not None:
+            checked_output(output, inputs={"--from": source}, overwrite=overwrite)
         rrs = read_rrs(source)
         if output is not None:
             write_rrs(rrs, output)
@@ -44,11 +47,13 @@ def register(app: typer.Typer) -> None:
                                        "height, 0..1."),
         vertical: bool = typer.Option(False, "--vertical", help="The vertical RRS."),
         output: Path = typer.Option(Path("rrs.csv"), "--output", help="RRS file to write."),
+        overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
     ):
         """The ICC-ES AC156 RRS (5 % damping, 1.3-33 Hz) from S_DS and z/h."""
         from ..qualification.rrs import ac156, write_rrs
 
+        checked_output(output, overwrite=overwrite)
         rrs = ac156(sds, z_over_h, vertical)
         write_rrs(rrs, output)
         _print_rrs(rrs, output, json_out)
@@ -65,11 +70,13 @@ def register(app: typer.Typer) -> None:
         low: float = typer.Option(0.3, "--low", help="First frequency, Hz (synthesis needs "
                                   ">= 0.5; the table's stroke decides what it can hold)."),
         output: Path = typer.Option(Path("rrs.csv"), "--output", help="RRS file to write."),
+        overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
     ):
         """The IEEE 693-2005 RRS (high or moderate level, 0.3-50 Hz) at --damping."""
         from ..qualification.rrs import ieee693, write_rrs
 
+        checked_output(output, overwrite=overwrite)
         rrs = ieee693(level, damping, vertical, performance, low)
         write_rrs(rrs, output)
         _print_rrs(rrs, output, json_out)
@@ -91,6 +98,7 @@ def register(app: typer.Typer) -> None:
         allow_reduced: bool = typer.Option(False, "--allow-reduced", help="Write the motion "
                                            "even if the table cannot hold the RRS (the "
                                            "low-frequency end reduced to its capacity)."),
+        overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
     ):
         """A spectrum-compatible motion for an RRS, fitted to the table of --plant."""
@@ -100,6 +108,8 @@ def register(app: typer.Typer) -> None:
         from ..qualification.synthesize import synthesize, write_motion
         from .output import err_console, print_json
 
+        checked_output(output, inputs={"--rrs": rrs_file, "--seed-record": seed_record,
+                                       "--plant": plant}, overwrite=overwrite)
         rrs = read_rrs(rrs_file)
         table = make_backend("sim", plant=plant).describe()
         syn = synthesize(rrs, duration, strong, seed, seed_record, limits=table.limits,

@@ -7,7 +7,16 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, frame_progress
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    checked_output,
+    frame_progress,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -19,13 +28,14 @@ def register(app: typer.Typer) -> None:
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
-             json_out: bool = JSON):
+             overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
         from ..backends import make_backend
         from ..chain.sine import SineSpec, sine_stage
         from ..signals.units import G
         from .output import console, print_json
 
+        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,

@@ -229,8 +229,12 @@ def beat_stage(backend: Backend, spec: BeatSpec, parameters: dict, output,
         If playback stopped early, after writing the ``incomplete`` artifact.
     """
     from ..artifacts import write_artifact
+    from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    n = int(spec.beats * (spec.beat_seconds + spec.pause) * backend.info.fs) + 1
+    # the drive and its command beside every channel measured
+    require_room(output, series_bytes(n, len(backend.info.channels) + 2))
     try:
         result = run_beat(backend, spec, specimen_channel, on_frame)
     except PlaybackInterrupted as exc:

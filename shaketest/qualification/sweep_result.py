@@ -225,8 +225,13 @@ def sweep_stage(backend: Backend, spec: SweepSpec, parameters: dict, output,
         played and the finite samples measured (:mod:`shaketest.chain.stopped`).
     """
     from ..artifacts import write_artifact
+    from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    seconds = spec.sweep_seconds + spec.ramp_cycles * (1 / spec.f_start + 1 / spec.f_stop)
+    # drive, gain, phase, frequency and command beside every channel measured
+    require_room(output, series_bytes(int(seconds * backend.info.fs) + 1,
+                                      len(backend.info.channels) + 5))
     try:
         result = run_sweep(backend, spec, control, specimen_channel, on_frame)
     except PlaybackInterrupted as exc:

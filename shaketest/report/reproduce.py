@@ -24,6 +24,8 @@ from .tables import Table
 CONTROLLERS = ("pid", "backstepping")
 SINE_FREQ_HZ, SINE_AMPLITUDE_G = 2.0, 0.2
 RECORD, PGA_G, ITERATIONS = "elcentro", 0.26, 5
+#: the artifacts written into the output folder
+ARTIFACT_NAMES = tuple(f"{kind}-{ctrl}.h5" for kind in ("sine", RECORD) for ctrl in CONTROLLERS)
 
 
 @dataclass(frozen=True)
