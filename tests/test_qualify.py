@@ -183,7 +183,8 @@ def test_short_sequence_on_lab_passes_the_trs_at_every_point(short_run):
     assert summary["verdict"] == "FAIL" and summary["axes"]["x"]["trs"]["share_within"] == 1.0
     assert "TRS within" in (out / "report.html").read_text()
     assert result.axes[0].stop_reason.startswith(("qualified: TRS within", "converged", "done"))
-    assert result.ran == [f"x/{s}" for s in ("pre-sweep", "rrs", "synthesis", "iterate",
+    # the RRS and the motion first: everything that can refuse the plan, before it moves
+    assert result.ran == [f"x/{s}" for s in ("rrs", "synthesis", "pre-sweep", "iterate",
                                              "post-sweep")]
 
 
@@ -208,7 +209,7 @@ def test_resume_skips_unchanged_steps_and_reruns_what_changed(short_run):
     changed = read_plan(write_plan(tmp, SHORT.format(iterations=2), "plan2.toml"))
     third = run_qualification(changed, out, resume=True)
     assert third.ran == ["x/iterate", "x/post-sweep"]  # the test and what follows it
-    assert third.skipped == ["x/pre-sweep", "x/rrs", "x/synthesis"]
+    assert third.skipped == ["x/rrs", "x/synthesis", "x/pre-sweep"]
     # a run killed after its last pass was written but before the step was recorded done:
     # --resume finds the pass already complies and plays nothing more
     manifest = out / "qualify.json"
@@ -278,6 +279,67 @@ def test_an_interrupted_iteration_continues_on_resume_without_a_new_pretest(tmp_
     monkeypatch.setattr(iterate_module, "play_frames", real_play)
     result = run_qualification(plan, tmp_path / "out", resume=True)
     assert result.ran == ["x/iterate", "x/post-sweep"]
-    assert result.skipped == ["x/pre-sweep", "x/rrs", "x/synthesis"]
+    assert result.skipped == ["x/rrs", "x/synthesis", "x/pre-sweep"]
     assert len(pretests) == 1  # the identification kept in the incomplete artifact was reused
     assert result.axes[0].verdict.trs.share_within == 1.0
+
+
+# --- every input checked before anything moves ------------------------------------------------
+
+def _no_sweep(monkeypatch):
+    """Record every sweep the sequence would play (none may, in these cases)."""
+    import shaketest.qualification.sweep_result as sweep_result
+
+    swept = []
+    monkeypatch.setattr(sweep_result, "sweep_stage", lambda *a, **k: swept.append(a))
+    return swept
+
+
+@pytest.mark.parametrize("rrs_file, words", [
+    (None, ["[rrs] key 'file'", "no such RRS file"]),
+    ("# damping: 0\nfrequency [Hz],psa [g]\n1.3,1.0\n33,0.5\n",
+     ["[rrs] key 'file'", "damping: '0' is not a damping ratio"]),
+])
+def test_a_missing_or_bad_rrs_file_is_refused_before_the_pre_sweep(tmp_path, capsys, monkeypatch,
+                                                                  rrs_file, words):
+    swept = _no_sweep(monkeypatch)
+    if rrs_file is not None:
+        (tmp_path / "rrs.csv").write_text(rrs_file)
+    plan = write_plan(tmp_path, SHORT.format(iterations=1).replace(
+        'standard = "ac156"\nsds = 1.5\nz_over_h = 0.0', 'file = "rrs.csv"'))
+    code, _, err = run_cli(["qualify", plan, "--output", tmp_path / "out"], capsys)
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert code == 2 and swept == [] and len(lines) == 1, err
+    assert lines[0].startswith(f"error: {plan}: ")
+    for w in words:
+        assert w in err
+    assert not (tmp_path / "out" / "x" / "pre-sweep.h5").exists()
+
+
+def test_a_plan_the_table_cannot_hold_exits_2_before_the_pre_sweep(tmp_path, capsys,
+                                                                  monkeypatch):
+    swept = _no_sweep(monkeypatch)
+    plan = write_plan(tmp_path, SHORT.format(iterations=1).replace("sds = 1.5", "sds = 4.5")
+                      .replace("z_over_h = 0.0", "z_over_h = 1.0"))
+    code, _, err = run_cli(["qualify", plan, "--output", tmp_path / "out"], capsys)
+    assert code == 2 and swept == [], err  # a LimitError, as docs/qualification-sequence.md says
+    assert "cannot hold this RRS on axis x" in err
+    assert not (tmp_path / "out" / "x" / "pre-sweep.h5").exists()
+
+
+def test_a_ctrl_c_in_the_pre_sweep_set_up_names_what_was_kept(tmp_path, capsys, monkeypatch):
+    import shaketest.qualification.sweep_result as sweep_result
+
+    def interrupted(*args, **kwargs):  # Ctrl-C while the session opens, before playback
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_result, "sweep_stage", interrupted)
+    plan = write_plan(tmp_path, SHORT.format(iterations=1))
+    code, _, err = run_cli(["qualify", plan, "--output", tmp_path / "out"], capsys)
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert code == 3 and len(lines) == 1, err
+    assert "interrupted by the user in x/pre-sweep" in lines[0]
+    assert "the steps done (x/rrs, x/synthesis) are kept" in lines[0]
+    assert f"--output {tmp_path / 'out'} --resume" in lines[0]
+    steps = json.loads((tmp_path / "out" / "qualify.json").read_text())["steps"]
+    assert steps["x/synthesis"]["status"] == "done"

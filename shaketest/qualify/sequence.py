@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..backends import make_backend
-from ..errors import LimitError
+from ..errors import BackendError, LimitError
 from ..qualification.compliance import spectrum_compliance
 from ..qualification.rrs import RRS, ac156, read_rrs, write_rrs
 from ..qualification.synthesize import DurationCheck
@@ -82,9 +82,20 @@ def run_qualification(plan: QualifyPlan, output, resume: bool = False,
 
     output = Path(output)
     steps = Steps(output, resume)
-    plan = _with_plant_digest(_with_specimen(plan, output))
-    note = on_step or (lambda name, state: None)
-    axes = [_axis(plan, steps, axis, note) for axis in plan.axes]
+    told = on_step or (lambda name, state: None)
+    current = []
+
+    def note(name: str, state: str) -> None:
+        current[:] = [name]
+        told(name, state)
+
+    try:
+        plan = _with_plant_digest(_with_specimen(plan, output))
+        # everything that reads a file or can refuse the plan, before the table moves
+        ready = {axis: _prepare(plan, steps, axis, note) for axis in plan.axes}
+        axes = [_axis(plan, steps, axis, *ready[axis], note) for axis in plan.axes]
+    except KeyboardInterrupt:  # outside playback (which keeps its frames itself)
+        raise BackendError(_interrupted(plan, steps, current)) from None
     result = QualifyResult(plan, output, axes, steps.ran, steps.skipped)
     notes = [AXIS_BY_AXIS] if len(axes) > 1 else []
     result.report = write_qualification_report(output, result.summary(), axes, notes)
@@ -123,12 +134,34 @@ def _with_plant_digest(plan: QualifyPlan) -> QualifyPlan:
     return dataclasses.replace(plan, table={**plan.table, "plant_sha256": digest})
 
 
-def _axis(plan: QualifyPlan, steps: Steps, axis: str, note) -> AxisRun:
+def _interrupted(plan: QualifyPlan, steps: Steps, current: list) -> str:
+    """The line a Ctrl-C outside playback ends with: where, what is kept, how to go on."""
+    done = [n for n, e in steps.data["steps"].items() if e.get("status") == "done"]
+    where = f" in {current[0]}" if current else ""
+    kept = (f"the steps done ({', '.join(done)}) are kept in {steps.output} "
+            f"({steps.path.name})" if done else f"no step had finished in {steps.output}")
+    return (f"qualify: interrupted by the user{where}, before the table moved; {kept}; "
+            f"continue with `shaketest qualify {plan.path} --output {steps.output} --resume`")
+
+
+def _prepare(plan: QualifyPlan, steps: Steps, axis: str, note):
+    """An axis's RRS and motion, made before any step plays: a missing or bad RRS file, a
+    sweep the table cannot play or an RRS the table cannot hold is refused before anything
+    moves (docs/qualification-sequence.md, section 1)."""
+    from ..qualification.sweep import SweepSpec
+
+    s = plan.sweep
+    SweepSpec(s["from"], s["to"], s["rate"], s["amplitude"] * G).check(_table(plan).describe().fs)
+    rrs, rrs_key = _rrs(plan, steps, axis, note)
+    motion, syn = _synthesis(plan, steps, axis, rrs, rrs_key, note)
+    return rrs, motion, syn
+
+
+def _axis(plan: QualifyPlan, steps: Steps, axis: str, rrs: RRS, motion: str, syn: dict,
+          note) -> AxisRun:
     from ..qualification.sweep_result import read_resonances
 
     pre = _sweep(plan, steps, axis, "pre-sweep", {}, note)
-    rrs, rrs_key = _rrs(plan, steps, axis, note)
-    motion, syn = _synthesis(plan, steps, axis, rrs, rrs_key, note)
     it = _iterate(plan, steps, axis, rrs, motion, note)
     post = _sweep(plan, steps, axis, "post-sweep", {"after": steps.digest(it)}, note)
     achieved, passes, stop = _achieved(steps.artifact(it))
@@ -171,17 +204,28 @@ def _rrs(plan, steps: Steps, axis: str, note) -> tuple[RRS, str]:
 
     name = f"{axis}/rrs"
     r = plan.rrs
+    given = _plan_rrs(plan) if r["file"] else None  # read (and checked) before its digest
     inputs = {"rrs": r, "axis": axis,
               "file": file_digest(r["file"]) if r["file"] else None}
     if not steps.done(name, inputs):
         note(name, "run")
         rrs = (ac156(r["sds"], r["z_over_h"], vertical=axis == "z") if r["standard"]
-               else read_rrs(r["file"]))
+               else given)
         write_rrs(rrs, steps.start(name, inputs, f"{axis}/rrs.csv"))
         steps.finish(name, rrs.as_dict())
     else:
         note(name, "skip")
     return read_rrs(steps.artifact(name)), name
+
+
+def _plan_rrs(plan: QualifyPlan) -> RRS:
+    """The plan's RRS file, read and checked; a fault names the plan and its key."""
+    from ..errors import InputError
+
+    try:
+        return read_rrs(plan.rrs["file"])
+    except InputError as exc:
+        raise InputError(f"{plan.path}: [rrs] key 'file': {exc}") from None
 
 
 def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
