@@ -159,3 +159,13 @@ def test_synthesize_refuses_an_rrs_starting_below_the_matchable_band():
 
     with pytest.raises(InputError, match="--low 1"):
         synthesize(ieee693("high", 0.02))  # from 0.3 Hz
+
+
+def test_a_motion_no_table_fit_holds_names_a_fix_synthesize_has(tmp_path, capsys):
+    """synthesize has no --pga (its PGA is the RRS's): the refusal names the RRS and the table."""
+    rrs = tmp_path / "huge.csv"
+    rrs.write_text("# damping: 0.05\nfrequency [Hz],psa [g]\n1.3,30\n33,30\n")
+    code, _, err = run_cli(["synthesize", "--rrs", rrs, "--output", tmp_path / "m.csv"], capsys)
+    assert code == 2 and "exceeds the table's 6 g acceleration limit" in err
+    assert "--pga" not in err and "lower the RRS" in err
+    assert not (tmp_path / "m.csv").exists()

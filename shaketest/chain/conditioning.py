@@ -137,7 +137,7 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
               margin: float = STROKE_MARGIN, ramp_s: float = CONDITION_RAMP_S,
               moving_mass: float | None = None,
               friction_force: float = 0.0, order: int = 4,
-              specimen: Specimen | None = None) -> Conditioned:
+              specimen: Specimen | None = None, remedy: str = "lower --pga") -> Conditioned:
     """Band-pass, scale, integrate and ramp a record into a drive that fits the table.
 
     Parameters
@@ -166,6 +166,9 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
         An SDOF specimen on the table, for the same force estimate.
     order : int
         Butterworth order per pass.
+    remedy : str
+        The fix a refusal names: the caller's way to ask for less (``iterate``'s ``--pga``;
+        a synthesis's RRS).
 
     Returns
     -------
@@ -185,7 +188,7 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
 
         limits = paper_limits() if limits is None else limits
         moving_mass = paper_moving_mass() if moving_mass is None else moving_mass
-    lo, hi = _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits)
+    lo, hi = _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits, remedy)
     name = record.meta.get("name", record.name or "record")
     base = _prepare(record, fs_out, ramp_s)
     pga = pga_g * G
@@ -205,7 +208,8 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
         _refuse_if_exceeding(requested, fs_out, limits, moving_mass, friction_force,
                              f"record '{name}' at {pga_g:g} g, band {lo:g}-{hi:g} Hz", specimen)
     elif not fits(requested):
-        f_used, chosen = _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits)
+        f_used, chosen = _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits,
+                                       remedy)
         notes.append(f"high-pass corner raised from {lo:g} Hz to {f_used:.3g} Hz: peak "
                      f"displacement {1e3 * np.max(np.abs(requested.d)):.1f} mm -> "
                      f"{1e3 * np.max(np.abs(chosen.d)):.1f} mm, within {margin:.0%} of the "
@@ -232,7 +236,8 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
         ratio_min, ratio_max, notes)
 
 
-def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[float, float]:
+def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits,
+                  remedy) -> tuple[float, float]:
     if record.units != "m/s^2":
         raise InputError(f"record {record.name!r} is in {record.units!r}; expected an "
                          "acceleration in m/s^2 (read it with read_record)")
@@ -242,7 +247,7 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits) -> tuple[
         raise InputError(f"pga: {pga_g} g is not a positive peak acceleration")
     if pga_g * G > limits.acceleration:
         raise LimitError(f"pga: {pga_g:g} g exceeds the table's {limits.acceleration / G:.3g} g "
-                         "acceleration limit; lower --pga")
+                         f"acceleration limit; {remedy}")
     lo, hi = (float(b) for b in band)
     nyq = min(record.fs, fs_out) / 2
     if not (0 < lo < hi):
@@ -314,7 +319,7 @@ def _design(base: np.ndarray, fs: float, band, pga: float, order: int,
     return _Design(a, v, d, float(scale), correction, npad - i0 + nramp)
 
 
-def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits):
+def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits, remedy):
     """Lowest high-pass corner (±0.5 %) in (lo, hi/2] whose drive fits.
 
     The peak displacement is not monotonic in the corner, so a log-spaced scan upwards from
@@ -334,7 +339,7 @@ def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits):
             f"record '{name}' at {pga_g:g} g does not fit {margin:.0%} of the table's "
             f"±{1e3 * limits.stroke:g} mm / {limits.velocity:g} m/s even with a {top:g} Hz "
             f"high-pass corner (peak {1e3 * np.max(np.abs(best.d)):.1f} mm, "
-            f"{np.max(np.abs(best.v)):.3g} m/s); lower --pga")
+            f"{np.max(np.abs(best.v)):.3g} m/s); {remedy}")
     while f_good / f_bad > 1.005:
         mid = math.sqrt(f_bad * f_good)
         trial = design(mid)

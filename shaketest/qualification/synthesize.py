@@ -343,6 +343,10 @@ def _gain(fb: np.ndarray, freqs: np.ndarray, ratio: np.ndarray) -> np.ndarray:
     return g
 
 
+#: what a synthesis that no table fit can hold asks for: its PGA comes from the RRS, not --pga
+SYNTHESIS_REMEDY = "lower the RRS (e.g. its S_DS) or use a table with more stroke and velocity"
+
+
 def _fit(spectrum, shape, fs, fs_out, highpass, limits, moving_mass, friction_force,
          specimen) -> Conditioned:
     """The table fit of ``iterate`` applied to the motion the spectrum and envelope describe."""
@@ -351,7 +355,7 @@ def _fit(spectrum, shape, fs, fs_out, highpass, limits, moving_mass, friction_fo
     return condition(rec, float(np.max(np.abs(a))) / G, band=(highpass, MATCH_TOP_HZ),
                      fs_out=fs_out, limits=limits, fit_stroke=True,
                      moving_mass=moving_mass, friction_force=friction_force,
-                     specimen=specimen)
+                     specimen=specimen, remedy=SYNTHESIS_REMEDY)
 
 
 def write_motion(syn: Synthesis, path) -> None:
