@@ -278,11 +278,12 @@ def pretest_stage(config, backend: str = BACKEND, plant: str = PLANT,
     extra = {"backend": backend, "plant": plant, "controller": controller}
     try:
         with table:
-            if output is not None:  # the drive and every channel are stored
+            n = config.duration * table.info.fs
+            if output is not None and n > 0 and n < float("inf"):  # else run_pretest refuses
                 from ..artifacts.outputs import require_room, series_bytes
 
-                n = int(config.duration * table.info.fs) + 1
-                require_room(output, series_bytes(n, len(table.info.channels) + 1))
+                # the drive and every channel are stored
+                require_room(output, series_bytes(int(n) + 1, len(table.info.channels) + 1))
             pt = run_pretest(table, config, on_frame)
     except PlaybackInterrupted as exc:
         if output is None:

@@ -232,6 +232,7 @@ def beat_stage(backend: Backend, spec: BeatSpec, parameters: dict, output,
     from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    spec.check(backend.info.fs)  # a beat that cannot be played has no size
     n = int(spec.beats * (spec.beat_seconds + spec.pause) * backend.info.fs) + 1
     # the drive and its command beside every channel measured
     require_room(output, series_bytes(n, len(backend.info.channels) + 2))

@@ -228,6 +228,7 @@ def sweep_stage(backend: Backend, spec: SweepSpec, parameters: dict, output,
     from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    spec.check(backend.info.fs)  # a sweep that cannot be played has no size
     seconds = spec.sweep_seconds + spec.ramp_cycles * (1 / spec.f_start + 1 / spec.f_stop)
     # drive, gain, phase, frequency and command beside every channel measured
     require_room(output, series_bytes(int(seconds * backend.info.fs) + 1,
