@@ -22,6 +22,8 @@ from .model import TMP_MARK
 
 #: bytes of one stored sample (float64)
 SAMPLE_BYTES = 8
+#: rows of a chunk of a dataset grown as it is measured: a dataset so grown takes whole chunks
+CHUNK_ROWS = 1 << 14
 
 
 @dataclass(frozen=True)
@@ -146,8 +148,11 @@ def check_output(path, *, inputs: dict | None = None, overwrite: bool = False,
     return Output(path, created)
 
 
-def series_bytes(samples: int, series: int, copies: int = 1) -> int:
-    """Bytes of ``copies`` × ``series`` float64 series of ``samples`` samples."""
+def series_bytes(samples: int, series: int, copies: int = 1, grown: bool = False) -> int:
+    """Bytes of ``copies`` × ``series`` float64 series of ``samples`` samples (``grown``: as
+    datasets grown frame by frame store them, in whole chunks of :data:`CHUNK_ROWS`)."""
+    if grown:
+        samples = -(-int(samples) // CHUNK_ROWS) * CHUNK_ROWS
     return int(samples) * int(series) * int(copies) * SAMPLE_BYTES
 
 

@@ -28,7 +28,7 @@ from .model import (
     command_line,
     remove_stale_temporaries,
 )
-from .outputs import SAMPLE_BYTES, free_bytes, is_out_of_space, size_text
+from .outputs import CHUNK_ROWS, SAMPLE_BYTES, free_bytes, is_out_of_space, size_text
 
 
 class _NoRoom(OSError):
@@ -180,8 +180,8 @@ class ArtifactWriter:
         with self._writing():
             self.file.move(source, dest)
 
-    def extendable(self, key: str, units: str, chunk: int = 1 << 14, columns: int | None = None,
-                   **attrs) -> None:
+    def extendable(self, key: str, units: str, chunk: int = CHUNK_ROWS,
+                   columns: int | None = None, **attrs) -> None:
         """An empty float dataset that :meth:`append` grows (chunked, unlimited length), of
         shape (0,) or, with ``columns``, (0 × columns); ``attrs`` are its attributes."""
         tail = () if columns is None else (int(columns),)

@@ -118,7 +118,7 @@ def _require_room(output, run, info, samples=None, passes=None) -> None:
     if run is not None:
         samples = run.reference.npts
         passes = run.config.iterations
-    per_pass = series_bytes(samples, len(info.channels) + 1)
+    per_pass = series_bytes(samples, len(info.channels) + 1, grown=True)
     final = series_bytes(samples, 2) + passes * per_pass
     require_room(output, 2 * final - per_pass)
 
