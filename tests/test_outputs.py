@@ -60,6 +60,39 @@ def test_a_default_output_name_that_exists_is_refused_and_overwrite_replaces_it(
     assert code == 0 and "# damping: 0.05" in Path("rrs.csv").read_text()
 
 
+#: every command that writes a file, with inputs that exist (the output is checked first)
+EVERY_COMMAND = {
+    "sine": ["sine"], "sweep": ["sweep"], "beat": ["beat", "--freq", "6", "--amplitude", "0.1"],
+    "iterate": ["iterate"], "play": ["play", "IN"], "pretest": ["pretest"],
+    "identify": ["identify", "IN"], "invert": ["invert", "IN"],
+    "drive": ["drive", "--record", "elcentro", "--inverse", "IN"],
+    "friction": ["friction", "identify"], "rrs-ac156": ["rrs", "ac156", "--sds", "1",
+                                                         "--z-over-h", "1"],
+    "rrs-ieee693": ["rrs", "ieee693"], "rrs-from": ["rrs", "--from", "IN"],
+    "synthesize": ["synthesize", "--rrs", "IN"], "export": ["export", "IN", "--format", "csv"],
+    "rig-import": ["rig", "import", "IN", "--drive", "IN"],
+}
+
+
+@pytest.mark.parametrize("command", sorted(EVERY_COMMAND))
+def test_every_command_refuses_an_existing_output(command, tmp_path, capsys):
+    given = tmp_path / "input.h5"
+    given.write_text("an input\n")
+    out = tmp_path / "out.h5"
+    out.write_text("an earlier output\n")
+    args = [str(given) if a == "IN" else a for a in EVERY_COMMAND[command]]
+    code, _, err = run_cli([*args, "--output", out], capsys)
+    assert code == 2 and f"{out}: exists already; pass --overwrite" in err, err
+    assert out.read_text() == "an earlier output\n"
+
+
+def test_reproduce_refuses_its_artifacts_in_its_folder(tmp_path, capsys):
+    (tmp_path / "sine-pid.h5").write_text("an earlier run\n")
+    code, _, err = run_cli(["reproduce", "--output", tmp_path], capsys)
+    assert code == 2 and "sine-pid.h5: exists already" in err
+    assert (tmp_path / "sine-pid.h5").read_text() == "an earlier run\n"
+
+
 def test_synthesize_never_writes_over_its_rrs(tmp_path, capsys):
     rrs = tmp_path / "rrs.csv"
     assert run_cli(["rrs", "ac156", "--sds", "0.9", "--z-over-h", "1", "--output", rrs],
