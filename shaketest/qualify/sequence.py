@@ -140,7 +140,7 @@ def _interrupted(plan: QualifyPlan, steps: Steps, current: list) -> str:
     where = f" in {current[0]}" if current else ""
     kept = (f"the steps done ({', '.join(done)}) are kept in {steps.output} "
             f"({steps.path.name})" if done else f"no step had finished in {steps.output}")
-    return (f"qualify: interrupted by the user{where}, before the table moved; {kept}; "
+    return (f"qualify: interrupted by the user{where}, with the table at rest; {kept}; "
             f"continue with `shaketest qualify {plan.path} --output {steps.output} --resume`")
 
 
