@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
+from ..defaults import FILES_MAX_RESPONSE_BYTES
 from ..errors import BackendError, InputError
 from ..safety.limits import Specimen, TableLimits
 from .declaration import drive_channels
@@ -36,9 +37,11 @@ from .files_axes import (
     axes_interlocks,
     axes_limits,
     axis_values,
+    declared_rate,
     drive_axes,
     is_size,
     response_channels,
+    size_kind,
 )
 from .files_response import (
     MARKER_SUFFIX,
@@ -47,6 +50,7 @@ from .files_response import (
     complete_text,
     parse_interlocks,
     read_marker,
+    response_limit,
 )
 from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .response_csv import read_response_csv, write_drive_csv
@@ -65,6 +69,7 @@ fs = 1000.0            # Hz, rate of drive and response files
 moving_mass = {mass:<9.1f}# kg, table + payload
 friction_force = 0.0   # N, largest expected friction (added to the force check)
 timeout = 600.0        # s to wait for each response file (optional)
+# max_response_bytes = 67108864   # largest response file read, bytes (optional; 64 MiB)
 # acceleration_noise = 0.02   # m/s^2 RMS of the acceleration sensor at fs (optional)
 
 [limits]               # peak values, SI, symmetric
@@ -105,9 +110,8 @@ def _stderr_prompt(text: str) -> None:
 def _positive(table: dict, key: str, where: str, allow_zero: bool = False) -> float:
     value = table.get(key)
     if not is_size(value, allow_zero):
-        kind = "non-negative" if allow_zero else "positive"
-        raise InputError(f"{where}: '{key}' must be a {kind} number, got {value!r}; "
-                         f"example:\n{declaration_example()}")
+        raise InputError(f"{where}: '{key}' must be a {size_kind(allow_zero)}, got "
+                         f"{value!r}; example:\n{declaration_example()}")
     return float(value)
 
 
@@ -139,8 +143,9 @@ def load_declaration(directory) -> tuple[BackendInfo, float]:
     return _load(directory)[:2]
 
 
-def _load(directory) -> tuple[BackendInfo, float, dict | None]:
-    """:func:`load_declaration` and, for several axes, each axis's (interlocks, units)."""
+def _load(directory) -> tuple[BackendInfo, float, dict | None, int]:
+    """:func:`load_declaration`, for several axes each axis's (interlocks, units), and the
+    largest response file read, bytes."""
     path = Path(directory) / DECLARATION_FILE
     if not path.is_file():
         raise InputError(f"{path}: files:{directory} needs this file declaring the table; "
@@ -176,7 +181,7 @@ def _load(directory) -> tuple[BackendInfo, float, dict | None]:
         specimen, channels, drives = None, response_channels(axes), tuple(n for n, _ in axes)
     info = BackendInfo(
         name=f"files:{directory} ({decl.get('name', 'file exchange')})",
-        fs=_positive(decl, "fs", str(path)), channels=channels or dict(REQUIRED_CHANNELS),
+        fs=declared_rate(decl, path, _positive), channels=channels or dict(REQUIRED_CHANNELS),
         limits=table_limits, moving_mass=mass, friction_force=friction,
         provenance={"backend": "files", "directory": str(directory),
                     "declaration_sha256": file_digest(path)},
@@ -186,7 +191,8 @@ def _load(directory) -> tuple[BackendInfo, float, dict | None]:
                                      "acceleration_noise", str(path), allow_zero=True),
         drive_channels=drives)
     timeout = _positive({"timeout": decl.get("timeout", DEFAULT_TIMEOUT)}, "timeout", str(path))
-    return info, timeout, per_axis
+    return info, timeout, per_axis, response_limit(decl, path)
+
 
 
 def _peaks(x: np.ndarray, axes) -> str:
@@ -229,6 +235,8 @@ class FileBackend(Backend):
         self.frame = 0
         self.samples_played = 0
         self._axes: dict | None = None  # several axes: each one's (interlocks, units)
+        self.max_response_bytes = FILES_MAX_RESPONSE_BYTES
+        self._unmatched: dict = {}  # response files seen not to match their marker, by name
 
     def describe(self) -> BackendInfo:
         """The declared table (``rig.toml``), without starting a session."""
@@ -236,7 +244,8 @@ class FileBackend(Backend):
 
     def open(self) -> BackendInfo:
         """Read the declaration and start a fresh session folder."""
-        self.info, declared_timeout, self._axes = _load(self.directory)
+        self.info, declared_timeout, self._axes, self.max_response_bytes = _load(
+            self.directory)
         self.timeout = self._timeout_override or declared_timeout
         stamp = time.strftime("%Y%m%d-%H%M%S")
         for n in range(MAX_SESSIONS_PER_SECOND):
@@ -288,6 +297,7 @@ class FileBackend(Backend):
             f"is complete write {marker_name} (session = \"{self.session_id}\", frame = "
             f"{self.frame}, samples = {n}, sha256 = \"<hex>\"); waiting up to "
             f"{self.timeout:g} s")
+        self._unmatched.clear()
         table = self._wait_for(self.frame, n)
         t0, self.samples_played = self.samples_played / self.info.fs, self.samples_played + n
         check_interlocks(table.channels, self.info.interlocks, self.info.fs, t0, self._axes)
@@ -300,7 +310,8 @@ class FileBackend(Backend):
         name = marker.get("file", response_name)
         if not isinstance(name, str):
             raise InputError(f"{self.session_dir / marker_name}: 'file' must be a file name")
-        text = complete_text(self.session_dir, name, marker, marker_name)
+        text = complete_text(self.session_dir, name, marker, marker_name,
+                             self.max_response_bytes, self._unmatched)
         required = dict(self.info.channels) if self._axes else None
         return read_response_csv(self.session_dir / name, fs=self.info.fs, n_samples=n,
                                  text=text, required=required)

@@ -11,7 +11,7 @@ import typer
 
 from .. import defaults
 from ..control import registry
-from .common import BACKEND, JSON, OVERWRITE, PLANT, SEED, checked_output, frame_progress
+from .common import BACKEND, JSON, OVERWRITE, PLANT, SEED, TABLE, checked_output, frame_progress
 
 #: PID by default: it needs no friction model, so it runs on a table nobody has identified yet
 ID_CONTROLLER = typer.Option("pid", "--controller", help="Inner loop during the test: "
@@ -55,7 +55,8 @@ def register(app: typer.Typer) -> None:
                                no_args_is_help=True)
 
     @friction_app.command("identify")
-    def identify(plant: str = PLANT, backend: str = BACKEND, controller: str = ID_CONTROLLER,
+    def identify(plant: str = PLANT, table: str = TABLE,
+                 backend: str = BACKEND, controller: str = ID_CONTROLLER,
                  seed: int = SEED,
                  output: Path = typer.Option(Path("friction.h5"), "--output", "-o",
                                              help="HDF5 friction artifact to write."),
@@ -79,7 +80,7 @@ def register(app: typer.Typer) -> None:
         from ..friction.identify import identify_friction
         from .output import print_json
 
-        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         config = _config(levels, v_min, v_max, amplitude_um)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         with table, frame_progress("friction identification", not json_out) as on_frame:

@@ -15,6 +15,7 @@ from .common import (
     OVERWRITE,
     PLANT,
     SEED,
+    TABLE,
     checked_output,
     frame_progress,
 )
@@ -101,7 +102,8 @@ def _impedance_rows(s: dict) -> list[tuple[str, str]]:
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def pretest(plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+    def pretest(plant: str = PLANT, table: str = TABLE,
+                controller: str = CONTROLLER, backend: str = BACKEND,
                 band: tuple[float, float] = BAND, level: str = LEVEL,
                 duration: float = DURATION, seed: int = SEED, white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
@@ -110,7 +112,7 @@ def register(app: typer.Typer) -> None:
         """White-noise pretest (Step 1): band-limited random drive, recorded response."""
         from .output import print_json
 
-        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         config = _pretest_config(band, level, duration, seed, white)
         info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
         if json_out:
@@ -138,7 +140,8 @@ def register(app: typer.Typer) -> None:
                                    "(noise-robust, between h1 and h2)."),
         nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
-        plant: str = PLANT, controller: str = CONTROLLER, backend: str = BACKEND,
+        plant: str = PLANT, table: str = TABLE,
+        controller: str = CONTROLLER, backend: str = BACKEND,
         level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "
@@ -151,12 +154,13 @@ def register(app: typer.Typer) -> None:
 
         out: dict = {}
         written = []
-        checked_output(output, inputs={"PRETEST": pretest_file, "--plant": plant},
+        checked_output(output, inputs={"PRETEST": pretest_file, "--plant": plant, "--table": table},
                        overwrite=overwrite)
         if pretest_file is None:
             config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white)
             pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
-            checked_output(pretest_file, inputs={"--output": output, "--plant": plant},
+            checked_output(pretest_file, inputs={"--output": output, "--plant": plant,
+                                                 "--table": table},
                            overwrite=overwrite)
             if pretest_file.absolute() == output.absolute():
                 from ..errors import InputError

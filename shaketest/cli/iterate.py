@@ -8,7 +8,7 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, OVERWRITE, PLANT, SEED, checked_output
+from .common import BACKEND, CONTROLLER, JSON, OVERWRITE, PLANT, SEED, TABLE, checked_output
 
 
 def _pct(fraction: float) -> str:
@@ -57,7 +57,8 @@ def register(app: typer.Typer) -> None:
                                                 "--fit-stroke/--no-fit-stroke",
                                                 help="Raise the high-pass corner to fit the "
                                                      "stroke (default) or refuse."),
-                controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+                controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+                backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
                                                help="Most passes."),
@@ -97,7 +98,8 @@ def register(app: typer.Typer) -> None:
 
         target = resume if resume is not None else output
         checked_output(target, inputs={"--record": record, "--inverse": inverse,
-                                       "--plant": plant}, overwrite=overwrite,
+                                       "--plant": plant, "--table": table},
+                       overwrite=overwrite,
                        resume=resume is not None)
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,

@@ -13,6 +13,7 @@ from .common import (
     OVERWRITE,
     PLANT,
     SEED,
+    TABLE,
     checked_output,
     frame_progress,
 )
@@ -27,7 +28,8 @@ def register(app: typer.Typer) -> None:
                                        "m, mm or cm."),
              rate: float = typer.Option(None, "--rate",
                                         help="Sample rate, Hz, of a CSV without a time column."),
-             backend: str = BACKEND, plant: str = PLANT, controller: str = CONTROLLER,
+             backend: str = BACKEND, plant: str = PLANT, table: str = TABLE,
+             controller: str = CONTROLLER,
              seed: int = SEED,
              output: Path = typer.Option(Path("play.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
@@ -40,7 +42,8 @@ def register(app: typer.Typer) -> None:
         from ..chain.play import play as play_prepared
         from .output import console, print_json
 
-        checked_output(output, inputs={"FILE": file, "--plant": plant}, overwrite=overwrite)
+        checked_output(output, inputs={"FILE": file, "--plant": plant, "--table": table},
+                       overwrite=overwrite)
         prepared = load_drive(file, units, rate)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"file": str(file), "units": units, "rate_hz": rate, "backend": backend,

@@ -14,6 +14,7 @@ from .common import (
     OVERWRITE,
     PLANT,
     SEED,
+    TABLE,
     checked_output,
     frame_progress,
 )
@@ -24,7 +25,8 @@ def register(app: typer.Typer) -> None:
     def sine(freq: float = typer.Option(defaults.SINE_FREQ_HZ, "--freq", help="Frequency, Hz."),
              amplitude: float = typer.Option(defaults.SINE_AMPLITUDE_G, "--amplitude",
                                              help="Table acceleration amplitude, g."),
-             controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+             controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+             backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
@@ -35,7 +37,7 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, print_json
 
-        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,

@@ -13,6 +13,7 @@ from .common import (
     OVERWRITE,
     PLANT,
     SEED,
+    TABLE,
     checked_output,
     frame_progress,
 )
@@ -30,7 +31,7 @@ def register(app: typer.Typer) -> None:
               amplitude: float = typer.Option(0.1, "--amplitude",
                                               help="Table acceleration amplitude, g."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
-              plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               overwrite: bool = OVERWRITE, json_out: bool = JSON):
@@ -41,7 +42,7 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, print_json
 
-        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
@@ -96,7 +97,7 @@ def register(app: typer.Typer) -> None:
                                              help="Peak of the beat envelope, g."),
              pause: float = typer.Option(2.0, "--pause", help="Pause after each beat, s."),
              specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
-             plant: str = PLANT, backend: str = BACKEND, seed: int = SEED,
+             plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
@@ -106,7 +107,7 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, print_json
 
-        checked_output(output, inputs={"--plant": plant}, overwrite=overwrite)
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = BeatSpec(freq, amplitude * G, cycles, beats, pause)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "cycles": cycles, "beats": beats, "amplitude_g": amplitude,
