@@ -58,6 +58,11 @@ DRIVE_RATE_HZ = 1000.0
 STROKE_MARGIN = 0.9
 #: cosine ramps and still padding at each end of a conditioned drive, s
 CONDITION_RAMP_S = 0.5
+#: largest change of a record's 5 %-damped response spectrum over 1–20 Hz that fitting the
+#: stroke (raising the high-pass corner) may make without the user's consent, fraction: 10 %,
+#: the lower side of the TRS tolerance below: a larger loss alone would fail a TRS judged
+#: against the record as given (docs/acceptance.md, "Conditioning that changes the record")
+CONDITIONING_SPECTRUM_TOLERANCE = 0.10
 
 # --- iteration (Steps 3–8, docs/theory.md) -------------------------------------------------------
 
@@ -199,3 +204,16 @@ COMMISSION_FIT_TOP_HZ = 100.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned (about 10 s) and runs El Centro with three controllers (about 15 s)
 BENCH_COMMISSION_TABLES = 3
+
+# --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
+
+#: D5-95 a synthesis aims above the required strong motion, s: the motion's own D5-95 scatters
+#: a few tenths of a second about its envelope's with the random phases and the table fit
+STRONG_MOTION_MARGIN_S = 0.5
+#: threshold of the bracketed duration, g: Bolt's (1973) 0.05 g, the usual one
+BRACKETED_THRESHOLD_G = 0.05
+#: margin kept inside both TRS/RRS bounds, a fraction of each bound: 5 % keeps a motion
+#: compliant through the scatter of a table run (sensor noise, friction, a new seed)
+TRS_MARGIN = 0.05
+#: rigid frequency, Hz: AC156's and IEEE 693's spectra reach their zero-period acceleration here
+RIGID_FREQUENCY_HZ = 33.0

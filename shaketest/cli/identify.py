@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from .. import defaults
+from .. import defaults, numbers
 from .common import (
     BACKEND,
     CONTROLLER,
@@ -16,7 +16,9 @@ from .common import (
     PLANT,
     SEED,
     TABLE,
+    checked,
     checked_output,
+    dt_option,
     frame_progress,
 )
 
@@ -138,7 +140,8 @@ def register(app: typer.Typer) -> None:
         method: str = typer.Option(defaults.IDENTIFY_METHOD, "--method",
                                    help="h1 (Eq. 32: H⁻¹ = S_ii/S_io), h2, or hv "
                                    "(noise-robust, between h1 and h2)."),
-        nperseg: int | None = typer.Option(None, "--nperseg", help="Welch segment, samples "
+        nperseg: int | None = typer.Option(None, "--nperseg", callback=checked(numbers.nperseg),
+                                           help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
         plant: str = PLANT, table: str = TABLE,
         controller: str = CONTROLLER, backend: str = BACKEND,
@@ -224,8 +227,8 @@ def register(app: typer.Typer) -> None:
                                                "peak acceleration, g (default: the record's)."),
               units: str | None = typer.Option(None, "--units", help="Units of a file that "
                                                "does not state them: g, m/s^2, cm/s^2."),
-              dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, "
-                                              "of a one-column record file."),
+              dt: float | None = dt_option("Sample interval, s, of a one-column "
+                                                   "record file."),
               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
         from ..artifacts import write_artifact
