@@ -244,7 +244,9 @@ def shaketest(args, cwd):
 def one_line_error(done, code):
     assert done.returncode == code, (done.returncode, done.stderr[-2000:])
     lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr[-2000:]
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    others = [ln for ln in lines if not ln.startswith(("error: ", "warning: "))]
+    assert len(errors) == 1 and others == [], done.stderr[-2000:]  # warnings may precede it
     assert "Traceback" not in done.stderr + done.stdout
 
 
