@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..defaults import (
     BACKEND,
     BAND_HZ,
@@ -120,6 +121,10 @@ def check_config(config: PretestConfig, fs: float) -> None:
         level, unit or spectrum name.
     """
     lo, hi = check_band(config.band, fs)
+    numbers.seed(config.seed)
+    duration = numbers.positive(config.duration, "--duration", "s")
+    numbers.require_memory(duration * fs, numbers.PLAYED_ARRAYS,
+                           f"--duration {duration:g} s: the pretest", "shorten --duration")
     if config.white not in WHITE:
         raise InputError(f"white={config.white!r}: choose one of {', '.join(WHITE)}")
     if config.level_units not in ("g", "mm") or not config.level > 0:
@@ -318,6 +323,12 @@ def pretest_stage(config, backend: str = BACKEND, plant: str = PLANT,
     extra = {"backend": backend, "plant": plant, "controller": controller}
     try:
         with table:
+            n = config.duration * table.info.fs
+            if output is not None and n > 0 and n < float("inf"):  # else run_pretest refuses
+                from ..artifacts.outputs import require_room, series_bytes
+
+                # the drive and every channel are stored
+                require_room(output, series_bytes(int(n) + 1, len(table.info.channels) + 1))
             pt = run_pretest(table, config, on_frame)
     except PlaybackInterrupted as exc:
         if output is None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, JSON, PLANT, SEED
+from .common import BACKEND, JSON, OVERWRITE, PLANT, SEED, checked_output
 
 
 def register(app: typer.Typer) -> None:
@@ -19,7 +19,7 @@ def register(app: typer.Typer) -> None:
                                                  "the lab knows (default: what the controllers "
                                                  "of --plant know, its [controller_model])."),
                    output: Path = typer.Option(Path("TABLE.toml"), "--output", "-o"),
-                   json_out: bool = JSON):
+                   overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Commission a table: first contact, measure, fit, design gains, write TABLE.toml."""
         from ..backends.url import parse_backend_url
         from ..commission.run import commission as run
@@ -32,6 +32,8 @@ def register(app: typer.Typer) -> None:
 
         if output.suffix != ".toml":
             raise InputError(f"--output {output}: a table file ends in .toml")
+        checked_output(output, inputs={"--plant": plant, "--datasheet": datasheet},
+                       overwrite=overwrite)
         sim = parse_backend_url(backend).kind == "sim"
         if not sim and datasheet is None:
             raise InputError(f"--backend {backend}: give the table's --datasheet (a plant "

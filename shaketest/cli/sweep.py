@@ -6,7 +6,18 @@ from pathlib import Path
 
 import typer
 
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, frame_progress, given
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    TABLE,
+    checked_output,
+    frame_progress,
+    given,
+)
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
                         help="Measured specimen acceleration channel (default: the "
@@ -27,7 +38,7 @@ def register(app: typer.Typer) -> None:
               plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
-              json_out: bool = JSON):
+              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
         from ..backends import make_backend
         from ..qualification.sweep import SweepSpec, fitted_spec
@@ -35,6 +46,7 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, err_console, print_json
 
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
@@ -100,13 +112,14 @@ def register(app: typer.Typer) -> None:
              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
-             json_out: bool = JSON):
+             overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine-beat test (IEEE 693): beats of a sine under a half-sine envelope."""
         from ..backends import make_backend
         from ..qualification.beat import BeatSpec, beat_stage
         from ..signals.units import G
         from .output import console, print_json
 
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = BeatSpec(freq, amplitude * G, cycles, beats, pause)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "cycles": cycles, "beats": beats, "amplitude_g": amplitude,

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
 from ..errors import InputError
@@ -50,6 +51,10 @@ class BeatSpec:
             raise InputError(f"--pause {self.pause:g} s: the table returns to its centre "
                              f"during the pause; use at least one period, "
                              f"{1.0 / self.freq:.3g} s")
+        seconds = self.beats * (self.beat_seconds + self.pause)
+        numbers.require_memory(seconds * fs, numbers.PLAYED_ARRAYS,
+                               f"--cycles {self.cycles} --beats {self.beats}: the "
+                               f"{seconds:.3g} s beat test", "lower --cycles or --beats")
 
     @property
     def beat_seconds(self) -> float:
@@ -263,8 +268,13 @@ def beat_stage(backend: Backend, spec: BeatSpec, parameters: dict, output,
         If playback stopped early, after writing the ``incomplete`` artifact.
     """
     from ..artifacts import write_artifact
+    from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    spec.check(backend.info.fs)  # a beat that cannot be played has no size
+    n = int(spec.beats * (spec.beat_seconds + spec.pause) * backend.info.fs) + 1
+    # the drive and its command beside every channel measured
+    require_room(output, series_bytes(n, len(backend.info.channels) + 2))
     try:
         result = run_beat(backend, spec, specimen_channel, on_frame)
     except PlaybackInterrupted as exc:

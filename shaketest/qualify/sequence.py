@@ -14,10 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..backends import make_backend
-from ..errors import LimitError
+from ..errors import BackendError, LimitError
 from ..qualification.compliance import spectrum_compliance
 from ..qualification.rrs import RRS, ac156, read_rrs, write_rrs
-from ..qualification.synthesize import DurationCheck
 from ..qualification.verdict import AxisVerdict, judge_axis
 from ..signals.units import G
 from .plan import QualifyPlan
@@ -37,6 +36,24 @@ class AxisRun:
     files: dict
     notes: list = field(default_factory=list)
     stop_reason: str = ""
+    synthesis: dict = field(default_factory=dict)
+
+    @property
+    def anomalies(self) -> list[str]:
+        """The verdict's anomalies and the run's own: the motion, its table fit and how the
+        passes stopped."""
+        out = list(self.verdict.anomalies)
+        fit = self.synthesis.get("conditioned", {})
+        if fit.get("corner_raised"):
+            out.append(f"synthesis: the table's stroke or velocity raised the high-pass corner "
+                       f"to {fit.get('highpass_corner_hz', 0):.3g} Hz")
+        margin = self.synthesis.get("compliance", {}).get("margin")
+        if margin is not None and margin < self.verdict.margin:
+            out.append(f"synthesis: the motion's TRS keeps only {100 * margin:.1f} % inside the "
+                       f"nearer bound (margin aimed at: {100 * self.verdict.margin:g} %)")
+        if not self.stop_reason.startswith("qualified"):
+            out.append(f"iteration stopped without the TRS margin: {self.stop_reason or '?'}")
+        return out
 
 
 @dataclass
@@ -57,9 +74,11 @@ class QualifyResult:
     def summary(self) -> dict:
         """The ``--json`` object."""
         return {"passed": self.passed, "verdict": "PASS" if self.passed else "FAIL",
-                "plan": str(self.plan.path), "table": self.plan.table,
+                "plan": str(self.plan.path), "table": self.plan.table, "rrs": self.plan.rrs,
+                "sweep": self.plan.sweep,
                 "output": str(self.output),
-                "axes": {a.axis: a.verdict.as_dict() for a in self.axes},
+                "axes": {a.axis: dict(a.verdict.as_dict(), anomalies=a.anomalies)
+                         for a in self.axes},
                 "axis_by_axis": len(self.axes) > 1, "steps_run": self.ran,
                 "steps_skipped": self.skipped, "report": self.report}
 
@@ -82,9 +101,20 @@ def run_qualification(plan: QualifyPlan, output, resume: bool = False,
 
     output = Path(output)
     steps = Steps(output, resume)
-    plan = _with_plant_digest(_with_specimen(plan, output))
-    note = on_step or (lambda name, state: None)
-    axes = [_axis(plan, steps, axis, note) for axis in plan.axes]
+    told = on_step or (lambda name, state: None)
+    current = []
+
+    def note(name: str, state: str) -> None:
+        current[:] = [name]
+        told(name, state)
+
+    try:
+        plan = _with_plant_digest(_with_specimen(plan, output))
+        # everything that reads a file or can refuse the plan, before the table moves
+        ready = {axis: _prepare(plan, steps, axis, note) for axis in plan.axes}
+        axes = [_axis(plan, steps, axis, *ready[axis], note) for axis in plan.axes]
+    except KeyboardInterrupt:  # outside playback (which keeps its frames itself)
+        raise BackendError(_interrupted(plan, steps, current)) from None
     result = QualifyResult(plan, output, axes, steps.ran, steps.skipped)
     notes = [AXIS_BY_AXIS] if len(axes) > 1 else []
     result.report = write_qualification_report(output, result.summary(), axes, notes)
@@ -123,22 +153,55 @@ def _with_plant_digest(plan: QualifyPlan) -> QualifyPlan:
     return dataclasses.replace(plan, table={**plan.table, "plant_sha256": digest})
 
 
-def _axis(plan: QualifyPlan, steps: Steps, axis: str, note) -> AxisRun:
+def _interrupted(plan: QualifyPlan, steps: Steps, current: list) -> str:
+    """The line a Ctrl-C outside playback ends with: where, what is kept, how to go on."""
+    done = [n for n, e in steps.data["steps"].items() if e.get("status") == "done"]
+    where = f" in {current[0]}" if current else ""
+    kept = (f"the steps done ({', '.join(done)}) are kept in {steps.output} "
+            f"({steps.path.name})" if done else f"no step had finished in {steps.output}")
+    return (f"qualify: interrupted by the user{where}, with the table at rest; {kept}; "
+            f"continue with `shaketest qualify {plan.path} --output {steps.output} --resume`")
+
+
+def _prepare(plan: QualifyPlan, steps: Steps, axis: str, note):
+    """An axis's RRS and motion, made before any step plays: a missing or bad RRS file, a
+    sweep the table cannot play or an RRS the table cannot hold is refused before anything
+    moves (docs/qualification-sequence.md, section 1)."""
+    from ..qualification.sweep import SweepSpec
+
+    s = plan.sweep
+    SweepSpec(s["from"], s["to"], s["rate"], s["amplitude"] * G).check(_table(plan).describe().fs)
+    rrs, rrs_key = _rrs(plan, steps, axis, note)
+    motion, syn = _synthesis(plan, steps, axis, rrs, rrs_key, note)
+    return rrs, motion, syn
+
+
+def _axis(plan: QualifyPlan, steps: Steps, axis: str, rrs: RRS, motion: str, syn: dict,
+          note) -> AxisRun:
     from ..qualification.sweep_result import read_resonances
 
     pre = _sweep(plan, steps, axis, "pre-sweep", {}, note)
-    rrs, rrs_key = _rrs(plan, steps, axis, note)
-    motion, syn = _synthesis(plan, steps, axis, rrs, rrs_key, note)
     it = _iterate(plan, steps, axis, rrs, motion, note)
     post = _sweep(plan, steps, axis, "post-sweep", {"after": steps.digest(it)}, note)
     achieved, passes, stop = _achieved(steps.artifact(it))
-    verdict = judge_axis(axis, achieved, rrs, DurationCheck(**syn["duration"]),
+    verdict = judge_axis(axis, achieved, rrs, _motion_durations(steps.artifact(motion), syn),
                          read_resonances(steps.artifact(pre)),
                          read_resonances(steps.artifact(post)),
-                         plan.judge["frequency_shift"], plan.judge["share"], passes)
+                         plan.judge["frequency_shift"], plan.judge["share"], passes,
+                         plan.judge["margin"])
     files = {k: steps.artifact(v) for k, v in
              (("pre", pre), ("post", post), ("iterate", it), ("motion", motion))}
-    return AxisRun(axis, verdict, rrs, files, syn["notes"], stop)
+    return AxisRun(axis, verdict, rrs, files, syn["notes"], stop, syn)
+
+
+def _motion_durations(path, summary: dict):
+    """The durations of the motion file as measured on it (its D5-95, not the envelope's),
+    its designed total and plateau from the synthesis step."""
+    from ..qualification.duration import durations_of
+    from ..signals.records import read_record
+
+    d = summary["duration"]
+    return durations_of(read_record(path), d["total"], d.get("plateau"))
 
 
 def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note) -> str:
@@ -171,17 +234,28 @@ def _rrs(plan, steps: Steps, axis: str, note) -> tuple[RRS, str]:
 
     name = f"{axis}/rrs"
     r = plan.rrs
+    given = _plan_rrs(plan) if r["file"] else None  # read (and checked) before its digest
     inputs = {"rrs": r, "axis": axis,
               "file": file_digest(r["file"]) if r["file"] else None}
     if not steps.done(name, inputs):
         note(name, "run")
         rrs = (ac156(r["sds"], r["z_over_h"], vertical=axis == "z") if r["standard"]
-               else read_rrs(r["file"]))
+               else given)
         write_rrs(rrs, steps.start(name, inputs, f"{axis}/rrs.csv"))
         steps.finish(name, rrs.as_dict())
     else:
         note(name, "skip")
     return read_rrs(steps.artifact(name)), name
+
+
+def _plan_rrs(plan: QualifyPlan) -> RRS:
+    """The plan's RRS file, read and checked; a fault names the plan and its key."""
+    from ..errors import InputError
+
+    try:
+        return read_rrs(plan.rrs["file"])
+    except InputError as exc:
+        raise InputError(f"{plan.path}: [rrs] key 'file': {exc}") from None
 
 
 def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
@@ -209,8 +283,8 @@ def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
             "or use a table with more stroke and velocity (docs/qualification-spectra.md)")
     write_motion(syn, steps.start(name, inputs, f"{axis}/motion.csv"))
     d = syn.duration
-    steps.finish(name, {"duration": {"total": d.total, "strong": d.strong,
-                                     "strong_measure": d.strong_measure, "d5_95": d.d5_95},
+    steps.finish(name, {"duration": {"total": d.total, "plateau": d.plateau,
+                                     "d5_95": d.d5_95, "bracketed": d.bracketed},
                         "compliance": c.as_dict(), "notes": syn.notes,
                         "conditioned": syn.conditioned.as_dict()})
     return name, steps.data["steps"][name]["summary"]
@@ -246,12 +320,13 @@ def _iterate(plan, steps: Steps, axis: str, rrs: RRS, motion: str, note) -> str:
     def complied(run) -> None:
         acc = run.reference.with_data(run.completed[-1].response.channels["acceleration"])
         c = spectrum_compliance(acc, rrs, required_share=plan.judge["share"])
-        if c.passed and run.stop_reason is None:
+        if _qualifies(c, plan.judge) and run.stop_reason is None:
             raise _Complied(f"qualified: TRS within {c.tolerance[0]:g}-{c.tolerance[1]:g} x "
                             f"RRS at {100 * c.share_within:.1f} % of {c.frequencies.size} "
-                            f"points after pass {len(run.completed)}")
+                            f"points, {100 * c.margin:.1f} % inside the nearer bound, after "
+                            f"pass {len(run.completed)}")
 
-    if resume and _last_pass_complies(path, rrs, plan.judge["share"]):
+    if resume and _last_pass_complies(path, rrs, plan.judge):
         steps.finish(name)
         return name
     try:
@@ -290,11 +365,17 @@ def _achieved(path):
     return achieved(art)[0], passes, str(art.attrs.get("stop_reason", ""))
 
 
-def _last_pass_complies(path, rrs: RRS, share: float) -> bool:
+def _qualifies(c, judge: dict) -> bool:
+    """The passes may stop: the TRS complies, and keeps the plan's margin inside both bounds
+    (when every point must comply; with a smaller share the worst points are allowed out)."""
+    return c.passed and (c.margin >= judge["margin"] or judge["share"] < 1.0)
+
+
+def _last_pass_complies(path, rrs: RRS, judge: dict) -> bool:
     from ..errors import ShaketestError
 
     try:
         acc = _achieved(path)[0]
     except ShaketestError:
         return False
-    return spectrum_compliance(acc, rrs, required_share=share).passed
+    return _qualifies(spectrum_compliance(acc, rrs, required_share=judge["share"]), judge)
