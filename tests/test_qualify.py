@@ -5,6 +5,7 @@ manifest's resume, and a short sequence on the simulated lab table with its ligh
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from cli_helpers import run_cli
 
@@ -48,7 +49,7 @@ def test_plan_defaults_and_the_shipped_example():
     assert plan.axes == ("x",)
     assert plan.rrs == {"standard": "ac156", "file": None, "sds": 1.5, "z_over_h": 0.0}
     assert plan.sweep["rate"] == 2.0 and plan.sweep["specimen_channel"] is None
-    assert plan.judge == {"frequency_shift": 0.10, "share": 1.0}
+    assert plan.judge == {"frequency_shift": 0.10, "share": 1.0, "margin": 0.05}
     assert plan.iterate["band"] == [0.25, 50.0]
 
 
@@ -183,7 +184,8 @@ def test_short_sequence_on_lab_passes_the_trs_at_every_point(short_run):
     assert summary["verdict"] == "FAIL" and summary["axes"]["x"]["trs"]["share_within"] == 1.0
     assert "TRS within" in (out / "report.html").read_text()
     assert result.axes[0].stop_reason.startswith(("qualified: TRS within", "converged", "done"))
-    assert result.ran == [f"x/{s}" for s in ("pre-sweep", "rrs", "synthesis", "iterate",
+    # the RRS and the motion first: everything that can refuse the plan, before it moves
+    assert result.ran == [f"x/{s}" for s in ("rrs", "synthesis", "pre-sweep", "iterate",
                                              "post-sweep")]
 
 
@@ -208,7 +210,7 @@ def test_resume_skips_unchanged_steps_and_reruns_what_changed(short_run):
     changed = read_plan(write_plan(tmp, SHORT.format(iterations=2), "plan2.toml"))
     third = run_qualification(changed, out, resume=True)
     assert third.ran == ["x/iterate", "x/post-sweep"]  # the test and what follows it
-    assert third.skipped == ["x/pre-sweep", "x/rrs", "x/synthesis"]
+    assert third.skipped == ["x/rrs", "x/synthesis", "x/pre-sweep"]
     # a run killed after its last pass was written but before the step was recorded done:
     # --resume finds the pass already complies and plays nothing more
     manifest = out / "qualify.json"
@@ -278,6 +280,135 @@ def test_an_interrupted_iteration_continues_on_resume_without_a_new_pretest(tmp_
     monkeypatch.setattr(iterate_module, "play_frames", real_play)
     result = run_qualification(plan, tmp_path / "out", resume=True)
     assert result.ran == ["x/iterate", "x/post-sweep"]
-    assert result.skipped == ["x/pre-sweep", "x/rrs", "x/synthesis"]
+    assert result.skipped == ["x/rrs", "x/synthesis", "x/pre-sweep"]
     assert len(pretests) == 1  # the identification kept in the incomplete artifact was reused
     assert result.axes[0].verdict.trs.share_within == 1.0
+
+
+# --- every input checked before anything moves ------------------------------------------------
+
+def _no_sweep(monkeypatch):
+    """Record every sweep the sequence would play (none may, in these cases)."""
+    import shaketest.qualification.sweep_result as sweep_result
+
+    swept = []
+    monkeypatch.setattr(sweep_result, "sweep_stage", lambda *a, **k: swept.append(a))
+    return swept
+
+
+@pytest.mark.parametrize("rrs_file, words", [
+    (None, ["[rrs] key 'file'", "no such RRS file"]),
+    ("# damping: 0\nfrequency [Hz],psa [g]\n1.3,1.0\n33,0.5\n",
+     ["[rrs] key 'file'", "damping: '0' is not a damping ratio"]),
+])
+def test_a_missing_or_bad_rrs_file_is_refused_before_the_pre_sweep(tmp_path, capsys, monkeypatch,
+                                                                  rrs_file, words):
+    swept = _no_sweep(monkeypatch)
+    if rrs_file is not None:
+        (tmp_path / "rrs.csv").write_text(rrs_file)
+    plan = write_plan(tmp_path, SHORT.format(iterations=1).replace(
+        'standard = "ac156"\nsds = 1.5\nz_over_h = 0.0', 'file = "rrs.csv"'))
+    code, _, err = run_cli(["qualify", plan, "--output", tmp_path / "out"], capsys)
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert code == 2 and swept == [] and len(lines) == 1, err
+    assert lines[0].startswith(f"error: {plan}: ")
+    for w in words:
+        assert w in err
+    assert not (tmp_path / "out" / "x" / "pre-sweep.h5").exists()
+
+
+def test_a_plan_the_table_cannot_hold_exits_2_before_the_pre_sweep(tmp_path, capsys,
+                                                                  monkeypatch):
+    swept = _no_sweep(monkeypatch)
+    plan = write_plan(tmp_path, SHORT.format(iterations=1).replace("sds = 1.5", "sds = 4.5")
+                      .replace("z_over_h = 0.0", "z_over_h = 1.0"))
+    code, _, err = run_cli(["qualify", plan, "--output", tmp_path / "out"], capsys)
+    assert code == 2 and swept == [], err  # a LimitError, as docs/qualification-sequence.md says
+    assert "cannot hold this RRS on axis x" in err
+    assert not (tmp_path / "out" / "x" / "pre-sweep.h5").exists()
+
+
+def test_a_ctrl_c_in_the_pre_sweep_set_up_names_what_was_kept(tmp_path, capsys, monkeypatch):
+    import shaketest.qualification.sweep_result as sweep_result
+
+    def interrupted(*args, **kwargs):  # Ctrl-C while the session opens, before playback
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_result, "sweep_stage", interrupted)
+    plan = write_plan(tmp_path, SHORT.format(iterations=1))
+    code, _, err = run_cli(["qualify", plan, "--output", tmp_path / "out"], capsys)
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert code == 3 and len(lines) == 1, err
+    assert "interrupted by the user in x/pre-sweep" in lines[0]
+    assert "the steps done (x/rrs, x/synthesis) are kept" in lines[0]
+    assert f"--output {tmp_path / 'out'} --resume" in lines[0]
+    steps = json.loads((tmp_path / "out" / "qualify.json").read_text())["steps"]
+    assert steps["x/synthesis"]["status"] == "done"
+
+
+# --- what a reviewer reads: the checks, the anomaly log, the report's parts --------------------
+
+def test_short_sequence_verdict_has_every_check_and_logs_what_failed(short_run):
+    tmp, _, result = short_run
+    run = result.axes[0]
+    v = run.verdict
+    assert v.trs_sixth.per_octave == 6 and v.trs_sixth.frequencies.size == 29
+    assert set(v.trs_sixth.frequencies[:-1]) <= set(v.trs.frequencies)  # every other point
+    assert v.zpa.frequency == 33.0 and v.zpa.trs == pytest.approx(v.trs.trs[-1], rel=1e-9)
+    assert v.zpa.pga == v.pga.pga
+    # the table motion's durations are measured on the achieved acceleration
+    from shaketest.qualification.duration import d5_95_of
+    from shaketest.qualify.sequence import _achieved
+
+    acc, _, _ = _achieved(run.files["iterate"])
+    assert v.table_duration.d5_95 == pytest.approx(d5_95_of(acc), rel=1e-12)
+    # 12 s with 8 s of strong motion: short of 30 s / 20 s, said in the anomaly log
+    assert any("motion: total duration 12.0 s < 30 s" in a for a in run.anomalies)
+    assert any("strong motion (D5-95)" in a for a in run.anomalies)
+    summary = json.loads((tmp / "out" / "summary.json").read_text())
+    x = summary["axes"]["x"]
+    assert x["anomalies"] == run.anomalies and x["zpa"]["frequency_hz"] == 33.0
+    assert x["margin"]["target"] == 0.05 and x["trs_sixth_octave"]["points"] == 29
+    html = (tmp / "out" / "report.html").read_text()
+    for words in ("Anomaly log", "required response spectrum", "A_FLX-H = S_DS (1 + 2 z/h)",
+                  "commissioning: none recorded", "1/6 octave", "bracketed duration",
+                  "ZPA: TRS at the rigid frequency 33 Hz", "oct/min"):
+        assert words in html, words
+    assert (tmp / "out" / "time-x.png").is_file()
+
+
+def test_a_trs_short_of_its_margin_is_an_anomaly_and_does_not_stop_the_passes(short_run):
+    from shaketest.qualification.compliance import SpectrumCompliance
+    from shaketest.qualify.sequence import _qualifies
+
+    _, _, result = short_run
+    v = dataclasses.replace(result.axes[0].verdict, margin=0.15)
+    assert v.trs.passed and not v.margin_met
+    assert any("keeps only" in a and "margin aimed at: 15 %" in a for a in v.anomalies)
+    f = np.array([2.0, 10.0, 33.0])
+    near = SpectrumCompliance(f, np.array([1.0, 1.0, 1.27]), np.ones(3), 0.05,
+                              required_share=1.0)
+    assert near.passed and near.margin == pytest.approx(1 - 1.27 / 1.3)
+    assert near.margin_hz == 33.0
+    judge = {"margin": 0.05, "share": 1.0}
+    assert not _qualifies(near, judge)  # inside the bounds, 2.3 % from the top: go on
+    inside = dataclasses.replace(near, trs=np.array([1.0, 1.0, 1.2]))
+    assert _qualifies(inside, judge)
+
+
+def test_commissioning_record_is_read_from_a_plant_file_that_has_one(tmp_path):
+    from shaketest.report.qualification_parts import commissioning_of, table_section
+
+    assert commissioning_of("lab-specimen-light") is None  # a preset: not commissioned
+    plant = tmp_path / "table.toml"
+    plant.write_text('[commissioning]\ndate = "2026-12-21"\nbackend = "rig://lab:50020"\n'
+                     "[commissioning.fit]\nmoving_mass_kg = 412.5\nvalve_bandwidth_hz = 96.0\n")
+    record = commissioning_of(str(plant))
+    assert record["date"] == "2026-12-21" and record["fit"]["moving_mass_kg"] == 412.5
+    section = table_section({"plant": str(plant), "backend": "sim", "controller": "pid",
+                             "seed": 0})
+    line = next(x for x in section.lines if x.startswith("commissioning:"))
+    assert "rig://lab:50020 on 2026-12-21" in line and "moving mass 412.5 kg" in line
+    assert "valve bandwidth 96 Hz" in line and section.provenance["commissioning"] == record
+    (tmp_path / "plain.toml").write_text("[limits]\nstroke = 0.05\n")
+    assert commissioning_of(str(tmp_path / "plain.toml")) is None
