@@ -114,7 +114,9 @@ def test_compression_loop_holds_the_amplitude_where_the_open_loop_table_rolls_of
     spec = SweepSpec(4.0, 16.0, 6.0, 0.1 * G)
     table = LTIBackend(fn=10.0, zeta=0.25)
     with table:
-        open_loop = run_sweep(table, spec, SweepControl(gain=0.0, predict=False))
+        # the open loop overshoots by 11 %: the guard's bound is lifted for this reference run
+        open_loop = run_sweep(table, spec, SweepControl(gain=0.0, predict=False,
+                                                        overshoot=math.inf))
     with table:
         closed = run_sweep(table, spec)
     sweep = ~open_loop.cycles.ramp
@@ -193,7 +195,8 @@ def test_rigid_lab_sweep_has_no_specimen_channel_and_named_channels_are_checked(
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--from", 0.2, "--to", 2], "displacement .* exceeds 50 mm"),
+    # a given amplitude is refused (the default would be lowered to fit, test_fit_safe.py)
+    (["--from", 0.2, "--to", 2, "--amplitude", 0.1], "displacement .* exceeds 50 mm"),
     (["--rate", 0], "--rate 0"),
     (["--from", 5, "--to", 5], "same frequency"),
     (["--to", 200], "above a tenth"),
