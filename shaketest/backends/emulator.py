@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .. import numbers
 from ..defaults import RIG_HANDSHAKE_TIMEOUT_S, RIG_HEARTBEAT_TIMEOUT_S, RIG_PORT
 from ..errors import InputError
 from .codes import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError, rig_versions
@@ -91,6 +92,9 @@ class EmulatorConfig:
     check_frames: bool = True
     max_handshakes: int = DEFAULT_MAX_HANDSHAKES
     latch_file: str | None = None
+
+    def __post_init__(self):
+        numbers.port(self.port, "port")
 
 
 def resolve_listen_address(host: str, allow_remote: bool) -> tuple[int, str]:

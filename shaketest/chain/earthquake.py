@@ -6,6 +6,7 @@ This is what ``shaketest iterate`` and campaign runs call; it knows nothing of t
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -14,7 +15,7 @@ from ..artifacts import file_digest, read_artifact, write_artifact
 from ..backends import make_backend
 from ..backends.interface import PlaybackInterrupted
 from ..defaults import BACKEND, CONTROLLER, FIT_STROKE, PGA_G, PLANT, RECORD, SEED
-from ..errors import ArtifactError, BackendError
+from ..errors import ArtifactError, BackendError, ShaketestWarning
 from ..memory import release_free_memory
 from .iterate import IterateConfig, IterationRun, run_iterations
 from .iterate_artifact import (
@@ -26,6 +27,7 @@ from .iterate_artifact import (
 )
 from .iterate_stream import PassStream
 from .pretest import PretestConfig
+from .record_checks import judge_conditioning
 from .stopped import mark_stopped
 
 
@@ -46,13 +48,19 @@ class EarthquakeTest:
     inverse: str | None = None
     units: str | None = None
     dt: float | None = None
+    #: play the record even if the stroke fit changes its response spectrum by more than
+    #: :data:`~shaketest.defaults.CONDITIONING_SPECTRUM_TOLERANCE` (``--accept-conditioning``)
+    accept_conditioning: bool = False
 
     def parameters(self) -> dict:
-        return {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
-                "fit_stroke": self.fit_stroke, "controller": self.controller,
-                "plant": self.plant, "backend": self.backend, "seed": self.seed,
-                "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
-                "inverse": self.inverse, "units": self.units, "dt": self.dt}
+        params = {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
+                  "fit_stroke": self.fit_stroke, "controller": self.controller,
+                  "plant": self.plant, "backend": self.backend, "seed": self.seed,
+                  "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
+                  "inverse": self.inverse, "units": self.units, "dt": self.dt}
+        if self.accept_conditioning:  # stored only when given: earlier runs still resume
+            params["accept_conditioning"] = True
+        return params
 
     def new_backend(self):
         return make_backend(self.backend, plant=self.plant, controller=self.controller,
@@ -109,6 +117,20 @@ def pass_backend(test: EarthquakeTest, run: IterationRun):
     return backend
 
 
+def _require_room(output, run, info, samples=None, passes=None) -> None:
+    """Refuse a run whose artifact the output's disk cannot hold, before the table moves: every
+    pass stores its drive and every channel, and while a pass is measured the snapshot before
+    it stays on disk beside the one being grown (docs/artifacts.md, "Outputs")."""
+    from ..artifacts.outputs import require_room, series_bytes
+
+    if run is not None:
+        samples = run.reference.npts
+        passes = run.config.iterations
+    per_pass = series_bytes(samples, len(info.channels) + 1, grown=True)
+    final = series_bytes(samples, 2) + passes * per_pass
+    require_room(output, 2 * final - per_pass)
+
+
 def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                         on_iteration=None, on_frame=None) -> IterationRun:
     """Run (or resume) the test and keep ``output`` written after every pass.
@@ -143,6 +165,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     if resume:
         run, initial, source = resume_run(output, params)
         conditioning = run.reference.meta["conditioning"]
+        _require_room(output, run, info)
     else:
         from .conditioning import condition_record
 
@@ -151,7 +174,10 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                                 test.fit_stroke, units=test.units, specimen=info.specimen,
                                 dt=test.dt)
         test.config.check(cond.acceleration)
-        conditioning = cond.as_dict()
+        changed = judge_conditioning(cond, test.accept_conditioning, test.record)
+        if changed is not None:  # printed, and stored below (conditioning["judgement"])
+            warnings.warn(ShaketestWarning(changed), stacklevel=2)
+        conditioning = cond.as_dict(accepted=test.accept_conditioning)
         reference = cond.acceleration.with_data(
             cond.acceleration.data, name="reference",
             meta={**cond.acceleration.meta, "conditioning": conditioning})
@@ -160,6 +186,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         displacement = cond.displacement
         del cond  # its velocity is not needed: one long record's copy less
         release_free_memory()  # the conditioning's temporaries, under the passes
+        _require_room(output, None, info, reference.npts, test.config.iterations)
         try:
             initial, ident = initial_impedance(test, info, on_frame)
         except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
@@ -176,12 +203,18 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
     stream = PassStream(output, params, source, conditioning, initial)
     try:
-        run_iterations(partial(pass_backend, test, run), run, on_iteration=save,
-                       on_frame=on_frame, sink=stream)
-    except PlaybackInterrupted as exc:
-        save(run, str(exc), exc)
-        raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
-                           f"continue with --resume") from exc
+        try:
+            run_iterations(partial(pass_backend, test, run), run, on_iteration=save,
+                           on_frame=on_frame, sink=stream)
+        except PlaybackInterrupted as exc:
+            save(run, str(exc), exc)
+            raise BackendError(f"{exc}; every measured frame is in {output} (incomplete), "
+                               f"continue with --resume") from exc
+    except ArtifactError as failed:  # the disk filled during the run (docs/artifacts.md)
+        if Path(output).is_file():
+            raise ArtifactError(f"{failed}; {output} keeps the passes before, continue with "
+                                "--resume once there is room") from failed
+        raise
     finally:
         stream.discard()  # anything else (kill): the artifact keeps its last snapshot
     return run

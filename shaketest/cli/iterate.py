@@ -8,13 +8,33 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    TABLE,
+    checked_output,
+    dt_option,
+)
 
 
 def _pct(fraction: float) -> str:
     """Percent with two decimals, or two significant digits below 0.1 % (never "0.00 %")."""
     value = 100 * fraction
     return f"{value:.2f}%" if abs(value) >= 0.1 or value == 0 else f"{value:.2g}%"
+
+
+def _judged(judgement) -> str:
+    """The conditioning's verdict, for the reference line ("" when nothing changed)."""
+    if not judgement:
+        return ""
+    tol = f"{100 * judgement['spectrum_tolerance_fraction']:g} %"
+    if judgement["within_tolerance"]:
+        return f", within the {tol} tolerance"
+    return f", beyond the {tol} tolerance (accepted with --accept-conditioning)"
 
 
 def _summary_table(run, title):
@@ -54,8 +74,8 @@ def register(app: typer.Typer) -> None:
                 units: str = typer.Option(None, "--units", help="Acceleration units of a "
                                           "record file that does not state them: g, m/s^2, "
                                           "cm/s^2."),
-                dt: float = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
-                                         "a one-column record file."),
+                dt: float = dt_option("Sample interval, s, of a one-column record "
+                                           "file."),
                 pga: float = typer.Option(defaults.PGA_G, "--pga",
                                           help="Target peak acceleration, g."),
                 band: tuple[float, float] = typer.Option(defaults.BAND_HZ, "--band",
@@ -64,6 +84,11 @@ def register(app: typer.Typer) -> None:
                                                 "--fit-stroke/--no-fit-stroke",
                                                 help="Raise the high-pass corner to fit the "
                                                      "stroke (default) or refuse."),
+                accept_conditioning: bool = typer.Option(
+                    False, "--accept-conditioning", help="Play the record even if fitting the "
+                    "stroke changes its response spectrum by more than "
+                    f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} % (its TRS is then "
+                    "also judged against the record as given)."),
                 controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
                 backend: str = BACKEND,
                 seed: int = SEED,
@@ -100,13 +125,18 @@ def register(app: typer.Typer) -> None:
                                               "the test on the table's twin first, then "
                                               "start the table from the twin's drive "
                                               "(the twin's run in OUTPUT.twin.h5)."),
-                json_out: bool = JSON):
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
         from ..plant.multiaxis_model import is_multiaxis
         from .output import console, err_console, print_json
 
+        target = resume if resume is not None else output
+        checked_output(target, inputs={"--record": record, "--inverse": inverse,
+                                       "--plant": plant, "--table": table},
+                       overwrite=overwrite,
+                       resume=resume is not None)
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
                             online_update=online and not multiaxis, band=tuple(band),
@@ -132,11 +162,13 @@ def register(app: typer.Typer) -> None:
 
             raise InputError("--rehearse needs --table TABLE.toml (the twin) and cannot "
                              "--resume")
+        twin_output = target.with_name(f"{target.stem}.twin{target.suffix}")
+        if rehearse:
+            checked_output(twin_output, overwrite=overwrite)
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
-                              units=units, dt=dt)
-        target = resume if resume is not None else output
+                              units=units, dt=dt, accept_conditioning=accept_conditioning)
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
                               f"record on the table and is stored in {target}; "
@@ -171,7 +203,6 @@ def register(app: typer.Typer) -> None:
             if rehearse:
                 from ..chain.rehearse import run_rehearsed_test
 
-                twin_output = target.with_name(f"{target.stem}.twin{target.suffix}")
                 twin_run, run = run_rehearsed_test(test, table, target, twin_output,
                                                    on_iteration=on_pass, on_frame=on_frame)
             else:
@@ -198,9 +229,16 @@ def register(app: typer.Typer) -> None:
             console.print(f"reference: {cond['band_hz'][0]:.3g}–{cond['band_hz'][1]:.3g} Hz"
                           f"{raised}, PGA {cond['pga_g']:.3f} g, PGV {cond['pgv_m_per_s']:.3f} "
                           f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
-                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %")
+                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %"
+                          + _judged(cond.get("judgement")))
         console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
-        if not final.passed:
+        if final.trs_given is not None:
+            lo, hi = defaults.SPECTRUM_TOLERANCE
+            console.print(f"TRS against the record as given: {final.trs_given[0]:.2f}–"
+                          f"{final.trs_given[1]:.2f} (accepted {1 + lo:.2f}–{1 + hi:.2f}): "
+                          + ("PASS" if final.trs_given_passed else "[bold red]FAIL[/]"),
+                          highlight=False)
+        if not final.passed and not final.bands.out_of_band_passed:
             console.print(f"[bold red]FAIL: out-of-band error "
                           f"{1e3 * final.bands.out_of_band_error / G:.3g} mg RMS above the "
                           f"{1e3 * final.bands.out_of_band_threshold / G:.3g} mg threshold[/]",

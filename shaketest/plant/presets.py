@@ -16,6 +16,7 @@ from ..defaults import PLANT
 from ..errors import PresetError
 from ..safety.interlocks import Interlocks
 from ..safety.limits import TableLimits
+from ..safety.specimen import SpecimenLimits
 from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
 from .table import split_spec, with_controller_of
 
@@ -50,7 +51,7 @@ def may_be_zero() -> set:
 #: ``[commissioning]`` is what ``shaketest commission`` measured (fit, margins, provenance):
 #: read by the tools that report it, not by the plant
 TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks",
-             "commissioning", *SECTIONS}
+             "commissioning", "specimen", *SECTIONS}
 #: sections of ``[controller_model]`` written as the plant's own, each key defaulting to the
 #: plant's: what the controllers are told of instead of the truth (docs/control-design.md §6)
 MODEL_SECTIONS = {"hydraulics": Hydraulics, "payload": Payload, "sensors": Sensors,
@@ -213,6 +214,18 @@ def _model_valve(model: dict, valve_lag: float, path: Path) -> Valve | None:
     return valve
 
 
+def _specimen_limits(table, path: Path) -> SpecimenLimits | None:
+    """``[specimen.limits]`` (acceleration m/s², relative_displacement m) over the defaults."""
+    if table is None:
+        return None
+    if not isinstance(table, dict) or set(table) - {"limits"}:
+        raise PresetError(f"{path}: '[specimen]' holds only a 'limits' table "
+                          f"([specimen.limits] acceleration, relative_displacement)")
+    defaults = SpecimenLimits().as_dict()
+    return _build(SpecimenLimits, {**defaults, **table.get("limits", {})}, "specimen.limits",
+                  path)
+
+
 def _model_section(model: dict, key: str, own, path: Path):
     """``[controller_model.<key>]`` over the plant's own section (keys it leaves out are the
     plant's), or None when the file does not state it."""
@@ -282,7 +295,9 @@ def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> Pla
     name = path.stem if path.parent == PRESET_DIR else str(path)
     interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], kwargs["timing"],
                              path)
-    plant = PlantParams(interlocks=interlocks, name=name, model_friction=sections["friction"],
+    specimen_limits = _specimen_limits(raw.get("specimen"), path)
+    plant = PlantParams(interlocks=interlocks, specimen_limits=specimen_limits, name=name,
+                        model_friction=sections["friction"],
                         model_hydraulics=sections["hydraulics"],
                         model_payload=sections["payload"], model_sensors=sections["sensors"],
                         model_mass=None if model_mass is None else float(model_mass),

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import numbers
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
 from ..errors import InputError
@@ -50,6 +51,10 @@ class BeatSpec:
             raise InputError(f"--pause {self.pause:g} s: the table returns to its centre "
                              f"during the pause; use at least one period, "
                              f"{1.0 / self.freq:.3g} s")
+        seconds = self.beats * (self.beat_seconds + self.pause)
+        numbers.require_memory(seconds * fs, numbers.PLAYED_ARRAYS,
+                               f"--cycles {self.cycles} --beats {self.beats}: the "
+                               f"{seconds:.3g} s beat test", "lower --cycles or --beats")
 
     @property
     def beat_seconds(self) -> float:
@@ -187,17 +192,51 @@ def measure_beats(bd: BeatDrive, spec: BeatSpec, response: Response,
     return out
 
 
+def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | None,
+               on_frame=None):
+    """Before anything moves: refuse a beat whose table the prediction puts more than the
+    overshoot bound over the command (the beat is played open loop), or whose specimen would
+    exceed its limits; then the :class:`~shaketest.chain.amplitude.OvershootGuard` that
+    watches it play (docs/safety.md)."""
+    from ..chain.amplitude import OvershootGuard, table_ratio
+    from ..defaults import AMPLITUDE_OVERSHOOT
+    from ..errors import LimitError
+    from ..safety.specimen import SpecimenLimits, require_specimen_within
+
+    info = backend.info
+    what = f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g"
+    ratio = float(np.abs(table_ratio(backend, [spec.freq])[0]))
+    if ratio > 1 + AMPLITUDE_OVERSHOOT:
+        raise LimitError(f"{what} refused: the table's predicted response at {spec.freq:g} Hz "
+                         f"is {ratio:.3g}× the command, more than the "
+                         f"{AMPLITUDE_OVERSHOOT:.0%} overshoot bound (a beat is played open "
+                         f"loop); choose another frequency, or retune the inner loop")
+    command = bd.command.data
+    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
+                            info.specimen_limits, what, spec.amplitude)
+    phase = 2 * np.pi * spec.freq * np.arange(command.size) / info.fs
+    return OvershootGuard(command, phase, spec.amplitude, what, channel,
+                          (info.specimen_limits or SpecimenLimits()).acceleration, on_frame,
+                          fs=info.fs)
+
+
 def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = None,
              on_frame=None) -> BeatResult:
     """Play the sine-beat on an open backend (limit-checked first) and measure each beat.
 
-    ``specimen_channel``: as for the sweep (:func:`.sweep_result.specimen_channel_of`).
+    ``specimen_channel``: as for the sweep (:func:`.sweep_result.specimen_channel_of`). The
+    prediction and the specimen's limits are checked first and the table watched while it
+    plays (:func:`beat_guard`).
     """
+    from ..chain.amplitude import GUARD_FRAME_SECONDS
     from .sweep_result import specimen_channel_of
 
     channel = specimen_channel_of(backend, specimen_channel)
     bd = beat_drive(spec, backend.info.fs)
-    response = play_drive(backend, bd.drive, on_frame=on_frame)
+    guard = beat_guard(backend, spec, bd, channel, on_frame)
+    response = play_drive(backend, bd.drive, on_frame=guard,
+                          frame_samples=int(round(GUARD_FRAME_SECONDS * backend.info.fs)),
+                          what=f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g")
     return BeatResult(spec, bd, response, channel, measure_beats(bd, spec, response, channel))
 
 
@@ -229,8 +268,13 @@ def beat_stage(backend: Backend, spec: BeatSpec, parameters: dict, output,
         If playback stopped early, after writing the ``incomplete`` artifact.
     """
     from ..artifacts import write_artifact
+    from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    spec.check(backend.info.fs)  # a beat that cannot be played has no size
+    n = int(spec.beats * (spec.beat_seconds + spec.pause) * backend.info.fs) + 1
+    # the drive and its command beside every channel measured
+    require_room(output, series_bytes(n, len(backend.info.channels) + 2))
     try:
         result = run_beat(backend, spec, specimen_channel, on_frame)
     except PlaybackInterrupted as exc:

@@ -7,6 +7,11 @@ run rather than its result: timestamps, the command line, file paths and file di
 
 Regenerate (only when a change is *meant* to alter results, and say so in the commit):
     python tests/golden/golden.py --write
+Record this platform's bit-level digests of the same results (run at the commit the reference
+digests were made for, so that the code is the one they describe; see ``platforms/``):
+    python tests/golden/golden.py --platform
+Extend with the entries of keys added since (``ADDED``), every other entry kept as it is:
+    python tests/golden/golden.py --extend
 """
 
 import hashlib
@@ -20,6 +25,10 @@ import h5py
 import numpy as np
 
 GOLDEN_FILE = Path(__file__).with_name("digests.json")
+# Bit-level digests of the reference results on other platforms (CPU, library versions): a CPU
+# with other vector units rounds the kernel's last bits differently (responses agree to ~1e-12),
+# so bit-identity can only be checked against digests made on the same platform.
+PLATFORMS = Path(__file__).with_name("platforms")
 
 # Keys that name the run, not its result (anywhere in an attribute, or in a JSON attribute).
 VOLATILE = {"created", "command", "plant_source", "source_file", "file_digest", "impedance",
@@ -61,9 +70,35 @@ def platform_fingerprint():
             "cpu": hashlib.sha256(cpu.encode()).hexdigest()[:16]}
 
 
+# Keys added to the artifacts after the digests were made (the conditioning's judgement and the
+# TRS against the record as given). They are kept out of every object's digest, so the digests
+# stay those of the artifacts as they were, and compared by value instead, as
+# "<object>#<attribute><path>" entries (numbers to 1e-9): the golden file was extended with
+# those entries, not regenerated.
+ADDED = {"judgement", "trs_given"}
+
+
+def platform_key(fingerprint):
+    """A short name for a platform fingerprint (the file name under ``platforms/``)."""
+    return hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def platform_digests(fingerprint):
+    """{artifact: {object: sha256}} made on this platform, or None."""
+    if json.loads(GOLDEN_FILE.read_text())["platform"] == fingerprint:
+        golden = json.loads(GOLDEN_FILE.read_text())["artifacts"]
+        return {a: {o: e["sha256"] for o, e in objs.items() if "sha256" in e}
+                for a, objs in golden.items()}
+    path = PLATFORMS / f"{platform_key(fingerprint)}.json"
+    if path.exists():
+        return json.loads(path.read_text())["sha256"]
+    return None
+
+
 def _scrub(value):
     if isinstance(value, dict):
-        return {k: _scrub(v) for k, v in sorted(value.items()) if k not in VOLATILE}
+        return {k: _scrub(v) for k, v in sorted(value.items())
+                if k not in VOLATILE and k not in ADDED}
     if isinstance(value, list):
         return [_scrub(v) for v in value]
     return value
@@ -81,11 +116,42 @@ def _attr_text(key, value):
     return repr(np.asarray(value).tolist())
 
 
+def _added(value, where):
+    """(path, value) of every :data:`ADDED` key in a parsed attribute."""
+    if isinstance(value, dict):
+        for k, v in sorted(value.items()):
+            if k in ADDED:
+                yield f"{where}.{k}", _scrub(v)
+            elif k not in VOLATILE:
+                yield from _added(v, f"{where}.{k}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _added(v, f"{where}[{i}]")
+
+
+def _added_entries(name, attrs):
+    """{"<object>#<attribute><path>": {"value": ...}} of an object's :data:`ADDED` keys."""
+    out = {}
+    for key, value in sorted(attrs.items()):
+        if isinstance(value, bytes):
+            value = value.decode()
+        if isinstance(value, str):
+            try:
+                value = json.loads(value)
+            except ValueError:
+                continue
+        for where, found in _added(value, ""):
+            out[f"{name}#{key}{where}"] = {"value": found}
+    return out
+
+
 def digest_artifact(path):
-    """{object name: {"sha256", and for float data "summary": [mean, rms, min, max]}}."""
+    """{object name: {"sha256", and for float data "summary": [mean, rms, min, max]}}, and the
+    :data:`ADDED` keys' values."""
     out = {}
     with h5py.File(path, "r") as f:
         def visit(name, obj):
+            out.update(_added_entries(name, obj.attrs))
             entry = {}
             attrs = {k: _attr_text(k, v) for k, v in sorted(obj.attrs.items()) if k not in VOLATILE}
             h = hashlib.sha256(json.dumps(attrs, sort_keys=True).encode())
@@ -129,10 +195,30 @@ def run_chain(workdir):
 if __name__ == "__main__":
     import tempfile
 
-    if "--write" not in sys.argv:
-        sys.exit("usage: python tests/golden/golden.py --write")
+    if not {"--write", "--extend", "--platform"} & set(sys.argv):
+        sys.exit("usage: python tests/golden/golden.py --write | --extend | --platform")
     with tempfile.TemporaryDirectory() as tmp:
         digests = run_chain(tmp)
+    if "--platform" in sys.argv:
+        fingerprint = platform_fingerprint()
+        PLATFORMS.mkdir(exist_ok=True)
+        path = PLATFORMS / f"{platform_key(fingerprint)}.json"
+        path.write_text(json.dumps({"platform": fingerprint, "sha256": {
+            a: {o: e["sha256"] for o, e in objs.items() if "sha256" in e}
+            for a, objs in digests.items()}}, indent=1, sort_keys=True) + "\n")
+        print(f"wrote {path}")
+        sys.exit(0)
+    if "--extend" in sys.argv:  # add the ADDED keys' entries; every other entry is kept as is
+        golden = json.loads(GOLDEN_FILE.read_text())
+        added = 0
+        for name, objects in digests.items():
+            for obj, entry in objects.items():
+                if "#" in obj and obj not in golden["artifacts"][name]:
+                    golden["artifacts"][name][obj] = entry
+                    added += 1
+        GOLDEN_FILE.write_text(json.dumps(golden, indent=1, sort_keys=True) + "\n")
+        print(f"extended {GOLDEN_FILE} by {added} entries")
+        sys.exit(0)
     GOLDEN_FILE.write_text(json.dumps({"platform": platform_fingerprint(), "artifacts": digests},
                                       indent=1, sort_keys=True) + "\n")
     print(f"wrote {GOLDEN_FILE} ({sum(len(d) for d in digests.values())} objects)")
