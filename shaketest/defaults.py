@@ -38,6 +38,10 @@ BAND_HZ = (0.25, 20.0)
 PRETEST_LEVEL = 0.02
 #: units of PRETEST_LEVEL: "g" (table-acceleration RMS) or "mm" (drive RMS)
 PRETEST_LEVEL_UNITS = "g"
+#: lower the default pretest level on a table that cannot play it to one that fits STROKE_MARGIN
+#: of every limit (docs/safety.md): it serves the identification, it is no test requirement; a
+#: level the user gives is played or refused
+FIT_PRETEST_LEVEL = True
 #: pretest length including ramps, s: 13 Welch averages of 2 cycles of 0.25 Hz at 1 kHz
 PRETEST_DURATION_S = 60.0
 #: quantity with a flat pretest spectrum: acceleration, so H has the same SNR across the band
@@ -54,10 +58,16 @@ REGULARIZE_COHERENCE_MIN = 0.9
 
 #: drive (data) rate of a conditioned record, Hz: the paper's 1 kHz controller data rate
 DRIVE_RATE_HZ = 1000.0
-#: fraction of the stroke and velocity limits a fitted drive may use: 10 % kept for tracking error
+#: fraction of the stroke and velocity limits a fitted drive may use: 10 % kept for tracking error;
+#: a level fitted to the table (the pretest's) keeps the same 10 % below every limit
 STROKE_MARGIN = 0.9
 #: cosine ramps and still padding at each end of a conditioned drive, s
 CONDITION_RAMP_S = 0.5
+#: largest change of a record's 5 %-damped response spectrum over 1–20 Hz that fitting the
+#: stroke (raising the high-pass corner) may make without the user's consent, fraction: 10 %,
+#: the lower side of the TRS tolerance below: a larger loss alone would fail a TRS judged
+#: against the record as given (docs/acceptance.md, "Conditioning that changes the record")
+CONDITIONING_SPECTRUM_TOLERANCE = 0.10
 
 # --- iteration (Steps 3–8, docs/theory.md) -------------------------------------------------------
 
@@ -161,6 +171,22 @@ RIG_HANDSHAKE_TIMEOUT_S = 2.0
 
 #: longest wait, s, for a prompt answer from a rig (connect, handshake steps, confirmations)
 RIG_TIMEOUT_S = 5.0
+#: least estimated entropy, bits, of a rig token: a recorded handshake lets anyone test guesses
+#: offline, and 2⁹⁶ guesses are beyond any search; a 16-letter word estimates at most 75
+RIG_TOKEN_MIN_BITS = 96.0
+#: failed authentications from one address answered at once; a mistyped token is not an attack
+RIG_AUTH_FREE_FAILURES = 3
+#: s the next attempt waits after the first failure beyond those, doubling with each further
+#: failure up to RIG_AUTH_BACKOFF_MAX_S
+RIG_AUTH_BACKOFF_S = 1.0
+#: s, the longest wait between two checked attempts: a guesser gets one try a minute
+RIG_AUTH_BACKOFF_MAX_S = 60.0
+#: bytes a response file of the files:DIR exchange may have (rig.toml 'max_response_bytes'):
+#: 64 MiB holds a 4-minute frame at 1 kHz of 10 columns written with 17 digits; parsing one
+#: costs a few times its size in memory, and a file past it is refused unread
+FILES_MAX_RESPONSE_BYTES = 64 * 1024 * 1024
+#: the most 'max_response_bytes' may declare: 1 GiB (a bigger answer is not one frame's)
+FILES_MAX_RESPONSE_BYTES_CAP = 1024 * 1024 * 1024
 
 # --- outputs ------------------------------------------------------------------------------------
 
@@ -168,6 +194,32 @@ RIG_TIMEOUT_S = 5.0
 REPORT_FORMATS = ("html", "pdf", "png")
 #: units of an exported drive: SI, as the artifacts store it
 EXPORT_UNITS = "m"
+#: free space an output needs beyond its estimated size, as a fraction of it: HDF5's chunk
+#: and metadata overhead is a few per cent; the rest is room for an estimate that is short
+OUTPUT_SPACE_MARGIN = 0.25
+#: and in bytes on top: attributes, provenance and the file's own structures (a small
+#: artifact is mostly these)
+OUTPUT_SPACE_SLACK_BYTES = 1 << 20
+
+# --- resonant specimens and the amplitude of sine-type tests (docs/safety.md) -------------------
+
+#: peak absolute acceleration a specimen may see when its plant file declares no
+#: [specimen.limits], g: above the 1.7–3.3 g the shipped specimen presets reach in their
+#: documented sweeps and beats, below the 11 g an unguarded sine gave a 1.5 %-damped specimen
+SPECIMEN_ACCELERATION_LIMIT_G = 5.0
+#: peak drift (displacement relative to the table) a specimen may see by default, m: a
+#: conservative guard a lab replaces with its specimen's rating
+SPECIMEN_DRIFT_LIMIT_M = 0.05
+#: how far the table's fundamental may exceed the command (fraction of the command amplitude)
+#: in a sine, a beat or a sweep: past it the test stops and the table is ramped down
+AMPLITUDE_OVERSHOOT = 0.10
+#: a sine plays the rigid-table drive unless the predicted table response exceeds it by more
+#: than this fraction, and the drive cut by the prediction beyond it (so a table the sine
+#: already tracked plays exactly what it did)
+SINE_FEEDFORWARD_DEADBAND = 0.02
+#: largest correction of a drive by a predicted table response (either way): a prediction
+#: asking for more is not trusted and the test is refused
+FEEDFORWARD_MAX_GAIN = 4.0
 
 # --- the sine test ------------------------------------------------------------------------------
 
@@ -175,3 +227,50 @@ EXPORT_UNITS = "m"
 SINE_FREQ_HZ = 2.0
 #: sine test table-acceleration amplitude, g
 SINE_AMPLITUDE_G = 0.2
+
+# --- commissioning a table (docs/commissioning.md) -----------------------------------------------
+
+#: bandwidth, Hz, of the first-contact displacement loop: far below any oil column (≥ 30 Hz) and
+#: valve, so its gain margin is ≥ 2ζ_h ω_h / ω_probe whatever the valve (docs/commissioning.md §1)
+COMMISSION_PROBE_HZ = 1.0
+#: RMS of the measuring drive as a share of each limit (stroke, velocity, acceleration, force):
+#: peaks near a fifth of the envelope, on a table of any size
+COMMISSION_LEVEL_FRACTION = 0.04
+#: length of the measuring drive, s: twelve 8 s segments, half overlapped, for the spectra
+COMMISSION_DRIVE_S = 56.0
+#: spectral segment, s: 0.125 Hz resolution, to see a 2 Hz specimen at a few % damping
+COMMISSION_SEGMENT_S = 8.0
+#: hold at rest for the sensor noise, s
+COMMISSION_HOLD_S = 4.0
+#: top of the measuring band, Hz (capped at 0.35 × the data rate): above the 60–150 Hz valves
+#: and 30–150 Hz oil columns a commissioning is meant to fit
+COMMISSION_TOP_HZ = 300.0
+#: top of the specimen drive, Hz: twice the highest specimen frequency a commissioning looks for
+#: (15 Hz), so the resonance and the mass line above it are both in the data
+COMMISSION_LOW_TOP_HZ = 30.0
+#: margins every designed inner loop must meet over the fitted model and its uncertainty: the
+#: usual robustness floor of a servo loop (min |1 + L| ≥ 0.5 bounds the sensitivity peak at 6 dB)
+COMMISSION_MODULUS_MARGIN = 0.5
+#: gain margin, dB: the loop survives a doubling of its gain (a flow gain or mass error of 2×)
+COMMISSION_GAIN_MARGIN_DB = 6.0
+#: phase margin, degrees: the loop survives 30° of unmodelled lag (a valve or delay error)
+COMMISSION_PHASE_MARGIN_DEG = 30.0
+#: top of the band the continuity equation is fitted over, Hz: the equation holds to 1 % up to
+#: here on the simulated table, and the response's coherence falls above the oil column
+COMMISSION_FIT_TOP_HZ = 100.0
+#: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
+#: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
+BENCH_COMMISSION_TABLES = 3
+
+# --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
+
+#: D5-95 a synthesis aims above the required strong motion, s: the motion's own D5-95 scatters
+#: a few tenths of a second about its envelope's with the random phases and the table fit
+STRONG_MOTION_MARGIN_S = 0.5
+#: threshold of the bracketed duration, g: Bolt's (1973) 0.05 g, the usual one
+BRACKETED_THRESHOLD_G = 0.05
+#: margin kept inside both TRS/RRS bounds, a fraction of each bound: 5 % keeps a motion
+#: compliant through the scatter of a table run (sensor noise, friction, a new seed)
+TRS_MARGIN = 0.05
+#: rigid frequency, Hz: AC156's and IEEE 693's spectra reach their zero-period acceleration here
+RIGID_FREQUENCY_HZ = 33.0

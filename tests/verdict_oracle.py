@@ -76,6 +76,7 @@ def oracle(path) -> dict:
         lo, hi = _attr(f, "conditioning")["band_hz"]
         sigma = float(_attr(f, "source").get("acceleration_noise_m_per_s2") or 0.0)
         entries = [e for e in _attr(f, "iterations") if e["complete"]]
+        given = {e["index"]: (e.get("metrics") or {}).get("trs_given") for e in entries}
         passes = {e["index"]: f[f"iterations/{e['index']:02d}/response/acceleration"][()]
                   for e in entries}
     nyq = fs / 2
@@ -104,6 +105,9 @@ def oracle(path) -> dict:
                                 if sigma else None, spec["high_band_ratio"], "max"),
             "trs_rrs_min": (ratio.min(), spec["trs_rrs_min"], "min"),
             "trs_rrs_max": (ratio.max(), spec["trs_rrs_max"], "max"),
+            # the record as given is not in the artifact: the stored ratio, judged here
+            "trs_given_min": ((given[k] or {}).get("ratio_min"), spec["trs_rrs_min"], "min"),
+            "trs_given_max": ((given[k] or {}).get("ratio_max"), spec["trs_rrs_max"], "max"),
         }
         out[k] = {n: (v, t, True if v is None else (v <= t if d == "max" else v >= t))
                   for n, (v, t, d) in vals.items()}

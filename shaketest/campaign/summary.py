@@ -109,7 +109,7 @@ def iterate_verdict_columns(art, accept: dict | None = None) -> dict:
     floors = measured_floors(art)
     verdicts = [judge(e["metrics"], spec, ctx, e["index"], floors) for e in entries]
     i = best_index(verdicts, [e["metrics"].get("inband_rms_error_fraction", 0.0)
-                              for e in entries])
+                              for e in entries])  # as the run and the report choose it
     v = verdicts[i]
     out = dict(entries[i]["metrics"], best_pass=entries[i]["index"], acceptance=v.banner())
     for c in v.criteria:

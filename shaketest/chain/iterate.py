@@ -35,7 +35,7 @@ and still removes 80 % or more of the error per pass.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -283,7 +283,7 @@ class FramePlayer:
             t0 = s / self.run.reference.fs
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
-                                  what=f"frame {j + 1} (from t = {t0:.2f} s)", held=self.held,
+                                  what=f"drive frame {j + 1} (from t = {t0:.2f} s)", held=self.held,
                                   specimen=self.info.specimen)
             previous = drive
             self.held = np.concatenate([self.held, seg])[-self.n_held:]
@@ -315,11 +315,21 @@ class FramePlayer:
 
 
 def iteration_metrics(run: IterationRun, response: Response) -> Metrics:
-    """Achieved vs reference (acceleration and displacement) over the whole pass."""
-    return compute_metrics(run.reference, response.acceleration, run.config.band,
-                           run.reference_displacement, response.displacement,
-                           signal_band=run.signal_band,
-                           acceleration_noise=run.acceleration_noise, cache=run.metrics_cache)
+    """Achieved vs reference (acceleration and displacement) over the whole pass; and, when the
+    stroke fit changed the record, the TRS against the record as given (``trs_given``)."""
+    m = compute_metrics(run.reference, response.acceleration, run.config.band,
+                        run.reference_displacement, response.displacement,
+                        signal_band=run.signal_band,
+                        acceleration_noise=run.acceleration_noise, cache=run.metrics_cache)
+    judged = run.reference.meta.get("conditioning", {}).get("judgement")
+    if not judged:
+        return m
+    from ..signals.metrics import response_spectrum
+
+    f = np.asarray(judged["given_psa_frequency_hz"])
+    ratio = (response_spectrum(response.acceleration, f).psa
+             / np.asarray(judged["given_psa_m_per_s2"]))
+    return replace(m, trs_given=(float(ratio.min()), float(ratio.max())))
 
 
 def double_integral(acc: Trace, band: tuple, noise_rms: float = 0.0) -> Trace:
@@ -353,8 +363,12 @@ def next_pass_inputs(run: IterationRun) -> tuple[np.ndarray | None, Trace, float
             run.config.beta)
 
 
-def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None) -> Iteration:
+def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
+             inputs: tuple | None = None) -> Iteration:
     """Play one pass on an open backend and append it to ``run``.
+
+    ``inputs`` (base drive, error, gain) replace :func:`next_pass_inputs` (a rehearsed first
+    pass plays the twin's drive: chain/rehearse.py).
 
     With ``sink`` (:class:`shaketest.chain.iterate_stream.PassStream`) every frame's drive and
     response go to it as each frame is measured, and the pass keeps in memory only the
@@ -366,7 +380,7 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None) -> I
         After appending the partial pass (frames measured so far) to ``run``; the impedance is
         put back as it was before the pass, so a resumed run repeats the pass exactly.
     """
-    base, error, gain = next_pass_inputs(run)
+    base, error, gain = inputs if inputs is not None else next_pass_inputs(run)
     start_impedance = run.impedance
     keep = None if sink is None else set(REQUIRED_CHANNELS)
     player = FramePlayer(run, base, error, gain, backend.info, on_frame, keep, sink)

@@ -6,8 +6,36 @@ from contextlib import contextmanager
 
 import typer
 
-from .. import defaults
+from .. import defaults, numbers
 from ..control import registry
+
+
+def checked(check):
+    """A typer callback refusing a bad value with ``check(value, option)`` of
+    :mod:`shaketest.numbers` (one line, exit 2) while the command line is parsed, before
+    anything is read, allocated or played."""
+    def callback(ctx: typer.Context, param: typer.CallbackParam, value):
+        if value is None or ctx.resilient_parsing:
+            return value
+        return check(value, param.opts[0])
+
+    return callback
+
+
+def seed_option(help: str = "Seed for sensor noise and random drives.", default=defaults.SEED):
+    """``--seed``: an integer in 0 … 2³² − 1 (:func:`shaketest.numbers.seed`)."""
+    return typer.Option(default, "--seed", help=help, callback=checked(numbers.seed))
+
+
+def dt_option(help: str):
+    """``--dt``: a record's sample interval, s (:func:`shaketest.numbers.sample_interval`)."""
+    return typer.Option(None, "--dt", help=help, callback=checked(numbers.sample_interval))
+
+
+def port_option(default: int, help: str):
+    """``--port``: a TCP port, 0 … 65535 (:func:`shaketest.numbers.port`)."""
+    return typer.Option(default, "--port", help=help, callback=checked(numbers.port))
+
 
 PLANT = typer.Option(defaults.PLANT, "--plant",
                      help="Plant preset (paper, linear, lab) or TOML path.")
@@ -15,26 +43,85 @@ CONTROLLER = typer.Option(defaults.CONTROLLER, "--controller",
                           help=f"Inner loop: {registry.choices_text()}.")
 BACKEND = typer.Option(defaults.BACKEND, "--backend",
                        help="sim (simulated table), rig://HOST:PORT or files:DIR.")
-SEED = typer.Option(defaults.SEED, "--seed", help="Seed for sensor noise and random drives.")
+
+
+def _with_table(ctx: typer.Context, table: str | None) -> str | None:
+    """Run the plant of ``--plant`` with the controllers of ``--table`` (plant/table.py)."""
+    if table is not None and "plant" in ctx.params:
+        from ..plant.table import join_spec
+
+        if not str(table).endswith(".toml"):
+            raise typer.BadParameter(f"{table}: a table file ends in .toml (written by "
+                                     f"`shaketest commission`, or any plant file)")
+        ctx.params["plant"] = join_spec(ctx.params["plant"], table)
+    return table
+
+
+#: declared after ``--plant`` in every command: its callback rewrites the plant spec
+TABLE = typer.Option(None, "--table", callback=_with_table,
+                     help="TABLE.toml whose [controllers.*] and [controller_model] the plant "
+                          "of --plant runs with (a commissioned table, docs/commissioning.md).")
+SEED = seed_option()
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
+OVERWRITE = typer.Option(False, "--overwrite", help="Replace the output if it exists (without "
+                         "it an existing output is refused before anything runs).")
+
+
+def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,
+                   resume: bool = False, folder: bool = False, fills=()):
+    """``path`` checked as a command's output before anything moves
+    (:func:`shaketest.artifacts.outputs.check_output`); a folder made for it is named on
+    stderr, so a typing slip in a folder name is seen."""
+    from ..artifacts.outputs import check_output
+
+    out = check_output(path, inputs=inputs, overwrite=overwrite, resume=resume, folder=folder,
+                       fills=fills)
+    if out.created is not None:
+        from .output import err_console
+
+        err_console.print(f"created the folder {out.created} for {path}", highlight=False,
+                          soft_wrap=True)
+    return out.path
 
 
 @contextmanager
 def frame_progress(description: str, enabled: bool = True):
-    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback."""
+    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback.
+
+    The bar appears with the first frame, so an input refused before playback is the only
+    line printed.
+    """
     if not enabled:
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}"
-                  "/{task.total} frames"), TimeElapsedColumn(), transient=True) as progress:
-        task = progress.add_task(description, total=None)
+    progress = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
+        "{task.completed}/{task.total} frames"), TimeElapsedColumn(), transient=True)
+    task = progress.add_task(description, total=None)
+    started = []
 
-        def on_frame(i, n, _response):
-            progress.update(task, total=n, completed=i + 1)
+    def on_frame(i, n, _response):
+        if not started:
+            progress.start()
+            started.append(True)
+        progress.update(task, total=n, completed=i + 1)
 
+    try:
         yield on_frame
+    finally:
+        if started:
+            progress.stop()
+
+
+def given(ctx: typer.Context, name: str) -> bool:
+    """Whether option ``name`` was on the command line, not its default (a default level may
+    be fitted to the table, a level the user gave is played or refused); by the source's
+    name, as typer may bring its own copy of click's enum."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
 ACCEPT = typer.Option(None, "--accept", metavar="NAME=VALUE",
                       help="Acceptance threshold over the defaults and the plant file's "
                            "[acceptance], e.g. inband_rms_error=0.02 (repeatable; names in "

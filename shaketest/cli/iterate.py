@@ -8,13 +8,35 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import ACCEPT, BACKEND, CONTROLLER, JSON, PLANT, SEED, verdict_table
+from .common import (
+    ACCEPT,
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    TABLE,
+    checked_output,
+    dt_option,
+    verdict_table,
+)
 
 
 def _pct(fraction: float) -> str:
     """Percent with two decimals, or two significant digits below 0.1 % (never "0.00 %")."""
     value = 100 * fraction
     return f"{value:.2f}%" if abs(value) >= 0.1 or value == 0 else f"{value:.2g}%"
+
+
+def _judged(judgement) -> str:
+    """The conditioning's verdict, for the reference line ("" when nothing changed)."""
+    if not judgement:
+        return ""
+    tol = f"{100 * judgement['spectrum_tolerance_fraction']:g} %"
+    if judgement["within_tolerance"]:
+        return f", within the {tol} tolerance"
+    return f", beyond the {tol} tolerance (accepted with --accept-conditioning)"
 
 
 def _summary_table(run, title, best=None):
@@ -40,6 +62,13 @@ def _summary_table(run, title, best=None):
     return t
 
 
+def _rehearsal(twin_run, run, twin_output) -> dict:
+    from ..chain.rehearse import rehearsal_record
+
+    return {**rehearsal_record(twin_run, twin_output),
+            "first_pass_inband": run.completed[0].metrics.bands.inband_rms_error}
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def iterate(record: str = typer.Option(defaults.RECORD, "--record",
@@ -49,8 +78,8 @@ def register(app: typer.Typer) -> None:
                 units: str = typer.Option(None, "--units", help="Acceleration units of a "
                                           "record file that does not state them: g, m/s^2, "
                                           "cm/s^2."),
-                dt: float = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, of "
-                                         "a one-column record file."),
+                dt: float = dt_option("Sample interval, s, of a one-column record "
+                                           "file."),
                 pga: float = typer.Option(defaults.PGA_G, "--pga",
                                           help="Target peak acceleration, g."),
                 band: tuple[float, float] = typer.Option(defaults.BAND_HZ, "--band",
@@ -59,7 +88,13 @@ def register(app: typer.Typer) -> None:
                                                 "--fit-stroke/--no-fit-stroke",
                                                 help="Raise the high-pass corner to fit the "
                                                      "stroke (default) or refuse."),
-                controller: str = CONTROLLER, plant: str = PLANT, backend: str = BACKEND,
+                accept_conditioning: bool = typer.Option(
+                    False, "--accept-conditioning", help="Play the record even if fitting the "
+                    "stroke changes its response spectrum by more than "
+                    f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} % (its TRS is then "
+                    "also judged against the record as given)."),
+                controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+                backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
                                                help="Most passes."),
@@ -94,7 +129,11 @@ def register(app: typer.Typer) -> None:
                 measure_floor: bool = typer.Option(
                     False, "--measure-floor", help="After the passes, play the best pass's "
                     "drive once more with new sensor noise to measure the noise floor."),
-                json_out: bool = JSON):
+                rehearse: bool = typer.Option(False, "--rehearse", help="With --table: run "
+                                              "the test on the table's twin first, then "
+                                              "start the table from the twin's drive "
+                                              "(the twin's run in OUTPUT.twin.h5)."),
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
@@ -104,6 +143,11 @@ def register(app: typer.Typer) -> None:
 
         accepted = parse_accept(accept)
 
+        target = resume if resume is not None else output
+        checked_output(target, inputs={"--record": record, "--inverse": inverse,
+                                       "--plant": plant, "--table": table},
+                       overwrite=overwrite,
+                       resume=resume is not None)
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
                             online_update=online and not multiaxis, band=tuple(band),
@@ -126,12 +170,19 @@ def register(app: typer.Typer) -> None:
 
             raise InputError(f"--components, --axes and --specimen need a multi-axis plant "
                              f"(biaxial, 3dof, ...), not {plant}")
+        if rehearse and (table is None or resume is not None):
+            from ..errors import InputError
+
+            raise InputError("--rehearse needs --table TABLE.toml (the twin) and cannot "
+                             "--resume")
+        twin_output = target.with_name(f"{target.stem}.twin{target.suffix}")
+        if rehearse:
+            checked_output(twin_output, overwrite=overwrite)
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
-                              units=units, dt=dt, acceptance=accepted,
-                              measure_floor=measure_floor)
-        target = resume if resume is not None else output
+                              units=units, dt=dt, accept_conditioning=accept_conditioning,
+                              acceptance=accepted, measure_floor=measure_floor)
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
                               f"record on the table and is stored in {target}; "
@@ -163,19 +214,25 @@ def register(app: typer.Typer) -> None:
                 progress.reset(task)
                 on_iteration(run)
 
-            run = run_earthquake_test(test, target, resume=resume is not None,
-                                      on_iteration=on_pass, on_frame=on_frame)
+            if rehearse:
+                from ..chain.rehearse import run_rehearsed_test
+
+                twin_run, run = run_rehearsed_test(test, table, target, twin_output,
+                                                   on_iteration=on_pass, on_frame=on_frame)
+            else:
+                run = run_earthquake_test(test, target, resume=resume is not None,
+                                          on_iteration=on_pass, on_frame=on_frame)
         from ..chain.iterate_artifact import verdict_attrs
 
         judged = verdict_attrs(run)
         verdict, best = judged["verdict"], judged["best_pass"]
+        final = run.completed[-1].metrics
         stop = run.stop_reason or ""
         if stop.startswith("stalled"):
             err_console.print(f"[bold yellow]warning: {stop}[/]", highlight=False)
         for w in verdict["warnings"]:
             err_console.print(f"[bold yellow]warning: {w}[/]", highlight=False)
         if json_out:
-            final = run.completed[-1].metrics
             print_json({"artifact": str(target), "record": record, "pga_g": pga,
                         "controller": controller, "plant": plant,
                         "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
@@ -186,7 +243,9 @@ def register(app: typer.Typer) -> None:
                         "stop_reason": stop, "passed": verdict["passed"], "verdict": verdict,
                         "acceptance": judged["acceptance"],
                         "noise_floor_measured": judged.get("noise_floor_measured"),
-                        "conditioning": run.reference.meta.get("conditioning", {})})
+                        "conditioning": run.reference.meta.get("conditioning", {}),
+                        **({"rehearsal": _rehearsal(twin_run, run, twin_output)}
+                           if rehearse else {})})
             return
         cond = run.reference.meta.get("conditioning", {})
         if cond:
@@ -194,9 +253,16 @@ def register(app: typer.Typer) -> None:
             console.print(f"reference: {cond['band_hz'][0]:.3g}–{cond['band_hz'][1]:.3g} Hz"
                           f"{raised}, PGA {cond['pga_g']:.3f} g, PGV {cond['pgv_m_per_s']:.3f} "
                           f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
-                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %")
+                          f"changed by {100 * cond['spectrum_change_fraction']:.1f} %"
+                          + _judged(cond.get("judgement")))
         console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}",
                                      best))
+        if final.trs_given is not None:
+            lo, hi = defaults.SPECTRUM_TOLERANCE
+            console.print(f"TRS against the record as given: {final.trs_given[0]:.2f}–"
+                          f"{final.trs_given[1]:.2f} (accepted {1 + lo:.2f}–{1 + hi:.2f}): "
+                          + ("PASS" if final.trs_given_passed else "[bold red]FAIL[/]"),
+                          highlight=False)
         from ..signals.criteria import judge
 
         v = judge(next(it for it in run.completed if it.index == best).metrics.as_dict(),
@@ -207,4 +273,9 @@ def register(app: typer.Typer) -> None:
         console.print(f"[{colour}]{v.line()}[/]", highlight=False)
         if stop and not stop.startswith("done"):
             console.print(stop, highlight=False)
+        if rehearse:
+            r = _rehearsal(twin_run, run, twin_output)
+            console.print(f"rehearsed on the twin ({r['twin_artifact']}): first pass in-band "
+                          f"predicted {_pct(r['predicted_inband'])}, on the table "
+                          f"{_pct(r['first_pass_inband'])}", highlight=False)
         console.print(f"artifact: {target}")

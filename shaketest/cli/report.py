@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .. import defaults
-from .common import ACCEPT, JSON
+from .common import ACCEPT, JSON, OVERWRITE, checked_output
 
 STRICT_FAILURE_EXIT = 1  # distinct from bad input (2) and backend failure (3)
 FORMAT = typer.Option(",".join(defaults.REPORT_FORMATS), "--format",
@@ -96,6 +96,8 @@ def register(app: typer.Typer) -> None:
         from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json
 
+        checked_output(output, inputs={f"ARTIFACTS[{i}]": a for i, a in enumerate(artifacts)},
+                       folder=True)
         result = build_report(artifacts, output, formats, tuple(tolerance),
                               accept=parse_accept(accept))
         if json_out:
@@ -110,14 +112,16 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def reproduce(output: Path = typer.Option(Path("reproduce"), "--output", "-o",
                                               help="Directory for the artifacts and report."),
-                  formats: str = FORMAT, json_out: bool = JSON):
+                  formats: str = FORMAT, overwrite: bool = OVERWRITE,
+                  json_out: bool = JSON):
         """Run the paper's sine and El Centro experiments (PID, backstepping) and report."""
         import matplotlib
 
         matplotlib.use("Agg")
-        from ..report.reproduce import run_reproduce
+        from ..report.reproduce import ARTIFACT_NAMES, run_reproduce
         from .output import console, err_console, print_json
 
+        checked_output(output, folder=True, fills=ARTIFACT_NAMES, overwrite=overwrite)
         live = err_console if json_out else console
         result = run_reproduce(output, formats,
                                on_step=lambda s: live.print(f"[dim]running {s} …[/]"))

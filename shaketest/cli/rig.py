@@ -7,18 +7,20 @@ The rig token is never a command-line value: it comes from ``SHAKETEST_RIG_TOKEN
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import typer
 
 from .. import defaults
-from .common import CONTROLLER, JSON, PLANT, SEED
+from .common import CONTROLLER, JSON, OVERWRITE, PLANT, SEED, checked_output, port_option
 
 DEFAULT_LATCH = "rig-not-safe.json"  # where `rig serve` records a failed ramp-down
 LATCH_FILE = typer.Option(Path(DEFAULT_LATCH), "--latch-file", help="File recording that a "
-                          "ramp-down failed: while it exists, `rig serve` refuses every session "
-                          "(TABLE_NOT_SAFE); `rig clear` removes it.")
+                          "ramp-down failed or was never confirmed: while it exists, `rig serve` "
+                          "refuses every session (TABLE_NOT_SAFE); `rig clear` removes it. "
+                          "FILE.moving beside it marks the table away from rest.")
 TOKEN_FILE = typer.Option(None, "--token-file", help="File holding the rig token (chmod 600); "
                           "default: $SHAKETEST_RIG_TOKEN or $SHAKETEST_RIG_TOKEN_FILE.")
 
@@ -124,8 +126,7 @@ def register(app: typer.Typer) -> None:
     @rig_app.command("serve")
     def serve(plant: str = PLANT, controller: str = CONTROLLER, seed: int = SEED,
               host: str = typer.Option("127.0.0.1", "--host", help="Interface to listen on."),
-              port: int = typer.Option(defaults.RIG_PORT, "--port",
-                                       help="TCP port (0: any free)."),
+              port: int = port_option(defaults.RIG_PORT, "TCP port (0: any free)."),
               allow_remote: bool = typer.Option(False, "--allow-remote",
                                                 help="Permit a non-loopback --host."),
               heartbeat_timeout: float = typer.Option(
@@ -206,10 +207,15 @@ def register(app: typer.Typer) -> None:
     @rig_app.command("clear")
     def clear(latch_file: Path = LATCH_FILE):
         """Declare the table safe again after a failed ramp-down (inspect it first)."""
-        from ..backends.emulator import clear_latch
+        from ..backends.latch import clear_latch
+        from ..errors import InputError
         from .output import console
 
-        latch = clear_latch(latch_file)
+        try:
+            latch = clear_latch(latch_file)
+        except OSError as exc:
+            raise InputError(f"{latch_file}: cannot remove the latch ({exc.strerror or exc}); "
+                             "remove it by hand once the table has been inspected") from None
         if latch is None:
             console.print(f"{latch_file}: no latch; the rig was not refusing sessions")
             return
@@ -224,12 +230,14 @@ def register(app: typer.Typer) -> None:
                                            "whose drive was played."),
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
                                             help="pretest artifact to write."),
-                json_out: bool = JSON):
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Convert an exported response into a pretest artifact (drive + response/*)."""
         from ..artifacts import read_artifact
         from ..backends.files import import_response
         from .output import console, print_json
 
+        checked_output(output, inputs={"RESPONSE": response, "--drive": drive},
+                       overwrite=overwrite)
         path = import_response(response, drive, output)
         art = read_artifact(path, kind="pretest")
         channels = sorted(k.split("/", 1)[1] for k in art.keys_under("response"))
@@ -241,4 +249,33 @@ def register(app: typer.Typer) -> None:
         console.print(f"wrote {path}: {npts} samples at {art.attrs['fs']:g} Hz, response "
                       f"channels {', '.join(channels)}")
 
+    token_app = typer.Typer(help="The rig token: the secret a rig and its clients share.",
+                            no_args_is_help=True)
+
+    @token_app.command("new")
+    def token_new(output: Path = typer.Option(None, "--output", "-o", help="File to create "
+                                              "(mode 600, never overwritten); default: print "
+                                              "the token.")):
+        """Make a new random rig token (32 random bytes as 64 hex digits)."""
+        from ..backends.auth import new_token
+        from ..errors import InputError
+
+        token = new_token()
+        if output is None:
+            typer.echo(token)
+            return
+        try:
+            fd = os.open(output, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            raise InputError(f"{output}: exists; a token file is never overwritten (remove it "
+                             "first, or pick another --output)") from None
+        except OSError as exc:
+            raise InputError(f"{output}: cannot create ({exc.strerror}); pick another "
+                             "--output") from None
+        with os.fdopen(fd, "w") as f:
+            f.write(token + "\n")
+        typer.echo(f"wrote a new rig token to {output} (readable by you only); give the rig "
+                   "and its clients the same file, or set SHAKETEST_RIG_TOKEN")
+
+    rig_app.add_typer(token_app, name="token")
     app.add_typer(rig_app, name="rig")

@@ -60,7 +60,12 @@ def iterate_verdict(art: Artifact, rc: Recomputation, tolerance=None,
     ctx = NoiseContext.of(art.array("reference/acceleration"), float(art.attrs["fs"]),
                           signal_band(art), declared_noise(art))
     floors = measured_floors(art)
-    passes = [judge(p, spec, ctx, p["iteration"], floors) for p in rc.passes]
+    # the TRS against the record as given needs the record as given, which the artifact does
+    # not hold: it is judged as stored
+    given = {e["index"]: (e.get("metrics") or {}).get("trs_given")
+             for e in art.attrs.get("iterations") or []}
+    passes = [judge(dict(p, trs_given=given.get(p["iteration"])), spec, ctx, p["iteration"],
+                    floors) for p in rc.passes]
     i = best_index(passes, [p.get("inband_rms_error_fraction", 0.0) for p in rc.passes])
     best = passes[i]
     best.warnings = worsening(passes)

@@ -62,6 +62,12 @@ EARTHQUAKE = (
      "−10 %/+30 %, the usual qualification band"),
     ("trs_rrs_max", "trs_rrs_ratio_max", "max", "TRS/RRS, highest", 1 + SPECTRUM_TOLERANCE[1],
      "−10 %/+30 %, the usual qualification band"),
+    # when the stroke fit changed the record: the TRS against the record as given, judged
+    # against the TRS/RRS thresholds (n/a when the record was played as given)
+    ("trs_given_min", "trs_given.ratio_min", "min", "TRS / record as given, lowest", None,
+     "as trs_rrs_min"),
+    ("trs_given_max", "trs_given.ratio_max", "max", "TRS / record as given, highest", None,
+     "as trs_rrs_max"),
 )
 #: settings of the out-of-band threshold, settable like the thresholds
 OOB_SETTINGS = {"out_of_band_noise_factor": OOB_NOISE_FACTOR,
@@ -286,13 +292,23 @@ def judge(metrics: dict, spec: dict | None, context: NoiseContext,
     for name, key, direction, what, _, _ in EARTHQUAKE:
         if name == "out_of_band_error":
             threshold = context.out_of_band_threshold(spec) / G
+        elif name.startswith("trs_given"):
+            threshold = spec[name.replace("trs_given", "trs_rrs")]
         else:
             threshold = spec[name]
-        value = metrics.get(key)
+        value = _lookup(metrics, key)
         out.append(CriterionResult(name, what, direction,
                                    None if value is None else float(value), threshold,
                                    floors.get(name), measured.get(name)))
     return Verdict(out, iteration)
+
+
+def _lookup(metrics: dict, key: str):
+    """``metrics[key]``, ``a.b`` reading a nested dict (None when absent)."""
+    value = metrics
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    return value
 
 
 def judge_sine(metrics: dict, spec: dict | None = None) -> Verdict:
