@@ -168,6 +168,11 @@ OUTPUT_SPACE_MARGIN = 0.25
 #: and in bytes on top: attributes, provenance and the file's own structures (a small
 #: artifact is mostly these)
 OUTPUT_SPACE_SLACK_BYTES = 1 << 20
+#: numba's cache folder of another kernel version is removed once unused this long, s: a day.
+#: Every process touches its own folder when it starts, so only versions no process has started
+#: with for a day go; one still running from before loses cached code, never its run (numba
+#: recreates a missing folder when it saves; docs/control-design.md)
+JIT_CACHE_STALE_S = 24 * 3600.0
 
 # --- resonant specimens and the amplitude of sine-type tests (docs/safety.md) -------------------
 

@@ -8,6 +8,16 @@ module of every registered controller (:mod:`shaketest.control.registry`), and e
 they import from the package, keeping those that define numba-compiled functions
 (:func:`compiled_sources`). :func:`configure` runs before any ``@njit``: ``shaketest.plant``
 and every compiling module of ``shaketest.control`` call it at import.
+
+Each edit leaves the previous version's folder behind (1–2 MB), so :func:`configure` also
+removes the sibling ``kernel-<16 hex>`` folders no process has used for
+:data:`~shaketest.defaults.JIT_CACHE_STALE_S` (:func:`prune_stale`). Age, not a count, decides:
+another checkout or an older install sharing the base may be running an older version right
+now, and every process touches its own folder when it starts, so a folder still in use is a
+young one. Removing a folder a long-running process still uses costs it cached code only:
+numba recreates a missing cache folder when it saves and treats a missing index as a miss.
+Nothing else in the base is touched, and a removal that fails (permissions, another process
+removing the same folder) is skipped: the cache never fails a run.
 """
 
 from __future__ import annotations
@@ -15,13 +25,22 @@ from __future__ import annotations
 import ast
 import hashlib
 import os
+import re
+import shutil
+import time
 from pathlib import Path
+
+from ..defaults import JIT_CACHE_STALE_S
 
 PACKAGE = "shaketest"
 #: the package's root folder (``shaketest/``)
 ROOT = Path(__file__).resolve().parents[1]
 #: module of the simulation kernel (a root of the search besides the controllers)
 KERNEL_MODULE = f"{PACKAGE}.plant.kernel"
+#: a cache folder's name: ``kernel-`` and the 16 hex digits of :func:`kernel_source_digest`
+FOLDER = re.compile(r"kernel-[0-9a-f]{16}")
+#: a folder :func:`prune_stale` renamed and could not remove whole (removed on the next run)
+REMOVING = re.compile(r"\.kernel-[0-9a-f]{16}\.removing-[0-9]+")
 
 _configured = False
 
@@ -125,5 +144,53 @@ def configure() -> None:
         except OSError:
             writable = False
         base = str(here if writable else Path.home() / ".cache" / "shaketest")
-    numba.config.CACHE_DIR = str(Path(base) / f"kernel-{kernel_source_digest()}")
+    current = Path(base) / f"kernel-{kernel_source_digest()}"
+    numba.config.CACHE_DIR = str(current)
     _configured = True
+    try:
+        current.mkdir(parents=True, exist_ok=True)
+        os.utime(current)  # in use: young, so no other process prunes it
+    except OSError:
+        pass  # numba reports an unusable cache folder itself
+    prune_stale(Path(base), current.name)
+
+
+def prune_stale(base: Path, current: str, max_age: float = JIT_CACHE_STALE_S,
+                now: float | None = None) -> list[Path]:
+    """Remove the cache folders of other kernel versions unused for ``max_age`` seconds.
+
+    Only directories of ``base`` named like :data:`FOLDER` (not links, not files, not
+    ``current``) whose modification time is older than ``now - max_age`` (s, default: the
+    clock) go. They are first renamed out of the way (atomic), so a process starting with that
+    version meanwhile makes a fresh folder instead of writing into one being removed. Errors
+    (no permission, a folder another process removed first) skip that folder; what a failed
+    removal leaves (:data:`REMOVING`) goes on a later call.
+
+    Returns
+    -------
+    list of Path
+        The folders removed.
+    """
+    now = time.time() if now is None else now
+    removed = []
+    try:
+        entries = list(os.scandir(base))
+    except OSError:
+        return removed
+    for entry in entries:
+        try:
+            if not entry.is_dir(follow_symlinks=False):
+                continue
+            if REMOVING.fullmatch(entry.name):
+                shutil.rmtree(entry.path, ignore_errors=True)
+                continue
+            if entry.name == current or not FOLDER.fullmatch(entry.name) or \
+                    now - entry.stat(follow_symlinks=False).st_mtime < max_age:
+                continue
+            doomed = Path(base) / f".{entry.name}.removing-{os.getpid()}"
+            os.rename(entry.path, doomed)
+        except OSError:
+            continue
+        shutil.rmtree(doomed, ignore_errors=True)
+        removed.append(Path(entry.path))
+    return removed
