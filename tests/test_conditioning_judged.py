@@ -87,3 +87,16 @@ def test_the_trs_of_a_perfect_reproduction_of_the_changed_record_fails_against_t
                                            IterateConfig()), achieved)
     assert plain.trs_given is None and "trs_given" not in plain.as_dict()
     assert np.isfinite(m.trs_given).all()
+
+
+def test_a_multi_axis_run_judges_each_axis_and_takes_no_acceptance(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    code, _, err = run_cli(["iterate", "--plant", "biaxial", "--record", "elcentro", "--pga", "2",
+                            "--iterations", "1", "--output", out], capsys)
+    assert code == 2
+    assert "record 'elcentro on x' at 2 g" in err and "by 97.8 %" in err
+    assert "a multi-axis run takes no --accept-conditioning" in err
+    code, _, err = run_cli(["iterate", "--plant", "biaxial", "--record", "elcentro", "--pga", "2",
+                            "--accept-conditioning", "--output", out], capsys)
+    assert code == 2 and "--accept-conditioning is not available on a multi-axis plant" in err
+    assert not out.exists()

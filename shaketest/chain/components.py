@@ -103,12 +103,19 @@ def condition_components(chosen: dict[str, str], info, moving_mass: float, pga_g
                          band, fit_stroke: bool = True) -> tuple[Trace, Trace, dict]:
     """Reference acceleration and displacement (n × DOF; zero columns for undriven DOF) and the
     per-axis conditioning summaries (axis -> dict, as ``Conditioned.as_dict``)."""
+    import warnings
+
+    from ..errors import ShaketestWarning
     from .conditioning import condition_record
+    from .record_checks import judge_conditioning
 
     done = {}
     for axis, name in chosen.items():
         done[axis] = condition_record(name, pga_g, band, info.fs, axis_limits(info, axis),
                                       moving_mass, 0.0, fit_stroke)
+        changed = judge_conditioning(done[axis], False, f"{name} on {axis}", can_accept=False)
+        if changed is not None:  # stored too: the summaries' "judgement"
+            warnings.warn(ShaketestWarning(changed), stacklevel=2)
     fs = info.fs
     starts = {a: int(round(c.acceleration.meta["record_start_s"] * fs)) for a, c in done.items()}
     lead = max(starts.values())

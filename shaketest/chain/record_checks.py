@@ -39,7 +39,8 @@ def check_record_span(record: Trace, band) -> None:
                          "whole record or shift its time column to start at 0")
 
 
-def judge_conditioning(cond, accepted: bool, name: str = "") -> str | None:
+def judge_conditioning(cond, accepted: bool, name: str = "",
+                       can_accept: bool = True) -> str | None:
     """What the stroke fit did to the record, judged against
     :data:`~shaketest.defaults.CONDITIONING_SPECTRUM_TOLERANCE` before anything is played.
 
@@ -65,8 +66,9 @@ def judge_conditioning(cond, accepted: bool, name: str = "") -> str | None:
     if cond.within_tolerance:
         return f"{what} (within the {tol} tolerance)"
     if not accepted:
+        fix = ("lower --pga, or pass --accept-conditioning to test the changed record (its "
+               "TRS is then also judged against the record as given)" if can_accept else
+               "lower --pga (a multi-axis run takes no --accept-conditioning)")
         raise InputError(f"{what}, more than the {tol} tolerance: the test would not "
-                         "reproduce the record; lower --pga, or pass --accept-conditioning "
-                         "to test the changed record (its TRS is then also judged against the "
-                         "record as given)")
+                         f"reproduce the record; {fix}")
     return f"{what}, more than the {tol} tolerance, accepted with --accept-conditioning"

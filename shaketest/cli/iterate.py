@@ -124,7 +124,8 @@ def register(app: typer.Typer) -> None:
                                 fit_stroke=fit_stroke, controller=controller, plant=plant,
                                 backend=backend, seed=seed, config=cfg, output=output,
                                 resume=resume, inverse=inverse,
-                                unsupported={"--units": units, "--dt": dt},
+                                unsupported={"--units": units, "--dt": dt,
+                                             "--accept-conditioning": accept_conditioning},
                                 json_out=json_out)
         if components or axes or specimen:
             from ..errors import InputError

@@ -131,6 +131,9 @@ def _conditioned_table(c):
         ("PSA ratio 1-20 Hz (5 %), min..max",
          f"{c.spectrum_ratio_min:.3f}..{c.spectrum_ratio_max:.3f}", "-"),
         ("response-spectrum change 1-20 Hz", f"{100 * c.spectrum_change:.1f}", "%"),
+        ("change within tolerance", ("yes" if c.within_tolerance
+                                     else "no: needs --accept-conditioning"),
+         f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} %"),
     ):
         t.add_row(label, value, u)
     return t
