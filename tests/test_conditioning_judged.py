@@ -100,3 +100,25 @@ def test_a_multi_axis_run_judges_each_axis_and_takes_no_acceptance(tmp_path, cap
                             "--accept-conditioning", "--output", out], capsys)
     assert code == 2 and "--accept-conditioning is not available on a multi-axis plant" in err
     assert not out.exists()
+
+
+def test_the_first_drive_is_judged_the_same_way(tmp_path, capsys):
+    from shaketest.artifacts import read_artifact, write_artifact
+    from shaketest.chain.impedance_artifact import identify_pretest
+    from shaketest.chain.inverse_artifact import invert_impedance
+    from shaketest.chain.pretest import PretestConfig, pretest_stage
+
+    pretest_stage(PretestConfig(duration=20.0, band=(0.5, 20.0)), "sim", "paper", "pid", 0,
+                  output=tmp_path / "pretest.h5")
+    write_artifact(tmp_path / "impedance.h5", identify_pretest(tmp_path / "pretest.h5")[1])
+    write_artifact(tmp_path / "inverse.h5", invert_impedance(tmp_path / "impedance.h5")[2])
+    args = ["drive", "--record", "elcentro", "--pga", "2", "--inverse", tmp_path / "inverse.h5",
+            "--output", tmp_path / "drive.h5"]
+    code, _, err = run_cli(args, capsys)
+    assert code == 2 and "more than the 10 % tolerance" in err
+    assert not (tmp_path / "drive.h5").exists()
+    code, _, err = run_cli([*args, "--accept-conditioning"], capsys)
+    assert code == 0, err
+    assert "warning: record 'elcentro' at 2 g" in err and "accepted" in err
+    judged = read_artifact(tmp_path / "drive.h5", "drive").attrs["parameters"]["conditioning"]
+    assert judged["judgement"]["accepted_by_user"]

@@ -36,20 +36,30 @@ class FirstDrive:
 
 
 def load_reference(record: str, fs: float, band, table: dict, pga_g: float | None = None,
-                   units: str | None = None, dt: float | None = None) -> tuple[Trace, dict]:
+                   units: str | None = None, dt: float | None = None,
+                   accept_conditioning: bool = False) -> tuple[Trace, dict]:
     """A reference acceleration (m/s²) at ``fs`` from a record name or file.
 
     The record is read with :func:`shaketest.signals.records.read_record` (AT2 or two-column files)
     and conditioned with :func:`shaketest.chain.conditioning.condition` to ``band``, ``fs`` and the
-    table's envelope, at ``pga_g`` (default: the record's own peak).
+    table's envelope, at ``pga_g`` (default: the record's own peak). What the stroke fit changes
+    is judged (:func:`shaketest.chain.record_checks.judge_conditioning`): warned of, or refused
+    beyond the tolerance unless ``accept_conditioning``.
     """
+    import warnings
+
+    from ..errors import ShaketestWarning
     from .conditioning import condition_record
+    from .record_checks import judge_conditioning
 
     cond = condition_record(record, pga_g, band, fs, TableLimits(**table["limits"]),
                             table["moving_mass"], table["friction_force"], units=units,
                             specimen=Specimen.from_dict(table.get("specimen")), dt=dt)
+    changed = judge_conditioning(cond, accept_conditioning, record)
+    if changed is not None:
+        warnings.warn(ShaketestWarning(changed), stacklevel=2)
     ref = cond.acceleration
-    return ref.with_data(ref.data, name="reference"), cond.as_dict()
+    return ref.with_data(ref.data, name="reference"), cond.as_dict(accept_conditioning)
 
 
 def first_drive(reference: Trace, inverse: InverseFilter, table: dict,
@@ -95,7 +105,8 @@ def drive_peaks(drive: Trace) -> dict:
 
 
 def drive_stage(record: str, inverse_path, pga_g: float | None = None, units: str | None = None,
-                dt: float | None = None) -> tuple[FirstDrive, Artifact]:
+                dt: float | None = None,
+                accept_conditioning: bool = False) -> tuple[FirstDrive, Artifact]:
     """Step 3 from an ``inverse`` artifact: the record conditioned to the inverse's rate, band
     and table (:func:`load_reference`), its first drive (:func:`first_drive`) and the ``drive``
     artifact (:func:`drive_artifact`), not yet written.
@@ -104,12 +115,16 @@ def drive_stage(record: str, inverse_path, pga_g: float | None = None, units: st
     ------
     LimitError
         If the reference or the drive would exceed the table's limits.
+    InputError
+        If the stroke fit changes the record beyond its tolerance and ``accept_conditioning``
+        is False.
     """
     from .inverse_artifact import read_inverse
 
     inv, inv_art = read_inverse(inverse_path)
     table = inv_art.attrs["table"]
-    ref, cond = load_reference(record, inv.fs, inv.band, table, pga_g, units, dt)
+    ref, cond = load_reference(record, inv.fs, inv.band, table, pga_g, units, dt,
+                               accept_conditioning)
     fd = first_drive(ref, inv, table, cond)
     return fd, drive_artifact(fd, record, inverse_path, inv_art)
 

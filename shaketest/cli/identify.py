@@ -215,6 +215,10 @@ def register(app: typer.Typer) -> None:
                                                "does not state them: g, m/s^2, cm/s^2."),
               dt: float | None = dt_option("Sample interval, s, of a one-column "
                                                    "record file."),
+              accept_conditioning: bool = typer.Option(
+                  False, "--accept-conditioning", help="Make the drive even if fitting the "
+                  "stroke changes the record's response spectrum by more than "
+                  f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} %."),
               json_out: bool = JSON):
         """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
         from ..artifacts import write_artifact
@@ -222,7 +226,7 @@ def register(app: typer.Typer) -> None:
         from .output import print_json
 
         with _busy(f"conditioning {record} and convolving with h⁻¹", json_out):
-            fd, art = drive_stage(record, inverse, pga, units, dt)
+            fd, art = drive_stage(record, inverse, pga, units, dt, accept_conditioning)
         write_artifact(output, art)
         peaks, cond, fs = art.attrs["peaks"], fd.conditioning, fd.drive.fs
         out = {"artifact": str(output), "record": record, "band_hz": cond["band_requested_hz"],
