@@ -38,6 +38,10 @@ BAND_HZ = (0.25, 20.0)
 PRETEST_LEVEL = 0.02
 #: units of PRETEST_LEVEL: "g" (table-acceleration RMS) or "mm" (drive RMS)
 PRETEST_LEVEL_UNITS = "g"
+#: lower the default pretest level on a table that cannot play it to one that fits STROKE_MARGIN
+#: of every limit (docs/safety.md): it serves the identification, it is no test requirement; a
+#: level the user gives is played or refused
+FIT_PRETEST_LEVEL = True
 #: pretest length including ramps, s: 13 Welch averages of 2 cycles of 0.25 Hz at 1 kHz
 PRETEST_DURATION_S = 60.0
 #: quantity with a flat pretest spectrum: acceleration, so H has the same SNR across the band
@@ -54,7 +58,8 @@ REGULARIZE_COHERENCE_MIN = 0.9
 
 #: drive (data) rate of a conditioned record, Hz: the paper's 1 kHz controller data rate
 DRIVE_RATE_HZ = 1000.0
-#: fraction of the stroke and velocity limits a fitted drive may use: 10 % kept for tracking error
+#: fraction of the stroke and velocity limits a fitted drive may use: 10 % kept for tracking error;
+#: a level fitted to the table (the pretest's) keeps the same 10 % below every limit
 STROKE_MARGIN = 0.9
 #: cosine ramps and still padding at each end of a conditioned drive, s
 CONDITION_RAMP_S = 0.5
@@ -157,6 +162,32 @@ FILES_MAX_RESPONSE_BYTES_CAP = 1024 * 1024 * 1024
 REPORT_FORMATS = ("html", "pdf", "png")
 #: units of an exported drive: SI, as the artifacts store it
 EXPORT_UNITS = "m"
+#: free space an output needs beyond its estimated size, as a fraction of it: HDF5's chunk
+#: and metadata overhead is a few per cent; the rest is room for an estimate that is short
+OUTPUT_SPACE_MARGIN = 0.25
+#: and in bytes on top: attributes, provenance and the file's own structures (a small
+#: artifact is mostly these)
+OUTPUT_SPACE_SLACK_BYTES = 1 << 20
+
+# --- resonant specimens and the amplitude of sine-type tests (docs/safety.md) -------------------
+
+#: peak absolute acceleration a specimen may see when its plant file declares no
+#: [specimen.limits], g: above the 1.7–3.3 g the shipped specimen presets reach in their
+#: documented sweeps and beats, below the 11 g an unguarded sine gave a 1.5 %-damped specimen
+SPECIMEN_ACCELERATION_LIMIT_G = 5.0
+#: peak drift (displacement relative to the table) a specimen may see by default, m: a
+#: conservative guard a lab replaces with its specimen's rating
+SPECIMEN_DRIFT_LIMIT_M = 0.05
+#: how far the table's fundamental may exceed the command (fraction of the command amplitude)
+#: in a sine, a beat or a sweep: past it the test stops and the table is ramped down
+AMPLITUDE_OVERSHOOT = 0.10
+#: a sine plays the rigid-table drive unless the predicted table response exceeds it by more
+#: than this fraction, and the drive cut by the prediction beyond it (so a table the sine
+#: already tracked plays exactly what it did)
+SINE_FEEDFORWARD_DEADBAND = 0.02
+#: largest correction of a drive by a predicted table response (either way): a prediction
+#: asking for more is not trusted and the test is refused
+FEEDFORWARD_MAX_GAIN = 4.0
 
 # --- the sine test ------------------------------------------------------------------------------
 
@@ -196,7 +227,7 @@ COMMISSION_PHASE_MARGIN_DEG = 30.0
 #: here on the simulated table, and the response's coherence falls above the oil column
 COMMISSION_FIT_TOP_HZ = 100.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
-#: commissioned (about 10 s) and runs El Centro with three controllers (about 15 s)
+#: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
 BENCH_COMMISSION_TABLES = 3
 
 # --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------

@@ -8,7 +8,17 @@ import typer
 
 from .. import defaults
 from ..signals.units import G
-from .common import BACKEND, CONTROLLER, JSON, PLANT, SEED, TABLE, dt_option
+from .common import (
+    BACKEND,
+    CONTROLLER,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    TABLE,
+    checked_output,
+    dt_option,
+)
 
 
 def _pct(fraction: float) -> str:
@@ -46,6 +56,13 @@ def _summary_table(run, title):
                   f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
                   _pct(m.displacement_peak_error or 0.0))
     return t
+
+
+def _rehearsal(twin_run, run, twin_output) -> dict:
+    from ..chain.rehearse import rehearsal_record
+
+    return {**rehearsal_record(twin_run, twin_output),
+            "first_pass_inband": run.completed[0].metrics.bands.inband_rms_error}
 
 
 def register(app: typer.Typer) -> None:
@@ -104,13 +121,22 @@ def register(app: typer.Typer) -> None:
                                          "these axes (e.g. x), zero reference on the others."),
                 specimen: bool = typer.Option(False, "--specimen", help="Multi-axis plant: "
                                               "put the preset's rotated 2-DOF specimen on."),
-                json_out: bool = JSON):
+                rehearse: bool = typer.Option(False, "--rehearse", help="With --table: run "
+                                              "the test on the table's twin first, then "
+                                              "start the table from the twin's drive "
+                                              "(the twin's run in OUTPUT.twin.h5)."),
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
         from ..plant.multiaxis_model import is_multiaxis
         from .output import console, err_console, print_json
 
+        target = resume if resume is not None else output
+        checked_output(target, inputs={"--record": record, "--inverse": inverse,
+                                       "--plant": plant, "--table": table},
+                       overwrite=overwrite,
+                       resume=resume is not None)
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
                             online_update=online and not multiaxis, band=tuple(band),
@@ -132,11 +158,18 @@ def register(app: typer.Typer) -> None:
 
             raise InputError(f"--components, --axes and --specimen need a multi-axis plant "
                              f"(biaxial, 3dof, ...), not {plant}")
+        if rehearse and (table is None or resume is not None):
+            from ..errors import InputError
+
+            raise InputError("--rehearse needs --table TABLE.toml (the twin) and cannot "
+                             "--resume")
+        twin_output = target.with_name(f"{target.stem}.twin{target.suffix}")
+        if rehearse:
+            checked_output(twin_output, overwrite=overwrite)
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
                               units=units, dt=dt, accept_conditioning=accept_conditioning)
-        target = resume if resume is not None else output
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
                               f"record on the table and is stored in {target}; "
@@ -168,8 +201,14 @@ def register(app: typer.Typer) -> None:
                 progress.reset(task)
                 on_iteration(run)
 
-            run = run_earthquake_test(test, target, resume=resume is not None,
-                                      on_iteration=on_pass, on_frame=on_frame)
+            if rehearse:
+                from ..chain.rehearse import run_rehearsed_test
+
+                twin_run, run = run_rehearsed_test(test, table, target, twin_output,
+                                                   on_iteration=on_pass, on_frame=on_frame)
+            else:
+                run = run_earthquake_test(test, target, resume=resume is not None,
+                                          on_iteration=on_pass, on_frame=on_frame)
         final = run.completed[-1].metrics
         stop = run.stop_reason or ""
         if stop.startswith("stalled"):
@@ -181,7 +220,9 @@ def register(app: typer.Typer) -> None:
                                        for it in run.completed],
                         "final": final.as_dict(), "stop_reason": stop,
                         "passed": final.passed,
-                        "conditioning": run.reference.meta.get("conditioning", {})})
+                        "conditioning": run.reference.meta.get("conditioning", {}),
+                        **({"rehearsal": _rehearsal(twin_run, run, twin_output)}
+                           if rehearse else {})})
             return
         cond = run.reference.meta.get("conditioning", {})
         if cond:
@@ -205,4 +246,9 @@ def register(app: typer.Typer) -> None:
                           highlight=False)
         if stop and not stop.startswith("done"):
             console.print(stop, highlight=False)
+        if rehearse:
+            r = _rehearsal(twin_run, run, twin_output)
+            console.print(f"rehearsed on the twin ({r['twin_artifact']}): first pass in-band "
+                          f"predicted {_pct(r['predicted_inband'])}, on the table "
+                          f"{_pct(r['first_pass_inband'])}", highlight=False)
         console.print(f"artifact: {target}")
