@@ -63,7 +63,8 @@ def test_ctrl_c_during_identification_names_the_untouched_output(tmp_path, capsy
     out.write_bytes(b"an earlier run")
     monkeypatch.setattr(impedance, "identify", _interrupt)
     code, _, err = run_cli(["identify", "--duration", "20", "--band", "0.5", "20",
-                            "--output", out, "--pretest-output", tmp_path / "pt.h5"], capsys)
+                            "--output", out, "--overwrite",  # the earlier run survives anyway
+                            "--pretest-output", tmp_path / "pt.h5"], capsys)
     assert code == 130
     assert err.count("\n") == 1 and "interrupted; kept" in err and "pt.h5 (complete)" in err
     assert out.read_bytes() == b"an earlier run"

@@ -39,6 +39,15 @@ def _progress_line(p) -> str:
             f" · {p.skipped} skipped")
 
 
+def _scheduler(ctx: typer.Context, value: str | None) -> str | None:
+    """``--scheduler`` checked while the command line is read, before any folder is made."""
+    if value is None or ctx.resilient_parsing:
+        return value
+    from ..campaign.runner import check_scheduler
+
+    return check_scheduler(value)
+
+
 def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, yes: bool,
          json_out: bool) -> None:
     from rich.progress import (
@@ -150,7 +159,7 @@ def register(app: typer.Typer) -> None:
             output: Path = typer.Option(..., "--output", "-o",
                                         help="Output folder (manifest.json, runs/)."),
             workers: int = WORKERS,
-            scheduler: str = typer.Option(None, "--scheduler",
+            scheduler: str = typer.Option(None, "--scheduler", callback=_scheduler,
                                           help="tcp://HOST:PORT of a Dask scheduler: run "
                                                "there (output folder shared by workers)."),
             yes: bool = typer.Option(False, "--yes", "-y",
