@@ -162,6 +162,7 @@ def register(app: typer.Typer) -> None:
                                 backend=backend, seed=seed, config=cfg, output=output,
                                 resume=resume, inverse=inverse,
                                 unsupported={"--units": units, "--dt": dt,
+                                             "--accept-conditioning": accept_conditioning,
                                              "--accept": accept,
                                              "--measure-floor": measure_floor},
                                 json_out=json_out)
