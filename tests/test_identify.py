@@ -190,7 +190,7 @@ def test_bad_input_is_refused():
         identify(x, y, (0.5, 400.0))
     with pytest.raises(InputError, match="too short"):
         identify(x.slice(0, 1000), y.slice(0, 1000), (0.25, 20.0))
-    with pytest.raises(InputError, match="even segment"):
+    with pytest.raises(InputError, match="must be even"):
         identify(x, y, BAND, config=SpectraConfig(nperseg=4095))
     with pytest.raises(InputError, match="unknown FRF method"):
         identify(x, y, BAND, method="h3")

@@ -335,7 +335,7 @@ def test_unwritable_output_directory_is_one_clear_error(tmp_path, real, capsys):
                                  str(blocker / "report")], capsys)
     assert code != 0 and stdout == ""
     assert len(err.strip().splitlines()) == 1
-    assert err.startswith("error: ") and "cannot write the report" in err and "--output" in err
+    assert err.startswith("error: ") and "cannot create the folder" in err and "--output" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
