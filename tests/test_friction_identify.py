@@ -21,7 +21,7 @@ from shaketest.chain.sine import SineSpec, run_sine
 from shaketest.errors import InputError
 from shaketest.friction.drives import FrictionTestConfig, friction_drive, smooth_move
 from shaketest.friction.fit import fit_presliding, fit_stribeck, stribeck_model
-from shaketest.friction.identify import identify_friction
+from shaketest.friction.identify import check_table, identify_friction
 from shaketest.friction.measure import Harmonic, StribeckWindows, presliding_harmonics
 from shaketest.plant.presets import load_preset
 from shaketest.safety.limits import drive_exceedances
@@ -279,6 +279,31 @@ def test_pressure_without_piston_area_is_refused():
     with table, pytest.raises(InputError, match="--piston-area"):
         identify_friction(table)
     assert table.frames == 0
+
+
+def test_the_simulator_gives_the_area_its_controller_model_declares_not_its_truth():
+    """A data sheet 10 % off the simulated piston: identification uses the data sheet's."""
+    truth = PAPER.hydraulics.piston_area
+    declared = 1.1 * truth
+    table = SimBackend(load_preset("paper", overrides={
+        "controller_model.hydraulics.piston_area": declared}), "pid")
+    assert table.plant.hydraulics.piston_area == truth  # the simulator still plays the truth
+    assert table.info.piston_area == declared
+    assert check_table(table).piston_area == declared
+    assert check_table(table, 2e-3).piston_area == 2e-3  # --piston-area wins
+    assert SimBackend("paper", "pid").info.piston_area == truth  # no model: it is the data sheet
+
+
+def test_a_table_that_declares_no_area_needs_it_passed_even_with_a_plant_attribute():
+    table = FakeBackend()
+    table.info = dataclasses.replace(table.info,
+                                     channels={**table.info.channels, "pressure": "Pa"})
+    table.plant = PAPER  # what a backend knows of itself is not a declaration
+    with pytest.raises(InputError, match="pass --piston-area M2") as caught:
+        check_table(table)
+    assert "\n" not in str(caught.value)
+    table.info = dataclasses.replace(table.info, piston_area=PAPER.hydraulics.piston_area)
+    assert check_table(table).piston_area == PAPER.hydraulics.piston_area
 
 
 @pytest.mark.parametrize("args, message", [

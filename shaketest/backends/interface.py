@@ -60,6 +60,9 @@ class BackendInfo:
         single-axis table).
     specimen_limits : SpecimenLimits or None
         What the specimen may take (:mod:`shaketest.safety.specimen`); None: the defaults.
+    piston_area : float or None
+        The actuator's piston area A_p as the lab knows it (its data sheet, what the controller
+        computes with), m²; None: not declared (friction identify then needs ``--piston-area``).
     """
 
     name: str
@@ -74,6 +77,7 @@ class BackendInfo:
     acceleration_noise: float = 0.0
     drive_channels: tuple[str, ...] = ("drive",)
     specimen_limits: SpecimenLimits | None = None
+    piston_area: float | None = None
 
 
 @dataclass

@@ -169,6 +169,8 @@ class SimBackend(Backend):
             # the kernel samples the sensor once per data sample: white, same RMS at fs
             acceleration_noise=self.plant.sensors.acceleration_noise,
             specimen_limits=self.plant.specimen_limits,
+            # the controller's model (the data sheet), not the truth the simulator plays
+            piston_area=self.plant.controller_hydraulics.piston_area,
             provenance={"backend": "sim", "plant": self.plant.name,
                         "plant_source": self.plant.source, "controller": controller,
                         "seed": seed, "control_rate_hz": t.control_rate,

@@ -64,9 +64,13 @@ class FrictionResult:
 
 
 def default_piston_area(backend) -> float | None:
-    """A_p, m², when the backend knows its plant (the simulator); None for a real table."""
-    plant = getattr(backend, "plant", None)
-    return float(plant.hydraulics.piston_area) if plant is not None else None
+    """A_p, m², as the table declares it (``BackendInfo.piston_area``), else None.
+
+    The simulator declares its controller model's area (the data sheet's), never the area it
+    simulates, so identification on it learns nothing the lab would not know.
+    """
+    area = getattr(backend.info, "piston_area", None)
+    return float(area) if area is not None else None
 
 
 def check_table(backend, piston_area: float | None = None) -> ForceSource:
@@ -88,7 +92,8 @@ def identify_friction(backend, config: FrictionTestConfig | None = None,
         An open session.
     config : FrictionTestConfig, optional
     piston_area : float, optional
-        A_p, m², when the force comes from the load pressure (default: the simulator's).
+        A_p, m², when the force comes from the load pressure (default: the area the table
+        declares, :func:`default_piston_area`).
     on_frame : callable, optional
         Progress callback of :func:`shaketest.backends.interface.play_drive`.
 
