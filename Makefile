@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench robustness lint lock clean
+.PHONY: install test demo bench robustness lint lock clean docs-numbers
 
 install: $(STAMP)
 
@@ -45,6 +45,11 @@ robustness: install
 	-$(BIN)/shaketest campaign run examples/robustness/robustness.toml --output robustness-out \
 	    --workers 2
 	$(BIN)/python -m shaketest.bench.robustness robustness-out
+
+# Rewrite every number README.md and docs/ quote from the code (blocks marked docs-numbers);
+# `make docs-numbers CHECK=1` writes nothing and fails listing the stale blocks.
+docs-numbers: install
+	$(BIN)/python -m shaketest.bench.docs_numbers $(if $(CHECK),--check)
 
 lint: install
 	$(BIN)/ruff check .

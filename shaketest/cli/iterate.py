@@ -23,8 +23,8 @@ def _summary_table(run, title):
     from rich.table import Table
 
     t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
-              caption="errors: peak, RMS, in-band RMS (%); >band: out-of-band RMS; disp: "
-                      "displacement peak", caption_justify="left")
+              caption="errors (%): peak, RMS, in-band RMS; disp: displacement peak\n"
+                      ">band: out-of-band RMS error (mg)", caption_justify="left")
     for col in ("#", "peak", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
                 "disp"):
         t.add_column(col, justify="right", no_wrap=True)

@@ -1,0 +1,139 @@
+"""`make docs-numbers`: the numbers README.md and docs/ quote, regenerated from the code.
+
+A number the code produces is written in the Markdown between two markers::
+
+    <!-- docs-numbers:NAME -->…<!-- /docs-numbers -->
+
+inline in a sentence or around a fenced block. Each NAME has one producer
+(:mod:`shaketest.bench.docs_producers`) that runs the documented command and renders the text
+between the markers. ``python -m shaketest.bench.docs_numbers`` rewrites every block;
+``--check`` rewrites nothing and exits 1 listing the stale ones; ``--fast`` keeps to the
+producers cheap enough for the test suite (tests/test_docs_numbers.py). The simulation is
+deterministic (seeded noise, fixed-step kernel), so a producer's text is exact, not a range.
+Timings (`make bench`) and the 25-minute robustness table (`make robustness`) are not
+producers here: they depend on the machine, and the benchmarks print them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+#: a block: the opening marker, its body (any text, lines included), the closing marker
+BLOCK = re.compile(r"<!-- docs-numbers:(?P<name>[\w.-]+) -->(?P<body>.*?)<!-- /docs-numbers -->",
+                   re.S)
+
+#: the Markdown files that may hold blocks, relative to the repository's root
+DOC_FILES = ("README.md", "docs/*.md")
+
+
+@dataclass(frozen=True)
+class Block:
+    """One marked block of a Markdown file."""
+
+    path: Path
+    name: str
+    body: str
+
+
+def find_blocks(path: Path) -> list[Block]:
+    """Every marked block of ``path``, in order."""
+    text = path.read_text(encoding="utf-8")
+    return [Block(path, m["name"], m["body"]) for m in BLOCK.finditer(text)]
+
+
+def rewrite_text(text: str, bodies: dict[str, str]) -> str:
+    """``text`` with the body of every block named in ``bodies`` replaced."""
+    def replace(m: re.Match) -> str:
+        name = m["name"]
+        if name not in bodies:
+            return m[0]
+        return f"<!-- docs-numbers:{name} -->{bodies[name]}<!-- /docs-numbers -->"
+
+    return BLOCK.sub(replace, text)
+
+
+def doc_paths(root: Path) -> list[Path]:
+    """The Markdown files of the repository at ``root`` that may hold blocks."""
+    paths: list[Path] = []
+    for pattern in DOC_FILES:
+        paths.extend(sorted(root.glob(pattern)))
+    return paths
+
+
+def repository_root() -> Path:
+    """The checkout this package was installed from (README.md beside ``shaketest/``)."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / "README.md").is_file():
+        raise SystemExit(f"error: {root}/README.md not found: docs-numbers runs in a checkout")
+    return root
+
+
+@dataclass
+class Outcome:
+    """What a run found: the blocks whose text differs from what the code produces now."""
+
+    stale: list[tuple[Block, str]]
+    checked: list[str]
+    unknown: list[Block]
+
+
+def regenerate(root: Path, fast: bool = False, only: tuple[str, ...] = (),
+               write: bool = True, workdir: Path | None = None) -> Outcome:
+    """Run the producers of the blocks found under ``root``; rewrite or only compare them.
+
+    Parameters
+    ----------
+    root : Path
+        The repository's root.
+    fast : bool
+        Only the producers marked cheap (the test suite's mode).
+    only : tuple of str
+        Only these block names (all, when empty).
+    write : bool
+        Rewrite stale blocks in place (False: ``--check``, nothing is written).
+    workdir : Path, optional
+        Where the commands write their artifacts (default: a temporary folder).
+    """
+    from .docs_producers import PRODUCERS, produce
+
+    blocks = [b for p in doc_paths(root) for b in find_blocks(p)]
+    unknown = [b for b in blocks if b.name not in PRODUCERS]
+    wanted = sorted({b.name for b in blocks if b.name in PRODUCERS
+                     and (not only or b.name in only)
+                     and (not fast or PRODUCERS[b.name].cheap)})
+    bodies = produce(wanted, root, workdir)
+    stale = [(b, bodies[b.name]) for b in blocks if b.name in bodies and b.body != bodies[b.name]]
+    if write:
+        for path in {b.path for b, _ in stale}:
+            text = path.read_text(encoding="utf-8")
+            path.write_text(rewrite_text(text, bodies), encoding="utf-8")
+    return Outcome(stale=stale, checked=wanted, unknown=unknown)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m shaketest.bench.docs_numbers [--check] [--fast] [NAME ...]``."""
+    parser = argparse.ArgumentParser(prog="docs-numbers", description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="only these blocks")
+    parser.add_argument("--check", action="store_true",
+                        help="write nothing; exit 1 if a block is stale")
+    parser.add_argument("--fast", action="store_true", help="only the cheap producers")
+    args = parser.parse_args(argv)
+    root = repository_root()
+    outcome = regenerate(root, fast=args.fast, only=tuple(args.names), write=not args.check)
+    for block in outcome.unknown:
+        print(f"error: {block.path.relative_to(root)}: block {block.name!r} has no producer "
+              f"(shaketest/bench/docs_producers.py)", file=sys.stderr)
+    for block, _ in outcome.stale:
+        verb = "stale" if args.check else "rewritten"
+        print(f"{block.path.relative_to(root)}: {block.name} {verb}", file=sys.stderr)
+    print(f"docs-numbers: {len(outcome.checked)} producers, {len(outcome.stale)} blocks "
+          f"{'stale' if args.check else 'rewritten'}", file=sys.stderr)
+    return 1 if outcome.unknown or (args.check and outcome.stale) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,257 @@
+"""One producer per docs-numbers block: the command it runs and the text it renders.
+
+Each producer names the commands it needs (as a user types them, ``shaketest ...`` or
+``python examples/...``); :func:`produce` runs every distinct command once, in a fresh process
+with an 80-column terminal width (what the documentation shows is what a user's terminal
+shows), two at a time, and hands their outputs to the producers' render functions.
+``cheap`` producers are the ones the test suite runs (about a minute of CPU in all).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Output:
+    """What one command printed."""
+
+    stdout: str
+    stderr: str
+    code: int
+    workdir: Path
+
+    def json(self) -> dict:
+        return json.loads(self.stdout)
+
+
+@dataclass(frozen=True)
+class Producer:
+    """A block's commands and how its text is rendered from their outputs."""
+
+    commands: tuple[str, ...]
+    render: Callable[..., str]
+    cheap: bool = True
+
+
+def _lines(text: str) -> str:
+    """``text`` without trailing blanks on its lines or at its end (rich pads to the width)."""
+    return "\n".join(line.rstrip() for line in text.strip("\n").rstrip().splitlines())
+
+
+def fenced(shown: str, out: Output, stream: str = "stdout") -> str:
+    """A fenced block: the command as shown, then what it printed."""
+    return f"\n```\n$ {shown}\n{_lines(getattr(out, stream))}\n```\n"
+
+
+def run_command(command: str, root: Path, workdir: Path) -> Output:
+    """Run ``command`` in ``workdir``, 80 columns wide: ``A && B`` runs A, then B if A passed.
+
+    A command is ``shaketest ...`` or ``python examples/...``; the output is the last one's.
+    """
+    out = None
+    for part in command.split(" && "):
+        out = _run_one(part, root, workdir)
+        if out.code != 0:
+            break
+    return out
+
+
+def _run_one(command: str, root: Path, workdir: Path) -> Output:
+    argv = [str(root / a) if a.startswith("examples/") else a for a in shlex.split(command)]
+    if argv[0] == "shaketest":
+        argv = [sys.executable, "-m", "shaketest.cli.main", *argv[1:]]
+    elif argv[0] == "python":
+        argv = [sys.executable, *argv[1:]]
+    env = {**os.environ, "COLUMNS": "80", "LINES": "50", "NO_COLOR": "1", "TERM": "dumb"}
+    env.pop("FORCE_COLOR", None)
+    done = subprocess.run(argv, cwd=workdir, env=env, capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL)
+    return Output(done.stdout, done.stderr, done.returncode, workdir)
+
+
+def produce(names: list[str], root: Path, workdir: Path | None = None) -> dict[str, str]:
+    """The text of every block in ``names``, each command run once."""
+    commands = sorted({c for n in names for c in PRODUCERS[n].commands}, key=_cost_first)
+    with tempfile.TemporaryDirectory(prefix="docs-numbers-") as tmp:
+        where = Path(workdir or tmp)
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            outputs = dict(zip(commands, pool.map(lambda c: run_command(c, root, where),
+                                                  commands), strict=True))
+        failed = {c: o for c, o in outputs.items() if o.code != 0 and c not in EXPECTED_TO_FAIL}
+        if failed:
+            command, out = next(iter(failed.items()))
+            raise RuntimeError(f"docs-numbers: `{command}` exited {out.code}: "
+                               f"{(out.stderr or out.stdout).strip().splitlines()[-1:]}")
+        return {n: PRODUCERS[n].render(*(outputs[c] for c in PRODUCERS[n].commands))
+                for n in names}
+
+
+def _cost_first(command: str) -> tuple[int, str]:
+    """The long commands first, so two workers finish together."""
+    return (0 if any(word in command for word in ("sweep", "qualify", "reproduce")) else 1,
+            command)
+
+
+# ---------------------------------------------------------------- the commands the docs show
+
+ITERATE = ("shaketest iterate --record elcentro --pga 0.26 --controller backstepping "
+           "--plant paper --iterations 5 --output run.h5")
+SINE_PID = ("shaketest sine --freq 2 --amplitude 0.2 --controller pid --plant paper "
+            "--output sine-pid.h5")
+SINE_BS = "shaketest sine --controller backstepping --plant paper --output sine-bs.h5"
+SINE_REFUSED = "shaketest sine --freq 0.5 --amplitude 0.2"
+SINE_LAB_BS = "shaketest sine --controller backstepping --plant lab --output sine-lab-bs.h5 --json"
+SINE_LAB_PID = "shaketest sine --controller pid --plant lab --output sine-lab-pid.h5 --json"
+SINE_TVC = "shaketest sine --controller tvc --plant paper --output sine-tvc.h5 --json"
+SWEEP = ("shaketest sweep --from 1 --to 33 --rate 2 --amplitude 0.1 --plant lab-specimen-light "
+         "--output sweep.h5 --json")
+BEAT = ("shaketest beat --freq 6 --cycles 10 --beats 5 --amplitude 0.2 --pause 2 "
+        "--plant lab-specimen-light --output beat.h5 --json")
+FRICTION = "shaketest friction identify --plant lab --output friction.h5"
+RRS = "shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs-points.csv --json"
+SYNTH = ("shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs.csv && shaketest synthesize "
+         "--rrs rrs.csv --duration 30 --strong 20 --seed 0 --output motion.csv --json")
+QUALIFY = "shaketest qualify examples/ac156.toml --output qualify-ac156 --json"
+API = "python examples/api_example.py api-out"
+
+#: commands whose failure is what the block shows
+EXPECTED_TO_FAIL = {SINE_REFUSED}
+
+
+def _pct_range(values, digits=1) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:+.{digits}f}–{abs(hi) if lo >= 0 else hi:.{digits}f} %".replace("-", "−")
+
+
+def _iterate(out: Output) -> str:
+    shown = ITERATE.replace(" --iterations", " \\\n      --iterations")
+    return fenced(shown, out)
+
+
+def _sine_lab(bs: Output, pid: Output, tvc: Output) -> str:
+    thd = {k: o.json()["acc_thd_fundamental_pct"] for k, o in (("bs", bs), ("pid", pid),
+                                                               ("tvc", tvc))}
+    return (f"backstepping gives {thd['bs']:.1f} % against {thd['pid']:.1f} % for PID; the "
+            f"three-variable controller (`--controller tvc`) gives {thd['tvc']:.1f} % on `paper`")
+
+
+def _sweep_json(out: Output) -> str:
+    return fenced(SWEEP.replace(" --output", " \\\n      --output"), out)
+
+
+def _sweep_prose(out: Output) -> str:
+    r = out.json()
+    res = r["resonances"][0]
+    return (f"found at {res['frequency_hz']:.5f} Hz and {100 * res['damping_ratio']:.4f} %, "
+            f"its closed-form amplification {res['amplification']:.2f}, with the table within "
+            f"{r['amplitude_error_max_pct']:.2f} % of 0.1 g (THD at most "
+            f"{r['thd_max_pct']:.2f} %, median {r['thd_median_pct']:.2f} %)")
+
+
+def _beat(out: Output) -> str:
+    r = out.json()
+    beats = r["beats"]
+    return (f"the fitted amplitude is within {r['amplitude_error_max_pct']:.1f} % of the "
+            f"command (raw peaks {_pct_range([b['peak_error_pct'] for b in beats])}, lab's "
+            f"friction spikes), the specimen peaks at "
+            f"{max(b['specimen_peak_g'] for b in beats):.1f} g")
+
+
+def _friction(out: Output) -> str:
+    paste = out.stdout[out.stdout.index("[controller_model.friction]"):]
+    paste = paste[:paste.index("\nartifact:")]
+    return f"\n```\n$ {FRICTION}\n...\n{_lines(paste)}\n```\n"
+
+
+def _synth_points(rrs: Output, synth: Output) -> str:
+    c = synth.json()["compliance"]
+    within = round(c["share_within"] * c["points"])
+    return (f"lies within {c['tolerance'][0]:g}–{c['tolerance'][1]:g} × RRS at {within} of its "
+            f"{c['points']} points ({c['ratio_min']:.3f}–{c['ratio_max']:.3f}; the RRS file "
+            f"itself tabulates {rrs.json()['points']} points: these and AC156's 8.3 Hz "
+            f"corner)")
+
+
+def _trs_points(synth: Output) -> str:
+    return f"{synth.json()['compliance']['points']} points"
+
+
+def _rrs_points(rrs: Output) -> str:
+    return f"{rrs.json()['points']} points"
+
+
+def _api(out: Output) -> str:
+    return fenced(API, out)
+
+
+def _qualify_steps(out: Output) -> tuple[dict, dict]:
+    axis = out.json()["axes"]["x"]
+    steps = json.loads((out.workdir / "qualify-ac156" / "qualify.json").read_text())["steps"]
+    return axis, steps["x/synthesis"]["summary"]
+
+
+def _within(c: dict) -> str:
+    return (f"{round(c['share_within'] * c['points'])}/{c['points']} points within "
+            f"{c['tolerance'][0]:g}–{c['tolerance'][1]:g} ({c['ratio_min']:.3f}–"
+            f"{c['ratio_max']:.3f})")
+
+
+def _qualify_table(out: Output) -> str:
+    axis, synthesis = _qualify_steps(out)
+    pga, d, res = axis["pga"], axis["duration"], axis["resonances"][0]
+    n = axis["iterations"]
+    shift = f"{res['shift_pct']:+.3f}".replace("-", "−")
+    return ("\n| quantity | value |\n|---|---|\n"
+            f"| synthesised motion, TRS/RRS | {_within(synthesis['compliance'])} |\n"
+            f"| table motion after pass {n}, TRS/RRS | **{_within(axis['trs'])}**; the passes "
+            f"stop there |\n"
+            f"| PGA | {pga['pga_g']:.3f} g (ZPA {pga['zpa_g']:.3g} g, required "
+            f"{pga['required_g']:.3g} g; the motion's own "
+            f"{synthesis['conditioned']['pga_g']:.3f} g, the rest lab's friction spikes and "
+            f"sensor noise) |\n"
+            f"| duration | {d['total_s']:g} s, strong motion {d['strong_motion_s']:g} s (D5–95 "
+            f"of the table motion {d['achieved_d5_95_s']:.1f} s) |\n"
+            f"| resonance before / after | {res['before_hz']:.5f} Hz, ζ "
+            f"{100 * res['damping_before']:.3f} % / {res['after_hz']:.5f} Hz, ζ "
+            f"{100 * res['damping_after']:.3f} % (shift {shift} %) |\n"
+            f"| verdict | {axis['passed'] and 'PASS' or 'FAIL'} |\n")
+
+
+def _qualify_prose(out: Output) -> str:
+    axis, _ = _qualify_steps(out)
+    c, res, n = axis["trs"], axis["resonances"][0], axis["iterations"]
+    within = round(c["share_within"] * c["points"])
+    share = "all" if within == c["points"] else f"{within} of"
+    return (f"{'passes' if axis['passed'] else 'fails'} at {share} {c['points']} points after "
+            f"{n} pass{'es' if n > 1 else ''} (PGA {axis['pga']['pga_g']:.3f} g), with the 6 Hz "
+            f"specimen found at {res['before_hz']:.3f} Hz before and {res['after_hz']:.3f} Hz "
+            f"after")
+
+
+PRODUCERS: dict[str, Producer] = {
+    "readme-iterate": Producer((ITERATE,), _iterate),
+    "readme-sine-pid": Producer((SINE_PID,), lambda o: fenced(SINE_PID, o)),
+    "readme-sine-bs": Producer((SINE_BS,), lambda o: fenced(SINE_BS, o)),
+    "readme-sine-refused": Producer((SINE_REFUSED,), lambda o: fenced(SINE_REFUSED, o, "stderr")),
+    "readme-sine-lab": Producer((SINE_LAB_BS, SINE_LAB_PID, SINE_TVC), _sine_lab),
+    "readme-sweep": Producer((SWEEP,), _sweep_json),
+    "readme-sweep-prose": Producer((SWEEP,), _sweep_prose),
+    "readme-beat": Producer((BEAT,), _beat),
+    "readme-friction": Producer((FRICTION,), _friction),
+    "readme-synth-points": Producer((RRS, SYNTH), _synth_points),
+    "trs-points": Producer((SYNTH,), _trs_points),
+    "rrs-points": Producer((RRS,), _rrs_points),
+    "api-example": Producer((API,), _api),
+    "qualify-table": Producer((QUALIFY,), _qualify_table, cheap=False),
+    "readme-qualify": Producer((QUALIFY,), _qualify_prose, cheap=False),
+}

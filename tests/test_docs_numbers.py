@@ -1,0 +1,84 @@
+"""`make docs-numbers`: every marked number in README.md and docs/ is what the code prints now.
+
+``test_docs_numbers_are_current`` runs every cheap producer (the documented commands, about a
+minute of CPU, two at a time) and fails naming each stale block; `make docs-numbers` rewrites
+them. The expensive producers (the qualification sequence) run only in `make docs-numbers`.
+"""
+
+from pathlib import Path
+
+import pytest
+
+from shaketest.bench import docs_numbers, docs_producers
+from shaketest.bench.docs_numbers import find_blocks, regenerate, rewrite_text
+from shaketest.bench.docs_producers import Producer
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_blocks_inline_and_fenced_are_found_and_rewritten(tmp_path):
+    md = tmp_path / "README.md"
+    md.write_text("a <!-- docs-numbers:one -->1.0 %<!-- /docs-numbers --> b\n"
+                  "<!-- docs-numbers:two -->\n```\nold\n```\n<!-- /docs-numbers -->\n"
+                  "<!-- docs-numbers:three -->kept<!-- /docs-numbers -->\n")
+    blocks = find_blocks(md)
+    assert [(b.name, b.body) for b in blocks] == [("one", "1.0 %"), ("two", "\n```\nold\n```\n"),
+                                                  ("three", "kept")]
+    text = rewrite_text(md.read_text(), {"one": "2.5 %", "two": "\n```\nnew\n```\n"})
+    assert text == ("a <!-- docs-numbers:one -->2.5 %<!-- /docs-numbers --> b\n"
+                    "<!-- docs-numbers:two -->\n```\nnew\n```\n<!-- /docs-numbers -->\n"
+                    "<!-- docs-numbers:three -->kept<!-- /docs-numbers -->\n")
+
+
+@pytest.fixture
+def version_producer(monkeypatch):
+    """A producer that runs one real (quick) command: the version as the CLI prints it."""
+    producers = {"version": Producer(("shaketest --version",), lambda o: o.stdout.strip()),
+                 "costly": Producer(("shaketest --version",), lambda o: "costly", cheap=False)}
+    monkeypatch.setattr(docs_producers, "PRODUCERS", producers)
+    return producers
+
+
+def test_check_lists_a_stale_block_and_writes_nothing(tmp_path, version_producer, capsys,
+                                                      monkeypatch):
+    import shaketest
+
+    md = tmp_path / "README.md"
+    stale = "version <!-- docs-numbers:version -->0.0.0<!-- /docs-numbers -->\n"
+    md.write_text(stale)
+    monkeypatch.setattr(docs_numbers, "repository_root", lambda: tmp_path)
+    assert docs_numbers.main(["--check"]) == 1
+    assert "README.md: version stale" in capsys.readouterr().err
+    assert md.read_text() == stale
+    assert docs_numbers.main([]) == 0
+    assert shaketest.__version__ in md.read_text()
+    assert docs_numbers.main(["--check"]) == 0
+
+
+def test_fast_mode_skips_costly_producers_and_unknown_blocks_fail(tmp_path, version_producer,
+                                                                  monkeypatch):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "x.md").write_text(
+        "<!-- docs-numbers:costly -->old<!-- /docs-numbers -->"
+        "<!-- docs-numbers:nobody -->?<!-- /docs-numbers -->")
+    outcome = regenerate(tmp_path, fast=True, write=False)
+    assert outcome.checked == [] and outcome.stale == []
+    assert [b.name for b in outcome.unknown] == ["nobody"]
+    outcome = regenerate(tmp_path, fast=False, write=False)
+    assert [b.name for b, _ in outcome.stale] == ["costly"]
+    monkeypatch.setattr(docs_numbers, "repository_root", lambda: tmp_path)
+    assert docs_numbers.main(["--check", "--fast"]) == 1  # an unknown block fails
+
+
+def test_every_block_in_the_docs_has_a_producer():
+    blocks = [b for p in docs_numbers.doc_paths(ROOT) for b in find_blocks(p)]
+    assert {b.name for b in blocks} <= set(docs_producers.PRODUCERS)
+    assert set(docs_producers.PRODUCERS) <= {b.name for b in blocks}  # no producer unused
+
+
+def test_docs_numbers_are_current(tmp_path):
+    """The CI gate: a README or docs number the code no longer prints fails here."""
+    outcome = regenerate(ROOT, fast=True, write=False, workdir=tmp_path)
+    stale = [f"{b.path.relative_to(ROOT)}: {b.name}" for b, _ in outcome.stale]
+    assert not stale, f"stale docs numbers (run `make docs-numbers`): {stale}"
+    assert len(outcome.checked) >= 10
