@@ -131,6 +131,18 @@ def test_reruns_are_bit_identical(tmp_path, capsys, chain):
         same_artifacts(tmp_path / f"{stem}-a.h5", tmp_path / f"{stem}-b.h5")
 
 
+def test_drive_and_iterate_default_to_the_same_pga(tmp_path, capsys, chain):
+    """`drive` without --pga scales the record as `iterate` does (it kept the record's own
+    0.281 g for El Centro while iterate took 0.26 g, so the README's chain used two references)."""
+    from shaketest import defaults
+    from shaketest.chain.earthquake import EarthquakeTest
+
+    s = ok(["drive", "--record", "elcentro", "--inverse", chain["inverse"], "--output",
+            tmp_path / "d.h5"], capsys)
+    assert s["reference"]["pga_g"] == pytest.approx(defaults.PGA_G)
+    assert EarthquakeTest().pga_g == defaults.PGA_G
+
+
 def test_drive_from_a_two_column_file(tmp_path, capsys, chain):
     t = np.arange(0, 20, 0.01)
     a = 0.1 * np.sin(2 * np.pi * 2 * t) * np.sin(np.pi * t / 20) ** 2
@@ -138,8 +150,11 @@ def test_drive_from_a_two_column_file(tmp_path, capsys, chain):
     rows = (f"{ti:.2f},{ai:.6f}" for ti, ai in zip(t, a, strict=True))
     rec.write_text("time_s,acc_g\n" + "\n".join(rows))
     s = ok(["drive", "--record", rec, "--inverse", chain["inverse"], "--output",
-            tmp_path / "d.h5", "--units", "g"], capsys)
-    assert s["reference"]["pga_g"] == pytest.approx(np.max(np.abs(a - a.mean())), rel=1e-3)
+            tmp_path / "d.h5", "--units", "g", "--pga", "0.1"], capsys)
+    assert s["reference"]["pga_g"] == pytest.approx(0.1)
+    # read as g: the file's own peak (band-passed) is scaled to 0.1 g by about 1
+    assert s["reference"]["scale_factor"] == pytest.approx(0.1 / np.max(np.abs(a - a.mean())),
+                                                           rel=0.01)
     # the table tracks displacement: the drive's peak is about a/ω² at 2 Hz
     assert s["displacement_mm"] == pytest.approx(0.1 * 9.80665 / (4 * np.pi) ** 2 * 1e3,
                                                  rel=0.05)

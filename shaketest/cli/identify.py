@@ -196,8 +196,8 @@ def register(app: typer.Typer) -> None:
               inverse: Path = typer.Option(..., "--inverse", help="Inverse artifact."),
               output: Path = typer.Option(Path("drive.h5"), "--output", "-o",
                                           help="HDF5 drive artifact to write."),
-              pga: float | None = typer.Option(None, "--pga", help="Scale the reference to this "
-                                               "peak acceleration, g (default: the record's)."),
+              pga: float = typer.Option(defaults.PGA_G, "--pga", help="Scale the reference to "
+                                        "this peak acceleration, g (iterate's default)."),
               units: str | None = typer.Option(None, "--units", help="Units of a file that "
                                                "does not state them: g, m/s^2, cm/s^2."),
               dt: float | None = typer.Option(None, "--dt", min=0.0, help="Sample interval, s, "
