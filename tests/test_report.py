@@ -391,3 +391,23 @@ def test_paper_table_puts_ours_beside_the_published_numbers():
     assert rows[0]["paper_pid"] == 19 and rows[0]["ours_backstepping"] == 0.11
     assert rows[3]["ours_pid"] == pytest.approx(23.0) and rows[3]["paper_backstepping"] == 4.2
     assert table.rows[0][1] == "19 % → 5 %" and table.rows[0][2] == "13.8 % → 0.11 %"
+
+
+def test_comparison_legend_gives_each_runs_real_verdict(tmp_path):
+    """A run that fails the out-of-band check is not "PASS" in the comparison's spectrum legend
+    because its spectrum passes (issue 23: "pid: PASS" beside a FAIL)."""
+    from shaketest.report.compare import compare_spectrum
+    from shaketest.report.runs import load_runs
+    from shaketest.report.sections import analyse
+
+    synthetic_iterate(tmp_path / "ring.h5", achieved_gain=lambda f: 1.0, extra=_ring)
+    synthetic_iterate(tmp_path / "clean.h5")
+    analyses = [analyse(r, (-0.1, 0.3)) for r in load_runs([tmp_path / "ring.h5",
+                                                            tmp_path / "clean.h5"])]
+    assert all(a.check.passed for a in analyses)  # both spectra within tolerance
+    plot = compare_spectrum([a.run for a in analyses], [a.check for a in analyses],
+                            [a.recomputation for a in analyses])
+    labels = [t.get_text() for t in plot.fig.axes[0].get_legend().get_texts()]
+    ring, clean = (a.run.label for a in analyses)
+    assert f"{ring}: FAIL (out of band)" in labels
+    assert f"{clean}: PASS" in labels

@@ -85,17 +85,29 @@ def compare_psd(runs) -> Plot:
         f"{_names(runs)}, last complete pass (the paper's Figs. 14 and 15 on one axis)."), fig)
 
 
-def compare_spectrum(runs, checks) -> Plot:
-    """TRS/RRS of every run with the tolerance band."""
+def legend_verdict(check, recomputation) -> str:
+    """A run's verdict for a legend: the spectrum check and the out-of-band check together.
+
+    A run whose spectrum is within tolerance but whose out-of-band error is over its threshold
+    FAILs (docs/acceptance.md); the legend says which check failed.
+    """
+    failed = [] if check.passed else ["spectrum"]
+    if recomputation.final.get("out_of_band_passed") is False:
+        failed.append("out of band")
+    return "PASS" if not failed else f"FAIL ({', '.join(failed)})"
+
+
+def compare_spectrum(runs, checks, recomputations) -> Plot:
+    """TRS/RRS of every run with the tolerance band, labelled with each run's verdict."""
     fig, axes = style.new_figure(1, 1, "Comparison: response spectrum ratio TRS/RRS",
                                  height=5.2)
     ax = axes[0, 0]
     lo, hi = checks[0].tolerance
     ax.axhspan(1 + lo, 1 + hi, color=style.BAND, alpha=0.2,
                label=f"tolerance {checks[0].band_text()}")
-    for i, (r, c) in enumerate(zip(runs, checks, strict=True)):
+    for i, (r, c, rc) in enumerate(zip(runs, checks, recomputations, strict=True)):
         ax.semilogx(c.frequencies, c.ratio, ".-", color=_colour(i), lw=0.9, ms=3,
-                    label=f"{r.label}: {'PASS' if c.passed else 'FAIL'}")
+                    label=f"{r.label}: {legend_verdict(c, rc)}")
     ax.set_xlabel("oscillator frequency (Hz)")
     ax.set_ylabel(f"TRS/RRS, {100 * checks[0].damping:g} % damping")
     style.plain_log_ticks(ax)
@@ -148,7 +160,7 @@ def compare_impedance_iterate(runs) -> Plot:
 
 def compare_iterate(runs, recomputations, checks) -> list[Plot]:
     """All comparison figures of two or more iterate runs."""
-    return [compare_time(runs), compare_psd(runs), compare_spectrum(runs, checks),
+    return [compare_time(runs), compare_psd(runs), compare_spectrum(runs, checks, recomputations),
             compare_convergence(runs, recomputations), compare_impedance_iterate(runs)]
 
 
