@@ -60,6 +60,30 @@ def test_rpc3_round_trips_through_an_independent_reader(run_file, tmp_path, caps
     assert not list(tmp_path.glob(".*tmp*"))
 
 
+def test_exports_name_the_table_and_the_real_sample_count(run_file, tmp_path, capsys):
+    """Provenance names plant and controller, not only the backend spec "sim", and an RPC III
+    file says how many of its samples are real (it pads the last group, readers return it)."""
+    import h5py
+    from rpc_reader.rpc_reader import ReadRPC
+
+    with h5py.File(run_file, "a") as f:  # what every simulated run stores as its source
+        f.attrs["source"] = ('{"backend": {"backend": "sim", "plant": "lab", "controller": '
+                             '"tvc", "seed": 3}, "backend_name": "sim:lab/tvc"}')
+    out = tmp_path / "drive.drv"
+    export_drive(run_file, "rpc3", out)
+    reader = ReadRPC(out)
+    reader.import_rpc_data_from_file()
+    capsys.readouterr()
+    headers = reader.get_headers()
+    assert reader.get_data().shape[0] > 5000  # the padding the reader returns as samples
+    assert int(headers["SHAKETEST.SAMPLES"]) == 5000
+    assert headers["SHAKETEST.BACKEND"] == "sim:lab/tvc"
+    assert headers["SHAKETEST.PLANT"] == "lab" and headers["SHAKETEST.CONTROLLER"] == "tvc"
+    text = export_drive(run_file, "csv", tmp_path / "d.csv").path.read_text()
+    for line in ("# plant: lab\n", "# controller: tvc\n", "# seed: 3\n", "# samples: 5000\n"):
+        assert line in text
+
+
 def test_csv_and_mat_carry_units_rate_and_provenance(run_file, tmp_path):
     from scipy.io import loadmat
 
@@ -67,7 +91,8 @@ def test_csv_and_mat_carry_units_rate_and_provenance(run_file, tmp_path):
     text = csv.read_text()
     assert "# units: m\n" in text and "# sample_rate_hz: 1000\n" in text
     assert "time [s],drive [m]\n" in text and "# pass: 2\n" in text
-    data = np.loadtxt(csv, delimiter=",", comments="#", skiprows=10)
+    header = text.splitlines().index("time [s],drive [m]")
+    data = np.loadtxt(csv, delimiter=",", comments="#", skiprows=header + 1)
     np.testing.assert_allclose(data[:, 1], _drive(2), rtol=1e-8, atol=1e-12)
     mat = loadmat(export_drive(run_file, "mat", tmp_path / "d.mat").path)
     np.testing.assert_array_equal(mat["drive"][:, 0], _drive(2))
@@ -126,7 +151,8 @@ def test_a_multi_axis_run_exports_one_channel_per_dof(mimo_file, tmp_path, capsy
                                   _dof_drive(1, 1e3).astype(np.float32))
     csv = export_drive(mimo_file, "csv", tmp_path / "dof.csv").path
     assert "time [s],x [m],y [m],yaw [rad]\n" in csv.read_text()
-    table = np.loadtxt(csv, delimiter=",", comments="#", skiprows=10)
+    header = csv.read_text().splitlines().index("time [s],x [m],y [m],yaw [rad]")
+    table = np.loadtxt(csv, delimiter=",", comments="#", skiprows=header + 1)
     np.testing.assert_allclose(table[:, 1:], _dof_drive(2), rtol=1e-8, atol=1e-12)
     mat = loadmat(export_drive(mimo_file, "mat", tmp_path / "dof.mat").path)
     np.testing.assert_array_equal(mat["drive"], _dof_drive(2))

@@ -82,14 +82,12 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
     pass_index : int or None
         The pass exported (None for a ``drive`` artifact).
     provenance : dict
-        ``artifact``, ``kind``, ``record``, ``backend`` and ``pass`` where known.
+        ``artifact``, ``kind``, ``record``, ``pga_g``, ``backend`` (e.g.
+        ``sim:paper/backstepping``), ``plant``, ``plant_source``, ``controller``, ``seed`` and
+        ``pass`` where known.
     """
     art = read_artifact(path, ("iterate", "iterate-mimo", "drive"), allow_incomplete=True)
-    params = art.attrs.get("parameters", {})
-    table = (params.get("backend") or (art.attrs.get("source") or {}).get("backend_name")
-             or params.get("plant", ""))
-    prov = {"artifact": str(Path(path).resolve()), "kind": art.kind,
-            "record": str(params.get("record", "")), "backend": str(table)}
+    prov = {"artifact": str(Path(path).resolve()), "kind": art.kind, **_table_provenance(art)}
     if art.kind == "drive":
         if pass_index is not None:
             raise InputError(f"{path}: a drive artifact has no passes; drop --pass")
@@ -98,6 +96,27 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
     prov["pass"] = chosen
     key = f"iterations/{chosen:02d}/drive" if art.kind == "iterate" else f"passes/{chosen}/drive"
     return art.trace(key, "drive"), chosen, prov
+
+
+def _table_provenance(art) -> dict:
+    """Where the drive was made: the record and the table, plant and controller by name.
+
+    A backend spec alone (``sim``) does not say which table a drive was corrected on; the
+    artifact's ``source`` names it (``backend_name``) and its settings.
+    """
+    params = art.attrs.get("parameters", {})
+    source = art.attrs.get("source") or {}
+    backend = source.get("backend") if isinstance(source.get("backend"), dict) else {}
+    table = art.attrs.get("table") if isinstance(art.attrs.get("table"), dict) else {}
+
+    def pick(key):
+        return backend.get(key, params.get(key, table.get(key)))
+
+    return {"record": str(params.get("record", "")), "pga_g": params.get("pga_g"),
+            "backend": str(source.get("backend_name") or table.get("name")
+                           or params.get("backend") or params.get("plant", "")),
+            "plant": pick("plant"), "plant_source": backend.get("plant_source"),
+            "controller": pick("controller"), "seed": pick("seed")}
 
 
 def _complete_passes(art) -> list[int]:
@@ -145,6 +164,7 @@ def export_drive(run_path, fmt: str, output, pass_index: int | None = None,
     if output.exists() and output.resolve() == Path(run_path).resolve():
         raise InputError(f"{output}: the output is the input artifact; choose another --output")
     drive, chosen, prov = stored_drive(run_path, pass_index)
+    prov["samples"] = drive.npts  # RPC III pads to whole frames; its readers return the zeros
     data, names, channel_units = _columns(drive, units)
     _WRITERS[fmt](output, data, drive.fs, names, channel_units, prov)
     peaks = tuple(float(np.max(np.abs(c))) if c.size else 0.0 for c in data.T)
