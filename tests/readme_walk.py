@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: README commands the walk does not run, by a substring of the command, and why
 SKIPPED = {
-    "make demo": "installs a virtual environment; its two commands are iterate and report, run below",
+    "make demo": "installs a virtual environment; its commands (iterate, report) run below",
     "make test": "the test suite itself",
     "make robustness": "252 simulated tests, 12-25 minutes",
     "make bench": "timings, machine-dependent (`shaketest bench`)",
@@ -56,7 +56,8 @@ REFUSED = {"shaketest sine --freq 0.5 --amplitude 0.2": 2}
 #: commands the fast walk leaves out: minutes of simulation writing only their own files
 SLOW = ("shaketest sweep", "--plant biaxial", "--plant 3dof", "shaketest qualify",
         "shaketest reproduce", "shaketest campaign", "--plant lab --pga 0.2 --until",
-        "--no-stop-on-stall", "--strict", "report xy.h5", "motion.csv --pga", "from shaketest import")
+        "--no-stop-on-stall", "--strict", "report xy.h5", "motion.csv --pga",
+        "from shaketest import")
 
 #: files the README's commands read that the user brings: made here, small and smooth
 def _fixtures(where: Path) -> None:

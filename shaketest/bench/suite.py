@@ -57,35 +57,64 @@ def limit_check_cost(hours: float = 1.0) -> dict:
     return out
 
 
-def run_all(sections=SECTIONS) -> dict:
-    """Every benchmark section that is available, as plain dicts."""
+#: what each step of a section measures, as ``run_all`` announces it
+STEPS = {
+    "kernel": ("kernel: closed loop against solve_ivp, three controllers",),
+    "iterate": ("iterate: El Centro in-process (pretest + 5 passes)",
+                "iterate: the same as new processes, warm",
+                "iterate: where a new process's time goes, part by part",
+                "iterate: peak memory of a 1-hour record"),
+    "rig": ("rig: protocol overhead on loopback",),
+    "campaign": ("campaign: 16 runs with 1, then 2 workers",),
+    "limits": ("limits: limit check of a 1-hour drive",),
+    "multiaxis": ("multiaxis: the multi-axis kernels",),
+}
+
+
+def run_all(sections=SECTIONS, on_step=None) -> dict:
+    """Every benchmark section that is available, as plain dicts.
+
+    ``on_step(text)`` is called before each measurement (a section can take minutes: the
+    ``iterate`` one runs El Centro several times and a 1-hour record), with a line of
+    :data:`STEPS`.
+    """
+    say = on_step or (lambda _text: None)
     out: dict = {}
     if "kernel" in sections:
         from . import kernel
 
+        say(STEPS["kernel"][0])
         out["kernel"] = kernel.run()
     if "iterate" in sections:
         from .startup import hour_record_memory, warm_iterate_breakdown, warm_iterate_wall_time
 
-        inproc, warm = elcentro_wall_time(), warm_iterate_wall_time()
+        steps = STEPS["iterate"]
+        say(steps[0])
+        inproc = elcentro_wall_time()
+        say(steps[1])
+        warm = warm_iterate_wall_time()
         rtf = next((r["real_time_factor"] for r in out.get("kernel", [])
                     if r["controller"] == "backstepping"), None)  # measured just before
-        out["iterate"] = {**inproc, **warm,
-                          **warm_iterate_breakdown(warm["warm_cli_wall_s"], inproc["simulated_s"],
-                                                   rtf),
-                          **hour_record_memory()}
+        say(steps[2])
+        parts = warm_iterate_breakdown(warm["warm_cli_wall_s"], inproc["simulated_s"], rtf)
+        say(steps[3])
+        out["iterate"] = {**inproc, **warm, **parts, **hour_record_memory()}
     if "rig" in sections:
         from .rig import protocol_overhead
 
+        say(STEPS["rig"][0])
         out["rig"] = protocol_overhead()
     if "campaign" in sections:
         from .campaign import campaign_speedup
 
+        say(STEPS["campaign"][0])
         out["campaign"] = campaign_speedup()
     if "limits" in sections:
+        say(STEPS["limits"][0])
         out["limits"] = limit_check_cost()
     if "multiaxis" in sections:
         from . import multiaxis
 
+        say(STEPS["multiaxis"][0])
         out["multiaxis"] = multiaxis.run()
     return out

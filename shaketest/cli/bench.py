@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import typer
 
 from ..bench.suite import SECTIONS  # light: the sections import their benchmarks when run
@@ -50,6 +52,22 @@ def _multiaxis_table(rows):
     return t
 
 
+@contextmanager
+def step_reporter(json_out: bool):
+    """What ``bench`` shows while it measures, on stderr: a spinner naming the step on a
+    terminal, one line per step otherwise; nothing with ``--json`` (a caller parses stdout and
+    wants a quiet stderr). Yields ``run_all``'s ``on_step``."""
+    from .output import err_console
+
+    if json_out:
+        yield None
+    elif not err_console.is_terminal:
+        yield lambda text: err_console.print(f"bench: {text} ...", highlight=False)
+    else:
+        with err_console.status("bench") as status:
+            yield lambda text: status.update(f"bench: {text} ...")
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def bench(only: list[str] = typer.Option(None, "--only",
@@ -64,7 +82,8 @@ def register(app: typer.Typer) -> None:
         if unknown:
             raise typer.BadParameter(f"unknown section {sorted(unknown)[0]!r}; choose from "
                                      f"{', '.join(SECTIONS)}", param_hint="--only")
-        results = benchmarks.run_all(chosen)
+        with step_reporter(json_out) as on_step:
+            results = benchmarks.run_all(chosen, on_step=on_step)
         if json_out:
             print_json(results)
             return

@@ -21,14 +21,21 @@ JSON = typer.Option(False, "--json", help="Print one JSON object on stdout inste
 
 @contextmanager
 def frame_progress(description: str, enabled: bool = True):
-    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback."""
-    if not enabled:
+    """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback.
+
+    On stderr, and only on a terminal: stdout carries the tables and ``--json`` objects, and a
+    log file should not fill with bar redraws.
+    """
+    from .output import err_console
+
+    if not enabled or not err_console.is_terminal:
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}"
-                  "/{task.total} frames"), TimeElapsedColumn(), transient=True) as progress:
+                  "/{task.total} frames"), TimeElapsedColumn(), transient=True,
+                  console=err_console) as progress:
         task = progress.add_task(description, total=None)
 
         def on_frame(i, n, _response):

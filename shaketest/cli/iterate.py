@@ -38,6 +38,25 @@ def _summary_table(run, title):
     return t
 
 
+class stage_labeller:  # noqa: N801  (used as a function)
+    """What the progress bar names while frames play: the pretest's, then each pass's.
+
+    The pretest and the passes report their frames through one ``on_frame(i, n)``; a new
+    sequence starts at frame 0. ``done`` lists the passes completed so far; a resumed run
+    (``first`` None) does not know its pass numbers here and says "pass".
+    """
+
+    def __init__(self, pretest: bool, done: list, first: int | None = 1):
+        self.pretest, self.done, self.first, self.sequences = pretest, done, first, 0
+
+    def __call__(self, i: int, n: int) -> str:
+        if i == 0:
+            self.sequences += 1
+        if self.pretest and self.sequences <= 1 and not self.done:
+            return "pretest (white noise)"
+        return "pass" if self.first is None else f"pass {self.first + len(self.done)}"
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def iterate(record: str = typer.Option(defaults.RECORD, "--record",
@@ -135,16 +154,19 @@ def register(app: typer.Typer) -> None:
                        f"{_pct(m.bands.inband_rms_error)}; corr. "
                        f"{100 * m.correlation:.4f}%", highlight=False)
 
-        from rich.progress import Progress
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        with Progress(console=live, transient=True, disable=json_out) as progress:
-            task = progress.add_task("pretest", total=None)
+        done: list = []
+        stage = stage_labeller(pretest=inverse is None and resume is None, done=done,
+                               first=None if resume is not None else 1)
+        with Progress(TextColumn("{task.description}"), BarColumn(),
+                      TextColumn("{task.completed}/{task.total} frames"), TimeElapsedColumn(),
+                      console=err_console, transient=True,
+                      disable=json_out or not err_console.is_terminal) as progress:
+            task = progress.add_task(stage(-1, 0), total=None)
 
             def on_frame(i, n, _resp):
-                progress.update(task, total=n, completed=i + 1,
-                                description=f"frames of pass {len(done) + 1}")
-
-            done: list = []
+                progress.update(task, total=n, completed=i + 1, description=stage(i, n))
 
             def on_pass(run):
                 done.append(run.completed[-1].index)
