@@ -411,3 +411,24 @@ def test_comparison_legend_gives_each_runs_real_verdict(tmp_path):
     ring, clean = (a.run.label for a in analyses)
     assert f"{ring}: FAIL (out of band)" in labels
     assert f"{clean}: PASS" in labels
+
+
+def test_pdf_text_fits_the_page_and_leaves_the_provenance_json_to_the_html(tmp_path):
+    """The per-pass table is transposed when its rows would wrap; the provenance is a few
+    lines, not pages of JSON (issue 23: 2.5 pages of it)."""
+    from shaketest.report.content import provenance_text
+    from shaketest.report.pdf import WRAP, section_lines
+    from shaketest.report.runs import load_runs
+    from shaketest.report.sections import analyse, run_section
+
+    synthetic_iterate(tmp_path / "r.h5")
+    a = analyse(load_runs([tmp_path / "r.h5"])[0], (-0.1, 0.3))
+    section = run_section(a, 1)
+    section.provenance["source"] = {"backend": {f"k{i}": i for i in range(80)}}
+    lines = section_lines(section)
+    assert max(len(line) for line in lines) <= WRAP
+    assert len(lines) < len(provenance_text(section.provenance).splitlines())
+    assert any("report.html" in line and "source" in line for line in lines)
+    assert not any('"k7"' in line for line in lines)
+    start = lines.index("Metrics per pass (recomputed)")
+    assert lines[start + 1].split() == ["pass", "1"]  # a column per pass

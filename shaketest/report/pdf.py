@@ -2,7 +2,8 @@
 
 Pages, in order: a cover (header facts and the summary tables, continued over as many pages as
 they need), one page per figure with its numbered caption under it, and the findings, tables
-and provenance of every section as monospace text pages. Figures are vector graphics.
+of every section as monospace text pages, each artifact's provenance in a few lines (the full
+parameters and source are in the HTML). Figures are vector graphics.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ import textwrap
 
 from .. import __version__
 from . import style
-from .content import ReportContent, Section, provenance_text, table_lines
+from .content import ReportContent, Section, table_lines
+from .tables import Table
 
 #: A4 landscape, inches
 PAGE = (11.69, 8.27)
@@ -81,14 +83,44 @@ def cover_lines(content: ReportContent) -> list[str]:
     return lines
 
 
+def fitted(table: Table, width: int = WRAP) -> Table:
+    """``table``, or its transpose (a column per row) when its lines would not fit ``width``.
+
+    The per-pass metrics of an earthquake run have a column per metric; wrapped at the page's
+    width every row broke over several lines. Transposed, the metrics are rows and the passes
+    columns, which fits.
+    """
+    if max(len(line) for line in table_lines(table)) <= width or not table.rows:
+        return table
+    head = [f"{table.header[0]} {row[0]}" for row in table.rows]
+    rows = [[name] + [row[j] for row in table.rows] for j, name in enumerate(table.header)
+            if j > 0]
+    return Table(table.title, [""] + head, rows, [False] * len(rows), table.note)
+
+
+def provenance_summary(provenance: dict) -> list[str]:
+    """The provenance's plain values, one line each; its nested parameters and source (pages
+    of JSON) are in the HTML report only."""
+    lines = []
+    for key, value in provenance.items():
+        if isinstance(value, (dict, list, tuple)):
+            continue
+        text = f"{key}: {value}"
+        lines.append(text if len(text) <= WRAP else text[:WRAP - 1] + "…")
+    nested = [k for k, v in provenance.items() if isinstance(v, (dict, list, tuple))]
+    if nested:
+        lines.append(f"(in report.html, under 'Parameters and provenance': {', '.join(nested)})")
+    return lines
+
+
 def section_lines(section: Section) -> list[str]:
-    """Findings, tables and provenance of a section as text."""
+    """Findings, tables and a short provenance of a section as text."""
     lines = [("!! " if line in section.alerts else "- ") + line for line in section.lines]
     for t in section.tables:
-        lines += [""] + table_lines(t)
+        lines += [""] + table_lines(fitted(t))
     if section.provenance:
-        lines += ["", "Parameters and provenance:"]
-        lines += provenance_text(section.provenance).splitlines()
+        lines += ["", "Provenance:"]
+        lines += provenance_summary(section.provenance)
     return lines
 
 
