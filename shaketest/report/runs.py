@@ -14,8 +14,37 @@ from ..artifacts import Artifact, read_artifact
 from ..errors import ArtifactError
 from .axes import is_multichannel
 
+#: kinds shown by :mod:`.other_kinds` (results, a table, figures; no PASS/FAIL of their own)
+OTHER_KINDS = ("sweep", "beat", "friction", "play")
+#: root attributes each kind must have, and datasets (checked before anything is drawn)
+REQUIRED_OTHER = {
+    "sweep": (("parameters", "fs", "metrics"), ("cycles/frequency", "cycles/amplitude",
+                                                 "cycles/command_amplitude", "cycles/thd")),
+    "beat": (("parameters", "fs", "metrics"), ("command/acceleration",
+                                                "response/acceleration")),
+    "friction": (("parameters", "fs", "model"), ("stribeck/velocity", "stribeck/force")),
+    "play": (("parameters", "fs"), ("drive", "response/acceleration",
+                                    "response/displacement")),
+}
+
+
+def describe_other(art, p: dict, ctrl: str, plant: str) -> tuple[str, str]:
+    """(short label, title) of a run of one of :data:`OTHER_KINDS`."""
+    if art.kind == "sweep":
+        return (f"sweep · {ctrl}", f"sine sweep {p.get('f_start_hz', '?')}–"
+                f"{p.get('f_stop_hz', '?')} Hz, {p.get('amplitude_g', '?')} g, "
+                f"{p.get('rate_oct_per_min', '?')} oct/min — {ctrl} on {plant}")
+    if art.kind == "beat":
+        return (f"beat · {ctrl}", f"sine-beat {p.get('freq_hz', '?')} Hz, "
+                f"{p.get('cycles', '?')} cycles × {p.get('beats', '?')}, "
+                f"{p.get('amplitude_g', '?')} g — {ctrl} on {plant}")
+    if art.kind == "friction":
+        return f"friction · {ctrl}", f"friction identification — {ctrl} on {plant}"
+    return (f"play · {ctrl}", f"drive {p.get('file', '?')} played — {ctrl} on {plant}")
+
+
 #: artifact kinds the report can show, in the order their sections appear
-REPORTABLE = ("iterate", "iterate-mimo", "sine", "impedance", "pretest")
+REPORTABLE = ("iterate", "iterate-mimo", "sine", "impedance", "pretest", *OTHER_KINDS)
 
 #: fields each kind must have: (root attributes, datasets)
 REQUIRED = {
@@ -26,6 +55,7 @@ REQUIRED = {
              ("drive", "response/acceleration", "response/displacement")),
     "impedance": (("band",), ("frequency", "H", "coherence")),
     "pretest": (("parameters", "fs"), ("drive", "response/acceleration")),
+    **REQUIRED_OTHER,
 }
 #: fields of the multi-channel kinds (docs/artifacts.md; :mod:`.axes`)
 REQUIRED_AXES = {
@@ -122,6 +152,8 @@ def describe(art: Artifact) -> tuple[str, str]:
     if art.kind == "sine":
         what = f"sine {_num(p.get('freq_hz'))} Hz {_num(p.get('amplitude_g'))} g"
         return f"sine · {ctrl}", f"{what} — {ctrl} on {plant}"
+    if art.kind in OTHER_KINDS:
+        return describe_other(art, p, ctrl, plant)
     band = art.attrs.get("band") or p.get("band") or ["?", "?"]
     name = "impedance" if art.kind == "impedance" else "pretest"
     return (f"{name} · {ctrl}",

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from functools import partial
 
 from ..artifacts import file_digest
-from . import compare
+from . import compare, other_kinds
 from .acceptance import (
     Recomputation,
     SpectrumCheck,
@@ -62,6 +62,8 @@ def analyse(run: Run, tolerance) -> Analysis:
                         iterate_spectrum_check(run.art, tolerance))
     if run.kind == "sine":
         return Analysis(run, recompute_sine(run.art))
+    if run.kind in other_kinds.KINDS:
+        return Analysis(run)
     return Analysis(run, summary=impedance_summary(run))
 
 
@@ -88,6 +90,8 @@ def summary_tables(analyses) -> list[Table]:
         elif kind in ("iterate", "sine"):
             checks = [a.check for a in group] if kind == "iterate" else None
             out.append(metrics_table(kind, runs, [a.recomputation for a in group], checks))
+        elif kind in other_kinds.KINDS:
+            out.append(other_kinds.summary(runs))
         else:
             out.append(impedance_table(runs))
     return out
@@ -119,6 +123,8 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
                      "stored time series.")
     elif rc is not None:
         alerts += [f"DISAGREEMENT: {d}" for d in rc.disagreements]
+    if a.run.kind in other_kinds.KINDS:
+        lines += other_kinds.findings(a.run)
     if a.summary:
         s = a.summary
         lines.append(f"Mean coherence in band {s['mean_coherence']:.4f}, worst "
@@ -161,6 +167,8 @@ def run_section(a: Analysis, number: int) -> Section:
         tables.append(check_table(run.kind, a.recomputation))
         if run.kind == "iterate":
             tables.append(passes_table(a.recomputation))
+    if run.kind in other_kinds.KINDS and other_kinds.table(run) is not None:
+        tables.append(other_kinds.table(run))
     return Section(f"{number}. {run.title} ({run.path.name})", lines, alerts, tables,
                    provenance=provenance(run))
 
@@ -176,6 +184,8 @@ def run_plots(a: Analysis, prefix: str, tolerance):
         return partial(iterate_figures, run, a.recomputation, a.check, tolerance, prefix)
     if run.kind == "sine":
         return partial(sine_figures, run, a.recomputation, prefix)
+    if run.kind in other_kinds.KINDS:
+        return partial(other_kinds.figures, run, prefix)
     return partial(impedance_figures, run, prefix)
 
 
@@ -195,7 +205,8 @@ def comparison_sections(analyses) -> list:
     """(Section, factory) for every kind with two or more runs."""
     out = []
     for kind, group in by_kind(analyses).items():
-        if len(group) < 2 or kind.endswith("-axes"):  # multi-channel runs: a section each
+        if len(group) < 2 or kind.endswith("-axes") or kind in other_kinds.KINDS:
+            # multi-channel runs, and the kinds of other_kinds: a section each
             continue
         labels = ", ".join(a.run.label for a in group)
         out.append((Section(f"Comparison of {KIND_NAMES[kind]}: {labels}"),
