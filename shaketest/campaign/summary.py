@@ -217,7 +217,8 @@ def summary_artifact(rows: list[dict], output: Path):
     return art
 
 
-def _variant(row: dict) -> str:
+def variant(row: dict) -> str:
+    """The table a row ran on: the plant and what the campaign changed on it."""
     parts = [str(row.get("plant", ""))]
     if row.get("friction_scale", 1.0) != 1.0:
         parts.append(f"friction ×{row['friction_scale']:g}")
@@ -276,14 +277,14 @@ def figures(rows: list[dict], output: Path) -> list[Path]:
     quake = [dict(r, peak_error_pct=100 * r["peak_error_fraction"]) for r in done
              if r["kind"] == "iterate" and "peak_error_fraction" in r]
     if quake:
-        groups = _grouped(quake, _variant, lambda r: f"{r['controller']} — {r['record']}")
+        groups = _grouped(quake, variant, lambda r: f"{r['controller']} — {r['record']}")
         fig = _lines_figure(groups, "pga_g", "peak_error_pct", "target PGA, g",
                             "final peak error, %", "Final peak acceleration error vs PGA",
                             colour, marker)
         written.append(_save(fig, output / PEAK_ERROR_PNG, DPI))
     sine = [r for r in done if r["kind"] == "sine" and "acc_thd_fundamental_pct" in r]
     if sine:
-        groups = _grouped(sine, _variant,
+        groups = _grouped(sine, variant,
                           lambda r: f"{r['controller']} — {r['amplitude_g']:g} g")
         fig = _lines_figure(groups, "freq_hz", "acc_thd_fundamental_pct", "frequency, Hz",
                             "acceleration THD re fundamental, %",

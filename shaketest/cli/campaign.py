@@ -95,31 +95,89 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
                             "retry them")
 
 
-def _summary_table(rows: list[dict]):
+def _short_controller(row: dict) -> str:
+    """The controller's name, backstepping shortened so a row fits 80 columns."""
+    name = str(row.get("controller", ""))
+    return "backstep." if name == "backstepping" else name
+
+
+def _short_variant(row: dict) -> str:
+    """The plant and what the campaign changed on it, in a few characters."""
+    parts = [str(row.get("plant", ""))]
+    if row.get("friction_scale", 1.0) not in (1.0, None):
+        parts.append(f"fr×{row['friction_scale']:g}")
+    for key, fmt in (("specimen_frequency_hz", "{:g}Hz"), ("specimen_mass_kg", "{:g}kg"),
+                     ("specimen_damping", "ζ{:g}")):
+        if row.get(key) is not None:
+            parts.append(fmt.format(row[key]))
+    if row.get("plant_overrides"):
+        parts.append("+edits")
+    return " ".join(parts)
+
+
+def summary_tables(rows: list[dict]) -> list:
+    """The campaign summary for a terminal, one line per run, at 80 columns: earthquake runs
+    and sine tests in a table each (the columns that kind has), runs numbered, their full
+    names listed after them (every column is in summary.csv)."""
+    from rich import box
     from rich.table import Table
-    from rich.text import Text
 
     from ..campaign.summary import per_axis_text
-    from ..report.style import corr_pct, pct
+    def table(title, columns):
+        t = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False,
+                  padding=(0, 0, 0, 0), title_justify="left")
+        for i, col in enumerate(columns):
+            folds = col in ("table", "per axis")  # at a space: "paper" over "fr×2"
+            t.add_column(col, justify="left" if i in (1, 3, 4) else "right",
+                         overflow="fold" if folds else "ellipsis", no_wrap=not folds)
+        return t
 
-    multiaxis = any(r.get("axes_driven") for r in rows)
-    t = Table(title=f"campaign: {len(rows)} runs")
-    t.add_column("run", overflow="fold")
-    t.add_column("status")
-    for col in ("accept.", "peak err", "RMS err", "corr.", "in-band err", "out-of-band mg",
-                "acc THD"):
-        t.add_column(col, justify="right")
-    if multiaxis:  # driven axis: correlation/peak error; undriven: coupling
-        t.add_column("per axis (corr./peak)", overflow="fold")
-    for r in rows:
-        thd, oob = r.get("acc_thd_fundamental_pct"), r.get("out_of_band_error_g")
-        cells = [Text(r["name"]), r["status"], r.get("acceptance") or "—",
-                 pct(r.get("peak_error_fraction")), pct(r.get("rms_error_fraction")),
-                 corr_pct(r.get("correlation")), pct(r.get("inband_rms_error_fraction")),
-                 "—" if oob is None else f"{1e3 * oob:.2f}",
-                 "—" if thd is None else f"{thd:.2f} %"]
-        t.add_row(*cells, *([per_axis_text(r) or "—"] if multiaxis else []))
-    return t
+    def short_pct(fraction):
+        """Percent (the header says so), two decimals or two significant digits."""
+        if fraction is None:
+            return "—"
+        value = 100 * fraction
+        return f"{value:.2f}" if abs(value) >= 0.1 or value == 0 else f"{value:.2g}"
+
+    def result(r):
+        return r.get("acceptance") or "—" if r["status"] == "done" else r["status"]
+
+    numbered = list(enumerate(rows, 1))
+    quakes = [(i, r) for i, r in numbered if r.get("kind") != "sine"]
+    sines = [(i, r) for i, r in numbered if r.get("kind") == "sine"]
+    out = []
+    if quakes:
+        multiaxis = any(r.get("axes_driven") for _, r in quakes)
+        t = table(f"earthquake runs ({len(quakes)})",
+                  ["#", "record", "g", "controller", "table", "result", "peak\n%",
+                   "in-\nband %", "corr.\n%", ">band\nmg", *(["per axis"] if multiaxis else [])])
+        for i, r in quakes:
+            oob = r.get("out_of_band_error_g")
+            t.add_row(str(i), str(r.get("record", "")), f"{r.get('pga_g', 0):g}",
+                      _short_controller(r), _short_variant(r), result(r),
+                      short_pct(r.get("peak_error_fraction")),
+                      short_pct(r.get("inband_rms_error_fraction")),
+                      short_pct(r.get("correlation")),
+                      "—" if oob is None else f"{1e3 * oob:.2f}",
+                      *([per_axis_text(r) or "—"] if multiaxis else []))
+        out.append(t)
+    if sines:
+        t = table(f"sine tests ({len(sines)})",
+                  ["#", "sine", "g", "controller", "table", "result", "acc.\nTHD",
+                   "acc. peak\nerror", "disp.\nTHD"])
+        for i, r in sines:
+            thd, peak = r.get("acc_thd_fundamental_pct"), r.get("acc_peak_error_pct")
+            dthd = r.get("disp_thd_fundamental_pct")
+            t.add_row(str(i), f"{r.get('freq_hz', 0):g} Hz", f"{r.get('amplitude_g', 0):g}",
+                      _short_controller(r), _short_variant(r),
+                      "done" if r["status"] == "done" else r["status"],
+                      "—" if thd is None else f"{thd:.2f}%",
+                      "—" if peak is None else f"{peak:+.2f}%",
+                      "—" if dthd is None else f"{dthd:.2f}%")
+        out.append(t)
+    out.append("runs (#: artifact name in runs/, the row of summary.csv):\n" + "\n".join(
+        f"{i:>3} {r['name']}" for i, r in numbered))
+    return out
 
 
 def _plan_table(campaign, est):
@@ -169,7 +227,8 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json({"rows": rows, "files": [str(p) for p in paths]})
             return
-        console.print(_summary_table(rows))
+        for part in summary_tables(rows):
+            console.print(part, highlight=False)
         for p in paths:
             console.print(f"wrote {p}")
 
