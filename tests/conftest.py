@@ -1,8 +1,19 @@
 """Fixtures shared by the suite."""
 
+import os
 import signal
 
 import pytest
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` run only with ``SHAKETEST_SLOW=1`` (the full README walk)."""
+    if os.environ.get("SHAKETEST_SLOW") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow: set SHAKETEST_SLOW=1 to run it")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
 
 
 @pytest.fixture
