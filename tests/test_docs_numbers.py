@@ -82,3 +82,15 @@ def test_docs_numbers_are_current(tmp_path):
     stale = [f"{b.path.relative_to(ROOT)}: {b.name}" for b, _ in outcome.stale]
     assert not stale, f"stale docs numbers (run `make docs-numbers`): {stale}"
     assert len(outcome.checked) >= 10
+
+
+def test_check_forgives_a_raw_floats_last_digits_not_a_drifted_number():
+    from shaketest.bench.docs_numbers import significant
+
+    printed = '"thd_max_pct": 8.719833693622075, corr. 99.8812%, PGA 0.811 g'
+    jitter = '"thd_max_pct": 8.719833693622081, corr. 99.8812%, PGA 0.811 g'
+    assert significant(printed) == significant(jitter)
+    for drifted in ('"thd_max_pct": 10.459570569058338, corr. 99.8812%, PGA 0.811 g',
+                    '"thd_max_pct": 8.719833693622075, corr. 99.8813%, PGA 0.811 g',
+                    '"thd_max_pct": 8.719833693622075, corr. 99.8812%, PGA 0.829 g'):
+        assert significant(printed) != significant(drifted)

@@ -7,7 +7,8 @@ A number the code produces is written in the Markdown between two markers::
 inline in a sentence or around a fenced block. Each NAME has one producer
 (:mod:`shaketest.bench.docs_producers`) that runs the documented command and renders the text
 between the markers. ``python -m shaketest.bench.docs_numbers`` rewrites every block;
-``--check`` rewrites nothing and exits 1 listing the stale ones; ``--fast`` keeps to the
+``--check`` rewrites nothing and exits 1 listing the stale ones (any text differing, a raw
+float beyond its first :data:`CHECK_DIGITS` significant digits); ``--fast`` keeps to the
 producers cheap enough for the test suite (tests/test_docs_numbers.py). The simulation is
 deterministic (seeded noise, fixed-step kernel), so a producer's text is exact, not a range.
 Timings (`make bench`) and the 25-minute robustness table (`make robustness`) are not
@@ -54,6 +55,27 @@ def rewrite_text(text: str, bodies: dict[str, str]) -> str:
         return f"<!-- docs-numbers:{name} -->{bodies[name]}<!-- /docs-numbers -->"
 
     return BLOCK.sub(replace, text)
+
+
+#: a decimal number as the commands print them (``0.95``, ``5.99999489149003``, ``1.1e-04``)
+NUMBER = re.compile(r"(?<![\w.])\d+\.\d+(?:e[-+]?\d+)?")
+#: a number printed with more than this many digits is a raw float (a JSON value) ...
+RAW_DIGITS = 8
+#: ... and a check compares it to this many significant digits: a README number that drifted
+#: (10.46 % against 8.72 %) differs in the first of them, while a raw float may differ in its
+#: last digits between machines (another CPU's rounding in an FFT or the BLAS). A number the
+#: code formatted for reading (``0.95%``, ``99.8812%``) is compared as printed.
+CHECK_DIGITS = 4
+
+
+def significant(text: str, digits: int = CHECK_DIGITS) -> str:
+    """``text`` with every raw float (over :data:`RAW_DIGITS` digits) rounded to ``digits``
+    significant digits."""
+    def round_raw(m: re.Match) -> str:
+        mantissa = m[0].split("e")[0].replace(".", "").lstrip("0")
+        return f"{float(m[0]):.{digits}g}" if len(mantissa) > RAW_DIGITS else m[0]
+
+    return NUMBER.sub(round_raw, text)
 
 
 def doc_paths(root: Path) -> list[Path]:
@@ -106,11 +128,14 @@ def regenerate(root: Path, fast: bool = False, only: tuple[str, ...] = (),
                      and (not only or b.name in only)
                      and (not fast or PRODUCERS[b.name].cheap)})
     bodies = produce(wanted, root, workdir)
-    stale = [(b, bodies[b.name]) for b in blocks if b.name in bodies and b.body != bodies[b.name]]
+    changed = [(b, bodies[b.name]) for b in blocks
+               if b.name in bodies and b.body != bodies[b.name]]
     if write:
-        for path in {b.path for b, _ in stale}:
+        for path in {b.path for b, _ in changed}:
             text = path.read_text(encoding="utf-8")
             path.write_text(rewrite_text(text, bodies), encoding="utf-8")
+        return Outcome(stale=changed, checked=wanted, unknown=unknown)
+    stale = [(b, body) for b, body in changed if significant(b.body) != significant(body)]
     return Outcome(stale=stale, checked=wanted, unknown=unknown)
 
 
