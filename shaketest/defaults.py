@@ -58,6 +58,11 @@ DRIVE_RATE_HZ = 1000.0
 STROKE_MARGIN = 0.9
 #: cosine ramps and still padding at each end of a conditioned drive, s
 CONDITION_RAMP_S = 0.5
+#: largest change of a record's 5 %-damped response spectrum over 1–20 Hz that fitting the
+#: stroke (raising the high-pass corner) may make without the user's consent, fraction: 10 %,
+#: the lower side of the TRS tolerance below: a larger loss alone would fail a TRS judged
+#: against the record as given (docs/acceptance.md, "Conditioning that changes the record")
+CONDITIONING_SPECTRUM_TOLERANCE = 0.10
 
 # --- iteration (Steps 3–8, docs/theory.md) -------------------------------------------------------
 
@@ -159,3 +164,37 @@ EXPORT_UNITS = "m"
 SINE_FREQ_HZ = 2.0
 #: sine test table-acceleration amplitude, g
 SINE_AMPLITUDE_G = 0.2
+
+# --- commissioning a table (docs/commissioning.md) -----------------------------------------------
+
+#: bandwidth, Hz, of the first-contact displacement loop: far below any oil column (≥ 30 Hz) and
+#: valve, so its gain margin is ≥ 2ζ_h ω_h / ω_probe whatever the valve (docs/commissioning.md §1)
+COMMISSION_PROBE_HZ = 1.0
+#: RMS of the measuring drive as a share of each limit (stroke, velocity, acceleration, force):
+#: peaks near a fifth of the envelope, on a table of any size
+COMMISSION_LEVEL_FRACTION = 0.04
+#: length of the measuring drive, s: twelve 8 s segments, half overlapped, for the spectra
+COMMISSION_DRIVE_S = 56.0
+#: spectral segment, s: 0.125 Hz resolution, to see a 2 Hz specimen at a few % damping
+COMMISSION_SEGMENT_S = 8.0
+#: hold at rest for the sensor noise, s
+COMMISSION_HOLD_S = 4.0
+#: top of the measuring band, Hz (capped at 0.35 × the data rate): above the 60–150 Hz valves
+#: and 30–150 Hz oil columns a commissioning is meant to fit
+COMMISSION_TOP_HZ = 300.0
+#: top of the specimen drive, Hz: twice the highest specimen frequency a commissioning looks for
+#: (15 Hz), so the resonance and the mass line above it are both in the data
+COMMISSION_LOW_TOP_HZ = 30.0
+#: margins every designed inner loop must meet over the fitted model and its uncertainty: the
+#: usual robustness floor of a servo loop (min |1 + L| ≥ 0.5 bounds the sensitivity peak at 6 dB)
+COMMISSION_MODULUS_MARGIN = 0.5
+#: gain margin, dB: the loop survives a doubling of its gain (a flow gain or mass error of 2×)
+COMMISSION_GAIN_MARGIN_DB = 6.0
+#: phase margin, degrees: the loop survives 30° of unmodelled lag (a valve or delay error)
+COMMISSION_PHASE_MARGIN_DEG = 30.0
+#: top of the band the continuity equation is fitted over, Hz: the equation holds to 1 % up to
+#: here on the simulated table, and the response's coherence falls above the oil column
+COMMISSION_FIT_TOP_HZ = 100.0
+#: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
+#: commissioned (about 10 s) and runs El Centro with three controllers (about 15 s)
+BENCH_COMMISSION_TABLES = 3
