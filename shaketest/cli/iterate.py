@@ -176,17 +176,18 @@ def register(app: typer.Typer) -> None:
         stage = stage_labeller(pretest=inverse is None and resume is None, done=done,
                                first=None if resume is not None else 1)
         with Progress(TextColumn("{task.description}"), BarColumn(),
-                      TextColumn("{task.completed}/{task.total} frames"), TimeElapsedColumn(),
+                      TextColumn("{task.fields[frames]}"), TimeElapsedColumn(),
                       console=err_console, transient=True,
                       disable=json_out or not err_console.is_terminal) as progress:
-            task = progress.add_task(stage(-1, 0), total=None)
+            task = progress.add_task(stage(-1, 0), total=None, frames="")
 
             def on_frame(i, n, _resp):
-                progress.update(task, total=n, completed=i + 1, description=stage(i, n))
+                progress.update(task, total=n, completed=i + 1, description=stage(i, n),
+                                frames=f"{i + 1}/{n} frames")
 
             def on_pass(run):
                 done.append(run.completed[-1].index)
-                progress.reset(task)
+                progress.reset(task, frames="")
                 on_iteration(run)
 
             run = run_earthquake_test(test, target, resume=resume is not None,
