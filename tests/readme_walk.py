@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import re
-import secrets
 import signal
 import subprocess
 import sys
@@ -56,7 +55,7 @@ REFUSED = {"shaketest sine --freq 0.5 --amplitude 0.2": 2}
 #: commands the fast walk leaves out: minutes of simulation writing only their own files
 SLOW = ("shaketest sweep", "--plant biaxial", "--plant 3dof", "shaketest qualify",
         "shaketest reproduce", "shaketest campaign", "--plant lab --pga 0.2 --until",
-        "--no-stop-on-stall", "--strict", "report xy.h5", "motion.csv --pga",
+        "--no-stop-on-stall", "--strict", "report biaxial-2.h5", "motion.csv --pga",
         "from shaketest import")
 
 #: files the README's commands read that the user brings: made here, small and smooth
@@ -163,27 +162,28 @@ EXPECTED = {
     "sweep.h5": _holds("sweep", plant="lab-specimen-light"),
     "beat.h5": _holds("beat", plant="lab-specimen-light"),
     "play.h5": _holds("play"),
-    "xy-specimen.h5": _holds("iterate-mimo", plant="biaxial"),
-    "xy-components.h5": _holds("iterate-mimo", plant="biaxial"),
+    "biaxial.h5": _holds("iterate-mimo", plant="biaxial"),
+    "biaxial-270.h5": _holds("iterate-mimo", plant="biaxial"),
     "3dof-x.h5": _holds("iterate-mimo", plant="3dof-lab"),
-    "xy.h5": _holds("iterate-mimo", plant="biaxial"),
-    "report-xy/report.html": _exists,
+    "biaxial-2.h5": _holds("iterate-mimo", plant="biaxial"),
+    "report-biaxial/report.html": _exists,
     "friction.h5": _holds("friction", plant="lab"),
     "pretest.h5": _holds("pretest", plant="paper", controller="backstepping"),
     "impedance.h5": _holds("impedance"),
     "inverse.h5": _holds("inverse"),
     "drive.h5": _holds("drive", record="elcentro"),
-    "run-chain.h5": _holds("iterate", record="elcentro", inverse="inverse.h5"),
+    "run-inverse.h5": _holds("iterate", record="elcentro", inverse="inverse.h5"),
     "rrs.csv": _exists,
     "ieee.csv": _exists,
     "motion.csv": _exists,
-    "motion-run.h5": _holds("iterate", record="motion.csv", pga_g=0.872),
+    "motion-run.h5": _holds("iterate", record="motion.csv", pga_g=0.817),
     "qualify-ac156/report.html": _exists,
     "elcentro.drv": _exists,
     "elcentro.csv": _export_of_run(5),
     "elcentro.mat": _exists,
     "api-run.h5": _holds("iterate", record="elcentro", pga_g=0.2, plant="lab"),
     "api-report/report.html": _exists,
+    "rig.token": _exists,
     "rig-run.h5": _holds("iterate", record="elcentro", backend="rig://127.0.0.1:5020"),
     "report/report.html": _exists,
     "report/report.pdf": _exists,
@@ -207,10 +207,11 @@ class Walk:
     checked: list[str]
 
 
-def _env(bin_dir: Path, token: str) -> dict:
+def _env(bin_dir: Path) -> dict:
     env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
-           "COLUMNS": "80", "SHAKETEST_RIG_TOKEN": token, "MPLBACKEND": "Agg"}
-    env.pop("SHAKETEST_RIG_TOKEN_FILE", None)
+           "COLUMNS": "80", "MPLBACKEND": "Agg"}
+    for inherited in ("SHAKETEST_RIG_TOKEN", "SHAKETEST_RIG_TOKEN_FILE"):
+        env.pop(inherited, None)  # the README's own steps set the token
     return env
 
 
@@ -230,7 +231,7 @@ def walk(where: Path, full: bool = False) -> Walk:
     """Run the README's commands in ``where`` (a clean clone); check what they wrote."""
     readme = where / "README.md"
     bin_dir = Path(sys.executable).parent
-    env = _env(bin_dir, secrets.token_hex(16))
+    env = _env(bin_dir)
     _fixtures(where)
     result = Walk([], [], [], [])
     servers: list[subprocess.Popen] = []
@@ -239,12 +240,14 @@ def walk(where: Path, full: bool = False) -> Walk:
             reason = command.skip_reason()
             if reason is None and not full and command.slow():
                 reason = "slow (run with --full)"
-            if command.text.startswith("export SHAKETEST_RIG_TOKEN="):
-                reason = "the walk sets its own token"
             if reason:
                 result.skipped.append((command.text.splitlines()[0], reason))
                 continue
             result.ran.append(command.text.splitlines()[0])
+            if command.text.startswith("export "):  # for the commands after it, as in a shell
+                name, _, value = command.text.removeprefix("export ").partition("=")
+                env[name.strip()] = value.strip()
+                continue
             if command.python:
                 argv = [sys.executable, "-c", command.text]
             elif command.text.endswith("&"):  # a server for the next commands

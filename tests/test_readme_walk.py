@@ -28,6 +28,7 @@ def test_every_readme_command_is_run_or_skipped_with_a_reason():
     assert len(commands) > 30
     for c in commands:
         assert c.text.startswith(("shaketest ", "make ", "export ", "from shaketest")), c.text
+        assert "..." not in c.text or c.skip_reason(), c.text  # a placeholder is not run
     skipped = [c for c in commands if c.skip_reason()]
     assert all(c.skip_reason() for c in skipped) and len(skipped) < len(commands) / 3
 
@@ -67,5 +68,5 @@ def test_readme_walk_fast(tmp_path):
 @pytest.mark.slow
 def test_readme_walk_full(tmp_path):
     result = _walk(tmp_path, full=True)
-    assert {"xy.h5", "motion-run.h5", "api-run.h5", "qualify-ac156/report.html"} <= set(
+    assert {"biaxial-2.h5", "motion-run.h5", "api-run.h5", "qualify-ac156/report.html"} <= set(
         result.checked)

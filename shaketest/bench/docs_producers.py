@@ -121,7 +121,6 @@ FRICTION = "shaketest friction identify --plant lab --output friction.h5"
 RRS = "shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs-points.csv --json"
 SYNTH = ("shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs.csv && shaketest synthesize "
          "--rrs rrs.csv --duration 30 --strong 20 --seed 0 --output motion.csv --json")
-QUALIFY = "shaketest qualify examples/ac156.toml --output qualify-ac156 --json"
 API = "python examples/api_example.py api-out"
 
 #: commands whose failure is what the block shows
@@ -176,10 +175,14 @@ def _friction(out: Output) -> str:
 def _synth_points(rrs: Output, synth: Output) -> str:
     c = synth.json()["compliance"]
     within = round(c["share_within"] * c["points"])
-    return (f"lies within {c['tolerance'][0]:g}–{c['tolerance'][1]:g} × RRS at {within} of its "
-            f"{c['points']} points ({c['ratio_min']:.3f}–{c['ratio_max']:.3f}; the RRS file "
-            f"itself tabulates {rrs.json()['points']} points: these and AC156's 8.3 Hz "
-            f"corner)")
+    share = "all " if within == c["points"] else ""
+    return (f"{share}{within} of its {c['points']} points (the RRS file itself tabulates "
+            f"{rrs.json()['points']}: these and AC156's 8.3 Hz corner)")
+
+
+def _synth_range(synth: Output) -> str:
+    c = synth.json()["compliance"]
+    return f"{c['ratio_min']:.2f}–{c['ratio_max']:.2f}"
 
 
 def _trs_points(synth: Output) -> str:
@@ -192,50 +195,6 @@ def _rrs_points(rrs: Output) -> str:
 
 def _api(out: Output) -> str:
     return fenced(API, out)
-
-
-def _qualify_steps(out: Output) -> tuple[dict, dict]:
-    axis = out.json()["axes"]["x"]
-    steps = json.loads((out.workdir / "qualify-ac156" / "qualify.json").read_text())["steps"]
-    return axis, steps["x/synthesis"]["summary"]
-
-
-def _within(c: dict) -> str:
-    return (f"{round(c['share_within'] * c['points'])}/{c['points']} points within "
-            f"{c['tolerance'][0]:g}–{c['tolerance'][1]:g} ({c['ratio_min']:.3f}–"
-            f"{c['ratio_max']:.3f})")
-
-
-def _qualify_table(out: Output) -> str:
-    axis, synthesis = _qualify_steps(out)
-    pga, d, res = axis["pga"], axis["duration"], axis["resonances"][0]
-    n = axis["iterations"]
-    shift = f"{res['shift_pct']:+.3f}".replace("-", "−")
-    return ("\n| quantity | value |\n|---|---|\n"
-            f"| synthesised motion, TRS/RRS | {_within(synthesis['compliance'])} |\n"
-            f"| table motion after pass {n}, TRS/RRS | **{_within(axis['trs'])}**; the passes "
-            f"stop there |\n"
-            f"| PGA | {pga['pga_g']:.3f} g (ZPA {pga['zpa_g']:.3g} g, required "
-            f"{pga['required_g']:.3g} g; the motion's own "
-            f"{synthesis['conditioned']['pga_g']:.3f} g, the rest lab's friction spikes and "
-            f"sensor noise) |\n"
-            f"| duration | {d['total_s']:g} s, strong motion {d['strong_motion_s']:g} s (D5–95 "
-            f"of the table motion {d['achieved_d5_95_s']:.1f} s) |\n"
-            f"| resonance before / after | {res['before_hz']:.5f} Hz, ζ "
-            f"{100 * res['damping_before']:.3f} % / {res['after_hz']:.5f} Hz, ζ "
-            f"{100 * res['damping_after']:.3f} % (shift {shift} %) |\n"
-            f"| verdict | {axis['passed'] and 'PASS' or 'FAIL'} |\n")
-
-
-def _qualify_prose(out: Output) -> str:
-    axis, _ = _qualify_steps(out)
-    c, res, n = axis["trs"], axis["resonances"][0], axis["iterations"]
-    within = round(c["share_within"] * c["points"])
-    share = "all" if within == c["points"] else f"{within} of"
-    return (f"{'passes' if axis['passed'] else 'fails'} at {share} {c['points']} points after "
-            f"{n} pass{'es' if n > 1 else ''} (PGA {axis['pga']['pga_g']:.3f} g), with the 6 Hz "
-            f"specimen found at {res['before_hz']:.3f} Hz before and {res['after_hz']:.3f} Hz "
-            f"after")
 
 
 PRODUCERS: dict[str, Producer] = {
@@ -252,6 +211,5 @@ PRODUCERS: dict[str, Producer] = {
     "trs-points": Producer((SYNTH,), _trs_points),
     "rrs-points": Producer((RRS,), _rrs_points),
     "api-example": Producer((API,), _api),
-    "qualify-table": Producer((QUALIFY,), _qualify_table, cheap=False),
-    "readme-qualify": Producer((QUALIFY,), _qualify_prose, cheap=False),
+    "readme-synth-range": Producer((SYNTH,), _synth_range),
 }

@@ -63,6 +63,25 @@ TABLE = typer.Option(None, "--table", callback=_with_table,
                           "of --plant runs with (a commissioned table, docs/commissioning.md).")
 SEED = seed_option()
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
+OVERWRITE = typer.Option(False, "--overwrite", help="Replace the output if it exists (without "
+                         "it an existing output is refused before anything runs).")
+
+
+def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,
+                   resume: bool = False, folder: bool = False, fills=()):
+    """``path`` checked as a command's output before anything moves
+    (:func:`shaketest.artifacts.outputs.check_output`); a folder made for it is named on
+    stderr, so a typing slip in a folder name is seen."""
+    from ..artifacts.outputs import check_output
+
+    out = check_output(path, inputs=inputs, overwrite=overwrite, resume=resume, folder=folder,
+                       fills=fills)
+    if out.created is not None:
+        from .output import err_console
+
+        err_console.print(f"created the folder {out.created} for {path}", highlight=False,
+                          soft_wrap=True)
+    return out.path
 
 
 @contextmanager
@@ -97,3 +116,11 @@ def frame_progress(description: str, enabled: bool = True):
     finally:
         if started:
             progress.stop()
+
+
+def given(ctx: typer.Context, name: str) -> bool:
+    """Whether option ``name`` was on the command line, not its default (a default level may
+    be fitted to the table, a level the user gave is played or refused); by the source's
+    name, as typer may bring its own copy of click's enum."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")

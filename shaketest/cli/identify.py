@@ -12,18 +12,22 @@ from .common import (
     BACKEND,
     CONTROLLER,
     JSON,
+    OVERWRITE,
     PLANT,
     SEED,
     TABLE,
     checked,
+    checked_output,
     dt_option,
     frame_progress,
+    given,
 )
 
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
 LEVEL = typer.Option(f"{defaults.PRETEST_LEVEL:g}{defaults.PRETEST_LEVEL_UNITS}", "--level",
                      help="Noise level: table-acceleration RMS in g (0.02 or 0.02g) or drive "
-                     "RMS in mm (0.5mm).")
+                     "RMS in mm (0.5mm). Not given, the default is lowered on a table that "
+                     "cannot play it; a level given is played or refused.")
 DURATION = typer.Option(defaults.PRETEST_DURATION_S, "--duration",
                         help="Pretest length including ramps, s.")
 WHITE = typer.Option(defaults.PRETEST_WHITE, "--white", help="Quantity with a flat spectrum in "
@@ -42,12 +46,13 @@ def _busy(description: str, quiet: bool):
         yield
 
 
-def _pretest_config(band, level, duration, seed, white):
+def _pretest_config(band, level, duration, seed, white, fit_level):
     from ..chain.pretest import PretestConfig, parse_level
 
     value, units = parse_level(level)
     return PretestConfig(band=(float(band[0]), float(band[1])), level=value,
-                         level_units=units, duration=duration, seed=seed, white=white)
+                         level_units=units, duration=duration, seed=seed, white=white,
+                         fit_to_table=fit_level)
 
 
 def _run_pretest(config, backend, plant, controller, seed, output: Path, quiet: bool) -> dict:
@@ -102,17 +107,19 @@ def _impedance_rows(s: dict) -> list[tuple[str, str]]:
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def pretest(plant: str = PLANT, table: str = TABLE,
+    def pretest(ctx: typer.Context, plant: str = PLANT, table: str = TABLE,
                 controller: str = CONTROLLER, backend: str = BACKEND,
                 band: tuple[float, float] = BAND, level: str = LEVEL,
                 duration: float = DURATION, seed: int = SEED, white: str = WHITE,
                 output: Path = typer.Option(Path("pretest.h5"), "--output", "-o",
                                             help="HDF5 pretest artifact to write."),
-                json_out: bool = JSON):
+                overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """White-noise pretest (Step 1): band-limited random drive, recorded response."""
         from .output import print_json
 
-        config = _pretest_config(band, level, duration, seed, white)
+        checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
+        config = _pretest_config(band, level, duration, seed, white,
+                                 defaults.FIT_PRETEST_LEVEL and not given(ctx, "level"))
         info = _run_pretest(config, backend, plant, controller, seed, output, json_out)
         if json_out:
             print_json(info)
@@ -120,13 +127,16 @@ def register(app: typer.Typer) -> None:
         _print(f"pretest — {info['backend']}", [
             ("band", f"{band[0]:g}–{band[1]:g} Hz, {white}-white"),
             ("duration", f"{info['duration_s']:.1f} s at {info['fs_hz']:g} Hz"),
-            ("table acceleration RMS (from drive)", f"{info['acceleration_rms_g']:.4f} g"),
+            ("table acceleration RMS (from drive)", f"{info['acceleration_rms_g']:.4f} g"
+             + (f" (lowered from {info['level_fitted_from']:g} {config.level_units} to fit "
+                f"the {info['level_fitted_by']} limit)" if "level_fitted_from" in info else "")),
             ("drive RMS / peak", f"{info['drive_rms_mm']:.3f} / {info['drive_peak_mm']:.3f} mm"),
             ("channels", ", ".join(info["channels"]))], [info["artifact"]])
 
     # click ends a short help at the first full stop, which "Eq. 32" would be
     @app.command(short_help="Impedance H and H⁻¹ = S_ii/S_io from a pretest (Eq 32).")
     def identify(
+        ctx: typer.Context,
         pretest_file: Path | None = typer.Argument(None, metavar="[PRETEST]", help="Pretest "
                                                    "artifact; without it the pretest is run."),
         output: Path = typer.Option(Path("impedance.h5"), "--output", "-o",
@@ -146,7 +156,7 @@ def register(app: typer.Typer) -> None:
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
                                                    "pretest goes when it is run here "
                                                    "(default OUTPUT-pretest.h5)."),
-        json_out: bool = JSON):
+        overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Impedance (Eq. 32): averaged spectra, H, H⁻¹ = S_ii/S_io, coherence, regularisation."""
         from ..artifacts import write_artifact
         from ..chain.impedance_artifact import identify_pretest
@@ -154,9 +164,20 @@ def register(app: typer.Typer) -> None:
 
         out: dict = {}
         written = []
+        checked_output(output, inputs={"PRETEST": pretest_file, "--plant": plant, "--table": table},
+                       overwrite=overwrite)
         if pretest_file is None:
-            config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white)
+            config = _pretest_config(band or defaults.BAND_HZ, level, duration, seed, white,
+                                     defaults.FIT_PRETEST_LEVEL and not given(ctx, "level"))
             pretest_file = pretest_output or output.with_name(f"{output.stem}-pretest.h5")
+            checked_output(pretest_file, inputs={"--output": output, "--plant": plant,
+                                                 "--table": table},
+                           overwrite=overwrite)
+            if pretest_file.absolute() == output.absolute():
+                from ..errors import InputError
+
+                raise InputError(f"{output}: --pretest-output and --output are the same "
+                                 "file; the impedance would replace the pretest")
             out["pretest"] = _run_pretest(config, backend, plant, controller, seed,
                                           pretest_file, json_out)
             written.append(str(pretest_file))
@@ -182,12 +203,13 @@ def register(app: typer.Typer) -> None:
                                            help="HDF5 inverse artifact to write."),
                taps: int | None = typer.Option(None, "--taps", help="FIR length, samples "
                                                "(default ≈ 8 cycles of LO, a power of two)."),
-               json_out: bool = JSON):
+               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Inverse impulse response h⁻¹ = IFFT(H⁻¹) (Eq. 33) as a delayed FIR, and its error."""
         from ..artifacts import write_artifact
         from ..chain.inverse_artifact import invert_impedance
         from .output import print_json
 
+        checked_output(output, inputs={"IMPEDANCE": impedance}, overwrite=overwrite)
         with _busy("inverting (IFFT of H⁻¹, Eq. 33)", json_out):
             inv, s, art = invert_impedance(impedance, taps)
         write_artifact(output, art)
@@ -215,12 +237,14 @@ def register(app: typer.Typer) -> None:
                                                "does not state them: g, m/s^2, cm/s^2."),
               dt: float | None = dt_option("Sample interval, s, of a one-column "
                                                    "record file."),
-              json_out: bool = JSON):
+              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """First drive d = r * h⁻¹ (Step 3), delay-compensated, checked against the limits."""
         from ..artifacts import write_artifact
         from ..chain.drive import drive_stage
         from .output import print_json
 
+        checked_output(output, inputs={"--record": record, "--inverse": inverse},
+                       overwrite=overwrite)
         with _busy(f"conditioning {record} and convolving with h⁻¹", json_out):
             fd, art = drive_stage(record, inverse, pga, units, dt)
         write_artifact(output, art)

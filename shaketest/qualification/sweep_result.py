@@ -157,7 +157,7 @@ def run_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepCo
     one the sweep is measured but no resonance is searched for.
     """
     channel = specimen_channel_of(backend, specimen_channel)
-    played = play_sweep(backend, spec, control, on_frame)
+    played = play_sweep(backend, spec, control, on_frame, specimen_channel=channel)
     timeline, response = played.timeline, played.response
     cycles = measure_cycles(timeline, spec, response, channel)
     result = SweepResult(spec, control, timeline, played.drive, played.drive_gain, response,
@@ -225,8 +225,14 @@ def sweep_stage(backend: Backend, spec: SweepSpec, parameters: dict, output,
         played and the finite samples measured (:mod:`shaketest.chain.stopped`).
     """
     from ..artifacts import write_artifact
+    from ..artifacts.outputs import require_room, series_bytes
     from ..chain.stopped import mark_stopped, measured, stop_error
 
+    spec.check(backend.info.fs)  # a sweep that cannot be played has no size
+    seconds = spec.sweep_seconds + spec.ramp_cycles * (1 / spec.f_start + 1 / spec.f_stop)
+    # drive, gain, phase, frequency and command beside every channel measured
+    require_room(output, series_bytes(int(seconds * backend.info.fs) + 1,
+                                      len(backend.info.channels) + 5))
     try:
         result = run_sweep(backend, spec, control, specimen_channel, on_frame)
     except PlaybackInterrupted as exc:
