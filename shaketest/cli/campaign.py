@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON, checked_output
+from .common import ACCEPT, JSON, checked_output
 
 PLAN = typer.Argument(..., help="Campaign file (TOML), see docs/campaigns.md.")
 #: width of the progress bar, characters (leaves room for the counts on 80 columns)
@@ -39,8 +39,17 @@ def _progress_line(p) -> str:
             f" · {p.skipped} skipped")
 
 
+def _scheduler(ctx: typer.Context, value: str | None) -> str | None:
+    """``--scheduler`` checked while the command line is read, before any folder is made."""
+    if value is None or ctx.resilient_parsing:
+        return value
+    from ..campaign.runner import check_scheduler
+
+    return check_scheduler(value)
+
+
 def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, yes: bool,
-         json_out: bool) -> None:
+         json_out: bool, accept=None) -> None:
     from rich.progress import (
         BarColumn,
         Progress,
@@ -51,9 +60,10 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
 
     from ..campaign.plan import load_campaign
     from ..campaign.runner import CampaignError, cpu_workers, run_campaign
+    from ..signals.criteria import parse_accept
     from .output import console, err_console, print_json
 
-    campaign = load_campaign(plan)
+    campaign = load_campaign(plan).with_acceptance(parse_accept(accept))
     checked_output(output, inputs={"PLAN": plan}, folder=True)
     live = err_console if json_out else console
     workers = workers or cpu_workers()
@@ -96,6 +106,13 @@ def _run(plan: Path, output: Path, workers: int | None, scheduler: str | None, y
                             "retry them")
 
 
+def failing_text(row: dict) -> str:
+    """The criteria a run does not meet, with their verdicts (``accept_*`` columns)."""
+    bad = [k[len("accept_"):] + ("" if v == "FAIL" else f" {v}") for k, v in row.items()
+           if k.startswith("accept_") and v not in ("PASS", "n/a")]
+    return "; ".join(bad) or ("—" if not any(k.startswith("accept_") for k in row) else "")
+
+
 def _short_controller(row: dict) -> str:
     """The controller's name, backstepping shortened so a row fits 80 columns."""
     name = str(row.get("controller", ""))
@@ -124,11 +141,12 @@ def summary_tables(rows: list[dict]) -> list:
     from rich.table import Table
 
     from ..campaign.summary import per_axis_text
+
     def table(title, columns):
         t = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False,
                   padding=(0, 0, 0, 0), title_justify="left")
         for i, col in enumerate(columns):
-            folds = col in ("table", "per axis")  # at a space: "paper" over "fr×2"
+            folds = col in ("table", "not met", "per axis")  # at a space: "paper" over "fr×2"
             t.add_column(col, justify="left" if i in (1, 3, 4) else "right",
                          overflow="fold" if folds else "ellipsis", no_wrap=not folds)
         return t
@@ -149,9 +167,11 @@ def summary_tables(rows: list[dict]) -> list:
     out = []
     if quakes:
         multiaxis = any(r.get("axes_driven") for _, r in quakes)
+        judged = any(k.startswith("accept_") for _, r in quakes for k in r)
         t = table(f"earthquake runs ({len(quakes)})",
-                  ["#", "record", "g", "controller", "table", "result", "peak\n%",
-                   "in-\nband %", "corr.\n%", ">band\nmg", *(["per axis"] if multiaxis else [])])
+                  ["#", "record", "g", "controller", "table", "result", "PGA\n%",
+                   "in-\nband %", "corr.\n%", ">band\nmg", *(["not met"] if judged else []),
+                   *(["per axis"] if multiaxis else [])])
         for i, r in quakes:
             oob = r.get("out_of_band_error_g")
             t.add_row(str(i), str(r.get("record", "")), f"{r.get('pga_g', 0):g}",
@@ -160,6 +180,7 @@ def summary_tables(rows: list[dict]) -> list:
                       short_pct(r.get("inband_rms_error_fraction")),
                       short_pct(r.get("correlation")),
                       "—" if oob is None else f"{1e3 * oob:.2f}",
+                      *([failing_text(r)] if judged else []),
                       *([per_axis_text(r) or "—"] if multiaxis else []))
         out.append(t)
     if sines:
@@ -208,23 +229,25 @@ def register(app: typer.Typer) -> None:
             output: Path = typer.Option(..., "--output", "-o",
                                         help="Output folder (manifest.json, runs/)."),
             workers: int = WORKERS,
-            scheduler: str = typer.Option(None, "--scheduler",
+            scheduler: str = typer.Option(None, "--scheduler", callback=_scheduler,
                                           help="tcp://HOST:PORT of a Dask scheduler: run "
                                                "there (output folder shared by workers)."),
             yes: bool = typer.Option(False, "--yes", "-y",
                                      help="Do not ask before each run on a real table."),
+            accept: list[str] = ACCEPT,
             json_out: bool = JSON):
         """Run a campaign; re-running skips runs already complete and verified."""
-        _run(plan, output, workers, scheduler, yes, json_out)
+        _run(plan, output, workers, scheduler, yes, json_out, accept)
 
     @sub.command("summary")
     def summary(directory: Path = typer.Argument(..., help="Output folder of a campaign."),
-                json_out: bool = JSON):
+                accept: list[str] = ACCEPT, json_out: bool = JSON):
         """One table of every run (CSV, HDF5, terminal) and summary figures (PNG)."""
         from ..campaign.summary import write_summary
+        from ..signals.criteria import parse_accept
         from .output import console, print_json
 
-        rows, paths = write_summary(directory)
+        rows, paths = write_summary(directory, parse_accept(accept))
         if json_out:
             print_json({"rows": rows, "files": [str(p) for p in paths]})
             return

@@ -9,6 +9,7 @@ import typer
 from .. import defaults
 from ..signals.units import G
 from .common import (
+    ACCEPT,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -18,6 +19,7 @@ from .common import (
     TABLE,
     checked_output,
     dt_option,
+    verdict_table,
 )
 
 
@@ -37,21 +39,24 @@ def _judged(judgement) -> str:
     return f", beyond the {tol} tolerance (accepted with --accept-conditioning)"
 
 
-def _summary_table(run, title):
-    """One row per pass, narrow enough for 80 columns (the report has every metric)."""
+def _summary_table(run, title, best=None):
+    """One row per pass, narrow enough for 80 columns (the report has every metric); the best
+    pass is marked ``*``."""
     from rich import box
     from rich.table import Table
 
     t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
-              caption="errors (%): peak, RMS, in-band RMS; disp: displacement peak\n"
-                      ">band: out-of-band RMS error (mg)", caption_justify="left")
-    for col in ("#", "peak", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
+              caption="errors (%): PGA, RMS, in-band RMS; disp: displacement peak\n"
+                      ">band: out-of-band RMS error (mg); * the best pass",
+              caption_justify="left")
+    for col in ("#", "PGA", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
                 "disp"):
         t.add_column(col, justify="right", no_wrap=True)
     for it in run.completed:
         m, b = it.metrics, it.metrics.bands
         oob = f"{1e3 * b.out_of_band_error / G:.2f}{'' if b.out_of_band_passed else ' FAIL'}"
-        t.add_row(str(it.index), _pct(m.peak_error), _pct(m.rms_error),
+        mark = "*" if best is not None and it.index == best else ""
+        t.add_row(f"{it.index}{mark}", _pct(m.peak_error), _pct(m.rms_error),
                   f"{100 * m.correlation:.4f}%", _pct(b.inband_rms_error), oob,
                   f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
                   _pct(m.displacement_peak_error or 0.0))
@@ -140,6 +145,10 @@ def register(app: typer.Typer) -> None:
                                          "these axes (e.g. x), zero reference on the others."),
                 specimen: bool = typer.Option(False, "--specimen", help="Multi-axis plant: "
                                               "put the preset's rotated 2-DOF specimen on."),
+                accept: list[str] = ACCEPT,
+                measure_floor: bool = typer.Option(
+                    False, "--measure-floor", help="After the passes, play the best pass's "
+                    "drive once more with new sensor noise to measure the noise floor."),
                 rehearse: bool = typer.Option(False, "--rehearse", help="With --table: run "
                                               "the test on the table's twin first, then "
                                               "start the table from the twin's drive "
@@ -149,7 +158,10 @@ def register(app: typer.Typer) -> None:
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
         from ..plant.multiaxis_model import is_multiaxis
+        from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json
+
+        accepted = parse_accept(accept)
 
         target = resume if resume is not None else output
         checked_output(target, inputs={"--record": record, "--inverse": inverse,
@@ -169,7 +181,10 @@ def register(app: typer.Typer) -> None:
                                 fit_stroke=fit_stroke, controller=controller, plant=plant,
                                 backend=backend, seed=seed, config=cfg, output=output,
                                 resume=resume, inverse=inverse,
-                                unsupported={"--units": units, "--dt": dt},
+                                unsupported={"--units": units, "--dt": dt,
+                                             "--accept-conditioning": accept_conditioning,
+                                             "--accept": accept,
+                                             "--measure-floor": measure_floor},
                                 json_out=json_out)
         if components or axes or specimen:
             from ..errors import InputError
@@ -187,7 +202,8 @@ def register(app: typer.Typer) -> None:
         test = EarthquakeTest(record=record, pga_g=pga, fit_stroke=fit_stroke,
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
-                              units=units, dt=dt, accept_conditioning=accept_conditioning)
+                              units=units, dt=dt, accept_conditioning=accept_conditioning,
+                              acceptance=accepted, measure_floor=measure_floor)
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
                               f"record on the table and is stored in {target}; "
@@ -231,17 +247,27 @@ def register(app: typer.Typer) -> None:
             else:
                 run = run_earthquake_test(test, target, resume=resume is not None,
                                           on_iteration=on_pass, on_frame=on_frame)
+        from ..chain.iterate_artifact import verdict_attrs
+
+        judged = verdict_attrs(run)
+        verdict, best = judged["verdict"], judged["best_pass"]
         final = run.completed[-1].metrics
         stop = run.stop_reason or ""
         if stop.startswith("stalled"):
             err_console.print(f"[bold yellow]warning: {stop}[/]", highlight=False)
+        for w in verdict["warnings"]:
+            err_console.print(f"[bold yellow]warning: {w}[/]", highlight=False)
         if json_out:
             print_json({"artifact": str(target), "record": record, "pga_g": pga,
                         "controller": controller, "plant": plant,
                         "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
                                        for it in run.completed],
-                        "final": final.as_dict(), "stop_reason": stop,
-                        "passed": final.passed,
+                        "final": final.as_dict(), "best_pass": best,
+                        "best": next(it for it in run.completed
+                                     if it.index == best).metrics.as_dict(),
+                        "stop_reason": stop, "passed": verdict["passed"], "verdict": verdict,
+                        "acceptance": judged["acceptance"],
+                        "noise_floor_measured": judged.get("noise_floor_measured"),
                         "conditioning": run.reference.meta.get("conditioning", {}),
                         **({"rehearsal": _rehearsal(twin_run, run, twin_output)}
                            if rehearse else {})})
@@ -254,18 +280,22 @@ def register(app: typer.Typer) -> None:
                           f"m/s, PGD {cond['pgd_mm']:.1f} mm, response spectrum 1–20 Hz "
                           f"changed by {100 * cond['spectrum_change_fraction']:.1f} %"
                           + _judged(cond.get("judgement")))
-        console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}"))
+        console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}",
+                                     best))
         if final.trs_given is not None:
             lo, hi = defaults.SPECTRUM_TOLERANCE
             console.print(f"TRS against the record as given: {final.trs_given[0]:.2f}–"
                           f"{final.trs_given[1]:.2f} (accepted {1 + lo:.2f}–{1 + hi:.2f}): "
                           + ("PASS" if final.trs_given_passed else "[bold red]FAIL[/]"),
                           highlight=False)
-        if not final.passed and not final.bands.out_of_band_passed:
-            console.print(f"[bold red]FAIL: out-of-band error "
-                          f"{1e3 * final.bands.out_of_band_error / G:.3g} mg RMS above the "
-                          f"{1e3 * final.bands.out_of_band_threshold / G:.3g} mg threshold[/]",
-                          highlight=False)
+        from ..signals.criteria import judge
+
+        v = judge(next(it for it in run.completed if it.index == best).metrics.as_dict(),
+                  judged["acceptance"], run.noise_context, best,
+                  (run.measured_floor or {}).get("floors"))
+        console.print(verdict_table(v, f"verdict of the best pass ({best})"))
+        colour = "green" if v.passed else "bold red"
+        console.print(f"[{colour}]{v.line()}[/]", highlight=False)
         if stop and not stop.startswith("done"):
             console.print(stop, highlight=False)
         if rehearse:

@@ -51,7 +51,7 @@ def may_be_zero() -> set:
 #: ``[commissioning]`` is what ``shaketest commission`` measured (fit, margins, provenance):
 #: read by the tools that report it, not by the plant
 TOP_LEVEL = {"base", "description", "controllers", "controller_model", "interlocks",
-             "commissioning", "specimen", *SECTIONS}
+             "commissioning", "specimen", "acceptance", *SECTIONS}
 #: sections of ``[controller_model]`` written as the plant's own, each key defaulting to the
 #: plant's: what the controllers are told of instead of the truth (docs/control-design.md §6)
 MODEL_SECTIONS = {"hydraulics": Hydraulics, "payload": Payload, "sensors": Sensors,
@@ -235,6 +235,31 @@ def _model_section(model: dict, key: str, own, path: Path):
         raise PresetError(f"{path}: 'controller_model.{key}' must be a table")
     return _build(MODEL_SECTIONS[key], {**dataclasses.asdict(own), **model[key]},
                   f"controller_model.{key}", path)
+
+
+def plant_acceptance(name_or_path: str = PLANT) -> dict:
+    """The plant file's ``[acceptance]`` table (criterion name → threshold), checked; empty
+    when it has none (docs/acceptance.md, "The acceptance specification").
+
+    Raises
+    ------
+    PresetError
+        Not a table, or an unknown criterion or bad value, naming the file.
+    """
+    from ..errors import InputError
+    from ..signals.criteria import resolve_spec
+
+    if "://" in str(name_or_path):
+        return {}
+    raw, path = _raw(name_or_path)
+    table = raw.get("acceptance", {})
+    if not isinstance(table, dict):
+        raise PresetError(f"{path}: 'acceptance' must be a table of criterion = threshold")
+    try:
+        resolve_spec((table, f"{path}: [acceptance]"))
+    except InputError as exc:
+        raise PresetError(str(exc)) from None
+    return dict(table)
 
 
 def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> PlantParams:

@@ -42,7 +42,8 @@ ITERATE_KEYS = ("peak_error_fraction", "rms_error_fraction", "correlation",
 #: band metrics (:mod:`shaketest.signals.band_metrics`), compared where the artifact stores them
 #: (artifacts made before they existed carry none)
 BAND_KEYS = ("inband_rms_error_fraction", "inband_correlation", "out_of_band_error_g",
-             "out_of_band_threshold_g", "high_band_rms_g", "high_band_noise_g")
+             "out_of_band_threshold_g", "high_band_rms_g", "high_band_noise_g",
+             "instantaneous_peak_error_fraction")
 #: relative agreement required between stored and recomputed values
 REL_TOL = 1e-6
 
@@ -75,10 +76,22 @@ class Recomputation:
     stored_final: dict
     passes: list = field(default_factory=list)
     disagreements: list = field(default_factory=list)
+    #: the pass the report shows and judges (an iterate run's best pass; None: the last)
+    best: int | None = None
+    #: what the passes' metrics shared (the reference's PSD and response spectrum)
+    cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def agrees(self) -> bool:
         return not self.disagreements
+
+    @property
+    def shown(self) -> dict:
+        """The metrics of the pass shown: the best pass, else the last (``final``)."""
+        for p in self.passes:
+            if p["iteration"] == self.best:
+                return {k: v for k, v in p.items() if k != "iteration"}
+        return self.final
 
 
 def _close(a, b) -> bool:
@@ -127,11 +140,12 @@ def recompute_iterate(art: Artifact) -> Recomputation:
     band = iterate_band(art)
     extra = {"signal_band": signal_band(art), "acceleration_noise": declared_noise(art)}
     passes, bad = [], []
+    cache: dict = {}  # the reference's PSD and response spectrum, once for every pass
     for entry in art.attrs.get("iterations") or []:
         if not entry.get("complete"):
             continue
         acc, disp = achieved(art, entry["index"])
-        m = compute_metrics(ref, acc, band, ref_d, disp, **extra).as_dict()
+        m = compute_metrics(ref, acc, band, ref_d, disp, cache=cache, **extra).as_dict()
         passes.append(dict(m, iteration=entry["index"]))
         bad += compare(entry.get("metrics") or {}, m, ITERATE_KEYS,
                        f"iteration {entry['index']}")
@@ -140,7 +154,7 @@ def recompute_iterate(art: Artifact) -> Recomputation:
     final = {k: v for k, v in passes[-1].items() if k != "iteration"}
     stored_final = art.attrs.get("final_metrics") or {}
     bad += compare(stored_final, final, ITERATE_KEYS, "final_metrics")
-    return Recomputation(final, stored_final, passes, bad)
+    return Recomputation(final, stored_final, passes, bad, cache=cache)
 
 
 #: sine metrics compared (the keys of SineResult.metrics())
@@ -282,14 +296,23 @@ def spectrum_check(reference, achieved, tolerance=DEFAULT_TOLERANCE, band=SPECTR
     return SpectrumCheck(f, rr, ra, check_tolerance(tolerance), damping)
 
 
-def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE) -> SpectrumCheck:
-    """:func:`spectrum_check` of an iterate run's last complete pass, in its metrics' band."""
+def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
+                           index: int | None = None, cache: dict | None = None) -> SpectrumCheck:
+    """:func:`spectrum_check` of an iterate run's pass ``index`` (default: the last complete),
+    in its metrics' band; the reference's spectrum is taken from ``cache`` (the
+    :func:`recompute_iterate` metrics' own) when it holds it at these frequencies."""
     from ..chain.iterate_artifact import achieved
 
     fm = art.attrs.get("final_metrics") or {}
     band = tuple(fm.get("spectrum_band_hz") or SPECTRUM_BAND_HZ)
     damping = float(fm.get("damping_ratio", SPECTRUM_DAMPING))
-    acc, _ = achieved(art)
+    acc, _ = achieved(art, index)
+    f = np.geomspace(band[0], band[1], SPECTRUM_POINTS)
+    cached = cache or {}
+    if (cached.get("key", (None,) * 4)[2:] == (band, damping)
+            and np.array_equal(cached.get("spectrum_frequencies"), f)):
+        return SpectrumCheck(f, cached["psa"], response_spectrum(acc, f, damping).psa,
+                             check_tolerance(tolerance), damping)
     return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)
 
 

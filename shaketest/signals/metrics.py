@@ -56,7 +56,7 @@ class Metrics:
     Parameters
     ----------
     peak_error : float
-        ``|max|a| - max|r|| / max|r|``.
+        The PGA error ``|max|a| - max|r|| / max|r|``.
     rms_error : float
         ``rms(a - r) / rms(r)``.
     correlation : float
@@ -75,6 +75,9 @@ class Metrics:
         Damping ratio of the response spectra.
     bands : BandMetrics or None
         In-band, out-of-band and high-band figures (:mod:`shaketest.signals.band_metrics`).
+    instantaneous_peak_error : float or None
+        ``max|a - r| / max|r|``: the largest instantaneous error over the reference's peak
+        (distinct from the PGA error, which compares two peaks that need not coincide).
     trs_given : (float, float) or None
         When the stroke fit changed the record: extremes of PSA_achieved over the PSA of the
         record as given (its requested band), judged against the same tolerance as TRS/RRS.
@@ -91,6 +94,7 @@ class Metrics:
     spectrum_band: tuple
     damping: float
     bands: BandMetrics | None = None
+    instantaneous_peak_error: float | None = None
     trs_given: tuple | None = None
 
     @property
@@ -123,6 +127,8 @@ class Metrics:
             "spectrum_band_hz": list(self.spectrum_band),
             "damping_ratio": self.damping,
             **bands,
+            **({} if self.instantaneous_peak_error is None else
+               {"instantaneous_peak_error_fraction": self.instantaneous_peak_error}),
             **({} if self.trs_given is None else {"trs_given": {
                 "ratio_min": self.trs_given[0], "ratio_max": self.trs_given[1],
                 "tolerance": list(SPECTRUM_TOLERANCE), "passed": self.trs_given_passed}}),
@@ -327,6 +333,7 @@ def compute_metrics(reference: Trace, achieved: Trace, band=BAND_HZ,
     if r_peak == 0:
         raise InputError("metrics: the reference acceleration is identically zero")
     peak_err = abs(np.max(np.abs(a)) - r_peak) / r_peak
+    inst_err = float(np.max(np.abs(a - r)) / r_peak)
     rms_err = np.sqrt(np.mean((a - r) ** 2)) / r_rms
     corr = float(np.corrcoef(r, a)[0, 1]) if np.std(a) > 0 else 0.0
     cache = {} if cache is None else cache
@@ -352,7 +359,7 @@ def compute_metrics(reference: Trace, achieved: Trace, band=BAND_HZ,
                    float(ratio.min()), float(ratio.max()), tuple(band), tuple(spectrum_band),
                    damping, band_metrics(r, a, reference.fs,
                                          band if signal_band is None else signal_band,
-                                         acceleration_noise))
+                                         acceleration_noise), inst_err)
 
 
 def _same_shape(ref: Trace, ach: Trace, units: str) -> None:
