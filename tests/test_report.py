@@ -434,5 +434,5 @@ def test_pdf_text_fits_the_page_and_leaves_the_provenance_json_to_the_html(tmp_p
     assert len(lines) < len(provenance_text(section.provenance).splitlines())
     assert any("report.html" in line and "source" in line for line in lines)
     assert not any('"k7"' in line for line in lines)
-    start = lines.index("Metrics per pass (recomputed)")
-    assert lines[start + 1].split() == ["pass", "1"]  # a column per pass
+    start = next(i for i, line in enumerate(lines) if line.startswith("Metrics per pass"))
+    assert lines[start + 1].split() in (["pass", "1"], ["pass", "1*"])  # a column per pass

@@ -91,8 +91,9 @@ def fitted(table: Table, width: int = WRAP) -> Table:
     width every row broke over several lines. Transposed, the metrics are rows and the passes
     columns, which fits.
     """
-    if max(len(line) for line in table_lines(table)) <= width or not table.rows:
-        return table
+    lines = table_lines(table)[1:-1] if table.note else table_lines(table)[1:]
+    if max(len(line) for line in lines) <= width or not table.rows:
+        return table  # the title and the note wrap as text
     head = [f"{table.header[0]} {row[0]}" for row in table.rows]
     rows = [[name] + [row[j] for row in table.rows] for j, name in enumerate(table.header)
             if j > 0]
@@ -118,7 +119,9 @@ def section_lines(section: Section) -> list[str]:
     """Findings, tables and a short provenance of a section as text."""
     lines = [("!! " if line in section.alerts else "- ") + line for line in section.lines]
     for t in section.tables:
-        lines += [""] + table_lines(fitted(t))
+        lines += [""]
+        for line in table_lines(fitted(t)):
+            lines += textwrap.wrap(line, WRAP) if len(line) > WRAP else [line]
     if section.provenance:
         lines += ["", "Provenance:"]
         lines += provenance_summary(section.provenance)
