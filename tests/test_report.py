@@ -221,7 +221,9 @@ def test_spectrum_check_fails_and_names_the_frequencies(tmp_path):
     high = f[direct > 1.3]
     assert high.size and high.min() > 8
     assert f"{high.min():.3g}" in rs["line"] and "high" in rs["line"]
-    assert result.summary[0].rows[-2][1].startswith("FAIL")
+    table = next(t for t in result.summary if t.title.startswith("Earthquake"))
+    assert table.rows[-2][1].startswith("FAIL")
+    assert result.summary[0].title == "Verdict"  # the verdict comes first
 
 
 def _ring(r):
@@ -237,14 +239,16 @@ def test_out_of_band_error_fails_even_when_the_spectrum_passes(tmp_path, capsys)
     run = result.runs[0]
     assert run["response_spectrum"]["passed"] and run["agrees"]
     assert not run["out_of_band"]["passed"] and run["out_of_band"]["line"].startswith("FAIL")
-    assert result.failures == [f"{run['label']}: out-of-band error FAIL"]
+    failing = [c["name"] for c in run["verdict"]["criteria"] if not c["passed"]]
+    assert "out_of_band_error" in failing and not run["passed"]
+    assert result.failures == [f"{run['label']}: {run['verdict']['line']}"]
     args = ["report", str(tmp_path / "o.h5"), "--format", "html", "--strict"]
     code, stdout, err = run_cli(args + ["--output", str(tmp_path / "strict")], capsys)
-    assert code == 1 and "out-of-band error FAIL" in err
+    assert code == 1 and "out_of_band_error" in err
     code, stdout, _ = run_cli(args + ["--output", str(tmp_path / "j"), "--json"], capsys)
     out = json.loads(stdout)
     assert code == 1 and out["runs"][0]["out_of_band"]["passed"] is False
-    assert any("out-of-band" in f for f in out["failures"])
+    assert any("out_of_band_error" in f for f in out["failures"])
 
 
 def test_artifact_without_band_metrics_is_judged_not_flagged(tmp_path):
@@ -273,7 +277,7 @@ def test_strict_exits_1_on_a_failed_spectrum_and_still_writes_the_report(tmp_pat
     code, stdout, err = run_cli(args + ["--output", str(tmp_path / "strict"), "--strict"],
                                 capsys)
     assert code == 1 and "FAIL" in stdout
-    assert "1 finding(s)" in err and "response spectrum FAIL" in err
+    assert "1 finding(s)" in err and "trs_rrs_max" in err  # TRS/RRS above +30 % above 8 Hz
     assert (tmp_path / "strict" / "report.html").is_file()
 
 
@@ -391,3 +395,44 @@ def test_paper_table_puts_ours_beside_the_published_numbers():
     assert rows[0]["paper_pid"] == 19 and rows[0]["ours_backstepping"] == 0.11
     assert rows[3]["ours_pid"] == pytest.approx(23.0) and rows[3]["paper_backstepping"] == 4.2
     assert table.rows[0][1] == "19 % → 5 %" and table.rows[0][2] == "13.8 % → 0.11 %"
+
+
+def test_comparison_legend_gives_each_runs_real_verdict(tmp_path):
+    """A run that fails the out-of-band check is not "PASS" in the comparison's spectrum legend
+    because its spectrum passes (issue 23: "pid: PASS" beside a FAIL)."""
+    from shaketest.report.compare import compare_spectrum
+    from shaketest.report.runs import load_runs
+    from shaketest.report.sections import analyse
+
+    synthetic_iterate(tmp_path / "ring.h5", achieved_gain=lambda f: 1.0, extra=_ring)
+    synthetic_iterate(tmp_path / "clean.h5")
+    analyses = [analyse(r, (-0.1, 0.3)) for r in load_runs([tmp_path / "ring.h5",
+                                                            tmp_path / "clean.h5"])]
+    assert all(a.check.passed for a in analyses)  # both spectra within tolerance
+    plot = compare_spectrum([a.run for a in analyses], [a.check for a in analyses],
+                            [a.recomputation for a in analyses])
+    labels = [t.get_text() for t in plot.fig.axes[0].get_legend().get_texts()]
+    ring, clean = (a.run.label for a in analyses)
+    assert f"{ring}: FAIL (out of band)" in labels
+    assert f"{clean}: PASS" in labels
+
+
+def test_pdf_text_fits_the_page_and_leaves_the_provenance_json_to_the_html(tmp_path):
+    """The per-pass table is transposed when its rows would wrap; the provenance is a few
+    lines, not pages of JSON (issue 23: 2.5 pages of it)."""
+    from shaketest.report.content import provenance_text
+    from shaketest.report.pdf import WRAP, section_lines
+    from shaketest.report.runs import load_runs
+    from shaketest.report.sections import analyse, run_section
+
+    synthetic_iterate(tmp_path / "r.h5")
+    a = analyse(load_runs([tmp_path / "r.h5"])[0], (-0.1, 0.3))
+    section = run_section(a, 1)
+    section.provenance["source"] = {"backend": {f"k{i}": i for i in range(80)}}
+    lines = section_lines(section)
+    assert max(len(line) for line in lines) <= WRAP
+    assert len(lines) < len(provenance_text(section.provenance).splitlines())
+    assert any("report.html" in line and "source" in line for line in lines)
+    assert not any('"k7"' in line for line in lines)
+    start = next(i for i, line in enumerate(lines) if line.startswith("Metrics per pass"))
+    assert lines[start + 1].split() in (["pass", "1"], ["pass", "1*"])  # a column per pass

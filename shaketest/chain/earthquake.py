@@ -51,6 +51,20 @@ class EarthquakeTest:
     #: play the record even if the stroke fit changes its response spectrum by more than
     #: :data:`~shaketest.defaults.CONDITIONING_SPECTRUM_TOLERANCE` (``--accept-conditioning``)
     accept_conditioning: bool = False
+    #: thresholds over the plant file's ``[acceptance]`` (a campaign's, then ``--accept``)
+    acceptance: dict = field(default_factory=dict)
+    #: after the passes, play the best pass's drive once more with new noise to measure the
+    #: noise floor (:mod:`shaketest.chain.floor_replay`)
+    measure_floor: bool = False
+
+    def acceptance_spec(self) -> dict:
+        """The specification the run is judged on: the defaults, the plant file's
+        ``[acceptance]``, then :attr:`acceptance` (docs/acceptance.md)."""
+        from ..plant.presets import plant_acceptance
+        from ..signals.criteria import resolve_spec
+
+        return resolve_spec((plant_acceptance(self.plant), f"{self.plant}: [acceptance]"),
+                            (self.acceptance, "--accept"))
 
     def parameters(self) -> dict:
         params = {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
@@ -146,6 +160,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
     from .iterate import IterationRun
 
     params = test.parameters()
+    spec = test.acceptance_spec()  # a bad [acceptance] is refused before anything is played
     info = test.new_backend().describe()
     initial = source = conditioning = None
 
@@ -164,6 +179,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
     if resume:
         run, initial, source = resume_run(output, params)
+        run.acceptance = spec
         conditioning = run.reference.meta["conditioning"]
         _require_room(output, run, info)
     else:
@@ -197,7 +213,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
             raise BackendError(f"pretest: {exc}; the run in {output} (incomplete) has no "
                                "identification to resume from, start it again") from exc
         run = IterationRun(reference, displacement, initial, test.config,
-                           acceleration_noise=info.acceleration_noise)
+                           acceleration_noise=info.acceleration_noise, acceptance=spec)
         source["identification"] = ident
         save(run, NOT_STARTED)  # a kill during pass 1 keeps the pretest's identification
 
@@ -217,4 +233,10 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         raise
     finally:
         stream.discard()  # anything else (kill): the artifact keeps its last snapshot
+    if test.measure_floor and run.completed:
+        from .floor_replay import replay_best
+
+        run.measured_floor = replay_best(test, run)
+        write_artifact(output, iterate_artifact(run, initial, params, source, conditioning,
+                                                previous=output))
     return run

@@ -88,16 +88,20 @@ def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,
 def frame_progress(description: str, enabled: bool = True):
     """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback.
 
-    The bar appears with the first frame, so an input refused before playback is the only
-    line printed.
+    On stderr, and only on a terminal: stdout carries the tables and ``--json`` objects, and a
+    log file should not fill with bar redraws. The bar appears with the first frame, so an
+    input refused before playback is the only line printed.
     """
-    if not enabled:
+    from .output import err_console
+
+    if not enabled or not err_console.is_terminal:
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     progress = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
-        "{task.completed}/{task.total} frames"), TimeElapsedColumn(), transient=True)
+        "{task.completed}/{task.total} frames"), TimeElapsedColumn(), transient=True,
+        console=err_console)
     task = progress.add_task(description, total=None)
     started = []
 
@@ -120,3 +124,42 @@ def given(ctx: typer.Context, name: str) -> bool:
     name, as typer may bring its own copy of click's enum."""
     source = ctx.get_parameter_source(name)
     return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
+ACCEPT = typer.Option(None, "--accept", metavar="NAME=VALUE",
+                      help="Acceptance threshold over the defaults and the plant file's "
+                           "[acceptance], e.g. inband_rms_error=0.02 (repeatable; names in "
+                           "docs/acceptance.md).")
+
+
+def verdict_table(verdict, title: str):
+    """A :class:`shaketest.signals.criteria.Verdict` as a rich table, failing rows in red."""
+    from rich import box
+    from rich.table import Table
+
+    from ..signals.criteria import format_value
+
+    measured = any(c.floor_measured is not None for c in verdict.criteria)
+    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
+              title_justify="left")
+    cols = ("criterion", "value", "threshold", "floor") + (("measured",) if measured else ())
+    for col in cols + ("verdict",):
+        t.add_column(col, justify="left" if col == "criterion" else "right", no_wrap=True)
+    for c in verdict.criteria:
+        cells = [c.name, format_value(c.name, c.value),
+                 f"{'≤' if c.direction == 'max' else '≥'} {format_value(c.name, c.threshold)}",
+                 format_value(c.name, c.floor)]
+        if measured:
+            cells.append(format_value(c.name, c.floor_measured))
+        t.add_row(*cells, c.text(), style=None if c.passed else "bold red")
+    return t
+
+
+def judged(plant: str, accept) -> dict:
+    """The acceptance specification of a command on ``plant``: the defaults, the plant file's
+    ``[acceptance]``, then ``--accept`` (docs/acceptance.md)."""
+    from ..plant.presets import plant_acceptance
+    from ..signals.criteria import parse_accept, resolve_spec
+
+    return resolve_spec((plant_acceptance(plant), f"{plant}: [acceptance]"),
+                        (parse_accept(accept), "--accept"))

@@ -49,7 +49,7 @@ def compare_time(runs) -> Plot:
                 ax.plot(t, conv(ref[start:stop_i]), color=style.REFERENCE if shared
                         else _colour(i), ls="-" if shared else "--", lw=1.1,
                         label="reference" if shared else f"reference, {r.label}")
-            ach = achieved(r.art)[0 if key == "acceleration" else 1].data
+            ach = achieved(r.art, _best(r))[0 if key == "acceleration" else 1].data
             ax.plot(t, conv(ach[start:stop_i]), color=_colour(i), lw=0.8, alpha=0.9,
                     label=f"achieved, {r.label}")
         ax.set_ylabel(f"{key} ({'g' if row == 0 else 'mm'})")
@@ -57,7 +57,12 @@ def compare_time(runs) -> Plot:
     axes[1, 0].set_xlabel("time (s)")
     return Plot("00-compare-time", (
         f"Achieved table acceleration (g) and displacement (mm) of {_names(runs)} in their "
-        "last complete pass, over the strongest 5 s of the first run's reference."), fig)
+        "best pass, over the strongest 5 s of the first run's reference."), fig)
+
+
+def _best(run) -> int | None:
+    """The pass the report shows of ``run`` (its best, set by the analysis), else the last."""
+    return getattr(run, "shown_pass", None)
 
 
 def compare_psd(runs) -> Plot:
@@ -73,7 +78,7 @@ def compare_psd(runs) -> Plot:
             ax.semilogy(f[show], p[show], color=style.REFERENCE if shared else _colour(i),
                         ls="-" if shared else "--", lw=1.2,
                         label="reference" if shared else f"reference, {r.label}")
-        f, p = welch_psd(achieved(r.art)[0])
+        f, p = welch_psd(achieved(r.art, _best(r))[0])
         show = (f > 0) & (f <= 1.25 * hi)
         ax.semilogy(f[show], p[show], color=_colour(i), lw=0.9,
                     label=f"achieved, {r.label}")
@@ -82,20 +87,32 @@ def compare_psd(runs) -> Plot:
     style.legend(ax, loc="upper right")
     return Plot("00-compare-psd", (
         f"Welch PSD (g²/Hz) of the reference and of the achieved acceleration of "
-        f"{_names(runs)}, last complete pass (the paper's Figs. 14 and 15 on one axis)."), fig)
+        f"{_names(runs)}, best pass (the paper's Figs. 14 and 15 on one axis)."), fig)
 
 
-def compare_spectrum(runs, checks) -> Plot:
-    """TRS/RRS of every run with the tolerance band."""
+def legend_verdict(check, recomputation) -> str:
+    """A run's verdict for a legend: the spectrum check and the out-of-band check together.
+
+    A run whose spectrum is within tolerance but whose out-of-band error is over its threshold
+    FAILs (docs/acceptance.md); the legend says which check failed.
+    """
+    failed = [] if check.passed else ["spectrum"]
+    if recomputation.final.get("out_of_band_passed") is False:
+        failed.append("out of band")
+    return "PASS" if not failed else f"FAIL ({', '.join(failed)})"
+
+
+def compare_spectrum(runs, checks, recomputations) -> Plot:
+    """TRS/RRS of every run with the tolerance band, labelled with each run's verdict."""
     fig, axes = style.new_figure(1, 1, "Comparison: response spectrum ratio TRS/RRS",
                                  height=5.2)
     ax = axes[0, 0]
     lo, hi = checks[0].tolerance
     ax.axhspan(1 + lo, 1 + hi, color=style.BAND, alpha=0.2,
                label=f"tolerance {checks[0].band_text()}")
-    for i, (r, c) in enumerate(zip(runs, checks, strict=True)):
+    for i, (r, c, rc) in enumerate(zip(runs, checks, recomputations, strict=True)):
         ax.semilogx(c.frequencies, c.ratio, ".-", color=_colour(i), lw=0.9, ms=3,
-                    label=f"{r.label}: {'PASS' if c.passed else 'FAIL'}")
+                    label=f"{r.label}: {legend_verdict(c, rc)}")
     ax.set_xlabel("oscillator frequency (Hz)")
     ax.set_ylabel(f"TRS/RRS, {100 * checks[0].damping:g} % damping")
     style.plain_log_ticks(ax)
@@ -148,7 +165,7 @@ def compare_impedance_iterate(runs) -> Plot:
 
 def compare_iterate(runs, recomputations, checks) -> list[Plot]:
     """All comparison figures of two or more iterate runs."""
-    return [compare_time(runs), compare_psd(runs), compare_spectrum(runs, checks),
+    return [compare_time(runs), compare_psd(runs), compare_spectrum(runs, checks, recomputations),
             compare_convergence(runs, recomputations), compare_impedance_iterate(runs)]
 
 

@@ -14,8 +14,37 @@ from ..artifacts import Artifact, read_artifact
 from ..errors import ArtifactError
 from .axes import is_multichannel
 
+#: kinds shown by :mod:`.other_kinds` (results, a table, figures; no PASS/FAIL of their own)
+OTHER_KINDS = ("sweep", "beat", "friction", "play")
+#: root attributes each kind must have, and datasets (checked before anything is drawn)
+REQUIRED_OTHER = {
+    "sweep": (("parameters", "fs", "metrics"), ("cycles/frequency", "cycles/amplitude",
+                                                 "cycles/command_amplitude", "cycles/thd")),
+    "beat": (("parameters", "fs", "metrics"), ("command/acceleration",
+                                                "response/acceleration")),
+    "friction": (("parameters", "fs", "model"), ("stribeck/velocity", "stribeck/force")),
+    "play": (("parameters", "fs"), ("drive", "response/acceleration",
+                                    "response/displacement")),
+}
+
+
+def describe_other(art, p: dict, ctrl: str, plant: str) -> tuple[str, str]:
+    """(short label, title) of a run of one of :data:`OTHER_KINDS`."""
+    if art.kind == "sweep":
+        return (f"sweep · {ctrl}", f"sine sweep {p.get('f_start_hz', '?')}–"
+                f"{p.get('f_stop_hz', '?')} Hz, {p.get('amplitude_g', '?')} g, "
+                f"{p.get('rate_oct_per_min', '?')} oct/min — {ctrl} on {plant}")
+    if art.kind == "beat":
+        return (f"beat · {ctrl}", f"sine-beat {p.get('freq_hz', '?')} Hz, "
+                f"{p.get('cycles', '?')} cycles × {p.get('beats', '?')}, "
+                f"{p.get('amplitude_g', '?')} g — {ctrl} on {plant}")
+    if art.kind == "friction":
+        return f"friction · {ctrl}", f"friction identification — {ctrl} on {plant}"
+    return (f"play · {ctrl}", f"drive {p.get('file', '?')} played — {ctrl} on {plant}")
+
+
 #: artifact kinds the report can show, in the order their sections appear
-REPORTABLE = ("iterate", "iterate-mimo", "sine", "impedance", "pretest")
+REPORTABLE = ("iterate", "iterate-mimo", "sine", "impedance", "pretest", *OTHER_KINDS)
 
 #: fields each kind must have: (root attributes, datasets)
 REQUIRED = {
@@ -26,6 +55,7 @@ REQUIRED = {
              ("drive", "response/acceleration", "response/displacement")),
     "impedance": (("band",), ("frequency", "H", "coherence")),
     "pretest": (("parameters", "fs"), ("drive", "response/acceleration")),
+    **REQUIRED_OTHER,
 }
 #: fields of the multi-channel kinds (docs/artifacts.md; :mod:`.axes`)
 REQUIRED_AXES = {
@@ -52,6 +82,8 @@ class Run:
     art: Artifact
     label: str
     title: str
+    #: the pass the report shows and judges (an iterate run's best; None: the last)
+    shown_pass: int | None = None
 
     @property
     def kind(self) -> str:
@@ -64,7 +96,10 @@ class Run:
     @property
     def group(self) -> str:
         """The kind, with ``-axes`` for a multi-channel run (shown and tabulated apart); a
-        multi-axis iterate run (``iterate-mimo``) is ``iterate-axes``."""
+        multi-axis iterate run (``iterate-mimo``) is ``iterate-axes``; a run an interlock
+        stopped before anything complete was measured is ``tripped``."""
+        if stopped_empty(self.art):
+            return "tripped"
         if not is_multichannel(self.art):
             return self.kind
         return "iterate-axes" if self.kind == "iterate-mimo" else f"{self.kind}-axes"
@@ -91,6 +126,8 @@ def load_run(path) -> Artifact:
     if art.kind not in REPORTABLE:
         raise ArtifactError(f"{path}: is a '{art.kind}' artifact; `shaketest report` shows "
                             f"{', '.join(REPORTABLE)} artifacts")
+    if stopped_empty(art):  # what tripped is the finding: nothing else to check
+        return art
     attrs, datasets = (REQUIRED_AXES if is_multichannel(art) else REQUIRED)[art.kind]
     for name in attrs:
         if name not in art.attrs:
@@ -108,6 +145,16 @@ def load_run(path) -> Artifact:
     return art
 
 
+def stopped_empty(art: Artifact) -> bool:
+    """An interlock stopped the run before any pass (or the test) was measured complete: the
+    report shows what tripped, when and how the table came to rest (:mod:`.trips`)."""
+    if art.status == "complete" or not art.attrs.get("interlock_trip"):
+        return False
+    if art.kind == "iterate":
+        return not any(e.get("complete") for e in art.attrs.get("iterations") or [])
+    return art.kind in ("sine", "pretest")
+
+
 def describe(art: Artifact) -> tuple[str, str]:
     """(short label, title) of an artifact from its parameters."""
     p = art.attrs.get("parameters") or {}
@@ -122,6 +169,8 @@ def describe(art: Artifact) -> tuple[str, str]:
     if art.kind == "sine":
         what = f"sine {_num(p.get('freq_hz'))} Hz {_num(p.get('amplitude_g'))} g"
         return f"sine · {ctrl}", f"{what} — {ctrl} on {plant}"
+    if art.kind in OTHER_KINDS:
+        return describe_other(art, p, ctrl, plant)
     band = art.attrs.get("band") or p.get("band") or ["?", "?"]
     name = "impedance" if art.kind == "impedance" else "pretest"
     return (f"{name} · {ctrl}",

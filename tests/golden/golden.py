@@ -33,7 +33,6 @@ PLATFORMS = Path(__file__).with_name("platforms")
 # Keys that name the run, not its result (anywhere in an attribute, or in a JSON attribute).
 VOLATILE = {"created", "command", "plant_source", "source_file", "file_digest", "impedance",
             "inverse", "pretest_file", "shaketest_version", "path", "file"}
-
 # (artifact name, command line); each stage reads the artifacts written before it.
 STAGES = {
     plant: [
@@ -71,11 +70,14 @@ def platform_fingerprint():
 
 
 # Keys added to the artifacts after the digests were made (the conditioning's judgement and the
-# TRS against the record as given). They are kept out of every object's digest, so the digests
-# stay those of the artifacts as they were, and compared by value instead, as
+# TRS against the record as given; the verdict: every pass's instantaneous peak error, the best
+# pass, its verdict, the specification and the noise context it was judged with, and the
+# floors measured by a replay, docs/acceptance.md). They are kept out of every object's digest,
+# so the digests stay those of the artifacts as they were, and compared by value instead, as
 # "<object>#<attribute><path>" entries (numbers to 1e-9): the golden file was extended with
-# those entries, not regenerated.
-ADDED = {"judgement", "trs_given"}
+# those entries, not regenerated. An added root attribute is an entry "<object>#<attribute>".
+ADDED = {"judgement", "trs_given", "instantaneous_peak_error_fraction", "best_pass", "verdict",
+         "acceptance", "noise_context", "noise_floor_measured"}
 
 
 def platform_key(fingerprint):
@@ -140,6 +142,10 @@ def _added_entries(name, attrs):
                 value = json.loads(value)
             except ValueError:
                 continue
+        if key in ADDED:  # an attribute added whole
+            out[f"{name}#{key}"] = {"value": _scrub(np.asarray(value).tolist()
+                                                    if isinstance(value, np.generic) else value)}
+            continue
         for where, found in _added(value, ""):
             out[f"{name}#{key}{where}"] = {"value": found}
     return out
@@ -153,7 +159,8 @@ def digest_artifact(path):
         def visit(name, obj):
             out.update(_added_entries(name, obj.attrs))
             entry = {}
-            attrs = {k: _attr_text(k, v) for k, v in sorted(obj.attrs.items()) if k not in VOLATILE}
+            attrs = {k: _attr_text(k, v) for k, v in sorted(obj.attrs.items())
+                     if k not in VOLATILE and k not in ADDED}
             h = hashlib.sha256(json.dumps(attrs, sort_keys=True).encode())
             if isinstance(obj, h5py.Dataset):
                 data = np.ascontiguousarray(obj[()])
