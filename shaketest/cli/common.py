@@ -88,16 +88,20 @@ def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,
 def frame_progress(description: str, enabled: bool = True):
     """A rich progress bar fed by ``play_drive``'s ``on_frame(i, n, response)`` callback.
 
-    The bar appears with the first frame, so an input refused before playback is the only
-    line printed.
+    On stderr, and only on a terminal: stdout carries the tables and ``--json`` objects, and a
+    log file should not fill with bar redraws. The bar appears with the first frame, so an
+    input refused before playback is the only line printed.
     """
-    if not enabled:
+    from .output import err_console
+
+    if not enabled or not err_console.is_terminal:
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     progress = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
-        "{task.completed}/{task.total} frames"), TimeElapsedColumn(), transient=True)
+        "{task.completed}/{task.total} frames"), TimeElapsedColumn(), transient=True,
+        console=err_console)
     task = progress.add_task(description, total=None)
     started = []
 

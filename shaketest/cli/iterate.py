@@ -46,8 +46,9 @@ def _summary_table(run, title, best=None):
     from rich.table import Table
 
     t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1, 0, 0),
-              caption="errors: PGA, RMS, in-band RMS (%); >band: out-of-band RMS; disp: "
-                      "displacement peak; * the best pass", caption_justify="left")
+              caption="errors (%): PGA, RMS, in-band RMS; disp: displacement peak\n"
+                      ">band: out-of-band RMS error (mg); * the best pass",
+              caption_justify="left")
     for col in ("#", "PGA", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
                 "disp"):
         t.add_column(col, justify="right", no_wrap=True)
@@ -60,6 +61,25 @@ def _summary_table(run, title, best=None):
                   f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
                   _pct(m.displacement_peak_error or 0.0))
     return t
+
+
+class stage_labeller:  # noqa: N801  (used as a function)
+    """What the progress bar names while frames play: the pretest's, then each pass's.
+
+    The pretest and the passes report their frames through one ``on_frame(i, n)``; a new
+    sequence starts at frame 0. ``done`` lists the passes completed so far; a resumed run
+    (``first`` None) does not know its pass numbers here and says "pass".
+    """
+
+    def __init__(self, pretest: bool, done: list, first: int | None = 1):
+        self.pretest, self.done, self.first, self.sequences = pretest, done, first, 0
+
+    def __call__(self, i: int, n: int) -> str:
+        if i == 0:
+            self.sequences += 1
+        if self.pretest and self.sequences <= 1 and not self.done:
+            return "pretest (white noise)"
+        return "pass" if self.first is None else f"pass {self.first + len(self.done)}"
 
 
 def _rehearsal(twin_run, run, twin_output) -> dict:
@@ -199,20 +219,24 @@ def register(app: typer.Typer) -> None:
                        f"{_pct(m.bands.inband_rms_error)}; corr. "
                        f"{100 * m.correlation:.4f}%", highlight=False)
 
-        from rich.progress import Progress
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        with Progress(console=live, transient=True, disable=json_out) as progress:
-            task = progress.add_task("pretest", total=None)
+        done: list = []
+        stage = stage_labeller(pretest=inverse is None and resume is None, done=done,
+                               first=None if resume is not None else 1)
+        with Progress(TextColumn("{task.description}"), BarColumn(),
+                      TextColumn("{task.fields[frames]}"), TimeElapsedColumn(),
+                      console=err_console, transient=True,
+                      disable=json_out or not err_console.is_terminal) as progress:
+            task = progress.add_task(stage(-1, 0), total=None, frames="")
 
             def on_frame(i, n, _resp):
-                progress.update(task, total=n, completed=i + 1,
-                                description=f"frames of pass {len(done) + 1}")
-
-            done: list = []
+                progress.update(task, total=n, completed=i + 1, description=stage(i, n),
+                                frames=f"{i + 1}/{n} frames")
 
             def on_pass(run):
                 done.append(run.completed[-1].index)
-                progress.reset(task)
+                progress.reset(task, frames="")
                 on_iteration(run)
 
             if rehearse:
