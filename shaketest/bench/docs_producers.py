@@ -122,6 +122,7 @@ RRS = "shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs-points.csv --json
 SYNTH = ("shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs.csv && shaketest synthesize "
          "--rrs rrs.csv --duration 30 --strong 20 --seed 0 --output motion.csv --json")
 API = "python examples/api_example.py api-out"
+QUALIFY = "shaketest qualify examples/ac156.toml --output qualify-ac156 --json"
 
 #: commands whose failure is what the block shows
 EXPECTED_TO_FAIL = {SINE_REFUSED}
@@ -193,6 +194,22 @@ def _rrs_points(rrs: Output) -> str:
     return f"{rrs.json()['points']} points"
 
 
+def _qualify(out: Output) -> str:
+    """The README's sentence on the AC156 example (its first axis)."""
+    summary = out.json()
+    axis = next(iter(summary["axes"].values()))
+    trs, motion, table = axis["trs"], axis["duration"], axis["table_duration"]
+    res = axis["resonances"][0]
+    passes = "pass" if axis["iterations"] == 1 else "passes"
+    verdict = "passes" if summary["passed"] else "fails"
+    return (f"{verdict} at {round(trs['share_within'] * trs['points'])} of its {trs['points']} "
+            f"points after {axis['iterations']} {passes}, TRS/RRS {trs['ratio_min']:.3f}–"
+            f"{trs['ratio_max']:.3f} ({trs['margin'] * 100:.1f} % inside the nearer bound at its "
+            f"worst point, {trs['margin_at_hz']:.0f} Hz), D5–95 {motion['d5_95_s']:.2f} s "
+            f"(motion) and {table['d5_95_s']:.2f} s (table), with the specimen found at "
+            f"{res['before_hz']:.3f} Hz before and {res['after_hz']:.3f} Hz after")
+
+
 def _api(out: Output) -> str:
     return fenced(API, out)
 
@@ -212,4 +229,5 @@ PRODUCERS: dict[str, Producer] = {
     "rrs-points": Producer((RRS,), _rrs_points),
     "api-example": Producer((API,), _api),
     "readme-synth-range": Producer((SYNTH,), _synth_range),
+    "readme-qualify": Producer((QUALIFY,), _qualify),
 }
