@@ -126,7 +126,7 @@ def estimate(campaign: Campaign, workers: int = 1, output=None) -> Estimate:
     """Estimated wall time of ``campaign`` run with ``workers`` (runs verified in ``output``
     cost nothing)."""
     from .inputs import InputCache
-    from .runner import read_manifest, verified
+    from .manifest import read_manifest, verified
 
     manifest = read_manifest(output) if output is not None else {"runs": {}}
     cache = InputCache(campaign.path.parent)

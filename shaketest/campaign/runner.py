@@ -17,8 +17,6 @@ interruption runs only what is missing or failed.
 
 from __future__ import annotations
 
-import datetime as _dt
-import json
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -26,19 +24,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import BackendError, InputError, Interrupted, ShaketestError
+from .manifest import (
+    MANIFEST,
+    read_manifest,
+    record_outcome,
+    utc_now,
+    verified,
+    write_manifest,
+)
 from .plan import Campaign, RunSpec
 from .run import (
     RunOutcome,
     artifact_path,
-    error_path,
     execute_run,
-    outcome_path,
     read_outcome,
 )
 
-MANIFEST = "manifest.json"
-MANIFEST_FORMAT = "shaketest-campaign-manifest"
-MANIFEST_VERSION = 1
 LOCK = ".campaign.lock"
 #: imported once by the fork server, so pool workers start with the stages and kernel loaded
 WORKER_PRELOAD = ("shaketest.campaign.threads", "shaketest.campaign.preload")
@@ -83,79 +84,6 @@ class CampaignResult:
 
     def by_status(self, status: str) -> list[str]:
         return [o.name for o in self.outcomes if o.status == status]
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
-def read_manifest(output) -> dict:
-    """The manifest of an output folder (an empty one if there is none yet).
-
-    Raises
-    ------
-    InputError
-        If the file exists but is not a campaign manifest.
-    """
-    path = Path(output) / MANIFEST
-    if not path.is_file():
-        return {"format": MANIFEST_FORMAT, "version": MANIFEST_VERSION, "runs": {}}
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: unreadable campaign manifest ({exc}); move it away to "
-                         "start afresh") from None
-    if data.get("format") != MANIFEST_FORMAT or data.get("version") != MANIFEST_VERSION:
-        raise InputError(f"{path}: not a version {MANIFEST_VERSION} campaign manifest")
-    return data
-
-
-def write_manifest(output, manifest: dict) -> None:
-    """Write the manifest atomically (temporary file, then rename)."""
-    path = Path(output) / MANIFEST
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True), encoding="utf-8")
-    os.replace(tmp, path)
-
-
-def verified(spec: RunSpec, output, manifest: dict) -> bool:
-    """True if the run finished before and its artifact is unchanged and complete."""
-    from ..artifacts import file_digest, read_artifact
-
-    entry = manifest["runs"].get(spec.name)
-    path = artifact_path(output, spec.name)
-    if not entry or not path.is_file() or file_digest(path) != entry.get("sha256"):
-        return False
-    from .multiaxis import ITERATE_KINDS
-
-    try:
-        read_artifact(path, ITERATE_KINDS if spec.kind == "iterate" else spec.kind)
-    except ShaketestError:
-        return False
-    return True
-
-
-def _record(output, manifest: dict, spec: RunSpec, outcome: RunOutcome) -> None:
-    """Bookkeeping of one outcome: manifest entry or error file."""
-    err = error_path(output, spec.name)
-    if outcome.status == "done":
-        manifest["runs"][spec.name] = {
-            "kind": spec.kind, "parameters": spec.parameters, "inputs": spec.inputs,
-            "origin": spec.origin, "artifact": str(artifact_path(".", spec.name)),
-            "sha256": outcome.sha256, "finished": _now(), "wall_s": outcome.wall_s,
-            "simulated_s": outcome.simulated_s, "host": outcome.host,
-            "metrics": outcome.metrics}
-        write_manifest(output, manifest)
-        err.unlink(missing_ok=True)
-        outcome_path(output, spec.name).unlink(missing_ok=True)  # the manifest has it now
-        return
-    manifest["runs"].pop(spec.name, None)
-    write_manifest(output, manifest)
-    err.parent.mkdir(parents=True, exist_ok=True)
-    err.write_text(json.dumps({"name": spec.name, "kind": spec.kind, "origin": spec.origin,
-                               "parameters": spec.parameters, "error": outcome.error,
-                               "traceback": outcome.traceback, "host": outcome.host,
-                               "failed": _now()}, indent=1), encoding="utf-8")
 
 
 def _planned(previous: list, campaign: Campaign) -> list:
@@ -367,7 +295,7 @@ def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | 
     with _locked(output):
         manifest = read_manifest(output)
         manifest["campaign"] = {"file": str(campaign.path.resolve()), "name": campaign.name,
-                                "file_sha256": campaign.file_sha256, "updated": _now()}
+                                "file_sha256": campaign.file_sha256, "updated": utc_now()}
         manifest["planned"] = _planned(manifest.get("planned", []), campaign)
         write_manifest(output, manifest)
         return _execute(campaign, str(output), manifest, workers, scheduler, confirm,
@@ -388,7 +316,7 @@ def _adopt_reports(campaign, output, manifest) -> int:
         if (outcome is None or outcome.status != "done" or not path.is_file()
                 or file_digest(path) != outcome.sha256):
             continue
-        _record(output, manifest, spec, outcome)
+        record_outcome(output, manifest, spec, outcome)
         adopted += verified(spec, output, manifest)
     return adopted
 
@@ -422,7 +350,7 @@ def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progres
         for stream, width, count in phases:
             left = count
             for spec, outcome in stream:
-                _record(output, manifest, spec, outcome)
+                record_outcome(output, manifest, spec, outcome)
                 outcomes[spec.name] = outcome
                 left -= 1
                 progress.done += outcome.status == "done"

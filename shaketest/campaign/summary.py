@@ -22,7 +22,7 @@ import json
 from pathlib import Path
 
 from .run import artifact_path, error_path
-from .runner import read_manifest
+from .manifest import read_manifest
 
 SUMMARY_CSV = "summary.csv"
 SUMMARY_H5 = "summary.h5"

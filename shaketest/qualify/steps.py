@@ -3,7 +3,7 @@ artifacts are unchanged (docs/qualification-sequence.md, section 3).
 
 ``DIR/qualify.json`` holds one entry per step: the digest of its inputs (the plan's tables the
 step reads and the SHA-256 of the upstream artifacts), its artifact and the artifact's SHA-256,
-as campaigns verify their runs (:func:`shaketest.campaign.runner.verified`). A step is skipped
+as campaigns verify their runs (:func:`shaketest.campaign.manifest.verified`). A step is skipped
 on ``--resume`` when its entry is ``done``, its inputs digest is the same and its artifact's
 digest still matches; otherwise it runs again (and so does every step after it, since their
 inputs include its new digest).
