@@ -21,8 +21,8 @@ import csv
 import json
 from pathlib import Path
 
-from .run import artifact_path, error_path
 from .manifest import read_manifest
+from .run import artifact_path, error_path
 
 SUMMARY_CSV = "summary.csv"
 SUMMARY_H5 = "summary.h5"
