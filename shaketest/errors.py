@@ -47,3 +47,16 @@ class Interrupted(ShaketestError):
     """Ctrl-C: the message says what was kept and how to continue (exit 128 + SIGINT)."""
 
     exit_code = 130
+
+
+def in_cause_chain(exc: BaseException | None, kind: type) -> BaseException | None:
+    """The first exception of ``kind`` in ``exc`` or its cause/context chain, or None (a stage
+    that catches one error often raises another from it, so the original is found down the
+    chain)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, kind):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None

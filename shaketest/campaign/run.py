@@ -17,6 +17,7 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ..errors import in_cause_chain
 from .plan import RunSpec
 
 RUNS_DIR = "runs"
@@ -93,13 +94,7 @@ def read_outcome(output, name: str) -> RunOutcome | None:
 
 def _interrupt_behind(exc: BaseException) -> bool:
     """Whether ``exc`` is, or was caused by, a Ctrl-C (playback turns one into an error)."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
+    return in_cause_chain(exc, KeyboardInterrupt) is not None
 
 
 def error_path(output, name: str) -> Path:

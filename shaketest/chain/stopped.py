@@ -12,19 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..backends.interface import PlaybackInterrupted, Response
-from ..errors import BackendError
+from ..errors import BackendError, in_cause_chain
 from ..safety.interlocks import InterlockTrip
 
 
 def trip_of(exc: BaseException | None) -> InterlockTrip | None:
     """The interlock trip behind ``exc`` (itself or its cause/context chain), if any."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, InterlockTrip):
-            return exc
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return None
+    return in_cause_chain(exc, InterlockTrip)
 
 
 def finite_part(response: Response | None) -> Response | None:
