@@ -279,3 +279,20 @@ BRACKETED_THRESHOLD_G = 0.05
 TRS_MARGIN = 0.05
 #: rigid frequency, Hz: AC156's and IEEE 693's spectra reach their zero-period acceleration here
 RIGID_FREQUENCY_HZ = 33.0
+
+# --- the live view (docs/live.md) ---------------------------------------------------------------
+
+#: port the live page is served on (127.0.0.1 only): in the private range, beside the rig
+#: emulator's; 0 takes any free port (the URL is printed)
+LIVE_PORT = 50080
+#: points per curve the page is sent: a 1000-px-wide plot shows no more, and an update stays a
+#: few tens of kB however long the record
+LIVE_PLOT_POINTS = 1200
+#: windows a sweep frame is cut into for its transmissibility: a 2 s frame gives a point per
+#: 0.25 s, finer than the sweep's frequency moves in a resonance's half-power band at 1 oct/min
+LIVE_SWEEP_WINDOWS_PER_FRAME = 8
+#: s the page a run serves stays up after the run ends, to show its last state; the viewer
+#: then exits by itself (it never outlives the run by more)
+LIVE_LINGER_S = 60.0
+#: s between two looks at the side channel for new lines: well under a frame on any table
+LIVE_POLL_S = 0.05

@@ -23,6 +23,7 @@ LAYERS = {
     "shaketest": 0, "shaketest.errors": 0, "shaketest.callable_module": 0, "shaketest.memory": 0,
     "shaketest.signals.units": 0, "shaketest.defaults": 0,  # every default, read by all layers
     "shaketest.signals": 1, "shaketest.artifacts": 1,
+    "shaketest.live.channel": 1,  # the live view's side channel: the frame loop writes to it
     "shaketest.safety": 2,
     "shaketest.control": 3,  # the laws, and the LuGre functions they share with the plant
     "shaketest.plant": 4,  # its kernel closes the loop around the laws
@@ -32,6 +33,7 @@ LAYERS = {
     "shaketest.commission": 7,  # plays drives on a backend and fits the table, as friction/
     "shaketest.qualification": 7,  # sweep, beat, RRS and synthesis: built on the chain
     "shaketest.report": 8,
+    "shaketest.live": 8,  # the live view: reads the side channel, judges with the chain's tools
     "shaketest.campaign": 9,
     "shaketest.qualify": 9,  # the qualification sequence: runs stages, writes the report
     "shaketest.bench": 10,

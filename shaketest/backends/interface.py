@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import BackendError, InputError
+from ..live import channel as live
 from ..safety.interlocks import Interlocks, InterlockTrip
 from ..safety.limits import Specimen, TableLimits, require_within_limits
 from ..safety.specimen import SpecimenLimits
@@ -289,8 +290,10 @@ def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
     done = 0
     try:
         for i, frame in enumerate(frames):
-            response = backend.play(drive_frame(frame, backend.info))
+            played = drive_frame(frame, backend.info)
+            response = backend.play(played)
             done += 1
+            live.frame(backend.info, i, n_frames, played, response)  # nothing unless --live
             if keep:
                 parts.append(response)
             if on_frame is not None:
@@ -308,6 +311,7 @@ def play_frames(backend: Backend, frames: Iterable[np.ndarray], n_frames: int,
         partial = Response.concatenate(parts) if parts else None
         why = ("interrupted by user" if isinstance(exc, KeyboardInterrupt)
                else str(exc) or type(exc).__name__)  # MemoryError() says nothing itself
+        live.stopped(why, exc.as_dict() if isinstance(exc, InterlockTrip) else None)
         raise PlaybackInterrupted(f"playback stopped after {done} of {n_frames} "
                                   f"frames: {why}", partial, done) from exc
     return Response.consume(parts) if keep else None  # nothing else holds the frames

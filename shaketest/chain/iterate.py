@@ -61,6 +61,7 @@ from ..defaults import (
     STOP_ON_STALL,
 )
 from ..errors import InputError
+from ..live import channel as live
 from ..memory import release_free_memory
 from ..safety.limits import AT_REST, held_samples, require_within_limits
 from ..signals.metrics import Metrics, compute_metrics
@@ -388,6 +389,11 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
     n_frames = len(player.bounds)
     if sink is not None:
         sink.begin(run, index, n_frames)
+    if live.active():  # the live view judges the pass as it grows (shaketest/live/)
+        live.stage("pass", index=index, n_frames=n_frames, fs=run.reference.fs,
+                   reference=run.reference.data, band=list(run.config.band),
+                   signal_band=list(run.signal_band), acceptance=run.acceptance,
+                   acceleration_noise=run.acceleration_noise, iterations=run.config.iterations)
     del base, error  # the player holds what it needs
     try:
         play_frames(backend, player.frames(), n_frames, player.observe, keep=False)
@@ -409,6 +415,7 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
     it = Iteration(index, drive, response, iteration_metrics(run, response), n_frames,
                    n_frames, stored=sink is not None)
     run.iterations = run.completed + [it]
+    live.note("pass_end", index=index, metrics=it.metrics.as_dict())
     return it
 
 

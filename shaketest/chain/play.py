@@ -153,7 +153,10 @@ def play(prepared: Prepared, table, parameters: dict, on_frame=None, output=None
         from ..artifacts.outputs import require_room, series_bytes
 
         require_room(output, series_bytes(prepared.drive.npts, len(info.channels) + 1))
+    from ..live import channel as live
+
     with table:
+        live.stage("play", fs=info.fs)
         try:
             response = play_drive(table, prepared.drive, on_frame=on_frame)
         except PlaybackInterrupted as exc:

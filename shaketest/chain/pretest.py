@@ -272,6 +272,9 @@ def run_pretest(backend, config: PretestConfig, on_frame=None) -> Pretest:
 
     config, fitted = fitted_config(config, backend.info)
     drive = noise_drive(config, backend.info.fs)
+    from ..live import channel as live
+
+    live.stage("pretest", fs=backend.info.fs, what=describe_level(config))
     response = play_drive(backend, drive, on_frame=on_frame, what=describe_level(config))
     nr = int(round(config.ramp_seconds() * drive.fs))
     return Pretest(drive, response, backend.info, config, {**drive_levels(drive, nr), **fitted})

@@ -216,8 +216,12 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
                           what=what, specimen=info.specimen)
     guard = sine_guard(spec, info, drive.npts, on_frame)
+    from ..live import channel as live
     from .amplitude import GUARD_FRAME_SECONDS
 
+    if live.active():
+        live.stage("sine", fs=info.fs, reference=guard.command, freq=spec.freq,
+                   amplitude=spec.amplitude, window=[start, stop])
     table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
     require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
                             spec.amplitude)

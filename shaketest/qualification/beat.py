@@ -234,6 +234,11 @@ def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = No
     channel = specimen_channel_of(backend, specimen_channel)
     bd = beat_drive(spec, backend.info.fs)
     guard = beat_guard(backend, spec, bd, channel, on_frame)
+    from ..live import channel as live
+
+    if live.active():
+        live.stage("beat", fs=backend.info.fs, reference=bd.command.data, freq=spec.freq,
+                   amplitude=spec.amplitude)
     response = play_drive(backend, bd.drive, on_frame=guard,
                           frame_samples=int(round(GUARD_FRAME_SECONDS * backend.info.fs)),
                           what=f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g")

@@ -320,6 +320,12 @@ def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepC
     require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
                             info.specimen_limits, what, spec.amplitude)
     player = SweepPlayer(timeline, spec, control, info, on_frame)
+    from ..live import channel as live
+
+    if live.active():
+        live.stage("sweep", fs=info.fs, reference=command, frequency=timeline.frequency,
+                   phase=timeline.phase, amplitude=spec.amplitude,
+                   specimen_channel=specimen_channel)
     guard = OvershootGuard(command, timeline.phase, spec.amplitude, what, specimen_channel,
                            (info.specimen_limits or SpecimenLimits()).acceleration,
                            player.observe, bound=control.overshoot, fs=info.fs)
