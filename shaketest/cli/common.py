@@ -63,8 +63,31 @@ TABLE = typer.Option(None, "--table", callback=_with_table,
                           "of --plant runs with (a commissioned table, docs/commissioning.md).")
 SEED = seed_option()
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
+LIVE = typer.Option(False, "--live", help="Serve a live view of the test at "
+                    f"http://127.0.0.1:{defaults.LIVE_PORT}/ (see --live-port) while it runs "
+                    "(docs/live.md); `shaketest watch OUTPUT` follows it from elsewhere.")
+LIVE_TERMINAL = typer.Option(False, "--live-terminal", help="The live view printed in this "
+                             "terminal instead of a page (one line per frame).")
+LIVE_PORT = typer.Option(defaults.LIVE_PORT, "--live-port", help="Port of the live page on "
+                         "127.0.0.1 (0: any free port).",
+                         callback=checked(numbers.port))
 OVERWRITE = typer.Option(False, "--overwrite", help="Replace the output if it exists (without "
                          "it an existing output is refused before anything runs).")
+
+
+@contextmanager
+def live_option(output, command: str, live: bool, live_terminal: bool, port: int,
+                folder: bool | None = None):
+    """``--live`` / ``--live-terminal``: the block runs with its live view (shaketest/live/);
+    the URL goes to stderr (stdout may be --json)."""
+    from ..live.run import live_view
+    from .output import err_console
+
+    def say(line: str) -> None:
+        err_console.print(line, highlight=False, soft_wrap=True)  # the URL stays one line
+
+    with live_view(output, command, live, live_terminal, port, folder, say=say) as url:
+        yield url
 
 
 def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,

@@ -13,12 +13,16 @@ from .common import (
     BACKEND,
     CONTROLLER,
     JSON,
+    LIVE,
+    LIVE_PORT,
+    LIVE_TERMINAL,
     OVERWRITE,
     PLANT,
     SEED,
     TABLE,
     checked_output,
     dt_option,
+    live_option,
     verdict_table,
 )
 
@@ -153,6 +157,8 @@ def register(app: typer.Typer) -> None:
                                               "the test on the table's twin first, then "
                                               "start the table from the twin's drive "
                                               "(the twin's run in OUTPUT.twin.h5)."),
+                live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+                live_port: int = LIVE_PORT,
                 overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
@@ -184,7 +190,8 @@ def register(app: typer.Typer) -> None:
                                 unsupported={"--units": units, "--dt": dt,
                                              "--accept-conditioning": accept_conditioning,
                                              "--accept": accept,
-                                             "--measure-floor": measure_floor},
+                                             "--measure-floor": measure_floor,
+                                             "--live": live_page or live_terminal},
                                 json_out=json_out)
         if components or axes or specimen:
             from ..errors import InputError
@@ -227,7 +234,9 @@ def register(app: typer.Typer) -> None:
         with Progress(TextColumn("{task.description}"), BarColumn(),
                       TextColumn("{task.fields[frames]}"), TimeElapsedColumn(),
                       console=err_console, transient=True,
-                      disable=json_out or not err_console.is_terminal) as progress:
+                      disable=json_out or live_terminal or not err_console.is_terminal
+                      ) as progress, live_option(target, "iterate", live_page, live_terminal,
+                                                 live_port):
             task = progress.add_task(stage(-1, 0), total=None, frames="")
 
             def on_frame(i, n, _resp):

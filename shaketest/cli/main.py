@@ -53,6 +53,7 @@ COMMAND_MODULES = [
     "sine",
     "sweep",
     "iterate",
+    "watch",
     "play",
     "records",
     "rrs",

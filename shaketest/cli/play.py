@@ -10,12 +10,16 @@ from .common import (
     BACKEND,
     CONTROLLER,
     JSON,
+    LIVE,
+    LIVE_PORT,
+    LIVE_TERMINAL,
     OVERWRITE,
     PLANT,
     SEED,
     TABLE,
     checked_output,
     frame_progress,
+    live_option,
 )
 
 
@@ -33,6 +37,8 @@ def register(app: typer.Typer) -> None:
              seed: int = SEED,
              output: Path = typer.Option(Path("play.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
+             live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+             live_port: int = LIVE_PORT,
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Play a prepared drive after checking it against the table's limits
         (docs/limit-check.md); a drive over them is refused and nothing moves."""
@@ -48,7 +54,8 @@ def register(app: typer.Typer) -> None:
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"file": str(file), "units": units, "rate_hz": rate, "backend": backend,
                   "plant": plant, "controller": controller, "seed": seed}
-        with frame_progress(f"play {file.name}", not json_out) as on_frame:
+        with live_option(output, "play", live_page, live_terminal, live_port), \
+                frame_progress(f"play {file.name}", not (json_out or live_terminal)) as on_frame:
             art, error = play_prepared(prepared, table, params, on_frame, output)
         write_artifact(output, art)
         if error is not None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import JSON, checked_output
+from .common import JSON, LIVE, LIVE_PORT, LIVE_TERMINAL, checked_output, live_option
 
 
 def register(app: typer.Typer) -> None:
@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
                 resume: bool = typer.Option(False, "--resume", help="Continue a stopped "
                                             "qualification: skip the steps done with the "
                                             "same inputs."),
-                json_out: bool = JSON):
+                live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+                live_port: int = LIVE_PORT, json_out: bool = JSON):
         """Resonance search, RRS, synthesis, iteration to the TRS, resonance search, report."""
         from ..qualify.plan import read_plan
         from ..qualify.sequence import AXIS_BY_AXIS, run_qualification
@@ -34,7 +35,8 @@ def register(app: typer.Typer) -> None:
                 err_console.print(f"{'skip' if state == 'skip' else 'run '} {name}",
                                   highlight=False)
 
-        result = run_qualification(p, output, resume=resume, on_step=on_step)
+        with live_option(output, "qualify", live_page, live_terminal, live_port, folder=True):
+            result = run_qualification(p, output, resume=resume, on_step=on_step)
         summary = result.summary()
         if json_out:
             print_json(summary)

@@ -12,6 +12,9 @@ from .common import (
     BACKEND,
     CONTROLLER,
     JSON,
+    LIVE,
+    LIVE_PORT,
+    LIVE_TERMINAL,
     OVERWRITE,
     PLANT,
     SEED,
@@ -20,6 +23,7 @@ from .common import (
     frame_progress,
     given,
     judged,
+    live_option,
 )
 
 
@@ -37,6 +41,8 @@ def register(app: typer.Typer) -> None:
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              accept: list[str] = ACCEPT,
+             live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+             live_port: int = LIVE_PORT,
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
         from ..backends import make_backend
@@ -51,7 +57,8 @@ def register(app: typer.Typer) -> None:
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
-        with table, frame_progress(f"sine {freq:g} Hz", not json_out) as on_frame:
+        with live_option(output, "sine", live_page, live_terminal, live_port), table, \
+                frame_progress(f"sine {freq:g} Hz", not (json_out or live_terminal)) as on_frame:
             if not given(ctx, "amplitude"):
                 fitted = fitted_spec(spec, table.info)
                 if fitted is not spec:

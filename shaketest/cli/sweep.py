@@ -11,6 +11,9 @@ from .common import (
     BACKEND,
     CONTROLLER,
     JSON,
+    LIVE,
+    LIVE_PORT,
+    LIVE_TERMINAL,
     OVERWRITE,
     PLANT,
     SEED,
@@ -19,6 +22,7 @@ from .common import (
     frame_progress,
     given,
     judged,
+    live_option,
 )
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
@@ -41,6 +45,8 @@ def register(app: typer.Typer) -> None:
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               accept: list[str] = ACCEPT,
+              live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+              live_port: int = LIVE_PORT,
               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
         from ..backends import make_backend
@@ -57,8 +63,9 @@ def register(app: typer.Typer) -> None:
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
                   "amplitude_g": amplitude, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
-        with table, frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
-                                   not json_out) as on_frame:
+        with live_option(output, "sweep", live_page, live_terminal, live_port), table, \
+                frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
+                               not (json_out or live_terminal)) as on_frame:
             if not given(ctx, "amplitude"):
                 fitted = fitted_spec(spec, table.info)
                 if fitted is not spec:
