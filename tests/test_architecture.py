@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import graphlib
+import re
 from pathlib import Path
 
 import pytest
@@ -145,3 +146,55 @@ def test_checks_find_a_cycle_and_an_upward_import(tmp_path):
     assert upward(g, layers) == ["shaketest.low.c (layer 0) -> shaketest.high (layer 1)"]
     with pytest.raises(KeyError, match="shaketest.low.a has no layer"):
         layer("shaketest.low.a", {"shaketest.high": 1})
+
+
+ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
+#: a module named in the doc: a backticked file name, with the folders below its section's
+MODULE_TOKEN = re.compile(r"`((?:[\w]+/)*[\w]+\.py)`")
+
+
+def named_modules(text: str) -> dict[str, set[str]]:
+    """Section of docs/architecture.md's "One line per module" ("" for the package root, else
+    the folder, e.g. ``chain``) -> the module files it names, relative to the package
+    (``chain/identify.py``; in the root's section ``artifacts/stream.py`` names itself)."""
+    body = text.split("## One line per module", 1)[1].split("\n## ", 1)[0]
+    sections: dict[str, set[str]] = {}
+    folder = ""
+    for line in body.splitlines():
+        head = re.match(r"\*\*(?:Package root\.|`(\w+)/`)\*\*", line)
+        if head:
+            folder = head.group(1) or ""
+        for name in MODULE_TOKEN.findall(line):
+            if name.endswith("__init__.py"):  # a package: named by its section
+                continue
+            sections.setdefault(folder, set()).add(f"{folder}/{name}" if folder else name)
+    return sections
+
+
+def package_modules(root: Path = PACKAGE) -> set[str]:
+    """Every module file of the package (relative, ``chain/identify.py``), packages'
+    ``__init__.py`` aside: a package is named by its folder's section."""
+    return {p.relative_to(root).as_posix() for p in root.rglob("*.py")
+            if p.name != "__init__.py"}
+
+
+def test_the_doc_names_every_module():
+    named = set().union(*named_modules(ARCHITECTURE.read_text()).values())
+    missing, stale = package_modules() - named, named - package_modules()
+    assert not missing, ("modules docs/architecture.md does not name (add a line for each "
+                         "under its folder in 'One line per module'):\n" + "\n".join(
+                             sorted(missing)))
+    assert not stale, ("docs/architecture.md names modules that do not exist:\n"
+                       + "\n".join(sorted(stale)))
+
+
+def test_the_doc_check_finds_a_missing_and_a_stale_module(tmp_path):
+    (tmp_path / "chain").mkdir()
+    for name in ("errors.py", "chain/__init__.py", "chain/identify.py", "chain/invert.py"):
+        (tmp_path / name).write_text("")
+    doc = ("## One line per module\n\n**Package root.** `errors.py` errors\n\n"
+           "**`chain/`** — stages.\n- `identify.py` H; `framing.py` frames\n\n## Next\n"
+           "`invert.py` is named outside the section\n")
+    named = set().union(*named_modules(doc).values())
+    assert package_modules(tmp_path) - named == {"chain/invert.py"}
+    assert named - package_modules(tmp_path) == {"chain/framing.py"}
