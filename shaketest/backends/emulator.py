@@ -26,7 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from .. import numbers
-from ..defaults import RIG_HANDSHAKE_TIMEOUT_S, RIG_HEARTBEAT_TIMEOUT_S, RIG_PORT
+from ..defaults import RIG_HANDSHAKE_TIMEOUT_S, RIG_HEARTBEAT_TIMEOUT_S, RIG_HOST, RIG_PORT
 from ..errors import InputError
 from .codes import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError, rig_versions
 from .emulator_session import RigSession
@@ -39,7 +39,7 @@ from .latch import write_record as write_latch_record
 from .throttle import AuthThrottle
 from .transport import Connection
 
-LOOPBACK = "127.0.0.1"
+LOOPBACK = RIG_HOST
 DEFAULT_PORT = RIG_PORT
 DEFAULT_HEARTBEAT_TIMEOUT = RIG_HEARTBEAT_TIMEOUT_S  # s of client silence, then a ramp-down
 DEFAULT_HANDSHAKE_TIMEOUT = RIG_HANDSHAKE_TIMEOUT_S  # s, in all, to authenticate

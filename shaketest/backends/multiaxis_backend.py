@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
 from ..errors import InputError, LimitError
 from ..plant.multiaxis_model import DOF_UNITS, MultiAxisParams
 from ..safety.limits import AT_REST, HELD_SAMPLES, TableLimits, drive_exceedances
@@ -89,8 +90,8 @@ class MultiAxisSimBackend(Session):
         Seed of the sensor noise.
     """
 
-    def __init__(self, plant: MultiAxisParams | str = "biaxial",
-                 controller: str = "backstepping", seed: int = 0):
+    def __init__(self, plant: MultiAxisParams | str = MULTIAXIS_PLANT,
+                 controller: str = CONTROLLER, seed: int = SEED):
         self.sim = MultiAxisSim(plant, controller, seed)
         p = self.sim.params
         lim = p.actuator.limits

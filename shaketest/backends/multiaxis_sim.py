@@ -15,6 +15,7 @@ import numpy as np
 from .. import numbers
 from ..control import planar_backstepping as planar
 from ..control import registry
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
 from ..errors import BackendError, InputError
 from ..plant import kernel as K
 from ..plant import multiaxis_kernel as MK
@@ -90,8 +91,8 @@ class MultiAxisSim:
         Seed of the sensor-noise generator (only used when the actuator preset has noise).
     """
 
-    def __init__(self, params: MultiAxisParams | str = "biaxial",
-                 controller: str = "backstepping", seed: int = 0):
+    def __init__(self, params: MultiAxisParams | str = MULTIAXIS_PLANT,
+                 controller: str = CONTROLLER, seed: int = SEED):
         self.params = load_multiaxis(params) if isinstance(params, str) else params
         entry = registry.get(controller)
         code = entry.code()

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, PLANT, SEED
 from ..plant.multiaxis_model import MultiAxisParams, load_multiaxis
 from ..plant.presets import _raw
 from ..safety.limits import TableLimits
@@ -80,8 +81,8 @@ class MultiAxisTable(Backend):
         Seed of the sensor noise.
     """
 
-    def __init__(self, plant: MultiAxisParams | str = "biaxial",
-                 controller: str = "backstepping", seed: int = 0):
+    def __init__(self, plant: MultiAxisParams | str = MULTIAXIS_PLANT,
+                 controller: str = CONTROLLER, seed: int = SEED):
         self.table = MultiAxisSimBackend(plant, controller, seed)
         self.info = table_info(self.table)
 
@@ -118,7 +119,7 @@ def is_multiaxis(plant) -> bool:
     return "kind" in _raw(plant)[0]
 
 
-def simulated_table(plant="paper", controller: str = "backstepping", seed: int = 0) -> Backend:
+def simulated_table(plant=PLANT, controller: str = CONTROLLER, seed: int = SEED) -> Backend:
     """The simulated table of ``plant``: :class:`MultiAxisTable` for a multi-axis preset
     (``biaxial``, ``3dof``, ``…-lab``), else the single-axis ``SimBackend``."""
     if is_multiaxis(plant):

@@ -21,6 +21,7 @@ import re
 
 import numpy as np
 
+from ..defaults import FIT_STROKE
 from ..errors import InputError
 from ..safety.limits import TableLimits
 from ..signals.records import find_record, list_records
@@ -100,7 +101,7 @@ def axis_limits(info, dof: str) -> TableLimits:
 
 
 def condition_components(chosen: dict[str, str], info, moving_mass: float, pga_g: float,
-                         band, fit_stroke: bool = True) -> tuple[Trace, Trace, dict]:
+                         band, fit_stroke: bool = FIT_STROKE) -> tuple[Trace, Trace, dict]:
     """Reference acceleration and displacement (n × DOF; zero columns for undriven DOF) and the
     per-axis conditioning summaries (axis -> dict, as ``Conditioned.as_dict``)."""
     import warnings

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..artifacts import write_artifact
 from ..backends.interface import PlaybackInterrupted
+from ..defaults import CONTROLLER, FIT_STROKE, MULTIAXIS_PLANT, PGA_G, RECORD, SEED
 from ..errors import BackendError, InputError
 from .iterate import IterateConfig
 from .pretest import PretestConfig
@@ -35,14 +36,14 @@ class MimoEarthquakeTest:
     ``components`` and ``axes`` as :func:`shaketest.chain.components.select_components`.
     """
 
-    record: str = "elcentro"
-    pga_g: float = 0.2
-    plant: str = "biaxial"
-    controller: str = "backstepping"
-    seed: int = 0
+    record: str = RECORD
+    pga_g: float = PGA_G
+    plant: str = MULTIAXIS_PLANT
+    controller: str = CONTROLLER
+    seed: int = SEED
     components: str | None = None
     axes: str | None = None
-    fit_stroke: bool = True
+    fit_stroke: bool = FIT_STROKE
     plant_overrides: dict = field(default_factory=dict)
     config: IterateConfig = field(default_factory=lambda: IterateConfig(online_update=False))
     pretest: PretestConfig = field(default_factory=PretestConfig)

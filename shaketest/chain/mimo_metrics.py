@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import ROTD_POINTS, SPECTRUM_BAND_HZ
 from ..signals.metrics import Metrics, compute_metrics
 from ..signals.trace import Trace
 
@@ -133,7 +134,7 @@ def rotd_ratio(reference, acceleration, frequencies=None) -> dict | None:
 
     if not {"x", "y"} <= set(reference.channels):
         return None
-    f = np.geomspace(1.0, 20.0, 20) if frequencies is None else frequencies
+    f = np.geomspace(*SPECTRUM_BAND_HZ, ROTD_POINTS) if frequencies is None else frequencies
     ref = rotd_spectrum(_pair(reference), f)
     ach = rotd_spectrum(_pair(acceleration), f)
     r50, r100 = ach.rotd50 / ref.rotd50, ach.rotd100 / ref.rotd100

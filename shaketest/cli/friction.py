@@ -14,7 +14,8 @@ from ..control import registry
 from .common import BACKEND, JSON, OVERWRITE, PLANT, SEED, TABLE, checked_output, frame_progress
 
 #: PID by default: it needs no friction model, so it runs on a table nobody has identified yet
-ID_CONTROLLER = typer.Option("pid", "--controller", help="Inner loop during the test: "
+ID_CONTROLLER = typer.Option(defaults.FRICTION_CONTROLLER, "--controller",
+                             help="Inner loop during the test: "
                              f"{registry.choices_text()} (default pid: needs no friction "
                              "model).")
 

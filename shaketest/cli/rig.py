@@ -125,7 +125,8 @@ def register(app: typer.Typer) -> None:
 
     @rig_app.command("serve")
     def serve(plant: str = PLANT, controller: str = CONTROLLER, seed: int = SEED,
-              host: str = typer.Option("127.0.0.1", "--host", help="Interface to listen on."),
+              host: str = typer.Option(defaults.RIG_HOST, "--host",
+                                       help="Interface to listen on."),
               port: int = port_option(defaults.RIG_PORT, "TCP port (0: any free)."),
               allow_remote: bool = typer.Option(False, "--allow-remote",
                                                 help="Permit a non-loopback --host."),

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from .. import defaults as D
 from .common import JSON, OVERWRITE, checked_output, seed_option
 
 
@@ -60,15 +61,17 @@ def register(app: typer.Typer) -> None:
 
     @rrs_app.command("ieee693")
     def ieee693_cmd(
-        level: str = typer.Option("high", "--level", help="Qualification level: high or "
-                                  "moderate."),
-        damping: float = typer.Option(0.02, "--damping", help="Damping ratio (the standard's "
-                                      "RRS is at 0.02; others by its adjustment factor)."),
+        level: str = typer.Option(D.IEEE693_LEVEL, "--level", help="Qualification level: "
+                                  "high or moderate."),
+        damping: float = typer.Option(D.IEEE693_DAMPING, "--damping", help="Damping ratio "
+                                      f"(the standard's RRS is at {D.IEEE693_DAMPING:g}; "
+                                      "others by its adjustment factor)."),
         vertical: bool = typer.Option(False, "--vertical", help="The vertical RRS (0.8 x)."),
         performance: bool = typer.Option(False, "--performance", help="The performance "
                                          "level (2 x the qualification level)."),
-        low: float = typer.Option(0.3, "--low", help="First frequency, Hz (synthesis needs "
-                                  ">= 0.5; the table's stroke decides what it can hold)."),
+        low: float = typer.Option(D.IEEE693_LOW_HZ, "--low", help="First frequency, Hz "
+                                  "(synthesis needs >= 0.5; the table's stroke decides what "
+                                  "it can hold)."),
         output: Path = typer.Option(Path("rrs.csv"), "--output", help="RRS file to write."),
         overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
@@ -86,13 +89,14 @@ def register(app: typer.Typer) -> None:
     @app.command("synthesize")
     def synthesize_cmd(
         rrs_file: Path = typer.Option(..., "--rrs", help="RRS file (`shaketest rrs`)."),
-        duration: float = typer.Option(30.0, "--duration", help="Total duration, s."),
-        strong: float = typer.Option(20.0, "--strong", help="Strong motion (D5-95) the "
-                                     "motion must reach, s."),
+        duration: float = typer.Option(D.SYNTHESIS_DURATION_S, "--duration",
+                                       help="Total duration, s."),
+        strong: float = typer.Option(D.SYNTHESIS_STRONG_S, "--strong", help="Strong motion "
+                                     "(D5-95) the motion must reach, s."),
         seed_record: str | None = typer.Option(None, "--seed-record", help="Match this record "
                                                "(name or file) instead of random phases."),
         seed: int = seed_option("Seed of the random phases."),
-        plant: str = typer.Option("paper", "--plant", help="The table the motion is fitted "
+        plant: str = typer.Option(D.PLANT, "--plant", help="The table the motion is fitted "
                                   "to (its stroke, limits, mass, rate): a preset or TOML."),
         output: Path = typer.Option(Path("motion.csv"), "--output",
                                     help="Motion file (time [s],acceleration [g])."),

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from .. import defaults as D
 from .common import (
     ACCEPT,
     BACKEND,
@@ -29,13 +30,16 @@ SPECIMEN = typer.Option(None, "--specimen-channel",
 def register(app: typer.Typer) -> None:
     @app.command()
     def sweep(ctx: typer.Context,
-              f_start: float = typer.Option(1.0, "--from", help="Start frequency, Hz."),
-              f_stop: float = typer.Option(33.0, "--to", help="End frequency, Hz."),
-              rate: float = typer.Option(2.0, "--rate", help="Sweep rate, octaves/minute."),
-              amplitude: float = typer.Option(0.1, "--amplitude",
+              f_start: float = typer.Option(D.SWEEP_FROM_HZ, "--from",
+                                            help="Start frequency, Hz."),
+              f_stop: float = typer.Option(D.SWEEP_TO_HZ, "--to", help="End frequency, Hz."),
+              rate: float = typer.Option(D.SWEEP_RATE_OCT_PER_MIN, "--rate",
+                                         help="Sweep rate, octaves/minute."),
+              amplitude: float = typer.Option(D.SWEEP_AMPLITUDE_G, "--amplitude",
                                               help="Table acceleration amplitude, g (not "
-                                                   "given: 0.1, lowered to what the table and "
-                                                   "its specimen can take)."),
+                                                   f"given: {D.SWEEP_AMPLITUDE_G:g}, lowered "
+                                                   "to what the table and its specimen can "
+                                                   "take)."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
               plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
@@ -112,11 +116,12 @@ def register(app: typer.Typer) -> None:
 
     @app.command()
     def beat(freq: float = typer.Option(..., "--freq", help="Beat frequency, Hz."),
-             cycles: int = typer.Option(10, "--cycles", help="Cycles per beat."),
-             beats: int = typer.Option(5, "--beats", help="Number of beats."),
+             cycles: int = typer.Option(D.BEAT_CYCLES, "--cycles", help="Cycles per beat."),
+             beats: int = typer.Option(D.BEAT_COUNT, "--beats", help="Number of beats."),
              amplitude: float = typer.Option(..., "--amplitude",
                                              help="Peak of the beat envelope, g."),
-             pause: float = typer.Option(2.0, "--pause", help="Pause after each beat, s."),
+             pause: float = typer.Option(D.BEAT_PAUSE_S, "--pause",
+                                         help="Pause after each beat, s."),
              specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",

@@ -14,7 +14,7 @@ import datetime
 import hashlib
 from dataclasses import dataclass
 
-from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ
+from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ, SEED
 from . import fit as F
 from .design import Design, Margins, design
 from .probe import PROBE_CONTROLLER, Measurements, ProbeConfig, measure, probe_settings, scalar
@@ -219,7 +219,7 @@ def provenance(result: Commissioning, datasheet_source: str) -> dict:
 
 
 
-def table_opener(backend: str, plant=None, seed: int = 0):
+def table_opener(backend: str, plant=None, seed: int = SEED):
     """``open_table`` for :func:`commission`: the simulator of ``plant`` with the given
     settings, or a rig / file table as it is (its own controller is the operator's)."""
     from ..backends import make_backend, parse_backend_url

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import MULTIAXIS_PLANT
 from ..errors import PresetError
 from .model import Friction, PlantParams
 from .presets import _build, _raw, apply_overrides, load_preset
@@ -250,7 +251,7 @@ def _specimen(raw: dict, path: Path, kind: str) -> Specimen2D | None:
                       position)
 
 
-def load_multiaxis(name_or_path: str = "biaxial", overrides: dict | None = None
+def load_multiaxis(name_or_path: str = MULTIAXIS_PLANT, overrides: dict | None = None
                    ) -> MultiAxisParams:
     """Load and validate a multi-axis preset (``biaxial``, ``3dof``, ``…-lab``) or TOML path.
 

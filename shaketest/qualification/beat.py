@@ -19,6 +19,7 @@ import numpy as np
 from .. import numbers
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
+from ..defaults import BEAT_COUNT, BEAT_CYCLES, BEAT_PAUSE_S
 from ..errors import InputError
 from ..signals.trace import Trace
 from ..signals.units import G
@@ -31,9 +32,9 @@ class BeatSpec:
 
     freq: float
     amplitude: float
-    cycles: int = 10
-    beats: int = 5
-    pause: float = 2.0
+    cycles: int = BEAT_CYCLES
+    beats: int = BEAT_COUNT
+    pause: float = BEAT_PAUSE_S
 
     def check(self, fs: float) -> None:
         """Refuse a beat that cannot be played at ``fs`` (Hz), naming the option."""

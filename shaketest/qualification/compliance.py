@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..defaults import SPECTRUM_TOLERANCE
+from ..defaults import SPECTRUM_TOLERANCE, SYNTHESIS_TRS_SHARE
 from ..signals.metrics import response_spectrum
 from ..signals.trace import Trace
 from ..signals.units import G
@@ -22,7 +22,7 @@ from .rrs import AC156_BAND, POINTS_PER_OCTAVE, RRS, octave_points
 #: every earthquake run, :data:`shaketest.defaults.SPECTRUM_TOLERANCE`: −10/+30 %).
 TOLERANCE = tuple(1.0 + t for t in SPECTRUM_TOLERANCE)
 #: Share of points that must comply for the synthesis done-criterion.
-REQUIRED_SHARE = 0.98
+REQUIRED_SHARE = SYNTHESIS_TRS_SHARE
 
 
 @dataclass(frozen=True)

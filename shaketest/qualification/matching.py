@@ -18,12 +18,12 @@ import math
 
 import numpy as np
 
-from ..defaults import TRS_MARGIN
+from ..defaults import SYNTHESIS_AIM, TRS_MARGIN
 from ..signals.metrics import response_spectrum
 from ..signals.trace import Trace
 from .compliance import TOLERANCE, spectrum_compliance
 
-AIM = 1.08  # matching aims at the geometric centre of the 0.9-1.3 tolerance
+AIM = SYNTHESIS_AIM  # the geometric centre of the 0.9-1.3 tolerance (defaults.py)
 _CONVERGED = 0.05  # inner loop stops when every point is within 5 % of the aim
 _PATIENCE = 5  # ... or when its largest error has not improved for this many iterations
 _LOW_FLOOR = 1.01  # stroke-bound points are pushed to 1 % above the lower bound less the margin

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import IEEE693_DAMPING, IEEE693_LEVEL, IEEE693_LOW_HZ
 from ..errors import InputError
 from ..signals.units import G
 
@@ -140,7 +141,7 @@ def ac156(sds_g: float, z_over_h: float, vertical: bool = False,
 #: (the ZPA) above; the high level is twice these.
 IEEE693_MODERATE = (0.572, 0.625, 6.6, 2.64, 0.2, 0.33, 0.25)
 IEEE693_CORNERS = (1.1, 8.0, 33.0)
-IEEE693_BAND = (0.3, 50.0)  # Hz: the extent the published shape is drawn over
+IEEE693_BAND = (IEEE693_LOW_HZ, 50.0)  # Hz: the extent the published shape is drawn over
 IEEE693_LEVELS = {"moderate": 1.0, "high": 2.0}
 
 
@@ -152,7 +153,7 @@ def ieee693_beta(damping: float) -> float:
     return (3.21 - 0.68 * math.log(100 * damping)) / 2.1156
 
 
-def ieee693(level: str = "high", damping: float = 0.02, vertical: bool = False,
+def ieee693(level: str = IEEE693_LEVEL, damping: float = IEEE693_DAMPING, vertical: bool = False,
             performance: bool = False, low: float = IEEE693_BAND[0],
             points_per_octave: int = POINTS_PER_OCTAVE) -> RRS:
     """The IEEE 693-2005 RRS of ``level`` ('high' or 'moderate') at ``damping``, from ``low``

@@ -29,7 +29,16 @@ import numpy as np
 
 from .. import numbers
 from ..chain.conditioning import Conditioned, condition
-from ..defaults import STRONG_MOTION_MARGIN_S
+from ..defaults import (
+    DRIVE_RATE_HZ,
+    SEED,
+    STRONG_MOTION_MARGIN_S,
+    SYNTHESIS_DURATION_S,
+    SYNTHESIS_HIGHPASS_HZ,
+    SYNTHESIS_ITERATIONS,
+    SYNTHESIS_REFINEMENTS,
+    SYNTHESIS_STRONG_S,
+)
 from ..errors import InputError
 from ..safety.limits import Specimen, TableLimits
 from ..signals.trace import Trace
@@ -92,11 +101,13 @@ class Synthesis:
                 "notes": list(self.notes)}
 
 
-def synthesize(rrs: RRS, duration: float = 30.0, strong: float = 20.0, seed: int = 0,
+def synthesize(rrs: RRS, duration: float = SYNTHESIS_DURATION_S,
+               strong: float = SYNTHESIS_STRONG_S, seed: int = SEED,
                seed_record: str | None = None, limits: TableLimits | None = None,
-               fs_out: float = 1000.0, moving_mass: float | None = None,
+               fs_out: float = DRIVE_RATE_HZ, moving_mass: float | None = None,
                friction_force: float = 0.0, specimen: Specimen | None = None,
-               highpass: float = 0.25, iterations: int = 40, refinements: int = 4) -> Synthesis:
+               highpass: float = SYNTHESIS_HIGHPASS_HZ, iterations: int = SYNTHESIS_ITERATIONS,
+               refinements: int = SYNTHESIS_REFINEMENTS) -> Synthesis:
     """A motion compatible with ``rrs`` that the table can play (module docstring, steps 1-5).
 
     Parameters

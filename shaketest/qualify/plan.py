@@ -24,13 +24,28 @@ from ..campaign.keys import (
     _number,
     _text,
 )
-from ..defaults import TRS_MARGIN
+from ..defaults import (
+    BACKEND,
+    CONTROLLER,
+    QUALIFY_AXES,
+    QUALIFY_BAND_HZ,
+    QUALIFY_ITERATIONS,
+    QUALIFY_PLANT,
+    QUALIFY_TRS_SHARE,
+    RESONANCE_SHIFT,
+    SEED,
+    SWEEP_AMPLITUDE_G,
+    SWEEP_FROM_HZ,
+    SWEEP_RATE_OCT_PER_MIN,
+    SWEEP_TO_HZ,
+    SYNTHESIS_DURATION_S,
+    SYNTHESIS_STRONG_S,
+    TRS_MARGIN,
+)
 from ..errors import InputError
 
 #: the axes a plan may list; z takes the vertical RRS
 AXES = ("x", "y", "z")
-#: default damage threshold: relative shift of a resonance frequency between the searches
-FREQUENCY_SHIFT = 0.10
 
 
 def _axes(value):
@@ -54,31 +69,32 @@ def _share(value):
 
 #: table -> key -> (check, default); None default with ``required`` listed below
 SCHEMA = {
-    "table": {"plant": (_text, "lab-specimen-light"), "backend": (_backend, "sim"),
-              "controller": (_controller, "backstepping"),
-              "seed": (_integer(0, "a seed"), 0)},
+    "table": {"plant": (_text, QUALIFY_PLANT), "backend": (_backend, BACKEND),
+              "controller": (_controller, CONTROLLER),
+              "seed": (_integer(0, "a seed"), SEED)},
     "specimen": {"mass": (_number(what="a mass in kg"), None),
                  "frequency": (_number(what="a frequency in Hz"), None),
                  "damping": (_number(upper=1.0, what="a damping ratio"), None)},
     "rrs": {"standard": (_choice(("ac156",)), None), "file": (_text, None),
             "sds": (_number(upper=5.0, what="S_DS in g"), None),
             "z_over_h": (_number(positive=False, upper=1.0, what="z/h"), None)},
-    "synthesis": {"duration": (_number(what="a duration in s"), 30.0),
-                  "strong": (_number(what="a duration in s"), 20.0),
-                  "seed": (_integer(0, "a seed"), 0)},
-    "iterate": {"iterations": (_integer(1, "a number of passes"), 6),
-                "until": (_fraction, None), "band": (_band, [0.25, 50.0])},
-    "sweep": {"from": (_number(what="a frequency in Hz"), 1.0),
-              "to": (_number(what="a frequency in Hz"), 33.0),
-              "rate": (_number(upper=60.0, what="a rate in octaves per minute"), 2.0),
-              "amplitude": (_number(upper=5.0, what="an acceleration in g"), 0.1),
+    "synthesis": {"duration": (_number(what="a duration in s"), SYNTHESIS_DURATION_S),
+                  "strong": (_number(what="a duration in s"), SYNTHESIS_STRONG_S),
+                  "seed": (_integer(0, "a seed"), SEED)},
+    "iterate": {"iterations": (_integer(1, "a number of passes"), QUALIFY_ITERATIONS),
+                "until": (_fraction, None), "band": (_band, list(QUALIFY_BAND_HZ))},
+    "sweep": {"from": (_number(what="a frequency in Hz"), SWEEP_FROM_HZ),
+              "to": (_number(what="a frequency in Hz"), SWEEP_TO_HZ),
+              "rate": (_number(upper=60.0, what="a rate in octaves per minute"),
+                       SWEEP_RATE_OCT_PER_MIN),
+              "amplitude": (_number(upper=5.0, what="an acceleration in g"), SWEEP_AMPLITUDE_G),
               "specimen_channel": (_text, None)},
-    "judge": {"frequency_shift": (_fraction, FREQUENCY_SHIFT),
-              "share": (_share, 1.0),
+    "judge": {"frequency_shift": (_fraction, RESONANCE_SHIFT),
+              "share": (_share, QUALIFY_TRS_SHARE),
               "margin": (_number(positive=False, upper=0.15, what="a margin fraction"),
                          TRS_MARGIN)},
 }
-TOP = {"axes": (_axes, ["x"])}
+TOP = {"axes": (_axes, list(QUALIFY_AXES))}
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..defaults import SPECTRUM_BAND_HZ as SPECTRUM_BAND
+from ..defaults import SPECTRUM_DAMPING, SPECTRUM_POINTS
 from ..errors import InputError
 from .metrics import sdof_displacement
 from .trace import Trace
@@ -98,7 +99,7 @@ def _peaks(u1: np.ndarray, u2: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return np.abs(np.cos(theta)[:, None] * u1 + np.sin(theta)[:, None] * u2).max(axis=1)
 
 
-def rotd_spectrum(pair: Trace, frequencies=None, damping: float = 0.05,
+def rotd_spectrum(pair: Trace, frequencies=None, damping: float = SPECTRUM_DAMPING,
                   angles_deg=ANGLES_DEG) -> RotDSpectrum:
     """RotD50 and RotD100 of the two horizontal components of ``pair``.
 
@@ -129,7 +130,7 @@ def rotd_spectrum(pair: Trace, frequencies=None, damping: float = 0.05,
     if set(pair.channel_units) != {"m/s^2"}:
         raise InputError(f"RotD: {pair.name!r} is in {pair.units!r}; give accelerations in "
                          "m/s^2")
-    f = (np.geomspace(*SPECTRUM_BAND, 60) if frequencies is None
+    f = (np.geomspace(*SPECTRUM_BAND, SPECTRUM_POINTS) if frequencies is None
          else np.asarray(frequencies, dtype=float))
     angles = np.asarray(angles_deg, dtype=float)
     r50, r100, a100 = np.empty(f.size), np.empty(f.size), np.empty(f.size)
