@@ -253,6 +253,11 @@ COMMISSION_TOP_HZ = 300.0
 #: top of the specimen drive, Hz: twice the highest specimen frequency a commissioning looks for
 #: (15 Hz), so the resonance and the mass line above it are both in the data
 COMMISSION_LOW_TOP_HZ = 30.0
+#: Welch segment of the specimen drive's spectra, s: twice the broadband's, so that a lightly
+#: damped specimen's half-power band (2 ζ f_s, 0.07 Hz at 2.5 Hz and 1.4 %) spans more of a
+#: bin (1/16 s); a narrower bin than the peak's smooths it and the fit lowers its height
+#: (docs/commissioning.md §2)
+COMMISSION_LOW_SEGMENT_S = 16.0
 #: margins every designed inner loop must meet over the fitted model and its uncertainty: the
 #: usual robustness floor of a servo loop (min |1 + L| ≥ 0.5 bounds the sensitivity peak at 6 dB)
 COMMISSION_MODULUS_MARGIN = 0.5
@@ -263,6 +268,15 @@ COMMISSION_PHASE_MARGIN_DEG = 30.0
 #: top of the band the continuity equation is fitted over, Hz: the equation holds to 1 % up to
 #: here on the simulated table, and the response's coherence falls above the oil column
 COMMISSION_FIT_TOP_HZ = 100.0
+#: frequencies of the commissioning's verification sines, Hz, across the test band
+#: (docs/commissioning.md §6.2)
+COMMISSION_SINE_HZ = (2.0, 5.0, 10.0, 20.0, 40.0)
+#: share of its limit that each peak of a verification sine may reach: displacement, velocity,
+#: acceleration, force and the specimen's acceleration (low level, as the issue asks)
+COMMISSION_SINE_FRACTION = 0.1
+#: seconds of each verification sine: cosine ramps of 2 s at either end, whole cycles of the
+#: middle half of the steady part locked in
+COMMISSION_SINE_S = 6.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
 BENCH_COMMISSION_TABLES = 3

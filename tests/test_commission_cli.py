@@ -39,6 +39,18 @@ def test_the_json_has_every_field(commissioned):
     # the designed backstepping loop on the table against its twin's analytic FRF
     v = s["verification"]
     assert v["tripped"] is None and v["median_difference"] < 0.03
+    # the friction is measured, not the data sheet's (lab's controllers believe 360 / 600 N,
+    # 0.06 m/s; the table has 300 / 500 N, 0.05 m/s)
+    fr = s["friction"]
+    assert fr["source"] == "identified"
+    assert fr["coulomb_n"] == pytest.approx(300.0, rel=0.05)
+    assert fr["static_n"] == pytest.approx(500.0, rel=0.05)
+    assert fr["stribeck_velocity_m_s"] == pytest.approx(0.05, rel=0.1)
+    # the sines on the table against the twin's own simulation, friction included
+    assert v["sines_tripped"] is None and len(v["sines"]) >= 3
+    for row in v["sines"]:
+        assert row["ratio_to_prediction"] == pytest.approx(1.0, abs=0.05)
+        assert abs(row["phase_difference_deg"]) < 5.0
 
 
 def test_the_table_file_is_a_plant_and_a_table(commissioned):
@@ -49,6 +61,10 @@ def test_the_table_file_is_a_plant_and_a_table(commissioned):
     doc = tomllib.loads(out.read_text())
     assert doc["commissioning"]["backend"].startswith("sim:")
     assert "margins" in doc["commissioning"] and "date" in doc["commissioning"]
+    assert doc["controller_model"]["friction"]["coulomb"] == pytest.approx(
+        s["friction"]["coulomb_n"])
+    sines = doc["commissioning"]["verification"]["sines"]
+    assert sines["frequency_hz"] == [r["frequency_hz"] for r in s["verification"]["sines"]]
     for name, d in s["margins"].items():
         for key, value in d["gains"].items():
             assert doc["controllers"][name][key] == pytest.approx(value)

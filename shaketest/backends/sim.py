@@ -162,9 +162,13 @@ class SimBackend(Backend):
         self.info = BackendInfo(
             name=f"sim:{self.plant.name}/{controller}", fs=t.data_rate,
             channels={n: u for n, (_, u) in self._channels.items()},
-            limits=self.plant.limits, moving_mass=self.plant.payload.total_mass,
+            # the mass and specimen the lab declares (the controllers' model: the data sheet or
+            # a commissioned TABLE.toml), never the truth the simulator plays; the friction
+            # force stays the plant's: `lab` declares a model 20 % off, and its golden
+            # artifacts record this value
+            limits=self.plant.limits, moving_mass=self.plant.controller_mass,
             friction_force=self.plant.friction.static if self.plant.friction.enabled else 0.0,
-            specimen=specimen_of(self.plant.payload),
+            specimen=specimen_of(self.plant.controller_payload),
             interlocks=self.plant.interlock_thresholds,
             # the kernel samples the sensor once per data sample: white, same RMS at fs
             acceleration_noise=self.plant.sensors.acceleration_noise,

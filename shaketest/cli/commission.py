@@ -61,6 +61,11 @@ def _print(console, s: dict, sim: bool) -> None:
     console.print("specimen: " + (f"{sp['mass_kg']:.1f} kg at {sp['frequency_hz']:.2f} Hz, ζ "
                                   f"{sp['damping']:.3f}" if sp else "none found"),
                   highlight=False)
+    fr = s["friction"]
+    console.print(f"friction ({fr['source']}): F_c {fr['coulomb_n']:.4g} N, F_s "
+                  f"{fr['static_n']:.4g} N, v_s {fr['stribeck_velocity_m_s']:.3g} m/s, σ2 "
+                  f"{fr['sigma2_n_s_m']:.3g} N·s/m, σ0 {fr['sigma0_n_m']:.3g} N/m, σ1 "
+                  f"{fr['sigma1_n_s_m']:.3g} N·s/m", highlight=False)
     for name, d in s["margins"].items():
         verdict = "meets the margins" if d["met"] else f"does not (limited by {d['limiting']})"
         gains = ", ".join(f"{k} = {val:g}" for k, val in d["gains"].items()
@@ -77,5 +82,22 @@ def _print(console, s: dict, sim: bool) -> None:
                          f"median {100 * v['median_difference']:.1f} %, largest "
                          f"{100 * v['max_difference']:.1f} % over {v['band_hz'][0]:g}–"
                          f"{v['band_hz'][1]:g} Hz"), highlight=False)
+    _print_sines(console, v)
     console.print(f"table: {s['table']}", highlight=False)
+
+
+def _print_sines(console, v: dict | None) -> None:
+    if not v or ("sines" not in v and "sines_tripped" not in v):
+        return
+    if v.get("sines_tripped"):
+        console.print(f"verification sines: tripped: {v['sines_tripped']}", highlight=False)
+        return
+    console.print("verification sines (backstepping, table acceleration / command; table vs "
+                  "twin):", highlight=False)
+    for r in v["sines"]:
+        console.print(f"  {r['frequency_hz']:5.1f} Hz, {1e3 * r['amplitude_m']:.3g} mm: table "
+                      f"{r['measured_ratio']:.3f} {r['measured_phase_deg']:+.1f}°, twin "
+                      f"{r['predicted_ratio']:.3f} {r['predicted_phase_deg']:+.1f}° (ratio "
+                      f"{r['ratio_to_prediction']:.3f}, {r['phase_difference_deg']:+.1f}°)",
+                      highlight=False)
 

@@ -24,6 +24,7 @@ from ..defaults import (
     COMMISSION_DRIVE_S,
     COMMISSION_HOLD_S,
     COMMISSION_LEVEL_FRACTION,
+    COMMISSION_LOW_SEGMENT_S,
     COMMISSION_LOW_TOP_HZ,
     COMMISSION_PROBE_HZ,
     COMMISSION_SEGMENT_S,
@@ -51,6 +52,7 @@ class ProbeConfig:
     seconds: float = COMMISSION_DRIVE_S
     segment: float = COMMISSION_SEGMENT_S
     hold: float = COMMISSION_HOLD_S
+    low_segment: float = COMMISSION_LOW_SEGMENT_S
     top_hz: float = COMMISSION_TOP_HZ
     seed: int = SEED
 
@@ -76,6 +78,10 @@ class Measurements:
     #: the same from the specimen drive (1 Hz to COMMISSION_LOW_TOP_HZ, flat acceleration)
     low_spectra: dict = field(default_factory=dict)
     low_coherence: dict = field(default_factory=dict)
+    low_frequency: np.ndarray | None = None
+    #: the two drives and their responses as played (broadband, specimen) with the Welch
+    #: segment of each, for the spectra of the friction-corrected force (commission/friction.py)
+    records: list = field(default_factory=list)
 
 
 def probe_settings(datasheet, probe_hz: float = COMMISSION_PROBE_HZ):
@@ -154,25 +160,34 @@ def hold_noise(backend, config: ProbeConfig) -> dict:
 
 def measure(backend, datasheet_mass: float, config: ProbeConfig) -> Measurements:
     """Hold, then play the measuring drive on an open session and form the spectra."""
-    from scipy.signal import coherence, csd
-
     info = backend.info
     check_channels(info)
     noise = hold_noise(backend, config)
     fs = info.fs
-    skip = int(RAMP_S * fs)
-    nper = int(config.segment * fs)
-    out, peaks = [], {name: 0.0 for name in NEEDED}
-    for top, tilt, offset in ((None, 0.5, 0), (COMMISSION_LOW_TOP_HZ, 0.0, 1)):
+    out, peaks, records = [], {name: 0.0 for name in NEEDED}, []
+    for top, tilt, offset, segment in ((None, 0.5, 0, config.segment),
+                                       (COMMISSION_LOW_TOP_HZ, 0.0, 1, config.low_segment)):
         drive = measuring_drive(info.limits, datasheet_mass, fs, config, top, tilt, offset)
         response = play_drive(backend, drive)
-        r = drive.data[skip:-skip]
-        spectra, coh = {}, {}
+        channels = {name: response.channels[name] for name in NEEDED}
+        f, spectra, coh = cross_spectra(drive.data, channels, fs, segment)
         for name in NEEDED:
-            x = response.channels[name][skip:-skip]
-            f, spectra[name] = csd(r, x, fs=fs, nperseg=nper)
-            coh[name] = coherence(r, x, fs=fs, nperseg=nper)[1]
             peaks[name] = max(peaks[name], float(np.max(np.abs(response.channels[name]))))
-        out.append((spectra, coh, drive.meta["rms"]))
-    (spectra, coh, levels), (low, low_coh, _) = out
-    return Measurements(fs, f, spectra, coh, noise, levels, peaks, low, low_coh)
+        out.append((f, spectra, coh, drive.meta["rms"]))
+        records.append({"drive": drive.data, "segment": segment, **channels})
+    (f, spectra, coh, levels), (low_f, low, low_coh, _) = out
+    return Measurements(fs, f, spectra, coh, noise, levels, peaks, low, low_coh, low_f, records)
+
+
+def cross_spectra(drive: np.ndarray, channels: dict, fs: float, segment: float):
+    """(f, S_{r,x}, coherence) of every channel x with the drive r, the ramps left out."""
+    from scipy.signal import coherence, csd
+
+    skip = int(RAMP_S * fs)
+    nper = int(segment * fs)
+    r = drive[skip:-skip]
+    spectra, coh = {}, {}
+    for name, x in channels.items():
+        f, spectra[name] = csd(r, x[skip:-skip], fs=fs, nperseg=nper)
+        coh[name] = coherence(r, x[skip:-skip], fs=fs, nperseg=nper)[1]
+    return f, spectra, coh

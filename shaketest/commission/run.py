@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ
 from . import fit as F
-from .design import Design, Margins, design
+from .design import Margins, design
 from .probe import PROBE_CONTROLLER, Measurements, ProbeConfig, measure, probe_settings, scalar
 from .twin import twin_plant
 
@@ -32,6 +32,10 @@ SPECIMEN_DAMPING_MAX = 0.3
 SPECIMEN_MASS_MAX = 10.0
 #: a rigid table's mass is fitted from here up, where inertia outweighs friction
 RIGID_BAND_HZ = 20.0
+#: the friction identification's loop, and how often the masses and the friction are refitted
+#: in turn from the same runs (§3.3)
+FRICTION_CONTROLLER = "pid"
+FRICTION_PASSES = 2
 
 
 @dataclass
@@ -47,6 +51,7 @@ class Commissioning:
     info: object
     config: ProbeConfig
     verification: dict | None = None
+    friction: object = None      # FrictionIdentification
 
     def summary(self, table_path: str | None = None) -> dict:
         """The ``--json`` object (docs/commissioning.md §7)."""
@@ -58,7 +63,6 @@ class Commissioning:
                     "frequency_hz": mech.specimen_frequency.value,
                     "frequency_error_hz": mech.specimen_frequency.error,
                     "damping": mech.specimen_damping.value}
-        fr = self.twin.friction
         return {
             "backend": self.info.name,
             "valve": {"order": hyd.valve_order, "bandwidth_hz": hyd.valve_bandwidth.value,
@@ -69,8 +73,7 @@ class Commissioning:
             "oil_compliance_m3_per_pa": hyd.compliance.value,
             "moving_mass_kg": mech.total_mass, "moving_mass_error_kg": mech.total_mass_error,
             "specimen": spec,
-            "friction": {"source": "data sheet (not identified)",
-                         "coulomb_n": fr.coulomb, "static_n": fr.static},
+            "friction": self.friction.summary(),
             "noise": dict(self.measurements.noise),
             "levels": dict(self.measurements.levels),
             "headroom": self.headroom(),
@@ -96,13 +99,13 @@ def fit_mechanics(m: Measurements, area: float) -> F.MechanicsFit:
     from the broadband drive above RIGID_BAND_HZ, where inertia outweighs friction; the
     specimen's mass from the specimen drive with that table mass given. Without a believable
     specimen, the rigid mass above RIGID_BAND_HZ."""
-    low = F.fit_mechanics(m.frequency, m.low_spectra, m.low_coherence, area, low=1.0,
+    low = F.fit_mechanics(m.low_frequency, m.low_spectra, m.low_coherence, area, low=1.0,
                           high=COMMISSION_LOW_TOP_HZ)
     if low.specimen_mass is not None and low.specimen_damping.value <= SPECIMEN_DAMPING_MAX:
         fn, zeta = low.specimen_frequency.value, low.specimen_damping.value
         upper = F.fit_specimen_masses(m.frequency, m.spectra, m.coherence, area, fn, zeta,
                                       low=RIGID_BAND_HZ, high=COMMISSION_FIT_TOP_HZ)
-        spec = F.fit_specimen(m.frequency, m.low_spectra, m.low_coherence, area,
+        spec = F.fit_specimen(m.low_frequency, m.low_spectra, m.low_coherence, area,
                               upper.table_mass.value, high=COMMISSION_LOW_TOP_HZ)
         if (0 < spec.specimen_mass.value <= SPECIMEN_MASS_MAX * upper.table_mass.value
                 and spec.specimen_damping.value <= SPECIMEN_DAMPING_MAX):
@@ -153,19 +156,17 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
         info = table.describe()
     area = ds.controller_hydraulics.piston_area
     h = ds.controller_hydraulics
-    mech = fit_mechanics(m, area)
     hyd = F.fit_hydraulics(m.frequency, m.spectra, m.coherence, area,
                            1.0 / ds.timing.control_rate, high=COMMISSION_FIT_TOP_HZ,
                            compliance=h.volume / (4 * h.bulk_modulus))
-    oil = F.oil_column(hyd, area, mech.total_mass)
     ds = dataclasses.replace(ds, limits=info.limits)  # the table's declared envelope
-    twin = twin_plant(ds, mech, hyd, m.noise)
-    linear = dataclasses.replace(twin, friction=dataclasses.replace(twin.friction,
-                                                                    enabled=False))
-    designs: dict[str, Design] = {}
-    for name in CONTROLLERS:
-        designs[name] = design(name, linear, corners(linear, hyd), _parts(twin, oil[0]),
-                               margins)
+    mech = fit_mechanics(m, area)
+    friction = identify_friction_of(open_table, ds, mech, hyd, m, area, margins)
+    if friction.result is not None:
+        ds = dataclasses.replace(ds, model_friction=friction.model)
+    oil = F.oil_column(hyd, area, friction.mechanics.total_mass)
+    twin = twin_plant(ds, friction.mechanics, hyd, m.noise)
+    designs = design_all(twin, hyd, oil[0], margins)
     twin = dataclasses.replace(twin, gains={**twin.gains,
                                             **{k: d.gains for k, d in designs.items()}})
     checked = None
@@ -173,7 +174,91 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
         from .verify import verify
 
         checked = verify(open_table, twin, config)
-    return Commissioning(m, mech, hyd, oil, twin, designs, info, config, checked)
+    return Commissioning(m, friction.mechanics, hyd, oil, twin, designs, info, config, checked,
+                         friction)
+
+
+def design_all(twin, hyd: F.HydraulicsFit, oil_hz: float, margins: Margins,
+               controllers=CONTROLLERS) -> dict:
+    """The designs of ``controllers`` on the twin's friction-free loop and its corners."""
+    linear = dataclasses.replace(twin, friction=dataclasses.replace(twin.friction,
+                                                                    enabled=False))
+    return {name: design(name, linear, corners(linear, hyd), _parts(twin, oil_hz), margins)
+            for name in controllers}
+
+
+def identify_friction_of(open_table, datasheet, mech: F.MechanicsFit, hyd: F.HydraulicsFit,
+                         m: Measurements, area: float, margins: Margins):
+    """Friction identified on the table, and the masses refitted without it (§3.3).
+
+    The identification runs under the PID designed on the friction-free fit (PID needs no
+    friction model); its force is A p − (M − m_s) a − m_s a_s with the commissioned A, M and
+    specimen. The masses are then fitted to the spectra of A p − F̂_f, and the friction is
+    refitted from the same runs with those masses, FRICTION_PASSES times (nothing more is
+    played). A trip or a failed fit leaves the data sheet's friction, with the reason.
+    """
+    from ..errors import ShaketestError
+    from ..friction.identify import identify_friction, refit
+    from .friction import friction_corrected
+
+    twin = twin_plant(datasheet, mech, hyd, m.noise)
+    oil = F.oil_column(hyd, area, mech.total_mass)
+    pid = design_all(twin, hyd, oil[0], margins, ("pid",))["pid"]
+    settings = dataclasses.replace(twin, gains={**twin.gains, "pid": pid.gains})
+    try:
+        with open_table(settings, FRICTION_CONTROLLER) as table:
+            result = identify_friction(table, source=force_source_of(mech, area))
+        for _ in range(FRICTION_PASSES):
+            model = friction_model(result)
+            mech = fit_mechanics(friction_corrected(m, model, area), area)
+            result = refit(result, force_source_of(mech, area))
+    except ShaketestError as exc:
+        return FrictionIdentification(None, datasheet.controller_friction, mech, str(exc))
+    return FrictionIdentification(result, friction_model(result), mech, None)
+
+
+def force_source_of(mech: F.MechanicsFit, area: float):
+    """How friction identify forms the force on this table: the commissioned A, M, specimen."""
+    from ..friction.measure import ForceSource
+    from ..safety.limits import Specimen
+
+    spec = None
+    if mech.specimen_mass is not None:
+        spec = Specimen(mech.specimen_mass.value, mech.specimen_frequency.value,
+                        mech.specimen_damping.value)
+    return ForceSource("pressure", area, mech.total_mass, spec)
+
+
+def friction_model(result):
+    """The identified LuGre model as the plant's Friction (σ1 at least 0: an unresolved
+    bristle damping is no negative one)."""
+    from ..plant.model import Friction
+
+    v = result.model()
+    return Friction(True, v["sigma0"], max(v["sigma1"], 0.0), max(v["sigma2"], 0.0),
+                    v["coulomb"], max(v["static"], v["coulomb"]), v["stribeck_velocity"])
+
+
+@dataclass
+class FrictionIdentification:
+    """What the commissioning's friction identification gave (§3.3)."""
+
+    result: object               # FrictionResult, or None when it failed
+    model: object                # Friction: identified, else the data sheet's
+    mechanics: F.MechanicsFit    # the masses fitted with that friction taken out
+    failed: str | None           # why the data sheet's friction was kept
+
+    def summary(self) -> dict:
+        fr = self.model
+        out = {"source": "identified" if self.result is not None else
+               f"data sheet (identification failed: {self.failed})",
+               "coulomb_n": fr.coulomb, "static_n": fr.static,
+               "stribeck_velocity_m_s": fr.stribeck_velocity, "sigma0_n_m": fr.sigma0,
+               "sigma1_n_s_m": fr.sigma1, "sigma2_n_s_m": fr.sigma2}
+        if self.result is not None:
+            out["errors"] = dict(self.result.errors())
+            out["force"] = self.result.source.describe()
+        return out
 
 
 def provenance(result: Commissioning, datasheet_source: str) -> dict:
@@ -213,9 +298,24 @@ def provenance(result: Commissioning, datasheet_source: str) -> dict:
             "datasheet": datasheet_source, "datasheet_sha256": digest(datasheet_source),
             "probe": result.config.as_dict(), "fit": fit,
             "noise": s["noise"], "levels": s["levels"], "headroom": s["headroom"],
-            "margins": margins,
-            "verification": {k: v for k, v in (result.verification or {}).items()
-                             if v is not None}}
+            "margins": margins, "friction": _friction_provenance(s["friction"]),
+            "verification": _verification_provenance(result.verification)}
+
+
+def _friction_provenance(summary: dict) -> dict:
+    out = {k: v for k, v in summary.items() if k != "errors"}
+    if "errors" in summary:
+        out["errors"] = dict(summary["errors"])
+    return out
+
+
+def _verification_provenance(verification: dict | None) -> dict:
+    """The verification as TOML: the sines as one array per quantity."""
+    out = {k: v for k, v in (verification or {}).items() if v is not None and k != "sines"}
+    rows = (verification or {}).get("sines")
+    if rows:
+        out["sines"] = {k: [r[k] for r in rows] for k in rows[0]}
+    return out
 
 
 

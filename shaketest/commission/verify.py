@@ -55,6 +55,22 @@ def verify(open_table, twin, config: ProbeConfig = ProbeConfig()) -> dict:
                                                                     enabled=False))
     predicted = closed_loop_frf(linear, VERIFY_CONTROLLER, f[sel])
     diff = np.abs((s_ra[sel] / s_rr[sel].real) / predicted - 1.0)
-    return {"tripped": None, "median_difference": float(np.median(diff)),
-            "max_difference": float(np.max(diff)),
-            "band_hz": [float(f[sel][0]), float(f[sel][-1])] if sel.any() else None}
+    out = {"tripped": None, "median_difference": float(np.median(diff)),
+           "max_difference": float(np.max(diff)),
+           "band_hz": [float(f[sel][0]), float(f[sel][-1])] if sel.any() else None}
+    return {**out, **sines(open_table, twin, config.seed)}
+
+
+def sines(open_table, twin, seed: int) -> dict:
+    """The verification sines (§6.2, commission/verify_sine.py), their worst ratio to the
+    twin's prediction and phase difference; a trip is reported, not raised."""
+    from .verify_sine import verify_sines
+
+    try:
+        rows = verify_sines(open_table(twin, VERIFY_CONTROLLER), twin, VERIFY_CONTROLLER, seed)
+    except BackendError as exc:
+        return {"sines": None, "sines_tripped": str(exc)}
+    ratios = [r["ratio_to_prediction"] for r in rows]
+    return {"sines": rows, "sines_tripped": None,
+            "sine_ratio_range": [min(ratios), max(ratios)],
+            "sine_phase_difference_max_deg": max(abs(r["phase_difference_deg"]) for r in rows)}

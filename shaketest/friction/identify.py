@@ -83,7 +83,8 @@ def check_table(backend, piston_area: float | None = None) -> ForceSource:
 
 
 def identify_friction(backend, config: FrictionTestConfig | None = None,
-                      piston_area: float | None = None, on_frame=None) -> FrictionResult:
+                      piston_area: float | None = None, on_frame=None,
+                      source: ForceSource | None = None) -> FrictionResult:
     """Play the identification drive on an open backend and fit the LuGre parameters.
 
     Parameters
@@ -96,6 +97,10 @@ def identify_friction(backend, config: FrictionTestConfig | None = None,
         declares, :func:`default_piston_area`).
     on_frame : callable, optional
         Progress callback of :func:`shaketest.backends.interface.play_drive`.
+    source : ForceSource, optional
+        How the force is formed, given whole (a commissioning passes the piston area, moving
+        mass and specimen it fitted); default: from what the table declares
+        (:func:`check_table`).
 
     Raises
     ------
@@ -106,10 +111,23 @@ def identify_friction(backend, config: FrictionTestConfig | None = None,
     """
     config = config or FrictionTestConfig()
     info = backend.info
-    source = check_table(backend, piston_area)
+    source = source if source is not None else check_table(backend, piston_area)
     samples, segments, levels = friction_drive(config, info.limits, info.fs)
     drive = Trace(samples, info.fs, "m", "drive")
     response = play_drive(backend, drive, on_frame=on_frame)
+    return fit_response(info, config, source, drive, response, segments, levels)
+
+
+def refit(result: FrictionResult, source: ForceSource) -> FrictionResult:
+    """The same measurement fitted again with another force source (a commissioning's
+    updated moving mass): nothing is played."""
+    return fit_response(result.info, result.config, source, result.drive, result.response,
+                        result.segments, result.levels)
+
+
+def fit_response(info, config, source: ForceSource, drive, response, segments,
+                 levels) -> FrictionResult:
+    """Form the friction force of a played identification drive and fit it."""
     force = friction_force(response, source)
     windows = stribeck_windows(response, segments, force)
     stribeck = fit_stribeck(windows)

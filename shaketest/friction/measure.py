@@ -3,7 +3,10 @@
 Newton on the moving mass M (rigid payload): A_p p_L − F_f − B_p v = M a, so the force the
 seals and bearings take is F_f = A_p p_L − M a (docs/friction-identification.md, section 1);
 B_p v, if the hydraulics have any, is counted as viscous friction. A table that measures the
-actuator force with a load cell gives A_p p_L directly.
+actuator force with a load cell gives A_p p_L directly. A commissioning, which has fitted the
+specimen on the table, passes it: F_f = A_p p_L − (M − m_s) a − m_s a_s, a_s the specimen's
+absolute acceleration from the table's through its transmissibility
+(docs/commissioning.md §3.3).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import numpy as np
 
 from ..backends.interface import REQUIRED_CHANNELS
 from ..errors import InputError
+from ..safety.limits import Specimen, specimen_acceleration
 
 #: channels that give the actuator's force, in the order tried: name -> SI units
 FORCE_CHANNELS = {"actuator_force": "N", "pressure": "Pa"}
@@ -26,12 +30,18 @@ class ForceSource:
     channel: str
     piston_area: float | None
     moving_mass: float
+    #: a fitted specimen (part of ``moving_mass``) whose inertia follows its resonance
+    specimen: Specimen | None = None
 
     def describe(self) -> str:
+        inertia = f"M a with M = {self.moving_mass:.6g} kg"
+        if self.specimen is not None:
+            sp = self.specimen
+            inertia = (f"(M - m_s) a - m_s a_s with M = {self.moving_mass:.6g} kg, m_s = "
+                       f"{sp.mass:.6g} kg at {sp.frequency:.4g} Hz, ζ {sp.damping:.3g}")
         if self.channel == "pressure":
-            return (f"A_p p_L - M a with A_p = {self.piston_area:.6g} m², "
-                    f"M = {self.moving_mass:.6g} kg")
-        return f"{self.channel} - M a with M = {self.moving_mass:.6g} kg"
+            return f"A_p p_L - {inertia}, A_p = {self.piston_area:.6g} m²"
+        return f"{self.channel} - {inertia}"
 
 
 def force_source(info, piston_area: float | None) -> ForceSource:
@@ -77,11 +87,17 @@ def force_source(info, piston_area: float | None) -> ForceSource:
 
 
 def friction_force(response, source: ForceSource) -> np.ndarray:
-    """F_f = A_p p_L − M a (or F_act − M a), N, sample by sample."""
+    """F_f = A_p p_L − M a (or F_act − M a), N, sample by sample; with a specimen,
+    A_p p_L − (M − m_s) a − m_s a_s."""
     ch = response.channels
     actuator = (source.piston_area * ch["pressure"] if source.channel == "pressure"
                 else ch[source.channel])
-    return actuator - source.moving_mass * ch["acceleration"]
+    acc = ch["acceleration"]
+    sp = source.specimen
+    if sp is None:
+        return actuator - source.moving_mass * acc
+    a_s = specimen_acceleration(acc, response.fs, sp)
+    return actuator - (source.moving_mass - sp.mass) * acc - sp.mass * a_s
 
 
 @dataclass
