@@ -355,6 +355,10 @@ def test_a_bad_acceptance_table_is_refused_naming_the_file_and_key(tmp_path, cap
     good = tmp_path / "good.toml"
     good.write_text('base = "lab"\n[acceptance]\npga_error = 0.05\n')
     assert plant_acceptance(str(good)) == {"pga_error": 0.05}
+    # a plant run with a commissioned table's settings (PLANT@TABLE.toml): the plant's criteria
+    other = tmp_path / "other.toml"
+    other.write_text('base = "lab"\n[acceptance]\npga_error = 0.07\n')
+    assert plant_acceptance(f"{good}@{other}") == {"pga_error": 0.05}
     assert load_campaign(_ok_plan(tmp_path)).runs[0].acceptance == {"correlation": 0.95}
 
 

@@ -251,7 +251,8 @@ def plant_acceptance(name_or_path: str = PLANT) -> dict:
 
     if "://" in str(name_or_path):
         return {}
-    raw, path = _raw(name_or_path)
+    plant_spec, _ = split_spec(name_or_path)  # PLANT@TABLE.toml: the plant's own criteria
+    raw, path = _raw(plant_spec)
     table = raw.get("acceptance", {})
     if not isinstance(table, dict):
         raise PresetError(f"{path}: 'acceptance' must be a table of criterion = threshold")
