@@ -266,6 +266,9 @@ COMMISSION_FIT_TOP_HZ = 100.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
 BENCH_COMMISSION_TABLES = 3
+#: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
+#: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)
+BENCH_COMMISSION_HELD_OUT_SEED = 2000
 
 # --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
 

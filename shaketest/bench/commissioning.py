@@ -17,19 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..defaults import BENCH_COMMISSION_TABLES
+from ..defaults import BENCH_COMMISSION_HELD_OUT_SEED
 from ..plant.linear import loop_margins
 from ..plant.model import Payload, Sensors, Valve
 from ..plant.paper import paper_plant
 from ..plant.presets import load_preset
 from ..signals.units import G
 
-#: first reported seed. Seeds 0–3 were looked at while the method was written (tuning); seeds
-#: 1000–1002 were run once with an earlier version of it and so are not held out either
-HELD_OUT_SEED = 2000
-RECORDS = ("elcentro",)
-CONTROLLERS = ("pid", "tvc", "backstepping")
-PASSES = 5
+#: first reported seed (its docstring in defaults.py says which seeds were looked at)
+HELD_OUT_SEED = BENCH_COMMISSION_HELD_OUT_SEED
 
 
 def draw_table(seed: int):
@@ -128,104 +124,42 @@ def true_margins(result, truth) -> dict:
     return out
 
 
-def run_case(truth_path: str, table_path: str, record: str, controller: str,
-             out_dir: Path, seed: int, rehearse: bool = False) -> dict:
-    """One record × controller on the true table with the commissioned settings (rehearsed on
-    the twin first when ``rehearse``)."""
-    from ..chain.earthquake import EarthquakeTest, run_earthquake_test
-    from ..chain.iterate import IterateConfig
-    from ..chain.rehearse import rehearsal_record, run_rehearsed_test
-    from ..errors import ShaketestError
-    from ..plant.table import join_spec
-
-    test = EarthquakeTest(record=record, pga_g=0.15, controller=controller,
-                          plant=join_spec(truth_path, table_path), seed=seed,
-                          config=IterateConfig(iterations=PASSES))
-    out = out_dir / f"{controller}-{record}{'-rehearsed' if rehearse else ''}.h5"
-    try:
-        if rehearse:
-            twin_out = out.with_name(f"{out.stem}.twin.h5")
-            twin_run, run = run_rehearsed_test(test, table_path, out, twin_out)
-            first = run.completed[0].metrics
-            return {"predicted_inband": rehearsal_record(twin_run, twin_out)[
-                "predicted_inband"], "first_pass_inband": float(first.bands.inband_rms_error)}
-        run = run_earthquake_test(test, out)
-    except ShaketestError as exc:
-        return {"error": str(exc)}
-    m = run.completed[-1].metrics
-    first = run.completed[0].metrics
-    return {"correlation": float(m.correlation), "inband": float(m.bands.inband_rms_error),
-            "first_pass_inband": float(first.bands.inband_rms_error)}
-
-
-def run(tables: int = BENCH_COMMISSION_TABLES, first_seed: int = HELD_OUT_SEED,
-        iterate: bool = True) -> list[dict]:
-    """Commission ``tables`` unseen tables (held-out seeds) and run each."""
+def table_row(seed: int, iterate: bool = True) -> dict:
+    """Commission the unseen table of ``seed`` from its data sheet, then (``iterate``) run
+    every record × controller on it with the designed settings, and backstepping on El Centro
+    once more rehearsed on the twin."""
     from ..backends.sim import SimBackend
     from ..commission.run import commission
     from ..commission.twin import plant_sections, toml_text, write_table
     from ..errors import ShaketestError
     from ..plant.table import with_controller_of
+    from .commissioning_cases import CONTROLLERS, RECORDS, run_case
 
-    rows = []
-    for seed in range(first_seed, first_seed + tables):
-        truth, sheet = draw_table(seed)
-        row = {"seed": seed, "truth": _truth_summary(truth)}
-        try:
-            result = commission(lambda st, c, t=truth, k=seed: SimBackend(
-                with_controller_of(t, st), c, k), sheet)
-        except ShaketestError as exc:  # a trip or a refusal: exactly what must not happen
-            row["commission_error"] = str(exc)
-            rows.append(row)
-            continue
-        row["fit_errors"] = fit_errors(result, truth)
-        row["margins"] = true_margins(result, truth)
-        if iterate:
-            with tempfile.TemporaryDirectory() as tmp:
-                tmp = Path(tmp)
-                sections = plant_sections(truth)
-                sections.pop("controller_model")
-                (tmp / "truth.toml").write_text(toml_text(sections))
-                write_table(tmp / "TABLE.toml", result.twin, "bench", {})
-                truth_file, table_file = str(tmp / "truth.toml"), str(tmp / "TABLE.toml")
-                row["runs"] = {f"{c}/{r}": run_case(truth_file, table_file, r, c, tmp, seed)
-                               for c in CONTROLLERS for r in RECORDS}
-                row["rehearsed"] = {f"backstepping/{r}": run_case(
-                    truth_file, table_file, r, "backstepping", tmp, seed, rehearse=True)
-                    for r in RECORDS}
-        rows.append(row)
-    return rows
-
-
-def summary(rows: list[dict]) -> dict:
-    """Shares over the tables: fit errors within the issue's bounds, margins on the truth."""
-    fits = [r["fit_errors"] for r in rows if "fit_errors" in r]
-    spec = [f for f in fits if f["specimen_present"]]
-    designs = [m for r in rows for m in r.get("margins", {}).values()]
-    runs = [x for r in rows for x in r.get("runs", {}).values() if "error" not in x]
-    bs = [x for r in rows for k, x in r.get("runs", {}).items()
-          if k.startswith("backstepping") and "error" not in x]
-    rehearsed = [x for r in rows for x in r.get("rehearsed", {}).values() if "error" not in x]
-    counts = {
-            "tables": len(rows),
-            "commission_failed": sum("commission_error" in r for r in rows),
-            "valve_within_10pct": sum(abs(f["valve_bandwidth"]) <= 0.10 for f in fits),
-            "oil_column_within_5pct": sum(abs(f["oil_column"]) <= 0.05 for f in fits),
-            "mass_within_3pct": sum(abs(f["moving_mass"]) <= 0.03 for f in fits),
-            "specimens": len(spec), "specimens_found": sum(f["specimen_found"] for f in spec),
-            "specimen_within_2pct": sum(abs(f.get("specimen_frequency", 1.0)) <= 0.02
-                                        for f in spec),
-            "loops": len(designs), "loops_met_on_truth": sum(m["met_on_truth"] for m in designs),
-            "loops_unstable_on_truth": sum(not m["stable"] for m in designs),
-            "runs": len(runs), "run_errors": sum("error" in x for r in rows
-                                                 for x in r.get("runs", {}).values()),
-            "backstepping_corr_99_inband_2pct": sum(
-                x["correlation"] >= 0.99 and x["inband"] <= 0.02 for x in bs),
-            "backstepping_runs": len(bs),
-            "rehearsed_runs": len(rehearsed),
-            "rehearsed_first_pass_within_3pct": sum(x["first_pass_inband"] <= 0.03
-                                                    for x in rehearsed)}
-    return {k: int(v) for k, v in counts.items()}
+    truth, sheet = draw_table(seed)
+    row = {"seed": seed, "truth": _truth_summary(truth)}
+    try:
+        result = commission(lambda st, c: SimBackend(with_controller_of(truth, st), c, seed),
+                            sheet)
+    except ShaketestError as exc:  # a trip or a refusal: exactly what must not happen
+        row["commission_error"] = str(exc)
+        return row
+    row["fit_errors"] = fit_errors(result, truth)
+    row["margins"] = true_margins(result, truth)
+    if not iterate:
+        return row
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sections = plant_sections(truth)
+        sections.pop("controller_model")
+        (tmp / "truth.toml").write_text(toml_text(sections))
+        write_table(tmp / "TABLE.toml", result.twin, "bench", {})
+        truth_file, table_file = str(tmp / "truth.toml"), str(tmp / "TABLE.toml")
+        row["runs"] = {f"{c}/{r}": run_case(truth_file, table_file, r, c, tmp, seed)
+                       for r in RECORDS for c in CONTROLLERS}
+        row["rehearsed"] = {f"backstepping/{r}": run_case(
+            truth_file, table_file, r, "backstepping", tmp, seed, rehearse=True)
+            for r in RECORDS[:1]}
+    return row
 
 
 def _truth_summary(truth) -> dict:

@@ -68,15 +68,17 @@ STEPS = {
     "campaign": ("campaign: 16 runs with 1, then 2 workers",),
     "limits": ("limits: limit check of a 1-hour drive",),
     "multiaxis": ("multiaxis: the multi-axis kernels",),
+    "commissioning": ("commissioning: unseen tables commissioned, then run",),
 }
 
 
-def run_all(sections=SECTIONS, on_step=None) -> dict:
+def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None) -> dict:
     """Every benchmark section that is available, as plain dicts.
 
     ``on_step(text)`` is called before each measurement (a section can take minutes: the
     ``iterate`` one runs El Centro several times and a 1-hour record), with a line of
-    :data:`STEPS`.
+    :data:`STEPS`. ``commissioning``: keywords of
+    :func:`shaketest.bench.commissioning_report.run` (tables, workers, keep).
     """
     say = on_step or (lambda _text: None)
     out: dict = {}
@@ -118,7 +120,8 @@ def run_all(sections=SECTIONS, on_step=None) -> dict:
         say(STEPS["multiaxis"][0])
         out["multiaxis"] = multiaxis.run()
     if "commissioning" in sections:
-        from . import commissioning
+        from . import commissioning_report
 
-        out["commissioning"] = commissioning.run()
+        say(STEPS["commissioning"][0])
+        out["commissioning"] = commissioning_report.run(**(commissioning or {}))
     return out

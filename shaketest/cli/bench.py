@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from contextlib import contextmanager
+from pathlib import Path
 
 import typer
 
 from ..bench.suite import SECTIONS  # light: the sections import their benchmarks when run
+from ..defaults import BENCH_COMMISSION_HELD_OUT_SEED, BENCH_COMMISSION_TABLES
 from .common import JSON
 
 
@@ -72,8 +74,16 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def bench(only: list[str] = typer.Option(None, "--only",
                                              help=f"Sections to run: {', '.join(SECTIONS)}."),
+              tables: int = typer.Option(BENCH_COMMISSION_TABLES, "--tables", min=1,
+                                         help="commissioning: held-out tables to run (seeds "
+                                         f"{BENCH_COMMISSION_HELD_OUT_SEED} up)."),
+              workers: int = typer.Option(1, "--workers", min=1,
+                                          help="commissioning: tables run at once."),
+              keep: Path = typer.Option(None, "--keep", help="commissioning: JSON-lines file "
+                                        "of finished tables, reused and appended to."),
               json_out: bool = JSON):
-        """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check."""
+        """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check,
+        unseen tables commissioned."""
         from ..bench import suite as benchmarks
         from .output import console, print_json
 
@@ -83,7 +93,8 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter(f"unknown section {sorted(unknown)[0]!r}; choose from "
                                      f"{', '.join(SECTIONS)}", param_hint="--only")
         with step_reporter(json_out) as on_step:
-            results = benchmarks.run_all(chosen, on_step=on_step)
+            results = benchmarks.run_all(chosen, on_step=on_step, commissioning={
+                "tables": tables, "workers": workers, "keep": keep})
         if json_out:
             print_json(results)
             return
@@ -98,7 +109,12 @@ def register(app: typer.Typer) -> None:
         if "multiaxis" in results:
             console.print(_multiaxis_table(results["multiaxis"]))
         if "commissioning" in results:
-            from ..bench.commissioning import summary
+            from ..bench.commissioning_report import markdown, summary
 
+            rows = results["commissioning"]
             console.print(_dict_table("commissioning unseen tables (held-out seeds)",
-                                      summary(results["commissioning"])))
+                                      summary(rows)))
+            commits = sorted({r.get("commit", "") for r in rows})
+            console.print(f"README table (seeds {rows[0]['seed']}–{rows[-1]['seed']}, "
+                          f"commit {', '.join(commits)}):", highlight=False)
+            console.print(markdown(rows), markup=False, highlight=False, soft_wrap=True)
