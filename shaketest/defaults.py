@@ -310,6 +310,9 @@ BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
 #: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)
 BENCH_COMMISSION_HELD_OUT_SEED = 2000
+#: tables `shaketest bench --only commissioning` runs at once: one, so a table's timings are
+#: its own on a shared machine (--workers N for a quicker, noisier pass)
+BENCH_COMMISSION_WORKERS = 1
 
 # --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
 
