@@ -1,7 +1,9 @@
 """`shaketest bench`: every speed target, measured (never asserted by a timed unit test).
 
 Sections: the simulation kernel against a ``solve_ivp`` baseline; the whole El Centro test
-(pretest, identify, invert, 5 iterations) with a warm compile cache; the rig protocol's
+(pretest, identify, invert, 5 iterations) with a warm compile cache; the chain's cost beyond
+the kernel (iterate and sine against their own kernel time, iterate and report as new
+processes); the rig protocol's
 overhead on loopback; a 16-run campaign with 1 and 2 workers; the limit check of a 1-hour drive.
 """
 
@@ -12,7 +14,8 @@ import time
 from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
-SECTIONS = ("kernel", "iterate", "rig", "campaign", "limits", "multiaxis", "commissioning")
+SECTIONS = ("kernel", "iterate", "chain", "rig", "campaign", "limits", "multiaxis",
+            "commissioning")
 
 
 def elcentro_wall_time() -> dict:
@@ -64,6 +67,8 @@ STEPS = {
                 "iterate: the same as new processes, warm",
                 "iterate: where a new process's time goes, part by part",
                 "iterate: peak memory of a 1-hour record"),
+    "chain": ("chain: iterate and sine against their kernel time, iterate and report as new "
+              "processes",),
     "rig": ("rig: protocol overhead on loopback",),
     "campaign": ("campaign: 16 runs with 1, then 2 workers",),
     "limits": ("limits: limit check of a 1-hour drive",),
@@ -99,6 +104,11 @@ def run_all(sections=SECTIONS, on_step=None) -> dict:
         parts = warm_iterate_breakdown(warm["warm_cli_wall_s"], inproc["simulated_s"], rtf)
         say(steps[3])
         out["iterate"] = {**inproc, **warm, **parts, **hour_record_memory()}
+    if "chain" in sections:
+        from . import chain
+
+        say(STEPS["chain"][0])
+        out["chain"] = chain.run()
     if "rig" in sections:
         from .rig import protocol_overhead
 

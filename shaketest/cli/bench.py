@@ -52,6 +52,31 @@ def _multiaxis_table(rows):
     return t
 
 
+def _chain_table(c):
+    """The ``chain`` section against the bounds of issue 26 (bench/chain.py)."""
+    from rich.table import Table
+
+    from ..bench.chain import BOUNDS
+
+    t = Table(title="the chain beyond the kernel: El Centro 0.26 g, lab, backstepping, pretest "
+                    "+ 5 passes; the default sine",
+              caption=f"ratio: wall time over the kernel time of the same run (median of "
+                      f"{c['iterate']['runs']}, best in brackets); load average "
+                      f"{c['iterate']['load_before']:.2f} before, {c['load_after']:.2f} after")
+    for col in ("what", "measured", "kernel", "bound", "met"):
+        t.add_column(col, justify="right")
+    for key in ("iterate", "sine"):
+        r = c[key]
+        t.add_row(f"{key} in-process", f"{r['wall_s']:.2f} s: {r['ratio_median']:.2f}× "
+                  f"({r['ratio_best']:.2f}×)", f"{r['kernel_s']:.2f} s",
+                  f"≤ {BOUNDS[key]}×", "yes" if r["ratio_median"] <= BOUNDS[key] else "no")
+    for key, what in (("iterate_new_process_s", "iterate, new process (warm)"),
+                      ("report_s", "report of that run, new process")):
+        t.add_row(what, f"{c[key]:.2f} s", "", f"≤ {BOUNDS[key]} s",
+                  "yes" if c[key] <= BOUNDS[key] else "no")
+    return t
+
+
 @contextmanager
 def step_reporter(json_out: bool):
     """What ``bench`` shows while it measures, on stderr: a spinner naming the step on a
@@ -95,6 +120,8 @@ def register(app: typer.Typer) -> None:
         for key, title in titles.items():
             if key in results:
                 console.print(_dict_table(title, results[key]))
+        if "chain" in results:
+            console.print(_chain_table(results["chain"]))
         if "multiaxis" in results:
             console.print(_multiaxis_table(results["multiaxis"]))
         if "commissioning" in results:
