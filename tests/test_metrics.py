@@ -161,3 +161,19 @@ def test_intensity_of_a_sine():
     assert im.arias_intensity == pytest.approx(np.pi / (2 * G) * amp**2 * t[-1] / 2, rel=1e-5)
     assert im.t5 == pytest.approx(0.5, abs=0.1) and im.t95 == pytest.approx(9.5, abs=0.1)
     assert im.significant_duration == pytest.approx(9.0, abs=0.1)
+
+
+@pytest.mark.parametrize("fs, n", [(100.0, 5372), (1000.0, 20000)])
+def test_the_compiled_response_spectrum_is_bit_identical_to_lfilter_per_oscillator(fs, n):
+    """All oscillators run together (signals/sdof_peaks.py) give exactly the peaks of
+    sdof_displacement's lfilter, oscillator by oscillator."""
+    rng = np.random.default_rng(7)
+    acc = Trace(np.cumsum(rng.standard_normal(n)) * 0.01 + rng.standard_normal(n), fs,
+                "m/s^2")
+    f = np.geomspace(0.1, 0.45 * fs, 83)
+    want = np.array([(2 * np.pi * fi) ** 2 * np.max(np.abs(sdof_displacement(acc, fi, 0.05)))
+                     for fi in f])
+    assert np.array_equal(response_spectrum(acc, f, 0.05).psa, want)
+    # a non-finite record keeps the per-oscillator path (and its NaN peaks)
+    bad = acc.with_data(np.where(np.arange(n) == n // 2, np.nan, acc.data))
+    assert np.all(np.isnan(response_spectrum(bad, f[:3]).psa))

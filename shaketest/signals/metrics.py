@@ -195,6 +195,15 @@ def nigam_jennings(omega, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarra
     phi, gamma : ndarray
         Shapes ``(..., 2, 2)``: state matrix and input matrix (columns for ``p_i``, ``p_{i+1}``).
     """
+    a, b, cc, d, a1, b1, c1, d1 = _nigam_jennings_terms(omega, zeta, dt)
+    phi = np.stack([np.stack([a, b], -1), np.stack([a1, b1], -1)], -2)
+    gamma = np.stack([np.stack([cc, d], -1), np.stack([c1, d1], -1)], -2)
+    return phi, gamma
+
+
+def _nigam_jennings_terms(omega, zeta: float, dt: float) -> tuple:
+    """Φ's and Γ's entries (a, b, a', b'; C, D, C', D' of Chopra's Table 5.2.1) as arrays of
+    ``omega``'s shape: :func:`nigam_jennings` before they are arranged."""
     w = np.asarray(omega, dtype=float)
     if not 0 <= zeta < 1:
         raise ValueError(f"damping ratio must be in [0, 1), got {zeta}")
@@ -213,9 +222,17 @@ def nigam_jennings(omega, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarra
     b1 = e * (c - zeta / r * s)
     c1 = (-1 / dt + e * ((w / r + zeta / (dt * r)) * s + c / dt)) / k
     d1 = (1 - e * (zeta / r * s + c)) / (k * dt)
-    phi = np.stack([np.stack([a, b], -1), np.stack([a1, b1], -1)], -2)
-    gamma = np.stack([np.stack([cc, d], -1), np.stack([c1, d1], -1)], -2)
-    return phi, gamma
+    return a, b, cc, d, a1, b1, c1, d1
+
+
+def _sdof_filter(frequency: float, damping: float, dt: float) -> tuple[list, list]:
+    """(b, a) of :func:`sdof_displacement`'s filter, as :func:`_iir` forms them from
+    :func:`nigam_jennings`, without building Φ and Γ."""
+    p11, p12, cc, d, p21, p22, c1, d1 = _nigam_jennings_terms(2 * np.pi * frequency, damping,
+                                                              dt)
+    num = [d, cc - p22 * d + p12 * d1, -p22 * cc + p12 * c1]
+    den = [1.0, -(p11 + p22), p11 * p22 - p12 * p21]
+    return num, den
 
 
 def sdof_displacement(acc: Trace, frequency: float,
@@ -261,8 +278,18 @@ def response_spectrum(acc: Trace, frequencies=None,
     """
     f = (np.geomspace(*SPECTRUM_BAND_HZ, SPECTRUM_POINTS) if frequencies is None
          else np.asarray(frequencies, dtype=float))
-    psa = np.array([(2 * np.pi * fi) ** 2 * np.max(np.abs(sdof_displacement(acc, fi, damping)))
-                    for fi in f])
+    if acc.data.ndim != 1 or not np.all(np.isfinite(acc.data)):
+        psa = np.array([(2 * np.pi * fi) ** 2
+                        * np.max(np.abs(sdof_displacement(acc, fi, damping))) for fi in f])
+        return ResponseSpectrum(f, psa, damping)
+    from .sdof_peaks import peak_displacements
+
+    # every oscillator through the record at once: the peaks of sdof_displacement, to the bit
+    filters = [_sdof_filter(fi, damping, acc.dt) for fi in f]
+    peaks = peak_displacements(np.array([b for b, _ in filters], dtype=float).reshape(-1, 3),
+                               np.array([a for _, a in filters], dtype=float).reshape(-1, 3),
+                               -np.concatenate([np.zeros(1), acc.data]))
+    psa = np.array([(2 * np.pi * fi) ** 2 * peak for fi, peak in zip(f, peaks, strict=True)])
     return ResponseSpectrum(f, psa, damping)
 
 
