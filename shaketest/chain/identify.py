@@ -200,14 +200,15 @@ def cross_spectra(drive: Trace, response: Trace, band: tuple[float, float],
                   config: SpectraConfig = SpectraConfig()) -> Spectra:
     """Averaged spectra S_ii, S_oo, S_io of ``drive`` → ``response`` (Welch's method).
 
-    ``S_io = scipy.signal.csd(drive, response)`` = <I* O>, so H1 = S_io/S_ii.
+    ``S_io = scipy.signal.csd(drive, response)`` = <I* O>, so H1 = S_io/S_ii (each signal
+    transformed once: :class:`shaketest.signals.welch.Segments`).
 
     Raises
     ------
     InputError
         On mismatched rates or lengths, non-finite samples or a record too short for the band.
     """
-    from scipy import signal
+    from ..signals.welch import Segments
 
     if not np.isclose(drive.fs, response.fs):
         raise InputError(f"drive at {drive.fs} Hz and response at {response.fs} Hz differ")
@@ -223,15 +224,15 @@ def cross_spectra(drive: Trace, response: Trace, band: tuple[float, float],
     if nperseg > drive.npts:
         raise InputError(f"nperseg {nperseg} exceeds the record's {drive.npts} samples")
     noverlap = int(round(config.overlap * nperseg))
-    kw = dict(fs=drive.fs, window=config.window, nperseg=nperseg, noverlap=noverlap,
-              detrend=config.detrend)
-    f, s_oo = signal.welch(response.data, **kw)
-    _, s_ii = signal.welch(drive.data, **kw)
-    _, s_io = signal.csd(drive.data, response.data, **kw)
+    # each signal transformed once, the spectra those of welch and csd (signals/welch.py)
+    segments = Segments(drive.fs, nperseg, noverlap, config.window, config.detrend)
+    f = segments.frequencies
+    s_response, s_drive = segments.transform(response.data), segments.transform(drive.data)
+    s_oo, s_ii = segments.auto(s_response), segments.auto(s_drive)
+    s_io = segments.cross(s_drive, s_response)
     if config.prewhiten:
-        d2 = second_difference(drive)
-        _, s_dd = signal.welch(d2.data, **kw)
-        _, s_do = signal.csd(d2.data, response.data, **kw)
+        s_d2 = segments.transform(second_difference(drive).data)
+        s_dd, s_do = segments.auto(s_d2), segments.cross(s_d2, s_response)
         g = second_difference_response(f, drive.fs)
         nz = g != 0  # every bin but DC, which keeps the plain estimate
         s_ii[nz] = s_dd[nz] / g[nz] ** 2
