@@ -40,12 +40,26 @@ class Segments:
         return self._sft.f
 
     def transform(self, x: np.ndarray) -> np.ndarray:
-        """The short-time FFT of ``x`` (bins × segments), density-scaled, as ``csd`` takes it."""
-        n = np.shape(x)[-1]
-        return self._sft.stft_detrend(np.asarray(x), None if self.detrend is False
-                                      else self.detrend, p0=0,
-                                      p1=(n - self.noverlap) // self._sft.hop,
-                                      k_offset=self.nperseg // 2)
+        """The short-time FFT of ``x`` (bins × segments), density-scaled, as ``csd`` takes it.
+
+        One-dimensional ``x`` with the mean (or nothing) removed per segment is cut into all its
+        segments at once and transformed in one batched FFT; each segment gets the operations
+        scipy's segment-by-segment loop applies to it, so the result is the same to the bit.
+        """
+        x = np.asarray(x)
+        n = x.shape[-1]
+        count = (n - self.noverlap) // self._sft.hop
+        if x.ndim != 1 or self.detrend not in ("constant", False) or count < 1:
+            return self._sft.stft_detrend(x, None if self.detrend is False else self.detrend,
+                                          p0=0, p1=count, k_offset=self.nperseg // 2)
+        from numpy.lib.stride_tricks import sliding_window_view
+        from scipy import fft
+
+        frames = sliding_window_view(x, self.nperseg)[::self._sft.hop][:count]
+        if self.detrend == "constant":
+            frames = frames - np.mean(frames, axis=-1, keepdims=True)
+        spectra = fft.rfft(frames * self._sft.win.conj(), n=self.nperseg, axis=-1)
+        return np.ascontiguousarray(spectra.T)
 
     def auto(self, sx: np.ndarray) -> np.ndarray:
         """``welch(x)`` from ``sx = transform(x)``: the PSD, units²/Hz."""
