@@ -76,7 +76,7 @@ class StepStream:
         n, shared = finite_rows(pieces.values())
         for key, piece in pieces.items():
             data = np.asarray(piece.data)
-            if key not in w.file:
+            if not w.has(key):
                 w.extendable(key, piece.units, columns=data.shape[1] if data.ndim > 1 else None,
                              **piece.attrs)
             w.append(key, data[:n])

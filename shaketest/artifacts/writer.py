@@ -74,6 +74,9 @@ class ArtifactWriter:
         self.artifact = artifact
         self.tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
         self.failure: ArtifactError | None = None
+        #: the datasets :meth:`extendable` made, and their chunk's bytes: an :meth:`append`
+        #: per frame then looks nothing up by path (h5py's lookups cost more than the write)
+        self._grown: dict = {}
         try:
             with self._writing():
                 self._room(0)
@@ -165,6 +168,7 @@ class ArtifactWriter:
         """Store ``ds`` under ``key``, replacing a dataset already there."""
         _require_finite(self.path, Artifact(self.artifact.kind, {key: ds}))
         with self._writing():
+            self._forget(key)
             if key in self.file:
                 del self.file[key]
             self._create(key, ds)
@@ -172,13 +176,24 @@ class ArtifactWriter:
     def remove(self, key: str) -> None:
         """Remove a dataset or group written earlier."""
         with self._writing():
+            self._forget(key)
             if key in self.file:
                 del self.file[key]
 
     def move(self, source: str, dest: str) -> None:
         """Rename a dataset or group written earlier (its data is not copied)."""
         with self._writing():
+            self._forget(source)
             self.file.move(source, dest)
+
+    def has(self, key: str) -> bool:
+        """True if the file holds a dataset or group ``key``."""
+        return key in self._grown or key in self.file
+
+    def _forget(self, key: str) -> None:
+        """Drop the cached datasets at or under ``key`` (it is removed or moved)."""
+        for k in [k for k in self._grown if k == key or k.startswith(f"{key}/")]:
+            del self._grown[k]
 
     def extendable(self, key: str, units: str, chunk: int = CHUNK_ROWS,
                    columns: int | None = None, **attrs) -> None:
@@ -192,6 +207,7 @@ class ArtifactWriter:
             d.attrs["units"] = units
             for k, v in attrs.items():
                 d.attrs[k] = _encode_attr(v)
+            self._grown[key] = (d.id, SAMPLE_BYTES * int(np.prod(d.chunks)))
 
     def append(self, key: str, data) -> None:
         """Append finite samples (rows, for a dataset of several columns) to an
@@ -205,9 +221,13 @@ class ArtifactWriter:
         if data.size == 0:
             return
         with self._writing():
-            chunk = self.file[key].chunks  # a new chunk is allocated whole
-            self._room(max(data.nbytes, SAMPLE_BYTES * int(np.prod(chunk or (0,)))))
-            d = self.file[key].id  # the low-level calls: a third of the high-level's cost
+            if key in self._grown:
+                d, chunk_bytes = self._grown[key]
+            else:
+                chunk = self.file[key].chunks
+                d, chunk_bytes = self.file[key].id, SAMPLE_BYTES * int(np.prod(chunk or (0,)))
+            self._room(max(data.nbytes, chunk_bytes))  # a new chunk is allocated whole
+            # d: the low-level calls, a third of the high-level's cost
             if data.shape[1:] != d.shape[1:]:
                 raise ArtifactError(f"{self.path}: rows of shape {data.shape[1:]} do not fit "
                                     f"'{key}' of shape {d.shape}")
