@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -86,6 +87,13 @@ def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     ω⁴/(s+ω)⁴ from the drive d to y*, with states (y*, y*′, y*″, y*‴) so the backstepping law
     gets the command's derivatives (docs/theory.md §3.3.3 needs y* up to y*‴).
     """
+    ad, bd = _command_filter(float(pole_hz), float(dt))
+    return ad.copy(), bd.copy()
+
+
+@lru_cache(maxsize=16)
+def _command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`command_filter`, once per pole and step (a run makes a backend per pass)."""
     from scipy.linalg import expm
 
     w = 2 * math.pi * pole_hz

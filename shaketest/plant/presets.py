@@ -84,12 +84,29 @@ def _locate(name_or_path: str) -> Path:
     return candidate
 
 
+#: parsed preset files by (path, modification time, size): a run makes a backend per pass
+_PARSED: dict = {}
+
+
 def _read_toml(path: Path) -> dict:
+    """The file's TOML (a copy of the one parsed before, while the file is unchanged)."""
+    import copy
+
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise PresetError(f"{path}: not valid TOML ({exc})") from None
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    except OSError:
+        key = None
+    if key not in _PARSED:
+        try:
+            with open(path, "rb") as f:
+                data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise PresetError(f"{path}: not valid TOML ({exc})") from None
+        if key is None:
+            return data
+        _PARSED[key] = data
+    return copy.deepcopy(_PARSED[key])
 
 
 def _merge(base: dict, over: dict) -> dict:

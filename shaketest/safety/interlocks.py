@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -110,10 +111,17 @@ def ringing_filter(il: Interlocks, fs: float) -> tuple[np.ndarray, np.ndarray, f
     the smoothing α = min(1, 1/(fs τ)) of the running mean square m ← m + α (h² − m),
     τ = ``il.high_frequency_window`` (docs/safety.md).
     """
+    b, a = _highpass(float(il.high_frequency_corner), float(fs))
+    return b.copy(), a.copy(), min(1.0, 1.0 / (fs * il.high_frequency_window))
+
+
+@lru_cache(maxsize=16)
+def _highpass(corner: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 2nd-order Butterworth high-pass of :func:`ringing_filter`, designed once per corner
+    and rate (a run makes a backend per pass)."""
     from scipy.signal import butter
 
-    b, a = butter(2, il.high_frequency_corner, "highpass", fs=fs)
-    return b, a, min(1.0, 1.0 / (fs * il.high_frequency_window))
+    return butter(2, corner, "highpass", fs=fs)
 
 
 def check_measured(channels: dict, fs: float, il: Interlocks, reference=None,
