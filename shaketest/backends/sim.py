@@ -25,6 +25,7 @@ from ..safety.interlocks import (
 )
 from ..safety.limits import Specimen
 from .interface import Backend, BackendInfo, Response
+from .sim_noise import NoiseStream
 
 #: recorded channel -> (kernel column, SI units)
 CHANNELS = {
@@ -217,6 +218,7 @@ class SimBackend(Backend):
         self._rf = np.zeros(4)
         self._loop = np.zeros(K.N_LOOP)
         self._rng = np.random.default_rng(self.seed)
+        self._noise = NoiseStream(self._rng)  # the next frame's drawn while this one is used
         self._ist = np.zeros(K.N_IST)
         self._ist[K.S_TRIP] = -1.0
         self.trip = None
@@ -228,7 +230,7 @@ class SimBackend(Backend):
         cmd = np.ascontiguousarray(cmd, dtype=float)
         n = cmd.size
         if self._noisy:
-            noise = self._rng.standard_normal((n * self.n_ctrl, 4))
+            noise = self._noise.take(n * self.n_ctrl)
         else:
             noise = np.zeros((0, 4))
         out = np.empty((n, K.N_CHANNELS))
