@@ -1,6 +1,7 @@
 """The multi-axis simulator: a DOF drive in, named (n × channels) measurements out.
 
-Wraps the compiled kernel (``plant/multiaxis_kernel.py``) for the presets of
+Wraps the compiled kernel (``plant/multiaxis_kernel.py``; ``plant/spatial_kernel.py`` for a
+``triaxial`` table, packed by :mod:`.multiaxis_spatial`) for the presets of
 ``plant/multiaxis_model.py``: packs the parameters, keeps the state across calls (frames), maps
 the DOF drive to the actuators with the transformation matrix and the actuators' measurements
 back to the DOF with the readout matrix (docs/multiaxis.md §2).
@@ -18,8 +19,10 @@ from ..control import registry
 from ..errors import BackendError, InputError
 from ..plant import kernel as K
 from ..plant import multiaxis_kernel as MK
+from ..plant import spatial_kernel as SK
 from ..plant.multiaxis_model import DOF_UNITS, MultiAxisParams, load_multiaxis
 from ..safety.interlocks import DETECTOR_UNITS, DETECTORS, NON_FINITE, InterlockTrip
+from . import multiaxis_spatial as spatial
 from . import sim_stop
 from .sim import command_filter, interlock_vector, plant_vector
 
@@ -29,15 +32,32 @@ ACTUATOR_CHANNELS = {"displacement": (MK.A_DISP, "m"), "velocity": (MK.A_VEL, "m
                      "acceleration": (MK.A_ACC, "m/s^2"), "reference": (MK.A_REF, "m"),
                      "force": (MK.A_FORCE, "N")}
 OBSERVER_CHANNELS = {"observer_z0": (MK.A_ZH0, "m"), "observer_z1": (MK.A_ZH1, "m")}
-PLATEN_CHANNELS = {"friction.x": (MK.C_FRICTION, "N"), "friction.y": (MK.C_FRICTION + 1, "N"),
-                   "bristle.x": (MK.C_Z, "m"), "bristle.y": (MK.C_Z + 1, "m")}
-SPECIMEN_CHANNELS = {"specimen.x.displacement": (MK.C_SPEC, "m"),
-                     "specimen.y.displacement": (MK.C_SPEC + 1, "m"),
-                     "specimen.x.velocity": (MK.C_SPEC_V, "m/s"),
-                     "specimen.y.velocity": (MK.C_SPEC_V + 1, "m/s"),
-                     "specimen.x.acceleration": (MK.C_SPEC_ACC, "m/s^2"),
-                     "specimen.y.acceleration": (MK.C_SPEC_ACC + 1, "m/s^2")}
-BALANCE_CHANNELS = {"force_fight": (MK.C_FIGHT, "N"), "force_balance": (MK.C_BALANCE, "m")}
+
+
+def platen_channels(kern) -> dict:
+    """The bearing's channels in a kernel's layout (``MK`` or ``SK``)."""
+    return {"friction.x": (kern.C_FRICTION, "N"), "friction.y": (kern.C_FRICTION + 1, "N"),
+            "bristle.x": (kern.C_Z, "m"), "bristle.y": (kern.C_Z + 1, "m")}
+
+
+def specimen_channels(kern) -> dict:
+    """The specimen's channels in a kernel's layout."""
+    return {"specimen.x.displacement": (kern.C_SPEC, "m"),
+            "specimen.y.displacement": (kern.C_SPEC + 1, "m"),
+            "specimen.x.velocity": (kern.C_SPEC_V, "m/s"),
+            "specimen.y.velocity": (kern.C_SPEC_V + 1, "m/s"),
+            "specimen.x.acceleration": (kern.C_SPEC_ACC, "m/s^2"),
+            "specimen.y.acceleration": (kern.C_SPEC_ACC + 1, "m/s^2")}
+
+
+def balance_channels(kern) -> dict:
+    """The force fight's channels in a kernel's layout."""
+    return {"force_fight": (kern.C_FIGHT, "N"), "force_balance": (kern.C_BALANCE, "m")}
+
+
+PLATEN_CHANNELS = platen_channels(MK)
+SPECIMEN_CHANNELS = specimen_channels(MK)
+BALANCE_CHANNELS = balance_channels(MK)
 DOF_QUANTITIES = (("displacement", ""), ("velocity", "/s"), ("acceleration", "/s^2"))
 
 
@@ -77,7 +97,7 @@ class MultiAxisTrip(InterlockTrip):
 
 
 class MultiAxisSim:
-    """Closed-loop simulation of a ``biaxial`` or ``3dof`` table (docs/multiaxis.md).
+    """Closed-loop simulation of a ``biaxial``, ``3dof`` or ``triaxial`` table (docs/multiaxis.md).
 
     Parameters
     ----------
@@ -97,6 +117,8 @@ class MultiAxisSim:
         code = entry.code()
         self.controller, self.seed = controller, numbers.seed(seed, "seed")
         p = self.params
+        self._spatial = p.kind == "triaxial"
+        self._kern = SK if self._spatial else MK
         t = p.actuator.timing
         self.dt = 1.0 / t.control_rate
         self.fs = t.data_rate
@@ -114,8 +136,12 @@ class MultiAxisSim:
         if variant is not None:
             self._step, self._state_size, self._vt_slot = variant
         self._pp = self._plant_vector()
-        self._mp = self._mechanics()
-        self._ga = self._geometry()
+        if self._spatial:
+            self._mp = spatial.spatial_mechanics(p, self._vt_slot)
+            self._ga = spatial.spatial_geometry(p, self.readout)
+        else:
+            self._mp = self._mechanics()
+            self._ga = self._geometry()
         self._ad, self._bd = command_filter(t.reference_filter, self.dt)
         s = p.actuator.sensors
         self._noisy = any(v > 0 for v in (s.displacement_noise, s.velocity_noise,
@@ -169,22 +195,23 @@ class MultiAxisSim:
         return ga
 
     def _channel_table(self):
-        p = self.params
+        p, kern = self.params, self._kern
+        n_q = SK.N_Q if self._spatial else 3
         table = {}
         for d, dof in enumerate(p.dofs):  # platen, true (not measured) motion
             for q, (quantity, per) in enumerate(DOF_QUANTITIES):
-                table[f"true.{dof}.{quantity}"] = (MK.C_Q + 3 * q + d, DOF_UNITS[dof] + per)
-        table.update(PLATEN_CHANNELS)
+                table[f"true.{dof}.{quantity}"] = (kern.C_Q + n_q * q + d, DOF_UNITS[dof] + per)
+        table.update(platen_channels(kern))
         if p.specimen is not None:
-            table.update(SPECIMEN_CHANNELS)
+            table.update(specimen_channels(kern))
         if p.force_balance_gain > 0 or self.n_act > len(p.dofs):
-            table.update(BALANCE_CHANNELS)
+            table.update(balance_channels(kern))
         per_act = dict(ACTUATOR_CHANNELS)
         if self._has_observers:
             per_act.update(OBSERVER_CHANNELS)
         for i, m in enumerate(p.mounts):
             for quantity, (offset, unit) in per_act.items():
-                table[f"act.{m.name}.{quantity}"] = (MK.C_ACT + MK.A_STRIDE * i + offset, unit)
+                table[f"act.{m.name}.{quantity}"] = (kern.C_ACT + MK.A_STRIDE * i + offset, unit)
         dof_names = [f"{dof}.{q}" for q, _ in DOF_QUANTITIES for dof in p.dofs]
         dof_units = [DOF_UNITS[dof] + per for _, per in DOF_QUANTITIES for dof in p.dofs]
         names = (*dof_names, *table)
@@ -193,9 +220,11 @@ class MultiAxisSim:
 
     # -- running ---------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Put the table at rest in its centre, every controller and filter state zeroed."""
+        """Put the table at rest in its centre, every controller and filter state zeroed (a
+        triaxial table at rest on its static load, docs/multiaxis.md §9.2)."""
         n = self.n_act
-        self._x = np.zeros(MK.n_states(n))
+        self._x = (spatial.equilibrium_state(self.params, self._ga) if self._spatial
+                   else np.zeros(MK.n_states(n)))
         self._cs = np.zeros((n, self._state_size))
         self._rf = np.zeros((n, 4))
         self._loop = np.zeros((n, K.N_LOOP))
@@ -239,8 +268,8 @@ class MultiAxisSim:
         n = cmd.shape[0]
         noise = (self._rng.standard_normal((n * n_ctrl, self.n_act, 4)) if self._noisy
                  else np.zeros((0, self.n_act, 4)))
-        out = np.empty((n, MK.n_columns(self.n_act)))
-        done = MK.run_frame(cmd, n_ctrl, self.params.actuator.timing.substeps, self.dt,
+        out = np.empty((n, self._kern.n_columns(self.n_act)))
+        done = self._kern.run_frame(cmd, n_ctrl, self.params.actuator.timing.substeps, self.dt,
                             self._pp, self._mp, self._ga, self._step, self._cp, self._x,
                             self._cs, self._rf, self._ad, self._bd, noise, self._loop,
                             self._balance, out, il, self._ist, *self._observers)
@@ -271,33 +300,38 @@ class MultiAxisSim:
         None is returned.
         """
         if not np.all(np.isfinite(self._x)):
-            self._x[:] = 0.0
+            self._x[:] = (spatial.equilibrium_state(self.params, self._ga) if self._spatial
+                          else 0.0)
             self._loop[:] = 0.0
             return None
         lead = sim_stop.filter_delay(self.params.actuator.timing.reference_filter)
         trajectories = []
-        inv_l = self._mp[MK.M_INV_L]
+        inv_l = 0.0 if self._spatial else self._mp[MK.M_INV_L]
         qd = self._x[MK.X_QD:MK.X_QD + 3]
         for i in range(self.n_act):
-            ell, j0, j1, j2, _ = MK.line(self._x, self._ga, i, inv_l)
-            v = j0 * qd[0] + j1 * qd[1] + j2 * qd[2]
+            if self._spatial:
+                ell, v = spatial.stroke_and_rate(self._x, self._ga, i)
+            else:
+                ell, j0, j1, j2, _ = MK.line(self._x, self._ga, i, inv_l)
+                v = j0 * qd[0] + j1 * qd[1] + j2 * qd[2]
             traj = sim_stop.stop_trajectory(ell, v, self.params.actuator.limits.acceleration,
                                             self.interlocks.ramp_down_seconds, fs, lead)
             self._rf[i] = [ell, v, 0.0, 0.0]
             self._loop[i, K.L_DPREV] = traj[0]
             trajectories.append(traj[1:])
         self._balance[:] = 0.0
-        running = (self._step, self._cp, self._observers, self._mp[MK.M_BALANCE],
-                   self._mp[MK.M_VT_SLOT])
+        balance, slot = (None, SK.M_VT_SLOT) if self._spatial else (MK.M_BALANCE, MK.M_VT_SLOT)
+        running = (self._step, self._cp, self._observers, self._mp.copy())
         self._step, self._cp, self._observers = sim_stop.fallback_step, self._fallback, (-1, -1)
-        self._mp[MK.M_BALANCE] = 0.0
-        self._mp[MK.M_VT_SLOT] = -1.0
+        if balance is not None:
+            self._mp[balance] = 0.0
+        self._mp[slot] = -1.0
         try:
             out, _ = self._kernel(np.ascontiguousarray(np.column_stack(trajectories)), fs,
                                   self._il_off)
         finally:
-            (self._step, self._cp, self._observers, self._mp[MK.M_BALANCE],
-             self._mp[MK.M_VT_SLOT]) = running
+            self._step, self._cp, self._observers, mp = running
+            self._mp[:] = mp
         return self._result(out, fs)
 
     def run(self, drive_dof: np.ndarray, fs: float | None = None) -> MultiAxisResult:
@@ -313,7 +347,7 @@ class MultiAxisSim:
         return self.run_actuators(drive @ self.transformation.T, fs)
 
     def _result(self, out: np.ndarray, fs: float) -> MultiAxisResult:
-        act = out[:, MK.C_ACT:].reshape(len(out), self.n_act, MK.A_STRIDE)
+        act = out[:, self._kern.C_ACT:].reshape(len(out), self.n_act, MK.A_STRIDE)
         # the DOF as a controller reads them: the readout matrix on the measured strokes
         dof = [act[:, :, col] @ self.readout.T for col in (MK.A_DISP, MK.A_VEL, MK.A_ACC)]
         data = np.column_stack([*dof, out[:, self._columns]])
