@@ -1,23 +1,27 @@
 """A session on a simulated multi-axis table: N-channel drives in, named responses out.
 
 The multi-channel counterpart of :class:`~shaketest.backends.sim.SimBackend` for the
-``biaxial`` and ``3dof`` presets (docs/multiaxis.md). It is not a
+``biaxial``, ``3dof`` and ``triaxial`` presets (docs/multiaxis.md). It is not a
 :class:`~shaketest.backends.interface.Backend` (whose frames are one channel): it declares
 per-channel limits for every DOF and actuator, plays (n × DOF) drives frame by frame with the
 state carried over, and refuses a frame whose actuator commands would exceed an actuator's
 limits (each actuator's stroke command is checked by :func:`shaketest.limits.drive_exceedances`,
-joined to what it played before) or whose yaw would exceed the yaw limit.
+joined to what it played before; a vertical actuator's force budget is its rated force less the
+dead weight it carries, docs/multiaxis.md §9.2) or whose roll, pitch or yaw would exceed its
+limit.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import InputError, LimitError
-from ..plant.multiaxis_model import DOF_UNITS, MultiAxisParams
+from ..plant.multiaxis_model import DOF_UNITS, ROTATIONS, MultiAxisParams
+from ..plant.spatial import static_equilibrium
 from ..safety.limits import AT_REST, HELD_SAMPLES, TableLimits, drive_exceedances
 from ..signals.trace import Trace
 from .interface import Session
@@ -59,25 +63,35 @@ def dof_limits(params: MultiAxisParams) -> dict:
     """Per-DOF limits implied by the actuators' (docs/multiaxis.md §2).
 
     A translation is limited by the actuators on its line (stroke, velocity, acceleration as
-    one actuator's; force the sum of their rated forces); yaw by its own limit, the actuators'
-    velocity and acceleration over the largest lever arm, and the torque they can give.
+    one actuator's; force the sum of their rated forces, less the dead weight on Z); a rotation
+    (roll, pitch, yaw) by its own limit, the actuators' velocity and acceleration over the
+    largest lever arm, and the torque they can give.
     """
     lim = params.actuator.limits
     j = np.abs(params.geometry_matrix())
     out = {}
     for d, dof in enumerate(params.dofs):
-        if dof == "yaw":
+        if dof in ROTATIONS:
             arm = float(j[:, d].max())
-            out[dof] = ChannelLimits("rad", params.yaw_limit, lim.velocity / arm,
+            out[dof] = ChannelLimits("rad", params.rotation_limit(dof), lim.velocity / arm,
                                      lim.acceleration / arm, float(j[:, d].sum()) * lim.force)
         else:
+            weight = params.total_mass * params.gravity if dof == "z" else 0.0
             out[dof] = ChannelLimits(DOF_UNITS[dof], lim.stroke, lim.velocity, lim.acceleration,
-                                     float(j[:, d].sum()) * lim.force)
+                                     float(j[:, d].sum()) * lim.force - weight)
     return out
 
 
+def actuator_force_budget(params: MultiAxisParams) -> np.ndarray:
+    """Each actuator's force left for the motion, N: rated less its static load (§9.2)."""
+    rated = params.actuator.limits.force
+    if params.gravity == 0.0:
+        return np.full(len(params.mounts), rated)
+    return rated - np.abs(static_equilibrium(params).force)
+
+
 class MultiAxisSimBackend(Session):
-    """Simulated ``biaxial``/``3dof`` table as a session of N-channel frames.
+    """Simulated ``biaxial``/``3dof``/``triaxial`` table as a session of N-channel frames.
 
     Parameters
     ----------
@@ -124,19 +138,22 @@ class MultiAxisSimBackend(Session):
         p = self.sim.params
         cmd = drive @ self.sim.transformation.T
         found = []
+        budget = actuator_force_budget(p)
         for i, m in enumerate(p.mounts):
             share = p.actuator_plant(i)
             friction = share.friction.static if share.friction.enabled else 0.0
-            for e in drive_exceedances(Trace(cmd[:, i], self.info.fs, "m"), share.limits,
+            limits = (share.limits if budget[i] == share.limits.force
+                      else dataclasses.replace(share.limits, force=float(budget[i])))
+            for e in drive_exceedances(Trace(cmd[:, i], self.info.fs, "m"), limits,
                                        share.payload.total_mass, friction, self._held[i]):
                 found.append(f"actuator {m.name}: {e}")
-        if "yaw" in p.dofs:
-            yaw = drive[:, p.dofs.index("yaw")]
-            yaw_limits = TableLimits(p.yaw_limit, math.inf, math.inf, math.inf)
-            held = np.full(HELD_SAMPLES, self._last[p.dofs.index("yaw")])
-            for e in drive_exceedances(Trace(yaw, self.info.fs, "rad"), yaw_limits, 0.0,
+        for dof in (d for d in p.dofs if d in ROTATIONS):
+            angle = drive[:, p.dofs.index(dof)]
+            angle_limits = TableLimits(p.rotation_limit(dof), math.inf, math.inf, math.inf)
+            held = np.full(HELD_SAMPLES, self._last[p.dofs.index(dof)])
+            for e in drive_exceedances(Trace(angle, self.info.fs, "rad"), angle_limits, 0.0,
                                        held=held):
-                found.append(f"yaw {e.peak:.4g} rad exceeds its limit {e.limit:.4g} rad at "
+                found.append(f"{dof} {e.peak:.4g} rad exceeds its limit {e.limit:.4g} rad at "
                              f"t = {e.time:.3f} s")
         if found:
             raise LimitError(f"{self.info.name}: drive refused, it would exceed the table's "

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plant.multiaxis_model import MultiAxisParams, load_multiaxis
+from ..plant.multiaxis_model import ROTATIONS, MultiAxisParams, load_multiaxis
 from ..plant.presets import _raw
 from ..safety.limits import TableLimits
 from .interface import Backend, BackendInfo, Response
@@ -54,13 +54,14 @@ def table_info(table: MultiAxisSimBackend) -> BackendInfo:
     limits = dof_limits(p)
     dofs = ma.dofs
     friction = p.friction.static if p.friction.enabled else 0.0
-    mass = tuple(p.yaw_inertia if d == "yaw" else p.total_mass for d in dofs)
+    mass = tuple(p.rotational_inertia(d) if d in ROTATIONS else p.total_mass for d in dofs)
     names = served_channels(tuple(ma.channels), dofs, ma.actuators)
     return BackendInfo(
         name=ma.name, fs=ma.fs, channels={n: ma.channels[n] for n in names},
         limits=TableLimits(*(tuple(getattr(limits[d], q) for d in dofs)
                              for q in ("stroke", "velocity", "acceleration", "force"))),
-        moving_mass=mass, friction_force=tuple(0.0 if d == "yaw" else friction for d in dofs),
+        moving_mass=mass,
+        friction_force=tuple(0.0 if d in ROTATIONS or d == "z" else friction for d in dofs),
         provenance={**ma.provenance, "dofs": list(dofs), "actuators": list(ma.actuators),
                     "transformation": ma.transformation.tolist()},
         specimen=None, interlocks=table.sim.interlocks,

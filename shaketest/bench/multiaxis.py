@@ -1,9 +1,11 @@
-"""Benchmark of the multi-axis kernel: real-time factor of ``biaxial`` and ``3dof``.
+"""Benchmark of the multi-axis kernels: real-time factor of ``biaxial``, ``3dof`` and ``triaxial``.
 
 The scenario is a two-component sine (2 Hz at 0.2 g on X, 1.3 Hz at 0.15 g on Y, after a 1 s
 ramp) at the 10 kHz control rate; on ``biaxial`` the rotated specimen is on, on ``3dof`` the
-specimen stands off-centre and force balance compensation runs. Targets (issue: multi-axis
-tables): at least 100× real time for ``biaxial`` and 50× for ``3dof``, one core.
+specimen stands off-centre and force balance compensation runs; on ``triaxial`` (six actuators,
+six DOF, gravity) Z adds 1.7 Hz at 0.1 g and the specimen stands 0.3 m above the centre. Targets
+(issue: multi-axis tables): at least 100× real time for ``biaxial`` and 50× for ``3dof`` and
+``triaxial``, one core.
 ``python -m shaketest.bench.multiaxis`` prints the rows.
 """
 
@@ -17,18 +19,23 @@ from ..signals.units import G
 
 SCENARIO_SECONDS = 20.0
 REPEATS = 5  # best of: load on a shared machine only ever slows a run down
-TARGETS = {"biaxial": 100.0, "3dof": 50.0}
+TARGETS = {"biaxial": 100.0, "3dof": 50.0, "triaxial": 50.0}
 SCENARIOS = {"biaxial": {"specimen.enabled": True},
-             "3dof": {"specimen.enabled": True, "specimen.position": [0.15, -0.1]}}
+             "3dof": {"specimen.enabled": True, "specimen.position": [0.15, -0.1]},
+             "triaxial": {"specimen.enabled": True}}
 
 
-def _drive(seconds: float, fs: float, n_dof: int) -> np.ndarray:
+def _drive(seconds: float, fs: float, dofs) -> np.ndarray:
     t = np.arange(int(seconds * fs)) / fs
     ramp = np.clip(t, 0.0, 1.0)
-    cols = [0.2 * G / (2 * np.pi * 2.0) ** 2 * np.sin(2 * np.pi * 2.0 * t) * ramp,
-            0.15 * G / (2 * np.pi * 1.3) ** 2 * np.sin(2 * np.pi * 1.3 * t) * ramp,
-            np.zeros_like(t)]
-    return np.column_stack(cols[:n_dof])
+    sines = {"x": (0.2, 2.0), "y": (0.15, 1.3), "z": (0.1, 1.7)}  # g, Hz
+
+    def column(dof):
+        if dof not in sines:  # rotations held
+            return np.zeros_like(t)
+        a, f = sines[dof]
+        return a * G / (2 * np.pi * f) ** 2 * np.sin(2 * np.pi * f * t) * ramp
+    return np.column_stack([column(d) for d in dofs])
 
 
 def multiaxis_rtf(preset: str, controller: str, seconds: float = SCENARIO_SECONDS) -> dict:
@@ -37,7 +44,7 @@ def multiaxis_rtf(preset: str, controller: str, seconds: float = SCENARIO_SECOND
     from ..plant.multiaxis_model import load_multiaxis
 
     sim = MultiAxisSim(load_multiaxis(preset, SCENARIOS.get(preset)), controller)
-    drive = _drive(seconds, sim.fs, len(sim.params.dofs))
+    drive = _drive(seconds, sim.fs, sim.params.dofs)
     t0 = time.perf_counter()
     sim.run(drive[:10])  # first call: loads (or compiles) the kernel
     first_call = time.perf_counter() - t0
@@ -55,7 +62,7 @@ def multiaxis_rtf(preset: str, controller: str, seconds: float = SCENARIO_SECOND
             "target": TARGETS.get(preset), "first_call_s": first_call}
 
 
-def run(presets=("biaxial", "3dof"), controllers=("pid", "backstepping", "tvc"),
+def run(presets=("biaxial", "3dof", "triaxial"), controllers=("pid", "backstepping", "tvc"),
         seconds: float = SCENARIO_SECONDS) -> list[dict]:
     """Rows of the multi-axis kernel benchmark, one per preset and controller."""
     return [multiaxis_rtf(p, c, seconds) for p in presets for c in controllers]

@@ -3,7 +3,7 @@ per axis on one time base (docs/multiaxis-chain.md §3).
 
 - ``--record elcentro`` on a multi-axis table puts the event's horizontal components on X and
   Y (the library's ``-hor1`` file on X, ``-hor2`` on Y: El Centro 180 → X, 270 → Y) and its
-  vertical on Z where the table has one (no shipped preset has);
+  vertical (``-UP``) on Z where the table has one (``triaxial``);
 - ``--components x=elcentro-270,y=elcentro`` names the record of each axis;
 - ``--axes x`` keeps only those axes driven, with a zero reference on the others.
 
@@ -69,9 +69,11 @@ def parse_components(text: str, dofs) -> dict[str, str]:
 
 
 def _check_axis(axis: str, dofs, option: str) -> None:
-    if axis not in dofs or axis == "yaw":
+    from ..plant.multiaxis_model import ROTATIONS
+
+    if axis not in dofs or axis in ROTATIONS:
         raise InputError(f"{option}: axis {axis!r} is not a translation of this table "
-                         f"({', '.join(d for d in dofs if d != 'yaw')})")
+                         f"({', '.join(d for d in dofs if d not in ROTATIONS)})")
 
 
 def select_components(record: str, dofs, components: str | None = None,
@@ -106,6 +108,7 @@ def condition_components(chosen: dict[str, str], info, moving_mass: float, pga_g
     import warnings
 
     from ..errors import ShaketestWarning
+    from ..plant.multiaxis_model import ROTATIONS
     from .conditioning import condition_record
     from .record_checks import judge_conditioning
 
@@ -130,7 +133,7 @@ def condition_components(chosen: dict[str, str], info, moving_mass: float, pga_g
             "record_start_s": lead / fs}
     history = tuple(f"{a}: {c.acceleration.history[-1]}" for a, c in done.items())
     history += (f"components on one time base: record start at {lead / fs:.3f} s",)
-    units = tuple("rad/s^2" if d == "yaw" else "m/s^2" for d in info.dofs)
+    units = tuple("rad/s^2" if d in ROTATIONS else "m/s^2" for d in info.dofs)
     r = Trace(acc, fs, units, "acceleration", meta, info.dofs, history=history)
     rd = Trace(disp, fs, tuple(info.drive_units), "displacement", meta, info.dofs,
                history=history)

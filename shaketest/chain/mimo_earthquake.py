@@ -173,7 +173,9 @@ class MimoTestRun:
         """The diagonal baseline is played when asked, or by default when an axis is undriven."""
         if self.test.baseline is not None:
             return self.test.baseline
-        return len(self.run.driven) < len([d for d in self.run.dofs if d != "yaw"])
+        from ..plant.multiaxis_model import ROTATIONS
+
+        return len(self.run.driven) < len([d for d in self.run.dofs if d not in ROTATIONS])
 
     def play(self, compensation: str) -> None:
         """One pass on a fresh session seeded ``seed + k`` (pass k, the baseline counted),

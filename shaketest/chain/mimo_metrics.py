@@ -10,7 +10,8 @@
   low-passed there, :func:`shaketest.signals.band_metrics.band_limited`): the part of the peak
   error that the drive update can act on, beside the single-axis peak error of every sample;
 - on a table with yaw: the peak |yaw| over the yaw limit and the peak force fight of the
-  redundant actuators over one actuator's rated force (docs/multiaxis.md §4).
+  redundant actuators over one actuator's rated force (docs/multiaxis.md §4); on a table with
+  roll and pitch (triaxial), each rotation's peak over its limit (docs/multiaxis.md §9).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..plant.multiaxis_model import ROTATIONS
 from ..signals.metrics import Metrics, compute_metrics
 from ..signals.trace import Trace
 
@@ -35,6 +37,7 @@ class PassMetrics:
     inband_peak_error: dict | None = None
     coupling_inband: dict | None = None
     coupling_true: dict | None = None
+    rotation_fractions: dict | None = None  # roll, pitch, yaw: peak over limit (triaxial)
 
     @property
     def worst_inband_error(self) -> float:
@@ -42,7 +45,9 @@ class PassMetrics:
         return max(m.bands.inband_rms_error for m in self.axes.values())
 
     def as_dict(self) -> dict:
-        return {"axes": {d: m.as_dict() for d, m in self.axes.items()},
+        extra = ({} if self.rotation_fractions is None
+                 else {"rotation_peak_fraction_of_limit": dict(self.rotation_fractions)})
+        return {**extra, "axes": {d: m.as_dict() for d, m in self.axes.items()},
                 "coupling_rms_fraction": dict(self.coupling),
                 "yaw_peak_fraction_of_limit": self.yaw_fraction,
                 "force_fight_peak_fraction_of_rated": self.force_fight_fraction,
@@ -79,7 +84,7 @@ def coupling(acceleration, driven, dofs, band=None) -> dict[str, float]:
 
     ref = max(rms(d) for d in driven)
     return {d: (rms(d) / ref if ref > 0 else float("nan"))
-            for d in dofs if d not in driven and d != "yaw"}
+            for d in dofs if d not in driven and d not in ROTATIONS}
 
 
 def inband_peak_error(run, acceleration) -> dict[str, float]:
@@ -103,6 +108,10 @@ def pass_metrics(run, acceleration, displacement, result) -> PassMetrics:
     if "yaw" in run.dofs:
         yaw = float(np.max(np.abs(displacement.channel("yaw").data))
                     / info.dof_limits["yaw"].stroke)
+    rotations = None
+    if "roll" in run.dofs:  # every rotation against its limit (a triaxial table)
+        rotations = {d: float(np.max(np.abs(displacement.channel(d).data))
+                              / info.dof_limits[d].stroke) for d in run.dofs if d in ROTATIONS}
     if "force_fight" in result.names:
         rated = min(lim.force for lim in info.actuator_limits.values())
         fight = float(np.max(np.abs(result["force_fight"])) / rated)
@@ -115,7 +124,8 @@ def pass_metrics(run, acceleration, displacement, result) -> PassMetrics:
     return PassMetrics(axis_metrics(run, acceleration, displacement),
                        coupling(acceleration, run.driven, run.dofs), yaw, fight,
                        inband_peak_error(run, acceleration),
-                       coupling(acceleration, run.driven, run.dofs, run.config.band), true)
+                       coupling(acceleration, run.driven, run.dofs, run.config.band), true,
+                       rotations)
 
 
 def _pair(trace):

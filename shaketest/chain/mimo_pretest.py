@@ -90,15 +90,18 @@ def measured_so_far(parts: list[MultiAxisResult], exc: BaseException):
 
 
 def dof_noise_drive(config: PretestConfig, info) -> Trace:
-    """Uncorrelated noise drives, one per DOF of ``info`` (n × DOF; m, and rad for yaw)."""
+    """Uncorrelated noise drives, one per DOF of ``info`` (n × DOF; m, and rad for roll, pitch
+    and yaw: the stroke's level over the largest lever arm, at most :data:`YAW_FRACTION` of the
+    angle's limit)."""
+    from ..plant.multiaxis_model import ROTATIONS
+
     cols, units = [], []
-    arm = _yaw_arm(info)
     for k, dof in enumerate(info.dofs):
         d = noise_drive(replace(config, seed=config.seed + k), info.fs).data
-        if dof == "yaw":
-            d = d / arm
+        if dof in ROTATIONS:
+            d = d / _arm(info, dof)
             peak = float(np.max(np.abs(d)))
-            limit = YAW_FRACTION * info.dof_limits["yaw"].stroke
+            limit = YAW_FRACTION * info.dof_limits[dof].stroke
             d = d * min(1.0, limit / peak) if peak > 0 else d
         cols.append(d)
         units.append(info.drive_units[k])
@@ -110,10 +113,9 @@ def dof_noise_drive(config: PretestConfig, info) -> Trace:
                                      f"DOF at {config.level:g} {config.level_units} RMS each",))
 
 
-def _yaw_arm(info) -> float:
-    if "yaw" not in info.dofs:
-        return 1.0
-    return float(np.max(np.abs(info.transformation[:, info.dofs.index("yaw")])))
+def _arm(info, dof: str) -> float:
+    """The largest lever arm of a rotational DOF in the transformation matrix, m."""
+    return float(np.max(np.abs(info.transformation[:, info.dofs.index(dof)])))
 
 
 @dataclass

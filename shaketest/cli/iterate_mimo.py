@@ -22,10 +22,14 @@ def _table(run, title):
     for d in run.driven:
         for col in ("corr.", "peak", "in-band"):
             t.add_column(f"{d} {col}", justify="right", no_wrap=True)
-    undriven = [d for d in run.dofs if d not in run.driven and d != "yaw"]
+    rotations = ("roll", "pitch", "yaw")  # held, not driven: reported against their limits
+    undriven = [d for d in run.dofs if d not in run.driven and d not in rotations]
     for d in undriven:
         t.add_column(f"{d} coupling", justify="right")
         t.add_column(f"{d} in band", justify="right")
+    held = [d for d in ("roll", "pitch") if d in run.dofs]
+    for d in held:
+        t.add_column(f"{d}/limit", justify="right")
     if "yaw" in run.dofs:
         t.add_column("yaw/limit", justify="right")
         t.add_column("fight/rated", justify="right")
@@ -40,6 +44,7 @@ def _table(run, title):
         for d in undriven:
             cells += [_pct(m["coupling_rms_fraction"][d]),
                       _pct(m["coupling_inband_rms_fraction"][d])]
+        cells += [_pct(m["rotation_peak_fraction_of_limit"][d]) for d in held]
         if "yaw" in run.dofs:
             cells += [_pct(m["yaw_peak_fraction_of_limit"]),
                       _pct(m["force_fight_peak_fraction_of_rated"] or 0.0)]

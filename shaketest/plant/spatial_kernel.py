@@ -62,10 +62,9 @@ def n_columns(n_act: int) -> int:
 @njit(cache=True, error_model="numpy")
 def row_dot(ga, i, x, offset):
     """J_i · x[offset:offset+6]: an actuator's stroke (offset X_Q) or stroke rate (X_QD)."""
-    total = 0.0
-    for k in range(N_Q):
-        total += ga[i, G_J + k] * x[offset + k]
-    return total
+    return (ga[i, G_J] * x[offset] + ga[i, G_J + 1] * x[offset + 1]
+            + ga[i, G_J + 2] * x[offset + 2] + ga[i, G_J + 3] * x[offset + 3]
+            + ga[i, G_J + 4] * x[offset + 4] + ga[i, G_J + 5] * x[offset + 5])
 
 
 @njit(cache=True, error_model="numpy")
@@ -105,31 +104,25 @@ def bearing_friction(x, psi_v, pp):
 
 
 @njit(cache=True, error_model="numpy")
-def _valve(x, u, pp, dx, b, i):
-    """The valve of actuator ``i`` (theory §1): its spool command, and its states' rates."""
-    kind = pp[K.P_VALVE]
-    if kind == K.VALVE_IDEAL:
-        dx[b + 1] = 0.0
-        dx[b + 2] = 0.0
-        return u[i]
-    uv = x[b + 1]
-    if kind == K.VALVE_FIRST:
-        dx[b + 1] = pp[K.P_WV] * (u[i] - uv)
-        dx[b + 2] = 0.0
-    else:
-        dx[b + 1] = x[b + 2]
-        dx[b + 2] = pp[K.P_WV] ** 2 * (u[i] - uv) - 2.0 * pp[K.P_ZV] * pp[K.P_WV] * x[b + 2]
-    return uv
-
-
-@njit(cache=True, error_model="numpy")
 def rates(x, u, pp, mp, ga, dx, psi_v):
     """Time derivatives of every state but z (frozen), Eq. 9.2; q″ in dx[X_QD:X_QD+6]."""
     # generalised forces on (x, y, z, φ, ϑ, θ): scalars, this runs 40 000 times a second
     g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    kind = pp[K.P_VALVE]
     for i in range(ga.shape[0]):
         b = X_ACT + ACT_STRIDE * i
-        uv = _valve(x, u, pp, dx, b, i)
+        if kind == K.VALVE_IDEAL:
+            uv = u[i]
+            dx[b + 1] = 0.0
+            dx[b + 2] = 0.0
+        elif kind == K.VALVE_FIRST:
+            uv = x[b + 1]
+            dx[b + 1] = pp[K.P_WV] * (u[i] - uv)
+            dx[b + 2] = 0.0
+        else:
+            uv = x[b + 1]
+            dx[b + 1] = x[b + 2]
+            dx[b + 2] = pp[K.P_WV] ** 2 * (u[i] - uv) - 2.0 * pp[K.P_ZV] * pp[K.P_WV] * x[b + 2]
         vi = row_dot(ga, i, x, X_QD)
         f = pp[K.P_AREA] * x[b] - pp[K.P_BP] * vi
         g0 += ga[i, G_J] * f
