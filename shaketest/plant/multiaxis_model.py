@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import MULTIAXIS_PLANT
 from ..errors import PresetError
 from .model import Friction, PlantParams
 from .presets import _build, _raw, apply_overrides, load_preset
@@ -311,7 +312,7 @@ def _specimen(raw: dict, path: Path, kind: str) -> Specimen2D | None:
                       position, _number(t, "height", "specimen", path, 0.0, zero_ok=True))
 
 
-def load_multiaxis(name_or_path: str = "biaxial", overrides: dict | None = None
+def load_multiaxis(name_or_path: str = MULTIAXIS_PLANT, overrides: dict | None = None
                    ) -> MultiAxisParams:
     """Load and validate a multi-axis preset (``biaxial``, ``3dof``, ``…-lab``) or TOML path.
 
