@@ -77,7 +77,8 @@ def iterate_in_process(repeats: int = REPEATS) -> dict:
     from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from ..chain.iterate import IterateConfig
 
-    test = EarthquakeTest(record="elcentro", pga_g=0.26, plant="lab", controller="backstepping",
+    # the command line's scenario: El Centro at its default 0.26 g (ITERATE_ARGS)
+    test = EarthquakeTest(record="elcentro", plant="lab", controller="backstepping",
                           config=IterateConfig(iterations=5))
 
     def once():
