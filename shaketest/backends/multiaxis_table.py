@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plant.multiaxis_model import MultiAxisParams, load_multiaxis
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, PLANT, SEED
+from ..plant.multiaxis_model import ROTATIONS, MultiAxisParams, load_multiaxis
 from ..plant.presets import _raw
 from ..safety.limits import TableLimits
 from .interface import Backend, BackendInfo, Response
@@ -54,13 +55,14 @@ def table_info(table: MultiAxisSimBackend) -> BackendInfo:
     limits = dof_limits(p)
     dofs = ma.dofs
     friction = p.friction.static if p.friction.enabled else 0.0
-    mass = tuple(p.yaw_inertia if d == "yaw" else p.total_mass for d in dofs)
+    mass = tuple(p.rotational_inertia(d) if d in ROTATIONS else p.total_mass for d in dofs)
     names = served_channels(tuple(ma.channels), dofs, ma.actuators)
     return BackendInfo(
         name=ma.name, fs=ma.fs, channels={n: ma.channels[n] for n in names},
         limits=TableLimits(*(tuple(getattr(limits[d], q) for d in dofs)
                              for q in ("stroke", "velocity", "acceleration", "force"))),
-        moving_mass=mass, friction_force=tuple(0.0 if d == "yaw" else friction for d in dofs),
+        moving_mass=mass,
+        friction_force=tuple(0.0 if d in ROTATIONS or d == "z" else friction for d in dofs),
         provenance={**ma.provenance, "dofs": list(dofs), "actuators": list(ma.actuators),
                     "transformation": ma.transformation.tolist()},
         specimen=None, interlocks=table.sim.interlocks,
@@ -80,8 +82,8 @@ class MultiAxisTable(Backend):
         Seed of the sensor noise.
     """
 
-    def __init__(self, plant: MultiAxisParams | str = "biaxial",
-                 controller: str = "backstepping", seed: int = 0):
+    def __init__(self, plant: MultiAxisParams | str = MULTIAXIS_PLANT,
+                 controller: str = CONTROLLER, seed: int = SEED):
         self.table = MultiAxisSimBackend(plant, controller, seed)
         self.info = table_info(self.table)
 
@@ -118,7 +120,7 @@ def is_multiaxis(plant) -> bool:
     return "kind" in _raw(plant)[0]
 
 
-def simulated_table(plant="paper", controller: str = "backstepping", seed: int = 0) -> Backend:
+def simulated_table(plant=PLANT, controller: str = CONTROLLER, seed: int = SEED) -> Backend:
     """The simulated table of ``plant``: :class:`MultiAxisTable` for a multi-axis preset
     (``biaxial``, ``3dof``, ``…-lab``), else the single-axis ``SimBackend``."""
     if is_multiaxis(plant):
