@@ -375,6 +375,9 @@ ROTD_POINTS = 20
 #: port the live page is served on (127.0.0.1 only): in the private range, beside the rig
 #: emulator's; 0 takes any free port (the URL is printed)
 LIVE_PORT = 50080
+#: the live page's address: the loopback interface only (a page of the table's state is for
+#: this machine; forward it with ssh -L to look from elsewhere), as the rig emulator's default
+LIVE_HOST = RIG_HOST
 #: points per curve the page is sent: a 1000-px-wide plot shows no more, and an update stays a
 #: few tens of kB however long the record
 LIVE_PLOT_POINTS = 1200

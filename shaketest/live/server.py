@@ -18,6 +18,7 @@ import threading
 from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+from ..defaults import LIVE_HOST
 from ..errors import InputError
 from .page import PAGE
 
@@ -25,7 +26,6 @@ from .page import PAGE
 HISTORY = 4096
 #: s between keep-alive comments on an idle event stream
 KEEPALIVE_S = 10.0
-LOOPBACK = "127.0.0.1"
 
 
 def clean(value):
@@ -80,7 +80,7 @@ def require_loopback(host: str) -> None:
         ok = host == "localhost"
     if not ok:
         raise InputError(f"live view host {host}: the page is served on the loopback "
-                         f"interface only ({LOOPBACK}); open it on this machine, or forward "
+                         f"interface only ({LIVE_HOST}); open it on this machine, or forward "
                          "the port with ssh -L")
 
 
@@ -95,7 +95,10 @@ class Handler(BaseHTTPRequestHandler):
         if not ipaddress.ip_address(self.client_address[0]).is_loopback:
             return False
         host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]")
-        return host in ("127.0.0.1", "localhost", "::1")
+        try:
+            return ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            return host == "localhost"
 
     def _send(self, code: int, body: bytes, ctype: str) -> None:
         self.send_response(code)
@@ -121,11 +124,11 @@ class Handler(BaseHTTPRequestHandler):
 
     def _events(self) -> None:
         feed = self.server.feed
+        latest = feed.latest()  # before the client hears back: nothing after it is missed
         self.send_response(200)
         self.send_header("Content-Type", "text/event-stream")
         self.send_header("Cache-Control", "no-store")
         self.end_headers()
-        latest = feed.latest()
         sent = 0
         try:
             if latest is not None:
@@ -165,7 +168,7 @@ class LiveServer(ThreadingHTTPServer):
         return f"http://{host}:{port}/"
 
 
-def listening_socket(port: int, host: str = LOOPBACK) -> socket.socket:
+def listening_socket(port: int, host: str = LIVE_HOST) -> socket.socket:
     """A socket listening on ``host:port`` (loopback only; port 0: any free one).
 
     Raises
