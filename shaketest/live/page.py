@@ -79,6 +79,7 @@ function plot(cv, series, opt) {
   if (opt.zero) { y0 = Math.min(y0, 0); }
   if (y1 - y0 < 1e-12) { y1 += 1e-6; y0 -= 1e-6; }
   var pad = 0.05 * (y1 - y0); y0 -= pad; y1 += pad; if (!(x1 > x0)) x1 = x0 + 1;
+  if (opt.zero && y0 < 0) y0 = 0;
   var lx = opt.logx, fx = function (x) { return L + W * (lx ? Math.log(x / x0) / Math.log(x1 / x0) : (x - x0) / (x1 - x0)); };
   var fy = function (y) { return T + H * (1 - (y - y0) / (y1 - y0)); };
   g.strokeStyle = "#cfd5dc"; g.lineWidth = 1; g.strokeRect(L, T, W, H);
@@ -99,7 +100,8 @@ function plot(cv, series, opt) {
   });
   return true;
 }
-function curve(p, name, label) { return p && p[name] ? {x: p[name].t, y: p[name].y, color: COLORS[name], label: label} : null; }
+function curve(p, name, label) { return p && p[name] ? {x: p[name].t, y: p[name].y, color: COLORS[name], label: label,
+  width: name === "reference" ? 3 : 1.2} : null; }
 function cell(tr, text, cls) { var td = document.createElement("td"); td.textContent = text; if (cls) td.className = cls; tr.appendChild(td); return td; }
 function rows(id, list, fill) { var tb = document.getElementById(id); tb.textContent = "";
   list.forEach(function (r) { var tr = document.createElement("tr"); fill(tr, r); tb.appendChild(tr); }); }
