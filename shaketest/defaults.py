@@ -226,6 +226,25 @@ SINE_FEEDFORWARD_DEADBAND = 0.02
 #: asking for more is not trusted and the test is refused
 FEEDFORWARD_MAX_GAIN = 4.0
 
+# --- hysteretic specimens ([specimen] model = "bouc-wen", docs/theory.md §8) ---------------------
+
+#: the keys of a Bouc–Wen specimen a plant file may leave out, with the value it then gets: an
+#: elastic–plastic loop of moderate knee (n = 2), unloading at the initial stiffness (β = γ), no
+#: degradation and no pinching (0 switches each off); the pinching shape (used only when
+#: ``pinching`` > 0) is of the order Foliente (1995) fitted to timber joints
+HYSTERESIS_DEFAULTS = {"sharpness": 2.0, "beta_fraction": 0.5, "strength_degradation": 0.0,
+                       "stiffness_degradation": 0.0, "pinching": 0.0, "pinching_rate": 0.1,
+                       "pinching_level": 0.1, "pinching_width": 0.2,
+                       "pinching_width_growth": 0.005, "pinching_lambda": 0.5,
+                       "storey_drift_limit": 0.05}
+#: the running secant stiffness: an excursion of a storey's drift ends (a peak) once the drift
+#: has come back this fraction of the yield drift from its extreme (smaller wiggles are the
+#: same excursion) ...
+SECANT_REVERSAL_FRACTION = 0.02
+#: ... and a peak-to-peak secant is taken only over a cycle at least this fraction of the yield
+#: drift wide (a smaller one keeps the estimate: it is elastic, at the initial stiffness)
+SECANT_SPAN_FRACTION = 0.2
+
 # --- the sine test ------------------------------------------------------------------------------
 
 #: sine test frequency, Hz: mid-band, where the table tracks well

@@ -10,7 +10,9 @@ from .. import numbers
 from ..control import registry
 from ..defaults import CONTROLLER, PLANT, SEED
 from ..errors import BackendError
+from ..plant import hysteresis as H
 from ..plant import kernel as K
+from ..plant import shear_building
 from ..plant.model import PlantParams
 from ..plant.presets import load_preset
 from ..plant.valve_lead import lead_coefficients
@@ -38,6 +40,30 @@ CHANNELS = {
 }
 OBSERVER_CHANNELS = {"observer_z0": (K.CH_ZH0, "m"), "observer_z1": (K.CH_ZH1, "m")}
 SPECIMEN_CHANNELS = {"specimen_acceleration": (K.CH_SPEC_ACC, "m/s^2")}
+#: a hysteretic specimen's running first-mode frequency (computed from the secant channels)
+FREQUENCY_CHANNEL = "specimen_frequency"
+
+
+def storey_columns(n: int) -> int:
+    """Kernel columns a specimen of ``n`` hysteretic storeys adds (``hysteresis.C_*``)."""
+    return H.C_STRIDE * n + 1
+
+
+def storey_channels(n: int) -> dict:
+    """Channels of a specimen of ``n`` hysteretic storeys -> (kernel column or None, units):
+    per storey drift, restoring force and secant stiffness, then the dissipated energy and
+    the running frequency (docs/artifacts.md, "Specimen channels")."""
+    out = {}
+    for i in range(n):
+        c = K.N_CHANNELS + H.C_STRIDE * i
+        out[f"specimen_drift_{i + 1}"] = (c + H.C_DRIFT, "m")
+        out[f"specimen_force_{i + 1}"] = (c + H.C_FORCE, "N")
+        out[f"specimen_secant_stiffness_{i + 1}"] = (c + H.C_KSEC, "N/m")
+    out["specimen_hysteretic_energy"] = (K.N_CHANNELS + H.C_STRIDE * n, "J")
+    out[FREQUENCY_CHANNEL] = (None, "Hz")
+    return out
+
+
 VALVE_KINDS = {"ideal": K.VALVE_IDEAL, "first-order": K.VALVE_FIRST,
                "second-order": K.VALVE_SECOND}
 RAMP_DOWN_SECONDS = 1.0
@@ -77,6 +103,9 @@ def plant_vector(plant: PlantParams) -> np.ndarray:
     (pp[K.P_LEAD_B0], pp[K.P_LEAD_B1], pp[K.P_LEAD_B2], pp[K.P_LEAD_A1],
      pp[K.P_LEAD_A2]) = lead_coefficients(plant.model_valve_lag, plant.model_valve,
                                           1.0 / plant.timing.control_rate)
+    if plant.hysteresis is not None:  # the storeys replace the linear spring
+        pp[K.P_SDOF] = K.SPECIMEN_HYSTERETIC
+        pp = shear_building.pack(pp, plant)
     return pp
 
 
@@ -155,6 +184,10 @@ class SimBackend(Backend):
             self._channels.update(OBSERVER_CHANNELS)
         if self.plant.payload.type == "sdof":
             self._channels.update(SPECIMEN_CHANNELS)
+        self._storeys = None
+        if self.plant.hysteresis is not None:
+            self._storeys = shear_building.storeys_of(self.plant)
+            self._channels.update(storey_channels(self._storeys.count))
         self._noisy = any(v > 0 for v in (self.plant.sensors.displacement_noise,
                                            self.plant.sensors.velocity_noise,
                                            self.plant.sensors.pressure_noise,
@@ -204,10 +237,12 @@ class SimBackend(Backend):
         return out
 
     def open(self) -> BackendInfo:
-        self._x = np.zeros(K.N_STATES)
+        n = 0 if self._storeys is None else self._storeys.count
+        self._x = np.zeros(shear_building.state_size(n) if n else K.N_STATES)
         self._cs = np.zeros(max(self._state_size, 1))
         self._rf = np.zeros(4)
-        self._loop = np.zeros(K.N_LOOP)
+        self._loop = (np.zeros(K.N_LOOP) if self._storeys is None
+                      else shear_building.initial_loop(K.N_LOOP, self.plant))
         self._rng = np.random.default_rng(self.seed)
         self._ist = np.zeros(K.N_IST)
         self._ist[K.S_TRIP] = -1.0
@@ -223,7 +258,8 @@ class SimBackend(Backend):
             noise = self._rng.standard_normal((n * self.n_ctrl, 4))
         else:
             noise = np.zeros((0, 4))
-        out = np.empty((n, K.N_CHANNELS))
+        out = np.empty((n, K.N_CHANNELS + (0 if self._storeys is None else
+                                           storey_columns(self._storeys.count))))
         done = K.run_frame(cmd, self.n_ctrl, self.plant.timing.substeps, self.dt, self._pp,
                            self._step, self._cp, self._x, self._cs, self._rf, self._ad,
                            self._bd, noise, self._loop, out, self._il if il is None else il,
@@ -231,8 +267,14 @@ class SimBackend(Backend):
         return out[:done], done
 
     def _response(self, out: np.ndarray) -> Response:
-        return Response({n: out[:, col].copy() for n, (col, _) in self._channels.items()},
-                        self.info.fs, dict(self.info.channels))
+        channels = {n: out[:, col].copy() for n, (col, _) in self._channels.items()
+                    if col is not None}
+        if self._storeys is not None:  # the running frequency, from the storeys' secants
+            n = self._storeys.count
+            ksec = out[:, [K.N_CHANNELS + H.C_STRIDE * i + H.C_KSEC for i in range(n)]]
+            channels[FREQUENCY_CHANNEL] = shear_building.first_mode_frequency(
+                ksec, self._storeys.mass)
+        return Response(channels, self.info.fs, dict(self.info.channels))
 
     def play(self, drive: np.ndarray) -> Response:
         """Play one frame; an interlock trip ramps the table down and raises InterlockTrip.

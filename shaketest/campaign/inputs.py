@@ -13,6 +13,8 @@ A run's plant is a preset (``plant``) changed by ``plant_overrides`` (dotted pre
   payload to the preset's SDOF specimen (``payload.type = "sdof"``) and set
   ``payload.specimen_frequency``, ``payload.specimen_mass``, ``payload.specimen_damping``; a key
   left out (or ``false``) keeps the preset's value, all three left out keep the payload.
+* ``specimen_yield_drift_m`` u_y sets ``specimen.yield_drift`` of a preset whose specimen
+  yields (``[specimen] model = "bouc-wen"``, docs/theory.md §8); on a linear one it is refused.
 
 A run whose plant differs from its preset gets a derived preset file next to its artifact,
 ``base = "<preset>"`` plus the changed tables, so each run is reproducible from its own files.
@@ -51,6 +53,8 @@ def plant_digest(plant) -> str:
     d = dataclasses.asdict(plant)
     d.pop("name", None)
     d.pop("source", None)
+    if d.get("hysteresis", 0) is None:  # a linear specimen: the digest it always had
+        d.pop("hysteresis")
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
@@ -72,6 +76,8 @@ def variant_overrides(params: dict, plant) -> dict:
         if params.get(key) is not None:
             out["payload.type"] = "sdof"
             out[f"payload.{field}"] = params[key]
+    if params.get("specimen_yield_drift_m") is not None:
+        out["specimen.yield_drift"] = params["specimen_yield_drift_m"]
     return out
 
 

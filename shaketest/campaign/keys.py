@@ -104,6 +104,12 @@ def _table_file(value):
     return text
 
 
+def _optional_drift(value):
+    if value is False:
+        return None
+    return _number(what="a storey drift in m")(value)
+
+
 def _optional_mass(value):
     if value is False:
         return None
@@ -187,6 +193,9 @@ def run_keys() -> dict[str, Key]:
         "specimen_frequency_hz": Key(both, _optional_frequency, None, sim_only=True),
         "specimen_mass_kg": Key(both, _optional_mass, None, sim_only=True),
         "specimen_damping": Key(both, _optional_damping, None, sim_only=True),
+        # a yielding specimen's yield drift ([specimen] model = "bouc-wen")
+        "specimen_yield_drift_m": Key(both, _optional_drift, None, sim_only=True,
+                                      optional=True),
         "plant_overrides": Key(both, _overrides, {}, sim_only=True),
         "backend": Key(both, _backend, test.backend),
         "seed": Key(both, _integer(0, "a seed"), test.seed),

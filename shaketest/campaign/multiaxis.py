@@ -22,7 +22,8 @@ ITERATE_KINDS = ("iterate", "iterate-mimo")
 MIMO_KEYS = ("components", "axes")
 #: keys that change a single-axis preset and have no meaning on a multi-axis one
 SINGLE_AXIS_ONLY = ("friction_scale", "model_friction_scaled", "specimen_frequency_hz",
-                    "specimen_mass_kg", "specimen_damping", "plant_overrides")
+                    "specimen_mass_kg", "specimen_damping", "plant_overrides",
+                    "specimen_yield_drift_m")
 
 
 def is_multiaxis_plant(plant: str) -> bool:
@@ -92,7 +93,7 @@ def resolve_multiaxis(params: dict, base: str, loc_of, record_of, keys: dict) ->
         raise loc_of("backend").error("must be \"sim\": a multi-axis plant runs on the "
                                       "simulator only")
     for key in SINGLE_AXIS_ONLY:
-        if params[key] != keys[key].default:
+        if params.get(key, keys[key].default) != keys[key].default:
             raise loc_of(key).error(f"changes a single-axis preset and cannot apply to the "
                                     f"multi-axis plant {params['plant']}; remove it")
     try:

@@ -239,6 +239,8 @@ def _slug(params: dict) -> str:
         parts.append(f"spec{params['specimen_mass_kg']:g}kg")
     if params.get("specimen_damping") is not None:
         parts.append(f"specz{params['specimen_damping']:g}")
+    if params.get("specimen_yield_drift_m") is not None:
+        parts.append(f"specuy{1e3 * params['specimen_yield_drift_m']:g}mm")
     if params["plant_overrides"]:
         parts.append("ovr")
     backend = parse_backend_url(params["backend"])

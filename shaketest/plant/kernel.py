@@ -14,6 +14,7 @@ from numba import njit, types
 
 from ..control.lugre import psi, relax_factor, relax_with
 from ..control.step import STEP_TYPE
+from . import hysteresis as H
 
 # valve models
 VALVE_IDEAL, VALVE_FIRST, VALVE_SECOND = 0, 1, 2
@@ -24,6 +25,9 @@ VALVE_IDEAL, VALVE_FIRST, VALVE_SECOND = 0, 1, 2
  P_DELAY, P_LEAD_B0, P_LEAD_B1, P_LEAD_A1, P_INV_MASS, P_INV_MS, P_LEAD_B2,
  P_LEAD_A2) = range(33)
 N_PLANT_PARAMS = 33
+#: P_SDOF: rigid payload, linear SDOF specimen, hysteretic storeys (plant/hysteresis.py, whose
+#: parameters, states, loop slots and channels follow the kernel's own)
+PAYLOAD_RIGID, SPECIMEN_LINEAR, SPECIMEN_HYSTERETIC = 0.0, 1.0, 2.0
 
 # plant state layout
 X_Y, X_V, X_P, X_Z, X_XV1, X_XV2, X_XS, X_VS = range(8)
@@ -78,11 +82,15 @@ def _rates(x, u, pp, dx, psi_v):
     v = x[X_V]
     p = x[X_P]
     force = pp[P_AREA] * p - _friction_force(v, x[X_Z], psi_v, pp) - pp[P_BP] * v
-    if pp[P_SDOF] != 0.0:
+    if pp[P_SDOF] == SPECIMEN_LINEAR:
         spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - v)
         force += spring
         dx[X_XS] = x[X_VS]
         dx[X_VS] = -spring * pp[P_INV_MS]
+    elif pp[P_SDOF] == SPECIMEN_HYSTERETIC:
+        force += H.storey_rates(x, x[X_Y], v, pp, dx)
+        dx[X_XS] = 0.0
+        dx[X_VS] = 0.0
     else:
         dx[X_XS] = 0.0
         dx[X_VS] = 0.0
@@ -114,7 +122,7 @@ def _relax_bristles(x, pp, h, cache):
 def plant_step(x, u, pp, h, work):
     """Advance the plant state ``x`` by ``h`` s with valve command ``u`` V (Strang split).
 
-    ``work`` is a (6, N_STATES) scratch array whose last row caches [v, ψ(v), a, e^{−a}]
+    ``work`` is a (6, len(x)) scratch array whose last row caches [v, ψ(v), a, e^{−a}]
     between steps (see :func:`_relax_bristles`); on return ``work[5, 1]`` is ψ of the final
     velocity.
     """
@@ -122,16 +130,17 @@ def plant_step(x, u, pp, h, work):
     _relax_bristles(x, pp, 0.5 * h, cache)
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
     _rates(x, u, pp, k1, cache[1])
-    for i in range(N_STATES):
+    nx = x.shape[0]  # N_STATES, more with hysteretic storeys
+    for i in range(nx):
         xt[i] = x[i] + 0.5 * h * k1[i]
     _rates(xt, u, pp, k2, _psi(xt[X_V], pp))
-    for i in range(N_STATES):
+    for i in range(nx):
         xt[i] = x[i] + 0.5 * h * k2[i]
     _rates(xt, u, pp, k3, _psi(xt[X_V], pp))
-    for i in range(N_STATES):
+    for i in range(nx):
         xt[i] = x[i] + h * k3[i]
     _rates(xt, u, pp, k4, _psi(xt[X_V], pp))
-    for i in range(N_STATES):
+    for i in range(nx):
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     _relax_bristles(x, pp, 0.5 * h, cache)
 
@@ -237,13 +246,15 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, lo
     step : function of type ``control.step.STEP_TYPE``
         The controller's step (``control.registry``): valve command from the measurements.
     x, cs, rf, loop : float64 arrays
-        Plant, controller, command-filter and loop state, updated in place.
+        Plant, controller, command-filter and loop state, updated in place (``x`` and
+        ``loop`` longer with hysteretic storeys: plant/shear_building.py sizes them).
     ad, bd : float64 arrays
         Exact discretisation of the 4th-order command filter at the control rate.
     noise : (N * n_ctrl, 4) float64
         Standard-normal samples for the y, v, p, a sensors (may have zero rows: no noise).
     out : (N, N_CHANNELS) float64
-        Response at the data rate, filled in place.
+        Response at the data rate, filled in place (with hysteretic storeys, their channels
+        ``hysteresis.C_*`` follow).
     il, ist : float64 arrays
         Interlock thresholds (layout ``IL_*``) and detector state (``S_*``), see
         :func:`interlock_step`.
@@ -256,7 +267,7 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, lo
         Rows of ``out`` filled: N, or fewer if an interlock tripped (``ist[S_TRIP]``).
     """
     h = dt / n_sub
-    work = np.empty((6, N_STATES))
+    work = np.empty((6, x.shape[0]))
     work[5, 0] = np.nan  # no cached velocity yet (NaN never equals a velocity)
     work[5, 1] = 0.0
     noisy = noise.shape[0] > 0
@@ -305,9 +316,16 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, lo
         out[k, CH_ZH0] = cs[zh0] if zh0 >= 0 else 0.0
         out[k, CH_ZH1] = cs[zh1] if zh1 >= 0 else 0.0
         out[k, CH_REF] = rf[0]
-        if pp[P_SDOF] != 0.0:
+        if pp[P_SDOF] == SPECIMEN_LINEAR:
             spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - x[X_V])
             out[k, CH_SPEC_ACC] = -spring / pp[P_MS]
+        elif pp[P_SDOF] == SPECIMEN_HYSTERETIC:
+            out[k, CH_SPEC_ACC] = H.record_storeys(x, x[X_Y], x[X_V], pp, loop, N_LOOP, out[k],
+                                                   N_CHANNELS)
         else:
             out[k, CH_SPEC_ACC] = loop[L_ACC]
     return cmd.shape[0]
+
+
+# the specimen's layouts continue the kernel's
+assert H.P_BASE == N_PLANT_PARAMS and H.X_STOREY0 == N_STATES

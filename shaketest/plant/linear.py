@@ -34,6 +34,10 @@ def apparent_mass(plant: PlantParams, s: np.ndarray) -> np.ndarray:
     pl = plant.payload
     if pl.type == "rigid":
         return np.full_like(s, pl.mass)
+    if plant.hysteresis is not None:  # the storeys at small amplitude (docs/theory.md §8.5)
+        from .shear_building import elastic_apparent_mass
+
+        return pl.table_mass + elastic_apparent_mass(plant, s)
     wn = 2 * math.pi * pl.specimen_frequency
     k, c = pl.specimen_mass * wn**2, 2 * pl.specimen_damping * pl.specimen_mass * wn
     return pl.table_mass + pl.specimen_mass * (c * s + k) / (pl.specimen_mass * s**2 + c * s + k)

@@ -77,6 +77,33 @@ class Payload:
 
 
 @dataclass(frozen=True)
+class Hysteresis:
+    """A yielding, degrading specimen: a shear building of Bouc–Wen–Baber–Noori storeys with
+    Foliente pinching (docs/theory.md §8), ``[specimen]`` of a plant file.
+
+    The payload's ``specimen_mass`` (total, shared equally by the storeys),
+    ``specimen_frequency`` (fixed-base first mode at small amplitude) and ``specimen_damping``
+    (first mode, stiffness-proportional) give the storeys' masses, initial stiffnesses and
+    dampers; these keys give what happens past yield.
+    """
+
+    storeys: int                     # 1 (an SDOF) .. 3
+    yield_drift: float               # m, storey drift at the knee of the undegraded loop
+    post_yield_ratio: float          # α, post-yield over initial stiffness
+    sharpness: float                 # n >= 1, smoothness of the knee
+    beta_fraction: float             # β/(β+γ), 0.5 unloads at the initial stiffness
+    strength_degradation: float      # δν, per unit of normalised energy ε̄
+    stiffness_degradation: float     # δη, per unit of ε̄
+    pinching: float                  # ζs in [0, 1): 0 switches pinching off
+    pinching_rate: float             # p, how fast pinching develops with ε̄
+    pinching_level: float            # q, centre of the pinched zone, fraction of z_u
+    pinching_width: float            # ψ0, width of the pinched zone, fraction of the yield drift
+    pinching_width_growth: float     # δψ, growth of ψ per unit of ε̄
+    pinching_lambda: float           # λ, couples the width to the pinching severity
+    storey_drift_limit: float        # m, the storey drift the specimen is declared to take
+
+
+@dataclass(frozen=True)
 class Sensors:
     """Measurement noise (RMS, SI) and the controller's computation delay."""
 
@@ -131,6 +158,8 @@ class PlantParams:
     interlocks: Interlocks | None = None
     #: what the specimen may take (``[specimen.limits]``); None = the documented defaults
     specimen_limits: SpecimenLimits | None = None
+    #: the specimen yields and degrades (``[specimen] model = "bouc-wen"``); None = linear
+    hysteresis: Hysteresis | None = None
 
     @property
     def interlock_thresholds(self) -> Interlocks:

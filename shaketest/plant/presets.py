@@ -18,6 +18,7 @@ from ..safety.interlocks import Interlocks
 from ..safety.limits import TableLimits
 from ..safety.specimen import SpecimenLimits
 from .model import Friction, Hydraulics, Payload, PlantParams, Sensors, Timing, Valve
+from .specimen_keys import hysteresis_of
 from .table import split_spec, with_controller_of
 
 PRESET_DIR = Path(__file__).with_name("presets")
@@ -218,12 +219,16 @@ def _specimen_limits(table, path: Path) -> SpecimenLimits | None:
     """``[specimen.limits]`` (acceleration m/s², relative_displacement m) over the defaults."""
     if table is None:
         return None
-    if not isinstance(table, dict) or set(table) - {"limits"}:
-        raise PresetError(f"{path}: '[specimen]' holds only a 'limits' table "
-                          f"([specimen.limits] acceleration, relative_displacement)")
+    if not isinstance(table, dict):
+        raise PresetError(f"{path}: '[specimen]' must be a table ([specimen.limits] "
+                          f"acceleration, relative_displacement; model = \"bouc-wen\" and its "
+                          f"keys, docs/theory.md §8)")
+    limits = table.get("limits", {})
+    if not isinstance(limits, dict):
+        raise PresetError(f"{path}: 'specimen.limits' must be a table (acceleration, "
+                          f"relative_displacement)")
     defaults = SpecimenLimits().as_dict()
-    return _build(SpecimenLimits, {**defaults, **table.get("limits", {})}, "specimen.limits",
-                  path)
+    return _build(SpecimenLimits, {**defaults, **limits}, "specimen.limits", path)
 
 
 def _model_section(model: dict, key: str, own, path: Path):
@@ -321,7 +326,10 @@ def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> Pla
     interlocks = _interlocks(raw.get("interlocks", {}), kwargs["limits"], kwargs["timing"],
                              path)
     specimen_limits = _specimen_limits(raw.get("specimen"), path)
-    plant = PlantParams(interlocks=interlocks, specimen_limits=specimen_limits, name=name,
+    hysteresis = (hysteresis_of(raw["specimen"], kwargs["payload"], path)
+                  if "specimen" in raw else None)
+    plant = PlantParams(interlocks=interlocks, specimen_limits=specimen_limits,
+                        hysteresis=hysteresis, name=name,
                         model_friction=sections["friction"],
                         model_hydraulics=sections["hydraulics"],
                         model_payload=sections["payload"], model_sensors=sections["sensors"],

@@ -1,0 +1,144 @@
+"""A hysteretic specimen as the kernel sees it: storeys, their parameters and state layout.
+
+The Bouc–Wen–Baber–Noori storeys with Foliente pinching (docs/theory.md §8) are integrated in
+the kernel (:mod:`shaketest.plant.hysteresis`); this module turns a plant's
+:class:`~shaketest.plant.model.Hysteresis` into the numbers it needs (masses, initial
+stiffnesses, stiffness-proportional dampers of a uniform shear building whose first fixed-base
+mode is the payload's ``specimen_frequency`` and ``specimen_damping``), packs them after the
+table's parameters, and turns the kernel's per-storey secant stiffnesses into a frequency.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import hysteresis as H
+from .model import PlantParams
+
+
+@dataclass(frozen=True)
+class Storeys:
+    """Per-storey masses (kg), initial stiffnesses (N/m) and damper coefficients (N·s/m),
+    bottom storey first."""
+
+    mass: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.mass.size)
+
+
+def unit_stiffness(n: int) -> np.ndarray:
+    """Stiffness matrix of ``n`` storeys of unit stiffness (tridiagonal, top storey free)."""
+    k = np.zeros((n, n))
+    for i in range(n):
+        k[i, i] = 2.0 if i < n - 1 else 1.0
+        if i > 0:
+            k[i, i - 1] = k[i - 1, i] = -1.0
+    return k
+
+
+def uniform_storey_stiffness(payload, n: int) -> float:
+    """Storey stiffness, N/m, of ``n`` equal storeys sharing ``payload.specimen_mass`` whose
+    first fixed-base mode is ``payload.specimen_frequency``: ω₁² = λ₁ k/m, λ₁ the smallest
+    eigenvalue of :func:`unit_stiffness`."""
+    w1 = 2.0 * math.pi * payload.specimen_frequency
+    lam1 = float(np.linalg.eigvalsh(unit_stiffness(n))[0])
+    return payload.specimen_mass / n * w1 * w1 / lam1
+
+
+def storeys_of(plant: PlantParams) -> Storeys:
+    """Uniform storeys whose first fixed-base mode is ``specimen_frequency`` (Hz) with
+    ``specimen_damping`` (stiffness-proportional dampers, c = (2ζ/ω₁) k; docs/theory.md §8)."""
+    pl, n = plant.payload, plant.hysteresis.storeys
+    k = uniform_storey_stiffness(pl, n)
+    c = 2.0 * pl.specimen_damping / (2.0 * math.pi * pl.specimen_frequency) * k
+    return Storeys(np.full(n, pl.specimen_mass / n), np.full(n, k), np.full(n, c))
+
+
+def pack(pp: np.ndarray, plant: PlantParams) -> np.ndarray:
+    """The table's parameter vector ``pp`` extended with the specimen's (``hysteresis.P_*``;
+    the caller marks the specimen hysteretic in the table's part, ``kernel.P_SDOF``)."""
+    from ..defaults import SECANT_REVERSAL_FRACTION, SECANT_SPAN_FRACTION
+
+    h, st = plant.hysteresis, storeys_of(plant)
+    out = np.zeros(H.P_STOREY0 + H.P_STRIDE * st.count)
+    out[:pp.size] = pp
+    out[H.P_STOREYS] = st.count
+    out[H.P_N] = h.sharpness
+    out[H.P_BETA] = h.beta_fraction
+    out[H.P_GAMMA] = 1.0 - h.beta_fraction
+    out[H.P_DNU], out[H.P_DETA] = h.strength_degradation, h.stiffness_degradation
+    out[H.P_ZS], out[H.P_P], out[H.P_Q] = h.pinching, h.pinching_rate, h.pinching_level
+    out[H.P_PSI], out[H.P_DPSI] = h.pinching_width, h.pinching_width_growth
+    out[H.P_LAMBDA] = h.pinching_lambda
+    out[H.P_REVERSAL], out[H.P_SPAN] = SECANT_REVERSAL_FRACTION, SECANT_SPAN_FRACTION
+    for i in range(st.count):
+        q = H.P_STOREY0 + H.P_STRIDE * i
+        out[q + H.Q_M], out[q + H.Q_INV_M] = st.mass[i], 1.0 / st.mass[i]
+        out[q + H.Q_K], out[q + H.Q_C] = st.stiffness[i], st.damping[i]
+        out[q + H.Q_ALPHA] = h.post_yield_ratio
+        out[q + H.Q_UY], out[q + H.Q_INV_UY] = h.yield_drift, 1.0 / h.yield_drift
+    return out
+
+
+def state_size(n_storeys: int) -> int:
+    """Plant states with ``n_storeys`` hysteretic storeys (the table's, then the specimen's)."""
+    return H.X_STOREY0 + H.X_STRIDE * n_storeys + H.X_ENERGIES
+
+
+def loop_size(base: int, n_storeys: int) -> int:
+    """Loop slots: the kernel's ``base`` and each storey's secant tracker."""
+    return base + H.L_STRIDE * n_storeys
+
+
+def initial_loop(base: int, plant: PlantParams) -> np.ndarray:
+    """Loop state at rest: each storey's secant stiffness is its initial stiffness."""
+    st = storeys_of(plant)
+    loop = np.zeros(loop_size(base, st.count))
+    for i in range(st.count):
+        loop[base + H.L_STRIDE * i + H.T_KSEC] = st.stiffness[i]
+    return loop
+
+
+def first_mode_frequency(stiffness: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """First fixed-base frequency, Hz, of storeys of ``stiffness`` (rows × n, N/m) and
+    ``mass`` (n, kg): the smallest eigenvalue of M^{-1/2} K M^{-1/2} (docs/theory.md §8.4)."""
+    k = np.atleast_2d(np.asarray(stiffness, dtype=float))
+    rows, n = k.shape
+    if n == 1:
+        return np.sqrt(np.maximum(k[:, 0], 0.0) / mass[0]) / (2.0 * math.pi)
+    full = np.zeros((rows, n, n))
+    for i in range(n):
+        full[:, i, i] += k[:, i]
+        if i + 1 < n:
+            full[:, i, i] += k[:, i + 1]
+            full[:, i, i + 1] = full[:, i + 1, i] = -k[:, i + 1]
+    scale = 1.0 / np.sqrt(mass)
+    lam = np.linalg.eigvalsh(full * scale[None, :, None] * scale[None, None, :])[:, 0]
+    return np.sqrt(np.maximum(lam, 0.0)) / (2.0 * math.pi)
+
+
+def elastic_apparent_mass(plant: PlantParams, s: np.ndarray) -> np.ndarray:
+    """The specimen's part of M(s), kg, at small amplitude (z = drift/u_y: the initial
+    stiffness): −S₁/(s² Y) with S₁ the first storey's force (docs/theory.md §8.5)."""
+    st = storeys_of(plant)
+    n = st.count
+    out = np.empty(s.shape, dtype=complex)
+    for j, sj in enumerate(np.ravel(s)):
+        kc = st.stiffness + sj * st.damping  # storey impedances k_i + c_i s
+        a = np.diag(st.mass * sj * sj).astype(complex)
+        for i in range(n):
+            a[i, i] += kc[i] + (kc[i + 1] if i + 1 < n else 0.0)
+            if i + 1 < n:
+                a[i, i + 1] = a[i + 1, i] = -kc[i + 1]
+        b = np.zeros(n, dtype=complex)
+        b[0] = kc[0]
+        x = np.linalg.solve(a, b)  # storey motions per unit table motion
+        out.flat[j] = -kc[0] * (x[0] - 1.0) / (sj * sj)
+    return out

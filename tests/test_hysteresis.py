@@ -1,0 +1,161 @@
+"""Hysteretic specimens (docs/theory.md §8) against things known: an independent integration of
+the same equations (solve_ivp), the linear SDOF's closed form at small amplitude, and the energy
+balance of the specimen."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicHermiteSpline
+
+from shaketest.backends.sim import SimBackend
+from shaketest.plant import hysteresis as H
+from shaketest.plant.presets import load_preset
+from shaketest.plant.shear_building import storeys_of
+
+QUIET = {"sensors.displacement_noise": 0.0, "sensors.velocity_noise": 0.0,
+         "sensors.pressure_noise": 0.0, "sensors.acceleration_noise": 0.0}
+PRESETS = ("lab-specimen-yielding", "lab-specimen-3storey")
+
+
+def _drive(fs, seconds, amplitude, freqs=(1.7, 2.6)):
+    """A ramped two-tone displacement drive, m, then rest (the specimen rings down)."""
+    t = np.arange(int(seconds * fs)) / fs
+    ramp = np.clip(t / 1.5, 0, 1) * np.clip((0.75 * seconds - t) / 1.5, 0, 1)
+    return amplitude * ramp * sum(np.sin(2 * np.pi * f * t + i) for i, f in enumerate(freqs))
+
+
+def _play(name, drive, overrides=None):
+    sim = SimBackend(load_preset(name, {**QUIET, **(overrides or {})}), "backstepping")
+    sim.open()
+    return sim, sim.play(drive)
+
+
+def _bouc_wen_ode(plant, table_y, table_v):
+    """dx/dt of the storeys written out from docs/theory.md §8 (eqs. 8.1–8.5), on its own."""
+    h, st = plant.hysteresis, storeys_of(plant)
+    n, uy, alpha = st.count, h.yield_drift, h.post_yield_ratio
+    beta, gamma = h.beta_fraction, 1.0 - h.beta_fraction
+
+    def rhs(t, s):
+        x, v, z, e = s[0:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n:4 * n]
+        below_x = np.concatenate([[table_y(t)], x[:-1]])
+        below_v = np.concatenate([[table_v(t)], v[:-1]])
+        u, du = x - below_x, v - below_v
+        force = st.stiffness * (alpha * u + (1 - alpha) * uy * z) + st.damping * du
+        above = np.concatenate([force[1:], [0.0]])
+        w = du / uy
+        nu, eta = 1 + h.strength_degradation * e, 1 + h.stiffness_degradation * e
+        zeta1 = h.pinching * (1 - np.exp(-h.pinching_rate * e))
+        zeta2 = (h.pinching_width + h.pinching_width_growth * e) * (h.pinching_lambda + zeta1)
+        zu = (1 / (nu * (beta + gamma))) ** (1 / h.sharpness)
+        pinch = 1 - zeta1 * np.exp(-((z * np.sign(w) - h.pinching_level * zu) / zeta2) ** 2)
+        zdot = pinch * (w - nu * np.abs(z) ** h.sharpness
+                        * (beta * np.abs(w) * np.sign(z) + gamma * w)) / eta
+        return np.concatenate([v, (above - force) / st.mass, zdot, z * w])
+
+    return rhs
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_the_kernel_matches_solve_ivp_in_peak_force_and_dissipated_energy(name):
+    """The table's motion the kernel computed (noise-free, at the data rate) drives the same
+    equations integrated by solve_ivp (Radau, rtol 1e-9): peak storey force and dissipated
+    energy agree within 0.5 % (the issue's bound; they agree far closer)."""
+    plant = load_preset(name, QUIET)
+    fs = plant.timing.data_rate
+    drive = _drive(fs, 10.0, 0.012)
+    _, r = _play(name, drive)
+    ch = r.channels
+    t = np.arange(drive.size) / fs
+    # the kernel's clock: sample k is the state at the end of data interval k
+    base = CubicHermiteSpline(t, ch["displacement"], ch["velocity"])
+    rhs = _bouc_wen_ode(plant, base, base.derivative())
+    n = plant.hysteresis.storeys
+    sol = solve_ivp(rhs, (0.0, t[-1]), np.zeros(4 * n), method="Radau", t_eval=t,
+                    rtol=1e-9, atol=1e-12, max_step=2e-3)
+    assert sol.success
+    st, h = storeys_of(plant), plant.hysteresis
+    x, z, e = sol.y[0:n], sol.y[2 * n:3 * n], sol.y[3 * n:4 * n]
+    u = x - np.vstack([ch["displacement"], x[:-1]])
+    force = st.stiffness[:, None] * (h.post_yield_ratio * u
+                                     + (1 - h.post_yield_ratio) * h.yield_drift * z)
+    energy = np.sum((1 - h.post_yield_ratio) * st.stiffness[:, None] * h.yield_drift**2
+                    * (e - 0.5 * z**2), axis=0)
+    ductility = np.max(np.abs(u[0])) / h.yield_drift
+    assert ductility > 2.0  # the case does yield
+    for i in range(n):
+        kernel_peak = np.max(np.abs(ch[f"specimen_force_{i + 1}"]))
+        assert kernel_peak == pytest.approx(np.max(np.abs(force[i])), rel=5e-3)
+    assert ch["specimen_hysteretic_energy"][-1] == pytest.approx(energy[-1], rel=5e-3)
+    assert energy[-1] > 0.1 * np.max(np.abs(force[0])) * h.yield_drift  # it dissipated
+
+
+@pytest.mark.parametrize("ratio", [0.6, 1.0, 1.5])
+def test_tiny_amplitude_gives_the_linear_sdof_transmissibility(ratio):
+    """At 0.3 % of the yield drift the Bouc–Wen storey is its initial stiffness: the specimen
+    follows the linear SDOF's closed form |1 + 2iζr| / |1 − r² + 2iζr| (as the linear kernel
+    does in test_plant_physics.py)."""
+    fn, zeta = 3.0, 0.05
+    over = {"payload.specimen_damping": zeta, "friction.enabled": False}
+    f = ratio * fn
+    fs = 1000.0
+    t = np.arange(int(16 * fs)) / fs
+    sim, r = _play("lab-specimen-yielding", 2e-6 * np.sin(2 * np.pi * f * t), over)
+    assert np.max(np.abs(r.channels["specimen_drift_1"])) < 0.005 * sim.plant.hysteresis.yield_drift
+    tail = slice(-6000, None)
+    basis = np.column_stack([np.sin(2 * np.pi * f * t[tail]), np.cos(2 * np.pi * f * t[tail]),
+                             np.ones(6000)])
+
+    def phasor(x):
+        (s, c, _), *_ = np.linalg.lstsq(basis, x[tail], rcond=None)
+        return s + 1j * c
+
+    got = phasor(r.channels["specimen_acceleration"]) / phasor(r.channels["acceleration"])
+    two_zr = 2 * zeta * ratio
+    assert got == pytest.approx((1 + 1j * two_zr) / (1 - ratio**2 + 1j * two_zr), rel=2e-3)
+    assert r.channels["specimen_frequency"][-1] == pytest.approx(fn)  # still elastic
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_input_work_is_kinetic_elastic_damping_and_hysteretic_energy(name):
+    """The work the table did on the specimen, −∫ S₁ v dt, equals its kinetic and elastic
+    energy plus what its dampers and its hysteresis dissipated (docs/theory.md eq. 8.7); the
+    dissipated part equals the loops' area ∮ F du less the energy still stored."""
+    plant = load_preset(name)  # with the lab's sensor noise: it does not enter the balance
+    fs = plant.timing.data_rate
+    sim, r = _play(name, _drive(fs, 8.0, 0.012))
+    x, pp, st, h = sim._x, sim._pp, storeys_of(plant), plant.hysteresis
+    n = st.count
+    b = H.X_STOREY0 + H.X_STRIDE * np.arange(n)
+    pos, vel, zb = x[b + H.S_X], x[b + H.S_V], x[b + H.S_Z]
+    u = pos - np.concatenate([[x[0]], pos[:-1]])
+    kinetic = 0.5 * np.sum(st.mass * vel**2)
+    elastic = 0.5 * np.sum(st.stiffness * (h.post_yield_ratio * u**2 + (1 - h.post_yield_ratio)
+                                           * h.yield_drift**2 * zb**2))
+    energies = H.X_STOREY0 + H.X_STRIDE * n
+    damping, work = x[energies + H.E_DAMPING], x[energies + H.E_INPUT]
+    hysteretic = H.dissipated_energy(x, pp)
+    assert work > 0 and hysteretic > 0.2 * work  # the specimen yielded
+    assert kinetic + elastic + damping + hysteretic == pytest.approx(work, rel=1e-6)
+    # the same from the recorded loops, trapezoids at the data rate (so 1 %, not 1e-6)
+    ch = r.channels
+    area = 0.0
+    for i in range(n):
+        drift, force = ch[f"specimen_drift_{i + 1}"], ch[f"specimen_force_{i + 1}"]
+        area += np.sum(0.5 * (force[1:] + force[:-1]) * np.diff(drift))
+        k, alpha = st.stiffness[i], h.post_yield_ratio
+        area -= 0.5 * alpha * k * drift[-1] ** 2
+        area -= (force[-1] - alpha * k * drift[-1]) ** 2 / (2 * (1 - alpha) * k)
+    assert ch["specimen_hysteretic_energy"][-1] == pytest.approx(area, rel=1e-2)
+    assert ch["specimen_hysteretic_energy"][-1] == pytest.approx(hysteretic, rel=1e-3)
+
+
+def test_the_running_frequency_falls_when_the_specimen_yields():
+    """The secant over each cycle (docs/theory.md §8.4): elastic at the start, below it once
+    the storey has yielded and degraded, and never the tangent's zero."""
+    plant = load_preset("lab-specimen-yielding")
+    _, r = _play("lab-specimen-yielding", _drive(plant.timing.data_rate, 8.0, 0.012))
+    f = r.channels["specimen_frequency"]
+    assert f[0] == pytest.approx(plant.payload.specimen_frequency)
+    assert 0.3 * f[0] < f[-1] < 0.9 * f[0]
+    assert r.units["specimen_frequency"] == "Hz" and r.units["specimen_force_1"] == "N"
