@@ -159,3 +159,16 @@ def test_the_running_frequency_falls_when_the_specimen_yields():
     assert f[0] == pytest.approx(plant.payload.specimen_frequency)
     assert 0.3 * f[0] < f[-1] < 0.9 * f[0]
     assert r.units["specimen_frequency"] == "Hz" and r.units["specimen_force_1"] == "N"
+
+
+def test_the_linear_model_of_a_yielding_sdof_is_its_elastic_twin(tmp_path):
+    """The pretest's and the limit checks' model (docs/theory.md §8.5): at small amplitude the
+    one-storey Bouc–Wen specimen is the linear SDOF of the same mass, frequency and damping."""
+    twin = tmp_path / "twin.toml"
+    twin.write_text('base = "lab"\n[payload]\ntype = "sdof"\ntable_mass = 100.0\n'
+                    'specimen_mass = 250.0\nspecimen_frequency = 3.0\n'
+                    'specimen_damping = 0.02\n', encoding="utf-8")
+    f = np.linspace(0.5, 40.0, 200)
+    got = SimBackend("lab-specimen-yielding").response_model(f)
+    want = SimBackend(load_preset(str(twin))).response_model(f)
+    assert np.max(np.abs(got / want - 1)) < 1e-9
