@@ -56,7 +56,7 @@ REFUSED = {"shaketest sine --freq 0.5 --amplitude 0.2": 2}
 SLOW = ("shaketest sweep", "--plant biaxial", "--plant 3dof", "shaketest qualify",
         "shaketest reproduce", "shaketest campaign", "--plant lab --pga 0.2 --until",
         "--no-stop-on-stall", "--strict", "report biaxial-2.h5", "motion.csv --pga",
-        "from shaketest import")
+        "from shaketest import", "--plant lab-specimen-yielding")
 
 #: files the README's commands read that the user brings: made here, small and smooth
 def _fixtures(where: Path) -> None:
@@ -192,6 +192,7 @@ EXPECTED = {
     "paper/report.html": _exists,
     "lab-until.h5": _holds("iterate", plant="lab", pga_g=0.2),
     "lab-all.h5": _holds("iterate", plant="lab"),
+    "yield.h5": _holds("iterate", plant="lab-specimen-yielding", pga_g=0.3),
 }
 
 
