@@ -57,7 +57,9 @@ def pinching_factor(zb, w, eb, nu, pp):
         return 1.0
     zeta1 = zs * (1.0 - math.exp(-pp[P_P] * eb))
     zeta2 = (pp[P_PSI] + pp[P_DPSI] * eb) * (pp[P_LAMBDA] + zeta1)
-    zu = (1.0 / (nu * (pp[P_BETA] + pp[P_GAMMA]))) ** (1.0 / pp[P_N])
+    base = 1.0 / (nu * (pp[P_BETA] + pp[P_GAMMA]))
+    n = pp[P_N]  # the usual exponents without a general power (several times faster)
+    zu = base if n == 1.0 else (math.sqrt(base) if n == 2.0 else base ** (1.0 / n))
     sign = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
     arg = (zb * sign - pp[P_Q] * zu) / zeta2
     return 1.0 - zeta1 * math.exp(-arg * arg)
@@ -70,7 +72,8 @@ def zbar_rate(w, zb, eb, pp):
     nu = 1.0 + pp[P_DNU] * eb
     eta = 1.0 + pp[P_DETA] * eb
     az = abs(zb)
-    azn = az if pp[P_N] == 1.0 else az ** pp[P_N]
+    n = pp[P_N]
+    azn = az if n == 1.0 else (az * az if n == 2.0 else az ** n)
     sz = 1.0 if zb > 0.0 else (-1.0 if zb < 0.0 else 0.0)
     core = w - nu * azn * (pp[P_BETA] * abs(w) * sz + pp[P_GAMMA] * w)
     return pinching_factor(zb, w, eb, nu, pp) * core / eta
