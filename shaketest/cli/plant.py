@@ -17,12 +17,13 @@ def register(app: typer.Typer) -> None:
              json_out: bool = typer.Option(False, "--json", help="Print JSON instead.")):
         """Print k1..k6, oil-column frequency and damping, max velocity and stall force."""
         from ..plant.presets import load_preset
+        from ..plant.shear_building import specimen_table
         from .output import console, print_json
 
         plant = load_preset(preset)
-        d = plant.derived()
+        rows = {**plant.derived_table(), **specimen_table(plant)}
         if json_out:
-            print_json({"preset": plant.name, "derived": d})
+            print_json({"preset": plant.name, "derived": {k: v for k, (v, _) in rows.items()}})
             return
         from rich.table import Table
 
@@ -30,7 +31,7 @@ def register(app: typer.Typer) -> None:
         t.add_column("quantity")
         t.add_column("value", justify="right")
         t.add_column("units")
-        for key, (value, units) in plant.derived_table().items():
+        for key, (value, units) in rows.items():
             t.add_row(key, f"{value:.4g}", units)
         console.print(t)
 

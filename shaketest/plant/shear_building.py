@@ -61,6 +61,21 @@ def storeys_of(plant: PlantParams) -> Storeys:
     return Storeys(np.full(n, pl.specimen_mass / n), np.full(n, k), np.full(n, c))
 
 
+def specimen_table(plant: PlantParams) -> dict:
+    """What a yielding specimen is, for ``shaketest plant show``: name -> (value, units);
+    empty for any other plant."""
+    if plant.hysteresis is None:
+        return {}
+    st, h = storeys_of(plant), plant.hysteresis
+    return {"specimen storeys": (st.count, "-"), "storey mass": (st.mass[0], "kg"),
+            "storey initial stiffness": (st.stiffness[0], "N/m"),
+            "storey damper": (st.damping[0], "N·s/m"),
+            "storey yield drift": (h.yield_drift, "m"),
+            "storey yield force": (st.stiffness[0] * h.yield_drift, "N"),
+            "post-yield ratio": (h.post_yield_ratio, "-"),
+            "storey drift limit": (h.storey_drift_limit, "m")}
+
+
 def pack(pp: np.ndarray, plant: PlantParams) -> np.ndarray:
     """The table's parameter vector ``pp`` extended with the specimen's (``hysteresis.P_*``;
     the caller marks the specimen hysteretic in the table's part, ``kernel.P_SDOF``)."""
