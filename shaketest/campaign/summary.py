@@ -36,7 +36,7 @@ LAST = ("wall_s", "simulated_s", "error")
 UNITS = {"correlation": "1", "psd_deviation_g2_per_hz": "g^2/Hz", "damping_ratio": "1",
          "friction_scale": "1", "beta": "1", "seed": "1", "iterations": "1",
          "frame_seconds": "s", "splice_seconds": "s", "specimen_mass_kg": "kg",
-         "specimen_damping": "1"}
+         "specimen_damping": "1", "specimen_yield_drift_m": "m"}
 SUFFIX_UNITS = (("_pct", "%"), ("_fraction", "1"), ("_g", "g"), ("_hz", "Hz"), ("_s", "s"),
                 ("_mm", "mm"), ("ratio_min", "1"), ("ratio_max", "1"))
 
