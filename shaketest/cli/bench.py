@@ -43,7 +43,7 @@ def _dict_table(title, d):
 def _multiaxis_table(rows):
     from rich.table import Table
 
-    t = Table(title="multi-axis kernel: two-component sine, 10 kHz control, one core",
+    t = Table(title="multi-axis kernel: sines on X, Y (and Z), 10 kHz control, one core",
               caption="real-time factor: best of the timed 20 s runs (bench/multiaxis.py)")
     for col in ("preset", "controller", "real-time factor", "per CPU second", "target"):
         t.add_column(col, justify="right")
