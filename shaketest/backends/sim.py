@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from ..safety.interlocks import (
 )
 from ..safety.limits import Specimen
 from .interface import Backend, BackendInfo, Response
+from .sim_noise import NoiseStream
 
 #: recorded channel -> (kernel column, SI units)
 CHANNELS = {
@@ -86,6 +88,13 @@ def command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     ω⁴/(s+ω)⁴ from the drive d to y*, with states (y*, y*′, y*″, y*‴) so the backstepping law
     gets the command's derivatives (docs/theory.md §3.3.3 needs y* up to y*‴).
     """
+    ad, bd = _command_filter(float(pole_hz), float(dt))
+    return ad.copy(), bd.copy()
+
+
+@lru_cache(maxsize=16)
+def _command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`command_filter`, once per pole and step (a run makes a backend per pass)."""
     from scipy.linalg import expm
 
     w = 2 * math.pi * pole_hz
@@ -213,6 +222,7 @@ class SimBackend(Backend):
         self._rf = np.zeros(4)
         self._loop = np.zeros(K.N_LOOP)
         self._rng = np.random.default_rng(self.seed)
+        self._noise = NoiseStream(self._rng)  # the next frame's drawn while this one is used
         self._ist = np.zeros(K.N_IST)
         self._ist[K.S_TRIP] = -1.0
         self.trip = None
@@ -224,7 +234,7 @@ class SimBackend(Backend):
         cmd = np.ascontiguousarray(cmd, dtype=float)
         n = cmd.size
         if self._noisy:
-            noise = self._rng.standard_normal((n * self.n_ctrl, 4))
+            noise = self._noise.take(n * self.n_ctrl)
         else:
             noise = np.zeros((0, 4))
         out = np.empty((n, K.N_CHANNELS))
