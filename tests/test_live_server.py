@@ -93,3 +93,26 @@ def test_watch_refuses_a_bad_path_in_one_line(tmp_path, capsys):
     (tmp_path / "run.h5").write_bytes(b"not live")
     code, _, err = run_cli(["watch", tmp_path / "run.h5"], capsys)
     assert code != 0 and "has no live channel (run.h5.live beside it)" in err
+
+
+def test_a_viewer_that_dies_never_stops_the_test(tmp_path):
+    import numpy as np
+
+    from shaketest.backends import make_backend
+    from shaketest.backends.interface import play_drive
+    from shaketest.live.channel import ChannelReader
+    from shaketest.live.run import live_view
+    from shaketest.signals.trace import Trace
+
+    out = tmp_path / "play.h5"
+    said = []
+    backend = make_backend("sim", plant="lab")
+    with live_view(out, "play", page=True, port=0, say=said.append) as view, backend:
+        view.viewer.kill()  # the viewer this test started: gone before the table moves
+        view.viewer.wait(timeout=60)
+        drive = Trace(np.zeros(3000), backend.info.fs, "m", "drive")
+        response = play_drive(backend, drive, frame_samples=1000)
+    assert response.npts == 3000
+    assert said and said[0].startswith("live view: http://127.0.0.1:")
+    kinds = [r["t"] for r in ChannelReader(tmp_path / "play.h5.live").read()]
+    assert kinds == ["run", "play", "frame", "frame", "frame", "end"]

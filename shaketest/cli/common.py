@@ -86,8 +86,8 @@ def live_option(output, command: str, live: bool, live_terminal: bool, port: int
     def say(line: str) -> None:
         err_console.print(line, highlight=False, soft_wrap=True)  # the URL stays one line
 
-    with live_view(output, command, live, live_terminal, port, folder, say=say) as url:
-        yield url
+    with live_view(output, command, live, live_terminal, port, folder, say=say) as view:
+        yield view
 
 
 def checked_output(path, *, inputs: dict | None = None, overwrite: bool = False,
