@@ -112,3 +112,21 @@ def test_a_plot_keeps_every_peak():
     assert max(e["y"]) == pytest.approx(x.max(), rel=1e-4)
     assert min(e["y"]) == pytest.approx(x.min(), rel=1e-4)
     assert e["t"] == sorted(e["t"])
+
+
+def test_a_sine_ends_with_its_verdict_and_its_reference_in_phase(tmp_path):
+    from shaketest.backends import make_backend
+    from shaketest.chain.sine import SineSpec, sine_stage
+    from shaketest.signals.criteria import format_value, judge_sine
+    from shaketest.signals.units import G
+
+    out = tmp_path / "sine.h5"
+    table = make_backend("sim", plant="lab")
+    with live.writing(str(out) + ".live"), table:
+        result = sine_stage(table, SineSpec(freq=5.0, amplitude=0.1 * G), {}, out)
+    state, _ = _fold(out.with_name("sine.h5.live"))
+    final = {c.name: c for c in judge_sine(result.metrics()).criteria}
+    assert {c["name"]: c["value"] for c in state.criteria} == {
+        name: format_value(name, c.value) for name, c in final.items()}
+    ref, acc = np.asarray(state.stage["reference"]), state.acceleration
+    assert np.corrcoef(ref, acc[:ref.size])[0, 1] > 0.9  # the command acceleration, its sign

@@ -220,7 +220,7 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     from .amplitude import GUARD_FRAME_SECONDS
 
     if live.active():
-        live.stage("sine", fs=info.fs, reference=guard.command, freq=spec.freq,
+        live.stage("sine", fs=info.fs, reference=-guard.command, freq=spec.freq,  # ÿ = −ω²y
                    amplitude=spec.amplitude, window=[start, stop])
     table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
     require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
