@@ -133,6 +133,8 @@ def register(app: typer.Typer) -> None:
              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
+             live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+             live_port: int = LIVE_PORT,
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine-beat test (IEEE 693): beats of a sine under a half-sine envelope."""
         from ..backends import make_backend
@@ -146,7 +148,8 @@ def register(app: typer.Typer) -> None:
         params = {"freq_hz": freq, "cycles": cycles, "beats": beats, "amplitude_g": amplitude,
                   "pause_s": pause, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
-        with table, frame_progress(f"beat {freq:g} Hz", not json_out) as on_frame:
+        with live_option(output, "beat", live_page, live_terminal, live_port), table, \
+                frame_progress(f"beat {freq:g} Hz", not (json_out or live_terminal)) as on_frame:
             result = beat_stage(table, spec, params, output, specimen_channel, on_frame)
         m = result.metrics()
         if json_out:
