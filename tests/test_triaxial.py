@@ -169,3 +169,46 @@ def test_elevation_is_a_triaxial_key(tmp_path):
     with pytest.raises(PresetError, match=r"actuators\[0\]\.elevation"):
         load_multiaxis(str(path))
     assert math.isclose(load_multiaxis("triaxial").mounts[3].unit3[2], 1.0)
+
+
+def test_the_chain_drives_three_components_and_holds_the_rotations(tmp_path):
+    # the 20 s Northridge-Sylmar triple, a 40 s pretest and two passes keep this fast; the
+    # bounds are looser than the 5-pass El Centro figures of docs/multiaxis.md §9.6
+    from shaketest.chain.iterate import IterateConfig
+    from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
+    from shaketest.chain.mimo_iterate_artifact import read_mimo_iterate
+    from shaketest.chain.pretest import PretestConfig
+
+    test = MimoEarthquakeTest(record="northridge-sylmar-090", pga_g=0.2, plant="triaxial-lab",
+                              plant_overrides={"specimen.enabled": True},
+                              config=IterateConfig(iterations=2, online_update=False,
+                                                   stop_on_stall=False),
+                              pretest=PretestConfig(duration=40.0, ramp=2.0))
+    out = tmp_path / "tri.h5"
+    run = run_mimo_earthquake_test(test, out)
+    assert run.driven == ("x", "y", "z")
+    m = run.passes[-1].metrics
+    assert all(a.correlation > 0.995 for a in m.axes.values())
+    assert set(m.rotation_fractions) == {"roll", "pitch", "yaw"}
+    assert max(m.rotation_fractions.values()) < 0.02
+    stored = read_mimo_iterate(out).attrs["metrics"][-1]
+    assert stored["rotation_peak_fraction_of_limit"] == pytest.approx(m.rotation_fractions)
+
+
+def test_a_pretest_too_short_for_six_dof_is_refused_before_it_plays(tmp_path):
+    # 20 s holds 3 Welch segments of 8.2 s (the 0.25 Hz band edge): G_xx of 6 inputs would have
+    # rank 3. A 3-DOF table can still be identified from it.
+    from shaketest.chain.iterate import IterateConfig
+    from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
+    from shaketest.chain.mimo_identify import require_enough_segments
+    from shaketest.chain.pretest import PretestConfig
+
+    test = MimoEarthquakeTest(record="northridge-sylmar-090", plant="triaxial",
+                              config=IterateConfig(iterations=1, online_update=False),
+                              pretest=PretestConfig(duration=20.0, ramp=2.0))
+    out = tmp_path / "tri.h5"
+    with pytest.raises(InputError, match=r"pretest: 20 s gives 3 spectral segments .* 6 DOF "
+                                         r".* at least 28.7 s"):
+        run_mimo_earthquake_test(test, out)
+    assert not out.exists()
+    require_enough_segments(20000, 1000.0, (0.25, 20.0), 3)

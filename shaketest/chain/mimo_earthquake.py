@@ -93,9 +93,12 @@ def new_run(test: MimoEarthquakeTest) -> tuple:
 def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -> None:
     """Play the MIMO pretest on a fresh session and set ``run.impedance`` (H1, H⁺) and
     ``source["identification"]``."""
-    from .mimo_identify import identify_mimo
+    from .mimo_identify import identify_mimo, require_enough_segments
     from .mimo_pretest import run_mimo_pretest
 
+    fs = run.info.fs  # refused before anything plays
+    require_enough_segments(int(round(test.pretest.duration * fs)), fs, test.config.band,
+                            len(run.info.dofs))
     with test.new_backend() as backend:
         pt = run_mimo_pretest(backend, test.pretest, on_frame)
     mimp = identify_mimo(pt.drive, pt.response, test.config.band)

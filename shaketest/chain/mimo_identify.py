@@ -160,6 +160,29 @@ def _csd_matrix(a: np.ndarray, b: np.ndarray, kw: dict, hermitian: bool) -> tupl
     return f, G
 
 
+def require_enough_segments(npts: int, fs: float, band: tuple[float, float], n_inputs: int,
+                            config: SpectraConfig = SpectraConfig()) -> None:
+    """Refuse a pretest too short for H1 of ``n_inputs`` DOF (docs/multiaxis.md §9.6).
+
+    G_xx is a sum of one rank-1 term per Welch segment, so with fewer segments than inputs it
+    is singular and H1 = G_yx G_xx⁺ is the regulariser's, not the table's.
+
+    Raises
+    ------
+    InputError
+        Naming the pretest's length, its segments and the length it needs.
+    """
+    nperseg = config.nperseg or default_nperseg(fs, band, npts)
+    step = nperseg - int(round(config.overlap * nperseg))
+    n_seg = 1 + (npts - nperseg) // step if npts >= nperseg else 0
+    if n_seg < n_inputs:
+        need = (nperseg + (n_inputs - 1) * step) / fs
+        raise InputError(f"pretest: {npts / fs:.3g} s gives {n_seg} spectral segments of "
+                         f"{nperseg / fs:.3g} s, fewer than the {n_inputs} DOF it identifies "
+                         f"(G_xx would be singular); lengthen the pretest (duration) to at "
+                         f"least {need:.3g} s")
+
+
 def cross_spectral_matrices(drive: Trace, response: Trace, band: tuple[float, float],
                             config: SpectraConfig = SpectraConfig()) -> MimoSpectra:
     """G_xx, G_yx, G_yy of ``drive`` (n × inputs) → ``response`` (n × outputs), Welch.
@@ -175,6 +198,7 @@ def cross_spectral_matrices(drive: Trace, response: Trace, band: tuple[float, fl
         On mismatched rates or lengths, non-finite samples or a record too short for the band.
     """
     _check_pair(drive, response)
+    require_enough_segments(drive.npts, drive.fs, band, drive.n_channels, config)
     nperseg = config.nperseg or default_nperseg(drive.fs, band, drive.npts)
     if nperseg < 16 or nperseg % 2 or nperseg > drive.npts:
         raise InputError(f"nperseg {nperseg}: need an even segment of at least 16 samples, "
