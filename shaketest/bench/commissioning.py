@@ -102,7 +102,32 @@ def fit_errors(result, truth) -> dict:
     if s["specimen"] is not None and truth.payload.type == "sdof":
         out["specimen_frequency"] = _rel(s["specimen"]["frequency_hz"],
                                          truth.payload.specimen_frequency)
-    return out
+    return {**out, **friction_errors(s["friction"], truth)}
+
+
+def friction_errors(fitted: dict, truth) -> dict:
+    """The identified friction against the truth: F_c, F_s, v_s, and the viscous part (σ2 plus
+    the hydraulics' B_p, which the identification cannot tell apart)."""
+    fr = truth.friction
+    return {"friction_identified": fitted["source"] == "identified",
+            "friction_coulomb": _rel(fitted["coulomb_n"], fr.coulomb),
+            "friction_static": _rel(fitted["static_n"], fr.static),
+            "friction_stribeck_velocity": _rel(fitted["stribeck_velocity_m_s"],
+                                               fr.stribeck_velocity),
+            "friction_viscous": _rel(fitted["sigma2_n_s_m"],
+                                     fr.sigma2 + truth.hydraulics.viscous_damping)}
+
+
+def verification_row(result) -> dict | None:
+    """The commissioning's own verification (docs/commissioning.md §6.1–6.2): the closed-loop
+    FRF's median difference from the twin's and the sines' ratio to the twin's prediction."""
+    v = result.verification
+    if v is None:
+        return None
+    keys = ("tripped", "median_difference", "max_difference", "sines_tripped",
+            "sine_ratio_range", "sine_ratio_range_frictionless",
+            "sine_phase_difference_max_deg")
+    return {k: v.get(k) for k in keys}
 
 
 def true_margins(result, truth) -> dict:
@@ -145,6 +170,7 @@ def table_row(seed: int, iterate: bool = True) -> dict:
         return row
     row["fit_errors"] = fit_errors(result, truth)
     row["margins"] = true_margins(result, truth)
+    row["verification"] = verification_row(result)
     if not iterate:
         return row
     with tempfile.TemporaryDirectory() as tmp:
