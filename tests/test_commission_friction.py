@@ -119,3 +119,25 @@ def test_lock_in_recovers_a_known_phasor_from_a_ramped_sine():
     z = lock_in(y, fs, f)
     assert abs(z) == pytest.approx(0.3, rel=2e-3) and np.angle(z) == pytest.approx(0.4, abs=3e-3)
     assert abs(lock_in(d.data, fs, f) / -1j) == pytest.approx(1e-3, rel=1e-6)  # a sine: −j
+
+
+def test_newtons_fit_takes_the_bristle_rate_as_one_more_column():
+    """A P − σ0 Z = m Acc + σ1 Ż + c V + k V/s with a bristle rate partly independent of V:
+    the fit with the column returns m exactly; without it the equation does not hold."""
+    from shaketest.commission import fit as F
+
+    rng = np.random.default_rng(5)
+    f = np.linspace(0.125, 100.0, 800)
+    s = 2j * np.pi * f
+    acc = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
+    vel = acc / s
+    rate = 0.6 * vel + 0.4 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / s
+    area, m, sigma1, c, k = 2e-3, 150.0, 4e3, 300.0, 2e4
+    force = m * acc + sigma1 * rate + c * vel + k * vel / s
+    spectra = {"pressure": force / area, "velocity": vel, "acceleration": acc}
+    coh = {key: np.full(f.size, 0.99) for key in spectra}
+    with_rate = F.fit_mechanics(f, {**spectra, "bristle_rate": rate}, coh, area, low=20.0)
+    without = F.fit_mechanics(f, spectra, coh, area, low=20.0)
+    assert with_rate.specimen_mass is None
+    assert with_rate.table_mass.value == pytest.approx(m, rel=1e-9)
+    assert with_rate.residual < 1e-9 and without.residual > 0.1

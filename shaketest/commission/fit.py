@@ -84,6 +84,14 @@ class HydraulicsFit:
     residual: float
 
 
+def _extra(spectra, sel) -> list:
+    """The friction's bristle-rate column Ż when the friction was identified (§3.3): its
+    damping σ1 ż is fitted with the masses, z following from the identified σ0, F_c, F_s,
+    v_s."""
+    rate = spectra.get("bristle_rate")
+    return [] if rate is None else [rate[sel]]
+
+
 def _band(freq, coherence, low, high, floor=0.8):
     return (freq >= low) & (freq <= high) & (coherence >= floor)
 
@@ -139,7 +147,7 @@ def fit_specimen_masses(freq, spectra, coherence, area: float, fn: float, zeta: 
     p, v, acc = spectra["pressure"][sel], spectra["velocity"][sel], spectra["acceleration"][sel]
     lhs = area * p
     weight = reliability(coherence["pressure"][sel]) / np.abs(lhs)
-    cols = [acc, acc * transmissibility(s, fn, zeta), v, v / s]
+    cols = [acc, acc * transmissibility(s, fn, zeta), v, v / s] + _extra(spectra, sel)
     x, r = _solve(cols, lhs, weight)
     err = _errors(_real_jac(cols, weight), r)
     return MechanicsFit(Estimate(x[0], err[0]), Estimate(x[1], err[1]), Estimate(fn, 0.0),
@@ -159,8 +167,10 @@ def fit_specimen(freq, spectra, coherence, area: float, table_mass: float, low=1
     lhs = area * p - table_mass * acc
     weight = reliability(coherence["pressure"][sel]) / np.abs(area * p)
 
+    extra = _extra(spectra, sel)
+
     def residual(theta):
-        return _solve([acc * transmissibility(s, theta[0], theta[1]), v, v / s], lhs,
+        return _solve([acc * transmissibility(s, theta[0], theta[1]), v, v / s] + extra, lhs,
                       weight)[1]
 
     grid = [(fn, z) for fn in np.geomspace(max(low, 1.0), 25.0, 120)
@@ -169,15 +179,16 @@ def fit_specimen(freq, spectra, coherence, area: float, table_mass: float, low=1
     opt = least_squares(residual, start, bounds=([0.5, 1e-4], [60.0, 0.5]),
                         x_scale=[start[0], 0.01])
     fn, zeta = opt.x
-    cols = [acc * transmissibility(s, fn, zeta), v, v / s]
+    cols = [acc * transmissibility(s, fn, zeta), v, v / s] + extra
     x, r = _solve(cols, lhs, weight)
 
     def full(th):
         model = th[0] * acc * transmissibility(s, th[1], th[2]) + th[3] * v + th[4] * v / s
+        model = model + sum(c * col for c, col in zip(th[5:], extra, strict=True))
         e = (lhs - model) * weight
         return np.concatenate([e.real, e.imag])
 
-    err = _errors(_full_jacobian(full, np.array([x[0], fn, zeta, x[1], x[2]])), r)
+    err = _errors(_full_jacobian(full, np.array([x[0], fn, zeta, *x[1:]])), r)
     return MechanicsFit(Estimate(table_mass, 0.0), Estimate(x[0], err[0]), Estimate(fn, err[1]),
                         Estimate(zeta, err[2]), x[1], x[2], math.sqrt(float(r @ r) / r.size))
 
@@ -193,11 +204,12 @@ def fit_mechanics(freq, spectra, coherence, area: float, low=1.0, high=None) -> 
     p, v, acc = spectra["pressure"][sel], spectra["velocity"][sel], spectra["acceleration"][sel]
     lhs = area * p
     weight = reliability(coherence["pressure"][sel]) / np.abs(lhs)
-    rigid_cols = [acc, v, v / s]
+    extra = _extra(spectra, sel)
+    rigid_cols = [acc, v, v / s] + extra
     x0, r0 = _solve(rigid_cols, lhs, weight)
 
     def residual(theta):
-        cols = [acc, acc * transmissibility(s, theta[0], theta[1]), v, v / s]
+        cols = [acc, acc * transmissibility(s, theta[0], theta[1]), v, v / s] + extra
         return _solve(cols, lhs, weight)[1]
 
     best = None
@@ -209,13 +221,13 @@ def fit_mechanics(freq, spectra, coherence, area: float, low=1.0, high=None) -> 
     opt = least_squares(residual, [best[1], best[2]], bounds=([0.5, 1e-4], [60.0, 0.5]),
                         x_scale=[best[1], 0.01])
     fn, zeta = opt.x
-    cols = [acc, acc * transmissibility(s, fn, zeta), v, v / s]
+    cols = [acc, acc * transmissibility(s, fn, zeta), v, v / s] + extra
     x, r = _solve(cols, lhs, weight)
     rigid_cost, sdof_cost = float(r0 @ r0), float(r @ r)
     n = r.size
     if x[1] > SPECIMEN_MASS_SHARE * abs(x[0]) and sdof_cost < SPECIMEN_GAIN * rigid_cost:
-        err = _errors(_full_jacobian(lambda th: _full_mech(th, s, acc, v, lhs, weight),
-                                     np.array([x[0], x[1], fn, zeta, x[2], x[3]])), r)
+        err = _errors(_full_jacobian(lambda th: _full_mech(th, s, acc, v, lhs, weight, extra),
+                                     np.array([x[0], x[1], fn, zeta, *x[2:]])), r)
         return MechanicsFit(Estimate(x[0], err[0]), Estimate(x[1], err[1]), Estimate(fn, err[2]),
                             Estimate(zeta, err[3]), x[2], x[3], math.sqrt(sdof_cost / n))
     err = _errors(_real_jac(rigid_cols, weight), r0)
@@ -228,9 +240,10 @@ def _real_jac(columns, weight):
     return np.concatenate([a.real, a.imag])
 
 
-def _full_mech(th, s, acc, v, lhs, weight):
-    mt, ms, fn, zeta, c, k = th
+def _full_mech(th, s, acc, v, lhs, weight, extra=()):
+    mt, ms, fn, zeta, c, k = th[:6]
     model = (mt + ms * transmissibility(s, fn, zeta)) * acc + c * v + k * v / s
+    model = model + sum(b * col for b, col in zip(th[6:], extra, strict=True))
     e = (lhs - model) * weight
     return np.concatenate([e.real, e.imag])
 

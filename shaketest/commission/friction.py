@@ -3,16 +3,18 @@
 The table's friction is identified by the constant-velocity and pre-sliding runs of
 ``friction identify`` (shaketest/friction/), with the force formed from the commissioned
 piston area, moving mass and specimen, never from what the table declares. The identified
-LuGre model then takes the friction out of Newton's equation: the friction force the measured
-velocity gives through it, F̂_f(t), is subtracted from the actuator force before the spectra
-are formed, so the masses are fitted to
+model then takes the friction out of Newton's equation: the bristle deflection ẑ(t) that the
+measured velocity gives through it (it needs only σ0, F_c, F_s, v_s) makes the bristle force
+σ0 ẑ, subtracted from the actuator force before the spectra are formed, and the bristle rate
+dẑ/dt, whose cross-spectrum Ż is one more column of the fit, so that the masses are fitted to
 
-    A P − F̂_f = [m_t + m_s T_s(s)] Acc + c V + k V/s
+    A P − σ0 Ẑ = [m_t + m_s T_s(s)] Acc + σ1 Ż + c V + k V/s
 
-where c and k now carry only what the model misses. The linearised friction of §3.1 could not
-do that: at the commissioning's low levels the friction's equivalent damping and stiffness
-change by a decade across the band (pre-sliding at the small motions of the broadband drive,
-sliding at the specimen drive's), and a constant (c, k) traded with the specimen's mass.
+σ1 (the bristle damping) fitted with them and c carrying σ2 and what the model misses. The
+linearised friction of §3.1 alone could not do that: at the commissioning's low levels the
+friction's equivalent damping and stiffness change by a decade across the band (pre-sliding
+at the small motions of the broadband drive, sliding at the specimen drive's), and a constant
+(c, k) traded with the specimen's mass.
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ from ..plant.model import Friction
 from .probe import Measurements, cross_spectra
 
 
-def lugre_force(velocity: np.ndarray, fs: float, friction: Friction) -> np.ndarray:
+def lugre_force(velocity: np.ndarray, fs: float, friction: Friction,
+                bristle_rate: bool = False) -> np.ndarray:
     """F_f(t) of the LuGre model driven by a measured velocity, N (docs/friction-
-    identification.md §1).
+    identification.md §1); with ``bristle_rate`` the bristles' dz/dt instead, m/s.
 
     Over each sample interval the velocity is held, so the bristle equation
     dz/dt = v − σ0 |v| z / g(v) is linear in z and is stepped exactly:
@@ -48,24 +51,29 @@ def lugre_force(velocity: np.ndarray, fs: float, friction: Friction) -> np.ndarr
             zn = zss + (z - zss) * math.exp(-rate)
         else:
             zn = z + v * dt
-        out[i] = s0 * zn + s1 * (zn - z) / dt + s2 * v
+        out[i] = (zn - z) / dt if bristle_rate else s0 * zn + s1 * (zn - z) / dt + s2 * v
         z = zn
     return out
 
 
 def friction_corrected(m: Measurements, friction: Friction, area: float) -> Measurements:
     """The measurements with the pressure channel's spectra replaced by those of
-    p − F̂_f/A (F̂_f from the measured velocity, :func:`lugre_force`): Newton's equation with
-    the identified friction taken out."""
+    p − σ0 ẑ/A, and the bristle rate's ż as a channel ``bristle_rate`` (ẑ from the measured
+    velocity through the identified model, :func:`lugre_force`): Newton's equation with the
+    identified bristle force taken out, and a column for their damping σ1 ż, fitted with the
+    masses (its z needs only σ0, F_c, F_s, v_s; σ1 and σ2 are the least certain of the
+    identified values, and σ2 v is Newton's c V)."""
     if not friction.enabled:
         return m
+    bristles = dataclasses.replace(friction, sigma1=0.0, sigma2=0.0)
     out = []
     for rec in m.records:
-        p = rec["pressure"] - lugre_force(rec["velocity"], m.fs, friction) / area
-        _, spectra, coh = cross_spectra(rec["drive"], {"pressure": p}, m.fs, rec["segment"])
-        out.append((spectra["pressure"], coh["pressure"]))
+        force = lugre_force(rec["velocity"], m.fs, bristles)
+        channels = {"pressure": rec["pressure"] - force / area,
+                    "bristle_rate": lugre_force(rec["velocity"], m.fs, bristles, True)}
+        _, spectra, coh = cross_spectra(rec["drive"], channels, m.fs, rec["segment"])
+        out.append((spectra, coh))
     (sp, coh), (low_sp, low_coh) = out
     return dataclasses.replace(
-        m, spectra={**m.spectra, "pressure": sp}, coherence={**m.coherence, "pressure": coh},
-        low_spectra={**m.low_spectra, "pressure": low_sp},
-        low_coherence={**m.low_coherence, "pressure": low_coh})
+        m, spectra={**m.spectra, **sp}, coherence={**m.coherence, **coh},
+        low_spectra={**m.low_spectra, **low_sp}, low_coherence={**m.low_coherence, **low_coh})

@@ -12,11 +12,13 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import hashlib
+import math
 from dataclasses import dataclass
 
 from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ
 from . import fit as F
 from .design import Margins, design
+from .friction import friction_corrected
 from .probe import PROBE_CONTROLLER, Measurements, ProbeConfig, measure, probe_settings, scalar
 from .twin import twin_plant
 
@@ -35,7 +37,9 @@ RIGID_BAND_HZ = 20.0
 #: the friction identification's loop, and how often the masses and the friction are refitted
 #: in turn from the same runs (§3.3)
 FRICTION_CONTROLLER = "pid"
-FRICTION_PASSES = 2
+FRICTION_PASSES = 6
+#: share of the tracking-error interlock the identification's following error may reach
+FRICTION_TRACKING_SHARE = 0.7
 
 
 @dataclass
@@ -160,7 +164,9 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
                            1.0 / ds.timing.control_rate, high=COMMISSION_FIT_TOP_HZ,
                            compliance=h.volume / (4 * h.bulk_modulus))
     ds = dataclasses.replace(ds, limits=info.limits)  # the table's declared envelope
-    mech = fit_mechanics(m, area)
+    # the first fit takes out the friction the lab expects (its data sheet's): the friction
+    # runs form their force with this fit's specimen, and a specimen missed here spoils them
+    mech = fit_mechanics(friction_corrected(m, ds.controller_friction, area), area)
     friction = identify_friction_of(open_table, ds, mech, hyd, m, area, margins)
     if friction.result is not None:
         ds = dataclasses.replace(ds, model_friction=friction.model)
@@ -199,7 +205,6 @@ def identify_friction_of(open_table, datasheet, mech: F.MechanicsFit, hyd: F.Hyd
     """
     from ..errors import ShaketestError
     from ..friction.identify import identify_friction, refit
-    from .friction import friction_corrected
 
     twin = twin_plant(datasheet, mech, hyd, m.noise)
     oil = F.oil_column(hyd, area, mech.total_mass)
@@ -207,7 +212,8 @@ def identify_friction_of(open_table, datasheet, mech: F.MechanicsFit, hyd: F.Hyd
     settings = dataclasses.replace(twin, gains={**twin.gains, "pid": pid.gains})
     try:
         with open_table(settings, FRICTION_CONTROLLER) as table:
-            result = identify_friction(table, source=force_source_of(mech, area))
+            config = friction_config(table.describe(), pid.gains.kp * hyd.flow_gain.value / area)
+            result = identify_friction(table, config, source=force_source_of(mech, area))
         for _ in range(FRICTION_PASSES):
             model = friction_model(result)
             mech = fit_mechanics(friction_corrected(m, model, area), area)
@@ -215,6 +221,20 @@ def identify_friction_of(open_table, datasheet, mech: F.MechanicsFit, hyd: F.Hyd
     except ShaketestError as exc:
         return FrictionIdentification(None, datasheet.controller_friction, mech, str(exc))
     return FrictionIdentification(result, friction_model(result), mech, None)
+
+
+def friction_config(info, velocity_constant: float):
+    """The identification's runs on this table: the top velocity no more than what keeps the
+    designed PID's following error v/K_v (K_v = k_p K_q/A, 1/s; the integral is too slow to
+    matter over a run) within FRICTION_TRACKING_SHARE of the tracking-error interlock, and
+    0.8 of the velocity limit (friction identify's own default)."""
+    from ..friction.drives import FrictionTestConfig
+
+    top = 0.8 * scalar(info.limits.velocity)
+    if info.interlocks is not None and math.isfinite(info.interlocks.tracking_error):
+        top = min(top, FRICTION_TRACKING_SHARE * velocity_constant
+                  * info.interlocks.tracking_error)
+    return FrictionTestConfig(v_max=top)
 
 
 def force_source_of(mech: F.MechanicsFit, area: float):

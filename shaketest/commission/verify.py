@@ -71,6 +71,8 @@ def sines(open_table, twin, seed: int) -> dict:
     except BackendError as exc:
         return {"sines": None, "sines_tripped": str(exc)}
     ratios = [r["ratio_to_prediction"] for r in rows]
+    bare = [r["ratio_to_frictionless_prediction"] for r in rows]
     return {"sines": rows, "sines_tripped": None,
             "sine_ratio_range": [min(ratios), max(ratios)],
+            "sine_ratio_range_frictionless": [min(bare), max(bare)],
             "sine_phase_difference_max_deg": max(abs(r["phase_difference_deg"]) for r in rows)}

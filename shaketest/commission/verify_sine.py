@@ -11,11 +11,13 @@ declared envelope:
 
 with the fitted masses and specimen (a_s,max the specimen's acceleration limit). The table's
 acceleration is locked in at f over whole cycles of the steady part; its phasor over the
-command's (−ω² X) is the measured amplitude ratio and phase, the twin's the predicted ones.
+command's (−ω² X) is the measured amplitude ratio and phase, the twin's the predicted ones;
+the twin without its friction is played too, to show what the identified friction adds.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -87,16 +89,22 @@ def verify_sines(table, twin, controller: str, seed: int,
                          info.fs) for f in freqs]
     measured = _responses(table, drives)
     predicted = _responses(SimBackend(twin, controller, seed), drives)
+    # the same twin without its friction: what the identified friction adds to the prediction
+    bare = dataclasses.replace(twin, friction=dataclasses.replace(twin.friction, enabled=False))
+    frictionless = _responses(SimBackend(bare, controller, seed), drives)
     rows = []
-    for f, d, a_t, a_p in zip(freqs, drives, measured, predicted, strict=True):
+    for f, d, a_t, a_p, a_0 in zip(freqs, drives, measured, predicted, frictionless,
+                                   strict=True):
         w = 2 * math.pi * f
         command = -(w**2) * lock_in(d.data, info.fs, f)
         h_t, h_p = lock_in(a_t, info.fs, f) / command, lock_in(a_p, info.fs, f) / command
+        h_0 = lock_in(a_0, info.fs, f) / command
         rows.append({"frequency_hz": f, "amplitude_m": float(np.max(np.abs(d.data))),
                      "measured_ratio": abs(h_t), "measured_phase_deg": _deg(h_t),
                      "predicted_ratio": abs(h_p), "predicted_phase_deg": _deg(h_p),
                      "ratio_to_prediction": abs(h_t) / abs(h_p),
-                     "phase_difference_deg": _deg(h_t / h_p)})
+                     "phase_difference_deg": _deg(h_t / h_p),
+                     "ratio_to_frictionless_prediction": abs(h_t) / abs(h_0)})
     return rows
 
 
