@@ -29,6 +29,12 @@ RECORD = "elcentro"
 PGA_G = 0.26
 #: raise the high-pass corner until the drive fits the stroke, rather than refuse the record
 FIT_STROKE = True
+#: plant preset of a multi-axis test when none is named (the multi-axis API and simulator): the
+#: two-translation table, the smallest multi-axis one (docs/multiaxis.md)
+MULTIAXIS_PLANT = "biaxial"
+#: inner loop of a friction identification: PID needs no friction model, so it runs on a table
+#: nobody has identified yet (docs/friction-identification.md)
+FRICTION_CONTROLLER = "pid"
 
 # --- the band and the pretest (Step 1) ---------------------------------------------------------
 
@@ -162,6 +168,8 @@ FRICTION_PRESLIDING_AMPLITUDE_UM = 8.0
 
 # --- the rig emulator (docs/rig-protocol.md) ---------------------------------------------------
 
+#: interface `rig serve` listens on: this machine only (another needs --allow-remote and a token)
+RIG_HOST = "127.0.0.1"
 #: TCP port `rig serve` listens on: in the private range (49152–65535), assigned to no service
 RIG_PORT = 50020
 #: client silence, s, after which the rig ramps down by itself: a few missed frames, not one
@@ -226,12 +234,50 @@ SINE_FEEDFORWARD_DEADBAND = 0.02
 #: asking for more is not trusted and the test is refused
 FEEDFORWARD_MAX_GAIN = 4.0
 
+# --- hysteretic specimens ([specimen] model = "bouc-wen", docs/theory.md §8) ---------------------
+
+#: the keys of a Bouc–Wen specimen a plant file may leave out, with the value it then gets: an
+#: elastic–plastic loop of moderate knee (n = 2), unloading at the initial stiffness (β = γ), no
+#: degradation and no pinching (0 switches each off); the pinching shape (used only when
+#: ``pinching`` > 0) is of the order Foliente (1995) fitted to timber joints
+HYSTERESIS_DEFAULTS = {"sharpness": 2.0, "beta_fraction": 0.5, "strength_degradation": 0.0,
+                       "stiffness_degradation": 0.0, "pinching": 0.0, "pinching_rate": 0.1,
+                       "pinching_level": 0.1, "pinching_width": 0.2,
+                       "pinching_width_growth": 0.005, "pinching_lambda": 0.5,
+                       "storey_drift_limit": 0.05}
+#: the running secant stiffness: an excursion of a storey's drift ends (a peak) once the drift
+#: has come back this fraction of the yield drift from its extreme (smaller wiggles are the
+#: same excursion) ...
+SECANT_REVERSAL_FRACTION = 0.02
+#: ... and a peak-to-peak secant is taken only over a cycle at least this fraction of the yield
+#: drift wide (a smaller one keeps the estimate: it is elastic, at the initial stiffness)
+SECANT_SPAN_FRACTION = 0.2
+
 # --- the sine test ------------------------------------------------------------------------------
 
 #: sine test frequency, Hz: mid-band, where the table tracks well
 SINE_FREQ_HZ = 2.0
 #: sine test table-acceleration amplitude, g
 SINE_AMPLITUDE_G = 0.2
+
+# --- the sine sweep and the sine-beat (docs/qualification-sweep.md) ----------------------------
+
+#: start of a resonance search, Hz: below a specimen's first mode
+SWEEP_FROM_HZ = 1.0
+#: end of a resonance search, Hz: AC156's and IEEE 693's rigid frequency (RIGID_FREQUENCY_HZ)
+SWEEP_TO_HZ = 33.0
+#: sweep rate, octaves per minute: the usual resonance-search rate (IEEE 693, IEC 60068-2-6
+#: use 1–2), slow enough for a 2 %-damped mode to build up
+SWEEP_RATE_OCT_PER_MIN = 2.0
+#: table-acceleration amplitude of a resonance search, g: low enough not to damage a specimen
+#: at its resonance (lowered to what the table and its specimen take when not given)
+SWEEP_AMPLITUDE_G = 0.1
+#: cycles of the sine in each beat of a sine-beat test: IEEE 693's ten
+BEAT_CYCLES = 10
+#: beats of a sine-beat test: IEEE 693's five
+BEAT_COUNT = 5
+#: pause after each beat, s: the specimen's free vibration dies out between beats
+BEAT_PAUSE_S = 2.0
 
 # --- commissioning a table (docs/commissioning.md) -----------------------------------------------
 
@@ -283,6 +329,9 @@ BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
 #: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)
 BENCH_COMMISSION_HELD_OUT_SEED = 2000
+#: tables `shaketest bench --only commissioning` runs at once: one, so a table's timings are
+#: its own on a shared machine (--workers N for a quicker, noisier pass)
+BENCH_COMMISSION_WORKERS = 1
 
 # --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
 
@@ -296,3 +345,46 @@ BRACKETED_THRESHOLD_G = 0.05
 TRS_MARGIN = 0.05
 #: rigid frequency, Hz: AC156's and IEEE 693's spectra reach their zero-period acceleration here
 RIGID_FREQUENCY_HZ = 33.0
+#: total length of a synthesised motion, s: AC156's minimum of 30 s
+SYNTHESIS_DURATION_S = 30.0
+#: strong motion (D5–95) a synthesised motion must reach, s: AC156's minimum of 20 s
+SYNTHESIS_STRONG_S = 20.0
+#: high-pass corner of a synthesised motion's table fit, Hz: the test band's lower edge
+#: (BAND_HZ), raised by the fit when the stroke needs it
+SYNTHESIS_HIGHPASS_HZ = 0.25
+#: matching aims the TRS at this multiple of the RRS: 1.08 ≈ √(0.9 · 1.3), the geometric centre
+#: of the −10 %/+30 % tolerance (SPECTRUM_TOLERANCE), room on both sides for the table run
+SYNTHESIS_AIM = 1.08
+#: most matching iterations before the table fit: the error stops improving well before
+SYNTHESIS_ITERATIONS = 40
+#: most matching passes on the fitted motion (docs/qualification-spectra.md §2, step 4)
+SYNTHESIS_REFINEMENTS = 4
+#: share of the TRS points a synthesised motion must have within the tolerance: 98 %, one
+#: point of 57 may miss (the table run is judged on every point, QUALIFY_TRS_SHARE)
+SYNTHESIS_TRS_SHARE = 0.98
+#: qualification level of an IEEE 693 RRS: high, the stricter of the standard's two
+IEEE693_LEVEL = "high"
+#: damping ratio of an IEEE 693 RRS: the standard's own 2 % (others by its adjustment factor)
+IEEE693_DAMPING = 0.02
+#: first frequency of an IEEE 693 RRS, Hz: where the standard's published shape starts
+IEEE693_LOW_HZ = 0.3
+#: table of a qualification plan when it names none: the lab table with its light specimen
+QUALIFY_PLANT = "lab-specimen-light"
+#: axes a qualification plan tests when it lists none
+QUALIFY_AXES = ("x",)
+#: most passes of a qualification run's iteration: one more than an earthquake test's, the
+#: synthesised motion's broad band takes longer to converge (docs/qualification-sequence.md)
+QUALIFY_ITERATIONS = 6
+#: band of a qualification run's iteration, Hz: up to 50 Hz, past the rigid frequency (33 Hz),
+#: so the TRS is controlled up to where it is judged
+QUALIFY_BAND_HZ = (0.25, 50.0)
+#: share of the judged TRS points a qualification run must have within the tolerance: all
+QUALIFY_TRS_SHARE = 1.0
+#: shift of a resonance frequency between the searches before and after a test flagged as
+#: possible damage, fraction: 10 %
+RESONANCE_SHIFT = 0.10
+
+# --- the horizontal pair (docs/theory.md §6.1) -------------------------------------------------
+
+#: log-spaced oscillator frequencies of a pass's RotD50/RotD100 ratio over SPECTRUM_BAND_HZ
+ROTD_POINTS = 20

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..artifacts import write_artifact
 from ..backends.interface import PlaybackInterrupted
+from ..defaults import CONTROLLER, FIT_STROKE, MULTIAXIS_PLANT, PGA_G, RECORD, SEED
 from ..errors import BackendError, InputError
 from .iterate import IterateConfig
 from .pretest import PretestConfig
@@ -35,14 +36,14 @@ class MimoEarthquakeTest:
     ``components`` and ``axes`` as :func:`shaketest.chain.components.select_components`.
     """
 
-    record: str = "elcentro"
-    pga_g: float = 0.2
-    plant: str = "biaxial"
-    controller: str = "backstepping"
-    seed: int = 0
+    record: str = RECORD
+    pga_g: float = PGA_G
+    plant: str = MULTIAXIS_PLANT
+    controller: str = CONTROLLER
+    seed: int = SEED
     components: str | None = None
     axes: str | None = None
-    fit_stroke: bool = True
+    fit_stroke: bool = FIT_STROKE
     plant_overrides: dict = field(default_factory=dict)
     config: IterateConfig = field(default_factory=lambda: IterateConfig(online_update=False))
     pretest: PretestConfig = field(default_factory=PretestConfig)
@@ -92,9 +93,12 @@ def new_run(test: MimoEarthquakeTest) -> tuple:
 def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -> None:
     """Play the MIMO pretest on a fresh session and set ``run.impedance`` (H1, H⁺) and
     ``source["identification"]``."""
-    from .mimo_identify import identify_mimo
+    from .mimo_identify import identify_mimo, require_enough_segments
     from .mimo_pretest import run_mimo_pretest
 
+    fs = run.info.fs  # refused before anything plays
+    require_enough_segments(int(round(test.pretest.duration * fs)), fs, test.config.band,
+                            len(run.info.dofs))
     with test.new_backend() as backend:
         pt = run_mimo_pretest(backend, test.pretest, on_frame)
     mimp = identify_mimo(pt.drive, pt.response, test.config.band)
@@ -173,7 +177,9 @@ class MimoTestRun:
         """The diagonal baseline is played when asked, or by default when an axis is undriven."""
         if self.test.baseline is not None:
             return self.test.baseline
-        return len(self.run.driven) < len([d for d in self.run.dofs if d != "yaw"])
+        from ..plant.multiaxis_model import ROTATIONS
+
+        return len(self.run.driven) < len([d for d in self.run.dofs if d not in ROTATIONS])
 
     def play(self, compensation: str) -> None:
         """One pass on a fresh session seeded ``seed + k`` (pass k, the baseline counted),

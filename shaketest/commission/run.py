@@ -15,7 +15,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 
-from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ
+from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ, SEED
 from . import fit as F
 from .design import Margins, design
 from .friction import friction_corrected
@@ -339,7 +339,7 @@ def _verification_provenance(verification: dict | None) -> dict:
 
 
 
-def table_opener(backend: str, plant=None, seed: int = 0):
+def table_opener(backend: str, plant=None, seed: int = SEED):
     """``open_table`` for :func:`commission`: the simulator of ``plant`` with the given
     settings, or a rig / file table as it is (its own controller is the operator's)."""
     from ..backends import make_backend, parse_backend_url
