@@ -15,7 +15,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 
-from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ, SEED
+from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ, FRICTION_CONTROLLER, SEED
 from . import fit as F
 from .design import Margins, design
 from .friction import friction_corrected
@@ -34,9 +34,8 @@ SPECIMEN_DAMPING_MAX = 0.3
 SPECIMEN_MASS_MAX = 10.0
 #: a rigid table's mass is fitted from here up, where inertia outweighs friction
 RIGID_BAND_HZ = 20.0
-#: the friction identification's loop, and how often the masses and the friction are refitted
-#: in turn from the same runs (§3.3)
-FRICTION_CONTROLLER = "pid"
+#: how often the masses and the friction are refitted in turn from the same runs (§3.3); the
+#: identification's loop is friction identify's own default, PID (it needs no friction model)
 FRICTION_PASSES = 6
 #: share of the tracking-error interlock the identification's following error may reach
 FRICTION_TRACKING_SHARE = 0.7
