@@ -212,3 +212,18 @@ def test_a_pretest_too_short_for_six_dof_is_refused_before_it_plays(tmp_path):
         run_mimo_earthquake_test(test, out)
     assert not out.exists()
     require_enough_segments(20000, 1000.0, (0.25, 20.0), 3)
+
+
+@pytest.mark.parametrize("specimen, expected", [(False, 30), (True, 32)])
+def test_a_rig_serves_the_triaxial_table_within_32_channels(specimen, expected):
+    from shaketest.backends.multiaxis_table import MultiAxisTable
+
+    info = MultiAxisTable(load_multiaxis("triaxial", {"specimen.enabled": specimen}),
+                          "pid").describe()
+    names = list(info.channels)
+    assert len(names) == expected
+    assert {"z.acceleration", "pitch.displacement", "act.z1.force", "act.x1.displacement"} \
+        <= set(names)
+    assert not any(n.endswith((".voltage", ".reference")) for n in names)
+    # the planar tables keep every actuator channel
+    assert len(MultiAxisTable("3dof", "pid").describe().channels) == 26

@@ -27,6 +27,7 @@ from ..defaults import CONTROLLER, MULTIAXIS_PLANT, PLANT, SEED
 from ..plant.multiaxis_model import ROTATIONS, MultiAxisParams, load_multiaxis
 from ..plant.presets import _raw
 from ..safety.limits import TableLimits
+from .codes import MAX_CHANNELS
 from .interface import Backend, BackendInfo, Response
 from .multiaxis_backend import MultiAxisSimBackend, dof_limits
 
@@ -41,12 +42,18 @@ def served_channels(names: tuple[str, ...], dofs: tuple[str, ...],
     """The simulator's channels a rig serves, in this order: each DOF's displacement,
     velocity and acceleration; the specimen's accelerations; the force fight; each actuator's
     stroke, force, valve voltage and reference: 14 on ``biaxial``, 26 on ``3dof``, two more
-    with the specimen; within the protocol's 32."""
+    with the specimen; within the protocol's 32: on ``triaxial`` (18 DOF channels, six
+    actuators) each actuator's reference and voltage are left out, 30 (32 with the specimen)."""
     wanted = [f"{d}.{q}" for d in dofs for q in DOF_QUANTITIES]
     wanted += [f"specimen.{d}.acceleration" for d in dofs]
     wanted += ["force_fight"]
-    wanted += [f"act.{a}.{q}" for a in actuators for q in ACTUATOR_QUANTITIES]
-    return [n for n in wanted if n in names]
+    quantities = ACTUATOR_QUANTITIES
+    while True:  # a triaxial table keeps each actuator's stroke and force within the 32
+        served = [n for n in wanted + [f"act.{a}.{q}" for a in actuators for q in quantities]
+                  if n in names]
+        if len(served) <= MAX_CHANNELS or len(quantities) <= 2:
+            return served
+        quantities = quantities[:-1]
 
 
 def table_info(table: MultiAxisSimBackend) -> BackendInfo:
