@@ -46,6 +46,8 @@ MAX_FS = 1.0e6  # Hz
 MAX_TIMEOUT = 3600.0  # s, for any declared timeout or ramp time
 MAX_QUANTITY = 1.0e9  # bound on any declared physical quantity (SI)
 MAX_VERSIONS = 16  # entries in error.x_versions
+MAX_SETTINGS_ENTRIES = 64  # gains of a settings message, keys of each of its model tables
+MAX_SETTINGS_TABLES = 16  # tables in a settings message's model, controllers in x_settings
 NONCE_BYTES = 32
 MAC_BYTES = 32  # HMAC-SHA256
 EXTENSION_PREFIX = "x_"  # header fields a reader ignores (unless this version defines them)
@@ -95,6 +97,9 @@ class MsgType(StrEnum):
     ABORT = "abort"
     BYE = "bye"
     ERROR = "error"
+    #: the optional inner-loop settings (section 25): only to a rig that declares x_settings
+    SETTINGS = "settings"
+    SETTINGS_RESULT = "settings_result"
 
 
 class ErrorCode(IntEnum):

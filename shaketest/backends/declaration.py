@@ -48,12 +48,21 @@ def _number_or_list(value):
 
 
 def declare(info: BackendInfo, session: str, *, heartbeat_timeout: float,
-            ramp_down_seconds: float, max_frame_samples: int) -> dict:
+            ramp_down_seconds: float, max_frame_samples: int,
+            settings: dict | None = None) -> dict:
     """The ``welcome`` fields for a table that declared ``info`` (interlocks defaulting to
     :meth:`Interlocks.for_limits`). Limits, moving mass and friction per channel (tuples in
-    ``info``) are sent as lists, one value per drive channel (protocol 3)."""
+    ``info``) are sent as lists, one value per drive channel (protocol 3). The optional
+    fields of section 25: ``x_piston_area`` when ``info`` has one, ``x_settings`` when the
+    table takes inner-loop settings (``settings``: its controllers, the active one, its id)."""
     interlocks = info.interlocks or Interlocks.for_limits(info.limits)
-    return {
+    optional = {}
+    if getattr(info, "piston_area", None):
+        optional["x_piston_area"] = float(info.piston_area)
+    if settings is not None:
+        optional["x_settings"] = {"controllers": list(settings["controllers"]),
+                                  "active": settings["active"], "id": settings["id"]}
+    return {**optional,
         "session": session, "name": info.name, "fs": float(info.fs),
         "drive_channels": drive_channels(info),
         "response_channels": [[str(k), str(v)] for k, v in info.channels.items()],
@@ -154,7 +163,8 @@ def adopt(decl: dict, url: str, version: int = PROTOCOL_VERSION) -> BackendInfo:
                        limits=TableLimits(**decl["limits"]), moving_mass=decl["moving_mass"],
                        friction_force=decl["friction_force"], provenance=provenance,
                        specimen=specimen, interlocks=Interlocks.from_dict(decl["interlocks"]),
-                       acceleration_noise=decl["acceleration_noise"], drive_channels=drive)
+                       acceleration_noise=decl["acceleration_noise"], drive_channels=drive,
+                       piston_area=decl.get("x_piston_area"))
 
 
 def trip_fields(trip) -> dict:

@@ -147,6 +147,10 @@ class RigEmulator:
         self.frames_played = 0
         self.sessions_served = 0
         self._moved = False
+        #: the id of the settings the table runs with ('' until settings are accepted), and
+        #: the table with accepted settings waiting for the session to end (section 25)
+        self.settings_id = ""
+        self._staged: tuple[Backend, str] | None = None
         #: the latch in memory: always when config.latch_file is None, else only while the
         #: file could not be written (retried at every look)
         self._latch: dict | None = None
@@ -313,9 +317,21 @@ class RigEmulator:
             return True
 
     def release(self, session: RigSession) -> None:
+        """Free the slot; settings accepted in the session take over the table now (its
+        backend is closed), so the next session runs them."""
         with self._lock:
             if self._active is session:
                 self._active = None
+                if self._staged is not None:
+                    self.backend, self.settings_id = self._staged
+                    self._staged = None
+                    self.event(f"inner loop set: {self.backend.describe().name} (settings "
+                               f"{self.settings_id!r})")
+
+    def stage_settings(self, backend: Backend, settings_id: str) -> None:
+        """Run ``backend`` (the same table with accepted settings) from the next session."""
+        with self._lock:
+            self._staged = (backend, settings_id)
 
     def mark_moved(self) -> None:
         """The table is about to leave rest: record it durably first (the marker of

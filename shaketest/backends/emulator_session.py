@@ -18,12 +18,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..errors import LimitError
+from ..errors import InputError, LimitError
 from ..safety.interlocks import InterlockTrip
 from ..safety.limits import HELD_SAMPLES, held_samples, require_within_limits
 from ..signals.trace import Trace
 from .codes import (
     MAX_QUANTITY,
+    MAX_TEXT,
     WIRE_CODE_LIMIT,
     ErrorCode,
     Message,
@@ -57,6 +58,8 @@ class SessionHost(Protocol):
     def at_rest(self) -> bool: ...
     @property
     def stopping(self) -> bool: ...
+    settings_id: str  # the id of the settings the table runs with ('' when set otherwise)
+    def stage_settings(self, backend: Backend, settings_id: str) -> None: ...
     def set_latch(self, reason: str) -> None: ...
     def event(self, text: str) -> None: ...
     def claim(self, session: RigSession) -> bool: ...
@@ -79,6 +82,7 @@ class RigSession:
         self.info: BackendInfo | None = None
         self.opened = False
         self.finished = False
+        self.settings: dict | None = None  # what the welcome declared of x_settings
         self._pool: concurrent.futures.ThreadPoolExecutor | None = None
 
     # ---- entry ------------------------------------------------------------------------------
@@ -117,10 +121,13 @@ class RigSession:
                                 f"{len(self.info.drive_channels)} drive channels, which protocol "
                                 f"{self.version} (negotiated before it opened) cannot declare")
         session = f"{time.strftime('%Y%m%dT%H%M%S')}-{secrets.token_hex(SESSION_TAG_BYTES)}"
+        capability = self.emu.backend.settings_capability()
+        self.settings = None if capability is None else {**capability,
+                                                         "id": self.emu.settings_id}
         self.conn.send(MsgType.WELCOME, declare(
             self.info, session, heartbeat_timeout=self.cfg.heartbeat_timeout,
             ramp_down_seconds=self.cfg.ramp_down_seconds,
-            max_frame_samples=self.cfg.max_frame_samples))
+            max_frame_samples=self.cfg.max_frame_samples, settings=self.settings))
         self.emu.event(f"{self.conn.peer}: session started ({self.info.name})")
         self._loop()
 
@@ -128,6 +135,8 @@ class RigSession:
         handlers = {MsgType.HEARTBEAT: lambda m: True, MsgType.DRIVE: self._on_drive,
                     MsgType.RAMP_DOWN: self._on_ramp_down, MsgType.ABORT: self._on_leave,
                     MsgType.BYE: self._on_leave, MsgType.ERROR: self._on_client_error}
+        if self.settings is not None:  # section 25: only a rig that declared it takes them
+            handlers[MsgType.SETTINGS] = self._on_settings
         last_seen = time.monotonic()
         while True:
             if self.emu.stopping:
@@ -198,6 +207,38 @@ class RigSession:
         self._finish()  # free the table before confirming, so the client may reconnect at once
         self.conn.send(MsgType.AT_REST, {"last_seq": self.seq})
         return False
+
+    def _on_settings(self, msg: Message) -> bool:
+        """Check the inner-loop settings and stage them for the next session (section 25);
+        answer accepted or refused, never ending the session for them."""
+        from ..plant.settings import ControllerSettings
+
+        f = msg.fields
+        settings = ControllerSettings(f["controller"], f["gains"], f["model"])
+        refusal = ""
+        if settings.controller not in self.settings["controllers"]:
+            refusal = (f"this rig runs {', '.join(self.settings['controllers'])}, not "
+                       f"'{settings.controller}'")
+        else:
+            try:
+                staged = self.emu.backend.with_settings(settings)
+            except InputError as exc:
+                refusal = str(exc)
+            else:
+                if rig_versions(len(staged.info.drive_channels)) != (self.version,):
+                    refusal = "these settings would change the table's drive channels"
+        if refusal:
+            self.emu.event(f"{self.conn.peer}: settings {f['id']!r} refused: {refusal}")
+            self.conn.send(MsgType.SETTINGS_RESULT, {"id": f["id"], "accepted": False,
+                                                     "message": refusal[:MAX_TEXT]})
+            return True
+        self.emu.stage_settings(staged, f["id"])
+        self.emu.event(f"{self.conn.peer}: settings {f['id']!r} accepted ({settings.controller}"
+                       "), in effect from the next session")
+        self.conn.send(MsgType.SETTINGS_RESULT, {
+            "id": f["id"], "accepted": True, "message": f"stored: the inner loop runs "
+            f"{settings.controller} with them from the next session"})
+        return True
 
     def _on_client_error(self, msg: Message) -> bool:
         """The client reports a fault (e.g. a rig message that failed authentication) and

@@ -195,6 +195,24 @@ class Backend(Session, ABC):
         sine-type tests then assume a table that follows its drive (docs/safety.md)."""
         return None
 
+    def settings_capability(self) -> dict | None:
+        """The inner-loop settings the table takes (docs/rig-protocol.md §25):
+        ``{"controllers": [names], "active": name, "id": text}``, or None (the default: its
+        controller is set by other means, e.g. by the operator)."""
+        return None
+
+    def with_settings(self, settings) -> Backend:
+        """A backend of the same table whose inner loop runs ``settings``
+        (:class:`shaketest.plant.settings.ControllerSettings`), not yet opened.
+
+        Raises
+        ------
+        InputError
+            The table does not take them (the default), or refuses these: the message says
+            why (an unknown controller or gain, a value out of range).
+        """
+        raise InputError("this table takes no inner-loop settings")
+
     def describe(self) -> BackendInfo:
         """What the table declares, without playing anything.
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import socket
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,6 +64,16 @@ _REPORTED = {ErrorCode.BAD_MAC, ErrorCode.REPLAYED, ErrorCode.OUT_OF_ORDER,
 
 class RigError(ProtocolError):
     """The rig answered with an ``error`` message."""
+
+
+@dataclass(frozen=True)
+class SettingsResult:
+    """A rig's answer to inner-loop settings (docs/rig-protocol.md §25)."""
+
+    id: str
+    controller: str
+    accepted: bool
+    message: str
 
 
 def parse_rig_url(url: str) -> tuple[str, int]:
@@ -142,6 +153,10 @@ class RigBackend(Backend):
     def declaration(self) -> dict:
         """A copy of the rig's ``welcome`` declaration of the last session opened (empty before)."""
         return dict(self._decl)
+
+    def describe(self) -> BackendInfo:
+        """The open session's declaration, or a session opened and closed for it."""
+        return self.info if self._conn is not None else super().describe()
 
     def open(self) -> BackendInfo:
         """Connect, authenticate both ways, and adopt the rig's declaration."""
@@ -226,6 +241,39 @@ class RigBackend(Backend):
             pass
         finally:
             self._drop("closed by the client")
+
+    # ---- inner-loop settings (docs/rig-protocol.md §25) -------------------------------------
+    def settings_capability(self) -> dict | None:
+        """The ``x_settings`` of the open session's declaration (None: the rig takes none)."""
+        cap = self._decl.get("x_settings")
+        return None if cap is None else dict(cap)
+
+    def send_settings(self, settings) -> SettingsResult:
+        """Send ``settings`` (:class:`~shaketest.plant.settings.ControllerSettings`) to a rig
+        that declared ``x_settings``; the rig's answer. Accepted settings run from the next
+        session (confirm them by its ``x_settings.id``).
+
+        Raises
+        ------
+        BackendError
+            No open session, or the rig does not take settings or that controller (nothing
+            is sent then).
+        """
+        self._require_session()
+        cap = self.settings_capability()
+        if cap is None:
+            raise BackendError(f"{self.url}: the rig does not declare that it takes inner-loop "
+                               "settings (no x_settings); set them at its console")
+        if settings.controller not in cap["controllers"]:
+            raise BackendError(f"{self.url}: the rig runs {', '.join(cap['controllers'])}, "
+                               f"not '{settings.controller}'")
+        sid = settings.id
+        self._conn.send(MsgType.SETTINGS, {"id": sid, **settings.as_dict()})
+        fields = self._await(MsgType.SETTINGS_RESULT, time.monotonic() + self.timeout).fields
+        if fields["id"] != sid:
+            raise ProtocolError(ErrorCode.SEQUENCE, f"{self.url}: settings_result for "
+                                f"{fields['id']!r} answers settings {sid!r}")
+        return SettingsResult(sid, settings.controller, fields["accepted"], fields["message"])
 
     # ---- handshake ----------------------------------------------------------------------
     def _handshake(self, conn: Connection) -> BackendInfo:

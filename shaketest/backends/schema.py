@@ -22,6 +22,8 @@ from .codes import (
     MAX_NAME,
     MAX_QUANTITY,
     MAX_SEQ,
+    MAX_SETTINGS_ENTRIES,
+    MAX_SETTINGS_TABLES,
     MAX_TEXT,
     MAX_TIMEOUT,
     MAX_VERSION,
@@ -188,6 +190,60 @@ def versions(name, value):
     return [VERSION(name, v) for v in value]
 
 
+def setting_name(field, value):
+    """A name of the channel-name syntax (a controller, a gain, a model key)."""
+    value = text(MAX_NAME)(field, value)
+    problem = channel_name_problem(value, MAX_NAME)
+    if problem:
+        raise _bad(field, f"{value[:MAX_NAME]!r} {problem}")
+    return value
+
+
+def _setting(field, value):
+    """One setting: a finite number within ±MAX_QUANTITY, true/false, or a short text."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str):
+        return text(MAX_NAME)(field, value)
+    return number(-MAX_QUANTITY, MAX_QUANTITY)(field, value)
+
+
+def _entries(field, value, check, max_entries=MAX_SETTINGS_ENTRIES, allow_empty=False):
+    if not isinstance(value, dict) or len(value) > max_entries or (not value
+                                                                   and not allow_empty):
+        raise _bad(field, f"must be an object of {0 if allow_empty else 1}..{max_entries} "
+                   "entries")
+    return {setting_name(f"{field} key", k): check(f"{field}.{k}", v) for k, v in value.items()}
+
+
+def gains(field, value):
+    """``settings.gains``: gain name → number or bool (section 25)."""
+    return _entries(field, value, _setting)
+
+
+def model(field, value):
+    """``settings.model``: name → a setting, or → an object of name → setting (one level)."""
+    def entry(f, v):
+        return _entries(f, v, _setting) if isinstance(v, dict) else _setting(f, v)
+    return _entries(field, value, entry, MAX_SETTINGS_TABLES + MAX_SETTINGS_ENTRIES,
+                    allow_empty=True)
+
+
+def settings_capability(field, value):
+    """``welcome.x_settings``: {controllers: 1..16 names, active: one of them, id: text}."""
+    if not isinstance(value, dict) or set(value) != {"controllers", "active", "id"}:
+        raise _bad(field, "must be an object with exactly controllers, active, id")
+    names = value["controllers"]
+    if not isinstance(names, list) or not 1 <= len(names) <= MAX_SETTINGS_TABLES:
+        raise _bad(field, f"controllers must be a list of 1..{MAX_SETTINGS_TABLES} names")
+    names = [setting_name(f"{field}.controllers", v) for v in names]
+    active = setting_name(f"{field}.active", value["active"])
+    if active not in names:
+        raise _bad(field, f"active controller {active!r} is not among its controllers")
+    return {"controllers": names, "active": active, "id": text(MAX_NAME)(f"{field}.id",
+                                                                      value["id"])}
+
+
 SEQ = integer(1, MAX_SEQ)
 SAMPLES = integer(1, MAX_FRAME_SAMPLES)
 N_CHANNELS = integer(1, MAX_CHANNELS)
@@ -218,10 +274,17 @@ SCHEMAS: dict[MsgType, dict[str, Checker]] = {
     MsgType.ABORT: {"reason": REASON},
     MsgType.BYE: {},
     MsgType.ERROR: {"code": error_code, "message": text(MAX_TEXT), "fatal": boolean},
+    MsgType.SETTINGS: {"id": text(MAX_NAME), "controller": setting_name, "gains": gains,
+                       "model": model},
+    MsgType.SETTINGS_RESULT: {"id": text(MAX_NAME), "accepted": boolean,
+                              "message": text(MAX_TEXT)},
 }
 #: type -> {field: checker} for fields that may be present
 OPTIONAL: dict[MsgType, dict[str, Checker]] = {
     MsgType.ERROR: {"x_versions": versions, "trip": trip},
+    # section 25: optional, so a rig without them is the same v2 rig (and an older client,
+    # which ignores x_ fields, reads a rig with them as before)
+    MsgType.WELCOME: {"x_piston_area": POSITIVE, "x_settings": settings_capability},
 }
 #: message types that carry a payload -> header fields giving its shape (rows, columns)
 PAYLOAD_SHAPE: dict[MsgType, tuple[str, str]] = {

@@ -9,7 +9,7 @@ import numpy as np
 from .. import numbers
 from ..control import registry
 from ..defaults import CONTROLLER, PLANT, SEED
-from ..errors import BackendError
+from ..errors import BackendError, InputError
 from ..plant import kernel as K
 from ..plant.model import PlantParams
 from ..plant.presets import load_preset
@@ -184,6 +184,20 @@ class SimBackend(Backend):
     @property
     def interlocks(self) -> Interlocks:
         return self.info.interlocks
+
+    def settings_capability(self) -> dict:
+        """Every registered controller takes settings; the one running is active."""
+        return {"controllers": list(registry.names()), "active": self.controller}
+
+    def with_settings(self, settings) -> SimBackend:
+        """The same table (truth, seed) with ``settings`` as its inner loop
+        (:func:`shaketest.plant.settings.with_settings`: the plant file's own checks)."""
+        from ..plant.settings import with_settings
+
+        if settings.controller not in registry.names():
+            raise InputError(f"settings: unknown controller '{settings.controller}' (this "
+                             f"table runs {', '.join(registry.names())})")
+        return SimBackend(with_settings(self.plant, settings), settings.controller, self.seed)
 
     def describe(self) -> BackendInfo:
         return self.info

@@ -19,6 +19,10 @@ def register(app: typer.Typer) -> None:
                                                  "the lab knows (default: what the controllers "
                                                  "of --plant know, its [controller_model])."),
                    output: Path = typer.Option(Path("TABLE.toml"), "--output", "-o"),
+                   rig_controller: str = typer.Option(
+                       None, "--rig-controller", help="On a rig that takes settings over the "
+                       "protocol: the controller whose designed settings are sent at the end "
+                       "(default: the one the rig ran when the commissioning began)."),
                    overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Commission a table: first contact, measure, fit, design gains, write TABLE.toml."""
         from ..backends.url import parse_backend_url
@@ -40,15 +44,42 @@ def register(app: typer.Typer) -> None:
                              f"file of its nominal hydraulics, mass and limits)")
         truth = load_preset(plant) if sim else None
         ds = load_preset(datasheet) if datasheet else knowledge_of(truth)
-        result = run(table_opener(backend, truth, seed), ds)
-        write_table(output, result.twin, f"commissioned from {result.info.name}",
-                    provenance(result, datasheet or ""))
+        outcomes: dict = {}
+        result = run(table_opener(backend, truth, seed, None if sim else outcomes), ds)
+        prov = provenance(result, datasheet or "")
         summary = result.summary(str(output))
+        if not sim:  # the rig's own controller closes the loop: its designed settings
+            final = _set_designed(backend, result, outcomes, rig_controller)
+            rig = {"first_contact": outcomes.get(0), "verification": outcomes.get(1),
+                   "designed": final}
+            rig = {k: v.as_dict() for k, v in rig.items() if v is not None}
+            prov["rig_settings"] = summary["rig_settings"] = rig
+        write_table(output, result.twin, f"commissioned from {result.info.name}", prov)
         if json_out:
             print_json(summary)
             return
         _print(console, summary, sim)
 
+
+
+def _set_designed(backend: str, result, outcomes: dict, controller: str | None):
+    """Send the designed settings of ``controller`` (default: the one the rig ran first) to
+    a rig that takes them; None when its design does not meet the margins (nothing sent)."""
+    from ..backends import make_backend
+    from ..commission.rig_settings import SettingsOutcome, set_on_rig
+    from ..errors import InputError
+    from ..plant.settings import ControllerSettings
+
+    first = outcomes.get(0)
+    name = controller or (first.active_before if first and first.active_before else None)
+    if name is None:  # the rig takes no settings: the operator sets them all (printed)
+        return None
+    if name not in result.designs:
+        raise InputError(f"--rig-controller {name}: designed are "
+                         f"{', '.join(result.designs)}")
+    if not result.designs[name].met:
+        return SettingsOutcome(name, "", "not sent", "its design does not meet the margins")
+    return set_on_rig(make_backend(backend), ControllerSettings.of(result.twin, name))
 
 
 def _print(console, s: dict, sim: bool) -> None:
@@ -69,7 +100,15 @@ def _print(console, s: dict, sim: bool) -> None:
                       f"{d.get('gain_margin_db', float('inf')):.1f} dB, phase "
                       f"{d.get('phase_margin_deg', 180.0):.0f}° — {verdict}", highlight=False)
         if not sim:  # the rig's own controller closes the loop: the operator sets these
-            console.print(f"  set the rig's {name} to: {gains}", highlight=False)
+            sent = s.get("rig_settings", {}).get("designed", {})
+            if sent.get("controller") == name and sent.get("status") == "in effect":
+                console.print(f"  sent to the rig, in effect (settings {sent['id']}): {gains}",
+                              highlight=False)
+            else:
+                console.print(f"  set the rig's {name} to: {gains}", highlight=False)
+    for step, o in s.get("rig_settings", {}).items():
+        console.print(f"rig settings, {step.replace('_', ' ')} ({o['controller']}): "
+                      f"{o['status']} — {o['message']}", highlight=False)
     v = s.get("verification")
     if v:
         console.print("verification (backstepping, drive → acceleration, table vs twin): "

@@ -219,9 +219,11 @@ def provenance(result: Commissioning, datasheet_source: str) -> dict:
 
 
 
-def table_opener(backend: str, plant=None, seed: int = 0):
+def table_opener(backend: str, plant=None, seed: int = 0, outcomes: dict | None = None):
     """``open_table`` for :func:`commission`: the simulator of ``plant`` with the given
-    settings, or a rig / file table as it is (its own controller is the operator's)."""
+    settings; a rig given them over the protocol where it declares that it takes them, else
+    as it is (its own controller is the operator's), each outcome put in ``outcomes``
+    (:func:`shaketest.commission.rig_settings.rig_opener`)."""
     from ..backends import make_backend, parse_backend_url
 
     if parse_backend_url(backend).kind == "sim":
@@ -230,4 +232,8 @@ def table_opener(backend: str, plant=None, seed: int = 0):
 
         return lambda settings, controller: SimBackend(with_controller_of(plant, settings),
                                                        controller, seed)
+    if outcomes is not None:
+        from .rig_settings import rig_opener
+
+        return rig_opener(lambda: make_backend(backend), outcomes)
     return lambda settings, controller: make_backend(backend)

@@ -284,6 +284,18 @@ def load_preset(name_or_path: str = PLANT, overrides: dict | None = None) -> Pla
     raw, path = _raw(name_or_path)
     if overrides:
         raw = apply_overrides(raw, overrides)
+    return plant_from_raw(raw, path)
+
+
+def plant_from_raw(raw: dict, path: Path) -> PlantParams:
+    """A plant file's tables (as ``tomllib`` reads them, ``base`` resolved) checked and built,
+    ``path`` naming them in errors (:func:`load_preset` without the file).
+
+    Raises
+    ------
+    PresetError
+        Naming ``path`` and the key that is wrong.
+    """
     if "kind" in raw:  # docs/multiaxis.md: several actuators, not one
         raise PresetError(f"{path}: a multi-axis preset (kind = {raw['kind']!r}); load it with "
                           f"shaketest.plant.multiaxis_model.load_multiaxis")
