@@ -81,11 +81,27 @@ def register(app: typer.Typer) -> None:
                                           help="commissioning: tables run at once."),
               keep: Path = typer.Option(None, "--keep", help="commissioning: JSON-lines file "
                                         "of finished tables, reused and appended to."),
+              write_campaign: Path = typer.Option(
+                  None, "--write-campaign", help="commissioning: write the --tables held-out "
+                  "tables' truth and data-sheet files, a commissioning script and a campaign "
+                  "plan into this folder, and run nothing."),
               json_out: bool = JSON):
         """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check,
         unseen tables commissioned."""
         from ..bench import suite as benchmarks
         from .output import console, print_json
+
+        if write_campaign is not None:
+            from ..bench.commissioning_campaign import PLAN, SCRIPT, write_family
+
+            written = write_family(write_campaign, tables)
+            console.print(f"wrote {len(written)} files to {write_campaign}; then:\n"
+                          f"  sh {write_campaign / SCRIPT}\n"
+                          f"  shaketest campaign run {write_campaign / PLAN} --output "
+                          f"{write_campaign / 'runs'} --workers 2\n"
+                          f"  shaketest campaign summary {write_campaign / 'runs'}",
+                          highlight=False)
+            return
 
         chosen = tuple(only) if only else SECTIONS
         unknown = set(chosen) - set(SECTIONS)
