@@ -151,8 +151,11 @@ def test_commission_over_the_protocol_sets_the_rig_and_fits_what_the_simulator_f
     finally:
         rig.stop()
     steps = over_rig["rig_settings"]
-    assert [s["controller"] for s in steps.values()] == ["tvc", "backstepping", "backstepping"]
+    # the first contact, the friction runs, the verification (FRF, sines), the design
+    assert [s["controller"] for s in steps.values()] == ["tvc", "pid", "backstepping",
+                                                         "backstepping", "backstepping"]
     assert all(s["status"] == IN_EFFECT for s in steps.values())
+    assert steps["session_1"]["active_before"] == "backstepping"
     assert declared == {"controllers": ["pid", "backstepping", "tvc"],
                         "active": "backstepping", "id": steps["designed"]["id"]}
     assert steps["designed"]["id"] == ControllerSettings.of(load_preset(str(table)),

@@ -44,15 +44,15 @@ def register(app: typer.Typer) -> None:
                              f"file of its nominal hydraulics, mass and limits)")
         truth = load_preset(plant) if sim else None
         ds = load_preset(datasheet) if datasheet else knowledge_of(truth)
-        outcomes: dict = {}
+        outcomes: list = []
         result = run(table_opener(backend, truth, seed, None if sim else outcomes), ds)
         prov = provenance(result, datasheet or "")
         summary = result.summary(str(output))
         if not sim:  # the rig's own controller closes the loop: its designed settings
             final = _set_designed(backend, result, outcomes, rig_controller)
-            rig = {"first_contact": outcomes.get(0), "verification": outcomes.get(1),
-                   "designed": final}
-            rig = {k: v.as_dict() for k, v in rig.items() if v is not None}
+            rig = {f"session_{i + 1}": o.as_dict() for i, o in enumerate(outcomes)}
+            if final is not None:
+                rig["designed"] = final.as_dict()
             prov["rig_settings"] = summary["rig_settings"] = rig
         write_table(output, result.twin, f"commissioned from {result.info.name}", prov)
         if json_out:
@@ -62,7 +62,7 @@ def register(app: typer.Typer) -> None:
 
 
 
-def _set_designed(backend: str, result, outcomes: dict, controller: str | None):
+def _set_designed(backend: str, result, outcomes: list, controller: str | None):
     """Send the designed settings of ``controller`` (default: the one the rig ran first) to
     a rig that takes them; None when its design does not meet the margins (nothing sent)."""
     from ..backends import make_backend
@@ -70,7 +70,7 @@ def _set_designed(backend: str, result, outcomes: dict, controller: str | None):
     from ..errors import InputError
     from ..plant.settings import ControllerSettings
 
-    first = outcomes.get(0)
+    first = outcomes[0] if outcomes else None
     name = controller or (first.active_before if first and first.active_before else None)
     if name is None:  # the rig takes no settings: the operator sets them all (printed)
         return None
@@ -92,6 +92,11 @@ def _print(console, s: dict, sim: bool) -> None:
     console.print("specimen: " + (f"{sp['mass_kg']:.1f} kg at {sp['frequency_hz']:.2f} Hz, ζ "
                                   f"{sp['damping']:.3f}" if sp else "none found"),
                   highlight=False)
+    fr = s["friction"]
+    console.print(f"friction ({fr['source']}): F_c {fr['coulomb_n']:.4g} N, F_s "
+                  f"{fr['static_n']:.4g} N, v_s {fr['stribeck_velocity_m_s']:.3g} m/s, σ2 "
+                  f"{fr['sigma2_n_s_m']:.3g} N·s/m, σ0 {fr['sigma0_n_m']:.3g} N/m, σ1 "
+                  f"{fr['sigma1_n_s_m']:.3g} N·s/m", highlight=False)
     for name, d in s["margins"].items():
         verdict = "meets the margins" if d["met"] else f"does not (limited by {d['limiting']})"
         gains = ", ".join(f"{k} = {val:g}" for k, val in d["gains"].items()
@@ -116,5 +121,22 @@ def _print(console, s: dict, sim: bool) -> None:
                          f"median {100 * v['median_difference']:.1f} %, largest "
                          f"{100 * v['max_difference']:.1f} % over {v['band_hz'][0]:g}–"
                          f"{v['band_hz'][1]:g} Hz"), highlight=False)
+    _print_sines(console, v)
     console.print(f"table: {s['table']}", highlight=False)
+
+
+def _print_sines(console, v: dict | None) -> None:
+    if not v or ("sines" not in v and "sines_tripped" not in v):
+        return
+    if v.get("sines_tripped"):
+        console.print(f"verification sines: tripped: {v['sines_tripped']}", highlight=False)
+        return
+    console.print("verification sines (backstepping, table acceleration / command; table vs "
+                  "twin):", highlight=False)
+    for r in v["sines"]:
+        console.print(f"  {r['frequency_hz']:5.1f} Hz, {1e3 * r['amplitude_m']:.3g} mm: table "
+                      f"{r['measured_ratio']:.3f} {r['measured_phase_deg']:+.1f}°, twin "
+                      f"{r['predicted_ratio']:.3f} {r['predicted_phase_deg']:+.1f}° (ratio "
+                      f"{r['ratio_to_prediction']:.3f}, {r['phase_difference_deg']:+.1f}°)",
+                      highlight=False)
 

@@ -76,13 +76,13 @@ def set_on_rig(backend, settings: ControllerSettings) -> SettingsOutcome:
     return SettingsOutcome(settings.controller, sid, IN_EFFECT, result.message, before)
 
 
-def rig_opener(make, outcomes: dict):
+def rig_opener(make, outcomes: list):
     """``open_table`` for :func:`shaketest.commission.run.commission` on a rig: ``make()``
-    a backend, set ``settings``' ``controller`` on it where the rig takes settings, record
-    the outcome in ``outcomes`` (by controller, in order) and return it."""
+    a backend, set ``settings``' ``controller`` on it where the rig takes settings, append
+    the outcome to ``outcomes`` (one per session the commissioning opens, in order: the first
+    contact, the friction runs, the verification) and return it."""
     def open_table(settings, controller):
         backend = make()
-        outcomes[len(outcomes)] = set_on_rig(backend, ControllerSettings.of(settings,
-                                                                          controller))
+        outcomes.append(set_on_rig(backend, ControllerSettings.of(settings, controller)))
         return backend
     return open_table
