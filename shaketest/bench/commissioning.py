@@ -4,8 +4,10 @@ Each table is drawn from the family of docs/commissioning.md §8 with its own se
 sheet from the same seed: the geometry exact, the bulk modulus, flow gain, weighed mass and
 friction nominal, the valve a 100 Hz first order. The commissioner sees the data sheet and the
 simulated table behind the Backend interface only. The method was tuned on the presets
-``linear``, ``lab`` and ``lab-specimen-heavy``; the seeds reported here (HELD_OUT_SEED and up)
-were not looked at before they were reported.
+``linear``, ``lab`` and ``lab-specimen-heavy`` and on seeds 0–3 (1000–1002 were run with an
+earlier version); the seeds reported (HELD_OUT_SEED and up) were not tuned on.
+:func:`table_row` is one table: commissioned, then every record × controller of
+:mod:`.commissioning_cases` run on it; :mod:`.commissioning_report` runs many.
 """
 
 from __future__ import annotations
