@@ -20,6 +20,12 @@ from shaketest.plant.settings import ControllerSettings
 from shaketest.plant.table import with_controller_of
 
 
+#: a simulated table's first frame may compile its kernel on a loaded machine: bounds on the
+#: rig's play and the client's wait well above that (nothing here is timed)
+SLOW = {"ramp_down_seconds": 60.0}
+PATIENT = 60.0
+
+
 def designed(plant="lab"):
     """Settings unlike the rig's own: backstepping's λ² halved, a known valve to cancel."""
     p = load_preset(plant)
@@ -47,8 +53,8 @@ def test_a_settings_message_round_trips_and_bad_values_are_refused():
 def test_the_sim_rig_declares_its_piston_area_and_settings_and_runs_them_next_session():
     plant = load_preset("lab")
     knower, settings = designed()
-    with running_emulator(SimBackend(plant, "backstepping", 0)) as emu:
-        rig = client(emu)
+    with running_emulator(SimBackend(plant, "backstepping", 0), **SLOW) as emu:
+        rig = client(emu, timeout=PATIENT)
         with rig:
             cap = rig.settings_capability()
             assert rig.info.piston_area == plant.controller_hydraulics.piston_area
@@ -69,12 +75,12 @@ def test_the_sim_rig_declares_its_piston_area_and_settings_and_runs_them_next_se
 
 
 def test_settings_the_rig_will_not_take_are_refused_and_the_session_goes_on():
-    with running_emulator(SimBackend("lab", "backstepping", 0)) as emu:
+    with running_emulator(SimBackend("lab", "backstepping", 0), **SLOW) as emu:
         _, good = designed()
         unknown = dataclasses.replace(good, gains={**good.gains, "kx": 1.0})
         negative = dataclasses.replace(good, model={**good.model, "hydraulics": {
             **good.model["hydraulics"], "volume": -1.0}})
-        rig = client(emu)
+        rig = client(emu, timeout=PATIENT)
         with rig:
             for bad, why in ((unknown, "kx"), (negative, "volume")):
                 result = rig.send_settings(bad)
