@@ -177,3 +177,12 @@ def test_the_compiled_response_spectrum_is_bit_identical_to_lfilter_per_oscillat
     # a non-finite record keeps the per-oscillator path (and its NaN peaks)
     bad = acc.with_data(np.where(np.arange(n) == n // 2, np.nan, acc.data))
     assert np.all(np.isnan(response_spectrum(bad, f[:3]).psa))
+
+
+@pytest.mark.parametrize("n", [5372, 20000, 3000])
+def test_welch_psd_is_scipys_welch_to_the_bit(n):
+    x = np.random.default_rng(n).standard_normal(n)
+    f, p = welch_psd(_acc(x, 100.0))
+    nperseg = min(int(2 ** round(np.log2(8.0 * 100.0))), n)
+    want_f, want_p = signal.welch(x / G, fs=100.0, window="hann", nperseg=nperseg)
+    assert np.array_equal(f, want_f) and np.array_equal(p, want_p)

@@ -26,3 +26,20 @@ def test_auto_and_cross_spectra_are_welch_and_csd_bit_for_bit(n, nperseg, noverl
     assert np.array_equal(seg.auto(sx), pxx) and np.array_equal(seg.auto(sy), pyy)
     assert np.array_equal(seg.cross(sx, sy), pxy)
     assert seg.cross(sx, sy).dtype == pxy.dtype and seg.auto(sx).dtype == pxx.dtype
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 256, 1000, 8192])
+def test_the_hann_window_is_scipys_to_the_bit(n):
+    from shaketest.signals.welch import hann_periodic
+
+    assert np.array_equal(hann_periodic(n), signal.get_window("hann", n))
+
+
+def test_other_windows_are_scipys_short_time_fft():
+    rng = np.random.default_rng(3)
+    x, y = rng.standard_normal(4000), rng.standard_normal(4000)
+    seg = Segments(500.0, 512, 256, "hamming", "constant")
+    kw = dict(fs=500.0, window="hamming", nperseg=512, noverlap=256)
+    assert np.array_equal(seg.cross(seg.transform(x), seg.transform(y)),
+                          signal.csd(x, y, **kw)[1])
+    assert np.array_equal(seg.frequencies, signal.csd(x, y, **kw)[0])

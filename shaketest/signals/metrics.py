@@ -310,13 +310,14 @@ def welch_psd(acc: Trace, nperseg: int | None = None) -> tuple[np.ndarray, np.nd
     to the power of two nearest 8 s of samples (8192 at 1 kHz: 0.12 Hz resolution), at most the
     trace length.
     """
-    from scipy.signal import welch
+    from .welch import Segments
 
     if nperseg is None:
         nperseg = int(2 ** round(np.log2(8.0 * acc.fs)))
     nperseg = min(nperseg, acc.npts)
-    f, p = welch(acc.data / G, fs=acc.fs, window="hann", nperseg=nperseg)
-    return f, p
+    # scipy.signal.welch(acc / G, fs, "hann", nperseg), to the bit (signals/welch.py)
+    segments = Segments(acc.fs, nperseg, nperseg // 2, "hann", "constant")
+    return segments.frequencies, segments.auto(segments.transform(acc.data / G))
 
 
 def compute_metrics(reference: Trace, achieved: Trace, band=BAND_HZ,
