@@ -264,11 +264,16 @@ def _write(tmp: Path, content: ReportContent, plan, formats, result: ReportResul
     """Draw every figure, write the PDF, PNGs and HTML into ``tmp``; return what to publish."""
     from .html import render_html
     from .pdf import PdfReport, cover_lines, section_lines
+    from .pdf_process import PdfProcess, can_fork
 
     png_dir = tmp / FIGURES_DIR if "png" in formats else None
     if png_dir is not None:
         png_dir.mkdir()
-    pdf = PdfReport(tmp / PDF_NAME, content.title) if "pdf" in formats else None
+    # the PDF in a second process where one can be forked (report/pdf_process.py)
+    child = PdfProcess(tmp / PDF_NAME, content, plan) if "pdf" in formats and can_fork() \
+        else None
+    pdf = PdfReport(tmp / PDF_NAME, content.title) if "pdf" in formats and child is None \
+        else None
     try:
         if pdf is not None:
             pdf.text_pages(content.title, cover_lines(content))
@@ -280,17 +285,23 @@ def _write(tmp: Path, content: ReportContent, plan, formats, result: ReportResul
                 number += 1
                 section.figures.append(render(plot, number, png_dir, pdf))
             content.sections.append(section)
+    except BaseException:
+        if child is not None:
+            child.stop()
+        raise
     finally:
         if pdf is not None:
             pdf.close()
     result.figures = [f.filename for f in content.all_figures()]
     if pdf is not None:
         result.pdf_pages, result.pdf_figure_pages = pdf.pages, pdf.figure_pages
+    if child is not None:
+        result.pdf_pages, result.pdf_figure_pages = child.result()
     names = []
     if "html" in formats:
         (tmp / HTML_NAME).write_text(render_html(content), encoding="utf-8")
         names.append(HTML_NAME)
-    if pdf is not None:
+    if "pdf" in formats:
         names.append(PDF_NAME)
     if png_dir is not None:
         names.append(FIGURES_DIR)

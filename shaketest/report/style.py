@@ -195,6 +195,21 @@ def envelope(t: np.ndarray, y: np.ndarray, n: int = 2500) -> tuple[np.ndarray, n
     return t[idx], y[idx]
 
 
+def freeze_layout(fig) -> None:
+    """Lay ``fig`` out as :func:`png_bytes` does (log labels tidied, :data:`DPI`, constrained
+    layout found with the Agg renderer) and freeze it there, without drawing it: a process
+    that writes only the PDF pages gets the positions the PNG has."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    tidy_log_axes(fig)
+    fig.set_dpi(DPI)
+    FigureCanvasAgg(fig)
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+    fig.set_layout_engine("none")
+
+
 def png_bytes(fig) -> bytes:
     """Draw ``fig`` once with Agg at :data:`DPI` and return it as PNG, caption margin cut off.
 
