@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from .. import defaults
@@ -46,6 +45,8 @@ def _limits_rows(info) -> list[tuple[str, str]]:
 def _channel_limits_rows(info) -> list[tuple[str, str]]:
     """Per drive channel (protocol 3): its limits, moving mass (inertia) and friction, in the
     channel's units (an angle channel: rad, rad/s, rad/s², N·m, kg·m²)."""
+    import numpy as np
+
     from ..backends.declaration import drive_channels
 
     rows = [("data rate", f"{info.fs:g} Hz")]

@@ -11,7 +11,8 @@ reports its page counts, or its error, through a pipe; a child that fails fails 
 (nothing is published: :func:`~.build.staging`).
 
 A process that runs other threads is not forked (a lock one of them holds would stay held in
-the child): the PDF is then written in turn, in-process.
+the child), nor one on a machine with no core free: the PDF is then written in turn,
+in-process.
 """
 
 from __future__ import annotations
@@ -20,11 +21,19 @@ import threading
 
 
 def can_fork() -> bool:
-    """True where a forked child can write the PDF: ``fork`` exists, no other thread runs."""
+    """True where a forked child can write the PDF and gains time: ``fork`` exists, no other
+    thread runs, and a core is free (the 1-minute load average at least one below the cores:
+    on a busy machine the child's second build of the figures only costs)."""
     import multiprocessing
+    import os
 
+    cores = os.cpu_count() or 1
+    try:
+        free = os.getloadavg()[0] <= cores - 1
+    except OSError:  # no load average on this system
+        free = cores > 1
     return ("fork" in multiprocessing.get_all_start_methods()
-            and threading.active_count() == 1)
+            and threading.active_count() == 1 and cores > 1 and free)
 
 
 def write_pdf(path, content, plan) -> tuple[int, int]:

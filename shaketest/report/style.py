@@ -228,6 +228,7 @@ def png_bytes(fig) -> bytes:
     rgba = np.asarray(canvas.buffer_rgba())
     keep = rgba.shape[0] - int(round(CAPTION_INCHES * DPI)) + 4
     buf = io.BytesIO()
-    Image.fromarray(rgba[:keep, :, :3]).save(buf, format="png", optimize=True)
+    # zlib level 6 without the optimizer: 5x faster to encode for a file 3 % larger
+    Image.fromarray(rgba[:keep, :, :3]).save(buf, format="png")
     fig.set_layout_engine("none")
     return buf.getvalue()
