@@ -81,12 +81,14 @@ def iterate_in_process(repeats: int = REPEATS) -> dict:
     test = EarthquakeTest(record="elcentro", plant="lab", controller="backstepping",
                           config=IterateConfig(iterations=5))
 
-    def once():
-        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            run_earthquake_test(test, Path(tmp) / "run.h5")
+    with tempfile.TemporaryDirectory() as tmp:  # made and removed outside the timed runs
+        def once():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                (Path(tmp) / "run.h5").unlink(missing_ok=True)
+                run_earthquake_test(test, Path(tmp) / "run.h5")
 
-    return _ratios(once, repeats)
+        return _ratios(once, repeats)
 
 
 def sine_in_process(repeats: int = 2 * REPEATS) -> dict:
@@ -99,13 +101,13 @@ def sine_in_process(repeats: int = 2 * REPEATS) -> dict:
 
     spec = SineSpec(SINE_FREQ_HZ, SINE_AMPLITUDE_G * G)
 
-    def once():
-        with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp:  # made and removed outside the timed runs
+        def once():
             table = make_backend("sim", plant="paper", controller="backstepping")
             with table:
                 sine_stage(table, spec, {}, Path(tmp) / "sine.h5")
 
-    return _ratios(once, repeats)
+        return _ratios(once, repeats)
 
 
 def new_processes(repeats: int = 2) -> dict:
