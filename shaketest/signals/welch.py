@@ -14,6 +14,7 @@ window or detrend is left to scipy's ``ShortTimeFFT``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -31,17 +32,15 @@ class Segments:
 
     def __post_init__(self):
         hop = self.nperseg - self.noverlap
-        win = hann_periodic(self.nperseg) if self.window == "hann" else None
-        if win is None or self.detrend not in ("constant", False):
+        if self.window != "hann" or self.detrend not in ("constant", False):
             from scipy.signal import ShortTimeFFT, get_window
 
             sft = ShortTimeFFT(get_window(self.window, self.nperseg), hop, self.fs,
                                fft_mode="onesided", mfft=self.nperseg, scale_to="psd",
                                phase_shift=None)
             win = sft.win
-        else:  # ShortTimeFFT's density scaling of the window, as it computes it
-            sft = None
-            win = win * (1 / np.sqrt(sum(win.real ** 2 + win.imag ** 2) / (1 / self.fs)))
+        else:
+            sft, win = None, _density_hann(self.nperseg, float(self.fs))
         object.__setattr__(self, "_sft", sft)
         object.__setattr__(self, "_win", win)
         object.__setattr__(self, "_hop", hop)
@@ -86,6 +85,16 @@ class Segments:
     def _average(self, p: np.ndarray) -> np.ndarray:
         p[1:-1 if self.nperseg % 2 == 0 else None] *= 2  # one-sided: both halves' power
         return p.mean(axis=-1) if p.shape[-1] > 1 else p.reshape(p.shape[:-1])
+
+
+@lru_cache(maxsize=32)
+def _density_hann(n: int, fs: float) -> np.ndarray:
+    """:func:`hann_periodic` with ShortTimeFFT's density scaling, as it computes it (read-only,
+    made once per length and rate: every frame's identification uses the same)."""
+    win = hann_periodic(n)
+    win = win * (1 / np.sqrt(sum(win.real ** 2 + win.imag ** 2) / (1 / fs)))
+    win.setflags(write=False)
+    return win
 
 
 def hann_periodic(n: int) -> np.ndarray:
