@@ -89,10 +89,14 @@ class ArtifactWriter:
                 self.set_attrs(**{"status": artifact.status, **artifact.attrs})
                 for key, ds in artifact.datasets.items():
                     self._create(key, ds)
+                by_source: dict = {}  # each source file opened once, however many groups
                 for key, (source, skey) in artifact.copies.items():
+                    by_source.setdefault(source, []).append((key, skey))
+                for source, pairs in by_source.items():
                     with h5py.File(source, "r") as src:
-                        self._room(_group_bytes(src[skey]))
-                        src.copy(src[skey], f, name=key)
+                        for key, skey in pairs:
+                            self._room(_group_bytes(src[skey]))
+                            src.copy(src[skey], f, name=key)
         except BaseException:
             self.discard()
             raise
