@@ -110,24 +110,46 @@ def sine_in_process(repeats: int = 2 * REPEATS) -> dict:
         return _ratios(once, repeats)
 
 
+def _timed_child(args: list[str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system, its children included), s, of one child
+    process; raises if it fails. CPU time shows what a run costs on a machine too busy for
+    its wall time to mean much."""
+    import resource
+    import subprocess
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(args[2:])} exited {proc.returncode}: "
+                           f"{proc.stderr.decode(errors='replace')[-500:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
 def new_processes(repeats: int = 2) -> dict:
     """``shaketest iterate`` of the scenario, then ``shaketest report`` of its artifact, each as
-    a new process with warm caches (one untimed run first), best of ``repeats``."""
-    from .startup import _command, _run
+    a new process with warm caches (one untimed run first), best of ``repeats`` (wall time,
+    and the CPU time of that run)."""
+    from .startup import _command
 
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         run = str(Path(tmp) / "run.h5")
         iterate = _command(*ITERATE_ARGS, "-o", run, "--overwrite")
-        iterate_walls = [_run(iterate)[0] for _ in range(repeats + 1)][1:]
+        iterates = [_timed_child(iterate) for _ in range(repeats + 1)][1:]
         report = _command("report", run, "-o", str(Path(tmp) / "report"))
-        report_walls = []
+        reports = []
         for i in range(repeats + 1):
-            wall = _run(report)[0]
+            timed = _timed_child(report)
             if i:
-                report_walls.append(wall)
+                reports.append(timed)
             _remove_tree(Path(tmp) / "report")
-    return {"iterate_new_process_s": min(iterate_walls), "report_s": min(report_walls),
+    (it_wall, it_cpu), (rep_wall, rep_cpu) = min(iterates), min(reports)
+    return {"iterate_new_process_s": it_wall, "iterate_new_process_cpu_s": it_cpu,
+            "report_s": rep_wall, "report_cpu_s": rep_cpu,
             "load_before": load, "load_after": os.getloadavg()[0]}
 
 

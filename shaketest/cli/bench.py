@@ -74,8 +74,9 @@ def _chain_table(c):
                   f"≤ {BOUNDS[key]}×", "yes" if r["ratio_median"] <= BOUNDS[key] else "no")
     for key, what in (("iterate_new_process_s", "iterate, new process (warm)"),
                       ("report_s", "report of that run, new process")):
-        t.add_row(what, f"{c[key]:.2f} s", "", f"≤ {BOUNDS[key]} s",
-                  "yes" if c[key] <= BOUNDS[key] else "no")
+        cpu = c.get(key.replace("_s", "_cpu_s"))
+        t.add_row(what, f"{c[key]:.2f} s" + ("" if cpu is None else f" ({cpu:.2f} s CPU)"),
+                  "", f"≤ {BOUNDS[key]} s", "yes" if c[key] <= BOUNDS[key] else "no")
     return t
 
 
