@@ -17,7 +17,8 @@ def test_a_generators_normals_do_not_depend_on_how_the_draws_are_split():
 def test_frames_of_any_size_get_the_streams_next_values_in_order():
     sizes = [5000, 5000, 5000, 1200, 5000, 9000, 9000, 3, 0, 40_000, 40_000, 7]
     want = np.random.default_rng(11).standard_normal((sum(sizes), 4))
-    stream = NoiseStream(np.random.default_rng(11), max_ahead=10_000)  # the 40 000s not ahead
+    stream = NoiseStream(np.random.default_rng(11), max_ahead=10_000, min_ahead=1000)
+    # drawn ahead: 1200 to 9000 rows; the 40 000s, the 3 and the 7 when they play
     got = [stream.take(n) for n in sizes]
     assert all(g.shape == (n, 4) and g.flags.c_contiguous for g, n in zip(got, sizes, strict=True))
     assert np.array_equal(np.concatenate(got), want)
@@ -26,9 +27,10 @@ def test_frames_of_any_size_get_the_streams_next_values_in_order():
 def test_a_noisy_session_repeats_bit_for_bit_whatever_its_frames():
     from shaketest.backends.sim import SimBackend
 
-    drive = 0.002 * np.sin(2 * np.pi * 1.5 * np.arange(3000) / 1000.0) * np.hanning(3000)
+    n = 12_000  # frames of 4000 samples: 40 000 control samples, drawn ahead
+    drive = 0.002 * np.sin(2 * np.pi * 1.5 * np.arange(n) / 1000.0) * np.hanning(n)
     out = []
-    for cuts in ((3000,), (1000, 1000, 1000), (700, 1800, 500)):
+    for cuts in ((n,), (4000, 4000, 4000), (3500, 4000, 4500)):
         backend = SimBackend("lab", "backstepping", seed=3)
         backend.open()
         parts, start = [], 0

@@ -23,14 +23,18 @@ import numpy as np
 #: rows (control samples) up to which the next frame's noise is drawn ahead: 32 MB, far above
 #: a 5 s frame at 10 kHz (50 000), so a single huge frame is never held twice
 MAX_AHEAD_ROWS = 1 << 20
+#: rows below which a frame's noise is drawn when it plays: a thread costs more than a short
+#: frame's draw (a sweep's 0.2 s frames), an iterate or pretest frame (5 s, 50 000) is above
+MIN_AHEAD_ROWS = 1 << 15
 COLUMNS = 4  # displacement, velocity, pressure, acceleration sensor
 
 
 class NoiseStream:
     """The standard normals of ``rng``, (rows × 4) per frame, drawn one frame ahead."""
 
-    def __init__(self, rng: np.random.Generator, max_ahead: int = MAX_AHEAD_ROWS):
-        self._rng, self._max_ahead = rng, max_ahead
+    def __init__(self, rng: np.random.Generator, max_ahead: int = MAX_AHEAD_ROWS,
+                 min_ahead: int = MIN_AHEAD_ROWS):
+        self._rng, self._max_ahead, self._min_ahead = rng, max_ahead, min_ahead
         self._buffer = np.zeros((0, COLUMNS))
         self._thread: threading.Thread | None = None
         self._drawn: np.ndarray | None = None
@@ -51,7 +55,7 @@ class NoiseStream:
 
     def _ahead(self, rows: int) -> None:
         need = rows - self._buffer.shape[0]
-        if need <= 0 or rows > self._max_ahead:
+        if need <= 0 or not self._min_ahead <= rows <= self._max_ahead:
             return
         started = threading.Event()
 

@@ -18,6 +18,7 @@ acceleration, not the table's, because near its natural frequency it can be many
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -142,15 +143,28 @@ def specimen_acceleration(table_acceleration: np.ndarray, fs: float,
     a + ẍr = −2ζωn ẋr − ωn² xr (transmissibility (2ζωn s + ωn²)/(s² + 2ζωn s + ωn²)),
     discretised with a first-order hold, exact for a piecewise-linear ``a``.
     """
-    from scipy.signal import cont2discrete, lfilter, ss2tf
+    from scipy.signal import lfilter
 
-    wn, zeta = 2.0 * np.pi * specimen.frequency, specimen.damping
+    num, den = _specimen_filter(float(specimen.frequency), float(specimen.damping), float(fs))
+    return lfilter(num, den, np.asarray(table_acceleration, dtype=float))
+
+
+@lru_cache(maxsize=32)
+def _specimen_filter(frequency: float, damping: float, fs: float):
+    """(num, den) of :func:`specimen_acceleration`'s first-order-hold discretisation, made once
+    per specimen and rate (every frame's limit check of a sweep uses the same)."""
+    from scipy.signal import cont2discrete, ss2tf
+
+    wn, zeta = 2.0 * np.pi * frequency, damping
     a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
     b = np.array([[0.0], [-1.0]])
     c = np.array([[-wn * wn, -2.0 * zeta * wn]])
     ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.zeros((1, 1))), 1.0 / fs, "foh")
     num, den = ss2tf(ad, bd, cd, dd)  # 2nd order: as a filter it runs in C, from rest
-    return lfilter(num[0], den, np.asarray(table_acceleration, dtype=float))
+    num, den = num[0].copy(), den.copy()
+    num.setflags(write=False)
+    den.setflags(write=False)
+    return num, den
 
 
 def actuator_force(acceleration: np.ndarray, fs: float, moving_mass: float,
