@@ -45,10 +45,14 @@ def _bouc_wen_ode(plant, table_y, table_v):
         above = np.concatenate([force[1:], [0.0]])
         w = du / uy
         nu, eta = 1 + h.strength_degradation * e, 1 + h.stiffness_degradation * e
-        zeta1 = h.pinching * (1 - np.exp(-h.pinching_rate * e))
-        zeta2 = (h.pinching_width + h.pinching_width_growth * e) * (h.pinching_lambda + zeta1)
-        zu = (1 / (nu * (beta + gamma))) ** (1 / h.sharpness)
-        pinch = 1 - zeta1 * np.exp(-((z * np.sign(w) - h.pinching_level * zu) / zeta2) ** 2)
+        pinch = 1.0  # h = 1 without pinching (eq. 8.4 with zeta_s = 0)
+        if h.pinching > 0:
+            zeta1 = h.pinching * (1 - np.exp(-h.pinching_rate * e))
+            zeta2 = (h.pinching_width + h.pinching_width_growth * e) * (h.pinching_lambda
+                                                                         + zeta1)
+            zu = (1 / (nu * (beta + gamma))) ** (1 / h.sharpness)
+            pinch = 1 - zeta1 * np.exp(-((z * np.sign(w) - h.pinching_level * zu) / zeta2)
+                                       ** 2)
         zdot = pinch * (w - nu * np.abs(z) ** h.sharpness
                         * (beta * np.abs(w) * np.sign(z) + gamma * w)) / eta
         return np.concatenate([v, (above - force) / st.mass, zdot, z * w])
@@ -56,15 +60,21 @@ def _bouc_wen_ode(plant, table_y, table_v):
     return rhs
 
 
-@pytest.mark.parametrize("name", PRESETS)
-def test_the_kernel_matches_solve_ivp_in_peak_force_and_dissipated_energy(name):
+@pytest.mark.parametrize("name, overrides", [
+    ("lab-specimen-yielding", {}), ("lab-specimen-3storey", {}),
+    ("lab-specimen-3storey", {"specimen.storeys": 2}),
+    # n = 1.5 takes the general power; no degradation or pinching: the plain Bouc-Wen loop
+    ("lab-specimen-yielding", {"specimen.sharpness": 1.5, "specimen.pinching": 0.0,
+                               "specimen.strength_degradation": 0.0,
+                               "specimen.stiffness_degradation": 0.0})])
+def test_the_kernel_matches_solve_ivp_in_peak_force_and_dissipated_energy(name, overrides):
     """The table's motion the kernel computed (noise-free, at the data rate) drives the same
     equations integrated by solve_ivp (Radau, rtol 1e-9): peak storey force and dissipated
-    energy agree within 0.5 % (the issue's bound; they agree far closer)."""
-    plant = load_preset(name, QUIET)
+    energy agree within 0.5 % (the issue's bound) and, as measured, within 1e-5."""
+    plant = load_preset(name, {**QUIET, **overrides})
     fs = plant.timing.data_rate
     drive = _drive(fs, 10.0, 0.012)
-    _, r = _play(name, drive)
+    _, r = _play(name, drive, overrides)
     ch = r.channels
     t = np.arange(drive.size) / fs
     # the kernel's clock: sample k is the state at the end of data interval k
@@ -86,7 +96,9 @@ def test_the_kernel_matches_solve_ivp_in_peak_force_and_dissipated_energy(name):
     for i in range(n):
         kernel_peak = np.max(np.abs(ch[f"specimen_force_{i + 1}"]))
         assert kernel_peak == pytest.approx(np.max(np.abs(force[i])), rel=5e-3)
+        assert kernel_peak == pytest.approx(np.max(np.abs(force[i])), rel=1e-5)
     assert ch["specimen_hysteretic_energy"][-1] == pytest.approx(energy[-1], rel=5e-3)
+    assert ch["specimen_hysteretic_energy"][-1] == pytest.approx(energy[-1], rel=1e-5)
     assert energy[-1] > 0.1 * np.max(np.abs(force[0])) * h.yield_drift  # it dissipated
 
 
@@ -172,3 +184,56 @@ def test_the_linear_model_of_a_yielding_sdof_is_its_elastic_twin(tmp_path):
     got = SimBackend("lab-specimen-yielding").response_model(f)
     want = SimBackend(load_preset(str(twin))).response_model(f)
     assert np.max(np.abs(got / want - 1)) < 1e-9
+
+
+def test_the_first_mode_of_the_secant_stiffnesses_is_the_generalised_eigenvalue():
+    from scipy.linalg import eigh
+
+    from shaketest.plant.shear_building import first_mode_frequency
+
+    rng = np.random.default_rng(3)
+    k, m = rng.uniform(2e4, 2e5, (5, 3)), np.array([60.0, 80.0, 100.0])
+    got = first_mode_frequency(k, m)
+    for row, f in zip(k, got, strict=True):
+        full = np.array([[row[0] + row[1], -row[1], 0], [-row[1], row[1] + row[2], -row[2]],
+                         [0, -row[2], row[2]]])
+        lam = eigh(full, np.diag(m), eigvals_only=True)[0]
+        assert f == pytest.approx(np.sqrt(lam) / (2 * np.pi), rel=1e-12)
+
+
+def test_the_secant_is_the_peak_to_peak_stiffness_of_the_last_cycle():
+    """Under a steady sine (degradation and pinching off, so that every cycle is alike) the
+    tracker's secant equals (F_max − F_min)/(u_max − u_min) of the recorded last cycle (to
+    the data rate's sampling of the peaks)."""
+    steady = {"specimen.strength_degradation": 0.0, "specimen.stiffness_degradation": 0.0,
+              "specimen.pinching": 0.0}  # every cycle the same once the motion is steady
+    plant = load_preset("lab-specimen-yielding", {**QUIET, **steady})
+    fs = plant.timing.data_rate
+    t = np.arange(int(12 * fs)) / fs
+    sim, r = _play("lab-specimen-yielding",
+                   0.015 * np.sin(2 * np.pi * 2.0 * t) * np.clip(t / 2, 0, 1), steady)
+    u, f = r.channels["specimen_drift_1"], r.channels["specimen_force_1"]
+    last = slice(-int(1.25 * fs), -int(0.25 * fs))  # one whole 2 Hz cycle, peaks inside
+    peaks = (np.argmax(u[last]), np.argmin(u[last]))
+    secant = (f[last][peaks[0]] - f[last][peaks[1]]) / (u[last][peaks[0]] - u[last][peaks[1]])
+    assert r.channels["specimen_secant_stiffness_1"][-1] == pytest.approx(secant, rel=2e-3)
+    k0 = storeys_of(sim.plant).stiffness[0]
+    assert secant < 0.7 * k0  # it yielded: the secant is well below the initial stiffness
+
+
+def test_a_trip_ramps_a_yielding_specimen_down_with_its_channels():
+    """An interlock trip stops the table with the storeys in the kernel's state: the partial
+    frame and the ramp-down carry the specimen's channels, finite and with units."""
+    from shaketest.safety.interlocks import InterlockTrip
+
+    plant = load_preset("lab-specimen-3storey", {"interlocks.displacement": 0.005})
+    sim = SimBackend(plant)
+    sim.open()
+    with pytest.raises(InterlockTrip) as info:
+        sim.play(_drive(plant.timing.data_rate, 6.0, 0.012))
+    trip = info.value
+    assert trip.detector == "displacement"
+    for part in (trip.partial, trip.ramp_down):
+        for name in ("specimen_drift_3", "specimen_force_1", "specimen_frequency",
+                     "specimen_hysteretic_energy"):
+            assert np.all(np.isfinite(part.channels[name])) and part.units[name]
