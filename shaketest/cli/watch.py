@@ -32,6 +32,8 @@ def register(app: typer.Typer) -> None:
         channel = resolve_channel(run)
         if terminal:
             return watch_terminal(channel, exit_after, append)
-        watch_page(channel, port, listen_fd, exit_after,
-                   say=lambda line: err_console.print(line, highlight=False,
-                                                      soft_wrap=True))
+        def say(line: str) -> None:
+            if listen_fd is None:  # a run's --live has said where its page is
+                err_console.print(line, highlight=False, soft_wrap=True)
+
+        watch_page(channel, port, listen_fd, exit_after, say=say)

@@ -145,7 +145,7 @@ function show(u) {
     probe.shown.transmissibility = plot(document.getElementById("c-tr"), [{x: tr.map(function (q) { return q.f; }),
       y: tr.map(function (q) { return sp ? q.specimen : q.table; }), color: "#2563eb", dots: true,
       label: sp ? "specimen / table" : "table / command"}], {x0: Math.min.apply(null, tr.map(function (q) { return q.f; })),
-      x1: Math.max.apply(null, tr.map(function (q) { return q.f; })) * 1.01, logx: true, xlabel: "Hz"}) ? tr.length : 0;
+      x1: Math.max.apply(null, tr.map(function (q) { return q.f; })) * 1.01, logx: true, xlabel: "Hz", zero: true}) ? tr.length : 0;
     note.textContent = tr.length + " points, up to " + tr[tr.length - 1].f.toFixed(2) + " Hz";
   } else { prepare(document.getElementById("c-tr")); probe.shown.transmissibility = 0;
     note.textContent = u.stage.kind === "sweep" ? "waiting for the first cycles" : "no sweep in this stage"; }
