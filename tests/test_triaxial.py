@@ -227,3 +227,22 @@ def test_a_rig_serves_the_triaxial_table_within_32_channels(specimen, expected):
     assert not any(n.endswith((".voltage", ".reference")) for n in names)
     # the planar tables keep every actuator channel
     assert len(MultiAxisTable("3dof", "pid").describe().channels) == 26
+
+
+def test_a_component_recorded_positive_down_is_played_up():
+    from shaketest.backends.multiaxis_backend import MultiAxisSimBackend as Table
+    from shaketest.chain.components import axis_limits, condition_components
+    from shaketest.chain.conditioning import condition_record
+    from shaketest.defaults import BAND_HZ
+
+    info = Table("triaxial", "pid").describe()
+    chosen = select_components("sanfernando-pacoima-164", SPATIAL_DOFS)
+    assert chosen["z"] == "sanfernando-pacoima-dwn"
+    _, _, summaries = condition_components(chosen, info, 300.0, 0.2, BAND_HZ)
+    assert summaries["z"]["sign"] == -1.0 and "sign" not in summaries["x"]
+    ref, _, _ = condition_components({"z": chosen["z"]}, info, 300.0, 0.2, BAND_HZ)
+    as_recorded = condition_record(chosen["z"], 0.2, BAND_HZ, info.fs, axis_limits(info, "z"),
+                                   300.0, 0.0, True)
+    np.testing.assert_array_equal(ref.channel("z").data, -as_recorded.acceleration.data)
+    up, _, _ = condition_components({"z": "elcentro-up"}, info, 300.0, 0.2, BAND_HZ)
+    assert "sign" not in up.meta["conditioning"]["z"]

@@ -12,7 +12,8 @@ baseline, scaling to the PGA, and one stroke fit against the limits of the actua
 axis, so each actuator's corner is raised only as far as its own stroke needs), then all are
 placed on one time base: the record's first sample at the same time on every axis, the shorter
 ones padded with rest. The components of one event share their time origin in the library, so
-this keeps them in phase.
+this keeps them in phase. A vertical component recorded positive downwards (the library's
+``DWN``, San Fernando Pacoima) is played with its sign turned, so that +Z is up on every record.
 """
 
 from __future__ import annotations
@@ -96,6 +97,13 @@ def select_components(record: str, dofs, components: str | None = None,
     return chosen
 
 
+def vertical_sign(record: str, axis: str) -> float:
+    """−1 for a library component recorded positive downwards (``DWN``) played on Z, else 1."""
+    entry = find_record(record)
+    down = entry is not None and entry.component.strip().upper() in ("DWN", "DOWN")
+    return -1.0 if axis == "z" and down else 1.0
+
+
 def axis_limits(info, dof: str) -> TableLimits:
     """The envelope of one DOF of a multi-axis table (its ChannelLimits as TableLimits)."""
     c = info.dof_limits[dof]
@@ -125,11 +133,15 @@ def condition_components(chosen: dict[str, str], info, moving_mass: float, pga_g
     lead = max(starts.values())
     n = max(lead - starts[a] + c.acceleration.npts for a, c in done.items())
     acc, disp = np.zeros((n, len(info.dofs))), np.zeros((n, len(info.dofs)))
+    signs = {a: vertical_sign(chosen[a], a) for a in done}
     for a, c in done.items():
         k, s = info.dofs.index(a), lead - starts[a]
-        acc[s:s + c.acceleration.npts, k] = c.acceleration.data
-        disp[s:s + c.displacement.npts, k] = c.displacement.data
-    summaries = {a: dict(c.as_dict(), record=chosen[a]) for a, c in done.items()}
+        acc[s:s + c.acceleration.npts, k] = signs[a] * c.acceleration.data
+        disp[s:s + c.displacement.npts, k] = signs[a] * c.displacement.data
+    summaries = {a: dict(c.as_dict(), record=chosen[a],
+                         **({"sign": -1.0, "sign_why": "recorded positive down (DWN)"}
+                            if signs[a] < 0 else {}))
+                 for a, c in done.items()}
     meta = {"conditioning": summaries, "components": dict(chosen),
             "record_start_s": lead / fs}
     history = tuple(f"{a}: {c.acceleration.history[-1]}" for a, c in done.items())
