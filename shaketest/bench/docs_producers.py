@@ -123,6 +123,7 @@ SYNTH = ("shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs.csv && shakete
          "--rrs rrs.csv --duration 30 --strong 20 --seed 0 --output motion.csv --json")
 API = "python examples/api_example.py api-out"
 QUALIFY = "shaketest qualify examples/ac156.toml --output qualify-ac156 --json"
+YIELDING = "python examples/yielding_specimen.py yielding-out"
 
 #: commands whose failure is what the block shows
 EXPECTED_TO_FAIL = {SINE_REFUSED}
@@ -214,6 +215,66 @@ def _api(out: Output) -> str:
     return fenced(API, out)
 
 
+def _yielding(out: Output) -> str:
+    """The README's table and figures of El Centro on the yielding specimens
+    (examples/yielding_specimen.py)."""
+    from ..plant.presets import load_preset
+    from ..plant.shear_building import storeys_of
+
+    j = out.json()
+    sdof, three, elastic, replay = j["sdof"], j["3storey"], j["elastic"], j["replay"]
+    plant = load_preset("lab-specimen-yielding")
+    yield_force = storeys_of(plant).stiffness[0] * plant.hysteresis.yield_drift
+    first, best = sdof["passes"]["1"], sdof["passes"][str(sdof["best_pass"])]
+    twin = elastic["passes"][str(elastic["best_pass"])]
+    t_best = three["passes"][str(three["best_pass"])]
+
+    def pct(x, digits=2):
+        return f"{100 * x:.{digits}f} %"
+
+    def freqs(r):
+        return ", ".join(f"{f:.2f}" for f in r["frequency_hz"]) + " Hz"
+
+    rows = [("in-band RMS error", pct(first["inband"]), pct(best["inband"]),
+             pct(twin["inband"])),
+            ("correlation", pct(first["correlation"], 3), pct(best["correlation"], 3),
+             pct(twin["correlation"], 3)),
+            ("PGA error", pct(first["pga_error"]), pct(best["pga_error"]),
+             pct(twin["pga_error"])),
+            ("specimen: ductility (peak drift / 8 mm)", f"{first['ductility'][0]:.2f}",
+             f"{best['ductility'][0]:.2f}", "—"),
+            ("specimen: frequency at the start, lowest, at the end", freqs(first),
+             freqs(best), f"{plant.payload.specimen_frequency:.2f} Hz"),
+            ("specimen: peak force, dissipated energy",
+             f"{first['peak_force_n']:.0f} N, {first['dissipated_j']:.0f} J",
+             f"{best['peak_force_n']:.0f} N, {best['dissipated_j']:.0f} J", "—")]
+    table = [f"| | pass 1 | pass {sdof['best_pass']} (best) | same specimen kept elastic, "
+             f"pass {elastic['best_pass']} |", "|---|---|---|---|"]
+    table += [f"| {' | '.join(r)} |" for r in rows]
+    drop = 1 - best["frequency_hz"][1] / best["frequency_hz"][0]
+    d3 = t_best["ductility"]
+    text = (f"On `lab-specimen-3storey` the same command gives {pct(t_best['inband'])} in-band "
+            f"error and {pct(t_best['correlation'], 3)} correlation at pass "
+            f"{three['best_pass']}, the storeys at ductility "
+            f"{', '.join(f'{d:.2f}' for d in d3)} (bottom first), the first mode at "
+            f"{freqs(t_best)} (start, lowest, end), {t_best['dissipated_j']:.0f} J dissipated. "
+            f"On the SDOF the specimen yields (yield force {yield_force:.0f} N; ductility "
+            f"{best['ductility'][0]:.2f}, its frequency down by {100 * drop:.0f} % at the "
+            f"lowest). Played once more on the specimen it has already damaged (same session, "
+            f"5 s later; seed 99), the best pass's drive gives {pct(replay['damaged']['inband'])} "
+            f"in-band error against {pct(replay['fresh']['inband'])} on a fresh specimen, at "
+            f"ductility {replay['damaged']['ductility'][0]:.2f} and a frequency down to "
+            f"{replay['damaged']['frequency_hz'][1]:.2f} Hz.")
+    return "\n" + "\n".join(table) + "\n\n" + _wrap(text) + "\n"
+
+
+def _wrap(text: str, width: int = 96) -> str:
+    """``text`` as lines of at most ``width`` characters (the docs' line length)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width, break_on_hyphens=False))
+
+
 PRODUCERS: dict[str, Producer] = {
     "readme-iterate": Producer((ITERATE,), _iterate),
     "readme-sine-pid": Producer((SINE_PID,), lambda o: fenced(SINE_PID, o)),
@@ -230,4 +291,6 @@ PRODUCERS: dict[str, Producer] = {
     "api-example": Producer((API,), _api),
     "readme-synth-range": Producer((SYNTH,), _synth_range),
     "readme-qualify": Producer((QUALIFY,), _qualify),
+    # about 3 min: three 5-pass runs and a replay, so only in `make docs-numbers`
+    "readme-yielding": Producer((YIELDING,), _yielding, cheap=False),
 }
