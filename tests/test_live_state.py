@@ -130,3 +130,25 @@ def test_a_sine_ends_with_its_verdict_and_its_reference_in_phase(tmp_path):
         name: format_value(name, c.value) for name, c in final.items()}
     ref, acc = np.asarray(state.stage["reference"]), state.acceleration
     assert np.corrcoef(ref, acc[:ref.size])[0, 1] > 0.9  # the command acceleration, its sign
+
+
+def test_the_terminal_view_prints_a_line_a_frame_and_every_table(iterate_run):
+    import io
+
+    from rich.console import Console
+
+    from shaketest.live.terminal import TerminalView
+
+    out, run = iterate_run
+    _, updates = _fold(out.with_name("run.h5.live"))
+    text = io.StringIO()
+    view = TerminalView(append=True, console=Console(file=text, width=200))
+    for u in updates:
+        view(u)
+    view.close()
+    printed = text.getvalue()
+    frames = sum(r["t"] == "frame" for r in ChannelReader(out.with_name("run.h5.live")).read())
+    assert printed.count("] pass ") + printed.count("] pretest") >= frames
+    for heading in ("running criteria", "convergence", "interlock margins"):
+        assert heading in printed
+    assert run.verdicts()[-1].line() in printed
