@@ -298,6 +298,9 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits,
 
 def _prepare(record: Trace, fs_out: float, ramp_s: float) -> np.ndarray:
     """Mean removed, cosine-tapered ends, resampled to ``fs_out`` (m/s²)."""
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import resample_poly
 
     x = record.data - np.mean(record.data)
@@ -317,6 +320,9 @@ def _bandpass(x: np.ndarray, fs: float, band, order: int) -> tuple[np.ndarray, i
     Starts with ``0.75 n / f_lo`` s of zeros per side and doubles it until the output's outer
     samples are below 1e-4 of its peak, so no filter transient is cut off.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import butter, sosfiltfilt
 
     sos = butter(order, band, btype="bandpass", fs=fs, output="sos")

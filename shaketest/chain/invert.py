@@ -167,6 +167,9 @@ def design_inverse(imp, taps: int | None = None, delay: int | None = None,
     InverseFilter
         ``h[n] = w[n] · IFFT(H⁻¹)[(n − D) mod nfft]``, n = 0 … taps − 1.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import get_window
 
     f = np.asarray(imp.frequency, dtype=float)
@@ -200,6 +203,9 @@ def frequency_response(inverse: InverseFilter, frequency: np.ndarray,
 
     With ``compensate_delay`` it is multiplied by e^{+j2πfD/fs}, so it compares with H⁻¹.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import freqz
 
     f = np.asarray(frequency, dtype=float)
@@ -247,6 +253,9 @@ def filter_aligned(x: np.ndarray, inverse: InverseFilter) -> np.ndarray:
     Overlap-add convolution (scipy.signal.oaconvolve); the acausal lead-in before sample 0 and
     the tail after the end are cut.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import oaconvolve
 
     full = oaconvolve(x, inverse.h_inv)

@@ -119,6 +119,9 @@ def ringing_filter(il: Interlocks, fs: float) -> tuple[np.ndarray, np.ndarray, f
 def _highpass(corner: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """The 2nd-order Butterworth high-pass of :func:`ringing_filter`, designed once per corner
     and rate (a run makes a backend per pass)."""
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import butter
 
     return butter(2, corner, "highpass", fs=fs)
@@ -142,6 +145,9 @@ def check_measured(channels: dict, fs: float, il: Interlocks, reference=None,
         series["tracking_error"] = np.abs(np.asarray(reference, dtype=float)
                                           - np.asarray(channels["displacement"], dtype=float))
     if il.high_frequency_corner < 0.5 * fs:
+        from ..signals.scipy_signal import load as load_scipy_signal
+
+        load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
         from scipy.signal import lfilter
 
         b, a, alpha = ringing_filter(il, fs)

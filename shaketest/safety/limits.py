@@ -143,6 +143,9 @@ def specimen_acceleration(table_acceleration: np.ndarray, fs: float,
     a + ẍr = −2ζωn ẋr − ωn² xr (transmissibility (2ζωn s + ωn²)/(s² + 2ζωn s + ωn²)),
     discretised with a first-order hold, exact for a piecewise-linear ``a``.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import lfilter
 
     num, den = _specimen_filter(float(specimen.frequency), float(specimen.damping), float(fs))
@@ -153,6 +156,9 @@ def specimen_acceleration(table_acceleration: np.ndarray, fs: float,
 def _specimen_filter(frequency: float, damping: float, fs: float):
     """(num, den) of :func:`specimen_acceleration`'s first-order-hold discretisation, made once
     per specimen and rate (every frame's limit check of a sweep uses the same)."""
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import cont2discrete, ss2tf
 
     wn, zeta = 2.0 * np.pi * frequency, damping

@@ -40,6 +40,9 @@ def specimen_drift(table_acceleration: np.ndarray, fs: float, specimen: Specimen
     :func:`~shaketest.safety.limits.specimen_acceleration`), first-order hold, so that
     a_specimen = a + ẍr.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import cont2discrete, lfilter, ss2tf
 
     wn, zeta = 2.0 * np.pi * specimen.frequency, specimen.damping

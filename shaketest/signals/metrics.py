@@ -245,6 +245,9 @@ def sdof_displacement(acc: Trace, frequency: float,
     sample, where the excitation is taken as zero. A trace of several channels gives one
     response per channel, (n × channels), all filtered in one call.
     """
+    from .scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import lfilter
 
     phi, gamma = nigam_jennings(2 * np.pi * frequency, damping, acc.dt)

@@ -33,6 +33,9 @@ class Segments:
     def __post_init__(self):
         hop = self.nperseg - self.noverlap
         if self.window != "hann" or self.detrend not in ("constant", False):
+            from .scipy_signal import load as load_scipy_signal
+
+            load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
             from scipy.signal import ShortTimeFFT, get_window
 
             sft = ShortTimeFFT(get_window(self.window, self.nperseg), hop, self.fs,
@@ -111,6 +114,9 @@ def hann_periodic(n: int) -> np.ndarray:
 
 
 def _short_time_fft(seg: Segments):
+    from .scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import ShortTimeFFT, get_window
 
     return ShortTimeFFT(get_window(seg.window, seg.nperseg), seg._hop, seg.fs,
