@@ -30,8 +30,10 @@ def _table(run, title):
     held = [d for d in ("roll", "pitch") if d in run.dofs]
     for d in held:
         t.add_column(f"{d}/limit", justify="right")
+    fight = "yaw" in run.dofs and "roll" not in run.dofs  # a triaxial table has no redundancy
     if "yaw" in run.dofs:
         t.add_column("yaw/limit", justify="right")
+    if fight:
         t.add_column("fight/rated", justify="right")
     rows = ([run.baseline] if run.baseline is not None else []) + run.passes
     for p in rows:  # as stored: a resumed run's earlier passes are read back so
@@ -46,8 +48,9 @@ def _table(run, title):
                       _pct(m["coupling_inband_rms_fraction"][d])]
         cells += [_pct(m["rotation_peak_fraction_of_limit"][d]) for d in held]
         if "yaw" in run.dofs:
-            cells += [_pct(m["yaw_peak_fraction_of_limit"]),
-                      _pct(m["force_fight_peak_fraction_of_rated"] or 0.0)]
+            cells.append(_pct(m["yaw_peak_fraction_of_limit"]))
+        if fight:
+            cells.append(_pct(m["force_fight_peak_fraction_of_rated"] or 0.0))
         t.add_row(*cells)
     return t
 
