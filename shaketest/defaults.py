@@ -223,6 +223,18 @@ SPECIMEN_ACCELERATION_LIMIT_G = 5.0
 #: peak drift (displacement relative to the table) a specimen may see by default, m: a
 #: conservative guard a lab replaces with its specimen's rating
 SPECIMEN_DRIFT_LIMIT_M = 0.05
+#: a yielding specimen's storey-drift interlock trips when a storey's drift reaches this
+#: fraction of its declared ``storey_drift_limit``: the storeys go on moving while the table
+#: is brought to rest, and the margin keeps that overshoot within the limit (docs/safety.md,
+#: "Storey drift")
+STOREY_DRIFT_TRIP_FRACTION = 0.9
+#: the softened shear buildings a yielding specimen's drift is also predicted with before a
+#: drive plays (the substitute structure, docs/safety.md eq. SD.3): this many storey stiffness
+#: factors, geometric from 1 down to the secant stiffness at the storey drift limit, each with
+#: the equivalent damping ζ0 + coefficient × (1 − 1/√μ) of its ductility μ (Gulkan and Sozen)
+SUBSTITUTE_STIFFNESS_STEPS = 6
+#: the coefficient of the substitute structure's equivalent damping (Gulkan and Sozen's 0.2)
+SUBSTITUTE_DAMPING_COEFFICIENT = 0.2
 #: how far the table's fundamental may exceed the command (fraction of the command amplitude)
 #: in a sine, a beat or a sweep: past it the test stops and the table is ramped down
 AMPLITUDE_OVERSHOOT = 0.10

@@ -24,8 +24,14 @@ def _drive(fs, seconds, amplitude, freqs=(1.7, 2.6)):
     return amplitude * ramp * sum(np.sin(2 * np.pi * f * t + i) for i, f in enumerate(freqs))
 
 
+#: the model's tests take the storeys well past the presets' declared storey_drift_limit, which
+#: the storey-drift interlock would stop (tests/test_storey_drift.py): here it is out of the way
+UNLIMITED = {"specimen.storey_drift_limit": 1.0}
+
+
 def _play(name, drive, overrides=None):
-    sim = SimBackend(load_preset(name, {**QUIET, **(overrides or {})}), "backstepping")
+    sim = SimBackend(load_preset(name, {**QUIET, **UNLIMITED, **(overrides or {})}),
+                     "backstepping")
     sim.open()
     return sim, sim.play(drive)
 

@@ -20,6 +20,7 @@ from ..live import channel as live
 from ..safety.interlocks import Interlocks, InterlockTrip
 from ..safety.limits import Specimen, TableLimits, require_within_limits
 from ..safety.specimen import SpecimenLimits
+from ..safety.storey_drift import StoreyModel
 from ..signals.trace import Trace
 
 #: Channels every backend measures (name -> SI units).
@@ -64,6 +65,10 @@ class BackendInfo:
     piston_area : float or None
         The actuator's piston area A_p as the lab knows it (its data sheet, what the controller
         computes with), m²; None: not declared (friction identify then needs ``--piston-area``).
+    storeys : StoreyModel or None
+        A yielding specimen's storeys and declared storey drift limit
+        (:mod:`shaketest.safety.storey_drift`): drives are checked against the limit before
+        they play; None: no yielding specimen.
     """
 
     name: str
@@ -79,6 +84,7 @@ class BackendInfo:
     drive_channels: tuple[str, ...] = ("drive",)
     specimen_limits: SpecimenLimits | None = None
     piston_area: float | None = None
+    storeys: StoreyModel | None = None
 
 
 @dataclass

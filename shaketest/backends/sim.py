@@ -21,6 +21,7 @@ from ..safety.interlocks import (
     DETECTOR_UNITS,
     DETECTORS,
     NON_FINITE,
+    STOREY_DRIFT,
     Interlocks,
     InterlockTrip,
     ringing_filter,
@@ -135,11 +136,11 @@ def _command_filter(pole_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(m[:4, :4]), np.ascontiguousarray(m[:4, 4])
 
 
-def interlock_vector(il: Interlocks, dt: float) -> np.ndarray:
+def interlock_vector(il: Interlocks, dt: float, storey_drift: float = math.inf) -> np.ndarray:
     """Pack thresholds and the ringing detector's filters into the kernel's ``IL_*`` layout.
 
     The ringing detector's filters are :func:`~shaketest.safety.interlocks.ringing_filter` at the
-    control rate ``1/dt``.
+    control rate ``1/dt``; ``storey_drift`` is the storey-drift threshold, m (inf: none).
     """
     v = np.zeros(K.N_IL)
     v[:K.N_DETECTORS] = [getattr(il, name) for name in DETECTORS]
@@ -149,6 +150,7 @@ def interlock_vector(il: Interlocks, dt: float) -> np.ndarray:
     v[K.IL_A1], v[K.IL_A2] = a[1], a[2]
     v[K.IL_ALPHA] = alpha
     v[K.IL_HF_SQUARED] = il.high_frequency_acceleration**2
+    v[K.IL_DRIFT] = storey_drift
     return v
 
 
@@ -217,15 +219,18 @@ class SimBackend(Backend):
             specimen_limits=self.plant.specimen_limits,
             # the controller's model (the data sheet), not the truth the simulator plays
             piston_area=self.plant.controller_hydraulics.piston_area,
+            storeys=shear_building.storey_model_of(self.plant),
             provenance={"backend": "sim", "plant": self.plant.name,
                         "plant_source": self.plant.source, "controller": controller,
                         "seed": seed, "control_rate_hz": t.control_rate,
                         "substeps": t.substeps})
         self._open = False
         self.trip: InterlockTrip | None = None  # set by a trip, cleared by open()
-        self._il = interlock_vector(self.interlocks, self.dt)
+        self._il = interlock_vector(self.interlocks, self.dt,
+                                    shear_building.storey_drift_threshold(self.plant))
         self._il_off = self._il.copy()  # the fallback loop after a trip is not itself checked
         self._il_off[:K.N_DETECTORS] = self._il_off[K.IL_HF_SQUARED] = np.inf
+        self._il_off[K.IL_DRIFT] = np.inf
 
     @property
     def interlocks(self) -> Interlocks:
@@ -331,6 +336,10 @@ class SimBackend(Backend):
         value, t = float(self._ist[K.S_VALUE]), float(self._ist[K.S_TIME]) - 1.0 / self.info.fs
         if index == K.D_NONFINITE:
             trip = InterlockTrip(NON_FINITE, value, math.inf, "", t)
+        elif index == K.D_STOREY_DRIFT:
+            trip = InterlockTrip(STOREY_DRIFT, value, float(self._il[K.IL_DRIFT]), "m", t,
+                                 storey=int(self._ist[K.S_STOREY]),
+                                 declared=self.plant.hysteresis.storey_drift_limit)
         else:
             name = DETECTORS[index]
             trip = InterlockTrip(name, value, float(self._il[index]), DETECTOR_UNITS[name], t)
@@ -385,6 +394,8 @@ class SimBackend(Backend):
         """Largest value each detector has seen this session (SI, :data:`DETECTOR_UNITS`)."""
         peaks = {name: float(self._ist[K.S_PEAK + i]) for i, name in enumerate(DETECTORS)}
         peaks[DETECTORS[K.D_HF]] = math.sqrt(peaks[DETECTORS[K.D_HF]])  # kept as mean square
+        if self._storeys is not None:  # the largest |storey drift| of any storey, m
+            peaks[STOREY_DRIFT] = float(self._ist[K.S_DRIFT_PEAK])
         return peaks
 
     def close(self) -> None:

@@ -64,6 +64,7 @@ from ..errors import InputError
 from ..live import channel as live
 from ..memory import release_free_memory
 from ..safety.limits import AT_REST, held_samples, require_within_limits
+from ..safety.storey_drift import require_storey_drift_within
 from ..signals.metrics import Metrics, compute_metrics
 from ..signals.trace import Trace
 from .framing import EDGE_SECONDS, frame_bounds, rest_taper, splice_window
@@ -381,11 +382,15 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
         After appending the partial pass (frames measured so far) to ``run``; the impedance is
         put back as it was before the pass, so a resumed run repeats the pass exactly.
     """
+    index = len(run.completed) + 1
+    # the reference the pass is to reproduce, judged for a yielding specimen's storey drifts
+    record = run.reference.meta.get("record", "the reference")
+    require_storey_drift_within(run.reference.data, run.reference.fs, backend.info.storeys,
+                                what=f"pass {index} of {record}")
     base, error, gain = inputs if inputs is not None else next_pass_inputs(run)
     start_impedance = run.impedance
     keep = None if sink is None else set(REQUIRED_CHANNELS)
     player = FramePlayer(run, base, error, gain, backend.info, on_frame, keep, sink)
-    index = len(run.completed) + 1
     n_frames = len(player.bounds)
     if sink is not None:
         sink.begin(run, index, n_frames)

@@ -224,7 +224,7 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
                    amplitude=spec.amplitude, window=[start, stop])
     table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
     require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
-                            spec.amplitude)
+                            spec.amplitude, storeys=info.storeys)
     response = play_drive(backend, drive, frame_samples=int(round(GUARD_FRAME_SECONDS * info.fs)),
                           on_frame=guard, what=what)
     t0 = start / info.fs

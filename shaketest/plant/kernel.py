@@ -162,19 +162,23 @@ def _valve_lead(u, pp, loop):
 
 
 # -- interlocks (docs/safety.md): thresholds ``il``, detector state ``ist`` ----------------------
-# detectors, in the order of shaketest.safety.interlocks.DETECTORS; D_NONFINITE: a state is NaN/inf
-D_DISP, D_VEL, D_ACC, D_FORCE, D_TRACK, D_HF, D_NONFINITE = range(7)
+# detectors, in the order of shaketest.safety.interlocks.DETECTORS; D_NONFINITE: a state is NaN/inf;
+# D_STOREY_DRIFT: a hysteretic specimen's storey drift (checked in run_frame, not interlock_step)
+D_DISP, D_VEL, D_ACC, D_FORCE, D_TRACK, D_HF, D_NONFINITE, D_STOREY_DRIFT = range(8)
 N_DETECTORS = 6
-# il: the six thresholds, then the control interval, the high-pass biquad, the RMS smoothing
-# and the ringing threshold squared (compared with the mean square: no root per sample)
-IL_DT, IL_B0, IL_B1, IL_B2, IL_A1, IL_A2, IL_ALPHA, IL_HF_SQUARED = range(6, 14)
-N_IL = 14
+# il: the six thresholds, then the control interval, the high-pass biquad, the RMS smoothing,
+# the ringing threshold squared (compared with the mean square: no root per sample) and the
+# storey-drift threshold, m (inf: none, every specimen that is not hysteretic)
+IL_DT, IL_B0, IL_B1, IL_B2, IL_A1, IL_A2, IL_ALPHA, IL_HF_SQUARED, IL_DRIFT = range(6, 15)
+N_IL = 15
 # ist: biquad memory, mean square, control samples since the session opened, the trip
 # (detector or -1, value, time s), then the running peak of each detector's value (of the
-# ringing detector: its peak mean square)
+# ringing detector: its peak mean square), then the storey that tripped (1-based) and the
+# running peak of |storey drift| over the storeys, m
 S_W1, S_W2, S_MS, S_COUNT, S_TRIP, S_VALUE, S_TIME = range(7)
 S_PEAK = 7
-N_IST = S_PEAK + N_DETECTORS
+S_STOREY, S_DRIFT_PEAK = S_PEAK + N_DETECTORS, S_PEAK + N_DETECTORS + 1
+N_IST = S_PEAK + N_DETECTORS + 2
 
 
 @njit(cache=True, error_model="numpy")
@@ -220,6 +224,27 @@ def _record_trip(ay, av, aa, af, ae, hf, il, ist):
         if values[d] > il[d]:
             ist[S_TRIP], ist[S_VALUE], ist[S_TIME] = d, values[d], ist[S_COUNT] * il[IL_DT]
             return
+
+
+@njit(cache=True, error_model="numpy")
+def storey_drift_step(x, il, ist):
+    """Check every hysteretic storey's drift |x_i − x_{i−1}| (x_0 the table) against
+    ``il[IL_DRIFT]`` after a control sample; True if one reached it (docs/safety.md, "Storey
+    drift"). On a trip ``ist`` holds the detector, the drift (signed, m), the time and the
+    storey (1-based). Reads the storeys' count from the plant state's length."""
+    n = (x.shape[0] - H.X_STOREY0 - H.X_ENERGIES) // H.X_STRIDE
+    below = x[X_Y]
+    for i in range(n):
+        xi = x[H.X_STOREY0 + H.X_STRIDE * i + H.S_X]
+        u = xi - below
+        au = abs(u)
+        ist[S_DRIFT_PEAK] = max(ist[S_DRIFT_PEAK], au)
+        if au >= il[IL_DRIFT]:
+            ist[S_TRIP], ist[S_VALUE] = D_STOREY_DRIFT, u
+            ist[S_TIME], ist[S_STOREY] = ist[S_COUNT] * il[IL_DT], i + 1.0
+            return True
+        below = xi
+    return False
 
 
 _V, _M, _I = types.float64[::1], types.float64[:, ::1], types.int64
@@ -295,6 +320,8 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, lo
             acc_now = _rates(x, u_applied, pp, work[0], work[5, 1])
             if interlock_step(x, acc_now, pp[P_AREA] * x[X_P], rf[0], il, ist):
                 return k  # the frame stops here: rows 0..k-1 are complete
+            if pp[P_SDOF] == SPECIMEN_HYSTERETIC and storey_drift_step(x, il, ist):
+                return k
             loop[L_ACC] = acc_now  # the accelerometer, read every control sample
             d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
             for r in range(4):

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import STOREY_DRIFT_TRIP_FRACTION
+from ..safety.storey_drift import StoreyModel
 from . import hysteresis as H
 from .model import PlantParams
 
@@ -59,6 +61,30 @@ def storeys_of(plant: PlantParams) -> Storeys:
     k = uniform_storey_stiffness(pl, n)
     c = 2.0 * pl.specimen_damping / (2.0 * math.pi * pl.specimen_frequency) * k
     return Storeys(np.full(n, pl.specimen_mass / n), np.full(n, k), np.full(n, c))
+
+
+def storey_drift_threshold(plant: PlantParams) -> float:
+    """The storey drift at which the interlock trips, m: ``STOREY_DRIFT_TRIP_FRACTION`` of a
+    yielding specimen's ``storey_drift_limit`` (docs/safety.md, "Storey drift"); inf for any
+    other specimen."""
+    if plant.hysteresis is None:
+        return math.inf
+    return STOREY_DRIFT_TRIP_FRACTION * plant.hysteresis.storey_drift_limit
+
+
+def storey_model_of(plant: PlantParams) -> StoreyModel | None:
+    """A yielding specimen's storeys as the lab declares them (the controllers' payload, the
+    truth's hysteresis) for the drift check before a drive plays; None for any other."""
+    if plant.hysteresis is None:
+        return None
+    from dataclasses import replace
+
+    st = storeys_of(replace(plant, payload=plant.controller_payload))
+    h = plant.hysteresis
+    return StoreyModel(tuple(map(float, st.mass)), tuple(map(float, st.stiffness)),
+                       tuple(map(float, st.damping)), h.yield_drift,
+                       h.storey_drift_limit, h.post_yield_ratio,
+                       plant.controller_payload.specimen_damping)
 
 
 def specimen_table(plant: PlantParams) -> dict:

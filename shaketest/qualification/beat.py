@@ -214,7 +214,7 @@ def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | N
                          f"loop); choose another frequency, or retune the inner loop")
     command = bd.command.data
     require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
-                            info.specimen_limits, what, spec.amplitude)
+                            info.specimen_limits, what, spec.amplitude, storeys=info.storeys)
     phase = 2 * np.pi * spec.freq * np.arange(command.size) / info.fs
     return OvershootGuard(command, phase, spec.amplitude, what, channel,
                           (info.specimen_limits or SpecimenLimits()).acceleration, on_frame,

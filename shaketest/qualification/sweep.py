@@ -318,7 +318,7 @@ def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepC
                           info.friction_force, what=what, specimen=info.specimen)
     command = spec.amplitude * timeline.envelope * np.sin(timeline.phase)
     require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
-                            info.specimen_limits, what, spec.amplitude)
+                            info.specimen_limits, what, spec.amplitude, storeys=info.storeys)
     player = SweepPlayer(timeline, spec, control, info, on_frame)
     from ..live import channel as live
 

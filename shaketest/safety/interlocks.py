@@ -36,6 +36,8 @@ DETECTOR_UNITS = {
 DETECTORS = tuple(DETECTOR_UNITS)
 #: the backstop detector: a measured or simulated state that is NaN or inf (no threshold)
 NON_FINITE = "non_finite"
+#: a yielding specimen's storey drift reached its trip threshold (m; the storey is named)
+STOREY_DRIFT = "storey_drift"
 
 
 @dataclass(frozen=True)
@@ -185,6 +187,11 @@ class InterlockTrip(BackendError):
         SI units of ``value`` and ``limit``.
     time : float
         When it tripped, s from the start of the drive.
+    storey : int or None
+        For :data:`STOREY_DRIFT`: the storey (1 = bottom) whose drift tripped.
+    declared : float or None
+        For :data:`STOREY_DRIFT`: the specimen's declared ``storey_drift_limit``, m (``limit``
+        is the trip threshold, a fraction of it).
 
     Attributes
     ----------
@@ -194,9 +201,14 @@ class InterlockTrip(BackendError):
         What the table measured while the trip brought it to rest.
     """
 
-    def __init__(self, detector: str, value: float, limit: float, units: str, time: float):
+    def __init__(self, detector: str, value: float, limit: float, units: str, time: float,
+                 storey: int | None = None, declared: float | None = None):
         if detector == NON_FINITE:
             what = "the table's state is no longer finite (the loop diverged)"
+        elif detector == STOREY_DRIFT:
+            what = (f"storey {storey} drift {1e3 * value:.2f} mm reached {1e3 * limit:.2f} mm "
+                    f"({limit / declared:.2g} of its {1e3 * declared:.4g} mm "
+                    f"storey_drift_limit)")
         else:
             what = f"{detector} {value:.4g} {units} exceeds {limit:.4g} {units}"
         super().__init__(f"interlock tripped: {what} at t = {time:.4f} s; the table was "
@@ -206,14 +218,19 @@ class InterlockTrip(BackendError):
         self.limit = limit
         self.units = units
         self.time = time
+        self.storey = storey
+        self.declared = declared
         self.partial = None
         self.ramp_down = None
 
     def as_dict(self) -> dict:
         """The trip as artifact attributes: never NaN or inf (a non-finite value is a string)."""
         limit = None if self.detector == NON_FINITE else _finite_or_text(self.limit)
-        return {"detector": self.detector, "value": _finite_or_text(self.value),
-                "limit": limit, "units": self.units, "time": float(self.time)}
+        out = {"detector": self.detector, "value": _finite_or_text(self.value),
+               "limit": limit, "units": self.units, "time": float(self.time)}
+        if self.storey is not None:
+            out.update(storey=int(self.storey), storey_drift_limit=float(self.declared))
+        return out
 
 
 def _finite_or_text(x: float):

@@ -76,12 +76,15 @@ def predict_specimen(table_acceleration: np.ndarray, fs: float,
 
 def require_specimen_within(table_acceleration: np.ndarray, fs: float,
                             specimen: Specimen | None, limits: SpecimenLimits | None,
-                            what: str, amplitude: float) -> SpecimenPrediction | None:
+                            what: str, amplitude: float,
+                            storeys=None) -> SpecimenPrediction | None:
     """Refuse, before anything moves, a test whose specimen would exceed its limits.
 
     ``table_acceleration`` is the commanded (or predicted) table acceleration, m/s², whose
     amplitude is ``amplitude`` (m/s²); the response scales with it, so the refusal says the
-    largest amplitude that keeps the specimen within its limits.
+    largest amplitude that keeps the specimen within its limits. With ``storeys`` (a yielding
+    specimen's :class:`~shaketest.safety.storey_drift.StoreyModel`) its storey drifts are
+    checked too (:func:`~shaketest.safety.storey_drift.require_storey_drift_within`).
 
     Raises
     ------
@@ -90,6 +93,10 @@ def require_specimen_within(table_acceleration: np.ndarray, fs: float,
     """
     if specimen is None:
         return None
+    if storeys is not None:
+        from .storey_drift import require_storey_drift_within
+
+        require_storey_drift_within(table_acceleration, fs, storeys, what)
     limits = limits or SpecimenLimits()
     p = predict_specimen(table_acceleration, fs, specimen)
     over = []
