@@ -56,7 +56,7 @@ REFUSED = {"shaketest sine --freq 0.5 --amplitude 0.2": 2}
 SLOW = ("shaketest sweep", "--plant biaxial", "--plant 3dof", "shaketest qualify",
         "shaketest reproduce", "shaketest campaign", "--plant lab --pga 0.2 --until",
         "--no-stop-on-stall", "--strict", "report biaxial-2.h5", "motion.csv --pga",
-        "from shaketest import", "--plant lab-specimen-yielding")
+        "from shaketest import", "--plant lab-specimen-yielding", "--plant triaxial")
 
 #: files the README's commands read that the user brings: made here, small and smooth
 def _fixtures(where: Path) -> None:
@@ -165,6 +165,8 @@ EXPECTED = {
     "biaxial.h5": _holds("iterate-mimo", plant="biaxial"),
     "biaxial-270.h5": _holds("iterate-mimo", plant="biaxial"),
     "3dof-x.h5": _holds("iterate-mimo", plant="3dof-lab"),
+    "triaxial.h5": _holds("iterate-mimo", plant="triaxial"),
+    "tri-xz.h5": _holds("iterate-mimo", plant="triaxial-lab"),
     "biaxial-2.h5": _holds("iterate-mimo", plant="biaxial"),
     "report-biaxial/report.html": _exists,
     "friction.h5": _holds("friction", plant="lab"),

@@ -135,7 +135,8 @@ def test_cache_key_follows_the_compiled_sources(tmp_path):
     found = {p.relative_to(root).as_posix()
              for p in jit_cache.compiled_sources(jit_cache.kernel_modules(), root)}
     assert found == {"plant/kernel.py", "control/lugre.py", "control/pid.py",
-                     "control/backstepping.py", "control/tvc.py", "control/robust.py"}
+                     "control/backstepping.py", "control/tvc.py", "control/robust.py",
+                     "plant/hysteresis.py"}
     before = jit_cache.kernel_source_digest(root)
     (root / "plant" / "presets.py").write_text("# not compiled\n", encoding="utf-8")
     assert jit_cache.kernel_source_digest(root) == before
