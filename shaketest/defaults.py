@@ -225,6 +225,23 @@ SINE_FEEDFORWARD_DEADBAND = 0.02
 #: largest correction of a drive by a predicted table response (either way): a prediction
 #: asking for more is not trusted and the test is refused
 FEEDFORWARD_MAX_GAIN = 4.0
+#: the sweep's drive gain may not rise above (1 + this) times the smallest gain measured right
+#: within the hold below (docs/qualification-sweep.md §3a)
+SWEEP_RISE_MARGIN = 0.03
+#: the hold, in time constants 1/(ζωₙ) of the declared specimen: a dip of the table's response
+#: its free vibration fills again is over by then (e^-2 of it is left)
+SWEEP_HOLD_TIME_CONSTANTS = 2.0
+#: a sine's hold, from its start: its response builds up over 1/(ζωₙ) (e^-3 short after three)
+SINE_HOLD_TIME_CONSTANTS = 3.0
+#: a sine's drive gain rises by at most this factor per 0.2 s frame: at an antiresonance the
+#: table answers a step of the drive at once and the specimen takes it back only slowly
+SINE_MAX_RISE = 1.1
+#: a falling drive gain is carried this many times as far along its trend as a rising one
+#: (the table's gain climbs fastest just before a peak; tuned on the tuning tables, §3a)
+SWEEP_FALLING_LEAD = 1.5
+#: a sine-beat after the first is played at the gain its predecessor measured, raised by at
+#: most this factor (docs/qualification-sweep.md §6a)
+BEAT_MAX_RISE = 1.5
 
 # --- the sine test ------------------------------------------------------------------------------
 
@@ -266,6 +283,9 @@ COMMISSION_FIT_TOP_HZ = 100.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
 BENCH_COMMISSION_TABLES = 3
+#: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the
+#: issue's two specimens); each runs a sweep, a beat and a sine, about 30 s here
+BENCH_AMPLITUDE_TABLES = 6
 
 # --- qualification (docs/qualification-spectra.md, docs/qualification-sequence.md) ---------------
 

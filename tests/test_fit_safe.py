@@ -137,10 +137,16 @@ def test_specimen_limits_are_read_from_the_plant_file(tmp_path):
 
 def test_a_sine_at_the_specimen_resonance_is_refused_before_it_moves(tmp_path):
     with SimBackend(_plant(tmp_path, SMALL, "small")) as table:
+        # the sine's ramps last 3 τ there, so the prediction reaches the steady state: the
+        # closed form 1.1 × 0.2 g × |T(fₙ)| = 0.22 g √(1 + 4ζ²)/(2ζ) = 7.34 g
+        z = 0.015
+        steady = 1.1 * 0.2 * np.sqrt(1 + 4 * z**2) / (2 * z)
         with pytest.raises(LimitError, match=r"sine 12.0 Hz at 0.2 g refused: the specimen .*"
-                                             r"acceleration 7.2\d g .* exceeds its 5 g limit; "
-                                             r"lower the amplitude to at most 0.13\d g"):
+                                             r"acceleration 7.3\d g .* exceeds its 5 g limit; "
+                                             r"lower the amplitude to at most 0.13\d g") as e:
             run_sine(table, SineSpec(12.0, 0.2 * G))
+        found = float(str(e.value).split("acceleration ")[1].split(" g")[0])
+        assert found == pytest.approx(steady, rel=0.01)
         assert table.info.limits.stroke == 0.025  # nothing moved: no session state to check
 
 
@@ -193,37 +199,85 @@ def test_a_sine_near_a_resonance_holds_its_fundamental_within_ten_percent(tmp_pa
 
 
 @pytest.mark.parametrize("name, text, band", [
-    ("small", SMALL, (8.0, 16.0)),     # the table the guard was tried on
-    ("held_a", HELD_A, (6.0, 14.0)),   # held out
-    ("held_b", HELD_B, (18.0, 32.0)),  # held out
+    ("small", SMALL, (8.0, 16.0)),     # tuning: 1.31x with the previous loop
+    ("held_a", HELD_A, (6.0, 14.0)),   # the issue's 9.3 Hz / 1 % (looked at while tuning)
+    ("held_b", HELD_B, (18.0, 32.0)),  # the issue's 25 Hz / 2 % (looked at while tuning)
 ])
-def test_a_sweep_the_loop_cannot_hold_is_stopped_at_the_bound(tmp_path, name, text, band):
-    """Not met by the compression loop: past these lightly damped specimens the table goes
-    more than 10 % over the command; the guard stops the sweep in the first frame that does
-    and the table is ramped down, with what was measured kept."""
-    from shaketest.backends.interface import PlaybackInterrupted
+def test_a_sweep_past_a_lightly_damped_specimen_stays_within_ten_percent(tmp_path, name, text,
+                                                                         band):
+    """The previous loop went more than 10 % over on all three and was stopped by the guard
+    (docs/qualification-sweep.md §3a); the guard is lifted here so the ratio is measured."""
+    import math
+
+    from shaketest.qualification.sweep import SweepControl
 
     a = 0.05 * G
-    with SimBackend(_plant(tmp_path, text, name)) as table, \
-            pytest.raises(PlaybackInterrupted, match=r"the table's acceleration reached .* "
-                                                     r"more than 10% over the 0.05 g") as stop:
-        run_sweep(table, SweepSpec(band[0], band[1], 4.0, a))
-    measured = stop.value.partial.channels["acceleration"]
-    assert np.max(np.abs(measured)) < 2.0 * a  # stopped before it went far
+    with SimBackend(_plant(tmp_path, text, name)) as table:
+        result = run_sweep(table, SweepSpec(band[0], band[1], 4.0, a),
+                           SweepControl(overshoot=math.inf))
+    sweep = ~result.cycles.ramp
+    ratio = result.cycles.amplitude[sweep] / result.cycles.command[sweep]
+    assert ratio.max() < 1.10
+    # it does not stall: within 5 % of the command over the first fifth of the band (before
+    # the resonance) and within 10 % over the last tenth (after it, the hold has let go)
+    f = result.cycles.frequency[sweep]
+    assert np.all(np.abs(ratio[f < band[0] * (band[1] / band[0]) ** 0.2] - 1) < 0.05)
+    assert np.all(np.abs(ratio[f > band[1] / (band[1] / band[0]) ** 0.1] - 1) < 0.10)
 
 
-def test_a_beat_the_prediction_puts_over_the_bound_is_refused(tmp_path):
+def test_the_previous_loop_overshoots_where_the_new_one_holds(tmp_path):
+    """The same sweep with the hold and the falling lead switched off (the previous rule's
+    shape) goes past the bound: the test above would fail on it."""
+    import math
+
+    from shaketest.qualification.sweep import SweepControl
+
     with SimBackend(_plant(tmp_path, SMALL, "small")) as table:
-        with pytest.raises(LimitError, match=r"beat 12 Hz at 0.1 g refused: the table's "
-                                             r"predicted response at 12 Hz is 1.27×"):
-            run_beat(table, BeatSpec(12.0, 0.1 * G))
+        result = run_sweep(table, SweepSpec(8.0, 16.0, 4.0, 0.05 * G),
+                           SweepControl(overshoot=math.inf, hold=0.0, lead=1.0, gain=0.8))
+    sweep = ~result.cycles.ramp
+    assert np.max(result.cycles.amplitude[sweep] / result.cycles.command[sweep]) > 1.10
 
 
-def test_a_beat_at_a_resonance_the_prediction_amplifies_is_refused_before_it_moves(tmp_path):
-    with SimBackend(_plant(tmp_path, HELD_A, "held_a")) as table:
-        with pytest.raises(LimitError, match=r"beat 9.3 Hz at 0.03 g refused: .* 1.39× the "
-                                             r"command, more than the 10% overshoot bound"):
-            run_beat(table, BeatSpec(9.3, 0.03 * G, cycles=10, beats=2, pause=1.0))
+def test_a_sweep_keeps_the_specimen_within_its_limit_where_the_prediction_missed(
+        tmp_path, monkeypatch):
+    """The prediction before the sweep is taken away (as if the model had missed the
+    specimen): the loop alone keeps the measured specimen peak under its declared limit, which
+    it would exceed by some 30 % otherwise (about 12 m/s² here at 0.05 g)."""
+    import math
+
+    from shaketest.qualification.sweep import SweepControl
+    from shaketest.safety import specimen
+
+    monkeypatch.setattr(specimen, "require_specimen_within", lambda *a, **k: None)
+    spec = SweepSpec(8.0, 16.0, 4.0, 0.05 * G)
+    with SimBackend(_plant(tmp_path, SMALL, "free")) as table:
+        free = run_sweep(table, spec, SweepControl(overshoot=math.inf))
+    unlimited = np.max(np.abs(free.response.channels["specimen_acceleration"]))
+    assert unlimited > 11.0
+    plant = _plant(tmp_path, SMALL + "[specimen.limits]\nacceleration = 9.0\n", "lim")
+    with SimBackend(plant) as table:
+        result = run_sweep(table, spec, SweepControl(overshoot=math.inf))
+    peak = np.max(np.abs(result.response.channels["specimen_acceleration"]))
+    assert 0.8 * 9.0 < peak < 9.0
+
+
+@pytest.mark.parametrize("name, text, freq, amplitude_g", [
+    ("small", SMALL, 12.0, 0.1),      # tuning: refused before (prediction 1.27x)
+    ("held_a", HELD_A, 9.3, 0.03),    # the issue's 9.3 Hz: refused before (1.39x)
+])
+def test_a_beat_at_a_resonance_converges_on_its_command_from_below(tmp_path, name, text, freq,
+                                                                   amplitude_g):
+    with SimBackend(_plant(tmp_path, text, name)) as table:
+        result = run_beat(table, BeatSpec(freq, amplitude_g * G, cycles=10, beats=4,
+                                          pause=1.5))
+    ratio = np.array([b.amplitude for b in result.beats]) / (amplitude_g * G)
+    assert ratio.max() < 1.10
+    assert ratio[0] < 1.0  # the first beat at the predicted cut: the safe side
+    # then the gain measured on the beat before, aimed below the command by the ringing the
+    # specimen still has when the next beat starts (the pause is shorter than 2 τ on held_a)
+    assert 0.85 < ratio[-1] < 1.0
+    assert result.gains[0] < 1.0 and np.all(np.isfinite(result.gains))
 
 
 def test_a_default_sine_amplitude_is_lowered_to_fit_and_a_given_one_is_refused(tmp_path,

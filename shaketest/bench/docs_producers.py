@@ -210,6 +210,33 @@ def _qualify(out: Output) -> str:
             f"{res['before_hz']:.3f} Hz before and {res['after_hz']:.3f} Hz after")
 
 
+AMPLITUDE = "shaketest bench --only amplitude --json"
+
+
+def _ratio_cell(d: dict, low: str = "min_ratio") -> str:
+    if "error" in d:
+        return "stopped" if "stopped" in d["error"] else "refused"
+    if d["max_ratio"] == d[low]:
+        return f"{d['max_ratio']:.3f}"
+    return f"{d['max_ratio']:.3f} / {d[low]:.3f}"
+
+
+def _amplitude(out: Output) -> str:
+    """The README's table of `bench --only amplitude` (held-out set)."""
+    rows = out.json()["amplitude"]["rows"]
+    lines = ["", "| table | specimen | controller | sweep max / min (min off fₙ) | "
+             "beat max / min | sine | specimen peak / limit |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        sw = r["sweep"]
+        off = sw.get("min_ratio_off_resonance")
+        sweep = _ratio_cell(sw) + ("" if "error" in sw or off is None else f" ({off:.3f})")
+        peaks = [r[t]["specimen_peak"] for t in ("sweep", "beat", "sine") if "error" not in r[t]]
+        peak = f"{max(peaks):.2f}" if peaks else "—"
+        lines.append(f"| {r['case']} | {r.get('specimen', '—')} | {r['controller']} | {sweep} | "
+                     f"{_ratio_cell(r['beat'])} | {_ratio_cell(r['sine'])} | {peak} |")
+    return "\n".join(lines) + "\n"
+
+
 def _api(out: Output) -> str:
     return fenced(API, out)
 
@@ -230,4 +257,5 @@ PRODUCERS: dict[str, Producer] = {
     "api-example": Producer((API,), _api),
     "readme-synth-range": Producer((SYNTH,), _synth_range),
     "readme-qualify": Producer((QUALIFY,), _qualify),
+    "readme-amplitude": Producer((AMPLITUDE,), _amplitude, cheap=False),
 }

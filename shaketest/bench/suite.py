@@ -12,7 +12,8 @@ import time
 from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
-SECTIONS = ("kernel", "iterate", "rig", "campaign", "limits", "multiaxis", "commissioning")
+SECTIONS = ("kernel", "iterate", "rig", "campaign", "limits", "multiaxis", "commissioning",
+            "amplitude")
 
 
 def elcentro_wall_time() -> dict:
@@ -68,6 +69,7 @@ STEPS = {
     "campaign": ("campaign: 16 runs with 1, then 2 workers",),
     "limits": ("limits: limit check of a 1-hour drive",),
     "multiaxis": ("multiaxis: the multi-axis kernels",),
+    "amplitude": ("amplitude: sine, beat and sweep through lightly damped specimens",),
 }
 
 
@@ -121,4 +123,10 @@ def run_all(sections=SECTIONS, on_step=None) -> dict:
         from . import commissioning
 
         out["commissioning"] = commissioning.run()
+    if "amplitude" in sections:
+        from . import amplitude
+
+        say(STEPS["amplitude"][0])
+        out["amplitude"] = amplitude.run("report", on_case=lambda name: say(
+            f"amplitude: {name}"))
     return out

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..defaults import AMPLITUDE_OVERSHOOT, FEEDFORWARD_MAX_GAIN
+from ..defaults import AMPLITUDE_OVERSHOOT, FEEDFORWARD_MAX_GAIN, SINE_MAX_RISE
 from ..errors import BackendError, InputError, LimitError
 from ..signals.units import G
 
@@ -164,3 +164,91 @@ def fitted_amplitude(drive, command: np.ndarray, info, amplitude: float, what: s
         scale = min(scale, STROKE_MARGIN * lim.acceleration / p.acceleration,
                     STROKE_MARGIN * lim.relative_displacement / p.drift)
     return amplitude * min(1.0, scale)
+
+
+class SineLoop:
+    """Closed-loop amplitude of a sine at one frequency (docs/qualification-sweep.md §3a).
+
+    Plays ``base`` (the rigid drive, m) in frames of whole cycles of at least ``frame_s``
+    seconds at a drive gain c that ramps (raised cosine) from frame to frame. After each
+    frame the fundamental M of the measured table acceleration against the command's gives
+    c* = c̄ A_T/M; a falling c* is taken at once, a rising one by (c*/c̄)^γ and never above
+    (1 + margin) times the smallest c* within ``hold_s`` (the specimen's free vibration
+    fills a dip again within a few 1/(ζωₙ)), nor where the measured specimen peak would pass
+    ``specimen_margin`` of its limit.
+    """
+
+    def __init__(self, base: np.ndarray, command: np.ndarray, phase: np.ndarray, c0: float,
+                 info, frame_s: float, hold_s: float, specimen_channel=None,
+                 specimen_limit=None, on_frame=None):
+        from ..defaults import STROKE_MARGIN, SWEEP_RISE_MARGIN
+        from ..safety.limits import AT_REST, held_samples
+
+        self.base, self.command, self.phase, self.info = base, command, phase, info
+        self.c_end = self.c_next = c0
+        self.hold_s, self.margin, self.specimen_margin = hold_s, SWEEP_RISE_MARGIN, STROKE_MARGIN
+        self.specimen_channel, self.specimen_limit = specimen_channel, specimen_limit
+        self.on_frame = on_frame
+        self.gain = np.full(base.size, c0)
+        k = np.floor(phase / (2 * np.pi) + 1e-9)
+        ends = np.concatenate([np.flatnonzero(np.diff(k)) + 1, [base.size]])
+        n_min, start, self.bounds = max(1, int(round(frame_s * info.fs))), 0, []
+        for e in ends:
+            if e - start >= n_min or e == base.size:
+                self.bounds.append((start, int(e)))
+                start = int(e)
+        # the prediction opens the hold: a response still building up is not boosted
+        self.history: list[tuple[float, float]] = [(0.0, c0)]
+        self.n_held, self.held, self.played = held_samples(info.fs, info.specimen), AT_REST, []
+
+    def frames(self, what: str):
+        from ..safety.limits import require_within_limits
+        from ..signals.trace import Trace
+
+        for s, e in self.bounds:
+            k = (np.arange(e - s) + 1.0) / (e - s)  # raised cosine: the slope stays continuous
+            self.gain[s:e] = self.c_end + (self.c_next - self.c_end) * 0.5 * (1 - np.cos(np.pi * k))
+            self.c_end = self.c_next
+            seg = self.base[s:e] * self.gain[s:e]
+            require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
+                                  self.info.moving_mass, self.info.friction_force,
+                                  what=f"{what}, from t = {s / self.info.fs:.2f} s (drive "
+                                       f"gain {self.c_end:.3g})",
+                                  held=self.held, specimen=self.info.specimen)
+            self.held = np.concatenate([self.held, seg])[-self.n_held:]
+            self.played.append(seg)
+            yield seg
+
+    def observe(self, j: int, n: int, response) -> None:
+        s, e = self.bounds[j]
+        target = self.command[s:e]
+        x = np.column_stack([response.channels["acceleration"][:e - s], target,
+                             self.gain[s:e] * target])
+        basis = np.column_stack([np.ones(e - s), np.sin(self.phase[s:e]),
+                                 np.cos(self.phase[s:e])])
+        coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
+        m, t, u = np.hypot(coef[1], coef[2])
+        peak_t = float(np.max(np.abs(target), initial=0.0))
+        if t > 0.25 * np.max(np.abs(self.command)) and m > 0:
+            c_bar, c_ideal = u / t, u / m
+            t_mid = 0.5 * (s + e) / self.info.fs
+            self.history.append((t_mid, c_ideal))
+            if c_ideal < c_bar:
+                c = c_ideal
+            else:
+                held = min(ci for ti, ci in self.history if ti >= t_mid - self.hold_s)
+                c = min(c_bar * (c_ideal / c_bar) ** 0.8, (1 + self.margin) * held,
+                        c_bar * SINE_MAX_RISE)  # a rise excites the specimen: slowly
+            self.c_next = float(np.clip(c, 1 / FEEDFORWARD_MAX_GAIN, FEEDFORWARD_MAX_GAIN))
+        if self.specimen_channel is not None and self.specimen_limit is not None and t > 0:
+            peak = float(np.max(np.abs(response.channels[self.specimen_channel][:e - s]),
+                                initial=0.0))
+            if peak > 0 and peak_t > 0:
+                self.c_next = min(self.c_next, self.specimen_margin * self.specimen_limit
+                                  / peak * u / t)
+        if self.on_frame is not None:
+            self.on_frame(j, n, response)
+
+    @property
+    def drive(self) -> np.ndarray:
+        return np.concatenate(self.played) if self.played else np.zeros(0)

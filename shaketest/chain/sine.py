@@ -87,12 +87,14 @@ class SineResult:
         }
 
 
-def sine_drive(spec: SineSpec, fs: float,
-               feedforward: complex | None = None) -> tuple[Trace, tuple[int, int]]:
+def sine_drive(spec: SineSpec, fs: float, feedforward: complex | None = None,
+               ramp_seconds: float | None = None) -> tuple[Trace, tuple[int, int]]:
     """Displacement command y*(t) = (a/ω²) sin ωt with cosine ramps, and the steady window.
 
     With ``feedforward`` g (complex, :mod:`shaketest.chain.amplitude`) the drive is
     |g| (a/ω²) sin(ωt + arg g), so that a table whose response is R = 1/g follows the command.
+    The ramps last :data:`RAMP_CYCLES` cycles, or ``ramp_seconds`` where that is longer
+    (:func:`sine_ramp_seconds`: a resonant specimen's), the settling twice the ramp then.
     Returns the drive (m, at ``fs``) and the (start, stop) samples of the measuring window.
     """
     if not (spec.freq > 0 and math.isfinite(spec.freq)):
@@ -107,6 +109,9 @@ def sine_drive(spec: SineSpec, fs: float,
     ramp = RAMP_CYCLES * period
     n_meas = max(4, math.ceil(MEASURE_SECONDS / period))
     settle = max(SETTLE_SECONDS, ramp + 2 * period)
+    if ramp_seconds is not None and ramp_seconds > ramp:
+        ramp = ramp_seconds
+        settle = max(SETTLE_SECONDS, 2 * ramp)
     steady = settle + n_meas * period
     total = steady + ramp
     t = np.arange(int(round(total * fs)) + 1) / fs
@@ -123,6 +128,18 @@ def sine_drive(spec: SineSpec, fs: float,
     start = int(round(settle * fs))
     stop = start + int(round(n_meas * period * fs))
     return Trace(drive, fs, "m", "drive"), (start, stop)
+
+
+def sine_ramp_seconds(info) -> float | None:
+    """The ramps of a sine on a table that declares a specimen: three of its time constants
+    1/(ζωₙ) (docs/qualification-sweep.md §3a), so it builds up and dies out with the
+    envelope and its free vibration neither overshoots the table at the start nor shakes it
+    after the end; None on a rigid table (the ramps of :data:`RAMP_CYCLES` cycles)."""
+    from ..defaults import SINE_HOLD_TIME_CONSTANTS
+
+    sp = info.specimen
+    return None if sp is None else SINE_HOLD_TIME_CONSTANTS / (
+        2 * np.pi * sp.frequency * sp.damping)
 
 
 def distortion(x: np.ndarray, fs: float, freq: float, target: float,
@@ -172,7 +189,7 @@ def fitted_spec(spec: SineSpec, info) -> SineSpec:
     default amplitude, not one the user gave."""
     from .amplitude import fitted_amplitude
 
-    drive, _ = sine_drive(spec, info.fs)
+    drive, _ = sine_drive(spec, info.fs, ramp_seconds=sine_ramp_seconds(info))
     command = sine_guard(spec, info, drive.npts).command
     a = fitted_amplitude(drive, command, info, spec.amplitude,
                          f"sine {spec.freq:g} Hz at {spec.amplitude / G:.3g} g")
@@ -185,7 +202,8 @@ def sine_guard(spec: SineSpec, info, window_npts: int, on_frame=None):
     from .amplitude import OvershootGuard
 
     t = np.arange(window_npts) / info.fs
-    unit, _ = sine_drive(SineSpec(spec.freq, (2 * np.pi * spec.freq) ** 2), info.fs)
+    unit, _ = sine_drive(SineSpec(spec.freq, (2 * np.pi * spec.freq) ** 2), info.fs,
+                         ramp_seconds=sine_ramp_seconds(info))
     command = spec.amplitude * unit.data  # A e(t) sin ωt: the drive's envelope and carrier
     limit = None if info.specimen is None else _specimen_limit(info)
     return OvershootGuard(command, 2 * np.pi * spec.freq * t, spec.amplitude,
@@ -212,23 +230,53 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     info = backend.info
     what = f"sine {spec.freq} Hz at {spec.amplitude / G:.3g} g"
     gain, _ = sine_feedforward(backend, spec)
-    drive, (start, stop) = sine_drive(spec, info.fs, gain)
+    drive, (start, stop) = sine_drive(spec, info.fs, gain, sine_ramp_seconds(info))
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
                           what=what, specimen=info.specimen)
-    guard = sine_guard(spec, info, drive.npts, on_frame)
-    from .amplitude import GUARD_FRAME_SECONDS
-
-    table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
+    table = sine_guard(spec, info, drive.npts).command * (1.0 + AMPLITUDE_OVERSHOOT)
     require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
-                            spec.amplitude)
-    response = play_drive(backend, drive, frame_samples=int(round(GUARD_FRAME_SECONDS * info.fs)),
-                          on_frame=guard, what=what)
+                            spec.amplitude)  # the most the guard lets through
+    if info.specimen is not None:  # a resonant specimen: the amplitude loop (§3a)
+        drive, response = _closed_loop(backend, spec, gain, what, on_frame)
+    else:  # a rigid table plays the drive as made (and as the golden artifacts hold it)
+        from .amplitude import GUARD_FRAME_SECONDS
+
+        response = play_drive(backend, drive, on_frame=sine_guard(spec, info, drive.npts,
+                                                                  on_frame),
+                              frame_samples=int(round(GUARD_FRAME_SECONDS * info.fs)),
+                              what=what)
     t0 = start / info.fs
     acc = distortion(response.channels["acceleration"][start:stop], info.fs, spec.freq,
                      spec.amplitude, t0)
     disp = distortion(response.channels["displacement"][start:stop], info.fs, spec.freq,
                       spec.displacement_amplitude, t0)
     return SineResult(spec, drive, response, (start, stop), acc, disp, gain)
+
+
+def _closed_loop(backend: Backend, spec: SineSpec, gain: complex | None, what: str,
+                 on_frame) -> tuple[Trace, Response]:
+    """Play the sine through :class:`~shaketest.chain.amplitude.SineLoop` from the gain the
+    prediction asks for (the rigid drive times |feedforward|), watched by the guard."""
+    from ..backends.interface import play_frames
+    from ..defaults import SINE_HOLD_TIME_CONSTANTS
+    from .amplitude import SineLoop
+
+    info = backend.info
+    rigid, _ = sine_drive(spec, info.fs, ramp_seconds=sine_ramp_seconds(info))
+    guard = sine_guard(spec, info, rigid.npts)
+    sp = info.specimen
+    loop = SineLoop(rigid.data, guard.command, guard.phase, abs(gain) if gain else 1.0, info,
+                    frame_s=0.2, hold_s=SINE_HOLD_TIME_CONSTANTS / (
+                        2 * np.pi * sp.frequency * sp.damping),
+                    specimen_channel=guard.specimen_channel, specimen_limit=guard.specimen_limit,
+                    on_frame=on_frame)
+    guard.on_frame = loop.observe
+    try:
+        response = play_frames(backend, loop.frames(what), len(loop.bounds), guard)
+    except PlaybackInterrupted as exc:
+        exc.sine_drive = rigid.with_data(loop.drive)
+        raise
+    return rigid.with_data(loop.drive), response
 
 
 def sine_artifact(result: SineResult, info, parameters: dict) -> Artifact:
@@ -269,13 +317,16 @@ def sine_stage(backend: Backend, spec: SineSpec, parameters: dict, output,
     from ..artifacts.outputs import require_room, series_bytes
     from .stopped import mark_stopped, measured, stop_error
 
-    drive, _ = sine_drive(spec, backend.info.fs)  # the drive and every channel are stored
+    drive, _ = sine_drive(spec, backend.info.fs, ramp_seconds=sine_ramp_seconds(backend.info))
+    # the drive and every channel are stored
     require_room(output, series_bytes(drive.npts, len(backend.info.channels) + 1))
     try:
         result = run_sine(backend, spec, on_frame)
     except PlaybackInterrupted as exc:
         gain, _ = sine_feedforward(backend, spec)
-        drive, window = sine_drive(spec, backend.info.fs, gain)
+        drive, window = sine_drive(spec, backend.info.fs, gain,
+                                   sine_ramp_seconds(backend.info))
+        drive = getattr(exc, "sine_drive", drive)  # the amplitude loop's, as far as it went
         art = sine_artifact(SineResult(spec, drive, measured(exc), window, None, None, gain),
                             backend.info, parameters)
         mark_stopped(art, exc)

@@ -52,6 +52,28 @@ def _multiaxis_table(rows):
     return t
 
 
+def _amplitude_table(result):
+    from rich.table import Table
+
+    t = Table(title="amplitude through lightly damped specimens (held-out set, guard armed)",
+              caption="ratio: table fundamental / command (sweep per cycle, beat per beat, "
+                      "sine steady); specimen: its peak / its limit (bench/amplitude.py)")
+    for col in ("case", "specimen", "controller", "sweep max / min", "beat max / min",
+                "sine", "specimen peak"):
+        t.add_column(col, justify="right")
+    for r in result["rows"]:
+        cells = []
+        for test in ("sweep", "beat", "sine"):
+            d = r[test]
+            cells.append("stopped/refused" if "error" in d else
+                         f"{d['max_ratio']:.3f}" if test == "sine" else
+                         f"{d['max_ratio']:.3f} / {d['min_ratio']:.3f}")
+        peaks = [r[k]["specimen_peak"] for k in ("sweep", "beat", "sine") if "error" not in r[k]]
+        t.add_row(r["case"], r.get("specimen", "—"), r["controller"], *cells,
+                  f"{max(peaks):.2f}" if peaks else "—")
+    return t
+
+
 @contextmanager
 def step_reporter(json_out: bool):
     """What ``bench`` shows while it measures, on stderr: a spinner naming the step on a
@@ -102,3 +124,5 @@ def register(app: typer.Typer) -> None:
 
             console.print(_dict_table("commissioning unseen tables (held-out seeds)",
                                       summary(results["commissioning"])))
+        if "amplitude" in results:
+            console.print(_amplitude_table(results["amplitude"]))

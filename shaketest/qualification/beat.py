@@ -18,10 +18,11 @@ import numpy as np
 
 from .. import numbers
 from ..artifacts import Artifact
-from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
+from ..backends.interface import Backend, PlaybackInterrupted, Response
 from ..errors import InputError
 from ..signals.trace import Trace
 from ..signals.units import G
+from .beat_control import beat_amplitude
 
 
 @dataclass(frozen=True)
@@ -144,6 +145,8 @@ class BeatResult:
     response: Response | None
     specimen_channel: str | None
     beats: list[BeatMeasure]
+    #: the drive gain each beat was played at (docs/qualification-sweep.md §6a), None: unknown
+    gains: np.ndarray | None = None
 
     def metrics(self) -> dict:
         """Peak per beat against the command, in g and %."""
@@ -162,16 +165,6 @@ class BeatResult:
 
 #: a beat's response is looked at until this share of a beat after its command ends (lag)
 TAIL = 0.1
-
-
-def beat_amplitude(x: np.ndarray, t: np.ndarray, spec: BeatSpec) -> float:
-    """Least-squares amplitude of sin(Ωt)(a sin ωt + b cos ωt) in ``x`` at local times ``t``:
-    √(a² + b²), units of ``x`` (the lag of the table shows in b, not in the amplitude)."""
-    env = np.sin(np.pi * np.clip(t, 0, spec.beat_seconds) / spec.beat_seconds)
-    w = 2 * np.pi * spec.freq
-    basis = np.column_stack([env * np.sin(w * t), env * np.cos(w * t)])
-    coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
-    return float(np.hypot(*coef))
 
 
 def measure_beats(bd: BeatDrive, spec: BeatSpec, response: Response,
@@ -194,30 +187,34 @@ def measure_beats(bd: BeatDrive, spec: BeatSpec, response: Response,
 
 def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | None,
                on_frame=None):
-    """Before anything moves: refuse a beat whose table the prediction puts more than the
-    overshoot bound over the command (the beat is played open loop), or whose specimen would
-    exceed its limits; then the :class:`~shaketest.chain.amplitude.OvershootGuard` that
-    watches it play (docs/safety.md)."""
-    from ..chain.amplitude import OvershootGuard, table_ratio
+    """Before anything moves: refuse a beat whose specimen would exceed its limits (its
+    command times the overshoot bound), or whose predicted table response asks for a cut
+    beyond :data:`~shaketest.defaults.FEEDFORWARD_MAX_GAIN`; then the
+    :class:`~shaketest.chain.amplitude.OvershootGuard` that watches it play and the player
+    that sets each beat's drive gain (docs/safety.md, docs/qualification-sweep.md §6a).
+    Returns (guard, player)."""
+    from ..chain.amplitude import GUARD_FRAME_SECONDS, OvershootGuard
     from ..defaults import AMPLITUDE_OVERSHOOT
-    from ..errors import LimitError
+    from ..safety.limits import require_within_limits
     from ..safety.specimen import SpecimenLimits, require_specimen_within
+    from .beat_control import BeatPlayer, first_beat_gain
 
     info = backend.info
     what = f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g"
-    ratio = float(np.abs(table_ratio(backend, [spec.freq])[0]))
-    if ratio > 1 + AMPLITUDE_OVERSHOOT:
-        raise LimitError(f"{what} refused: the table's predicted response at {spec.freq:g} Hz "
-                         f"is {ratio:.3g}× the command, more than the "
-                         f"{AMPLITUDE_OVERSHOOT:.0%} overshoot bound (a beat is played open "
-                         f"loop); choose another frequency, or retune the inner loop")
+    c0 = first_beat_gain(backend, spec.freq, what)
+    require_within_limits(bd.drive.with_data(c0 * bd.drive.data), info.limits,
+                          info.moving_mass, info.friction_force, what=what,
+                          specimen=info.specimen)
     command = bd.command.data
     require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
                             info.specimen_limits, what, spec.amplitude)
+    limit = (info.specimen_limits or SpecimenLimits()).acceleration
+    player = BeatPlayer(spec, bd, info, c0, int(round(GUARD_FRAME_SECONDS * info.fs)), channel,
+                        limit, on_frame)
     phase = 2 * np.pi * spec.freq * np.arange(command.size) / info.fs
-    return OvershootGuard(command, phase, spec.amplitude, what, channel,
-                          (info.specimen_limits or SpecimenLimits()).acceleration, on_frame,
-                          fs=info.fs)
+    guard = OvershootGuard(command, phase, spec.amplitude, what, channel, limit,
+                           player.observe, fs=info.fs)
+    return guard, player
 
 
 def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = None,
@@ -225,19 +222,19 @@ def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = No
     """Play the sine-beat on an open backend (limit-checked first) and measure each beat.
 
     ``specimen_channel``: as for the sweep (:func:`.sweep_result.specimen_channel_of`). The
-    prediction and the specimen's limits are checked first and the table watched while it
-    plays (:func:`beat_guard`).
+    prediction and the specimen's limits are checked first, each beat's drive gain is set from
+    the beat before and the table is watched while it plays (:func:`beat_guard`).
     """
-    from ..chain.amplitude import GUARD_FRAME_SECONDS
+    from .beat_control import play_beats
     from .sweep_result import specimen_channel_of
 
     channel = specimen_channel_of(backend, specimen_channel)
     bd = beat_drive(spec, backend.info.fs)
-    guard = beat_guard(backend, spec, bd, channel, on_frame)
-    response = play_drive(backend, bd.drive, on_frame=guard,
-                          frame_samples=int(round(GUARD_FRAME_SECONDS * backend.info.fs)),
-                          what=f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g")
-    return BeatResult(spec, bd, response, channel, measure_beats(bd, spec, response, channel))
+    guard, player = beat_guard(backend, spec, bd, channel, on_frame)
+    response = play_beats(backend, spec, bd, guard, player)
+    played = BeatDrive(bd.drive.with_data(player.drive), bd.command, bd.windows)
+    return BeatResult(spec, played, response, channel,
+                      measure_beats(played, spec, response, channel), player.gains)
 
 
 def beat_artifact(result: BeatResult, info, parameters: dict) -> Artifact:
@@ -248,6 +245,8 @@ def beat_artifact(result: BeatResult, info, parameters: dict) -> Artifact:
     art.add_trace("drive", result.drive.drive)
     art.add_trace("command/acceleration", result.drive.command)
     art.add("beats/windows", result.drive.windows, "samples")
+    if result.gains is not None:
+        art.add("beats/drive_gain", result.gains, "1")
     if result.beats:
         art.attrs["metrics"] = result.metrics()
         art.add("beats/peak", [b.peak for b in result.beats], "m/s^2")

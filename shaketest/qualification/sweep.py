@@ -20,7 +20,13 @@ import numpy as np
 
 from .. import numbers
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_frames
-from ..defaults import AMPLITUDE_OVERSHOOT
+from ..defaults import (
+    AMPLITUDE_OVERSHOOT,
+    STROKE_MARGIN,
+    SWEEP_FALLING_LEAD,
+    SWEEP_HOLD_TIME_CONSTANTS,
+    SWEEP_RISE_MARGIN,
+)
 from ..errors import InputError
 from ..safety.limits import AT_REST, held_samples, require_within_limits
 from ..signals.trace import Trace
@@ -78,13 +84,16 @@ class SweepSpec:
 class SweepControl:
     """The compression loop (docs/qualification-sweep.md §3).
 
-    ``gain`` γ: the drive gain moves by (target/measured)^γ per frame (1: all at once);
-    ``max_step``: down by at most this factor per frame; ``max_rise``: up by at most this one
-    (half the overshoot bound: a gain that rises slowly cannot overshoot when the table's own
-    gain climbs back after a dip, and a falling one is safe); ``max_correction``: c stays within
-    [1/max_correction, max_correction] of the rigid-table drive; ``frame_seconds``: the
-    shortest frame (whole cycles), s; ``predict``: carry the correction on along its trend
-    to where the next frame ends.
+    ``gain`` γ: a rising drive gain moves by (target/measured)^γ per frame (1: all at once);
+    a falling one (the table's gain climbing) moves all the way at once; ``max_step``: by at
+    most this factor per frame; ``max_correction``: c stays within [1/max_correction,
+    max_correction] of the rigid-table drive; ``frame_seconds``: the shortest frame (whole
+    cycles), s; ``predict``: carry the correction on along its trend to where the next frame
+    ends, a falling one ``lead`` times as far; ``hold`` (resonance time constants 1/(ζωₙ) of
+    the specimen the table declares) and ``margin``: the gain may not rise above (1 + margin)
+    times the smallest c* measured within the hold, so a dip of the table's response that its
+    specimen's free vibration will fill again is not boosted (§3a); ``specimen_margin``: nor
+    may it take a measured specimen acceleration above this share of its limit.
     """
 
     gain: float = 0.8
@@ -93,6 +102,10 @@ class SweepControl:
     max_correction: float = 4.0
     frame_seconds: float = 0.2
     predict: bool = True
+    lead: float = SWEEP_FALLING_LEAD
+    hold: float = SWEEP_HOLD_TIME_CONSTANTS
+    margin: float = SWEEP_RISE_MARGIN
+    specimen_margin: float = STROKE_MARGIN
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -187,9 +200,19 @@ class SweepPlayer:
     """Produces the sweep's frames and corrects the drive gain from each frame's response."""
 
     def __init__(self, timeline: Timeline, spec: SweepSpec, control: SweepControl, info,
-                 on_frame=None):
+                 on_frame=None, specimen_channel: str | None = None):
+        from ..safety.specimen import SpecimenLimits
+
         self.timeline, self.spec, self.control = timeline, spec, control
         self.info, self.on_frame = info, on_frame
+        self.specimen_channel = specimen_channel
+        self.specimen_limit = (None if specimen_channel is None else
+                               (info.specimen_limits or SpecimenLimits()).acceleration)
+        sp = info.specimen  # its resonance's time constant 1/(ζωₙ) sets the hold (§3a)
+        self.tau = 0.0 if sp is None else 1.0 / (2 * np.pi * sp.frequency * sp.damping)
+        self.hold_seconds = control.hold * self.tau
+        self._history: list[tuple[float, float]] = []  # (t, c*) of every update
+        self._specimen_peak = 0.0  # the last frame's measured specimen peak, m/s²
         self.bounds = frame_bounds(timeline, control.frame_seconds)
         self.base = nominal_drive(timeline, spec).data  # the rigid-table drive, c = 1
         self.gain = np.ones(timeline.npts)  # drive gain c at each sample, as played
@@ -219,7 +242,8 @@ class SweepPlayer:
     def observe(self, j: int, n: int, response: Response) -> None:
         """Compression from the frame's fundamentals (§3): measured M, command T and the
         command times the gain played U give c̄ = U/T and the gain that would have been
-        right, c* = U/M."""
+        right, c* = U/M; with a specimen channel, the gain is also kept where the measured
+        specimen acceleration stays within ``specimen_margin`` of its limit (§3a)."""
         s, e = self.bounds[j]
         tl, a = self.timeline, self.spec.amplitude
         phase = tl.phase[s:e]
@@ -230,16 +254,34 @@ class SweepPlayer:
         if t >= 0.25 * a and m > 0:  # a frame deep in a ramp says little about the plant
             self.c_next = self._corrected(u / t, u / m, 0.5 * (s + e) / tl.fs,
                                           steady=t >= 0.999 * a)
+        if self.specimen_channel is not None and self.specimen_limit is not None:
+            peak = float(np.max(np.abs(response.channels[self.specimen_channel][:e - s]),
+                                initial=0.0))
+            # the specimen's response scales with the drive gain, but follows it only over its
+            # time constant τ: a growing one is carried on along its growth for τ and a frame
+            # (at full amplitude: in a ramp the envelope, not the specimen, grows it)
+            frames = 1.0 + self.tau / max((e - s) / tl.fs, 1e-9)
+            grow = max(1.0, peak / self._specimen_peak) if self._specimen_peak else 1.0
+            ahead = peak * grow**frames
+            self._specimen_peak = peak if t >= 0.999 * a else 0.0
+            if ahead > 0:
+                self.c_next = min(self.c_next, self.control.specimen_margin
+                                  * self.specimen_limit / ahead * u / max(t, 1e-300))
         if self.on_frame is not None:
             self.on_frame(j, n, response)
 
     def _corrected(self, c_bar: float, c_ideal: float, t_mid: float, steady: bool) -> float:
-        """The gain the next frame ramps to (§3): c̄ (c*/c̄)^γ, moved on along the trend of
-        log c* to the next frame's end (the gain lags the frame it was measured in by about
-        one and a half frames), by at most ``max_step`` and within ``max_correction``. The
-        trend is taken from frames at full amplitude only (``steady``): in a ramp the table's
-        transient, not the plant, moves c*."""
+        """The gain the next frame ramps to (§3, §3a).
+
+        Rising (c* > c̄): c̄ (c*/c̄)^γ moved on along the trend of log c* to the next frame's
+        end (the gain lags the frame it was measured in by about one and a half frames), but
+        never above (1 + margin) times the smallest steady c* within the hold. Falling: c* at once,
+        moved on ``lead`` times as far along a falling trend. Both by at most ``max_step`` and
+        within ``max_correction``. The trend is taken from frames at full amplitude only
+        (``steady``): in a ramp the table's transient, not the plant, moves c*."""
         ctl = self.control
+        if steady:  # in a ramp the table's transient, not the plant, moves c*
+            self._history.append((t_mid, c_ideal))
         if not steady:
             self._last = self._slope = None
         elif self._last is not None:
@@ -249,8 +291,17 @@ class SweepPlayer:
             self._last = (float(np.log(c_ideal)), t_mid)
         j = len(self.played)  # the frame this gain ends
         ahead = (self.bounds[j][1] / self.timeline.fs - t_mid) if j < len(self.bounds) else 0.0
-        trend = np.exp(self._slope * ahead) if ctl.predict and self._slope is not None else 1.0
-        step = np.clip((c_ideal / c_bar) ** ctl.gain * trend, 1 / ctl.max_step, ctl.max_step)
+        slope = self._slope if ctl.predict and self._slope is not None else 0.0
+        # c* carried along its trend to the next frame's end, a falling one `lead` times as far
+        ahead_c = c_ideal * np.exp(slope * ahead * (ctl.lead if slope < 0 else 1.0))
+        if ahead_c < c_bar and ctl.gain > 0:  # the table's gain climbs: follow it at once
+            c = ahead_c  # (γ = 0 is the open loop, both ways)
+        else:
+            c = c_bar * (c_ideal / c_bar) ** ctl.gain * np.exp(slope * ahead)
+            held = [ci for ti, ci in self._history if ti >= t_mid - self.hold_seconds]
+            if self.hold_seconds > 0 and held:
+                c = min(c, (1.0 + ctl.margin) * min(held))
+        step = np.clip(c / c_bar, 1 / ctl.max_step, ctl.max_step)
         return float(np.clip(c_bar * step, 1 / ctl.max_correction, ctl.max_correction))
 
     @property
@@ -319,7 +370,7 @@ def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepC
     command = spec.amplitude * timeline.envelope * np.sin(timeline.phase)
     require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
                             info.specimen_limits, what, spec.amplitude)
-    player = SweepPlayer(timeline, spec, control, info, on_frame)
+    player = SweepPlayer(timeline, spec, control, info, on_frame, specimen_channel)
     guard = OvershootGuard(command, timeline.phase, spec.amplitude, what, specimen_channel,
                            (info.specimen_limits or SpecimenLimits()).acceleration,
                            player.observe, bound=control.overshoot, fs=info.fs)
