@@ -327,6 +327,8 @@ BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
 #: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)
 BENCH_COMMISSION_HELD_OUT_SEED = 2000
+#: commissioning tables run at once by `shaketest bench --only commissioning` (--workers)
+BENCH_COMMISSION_WORKERS = 1
 #: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the
 #: issue's two specimens); each runs a sweep, a beat and a sine, about 30 s here
 BENCH_AMPLITUDE_TABLES = 6

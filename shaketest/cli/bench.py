@@ -8,7 +8,11 @@ from pathlib import Path
 import typer
 
 from ..bench.suite import SECTIONS  # light: the sections import their benchmarks when run
-from ..defaults import BENCH_COMMISSION_HELD_OUT_SEED, BENCH_COMMISSION_TABLES
+from ..defaults import (
+    BENCH_COMMISSION_HELD_OUT_SEED,
+    BENCH_COMMISSION_TABLES,
+    BENCH_COMMISSION_WORKERS,
+)
 from .common import JSON
 
 
@@ -99,7 +103,7 @@ def register(app: typer.Typer) -> None:
               tables: int = typer.Option(BENCH_COMMISSION_TABLES, "--tables", min=1,
                                          help="commissioning: held-out tables to run (seeds "
                                          f"{BENCH_COMMISSION_HELD_OUT_SEED} up)."),
-              workers: int = typer.Option(1, "--workers", min=1,
+              workers: int = typer.Option(BENCH_COMMISSION_WORKERS, "--workers", min=1,
                                           help="commissioning: tables run at once."),
               keep: Path = typer.Option(None, "--keep", help="commissioning: JSON-lines file "
                                         "of finished tables, reused and appended to."),
