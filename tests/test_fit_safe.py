@@ -2,7 +2,9 @@
 
 Tables: ``SMALL`` (±25 mm, 60 kg platen, 40 kg specimen at 12 Hz, 1.5 %) is the table the
 amplitude control was tuned on; ``HELD_A`` (9.3 Hz, 1 %, 80 kg on 100 kg) and ``HELD_B``
-(25 Hz, 2 %, 100 kg on 50 kg, ±30 mm) were not looked at before the control was fixed.
+(25 Hz, 2 %, 100 kg on 50 kg, ±30 mm), the issue's two specimens, were held out from the first
+version of it and looked at while the one-sided loops were tuned (docs/qualification-sweep.md
+§3a): the held-out cases of those are `shaketest bench --only amplitude`'s family seeds.
 """
 
 import numpy as np
@@ -185,8 +187,8 @@ def test_the_guard_stops_a_table_more_than_ten_percent_over_and_lets_ten_percent
 
 @pytest.mark.parametrize("name, text, freq, amplitude_g", [
     ("small", SMALL, 12.0, 0.1),      # tuning table: 1.22x before the feedforward
-    ("held_a", HELD_A, 9.3, 0.03),    # held out
-    ("held_b", HELD_B, 23.0, 0.05),   # held out
+    ("held_a", HELD_A, 9.3, 0.03),    # held out once, looked at since
+    ("held_b", HELD_B, 23.0, 0.05),   # held out once, looked at since
 ])
 def test_a_sine_near_a_resonance_holds_its_fundamental_within_ten_percent(tmp_path, name, text,
                                                                            freq, amplitude_g):
@@ -194,8 +196,9 @@ def test_a_sine_near_a_resonance_holds_its_fundamental_within_ten_percent(tmp_pa
         result = run_sine(table, SineSpec(freq, amplitude_g * G))
     assert result.feedforward is not None  # the prediction was off by more than the deadband
     ratio = result.acceleration.fundamental / (amplitude_g * G)
-    assert ratio < 1.10  # never over the bound (held_a falls 10 %, held_b 32 % short: the
-    # friction-free model misses the friction, which dominates at these levels)
+    # never over the bound, and the amplitude loop brings it close: open loop from the
+    # friction-free prediction, held_a fell 10 % and held_b 32 % short
+    assert 0.9 < ratio < 1.10
 
 
 @pytest.mark.parametrize("name, text, band", [
@@ -315,3 +318,21 @@ def test_a_record_the_table_cannot_take_is_refused_naming_the_conditioning():
     record = Trace(np.sin(np.linspace(0, 20, 2000)), 100.0, "m/s^2", "r")
     with pytest.raises(LimitError, match=r"^conditioning: pga 7 g exceeds the table's 6 g"):
         condition(record, 7.0)
+
+
+def test_the_prediction_is_made_from_what_the_controllers_know(tmp_path):
+    """A rigid table whose controller model declares the SMALL table's specimen: the
+    prediction shows that specimen (the model's), not the truth's rigid table; and the SMALL
+    table itself predicts the same as its own model states it (no controller model: itself)."""
+    import numpy as np
+
+    model = ('[controller_model.payload]\ntype = "sdof"\ntable_mass = 60.0\n'
+             'specimen_mass = 40.0\nspecimen_frequency = 12.0\nspecimen_damping = 0.015\n')
+    rigid = SimBackend(_plant(tmp_path, 'base = "lab"\n' + model, "told"))
+    small = SimBackend(_plant(tmp_path, SMALL, "small"))
+    truth = SimBackend(_plant(tmp_path, 'base = "lab"\n', "lab-only"))
+    f = np.array([11.5, 12.0, 12.5])
+    assert np.max(np.abs(np.abs(truth.response_model(f)) - 1)) < 0.03  # the rigid truth
+    told, own = np.abs(rigid.response_model(f)), np.abs(small.response_model(f))
+    assert np.max(np.abs(told - 1)) > 0.2  # the specimen the model states
+    assert told == pytest.approx(own, rel=0.05)  # as the table that carries it predicts

@@ -193,15 +193,19 @@ class SimBackend(Backend):
         return self.info
 
     def response_model(self, f_hz: np.ndarray) -> np.ndarray:
-        """Y/D of the plant's friction-free closed loop (:func:`shaketest.plant.linear.
-        closed_loop_frf`, with the controller's filters, valve lead, specimen and command
-        filter): the simulator's linear model of itself; 1 at 0 Hz."""
+        """Y/D of the friction-free closed loop of what the controllers know
+        (:func:`shaketest.plant.table.knowledge_of`: the plant file's ``[controller_model]``,
+        a commissioned table's twin, else the plant itself) through
+        :func:`shaketest.plant.linear.closed_loop_frf`, with the controller's filters, valve
+        lead, specimen and command filter; 1 at 0 Hz. Not the truth: a prediction."""
         from dataclasses import replace
 
         from ..plant.linear import closed_loop_frf
+        from ..plant.table import knowledge_of
 
         f = np.asarray(f_hz, dtype=float)
-        plant = replace(self.plant, friction=replace(self.plant.friction, enabled=False))
+        known = knowledge_of(self.plant)
+        plant = replace(known, friction=replace(known.friction, enabled=False))
         pos = f > 0
         out = np.ones(f.shape, dtype=complex)
         out[pos] = closed_loop_frf(plant, self.controller, f[pos]) / -(2 * np.pi * f[pos]) ** 2
