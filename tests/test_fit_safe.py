@@ -188,7 +188,7 @@ def test_the_guard_stops_a_table_more_than_ten_percent_over_and_lets_ten_percent
 @pytest.mark.parametrize("name, text, freq, amplitude_g", [
     ("small", SMALL, 12.0, 0.1),      # tuning table: 1.22x before the feedforward
     ("held_a", HELD_A, 9.3, 0.03),    # held out once, looked at since
-    ("held_b", HELD_B, 23.0, 0.05),   # held out once, looked at since
+    ("held_b", HELD_B, 22.0, 0.05),   # held out once, looked at since
 ])
 def test_a_sine_near_a_resonance_holds_its_fundamental_within_ten_percent(tmp_path, name, text,
                                                                            freq, amplitude_g):
@@ -318,6 +318,15 @@ def test_a_record_the_table_cannot_take_is_refused_naming_the_conditioning():
     record = Trace(np.sin(np.linspace(0, 20, 2000)), 100.0, "m/s^2", "r")
     with pytest.raises(LimitError, match=r"^conditioning: pga 7 g exceeds the table's 6 g"):
         condition(record, 7.0)
+
+
+def test_a_sine_the_model_puts_beyond_the_largest_cut_is_refused_before_it_moves(tmp_path):
+    """held_b at 23 Hz: the controllers' model (lab's 2 ms valve-lag budget, not the truth's
+    valve) predicts 4.2x there, more than a feedforward may take out."""
+    with SimBackend(_plant(tmp_path, HELD_B, "held_b")) as table, \
+            pytest.raises(LimitError, match=r"sine 23 Hz at 0.05 g refused: the table's "
+                                            r"predicted response is 4.2× its drive"):
+        run_sine(table, SineSpec(23.0, 0.05 * G))
 
 
 def test_the_prediction_is_made_from_what_the_controllers_know(tmp_path):
