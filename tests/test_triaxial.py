@@ -246,3 +246,18 @@ def test_a_component_recorded_positive_down_is_played_up():
     np.testing.assert_array_equal(ref.channel("z").data, -as_recorded.acceleration.data)
     up, _, _ = condition_components({"z": "elcentro-up"}, info, 300.0, 0.2, BAND_HZ)
     assert "sign" not in up.meta["conditioning"]["z"]
+
+
+def test_a_trip_brings_the_table_to_rest_on_its_static_load():
+    from shaketest.backends.multiaxis_sim import MultiAxisTrip
+
+    sim = MultiAxisSim("triaxial", "backstepping")
+    t = np.arange(3000) / 1000
+    drive = np.zeros((t.size, 6))
+    drive[:, 2] = 0.03 * np.sin(2 * np.pi * 8 * t)  # 76 m/s²: the acceleration interlock trips
+    with pytest.raises(MultiAxisTrip, match="actuator z1: .*acceleration") as trip:
+        sim.run(drive)
+    ramp = trip.value.ramp_down
+    assert abs(ramp["true.z.displacement"][-1]) < 1e-6  # at rest, not sunk under its weight
+    p0 = static_equilibrium(sim.params).pressure[3]
+    np.testing.assert_allclose(ramp["act.z1.pressure"][-1], p0, rtol=1e-3)
