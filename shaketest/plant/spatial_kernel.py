@@ -111,6 +111,7 @@ def rates(x, u, pp, mp, ga, dx, psi_v):
     kind = pp[K.P_VALVE]
     for i in range(ga.shape[0]):
         b = X_ACT + ACT_STRIDE * i
+        # the valve (theory §1) written out: as a called helper it made this ten times slower
         if kind == K.VALVE_IDEAL:
             uv = u[i]
             dx[b + 1] = 0.0
