@@ -13,15 +13,11 @@ from shaketest.artifacts import Artifact, read_artifact, write_artifact
 from shaketest.chain.sine import distortion
 from shaketest.errors import ArtifactError, InputError
 from shaketest.report import style
-from shaketest.report.acceptance import (
-    SpectrumCheck,
-    check_tolerance,
-    outside_ranges,
-    spectrum_check,
-)
+from shaketest.report.acceptance import SpectrumCheck, spectrum_check
 from shaketest.report.build import build_report, parse_formats
 from shaketest.report.pdf import caption_fits
 from shaketest.signals.metrics import compute_metrics, response_spectrum
+from shaketest.signals.spectrum_judge import check_tolerance, outside_ranges
 from shaketest.signals.trace import Trace
 from shaketest.signals.units import G
 
@@ -292,8 +288,8 @@ def test_outside_ranges_groups_runs_by_side():
     f = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
     side = np.array([-1, -1, 0, 1, 0, 1])
     assert outside_ranges(f, side) == "1–2 Hz low, 4 Hz high, 6 Hz high"
-    c = SpectrumCheck(f, np.ones(6), np.array([0.8, 0.85, 1.0, 1.31, 1.3, 1.4]),
-                      (-0.1, 0.3), 0.05)
+    c = SpectrumCheck(f, np.array([0.8, 0.85, 1.0, 1.31, 1.3, 1.4]), np.ones(6), 0.05,
+                      (-0.1, 0.3))
     assert list(c.side) == [-1, -1, 0, 1, 0, 1] and not c.passed
     ok = spectrum_check(Trace(band_noise(4000, 3), FS, "m/s^2"),
                         Trace(band_noise(4000, 3), FS, "m/s^2"))

@@ -75,13 +75,14 @@ def _artifact_metrics(path: Path, kind: str, accept: dict | None = None) -> dict
     multi-axis run its per-axis figures (:func:`shaketest.campaign.multiaxis.flat_metrics`) and
     ``acceptance``."""
     from ..artifacts import read_artifact
+    from ..report.verdicts import report_spec
     from .multiaxis import ITERATE_KINDS, flat_metrics
 
     art = read_artifact(path, ITERATE_KINDS if kind == "iterate" else kind)
     if art.kind == "iterate-mimo":
         last = (art.attrs.get("metrics") or [{}])[-1]
         return dict(flat_metrics(last), axes_driven=",".join(art.attrs.get("driven", [])),
-                    acceptance=mimo_acceptance(last))
+                    acceptance=mimo_acceptance(last, report_spec(art, None, accept)))
     if kind == "iterate":
         return iterate_verdict_columns(art, accept)
     return dict(art.attrs.get("metrics") or {})
@@ -117,10 +118,11 @@ def iterate_verdict_columns(art, accept: dict | None = None) -> dict:
     return out
 
 
-def mimo_acceptance(metrics: dict) -> str:
-    """``PASS`` if every driven axis passes :func:`acceptance`, ``FAIL`` if one fails, ``""``
-    when an axis gives no verdict."""
-    verdicts = [acceptance(m) for m in metrics.get("axes", {}).values()]
+def mimo_acceptance(metrics: dict, spec: dict | None = None) -> str:
+    """``PASS`` if every driven axis passes :func:`acceptance` under ``spec`` (the run's
+    acceptance with the summary's ``--accept`` over it; None: the defaults), ``FAIL`` if one
+    fails, ``""`` when an axis gives no verdict."""
+    verdicts = [acceptance(m, spec) for m in metrics.get("axes", {}).values()]
     if not verdicts or "" in verdicts:
         return ""
     return "FAIL" if "FAIL" in verdicts else "PASS"
@@ -151,20 +153,21 @@ def _row(output: Path, name: str, plan: dict, entry: dict | None,
     return row
 
 
-def acceptance(metrics: dict) -> str:
+def acceptance(metrics: dict, spec: dict | None = None) -> str:
     """``PASS`` or ``FAIL`` of a multi-axis run's axis: the out-of-band check
-    (:func:`shaketest.signals.band_metrics.out_of_band_threshold`) and TRS/RRS within the report's
-    default band (:data:`shaketest.report.acceptance.DEFAULT_TOLERANCE`); ``""`` for an
-    artifact made before the out-of-band check existed. (A single-axis run is judged on every
-    criterion, :func:`iterate_verdict_columns`.)
+    (:func:`shaketest.signals.band_metrics.out_of_band_threshold`) and the stored extremes of
+    TRS/RRS within the bounds of ``spec`` (``trs_rrs_min``/``max``; None: the defaults, −10/+30 %),
+    judged by the one TRS/RRS judge (:func:`shaketest.signals.spectrum_judge.extremes_comply`);
+    ``""`` for an artifact made before the out-of-band check existed. (A single-axis run is
+    judged on every criterion, :func:`iterate_verdict_columns`.)
     """
-    from ..report.acceptance import DEFAULT_TOLERANCE
+    from ..signals.criteria import resolve_spec
+    from ..signals.spectrum_judge import extremes_comply, tolerance_of_spec
 
     if "out_of_band_passed" not in metrics:
         return ""
-    lo, hi = DEFAULT_TOLERANCE
-    spectrum = (1 + lo <= metrics["trs_rrs_ratio_min"]
-                and metrics["trs_rrs_ratio_max"] <= 1 + hi)
+    spectrum = extremes_comply(metrics["trs_rrs_ratio_min"], metrics["trs_rrs_ratio_max"],
+                               tolerance_of_spec(resolve_spec(spec or {})))
     return "PASS" if metrics["out_of_band_passed"] and spectrum else "FAIL"
 
 

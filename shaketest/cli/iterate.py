@@ -282,13 +282,17 @@ def register(app: typer.Typer) -> None:
                           + _judged(cond.get("judgement")))
         console.print(_summary_table(run, f"{record} at {pga:g} g — {controller} on {plant}",
                                      best))
-        if final.trs_given is not None:
-            lo, hi = defaults.SPECTRUM_TOLERANCE
+        from ..signals.criteria import judge, resolve_spec
+
+        if final.trs_given is not None:  # judged as the verdict judges it: under the spec
+            from ..signals.spectrum_judge import bounds, extremes_comply, tolerance_of_spec
+
+            tol = tolerance_of_spec(resolve_spec(judged["acceptance"]))
+            lo, hi = bounds(tol)
             console.print(f"TRS against the record as given: {final.trs_given[0]:.2f}–"
-                          f"{final.trs_given[1]:.2f} (accepted {1 + lo:.2f}–{1 + hi:.2f}): "
-                          + ("PASS" if final.trs_given_passed else "[bold red]FAIL[/]"),
-                          highlight=False)
-        from ..signals.criteria import judge
+                          f"{final.trs_given[1]:.2f} (accepted {lo:.2f}–{hi:.2f}): "
+                          + ("PASS" if extremes_comply(*final.trs_given, tol)
+                             else "[bold red]FAIL[/]"), highlight=False)
 
         v = judge(next(it for it in run.completed if it.index == best).metrics.as_dict(),
                   judged["acceptance"], run.noise_context, best,

@@ -147,7 +147,7 @@ def _capacity_message(syn, plant: str, limits) -> str:
     raised = (f"; high-pass corner raised to {d.band[0]:.3g} Hz to fit the stroke"
               if d.corner_raised else "")
     return (f"the table of --plant {plant} cannot hold this RRS: TRS/RRS within "
-            f"{c.tolerance[0]:g}-{c.tolerance[1]:g} at {100 * c.share_within:.1f} % of "
+            f"{c.bounds[0]:g}-{c.bounds[1]:g} at {100 * c.share_within:.1f} % of "
             f"{c.frequencies.size} points (needs {100 * c.required_share:g} %), {frm} "
             f"({lim}{raised}); lower the RRS, use a table with more stroke and velocity, or "
             "pass --allow-reduced to write the motion at the table's capacity")

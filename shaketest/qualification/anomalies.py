@@ -18,7 +18,7 @@ RIGIDITY_LIMIT = 1.10
 def _trs(name: str, c) -> list[str]:
     if c.passed:
         return []
-    lo, hi = c.tolerance
+    lo, hi = c.bounds
     bad = ", ".join(f"{f:.3g}" for f in c.frequencies[~c.within])
     return [f"{name}: {int((~c.within).sum())} of {c.frequencies.size} points outside "
             f"{lo:g}-{hi:g} x RRS (at {bad} Hz), needs {100 * c.required_share:g} % within"]
@@ -42,7 +42,7 @@ def axis_anomalies(v) -> list[str]:
     z = v.zpa
     if not z.passed:
         out.append(f"ZPA: TRS at {z.frequency:g} Hz is {z.ratio:.3f} x the RRS's "
-                   f"{z.rrs / G:.3f} g, outside {z.tolerance[0]:g}-{z.tolerance[1]:g}")
+                   f"{z.rrs / G:.3f} g, outside {z.bounds[0]:g}-{z.bounds[1]:g}")
     if z.rigidity > RIGIDITY_LIMIT:
         out.append(f"the TRS at {z.frequency:g} Hz is {100 * (z.rigidity - 1):.1f} % above the "
                    "table's PGA: the table motion has content there that resonates the rigid "

@@ -21,7 +21,7 @@ import numpy as np
 from ..defaults import SYNTHESIS_AIM, TRS_MARGIN
 from ..signals.metrics import response_spectrum
 from ..signals.trace import Trace
-from .compliance import TOLERANCE, spectrum_compliance
+from .compliance import BOUNDS, spectrum_compliance
 
 AIM = SYNTHESIS_AIM  # the geometric centre of the 0.9-1.3 tolerance (defaults.py)
 _CONVERGED = 0.05  # inner loop stops when every point is within 5 % of the aim
@@ -109,7 +109,7 @@ def refine(fit_of, spectrum, fb, freqs, target, rrs, passes, hold=None,
             # margin, which costs the least stroke, by at most _LOW_STEP a pass; one that does
             # not is left as it is (the table cannot hold it, and each push raises the corner)
             low = freqs < 2 * fit.band[0]
-            floor = _LOW_FLOOR * TOLERANCE[0] * (1 + margin)
+            floor = _LOW_FLOOR * BOUNDS[0] * (1 + margin)
             enough = ratio[low] * floor * rrs.at(np.clip(freqs[low], *rrs.band)) / target[low]
             step = np.clip(enough, 1.0, _LOW_STEP) if judged.passed else 1.0
             ratio[low] = np.minimum(ratio[low], step)

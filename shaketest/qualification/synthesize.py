@@ -307,7 +307,7 @@ def write_motion(syn: Synthesis, path) -> None:
             f"# rrs: {syn.rrs.source}; damping {syn.rrs.damping:g}",
             f"# seed: {syn.seed}; seed record: {syn.seed_record or 'none (random phase)'}",
             f"# sample rate: {m.fs:g} Hz; units: g",
-            f"# trs/rrs within {c.tolerance[0]:g}-{c.tolerance[1]:g}: "
+            f"# trs/rrs within {c.bounds[0]:g}-{c.bounds[1]:g}: "
             f"{100 * c.share_within:.1f} % of {c.frequencies.size} points "
             f"{c.frequencies[0]:g}-{c.frequencies[-1]:g} Hz",
             "time [s],acceleration [g]"]

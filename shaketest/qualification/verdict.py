@@ -11,12 +11,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..defaults import RIGID_FREQUENCY_HZ, TRS_MARGIN
+from ..defaults import RIGID_FREQUENCY_HZ, SPECTRUM_TOLERANCE, TRS_MARGIN
 from ..signals.metrics import response_spectrum
+from ..signals.spectrum_judge import bounds, side
 from ..signals.trace import Trace
 from ..signals.units import G
 from .anomalies import axis_anomalies
-from .compliance import TOLERANCE, SpectrumCompliance, spectrum_compliance
+from .compliance import BOUNDS, SpectrumCompliance, spectrum_compliance
 from .duration import DurationCheck, durations_of
 from .resonance import Resonance
 from .rrs import RRS
@@ -76,7 +77,7 @@ class PGACheck:
 
     pga: float
     zpa: float
-    lower: float = TOLERANCE[0]
+    lower: float = BOUNDS[0]
 
     @property
     def passed(self) -> bool:
@@ -90,14 +91,15 @@ class PGACheck:
 @dataclass(frozen=True)
 class ZPACheck:
     """The TRS at the rigid frequency (the test's zero-period acceleration) against the RRS
-    there, within the spectrum's tolerance; the table's PGA beside it, since a rigid oscillator
-    reads the peak of its base's motion (m/s², Hz)."""
+    there, within the spectrum's tolerance (fractions, judged by
+    :func:`shaketest.signals.spectrum_judge.side`); the table's PGA beside it, since a rigid
+    oscillator reads the peak of its base's motion (m/s², Hz)."""
 
     frequency: float
     trs: float
     rrs: float
     pga: float
-    tolerance: tuple = TOLERANCE
+    tolerance: tuple = SPECTRUM_TOLERANCE
 
     @property
     def ratio(self) -> float:
@@ -109,13 +111,18 @@ class ZPACheck:
         return self.trs / self.pga
 
     @property
+    def bounds(self) -> tuple[float, float]:
+        """(lower, upper) bounds of TRS/RRS: 1 plus the tolerance."""
+        return bounds(self.tolerance)
+
+    @property
     def passed(self) -> bool:
-        lo, hi = self.tolerance
-        return lo <= self.ratio <= hi
+        return int(side(self.ratio, self.tolerance)) == 0
 
     def as_dict(self) -> dict:
         return {"frequency_hz": self.frequency, "trs_g": self.trs / G, "rrs_g": self.rrs / G,
-                "ratio": self.ratio, "tolerance": list(self.tolerance), "pga_g": self.pga / G,
+                "ratio": self.ratio, "tolerance": list(self.tolerance),
+                "bounds": list(self.bounds), "pga_g": self.pga / G,
                 "trs_over_pga": self.rigidity, "passed": self.passed}
 
 

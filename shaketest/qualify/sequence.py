@@ -278,7 +278,7 @@ def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
         raise LimitError(
             f"{plan.path}: [rrs] the table of [table] plant = {plan.table['plant']!r} cannot "
             f"hold this RRS on axis {axis}: the fitted motion's TRS is within "
-            f"{c.tolerance[0]:g}-{c.tolerance[1]:g} of the RRS at {100 * c.share_within:.1f} % "
+            f"{c.bounds[0]:g}-{c.bounds[1]:g} of the RRS at {100 * c.share_within:.1f} % "
             f"of {c.frequencies.size} points (needs {100 * c.required_share:g} %); lower sds "
             "or use a table with more stroke and velocity (docs/qualification-spectra.md)")
     write_motion(syn, steps.start(name, inputs, f"{axis}/motion.csv"))
@@ -321,7 +321,7 @@ def _iterate(plan, steps: Steps, axis: str, rrs: RRS, motion: str, note) -> str:
         acc = run.reference.with_data(run.completed[-1].response.channels["acceleration"])
         c = spectrum_compliance(acc, rrs, required_share=plan.judge["share"])
         if _qualifies(c, plan.judge) and run.stop_reason is None:
-            raise _Complied(f"qualified: TRS within {c.tolerance[0]:g}-{c.tolerance[1]:g} x "
+            raise _Complied(f"qualified: TRS within {c.bounds[0]:g}-{c.bounds[1]:g} x "
                             f"RRS at {100 * c.share_within:.1f} % of {c.frequencies.size} "
                             f"points, {100 * c.margin:.1f} % inside the nearer bound, after "
                             f"pass {len(run.completed)}")

@@ -13,7 +13,8 @@ stored beside them and flags any disagreement.
 The qualification check compares the 5 %-damped pseudo-acceleration spectra of achieved (TRS)
 and reference (RRS) motion, ``PSA(f) = (2πf)² max|u|`` (Nigam–Jennings, see
 :mod:`shaketest.signals.metrics`), at the same log-spaced frequencies as the metrics' TRS/RRS
-ratio: it passes when ``1 + lo <= TRS/RRS <= 1 + hi`` at every one of them (default −10 %/+30 %).
+ratio: it passes when ``1 + lo <= TRS/RRS <= 1 + hi`` at every one of them (default −10 %/+30 %),
+judged by the one TRS/RRS judge (:mod:`shaketest.signals.spectrum_judge`).
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ from ..defaults import (
     SPECTRUM_POINTS,
 )
 from ..defaults import SPECTRUM_TOLERANCE as DEFAULT_TOLERANCE
-from ..errors import ArtifactError, InputError
+from ..errors import ArtifactError
 from ..signals.metrics import compute_metrics, response_spectrum
+from ..signals.spectrum_judge import SpectrumJudgement
 
 #: metrics compared between stored and recomputed (fractions, g²/Hz, ratios)
 ITERATE_KEYS = ("peak_error_fraction", "rms_error_fraction", "correlation",
@@ -192,95 +194,9 @@ def recompute_sine(art: Artifact) -> Recomputation:
     return Recomputation(final, stored, [], compare(stored, final, SINE_KEYS, "metrics"))
 
 
-def check_tolerance(tolerance) -> tuple[float, float]:
-    """``(lo, hi)`` as floats with ``-1 < lo <= 0 <= hi``.
-
-    Raises
-    ------
-    InputError
-        Naming ``--tolerance`` and what a valid band looks like.
-    """
-    try:
-        lo, hi = (float(t) for t in tolerance)
-    except (TypeError, ValueError):
-        raise InputError(f"--tolerance {tolerance!r}: give two numbers LO HI, e.g. "
-                         "--tolerance -0.1 0.3") from None
-    if not (-1.0 < lo <= 0.0 <= hi and math.isfinite(hi)):
-        raise InputError(f"--tolerance {lo:g} {hi:g}: need -1 < LO <= 0 <= HI (fractions of "
-                         "the reference spectrum, e.g. -0.1 0.3 for −10 %/+30 %)")
-    return lo, hi
-
-
-@dataclass(frozen=True)
-class SpectrumCheck:
-    """TRS against RRS within a tolerance band.
-
-    Parameters
-    ----------
-    frequencies : ndarray
-        Oscillator frequencies, Hz.
-    psa_reference, psa_achieved : ndarray
-        Pseudo-accelerations, m/s².
-    tolerance : (float, float)
-        Allowed fractions below and above the reference (−0.10, +0.30).
-    damping : float
-        Damping ratio of the oscillators.
-    """
-
-    frequencies: np.ndarray
-    psa_reference: np.ndarray
-    psa_achieved: np.ndarray
-    tolerance: tuple
-    damping: float
-
-    @property
-    def ratio(self) -> np.ndarray:
-        """TRS/RRS at every frequency."""
-        return self.psa_achieved / self.psa_reference
-
-    @property
-    def side(self) -> np.ndarray:
-        """−1 below the band, +1 above it, 0 within."""
-        r = self.ratio
-        lo, hi = self.tolerance
-        return np.where(r < 1 + lo, -1, np.where(r > 1 + hi, 1, 0))
-
-    @property
-    def passed(self) -> bool:
-        return not np.any(self.side)
-
-    def band_text(self) -> str:
-        lo, hi = self.tolerance
-        return f"{100 * lo:+.0f} %/{100 * hi:+.0f} %".replace("-", "−")
-
-    def line(self) -> str:
-        """One PASS/FAIL sentence naming the frequencies outside the band."""
-        f = self.frequencies
-        what = (f"TRS/RRS ({100 * self.damping:g} %-damped) within {self.band_text()}")
-        span = f"{f[0]:g}–{f[-1]:g} Hz"
-        if self.passed:
-            return f"PASS: {what} at all {f.size} frequencies, {span}"
-        side = self.side
-        n = int(np.count_nonzero(side))
-        return (f"FAIL: {what} missed at {n} of {f.size} frequencies ({span}): "
-                f"{outside_ranges(f, side)}")
-
-
-def outside_ranges(f: np.ndarray, side: np.ndarray) -> str:
-    """Runs of consecutive frequencies on the same side, e.g. ``1.00–1.35 Hz low, 15.2 Hz high``.
-    """
-    parts, i = [], 0
-    while i < f.size:
-        if side[i] == 0:
-            i += 1
-            continue
-        j = i
-        while j + 1 < f.size and side[j + 1] == side[i]:
-            j += 1
-        where = f"{f[i]:.3g} Hz" if i == j else f"{f[i]:.3g}–{f[j]:.3g} Hz"
-        parts.append(f"{where} {'low' if side[i] < 0 else 'high'}")
-        i = j + 1
-    return ", ".join(parts)
+#: TRS against RRS within a tolerance band: the one judge
+#: (:class:`shaketest.signals.spectrum_judge.SpectrumJudgement`), every point required
+SpectrumCheck = SpectrumJudgement
 
 
 def spectrum_check(reference, achieved, tolerance=DEFAULT_TOLERANCE, band=SPECTRUM_BAND_HZ,
@@ -288,12 +204,15 @@ def spectrum_check(reference, achieved, tolerance=DEFAULT_TOLERANCE, band=SPECTR
     """Response spectra of ``achieved`` and ``reference`` (Traces, m/s²) over ``band``.
 
     ``n`` log-spaced frequencies, the grid of :func:`shaketest.signals.metrics.spectrum_ratio`, so
-    the extremes of the ratio are the stored ``trs_rrs_ratio_min``/``max``.
+    the extremes of the ratio are the stored ``trs_rrs_ratio_min``/``max``. ``tolerance``
+    (fractions, below and above) is taken as given: the report checks ``--tolerance`` once
+    (:func:`check_tolerance`), and a specification's ``trs_rrs_min``/``max`` may lie anywhere
+    :func:`shaketest.signals.criteria.resolve_spec` accepts.
     """
     f = np.geomspace(band[0], band[1], n)
     rr = response_spectrum(reference, f, damping).psa
     ra = response_spectrum(achieved, f, damping).psa
-    return SpectrumCheck(f, rr, ra, check_tolerance(tolerance), damping)
+    return SpectrumCheck(f, ra, rr, damping, tuple(float(x) for x in tolerance))
 
 
 def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
@@ -311,8 +230,8 @@ def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
     cached = cache or {}
     if (cached.get("key", (None,) * 4)[2:] == (band, damping)
             and np.array_equal(cached.get("spectrum_frequencies"), f)):
-        return SpectrumCheck(f, cached["psa"], response_spectrum(acc, f, damping).psa,
-                             check_tolerance(tolerance), damping)
+        return SpectrumCheck(f, response_spectrum(acc, f, damping).psa, cached["psa"], damping,
+                             tuple(float(x) for x in tolerance))
     return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)
 
 

@@ -21,7 +21,8 @@ from .. import __version__
 from ..artifacts import command_line
 from ..defaults import REPORT_FORMATS as FORMATS  # every output it can write, the default
 from ..errors import ArtifactError, InputError
-from .acceptance import DEFAULT_TOLERANCE, check_tolerance
+from ..signals.spectrum_judge import check_tolerance
+from .acceptance import DEFAULT_TOLERANCE
 from .content import RenderedFigure, ReportContent
 from .runs import load_runs
 from .sections import (

@@ -24,7 +24,7 @@ def trs_figure(axis: str, verdict) -> style.Plot:
     their ratio."""
     c = verdict.trs
     f, rrs, trs = c.frequencies, style.to_g(c.rrs), style.to_g(c.trs)
-    lo, hi = c.tolerance
+    lo, hi = c.bounds
     fig, axes = style.new_figure(2, 1, f"Axis {axis}: test response spectrum against the "
                                  "required one", sharex=True,
                                  gridspec_kw={"height_ratios": [2, 1]})
@@ -94,7 +94,7 @@ def resonance_figure(axis: str, verdict, pre: Path, post: Path) -> style.Plot | 
 
 
 def _trs_line(c) -> str:
-    lo, hi = c.tolerance
+    lo, hi = c.bounds
     return (f"{'PASS' if c.passed else 'FAIL'}: {int(c.within.sum())} of {c.frequencies.size} "
             f"points ({100 * c.share_within:.1f} %) within {100 * (lo - 1):+.0f}/"
             f"{100 * (hi - 1):+.0f} %, needs {100 * c.required_share:g} %; TRS/RRS "
@@ -108,7 +108,7 @@ def _pf(ok: bool) -> str:
 def _trs_row(label: str, c) -> list:
     return [label, f"{100 * c.share_within:.1f} % of {c.frequencies.size} points "
             f"(TRS/RRS {c.ratio.min():.3f}-{c.ratio.max():.3f})",
-            f"≥ {100 * c.required_share:g} % within {c.tolerance[0]:g}-{c.tolerance[1]:g}",
+            f"≥ {100 * c.required_share:g} % within {c.bounds[0]:g}-{c.bounds[1]:g}",
             _pf(c.passed)]
 
 
@@ -131,7 +131,7 @@ def checks_table(v) -> Table:
              "met" if v.margin_met else "short"],
             [f"ZPA: TRS at the rigid frequency {z.frequency:g} Hz", f"{z.trs / G:.3f} g = "
              f"{z.ratio:.3f} × RRS (TRS/PGA {z.rigidity:.3f})",
-             f"{z.tolerance[0]:g}-{z.tolerance[1]:g} × {z.rrs / G:.3f} g", _pf(z.passed)],
+             f"{z.bounds[0]:g}-{z.bounds[1]:g} × {z.rrs / G:.3f} g", _pf(z.passed)],
             ["peak table acceleration", f"{p.pga / G:.3f} g",
              f"≥ {p.lower:g} × ZPA = {p.lower * p.zpa / G:.3f} g", _pf(p.passed)],
             *_duration_rows("motion", v.duration),

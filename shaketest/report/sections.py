@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from functools import partial
 
 from ..artifacts import file_digest
+from ..signals.spectrum_judge import tolerance_of_spec
 from . import compare, other_kinds
 from .acceptance import (
     Recomputation,
@@ -35,6 +36,7 @@ from .verdicts import (
     iterate_verdict,
     lab_scores,
     passes_verdict_table,
+    report_spec,
     scores_table,
     sine_verdict,
     verdict_table,
@@ -64,9 +66,11 @@ class Analysis:
 
 def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
     """Recompute the run's metrics, judge them (:mod:`.verdicts`) and, for iterate, check the
-    response spectrum of the best pass."""
+    response spectrum of the best pass against the verdict's own TRS/RRS bounds (the run's
+    stored acceptance, ``--tolerance`` and ``--accept``: one judge, one answer)."""
     if run.group == "iterate-axes":
-        return Analysis(run, axes=analyse_axes(run.art, tolerance))
+        spec = report_spec(run.art, tolerance, accept)
+        return Analysis(run, axes=analyse_axes(run.art, tolerance_of_spec(spec)))
     if run.group == "impedance-axes":
         return Analysis(run, summary=axes_impedance_summary(run.art))
     if run.group == "tripped":
@@ -75,7 +79,7 @@ def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
         rc = recompute_iterate(run.art)
         rv = iterate_verdict(run.art, rc, tolerance, accept)
         rc.best = run.shown_pass = rv.best
-        check = iterate_spectrum_check(run.art, tolerance, rv.best, rc.cache)
+        check = iterate_spectrum_check(run.art, tolerance_of_spec(rv.spec), rv.best, rc.cache)
         return Analysis(run, rc, check, verdict=rv, scores=lab_scores(run.art, rc, check))
     if run.kind == "sine":
         rc = recompute_sine(run.art)

@@ -37,6 +37,7 @@ from ..defaults import (
 )
 from ..errors import InputError
 from .noise_floor import NoiseContext
+from .spectrum_judge import bounds
 from .units import G
 
 __all__ = ["NoiseContext", "Verdict", "CriterionResult", "judge", "judge_sine", "judge_sweep",
@@ -58,9 +59,9 @@ EARTHQUAKE = (
      "max(3 σ, 2 % of reference RMS), docs/acceptance.md"),
     ("high_band_ratio", "high_band_noise_ratio", "max", "50–500 Hz content / sensor noise",
      ACCEPT_HIGH_BAND_RATIO, "lab practice"),
-    ("trs_rrs_min", "trs_rrs_ratio_min", "min", "TRS/RRS, lowest", 1 + SPECTRUM_TOLERANCE[0],
+    ("trs_rrs_min", "trs_rrs_ratio_min", "min", "TRS/RRS, lowest", bounds(SPECTRUM_TOLERANCE)[0],
      "−10 %/+30 %, the usual qualification band"),
-    ("trs_rrs_max", "trs_rrs_ratio_max", "max", "TRS/RRS, highest", 1 + SPECTRUM_TOLERANCE[1],
+    ("trs_rrs_max", "trs_rrs_ratio_max", "max", "TRS/RRS, highest", bounds(SPECTRUM_TOLERANCE)[1],
      "−10 %/+30 %, the usual qualification band"),
     # when the stroke fit changed the record: the TRS against the record as given, judged
     # against the TRS/RRS thresholds (n/a when the record was played as given)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..defaults import SPECTRUM_TOLERANCE
+from .spectrum_judge import side
 from .units import G
 
 #: Anderson's ten measures, in his order (C1 … C10)
@@ -163,7 +164,7 @@ def ncree(reference: np.ndarray, achieved: np.ndarray, psa_reference: np.ndarray
     r, a = np.asarray(reference, float), np.asarray(achieved, float)
     ratio = np.asarray(psa_achieved, float) / np.asarray(psa_reference, float)
     lo, hi = tolerance
-    outside = (ratio < 1 + lo) | (ratio > 1 + hi)
+    outside = side(ratio, tolerance) != 0
     pr = float(np.max(np.abs(r)))
     return NcreeScore(float(np.sqrt(np.mean((a - r) ** 2)) / np.sqrt(np.mean(r * r))),
                       float(np.mean(outside)), (float(np.max(np.abs(a))) - pr) / pr,

@@ -101,10 +101,11 @@ class Metrics:
     def trs_given_passed(self) -> bool:
         """Whether the TRS against the record as given is within
         :data:`~shaketest.defaults.SPECTRUM_TOLERANCE` (True when the record was not changed)."""
+        from .spectrum_judge import extremes_comply
+
         if self.trs_given is None:
             return True
-        lo, hi = SPECTRUM_TOLERANCE
-        return 1 + lo <= self.trs_given[0] and self.trs_given[1] <= 1 + hi
+        return extremes_comply(self.trs_given[0], self.trs_given[1], SPECTRUM_TOLERANCE)
 
     @property
     def passed(self) -> bool:
