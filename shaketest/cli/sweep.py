@@ -12,6 +12,9 @@ from .common import (
     BACKEND,
     CONTROLLER,
     JSON,
+    LIVE,
+    LIVE_PORT,
+    LIVE_TERMINAL,
     OVERWRITE,
     PLANT,
     SEED,
@@ -20,6 +23,7 @@ from .common import (
     frame_progress,
     given,
     judged,
+    live_option,
 )
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
@@ -45,6 +49,8 @@ def register(app: typer.Typer) -> None:
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               accept: list[str] = ACCEPT,
+              live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+              live_port: int = LIVE_PORT,
               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
         from ..backends import make_backend
@@ -61,8 +67,9 @@ def register(app: typer.Typer) -> None:
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
                   "amplitude_g": amplitude, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
-        with table, frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
-                                   not json_out) as on_frame:
+        with live_option(output, "sweep", live_page, live_terminal, live_port), table, \
+                frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
+                               not (json_out or live_terminal)) as on_frame:
             if not given(ctx, "amplitude"):
                 fitted = fitted_spec(spec, table.info)
                 if fitted is not spec:
@@ -126,6 +133,8 @@ def register(app: typer.Typer) -> None:
              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
+             live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
+             live_port: int = LIVE_PORT,
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine-beat test (IEEE 693): beats of a sine under a half-sine envelope."""
         from ..backends import make_backend
@@ -139,7 +148,8 @@ def register(app: typer.Typer) -> None:
         params = {"freq_hz": freq, "cycles": cycles, "beats": beats, "amplitude_g": amplitude,
                   "pause_s": pause, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
-        with table, frame_progress(f"beat {freq:g} Hz", not json_out) as on_frame:
+        with live_option(output, "beat", live_page, live_terminal, live_port), table, \
+                frame_progress(f"beat {freq:g} Hz", not (json_out or live_terminal)) as on_frame:
             result = beat_stage(table, spec, params, output, specimen_channel, on_frame)
         m = result.metrics()
         if json_out:
