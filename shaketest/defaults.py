@@ -410,3 +410,23 @@ RESONANCE_SHIFT = 0.10
 
 #: log-spaced oscillator frequencies of a pass's RotD50/RotD100 ratio over SPECTRUM_BAND_HZ
 ROTD_POINTS = 20
+
+# --- the live view (docs/live.md) ---------------------------------------------------------------
+
+#: port the live page is served on (127.0.0.1 only): in the private range, beside the rig
+#: emulator's; 0 takes any free port (the URL is printed)
+LIVE_PORT = 50080
+#: the live page's address: the loopback interface only (a page of the table's state is for
+#: this machine; forward it with ssh -L to look from elsewhere), as the rig emulator's default
+LIVE_HOST = RIG_HOST
+#: points per curve the page is sent: a 1000-px-wide plot shows no more, and an update stays a
+#: few tens of kB however long the record
+LIVE_PLOT_POINTS = 1200
+#: windows a sweep frame is cut into for its transmissibility: a 2 s frame gives a point per
+#: 0.25 s, finer than the sweep's frequency moves in a resonance's half-power band at 1 oct/min
+LIVE_SWEEP_WINDOWS_PER_FRAME = 8
+#: s the page a run serves stays up after the run ends, to show its last state; the viewer
+#: then exits by itself (it never outlives the run by more)
+LIVE_LINGER_S = 60.0
+#: s between two looks at the side channel for new lines: well under a frame on any table
+LIVE_POLL_S = 0.05

@@ -233,9 +233,15 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     drive, (start, stop) = sine_drive(spec, info.fs, gain, sine_ramp_seconds(info))
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
                           what=what, specimen=info.specimen)
-    table = sine_guard(spec, info, drive.npts).command * (1.0 + AMPLITUDE_OVERSHOOT)
+    guard = sine_guard(spec, info, drive.npts)
+    from ..live import channel as live
+
+    if live.active():
+        live.stage("sine", fs=info.fs, reference=-guard.command, freq=spec.freq,  # ÿ = −ω²y
+                   amplitude=spec.amplitude, window=[start, stop])
+    table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
     require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
-                            spec.amplitude)  # the most the guard lets through
+                            spec.amplitude)
     if info.specimen is not None:  # a resonant specimen: the amplitude loop (§3a)
         drive, response = _closed_loop(backend, spec, gain, what, on_frame)
     else:  # a rigid table plays the drive as made (and as the golden artifacts hold it)

@@ -232,6 +232,11 @@ def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = No
     channel = specimen_channel_of(backend, specimen_channel)
     bd = beat_drive(spec, backend.info.fs)
     guard, player = beat_guard(backend, spec, bd, channel, on_frame)
+    from ..live import channel as live
+
+    if live.active():
+        live.stage("beat", fs=backend.info.fs, reference=bd.command.data, freq=spec.freq,
+                   amplitude=spec.amplitude)
     response = play_beats(backend, spec, bd, guard, player)
     played = BeatDrive(bd.drive.with_data(player.drive), bd.command, bd.windows)
     return BeatResult(spec, played, response, channel,

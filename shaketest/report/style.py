@@ -195,6 +195,21 @@ def envelope(t: np.ndarray, y: np.ndarray, n: int = 2500) -> tuple[np.ndarray, n
     return t[idx], y[idx]
 
 
+def freeze_layout(fig) -> None:
+    """Lay ``fig`` out as :func:`png_bytes` does (log labels tidied, :data:`DPI`, constrained
+    layout found with the Agg renderer) and freeze it there, without drawing it: a process
+    that writes only the PDF pages gets the positions the PNG has."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    tidy_log_axes(fig)
+    fig.set_dpi(DPI)
+    FigureCanvasAgg(fig)
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+    fig.set_layout_engine("none")
+
+
 def png_bytes(fig) -> bytes:
     """Draw ``fig`` once with Agg at :data:`DPI` and return it as PNG, caption margin cut off.
 
@@ -213,6 +228,7 @@ def png_bytes(fig) -> bytes:
     rgba = np.asarray(canvas.buffer_rgba())
     keep = rgba.shape[0] - int(round(CAPTION_INCHES * DPI)) + 4
     buf = io.BytesIO()
-    Image.fromarray(rgba[:keep, :, :3]).save(buf, format="png", optimize=True)
+    # zlib level 6 without the optimizer: 5x faster to encode for a file 3 % larger
+    Image.fromarray(rgba[:keep, :, :3]).save(buf, format="png")
     fig.set_layout_engine("none")
     return buf.getvalue()

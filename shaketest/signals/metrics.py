@@ -101,10 +101,11 @@ class Metrics:
     def trs_given_passed(self) -> bool:
         """Whether the TRS against the record as given is within
         :data:`~shaketest.defaults.SPECTRUM_TOLERANCE` (True when the record was not changed)."""
+        from .spectrum_judge import extremes_comply
+
         if self.trs_given is None:
             return True
-        lo, hi = SPECTRUM_TOLERANCE
-        return 1 + lo <= self.trs_given[0] and self.trs_given[1] <= 1 + hi
+        return extremes_comply(self.trs_given[0], self.trs_given[1], SPECTRUM_TOLERANCE)
 
     @property
     def passed(self) -> bool:
@@ -245,6 +246,9 @@ def sdof_displacement(acc: Trace, frequency: float,
     sample, where the excitation is taken as zero. A trace of several channels gives one
     response per channel, (n × channels), all filtered in one call.
     """
+    from .scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
     from scipy.signal import lfilter
 
     phi, gamma = nigam_jennings(2 * np.pi * frequency, damping, acc.dt)
@@ -310,13 +314,14 @@ def welch_psd(acc: Trace, nperseg: int | None = None) -> tuple[np.ndarray, np.nd
     to the power of two nearest 8 s of samples (8192 at 1 kHz: 0.12 Hz resolution), at most the
     trace length.
     """
-    from scipy.signal import welch
+    from .welch import Segments
 
     if nperseg is None:
         nperseg = int(2 ** round(np.log2(8.0 * acc.fs)))
     nperseg = min(nperseg, acc.npts)
-    f, p = welch(acc.data / G, fs=acc.fs, window="hann", nperseg=nperseg)
-    return f, p
+    # scipy.signal.welch(acc / G, fs, "hann", nperseg), to the bit (signals/welch.py)
+    segments = Segments(acc.fs, nperseg, nperseg // 2, "hann", "constant")
+    return segments.frequencies, segments.auto(segments.transform(acc.data / G))
 
 
 def compute_metrics(reference: Trace, achieved: Trace, band=BAND_HZ,
