@@ -165,6 +165,26 @@ FRICTION_LEVELS = 14
 FRICTION_V_MIN = 1e-3
 #: amplitude of the pre-sliding sines, µm: a few µm keeps the bristles from sliding
 FRICTION_PRESLIDING_AMPLITUDE_UM = 8.0
+#: share of the stroke (either side of centre) a Stribeck run travels across
+FRICTION_STROKE_FRACTION = 0.75
+#: peak of the sin² acceleration pulse between cruises, m/s²: at most half a table's limit
+FRICTION_ACCELERATION = 20.0
+#: cruise a Stribeck pass aims at, s (capped by the stroke)
+FRICTION_CRUISE_S = 1.5
+#: measured cruise each direction needs at a level, s: fast levels repeat passes until it
+FRICTION_MIN_WINDOW_S = 0.3
+#: cruise left out after each acceleration pulse, m (or FRICTION_SETTLE_S, whichever is
+#: longer): the bristles settle over a few F_s/σ0 of travel after a reversal
+FRICTION_SETTLE_DISTANCE = 0.5e-3
+#: ... s: the loop settles over a few oil-column periods after the pulse
+FRICTION_SETTLE_S = 0.03
+#: start amplitude of the decaying 5 Hz sine that relieves the bristles before the
+#: pre-sliding sines, m
+FRICTION_RELIEF_AMPLITUDE = 0.25e-3
+#: frequencies of the pre-sliding sines, Hz: two octaves and more for σ0 and σ1
+FRICTION_PRESLIDING_FREQS_HZ = (2.0, 5.0, 10.0, 20.0)
+#: measured time of each pre-sliding sine, s (rounded up to whole cycles)
+FRICTION_PRESLIDING_S = 3.0
 
 # --- the rig emulator (docs/rig-protocol.md) ---------------------------------------------------
 

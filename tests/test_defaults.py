@@ -345,6 +345,13 @@ def test_the_friction_config_and_its_command_agree():
     assert (cfg.levels, cfg.v_min) == (params["levels"], params["v_min"]) == (
         D.FRICTION_LEVELS, D.FRICTION_V_MIN)
     assert cfg.presliding_amplitude == params["amplitude_um"] * 1e-6 == 8e-6
+    assert (cfg.stroke_fraction, cfg.acceleration, cfg.cruise_time, cfg.min_window_time,
+            cfg.settle_distance, cfg.settle_time, cfg.relief_amplitude, cfg.presliding_freqs,
+            cfg.presliding_seconds) == (
+        D.FRICTION_STROKE_FRACTION, D.FRICTION_ACCELERATION, D.FRICTION_CRUISE_S,
+        D.FRICTION_MIN_WINDOW_S, D.FRICTION_SETTLE_DISTANCE, D.FRICTION_SETTLE_S,
+        D.FRICTION_RELIEF_AMPLITUDE, D.FRICTION_PRESLIDING_FREQS_HZ, D.FRICTION_PRESLIDING_S)
+    assert params["controller"] == D.FRICTION_CONTROLLER
 
 
 def test_every_default_has_a_line_saying_why():

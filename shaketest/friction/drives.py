@@ -21,7 +21,20 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..defaults import FRICTION_LEVELS, FRICTION_PRESLIDING_AMPLITUDE_UM, FRICTION_V_MIN
+from ..defaults import (
+    FRICTION_ACCELERATION,
+    FRICTION_CRUISE_S,
+    FRICTION_LEVELS,
+    FRICTION_MIN_WINDOW_S,
+    FRICTION_PRESLIDING_AMPLITUDE_UM,
+    FRICTION_PRESLIDING_FREQS_HZ,
+    FRICTION_PRESLIDING_S,
+    FRICTION_RELIEF_AMPLITUDE,
+    FRICTION_SETTLE_DISTANCE,
+    FRICTION_SETTLE_S,
+    FRICTION_STROKE_FRACTION,
+    FRICTION_V_MIN,
+)
 from ..errors import InputError
 from ..safety.limits import TableLimits
 
@@ -64,16 +77,16 @@ class FrictionTestConfig:
     levels: int = FRICTION_LEVELS
     v_min: float = FRICTION_V_MIN
     v_max: float | None = None
-    stroke_fraction: float = 0.75
-    acceleration: float = 20.0
-    cruise_time: float = 1.5
-    min_window_time: float = 0.3
-    settle_distance: float = 0.5e-3
-    settle_time: float = 0.03
-    relief_amplitude: float = 0.25e-3
+    stroke_fraction: float = FRICTION_STROKE_FRACTION
+    acceleration: float = FRICTION_ACCELERATION
+    cruise_time: float = FRICTION_CRUISE_S
+    min_window_time: float = FRICTION_MIN_WINDOW_S
+    settle_distance: float = FRICTION_SETTLE_DISTANCE
+    settle_time: float = FRICTION_SETTLE_S
+    relief_amplitude: float = FRICTION_RELIEF_AMPLITUDE
     presliding_amplitude: float = FRICTION_PRESLIDING_AMPLITUDE_UM * 1e-6
-    presliding_freqs: tuple = (2.0, 5.0, 10.0, 20.0)
-    presliding_seconds: float = 3.0
+    presliding_freqs: tuple = FRICTION_PRESLIDING_FREQS_HZ
+    presliding_seconds: float = FRICTION_PRESLIDING_S
 
     def as_dict(self) -> dict:
         d = asdict(self)
