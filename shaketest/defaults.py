@@ -324,7 +324,7 @@ COMMISSION_SINE_FRACTION = 0.1
 #: middle half of the steady part locked in
 COMMISSION_SINE_S = 6.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
-#: commissioned, runs El Centro with three controllers and once rehearsed, about 1.6 min here
+#: commissioned, runs 3 records × 3 controllers and El Centro once rehearsed, 4–6 min here
 BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
 #: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)

@@ -19,7 +19,6 @@ from shaketest.plant.presets import load_preset
 from shaketest.plant.settings import ControllerSettings
 from shaketest.plant.table import with_controller_of
 
-
 #: a simulated table's first frame may compile its kernel on a loaded machine: bounds on the
 #: rig's play and the client's wait well above that (nothing here is timed)
 SLOW = {"ramp_down_seconds": 60.0}

@@ -146,6 +146,8 @@ def summary(rows: list[dict]) -> dict:
            "backstepping_not_worse_in_band": sum(w is True for w in worse),
            "backstepping_worse_in_band": sum(w is False for w in worse),
            "rehearsed_runs": len(rehearsed),
+           "rehearsed_errors": sum("error" in x for r in rows
+                                   for x in r.get("rehearsed", {}).values()),
            "rehearsed_first_pass_within_3pct": sum(x["first_pass_inband"] <= REHEARSED_BOUND
                                                    for x in rehearsed)}
     return {k: int(v) for k, v in out.items()}
@@ -156,6 +158,13 @@ def _pct(x, digits: int = 1, sign: bool = True) -> str:
         return "—"
     text = f"{100 * x:+.{digits}f} %" if sign else f"{100 * x:.{digits}f} %"
     return text.replace("-", "−")
+
+
+def _failure(error: str) -> str:
+    """A run's error in a word or two: the loop diverged, an interlock tripped, or refused."""
+    if "no longer finite" in error:
+        return "diverged"
+    return "tripped" if "interlock tripped" in error else "refused"
 
 
 def _flag(text: str, ok: bool) -> str:
@@ -175,7 +184,7 @@ def _backstepping_cells(row: dict) -> list[str]:
     bs = [c["backstepping"] for _, c in cases]
     ok = [x for x in bs if "error" not in x]
     if not ok:
-        return [f"0/{len(bs)} ({bs[0]['error'][:40]})" if bs else "—"] + ["—"] * 5
+        return [f"**0/{len(bs)}: {_failure(bs[0]['error'])}**" if bs else "—"] + ["—"] * 5
     worst = max(ok, key=lambda x: x["inband_rms_error"] / x["inband_bound"])
     corr = min(x["correlation"] for x in ok)
     high = max(x["high_band_ratio"] for x in ok)
@@ -213,8 +222,9 @@ def markdown(rows: list[dict]) -> str:
         plain = r.get("runs", {}).get(f"backstepping/{RECORDS[0]}", {})
         reh = next(iter(r.get("rehearsed", {}).values()), {})
         first = (f"{_pct(plain.get('first_pass_inband'), 2, False)} / "
-                 + _flag(_pct(reh.get("first_pass_inband"), 2, False),
-                         reh.get("first_pass_inband", 1.0) <= REHEARSED_BOUND))
+                 + (f"**{_failure(reh['error'])}**" if "error" in reh else
+                    _flag(_pct(reh.get("first_pass_inband"), 2, False),
+                          reh.get("first_pass_inband", 1.0) <= REHEARSED_BOUND)))
         lines.append("| " + " | ".join([
             str(r["seed"]), _table_cell(t),
             _flag(_pct(f["valve_bandwidth"], 2), abs(f["valve_bandwidth"]) <= 0.10),
@@ -244,8 +254,10 @@ def aggregate_markdown(s: dict) -> str:
              *every(s["specimen_within_2pct"], s["specimens"])),
             ("every designed loop meets its margins on the truth, ≥ 95 % of tables",
              *share(s["tables_all_loops_met_on_truth"], n)),
-            ("no designed loop unstable on the truth",
+            ("no designed loop unstable on the truth (linear, friction-free margins)",
              *every(s["loops"] - s["loops_unstable_on_truth"], s["loops"])),
+            ("every run completes: no divergence, trip or refusal (runs on the truth)",
+             *every(s["runs"] - s["run_errors"], s["runs"])),
             ("backstepping meets the whole bound, ≥ 95 % of table × record cases",
              *share(s["backstepping_cases_passed"], cases)),
             ("… correlation ≥ 99 %", *share(s["backstepping_correlation_passed"], cases)),
@@ -256,8 +268,10 @@ def aggregate_markdown(s: dict) -> str:
             ("… TRS/RRS within −10/+30 %", *share(s["backstepping_trs_passed"], cases)),
             ("backstepping never worse than PID or TVC in band",
              *every(s["backstepping_not_worse_in_band"], cases)),
-            ("rehearsed first pass ≤ 3 % in band (El Centro)",
-             *every(s["rehearsed_first_pass_within_3pct"], s["rehearsed_runs"]))]
+            ("rehearsed first pass ≤ 3 % in band (El Centro; of the rehearsals that ran)",
+             *every(s["rehearsed_first_pass_within_3pct"], s["rehearsed_runs"])),
+            ("every rehearsal completes", *every(s["rehearsed_runs"],
+                                                 s["rehearsed_runs"] + s["rehearsed_errors"]))]
     lines = ["| bound | measured | |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     return "\n".join(lines) + "\n"
