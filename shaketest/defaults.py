@@ -233,6 +233,23 @@ SINE_FEEDFORWARD_DEADBAND = 0.02
 #: largest correction of a drive by a predicted table response (either way): a prediction
 #: asking for more is not trusted and the test is refused
 FEEDFORWARD_MAX_GAIN = 4.0
+#: the sweep's drive gain may not rise above (1 + this) times the smallest gain measured right
+#: within the hold below (docs/qualification-sweep.md §3a)
+SWEEP_RISE_MARGIN = 0.03
+#: the hold, in time constants 1/(ζωₙ) of the declared specimen: a dip of the table's response
+#: its free vibration fills again is over by then (e^-2 of it is left)
+SWEEP_HOLD_TIME_CONSTANTS = 2.0
+#: a sine's hold, from its start: its response builds up over 1/(ζωₙ) (e^-3 short after three)
+SINE_HOLD_TIME_CONSTANTS = 3.0
+#: a sine's drive gain rises by at most this factor per 0.2 s frame: at an antiresonance the
+#: table answers a step of the drive at once and the specimen takes it back only slowly
+SINE_MAX_RISE = 1.1
+#: a falling drive gain is carried this many times as far along its trend as a rising one
+#: (the table's gain climbs fastest just before a peak; tuned on the tuning tables, §3a)
+SWEEP_FALLING_LEAD = 1.5
+#: a sine-beat after the first is played at the gain its predecessor measured, raised by at
+#: most this factor (docs/qualification-sweep.md §6a)
+BEAT_MAX_RISE = 1.5
 
 # --- hysteretic specimens ([specimen] model = "bouc-wen", docs/theory.md §8) ---------------------
 
@@ -329,6 +346,11 @@ BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
 #: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)
 BENCH_COMMISSION_HELD_OUT_SEED = 2000
+#: commissioning tables run at once by `shaketest bench --only commissioning` (--workers)
+BENCH_COMMISSION_WORKERS = 1
+#: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the
+#: issue's two specimens); each runs a sweep, a beat and a sine, about 30 s here
+BENCH_AMPLITUDE_TABLES = 6
 #: tables `shaketest bench --only commissioning` runs at once: one, so a table's timings are
 #: its own on a shared machine (--workers N for a quicker, noisier pass)
 BENCH_COMMISSION_WORKERS = 1
