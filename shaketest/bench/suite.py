@@ -15,7 +15,7 @@ from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
 SECTIONS = ("kernel", "iterate", "chain", "rig", "campaign", "limits", "multiaxis",
-            "commissioning")
+            "commissioning", "amplitude")
 
 
 def elcentro_wall_time() -> dict:
@@ -74,6 +74,7 @@ STEPS = {
     "limits": ("limits: limit check of a 1-hour drive",),
     "multiaxis": ("multiaxis: the multi-axis kernels",),
     "commissioning": ("commissioning: unseen tables commissioned, then run",),
+    "amplitude": ("amplitude: sine, beat and sweep through lightly damped specimens",),
 }
 
 
@@ -134,4 +135,10 @@ def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None) 
 
         say(STEPS["commissioning"][0])
         out["commissioning"] = commissioning_report.run(**(commissioning or {}))
+    if "amplitude" in sections:
+        from . import amplitude
+
+        say(STEPS["amplitude"][0])
+        out["amplitude"] = amplitude.run("report", on_case=lambda name: say(
+            f"amplitude: {name}"))
     return out
