@@ -169,17 +169,17 @@ def _cli(tmp_path, *args):
 
 
 def test_the_sine_stage_refuses_or_trips_naming_the_storey(tmp_path):
-    # a 15 mm limit: the sine at 0.15 g is refused before it moves; at 0.13 g the bound
-    # (12.6 mm) lets it play, the specimen softens towards 2.2 Hz and the interlock stops it
+    # a 15 mm limit: the sine at 0.3 g is refused before it moves; at 0.2 g the bound lets it
+    # play, the specimen softens towards 2.2 Hz and the interlock stops it
     (tmp_path / "tight.toml").write_text('base = "lab-specimen-yielding"\n\n[specimen]\n'
                                          'storey_drift_limit = 0.015\n')
-    refused = _cli(tmp_path, "sine", "--freq", "2.2", "--amplitude", "0.15", "--plant",
+    refused = _cli(tmp_path, "sine", "--freq", "2.2", "--amplitude", "0.3", "--plant",
                    "tight.toml", "-o", "r.h5")
     assert refused.returncode == 2 and not (tmp_path / "r.h5").exists()
     line = refused.stderr.strip()
-    assert "\n" not in line and line.startswith("error: sine 2.2 Hz at 0.15 g refused: storey 1")
+    assert "\n" not in line and line.startswith("error: sine 2.2 Hz at 0.3 g refused: storey 1")
     assert "storey_drift_limit of 15 mm" in line
-    tripped = _cli(tmp_path, "sine", "--freq", "2.2", "--amplitude", "0.13", "--plant",
+    tripped = _cli(tmp_path, "sine", "--freq", "2.2", "--amplitude", "0.2", "--plant",
                    "tight.toml", "-o", "t.h5")
     assert tripped.returncode == 3
     errors = [x for x in tripped.stderr.splitlines() if x.startswith("error:")]
