@@ -149,6 +149,25 @@ def given(ctx: typer.Context, name: str) -> bool:
     return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
 
 
+def default_level_fitted(ctx: typer.Context, spec, fit, info, params: dict):
+    """The spec to play: with no ``--amplitude`` on the command line, ``fit(spec, info)`` (the
+    default level lowered to what the table and its specimen allow), noted on stderr and in
+    ``params`` (``amplitude_g``, ``amplitude_fitted_from_g``); a level the user gave is kept,
+    to be played or refused."""
+    if given(ctx, "amplitude"):
+        return spec
+    fitted = fit(spec, info)
+    if fitted is not spec:
+        from ..signals.units import G
+        from .output import err_console
+
+        amplitude_g = fitted.amplitude / G
+        params.update(amplitude_g=amplitude_g, amplitude_fitted_from_g=params["amplitude_g"])
+        err_console.print(f"note: default amplitude lowered to {amplitude_g:.3g} g "
+                          "to fit the table and its specimen", highlight=False)
+    return fitted
+
+
 ACCEPT = typer.Option(None, "--accept", metavar="NAME=VALUE",
                       help="Acceptance threshold over the defaults and the plant file's "
                            "[acceptance], e.g. inband_rms_error=0.02 (repeatable; names in "

@@ -20,8 +20,8 @@ from .common import (
     SEED,
     TABLE,
     checked_output,
+    default_level_fitted,
     frame_progress,
-    given,
     judged,
     live_option,
 )
@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
         from ..chain.sine import SineSpec, fitted_spec, sine_stage
         from ..signals.criteria import judge_sine
         from ..signals.units import G
-        from .output import console, err_console, print_json
+        from .output import console, print_json
 
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
@@ -59,14 +59,8 @@ def register(app: typer.Typer) -> None:
                   "plant": plant, "backend": backend, "seed": seed}
         with live_option(output, "sine", live_page, live_terminal, live_port), table, \
                 frame_progress(f"sine {freq:g} Hz", not (json_out or live_terminal)) as on_frame:
-            if not given(ctx, "amplitude"):
-                fitted = fitted_spec(spec, table.info)
-                if fitted is not spec:
-                    spec, amplitude = fitted, fitted.amplitude / G
-                    params.update(amplitude_g=amplitude, amplitude_fitted_from_g=params[
-                        "amplitude_g"])
-                    err_console.print(f"note: default amplitude lowered to {amplitude:.3g} g "
-                                      "to fit the table and its specimen", highlight=False)
+            spec = default_level_fitted(ctx, spec, fitted_spec, table.info, params)
+            amplitude = params["amplitude_g"]
             result = sine_stage(table, spec, params, output, on_frame)
         m = result.metrics()
         verdict = judge_sine(m, acceptance)

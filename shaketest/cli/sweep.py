@@ -20,8 +20,8 @@ from .common import (
     SEED,
     TABLE,
     checked_output,
+    default_level_fitted,
     frame_progress,
-    given,
     judged,
     live_option,
 )
@@ -58,7 +58,7 @@ def register(app: typer.Typer) -> None:
         from ..qualification.sweep_result import sweep_stage
         from ..signals.criteria import judge_sweep
         from ..signals.units import G
-        from .output import console, err_console, print_json
+        from .output import console, print_json
 
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
@@ -70,14 +70,8 @@ def register(app: typer.Typer) -> None:
         with live_option(output, "sweep", live_page, live_terminal, live_port), table, \
                 frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
                                not (json_out or live_terminal)) as on_frame:
-            if not given(ctx, "amplitude"):
-                fitted = fitted_spec(spec, table.info)
-                if fitted is not spec:
-                    spec, amplitude = fitted, fitted.amplitude / G
-                    params.update(amplitude_g=amplitude, amplitude_fitted_from_g=params[
-                        "amplitude_g"])
-                    err_console.print(f"note: default amplitude lowered to {amplitude:.3g} g "
-                                      "to fit the table and its specimen", highlight=False)
+            spec = default_level_fitted(ctx, spec, fitted_spec, table.info, params)
+            amplitude = params["amplitude_g"]
             result = sweep_stage(table, spec, params, output,
                                  specimen_channel=specimen_channel, on_frame=on_frame)
         summary = result.summary()
