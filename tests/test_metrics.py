@@ -7,9 +7,9 @@ import pytest
 from scipy import signal
 
 from shaketest.errors import InputError
+from shaketest.signals.intensity import intensity_measures
 from shaketest.signals.metrics import (
     compute_metrics,
-    intensity_measures,
     response_spectrum,
     sdof_displacement,
     welch_psd,

@@ -15,7 +15,7 @@ from shaketest.qualification.duration import (
     durations_of,
     envelope_for,
 )
-from shaketest.signals.metrics import bracketed_duration, intensity_measures
+from shaketest.signals.intensity import bracketed_duration, intensity_measures
 from shaketest.signals.trace import Trace
 from shaketest.signals.units import G
 

@@ -65,7 +65,7 @@ def register(app: typer.Typer) -> None:
     ):
         """PGA, PGV, PGD, duration, Arias intensity, D5-95; with --pga, the drive conditioned
         for the table of --plant."""
-        from ..signals.metrics import intensity_measures
+        from ..signals.intensity import intensity_measures
         from ..signals.records import read_record
         from .output import console, print_json
 

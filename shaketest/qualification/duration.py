@@ -17,7 +17,7 @@ import numpy as np
 
 from ..defaults import BRACKETED_THRESHOLD_G, STRONG_MOTION_MARGIN_S
 from ..errors import InputError
-from ..signals.metrics import bracketed_duration, intensity_measures
+from ..signals.intensity import bracketed_duration, intensity_measures
 from ..signals.trace import Trace
 from ..signals.units import G
 

@@ -101,7 +101,7 @@ def time_history_figure(axis: str, iterate_path) -> style.Plot:
     from ..artifacts import read_artifact
     from ..chain.iterate_artifact import achieved
     from ..qualification.duration import d5_95_of
-    from ..signals.metrics import intensity_measures
+    from ..signals.intensity import intensity_measures
 
     art = read_artifact(iterate_path, "iterate", allow_incomplete=True)
     motion = art.trace("reference/acceleration", "reference")
