@@ -138,6 +138,21 @@ def test_a_missing_folder_is_made_and_named(tmp_path, capsys):
     assert f"created the folder {tmp_path / 'new'} for {out}" in err
 
 
+def test_a_refused_command_takes_back_the_empty_folder_it_made(tmp_path, capsys):
+    bad = tmp_path / "bad.h5"
+    bad.write_text("not an artifact")
+    keep = tmp_path / "kept"
+    keep.mkdir()
+    out = tmp_path / "new" / "sub" / "report"
+    code, _, err = run_cli(["report", bad, "--output", out], capsys)
+    assert code == 2 and "not an HDF5 file" in err
+    assert not (tmp_path / "new").exists() and keep.is_dir()
+    assert f"removed the folder {tmp_path / 'new'}" in err
+    # a folder that existed before is not the command's to remove
+    code, _, err = run_cli(["report", bad, "--output", keep / "report"], capsys)
+    assert code == 2 and keep.is_dir() and not (keep / "report").exists()
+
+
 def test_room_is_the_estimate_with_its_margin(tmp_path, monkeypatch):
     import shaketest.artifacts.outputs as outputs
 

@@ -24,6 +24,9 @@ from .model import TMP_MARK
 SAMPLE_BYTES = 8
 #: rows of a chunk of a dataset grown as it is measured: a dataset so grown takes whole chunks
 CHUNK_ROWS = 1 << 14
+#: the folders this process made for its outputs, (folder, topmost made), so that a command
+#: refused after its output was checked can take back those it wrote nothing into
+_MADE: list[tuple[Path, Path]] = []
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,31 @@ def _make_folder(folder: Path, path: Path) -> Path | None:
     except OSError as exc:
         raise InputError(f"{path}: cannot create the folder {folder} ({_reason(exc)}); "
                          "choose another --output") from None
+    _MADE.append((folder.absolute(), top.absolute()))
     return top
+
+
+def remove_unused_folders() -> list[Path]:
+    """Remove the folders :func:`check_output` made that are still empty, deepest first up to
+    the topmost one made, and return the topmost of each removed.
+
+    A command refused after its output was checked (an unreadable input, say) leaves no empty
+    folder behind; a folder holding anything (a partial artifact kept on purpose, another
+    program's file) is kept, as ``rmdir`` removes only an empty one.
+    """
+    removed = []
+    while _MADE:
+        folder, top = _MADE.pop()
+        while True:
+            try:
+                folder.rmdir()
+            except OSError:  # not empty, or gone already
+                break
+            if folder == top or folder == folder.parent:
+                removed.append(folder)
+                break
+            folder = folder.parent
+    return removed
 
 
 def check_output(path, *, inputs: dict | None = None, overwrite: bool = False,

@@ -141,10 +141,20 @@ def _report_bug(bug: BaseException, as_json: bool, context: str = "") -> None:
                   BUG_EXIT, as_json)
 
 
+def _take_back_folders() -> None:
+    """Remove the output folders this command made and wrote nothing into, saying so."""
+    from ..artifacts.outputs import remove_unused_folders
+
+    for folder in remove_unused_folders():
+        print(f"removed the folder {folder}, made for the output, as nothing was written in it",
+              file=sys.stderr)
+
+
 def _report_error(message: str, code: int, as_json: bool) -> None:
     """``error: ...`` on stderr; with ``--json`` also ``{"error", "exit_code"}`` on stdout, so
     a script that reads stdout learns of the failure in the same form as a result."""
     print(f"error: {message}", file=sys.stderr)
+    _take_back_folders()
     if as_json:
         output.print_json({"error": message, "exit_code": code})
     sys.exit(code)
@@ -175,6 +185,7 @@ def main(argv: list[str] | None = None) -> None:
     if code == 130:  # typer's bare exit for a Ctrl-C it caught before any command ran
         _report_error(STARTING, 130, as_json)
     if isinstance(code, int) and code:
+        _take_back_folders()
         sys.exit(code)
 
 
