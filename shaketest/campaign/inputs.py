@@ -218,20 +218,18 @@ def check_playable(params: dict, plant, loc_of, record_seconds: float | None) ->
     from ..signals.trace import Trace
     from ..signals.units import G
 
-    info = SimBackend(plant, params["controller"], params["seed"]).info
+    table = SimBackend(plant, params["controller"], params["seed"])
+    info = table.info
     if params["kind"] == "sine":
-        from ..chain.sine import SineSpec, sine_drive
-        from ..safety.limits import require_within_limits
+        from ..chain.sine import SineSpec, planned_drive, sine_drive
 
         spec = SineSpec(params["freq_hz"], params["amplitude_g"] * G)
         try:
-            drive, _ = sine_drive(spec, info.fs)
+            sine_drive(spec, info.fs)
         except ShaketestError as exc:
             raise loc_of("freq_hz").error(f"is not playable: {exc}") from None
-        try:
-            require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
-                                  what=f"sine {spec.freq:g} Hz at {params['amplitude_g']:g} g",
-                                  specimen=info.specimen)
+        try:  # the drive the run will play: its feedforward gain and ramps applied
+            planned_drive(table, spec, f"sine {spec.freq:g} Hz at {params['amplitude_g']:g} g")
         except ShaketestError as exc:
             raise loc_of("amplitude_g").error(f"is beyond the table: {exc}") from None
         return

@@ -218,6 +218,26 @@ def _specimen_limit(info) -> float:
     return (info.specimen_limits or SpecimenLimits()).acceleration
 
 
+def planned_drive(backend: Backend, spec: SineSpec, what: str):
+    """The drive the sine will play, as (drive, (start, stop) of its steady window, gain):
+    corrected by the predicted table response (:func:`sine_feedforward`), with the ramps the
+    table asks for (:func:`sine_ramp_seconds`), and checked against the table's limits
+    (:func:`shaketest.safety.limits.require_within_limits`), so that a check made before a
+    run (a campaign's) judges the drive the run plays.
+
+    Raises
+    ------
+    LimitError
+        Naming ``what``: the drive exceeds the table's stroke, velocity, acceleration or force.
+    """
+    info = backend.info
+    gain, _ = sine_feedforward(backend, spec)
+    drive, window = sine_drive(spec, info.fs, gain, sine_ramp_seconds(info))
+    require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
+                          what=what, specimen=info.specimen)
+    return drive, window, gain
+
+
 def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     """Play the sine on an open backend and measure its steady-state distortion.
 
@@ -229,10 +249,7 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
     """
     info = backend.info
     what = f"sine {spec.freq} Hz at {spec.amplitude / G:.3g} g"
-    gain, _ = sine_feedforward(backend, spec)
-    drive, (start, stop) = sine_drive(spec, info.fs, gain, sine_ramp_seconds(info))
-    require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
-                          what=what, specimen=info.specimen)
+    drive, (start, stop), gain = planned_drive(backend, spec, what)
     guard = sine_guard(spec, info, drive.npts)
     from ..live import channel as live
 
