@@ -39,6 +39,7 @@ from .codes import (
 )
 from .declaration import adopt
 from .interface import Backend, BackendInfo, Response
+from .rig_errors import REPORTED, RigError, remote_error
 from .transport import Connection
 from .url import parse_backend_url
 
@@ -46,25 +47,6 @@ DEFAULT_TIMEOUT = RIG_TIMEOUT_S  # s for a prompt answer (handshake steps, confi
 DEFAULT_CONNECT_TIMEOUT = RIG_TIMEOUT_S  # s
 REALTIME_ALLOWANCE = 2.0  # a frame may take this many times its own duration on the rig
 HEARTBEATS_PER_TIMEOUT = 4  # client heartbeat interval = rig's timeout / this
-
-_HINTS = {
-    ErrorCode.AUTH_FAILED: "check that SHAKETEST_RIG_TOKEN or --token-file holds the rig's token",
-    ErrorCode.BUSY: "the rig is serving another client (or too many connections are waiting "
-                    "to authenticate); retry when it is free",
-    ErrorCode.UNSUPPORTED_VERSION: "client and rig speak different protocol versions",
-    ErrorCode.LIMIT_EXCEEDED: "the rig's own limit check refused the frame; nothing moved",
-    ErrorCode.TABLE_NOT_SAFE: "a ramp-down failed on the rig; the operator must inspect the "
-                              "table and run `shaketest rig clear` there",
-}
-#: locally detected faults in what the rig sent that the client reports back before leaving
-_REPORTED = {ErrorCode.BAD_MAC, ErrorCode.REPLAYED, ErrorCode.OUT_OF_ORDER,
-             ErrorCode.BAD_FRAMING, ErrorCode.BAD_HEADER, ErrorCode.BAD_VALUE,
-             ErrorCode.UNEXPECTED_MESSAGE, ErrorCode.SEQUENCE}
-
-
-class RigError(ProtocolError):
-    """The rig answered with an ``error`` message."""
-
 
 @dataclass(frozen=True)
 class SettingsResult:
@@ -335,7 +317,7 @@ class RigBackend(Backend):
                 msg = self._conn.recv(min(per_message, remaining),
                                       waiting_for=f"'{mtype}' or heartbeat from the rig")
             except ProtocolError as exc:
-                if exc.code not in _REPORTED:
+                if exc.code not in REPORTED:
                     raise
                 raise ProtocolError(exc.code, f"{self.url}: {exc.code.name}: refused a message "
                                     f"from the rig: {exc}", exc.fatal, exc.extra) from None
@@ -344,25 +326,11 @@ class RigBackend(Backend):
             if msg.type is MsgType.AT_REST and mtype is MsgType.AT_REST:
                 self._seq = msg.fields["last_seq"]  # a frame cut short still used its seq
             if msg.type is MsgType.ERROR:
-                raise self._remote_error(msg)
+                raise remote_error(self.url, msg)
             if msg.type is not mtype:
                 raise ProtocolError(ErrorCode.UNEXPECTED_MESSAGE,
                                     f"{self.url}: expected '{mtype}', the rig sent '{msg.type}'")
             return msg
-
-    def _remote_error(self, msg: Message) -> Exception:
-        fields = msg.fields
-        code = fields["code"]
-        if code is ErrorCode.INTERLOCK_TRIP and "trip" in fields and msg.sealed:
-            t = fields["trip"]
-            return InterlockTrip(t["detector"], t["value"], t["limit"], t["units"], t["time"])
-        hint = f"; {_HINTS[code]}" if code in _HINTS else ""
-        unsigned = "" if msg.sealed else " (unauthenticated refusal, before the session keys)"
-        versions = fields.get("x_versions")
-        spoken = f" [rig speaks protocol {', '.join(map(str, versions))}]" if versions else ""
-        return RigError(code, f"{self.url}: {code.name}: {fields['message']}{spoken}{hint}"
-                        f"{unsigned}", fatal=fields["fatal"], extra={
-                            k: v for k, v in fields.items() if k in ("x_versions", "trip")})
 
     # ---- failure handling -------------------------------------------------------------------
     def _require_session(self) -> None:
@@ -403,7 +371,7 @@ class RigBackend(Backend):
                 or conn.send_broken):
             return False
         code = ErrorCode.BAD_MAC if exc.code is ErrorCode.RIG_AUTH_FAILED else exc.code
-        if code not in _REPORTED or code >= WIRE_CODE_LIMIT or not conn.sealed:
+        if code not in REPORTED or code >= WIRE_CODE_LIMIT or not conn.sealed:
             return False
         conn.send_error(code, str(exc), fatal=True)
         return True
