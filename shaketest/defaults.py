@@ -372,6 +372,10 @@ COMMISSION_SINE_FRACTION = 0.1
 #: seconds of each verification sine: cosine ramps of 2 s at either end, whole cycles of the
 #: middle half of the steady part locked in
 COMMISSION_SINE_S = 6.0
+#: seconds of the pretest-like random drive each designed loop plays on the twin before it is
+#: written (docs/commissioning.md §6.3): a loop that meets its linear margins can still diverge in
+#: the nonlinear table within seconds of such a drive
+COMMISSION_TWIN_CHECK_S = 30.0
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned, runs 3 records × 3 controllers and El Centro once rehearsed, 4–6 min here
 BENCH_COMMISSION_TABLES = 3

@@ -107,6 +107,21 @@ def test_the_commissioner_never_sees_the_truth():
         truth.derived()["oil-column frequency"], rel=0.05)
 
 
+def test_a_healthy_tables_designs_play_on_its_twin_unchanged(commissioned):
+    """lab's designs play the pretest's drive on the twin at once: none is backed off, so the
+    gains written are the linear design's (docs/commissioning.md §6.3); TABLE.toml says so."""
+    import tomllib
+
+    s, out = commissioned
+    for name, d in s["margins"].items():
+        tc = d["twin_check"]
+        assert d["met"] and tc["played"] and tc["backed_off"] == 0, name
+        assert tc["stopped"] == [""] and len(tc["tried"]) == 1
+    written = tomllib.loads(out.read_text())["commissioning"]["twin_check"]
+    assert set(written) == {"pid", "tvc", "backstepping"}
+    assert all(w["played"] for w in written.values())
+
+
 def test_a_rehearsed_run_starts_the_table_from_the_twins_drive(commissioned, tmp_path):
     import h5py
     import numpy as np

@@ -99,6 +99,10 @@ def _print(console, s: dict, sim: bool) -> None:
                   f"{fr['sigma1_n_s_m']:.3g} N·s/m", highlight=False)
     for name, d in s["margins"].items():
         verdict = "meets the margins" if d["met"] else f"does not (limited by {d['limiting']})"
+        tc = d.get("twin_check")
+        if tc and tc["played"]:
+            verdict += (", plays on the twin" if not tc["backed_off"] else
+                        f", plays on the twin after {tc['backed_off']} step(s) back")
         gains = ", ".join(f"{k} = {val:g}" for k, val in d["gains"].items()
                           if not isinstance(val, bool))
         console.print(f"{name}: modulus {d['modulus_margin']:.2f}, gain "

@@ -55,10 +55,14 @@ class Design:
     margins: dict
     met: bool
     limiting: str | None
+    twin_check: dict | None = None   # the nonlinear run on the twin (twin_check.py)
 
     def as_dict(self) -> dict:
-        return {"gains": dataclasses.asdict(self.gains), "met": self.met,
-                "limiting": self.limiting, **self.margins}
+        out = {"gains": dataclasses.asdict(self.gains), "met": self.met,
+               "limiting": self.limiting, **self.margins}
+        if self.twin_check is not None:
+            out["twin_check"] = self.twin_check
+        return out
 
 
 def candidates(controller: str, twin) -> list:
@@ -103,10 +107,15 @@ def limiting_part(hz: float, parts: dict) -> str:
     return name if name is not None and near[name] < math.log(1.5) else "crossover"
 
 
+def design_freqs(twin) -> np.ndarray:
+    """The frequencies, Hz, the margins are computed over."""
+    return np.geomspace(0.05, 0.5 * twin.timing.control_rate, 4000)
+
+
 def design(controller: str, twin, corners: list, parts: dict,
            margins: Margins = Margins()) -> Design:
     """The fastest member of the family meeting ``margins`` on ``twin`` and ``corners``."""
-    freqs = np.geomspace(0.05, 0.5 * twin.timing.control_rate, 4000)
+    freqs = design_freqs(twin)
     best = None
     for gains in candidates(controller, twin):
         m = worst_margins([twin, *corners], controller, gains, freqs)

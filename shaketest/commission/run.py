@@ -21,6 +21,7 @@ from .design import Margins, design
 from .friction import friction_corrected
 from .probe import PROBE_CONTROLLER, Measurements, ProbeConfig, measure, probe_settings, scalar
 from .twin import twin_plant
+from .twin_check import checked_design
 
 CONTROLLERS = ("pid", "tvc", "backstepping")
 #: the uncertainty corners the designs must also hold on: ± this many standard errors of the
@@ -140,7 +141,8 @@ def _parts(twin, oil_hz: float) -> dict:
 
 
 def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
-               margins: Margins = Margins(), check: bool = True) -> Commissioning:
+               margins: Margins = Margins(), check: bool = True,
+               twin_check: bool = True) -> Commissioning:
     """Measure, fit and design (docs/commissioning.md §1–6).
 
     Parameters
@@ -151,6 +153,9 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
     datasheet : PlantParams
         What the lab knows: its controller model is the nominal table (A_p, V_t, β_e, K_q,
         mass, friction, limits, timing); nothing else of the table is read.
+    twin_check : bool
+        Play each designed loop on the twin before it is written, backing it off where it
+        trips or diverges there (§6.3).
     """
     ds = datasheet
     table = open_table(probe_settings(ds, config.probe_hz), PROBE_CONTROLLER)
@@ -171,7 +176,7 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
         ds = dataclasses.replace(ds, model_friction=friction.model)
     oil = F.oil_column(hyd, area, friction.mechanics.total_mass)
     twin = twin_plant(ds, friction.mechanics, hyd, m.noise)
-    designs = design_all(twin, hyd, oil[0], margins)
+    designs = design_all(twin, hyd, oil[0], margins, twin_check=twin_check)
     twin = dataclasses.replace(twin, gains={**twin.gains,
                                             **{k: d.gains for k, d in designs.items()}})
     checked = None
@@ -184,12 +189,18 @@ def commission(open_table, datasheet, config: ProbeConfig = ProbeConfig(),
 
 
 def design_all(twin, hyd: F.HydraulicsFit, oil_hz: float, margins: Margins,
-               controllers=CONTROLLERS) -> dict:
-    """The designs of ``controllers`` on the twin's friction-free loop and its corners."""
+               controllers=CONTROLLERS, twin_check: bool = False) -> dict:
+    """The designs of ``controllers`` on the twin's friction-free loop and its corners; with
+    ``twin_check``, each then played on the (nonlinear) twin and backed off along its family
+    until it plays (twin_check.py, docs/commissioning.md §6.3)."""
     linear = dataclasses.replace(twin, friction=dataclasses.replace(twin.friction,
                                                                     enabled=False))
-    return {name: design(name, linear, corners(linear, hyd), _parts(twin, oil_hz), margins)
-            for name in controllers}
+    out = {}
+    for name in controllers:
+        at, parts = corners(linear, hyd), _parts(twin, oil_hz)
+        d = design(name, linear, at, parts, margins)
+        out[name] = checked_design(d, twin, linear, at, parts, margins) if twin_check else d
+    return out
 
 
 def identify_friction_of(open_table, datasheet, mech: F.MechanicsFit, hyd: F.HydraulicsFit,
@@ -317,8 +328,14 @@ def provenance(result: Commissioning, datasheet_source: str) -> dict:
             "datasheet": datasheet_source, "datasheet_sha256": digest(datasheet_source),
             "probe": result.config.as_dict(), "fit": fit,
             "noise": s["noise"], "levels": s["levels"], "headroom": s["headroom"],
-            "margins": margins, "friction": _friction_provenance(s["friction"]),
+            "margins": margins, "twin_check": twin_checks(result.designs),
+            "friction": _friction_provenance(s["friction"]),
             "verification": _verification_provenance(result.verification)}
+
+
+def twin_checks(designs: dict) -> dict:
+    """The twin checks as TOML: one table per controller that was played on the twin."""
+    return {k: d.twin_check for k, d in designs.items() if d.twin_check is not None}
 
 
 def _friction_provenance(summary: dict) -> dict:
