@@ -143,7 +143,8 @@ def true_margins(result, truth) -> dict:
     out = {}
     for name, d in result.designs.items():
         m = loop_margins(on_truth, name, freqs)
-        out[name] = {"designed_met": d.met, "met_on_truth": bool(
+        out[name] = {"designed_met": d.met, "limiting": d.limiting,
+                     "twin_check": d.twin_check, "met_on_truth": bool(
             m["modulus_margin"] >= 0.5 and m.get("gain_margin_db", math.inf) >= 6.0
             and m.get("phase_margin_deg", 180.0) >= 30.0),
             "stable": m.get("gain_margin_db", math.inf) > 0
