@@ -5,7 +5,8 @@ table's controller settings carry over to another plant (``PLANT@TABLE.toml``)."
 import numpy as np
 import pytest
 
-from shaketest.backends.sim import SimBackend, plant_vector
+from shaketest.backends.sim import SimBackend
+from shaketest.backends.sim_pack import plant_vector
 from shaketest.control import backstepping, tvc
 from shaketest.errors import PresetError
 from shaketest.plant.presets import load_preset

@@ -5,7 +5,8 @@ import pytest
 from scipy import signal
 
 from shaketest.backends.interface import PlaybackInterrupted, play_drive
-from shaketest.backends.sim import SimBackend, interlock_vector
+from shaketest.backends.sim import SimBackend
+from shaketest.backends.sim_pack import interlock_vector
 from shaketest.chain.sine import SineSpec, run_sine, sine_drive
 from shaketest.chain.stopped import trip_of
 from shaketest.errors import BackendError, PresetError

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from scipy.signal import freqz, lfilter
 
-from shaketest.backends.sim import SimBackend, plant_vector
+from shaketest.backends.sim import SimBackend
+from shaketest.backends.sim_pack import plant_vector
 from shaketest.errors import PresetError
 from shaketest.plant import kernel as K
 from shaketest.plant.linear import loop_margins

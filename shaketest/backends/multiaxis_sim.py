@@ -25,7 +25,7 @@ from ..plant.multiaxis_model import DOF_UNITS, MultiAxisParams, load_multiaxis
 from ..safety.interlocks import DETECTOR_UNITS, DETECTORS, NON_FINITE, InterlockTrip
 from . import multiaxis_spatial as spatial
 from . import sim_stop
-from .sim import command_filter, interlock_vector, plant_vector
+from .sim_pack import command_filter, interlock_vector, plant_vector
 
 #: per-actuator channel -> (kernel column offset, SI units)
 ACTUATOR_CHANNELS = {"displacement": (MK.A_DISP, "m"), "velocity": (MK.A_VEL, "m/s"),

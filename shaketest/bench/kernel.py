@@ -55,7 +55,7 @@ def baseline_rtf(controller: str, seconds: float = BASELINE_SECONDS) -> dict:
     """Real-time factor of the naive ``solve_ivp`` implementation of the same loop."""
     from scipy.integrate import solve_ivp
 
-    from ..backends.sim import command_filter
+    from ..backends.sim_pack import command_filter
     from ..control import registry
     from ..control.lugre import psi
     from ..plant.presets import load_preset
