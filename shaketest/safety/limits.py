@@ -18,7 +18,6 @@ acceleration, not the table's, because near its natural frequency it can be many
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import lru_cache
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from ..errors import InputError, LimitError
 from ..signals import bandlimited as bl
 from ..signals.trace import Trace
 from ..signals.units import G
+from .specimen import Specimen, specimen_acceleration
 
 #: previous commands joined to a drive: the K instants before it that its samples reach, and
 #: the K samples their reconstruction depends on (docs/limit-check.md, section 4)
@@ -102,75 +102,6 @@ class TableLimits:
     def as_dict(self) -> dict:
         return {n: list(v) if isinstance(v, tuple) else v
                 for n, v in ((n, getattr(self, n)) for n in _LIMIT_FIELDS)}
-
-
-@dataclass(frozen=True)
-class Specimen:
-    """A single-degree-of-freedom specimen carried by the table, for the force estimate.
-
-    Parameters
-    ----------
-    mass : float
-        kg (part of the backend's ``moving_mass``).
-    frequency : float
-        Fixed-base natural frequency, Hz.
-    damping : float
-        Ratio of critical, in [0, 1].
-    """
-
-    mass: float
-    frequency: float
-    damping: float
-
-    def as_dict(self) -> dict:
-        return {"mass": self.mass, "frequency": self.frequency, "damping": self.damping}
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> Specimen | None:
-        return None if d is None else cls(float(d["mass"]), float(d["frequency"]),
-                                          float(d["damping"]))
-
-    def memory_seconds(self) -> float:
-        """How long its past motion matters: five decay time constants 1/(ζωn), s."""
-        return 5.0 / (max(self.damping, 1e-3) * 2.0 * np.pi * self.frequency)
-
-
-def specimen_acceleration(table_acceleration: np.ndarray, fs: float,
-                          specimen: Specimen) -> np.ndarray:
-    """Absolute acceleration of the specimen mass, m/s², for a table acceleration (m/s²).
-
-    Base-excited SDOF from rest: ẍr + 2ζωn ẋr + ωn² xr = −a, specimen acceleration
-    a + ẍr = −2ζωn ẋr − ωn² xr (transmissibility (2ζωn s + ωn²)/(s² + 2ζωn s + ωn²)),
-    discretised with a first-order hold, exact for a piecewise-linear ``a``.
-    """
-    from ..signals.scipy_signal import load as load_scipy_signal
-
-    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
-    from scipy.signal import lfilter
-
-    num, den = _specimen_filter(float(specimen.frequency), float(specimen.damping), float(fs))
-    return lfilter(num, den, np.asarray(table_acceleration, dtype=float))
-
-
-@lru_cache(maxsize=32)
-def _specimen_filter(frequency: float, damping: float, fs: float):
-    """(num, den) of :func:`specimen_acceleration`'s first-order-hold discretisation, made once
-    per specimen and rate (every frame's limit check of a sweep uses the same)."""
-    from ..signals.scipy_signal import load as load_scipy_signal
-
-    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
-    from scipy.signal import cont2discrete, ss2tf
-
-    wn, zeta = 2.0 * np.pi * frequency, damping
-    a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
-    b = np.array([[0.0], [-1.0]])
-    c = np.array([[-wn * wn, -2.0 * zeta * wn]])
-    ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.zeros((1, 1))), 1.0 / fs, "foh")
-    num, den = ss2tf(ad, bd, cd, dd)  # 2nd order: as a filter it runs in C, from rest
-    num, den = num[0].copy(), den.copy()
-    num.setflags(write=False)
-    den.setflags(write=False)
-    return num, den
 
 
 def actuator_force(acceleration: np.ndarray, fs: float, moving_mass: float,

@@ -1,9 +1,11 @@
-"""What a specimen may be asked to take, and its predicted response to a table motion.
+"""A specimen on the table: its model, what it may be asked to take, and its predicted
+response to a table motion.
 
-A specimen on the table (:class:`~shaketest.safety.limits.Specimen`) has limits of its own: a
-peak absolute acceleration and a peak drift (displacement relative to the table), declared in
-a plant file's ``[specimen.limits]`` (or by the table) and otherwise the documented defaults
-(:data:`~shaketest.defaults.SPECIMEN_ACCELERATION_LIMIT_G`,
+A specimen on the table (:class:`Specimen`, whose absolute acceleration also enters the
+limit check's force estimate, :func:`shaketest.safety.limits.actuator_force`) has limits of its
+own: a peak absolute acceleration and a peak drift (displacement relative to the table),
+declared in a plant file's ``[specimen.limits]`` (or by the table) and otherwise the documented
+defaults (:data:`~shaketest.defaults.SPECIMEN_ACCELERATION_LIMIT_G`,
 :data:`~shaketest.defaults.SPECIMEN_DRIFT_LIMIT_M`). Before a sine, a beat or a sweep moves, its
 commanded table acceleration is passed through the specimen's base-excited SDOF model from rest
 and the peaks are compared with them (docs/safety.md, "Resonant specimens").
@@ -12,13 +14,82 @@ and the peaks are compared with them (docs/safety.md, "Resonant specimens").
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from ..defaults import SPECIMEN_ACCELERATION_LIMIT_G, SPECIMEN_DRIFT_LIMIT_M
 from ..errors import LimitError
 from ..signals.units import G
-from .limits import Specimen, specimen_acceleration
+
+
+@dataclass(frozen=True)
+class Specimen:
+    """A single-degree-of-freedom specimen carried by the table, for the force estimate.
+
+    Parameters
+    ----------
+    mass : float
+        kg (part of the backend's ``moving_mass``).
+    frequency : float
+        Fixed-base natural frequency, Hz.
+    damping : float
+        Ratio of critical, in [0, 1].
+    """
+
+    mass: float
+    frequency: float
+    damping: float
+
+    def as_dict(self) -> dict:
+        return {"mass": self.mass, "frequency": self.frequency, "damping": self.damping}
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> Specimen | None:
+        return None if d is None else cls(float(d["mass"]), float(d["frequency"]),
+                                          float(d["damping"]))
+
+    def memory_seconds(self) -> float:
+        """How long its past motion matters: five decay time constants 1/(ζωn), s."""
+        return 5.0 / (max(self.damping, 1e-3) * 2.0 * np.pi * self.frequency)
+
+
+def specimen_acceleration(table_acceleration: np.ndarray, fs: float,
+                          specimen: Specimen) -> np.ndarray:
+    """Absolute acceleration of the specimen mass, m/s², for a table acceleration (m/s²).
+
+    Base-excited SDOF from rest: ẍr + 2ζωn ẋr + ωn² xr = −a, specimen acceleration
+    a + ẍr = −2ζωn ẋr − ωn² xr (transmissibility (2ζωn s + ωn²)/(s² + 2ζωn s + ωn²)),
+    discretised with a first-order hold, exact for a piecewise-linear ``a``.
+    """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
+    from scipy.signal import lfilter
+
+    num, den = _specimen_filter(float(specimen.frequency), float(specimen.damping), float(fs))
+    return lfilter(num, den, np.asarray(table_acceleration, dtype=float))
+
+
+@lru_cache(maxsize=32)
+def _specimen_filter(frequency: float, damping: float, fs: float):
+    """(num, den) of :func:`specimen_acceleration`'s first-order-hold discretisation, made once
+    per specimen and rate (every frame's limit check of a sweep uses the same)."""
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
+    from scipy.signal import cont2discrete, ss2tf
+
+    wn, zeta = 2.0 * np.pi * frequency, damping
+    a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
+    b = np.array([[0.0], [-1.0]])
+    c = np.array([[-wn * wn, -2.0 * zeta * wn]])
+    ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.zeros((1, 1))), 1.0 / fs, "foh")
+    num, den = ss2tf(ad, bd, cd, dd)  # 2nd order: as a filter it runs in C, from rest
+    num, den = num[0].copy(), den.copy()
+    num.setflags(write=False)
+    den.setflags(write=False)
+    return num, den
 
 
 @dataclass(frozen=True)
@@ -37,7 +108,7 @@ def specimen_drift(table_acceleration: np.ndarray, fs: float, specimen: Specimen
     """Displacement of the specimen relative to the table, m, from rest.
 
     ẍr + 2ζωn ẋr + ωn² xr = −a (the same SDOF as
-    :func:`~shaketest.safety.limits.specimen_acceleration`), first-order hold, so that
+    :func:`specimen_acceleration`), first-order hold, so that
     a_specimen = a + ẍr.
     """
     from ..signals.scipy_signal import load as load_scipy_signal
