@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from fractions import Fraction
 
 import numpy as np
 
@@ -43,13 +42,10 @@ from ..defaults import (
 )
 from ..errors import InputError, LimitError
 from ..safety.limits import Specimen, TableLimits, drive_exceedances
-from ..signals.integration import baseline_correct, cosine_taper, leapfrog_integral
 from ..signals.trace import Trace
 from ..signals.units import G
 from .record_checks import check_record_span
-
-_QUIET = 1e-3  # fraction of the peak below which padding is dropped
-
+from .record_shaping import BandDesign, design_band, prepare
 
 
 @dataclass(frozen=True)
@@ -138,16 +134,6 @@ class Conditioned:
         return out
 
 
-@dataclass(frozen=True)
-class _Design:
-    a: np.ndarray
-    v: np.ndarray
-    d: np.ndarray
-    scale: float
-    correction: float  # peak of the baseline correction, fraction of the PGA
-    offset: int  # output sample at which the record's first sample sits
-
-
 def condition_record(record: str, pga_g: float | None, band, fs_out: float,
                      limits: TableLimits, moving_mass: float, friction_force: float,
                      fit_stroke: bool = FIT_STROKE, units: str | None = None,
@@ -221,11 +207,11 @@ def condition(record: Trace, pga_g: float, band=BAND_HZ, fs_out: float = DRIVE_R
         moving_mass = paper_moving_mass() if moving_mass is None else moving_mass
     lo, hi = _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits, remedy)
     name = record.meta.get("name", record.name or "record")
-    base = _prepare(record, fs_out, ramp_s)
+    base = prepare(record, fs_out, ramp_s)
     pga = pga_g * G
 
     def design(f_lo):
-        return _design(base, fs_out, (f_lo, hi), pga, order, ramp_s)
+        return design_band(base, fs_out, (f_lo, hi), pga, order, ramp_s)
 
     def fits(x):
         return (np.max(np.abs(x.d)) <= margin * limits.stroke
@@ -296,69 +282,6 @@ def _check_inputs(record, pga_g, band, fs_out, margin, ramp_s, limits,
     return lo, hi
 
 
-def _prepare(record: Trace, fs_out: float, ramp_s: float) -> np.ndarray:
-    """Mean removed, cosine-tapered ends, resampled to ``fs_out`` (m/s²)."""
-    from ..signals.scipy_signal import load as load_scipy_signal
-
-    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
-    from scipy.signal import resample_poly
-
-    x = record.data - np.mean(record.data)
-    x = x * cosine_taper(x.size, int(round(ramp_s * record.fs)))
-    ratio = Fraction(fs_out / record.fs).limit_denominator(1000)
-    if abs(ratio.numerator / ratio.denominator * record.fs - fs_out) > 1e-6 * fs_out:
-        raise InputError(f"fs_out: {fs_out:g} Hz is not a simple ratio of the record's "
-                         f"{record.fs:g} Hz")
-    if ratio == 1:
-        return x
-    return resample_poly(x, ratio.numerator, ratio.denominator)
-
-
-def _bandpass(x: np.ndarray, fs: float, band, order: int) -> tuple[np.ndarray, int]:
-    """Zero-padded zero-phase Butterworth band-pass: (output with padding kept, pad/side).
-
-    Starts with ``0.75 n / f_lo`` s of zeros per side and doubles it until the output's outer
-    samples are below 1e-4 of its peak, so no filter transient is cut off.
-    """
-    from ..signals.scipy_signal import load as load_scipy_signal
-
-    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
-    from scipy.signal import butter, sosfiltfilt
-
-    sos = butter(order, band, btype="bandpass", fs=fs, output="sos")
-    npad = int(math.ceil(0.75 * order / band[0] * fs))
-    for _ in range(4):
-        y = sosfiltfilt(sos, np.pad(x, npad), padtype=None)
-        edge = max(np.max(np.abs(y[:10])), np.max(np.abs(y[-10:])))
-        if edge <= 1e-4 * np.max(np.abs(y)):
-            break
-        npad *= 2
-    return y, npad
-
-
-def _design(base: np.ndarray, fs: float, band, pga: float, order: int,
-            ramp_s: float) -> _Design:
-    """Steps 3–6 of the module docstring for one band."""
-    dt = 1.0 / fs
-    a, npad = _bandpass(base, fs, band, order)
-    a, correction = baseline_correct(a, dt)
-    d, _ = leapfrog_integral(a, dt)
-    loud = np.flatnonzero((np.abs(d) > _QUIET * np.max(np.abs(d)))
-                          | (np.abs(a) > _QUIET * np.max(np.abs(a))))
-    nramp = max(2, int(round(ramp_s * fs)))
-    i0 = max(0, loud[0] - nramp)
-    i1 = min(d.size, loud[-1] + 1 + nramp)
-    d = d[i0:i1] * cosine_taper(i1 - i0, nramp)
-    d = np.pad(d, nramp)
-    a = np.zeros_like(d)
-    a[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / dt**2
-    scale = pga / np.max(np.abs(a))
-    d *= scale
-    a *= scale
-    v = np.gradient(d, dt)
-    return _Design(a, v, d, float(scale), correction, npad - i0 + nramp)
-
-
 def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits, remedy):
     """Lowest high-pass corner (±0.5 %) in (lo, hi/2] whose drive fits.
 
@@ -391,7 +314,7 @@ def _raise_corner(design, fits, lo, hi, name, pga_g, margin, limits, remedy):
     return f_good, best
 
 
-def _refuse_if_exceeding(x: _Design, fs, limits, moving_mass, friction_force, what,
+def _refuse_if_exceeding(x: BandDesign, fs, limits, moving_mass, friction_force, what,
                          specimen=None) -> None:
     found = drive_exceedances(Trace(x.d, fs, "m", "drive"), limits, moving_mass, friction_force,
                               specimen=specimen)
@@ -403,7 +326,7 @@ def _refuse_if_exceeding(x: _Design, fs, limits, moving_mass, friction_force, wh
                          "band)", found)
 
 
-def _spectrum_change(chosen: _Design, requested: _Design, fs: float):
+def _spectrum_change(chosen: BandDesign, requested: BandDesign, fs: float):
     """min and max of PSA(chosen)/PSA(requested), 5 % damping, 1–20 Hz, and (frequencies,
     PSA(requested)): the record as given."""
     from ..signals.metrics import response_spectrum
