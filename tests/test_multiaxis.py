@@ -10,7 +10,7 @@ from shaketest.backends.multiaxis_sim import MultiAxisSim
 from shaketest.backends.sim import SimBackend
 from shaketest.control.lugre import steady_state_friction
 from shaketest.plant import multiaxis_kernel as MK
-from shaketest.plant.multiaxis_model import load_multiaxis
+from shaketest.plant.multiaxis_preset import load_multiaxis
 from shaketest.plant.presets import load_preset
 
 SINGLE_CHANNELS = ("displacement", "velocity", "pressure", "voltage", "acceleration",

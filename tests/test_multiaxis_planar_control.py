@@ -11,7 +11,7 @@ from shaketest.control.backstepping import backstepping_step
 from shaketest.control.lugre import psi, psi_and_prime
 from shaketest.control.planar_backstepping import planar_psi_and_prime
 from shaketest.plant import multiaxis_kernel as MK
-from shaketest.plant.multiaxis_model import load_multiaxis
+from shaketest.plant.multiaxis_preset import load_multiaxis
 
 LUGRE = (1e5, 300.0, 400.0, 0.01)  # σ0 (N/m), F_c, F_s (N), v_s (m/s)
 

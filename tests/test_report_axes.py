@@ -251,7 +251,7 @@ def test_x_alone_on_the_biaxial_table_with_its_rotated_specimen(tmp_path):
     from axes_helpers import _disp
 
     from shaketest.backends.multiaxis_backend import MultiAxisSimBackend
-    from shaketest.plant.multiaxis_model import load_multiaxis
+    from shaketest.plant.multiaxis_preset import load_multiaxis
     from shaketest.signals.units import G
 
     table = MultiAxisSimBackend(load_multiaxis("biaxial", {"specimen.enabled": True}),

@@ -14,7 +14,7 @@ from shaketest.errors import InputError, LimitError, PresetError
 from shaketest.plant import kernel as K
 from shaketest.plant import spatial_kernel as SK
 from shaketest.plant.linear import closed_loop_frf
-from shaketest.plant.multiaxis_model import load_multiaxis
+from shaketest.plant.multiaxis_preset import load_multiaxis
 from shaketest.plant.spatial import SPATIAL_DOFS, static_equilibrium
 from shaketest.signals.units import G
 

@@ -21,7 +21,8 @@ from ..errors import BackendError, InputError
 from ..plant import kernel as K
 from ..plant import multiaxis_kernel as MK
 from ..plant import spatial_kernel as SK
-from ..plant.multiaxis_model import DOF_UNITS, MultiAxisParams, load_multiaxis
+from ..plant.multiaxis_model import DOF_UNITS, MultiAxisParams
+from ..plant.multiaxis_preset import load_multiaxis
 from ..safety.interlocks import DETECTOR_UNITS, DETECTORS, NON_FINITE, InterlockTrip
 from . import multiaxis_spatial as spatial
 from . import sim_stop

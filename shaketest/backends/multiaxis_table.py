@@ -24,7 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import CONTROLLER, MULTIAXIS_PLANT, PLANT, SEED
-from ..plant.multiaxis_model import ROTATIONS, MultiAxisParams, load_multiaxis
+from ..plant.multiaxis_model import ROTATIONS, MultiAxisParams
+from ..plant.multiaxis_preset import load_multiaxis
 from ..plant.presets import _raw
 from ..safety.limits import TableLimits
 from .codes import MAX_CHANNELS

@@ -41,7 +41,7 @@ def _drive(seconds: float, fs: float, dofs) -> np.ndarray:
 def multiaxis_rtf(preset: str, controller: str, seconds: float = SCENARIO_SECONDS) -> dict:
     """Real-time factor (simulated s per wall s) of one preset and inner-loop controller."""
     from ..backends.multiaxis_sim import MultiAxisSim
-    from ..plant.multiaxis_model import load_multiaxis
+    from ..plant.multiaxis_preset import load_multiaxis
 
     sim = MultiAxisSim(load_multiaxis(preset, SCENARIOS.get(preset)), controller)
     drive = _drive(seconds, sim.fs, sim.params.dofs)

@@ -1,7 +1,7 @@
 """Campaign runs on a multi-axis table: the MIMO earthquake test (docs/campaigns.md, "Multi-axis
 runs"; docs/multiaxis-chain.md).
 
-An ``iterate`` run whose plant is multi-axis (:func:`shaketest.plant.multiaxis_model.is_multiaxis`,
+An ``iterate`` run whose plant is multi-axis (:func:`shaketest.plant.multiaxis_preset.is_multiaxis`,
 the decision ``shaketest iterate`` makes) runs
 :func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test` and writes an ``iterate-mimo``
 artifact. Its keys ``components`` and ``axes`` are checked with the parsers of
@@ -28,7 +28,7 @@ SINGLE_AXIS_ONLY = ("friction_scale", "model_friction_scaled", "specimen_frequen
 
 def is_multiaxis_plant(plant: str) -> bool:
     """Whether ``plant`` (preset name or path) is a multi-axis table (as ``shaketest iterate``)."""
-    from ..plant.multiaxis_model import is_multiaxis
+    from ..plant.multiaxis_preset import is_multiaxis
 
     return is_multiaxis(plant)
 
@@ -86,7 +86,7 @@ def resolve_multiaxis(params: dict, base: str, loc_of, record_of, keys: dict) ->
         A single-axis plant key, a backend other than ``sim``, or components/axes the table
         does not have.
     """
-    from ..plant.multiaxis_model import load_multiaxis
+    from ..plant.multiaxis_preset import load_multiaxis
     from .inputs import plant_digest
 
     if params["backend"] != "sim":

@@ -51,7 +51,7 @@ class MimoEarthquakeTest:
     inverse: str | None = None  # an earlier identification, instead of a pretest (mimo_given)
 
     def params(self):
-        from ..plant.multiaxis_model import load_multiaxis
+        from ..plant.multiaxis_preset import load_multiaxis
 
         return load_multiaxis(self.plant, self.plant_overrides or None)
 

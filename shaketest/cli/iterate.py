@@ -163,7 +163,7 @@ def register(app: typer.Typer) -> None:
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
-        from ..plant.multiaxis_model import is_multiaxis
+        from ..plant.multiaxis_preset import is_multiaxis
         from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json
 

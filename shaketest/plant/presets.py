@@ -320,7 +320,7 @@ def plant_from_raw(raw: dict, path: Path) -> PlantParams:
     """
     if "kind" in raw:  # docs/multiaxis.md: several actuators, not one
         raise PresetError(f"{path}: a multi-axis preset (kind = {raw['kind']!r}); load it with "
-                          f"shaketest.plant.multiaxis_model.load_multiaxis")
+                          f"shaketest.plant.multiaxis_preset.load_multiaxis")
     unknown = sorted(set(raw) - TOP_LEVEL)
     if unknown:
         raise PresetError(f"{path}: unknown key '{unknown[0]}' (known: {', '.join(TOP_LEVEL)})")
