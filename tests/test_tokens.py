@@ -9,7 +9,7 @@ import stat
 import pytest
 from cli_helpers import run_cli
 from fake_backend import FakeBackend
-from rig_helpers import TIMEOUT, TOKEN, client, raw_connection, short_config
+from rig_helpers import TIMEOUT, TOKEN, client, raw_connection, short_config, wait_until
 
 from shaketest.backends import auth
 from shaketest.backends.auth import client_mac, new_nonce, token_bits
@@ -111,6 +111,8 @@ def test_200_wrong_tokens_from_one_address_get_only_a_few_checked():
         clock.now += emu.throttle.wait("127.0.0.1") + 0.001
         assert _attempt(emu.address, TOKEN) == "welcome"  # ...the wait is over
         assert emu.throttle.wait("127.0.0.1") == 0.0
+        # the welcomed guess said bye; its session frees the rig's one slot on the rig's thread
+        assert wait_until(lambda: not emu.busy)
         with client(emu) as rig:  # and the address starts afresh
             assert rig.info.fs > 0
     finally:
