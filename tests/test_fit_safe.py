@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from shaketest.backends.sim import SimBackend
+from shaketest.bench import amplitude as amplitude_bench
 from shaketest.chain.amplitude import OvershootGuard, cycle_fundamentals, feedforward_gain
 from shaketest.chain.pretest import PretestConfig, fitted_config, noise_drive, run_pretest
 from shaketest.chain.sine import SineSpec, run_sine
@@ -26,40 +27,9 @@ from shaketest.safety.specimen import predict_specimen
 from shaketest.signals.trace import Trace
 from shaketest.signals.units import G
 
-SMALL = """base = "lab"
-[payload]
-type = "sdof"
-table_mass = 60.0
-specimen_mass = 40.0
-specimen_frequency = 12.0
-specimen_damping = 0.015
-[limits]
-stroke = 0.025
-velocity = 0.4
-acceleration = 39.2
-force = 15e3
-"""
-HELD_A = """base = "lab"
-[payload]
-type = "sdof"
-table_mass = 100.0
-specimen_mass = 80.0
-specimen_frequency = 9.3
-specimen_damping = 0.01
-"""
-HELD_B = """base = "lab"
-[payload]
-type = "sdof"
-table_mass = 50.0
-specimen_mass = 100.0
-specimen_frequency = 25.0
-specimen_damping = 0.02
-[limits]
-stroke = 0.03
-velocity = 0.4
-acceleration = 39.2
-force = 15e3
-"""
+# the issue's tables, as the amplitude benchmark plays them (a 12 Hz specimen on a short
+# stroke; 9.3 Hz / 1 %; 25 Hz / 2 %)
+SMALL, HELD_A, HELD_B = amplitude_bench.SMALL, amplitude_bench.ISSUE_A, amplitude_bench.ISSUE_B
 
 
 def _plant(tmp_path, text, name):
