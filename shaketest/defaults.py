@@ -97,6 +97,19 @@ FRAME_NPERSEG = 2048
 FRAME_COHERENCE_MIN = 0.995
 #: weight of a frame's estimate in the merge: follows a real change over a few frames
 MERGE_ALPHA = 0.3
+
+# --- staged levels (docs/theory.md §9) ----------------------------------------------------------
+
+#: largest change |ρ − 1| the level-to-level FRF extrapolation (eq. 9.1) may make at any
+#: frequency: a straight line through two reduced levels is a first-order guess, and a guess
+#: that more than halves or doubles the table's response is more likely scatter than physics
+LEVEL_PREDICTION_MAX_CHANGE = 0.5
+#: bins the extrapolated ratio ρ is averaged over: removes single-bin Welch scatter, far
+#: narrower than a specimen resonance's half-power band on the pretest's grid
+LEVEL_RHO_SMOOTH_BINS = 3
+#: g, the level every record of `shaketest bench --only yielding` is scaled to: `lab-specimen-
+#: yielding`'s El Centro level, which takes the shipped specimen well past yield
+BENCH_YIELDING_PGA_G = 0.3
 #: FIR length of a frame's inverse, samples: 2 s at 1 kHz
 FRAME_TAPS = 2048
 #: stop the passes when one no longer improves (docs/theory.md, stall rule)

@@ -33,6 +33,10 @@ KINDS: dict[str, tuple[int, str]] = {
     "sweep": (1, "shaketest sweep"),
     "beat": (1, "shaketest beat"),
 }
+#: kind -> every schema version still read, where a kind has more than the one it writes by
+#: default: an ``iterate`` artifact of a staged run (``--levels``) is version 2, every other
+#: stays version 1 (docs/artifacts.md, "iterate")
+READABLE_VERSIONS: dict[str, tuple[int, ...]] = {"iterate": (1, 2)}
 
 @dataclass
 class Dataset:
@@ -57,6 +61,9 @@ class Artifact:
     path: Path | None = None
     #: groups copied from another artifact file when written: key -> (file, key in it)
     copies: dict[str, tuple] = field(default_factory=dict)
+    #: the schema version written (None: the kind's, :data:`KINDS`; another must be one of
+    #: :data:`READABLE_VERSIONS`)
+    schema_version: int | None = None
 
     def add(self, key: str, data, units: str, **attrs) -> None:
         self.datasets[key] = Dataset(np.asarray(data), units, attrs)
@@ -309,10 +316,12 @@ def read_artifact(path, kind: str | tuple[str, ...] | None = None,
             f"{path}: is a '{art_kind}' artifact, expected '{' or '.join(wanted)}'{hint}"
         )
     version = attrs.get("schema_version")
-    if version != KINDS[art_kind][0]:
+    readable = READABLE_VERSIONS.get(art_kind, (KINDS[art_kind][0],))
+    if version not in readable:
         raise ArtifactError(
             f"{path}: schema_version {version} of '{art_kind}' is not supported "
-            f"(this shaketest reads {KINDS[art_kind][0]}); re-make it with `{KINDS[art_kind][1]}`"
+            f"(this shaketest reads {', '.join(map(str, readable))}); re-make it with "
+            f"`{KINDS[art_kind][1]}`"
         )
     status = attrs.get("status", "complete")
     if status != "complete" and not allow_incomplete:
@@ -329,7 +338,7 @@ def read_artifact(path, kind: str | tuple[str, ...] | None = None,
                 f"`{KINDS[art_kind][1]}`"
             )
     extra = {k: v for k, v in attrs.items() if k not in ("kind", "status")}
-    return Artifact(art_kind, datasets, extra, status, path)
+    return Artifact(art_kind, datasets, extra, status, path, schema_version=int(version))
 
 
 def file_digest(path) -> str:

@@ -82,7 +82,7 @@ class ArtifactWriter:
                 self._room(0)
                 self.file = f = h5py.File(self.tmp, "w")
                 f.attrs["kind"] = artifact.kind
-                f.attrs["schema_version"] = KINDS[artifact.kind][0]
+                f.attrs["schema_version"] = artifact.schema_version or KINDS[artifact.kind][0]
                 f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
                 f.attrs["shaketest_version"] = __version__
                 f.attrs["command"] = command if command is not None else command_line()

@@ -110,6 +110,7 @@ class SimBackend(Backend):
         if self.plant.payload.type == "sdof":
             self._channels.update(SPECIMEN_CHANNELS)
         self._storeys = None
+        self._carried: dict | None = None  # a specimen carried in (carry_specimen)
         if self.plant.hysteresis is not None:
             self._storeys = shear_building.storeys_of(self.plant)
             self._channels.update(storey_channels(self._storeys.count))
@@ -193,6 +194,8 @@ class SimBackend(Backend):
         self._rf = np.zeros(4)
         self._loop = (np.zeros(K.N_LOOP) if self._storeys is None
                       else shear_building.initial_loop(K.N_LOOP, self.plant))
+        if self._carried is not None:
+            shear_building.place_specimen(self._carried, self._x, self._loop, K.N_LOOP)
         self._rng = np.random.default_rng(self.seed)
         self._noise = NoiseStream(self._rng)  # the next frame's drawn while this one is used
         self._ist = np.zeros(K.N_IST)
@@ -318,6 +321,18 @@ class SimBackend(Backend):
 
     def close(self) -> None:
         self._open = False
+
+    def specimen_state(self) -> dict | None:
+        """A yielding specimen as the session left it, brought to rest (docs/theory.md §8.6);
+        None for any other specimen or before a session played."""
+        if self._storeys is None or not hasattr(self, "_x") or not np.all(np.isfinite(self._x)):
+            return None
+        return shear_building.specimen_at_rest(self._x, self._loop, K.N_LOOP, self._pp)
+
+    def carry_specimen(self, state: dict | None) -> None:
+        """The next session starts with the specimen ``state`` (:meth:`specimen_state`) instead
+        of a new one (None: a new one)."""
+        self._carried = state if self._storeys is not None else None
 
     @property
     def at_rest(self) -> bool:

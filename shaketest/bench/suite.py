@@ -15,7 +15,7 @@ from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
 SECTIONS = ("kernel", "iterate", "chain", "rig", "campaign", "limits", "multiaxis",
-            "commissioning", "amplitude")
+            "commissioning", "amplitude", "yielding")
 
 
 def elcentro_wall_time() -> dict:
@@ -75,16 +75,19 @@ STEPS = {
     "multiaxis": ("multiaxis: the multi-axis kernels",),
     "commissioning": ("commissioning: unseen tables commissioned, then run",),
     "amplitude": ("amplitude: sine, beat and sweep through lightly damped specimens",),
+    "yielding": ("yielding: staged levels and the first full-level run on yielding specimens",),
 }
 
 
-def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None) -> dict:
+def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None,
+            yielding: dict | None = None) -> dict:
     """Every benchmark section that is available, as plain dicts.
 
     ``on_step(text)`` is called before each measurement (a section can take minutes: the
     ``iterate`` one runs El Centro several times and a 1-hour record), with a line of
     :data:`STEPS`. ``commissioning``: keywords of
-    :func:`shaketest.bench.commissioning_report.run` (tables, workers, keep).
+    :func:`shaketest.bench.commissioning_report.run` (tables, workers, keep); ``yielding``:
+    of :func:`shaketest.bench.yielding.run` (which, cases).
     """
     say = on_step or (lambda _text: None)
     out: dict = {}
@@ -141,4 +144,10 @@ def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None) 
         say(STEPS["amplitude"][0])
         out["amplitude"] = amplitude.run("report", on_case=lambda name: say(
             f"amplitude: {name}"))
+    if "yielding" in sections:
+        from . import yielding as yielding_bench
+
+        say(STEPS["yielding"][0])
+        out["yielding"] = yielding_bench.run(**(yielding or {}), on_case=lambda name: say(
+            f"yielding: {name}"))
     return out

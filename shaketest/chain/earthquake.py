@@ -56,6 +56,9 @@ class EarthquakeTest:
     #: after the passes, play the best pass's drive once more with new noise to measure the
     #: noise floor (:mod:`shaketest.chain.floor_replay`)
     measure_floor: bool = False
+    #: the levels of a staged run (:class:`shaketest.chain.levels.Staging`, ``--levels``;
+    #: None: every pass at the record's level)
+    levels: object | None = None
 
     def acceptance_spec(self) -> dict:
         """The specification the run is judged on: the defaults, the plant file's
@@ -74,6 +77,8 @@ class EarthquakeTest:
                   "inverse": self.inverse, "units": self.units, "dt": self.dt}
         if self.accept_conditioning:  # stored only when given: earlier runs still resume
             params["accept_conditioning"] = True
+        if self.levels is not None:  # likewise: an unstaged run's parameters are as before
+            params["levels"] = self.levels.as_dict()
         return params
 
     def new_backend(self):
@@ -131,6 +136,13 @@ def pass_backend(test: EarthquakeTest, run: IterationRun):
     return backend
 
 
+def planned_passes(config: IterateConfig, staging) -> int:
+    """The most passes a run plays: ``iterations``, at each level of a staged run."""
+    if staging is None:
+        return config.iterations
+    return sum(staging.passes_at(i, config.iterations) for i in range(len(staging.fractions)))
+
+
 def _require_room(output, run, info, samples=None, passes=None) -> None:
     """Refuse a run whose artifact the output's disk cannot hold, before the table moves: every
     pass stores its drive and every channel, and while a pass is measured the snapshot before
@@ -139,7 +151,7 @@ def _require_room(output, run, info, samples=None, passes=None) -> None:
 
     if run is not None:
         samples = run.reference.npts
-        passes = run.config.iterations
+        passes = planned_passes(run.config, run.staging)
     per_pass = series_bytes(samples, len(info.channels) + 1, grown=True)
     final = series_bytes(samples, 2) + passes * per_pass
     require_room(output, 2 * final - per_pass)
@@ -202,7 +214,8 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
         displacement = cond.displacement
         del cond  # its velocity is not needed: one long record's copy less
         release_free_memory()  # the conditioning's temporaries, under the passes
-        _require_room(output, None, info, reference.npts, test.config.iterations)
+        _require_room(output, None, info, reference.npts,
+                      planned_passes(test.config, test.levels))
         try:
             initial, ident = initial_impedance(test, info, on_frame)
         except PlaybackInterrupted as exc:  # the pretest stopped: nothing to resume from
@@ -213,7 +226,8 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
             raise BackendError(f"pretest: {exc}; the run in {output} (incomplete) has no "
                                "identification to resume from, start it again") from exc
         run = IterationRun(reference, displacement, initial, test.config,
-                           acceleration_noise=info.acceleration_noise, acceptance=spec)
+                           acceleration_noise=info.acceleration_noise, acceptance=spec,
+                           staging=test.levels)
         source["identification"] = ident
         save(run, NOT_STARTED)  # a kill during pass 1 keeps the pretest's identification
 

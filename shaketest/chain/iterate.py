@@ -67,11 +67,8 @@ from ..safety.storey_drift import require_storey_drift_within
 from ..signals.metrics import Metrics, compute_metrics
 from ..signals.trace import Trace
 from .frame_player import FramePlayer
-from .identify import (
-    Impedance,
-    band_weight,
-    second_difference_response,
-)
+from .identify import Impedance
+from .update import double_integral  # noqa: F401  (here since the passes were; levels.py too)
 
 
 @dataclass(frozen=True)
@@ -140,6 +137,8 @@ class Iteration:
     #: :data:`~shaketest.backends.interface.REQUIRED_CHANNELS`
     #: (:mod:`shaketest.chain.iterate_stream`)
     stored: bool = False
+    #: the level the pass played at, a fraction of the reference (:mod:`.levels`)
+    level: float = 1.0
 
     @property
     def complete(self) -> bool:
@@ -163,6 +162,11 @@ class IterationRun:
     acceptance: dict | None = None
     #: the floors measured by replaying the best pass (:mod:`shaketest.chain.floor_replay`)
     measured_floor: dict | None = None
+    #: the levels of a staged run (:class:`shaketest.chain.levels.Staging`; None: 100 % only)
+    staging: object | None = None
+    #: the simulated specimen's state after the last complete pass, carried into the next
+    #: (:mod:`shaketest.chain.specimen_carry`; None: a new specimen, or none that yields)
+    specimen_state: dict | None = None
 
     @property
     def completed(self) -> list:
@@ -179,6 +183,10 @@ class IterationRun:
         """Why no further pass is due (None: play another), see :func:`update.stop_reason`."""
         from .update import stop_reason
 
+        if self.staging is not None:
+            from .levels import staged_stop_reason
+
+            return staged_stop_reason(self)
         errors = [it.metrics.bands.inband_rms_error for it in self.completed]
         return stop_reason(errors, self.config.until, self.config.iterations,
                            self.config.stop_on_stall)
@@ -189,13 +197,26 @@ class IterationRun:
         """The reference and declared noise the verdict's floors come from
         (:class:`shaketest.signals.criteria.NoiseContext`), computed once."""
         from ..signals.criteria import NoiseContext
+        from .levels import level_cache, level_reference
 
-        ctx = self.metrics_cache.get("noise_context")
+        level = self.judged[-1].level if self.judged else 1.0
+        cache = level_cache(self, level)
+        ctx = cache.get("noise_context")
         if ctx is None:
-            ctx = NoiseContext.of(self.reference.data, self.reference.fs, self.signal_band,
-                                  self.acceleration_noise)
-            self.metrics_cache["noise_context"] = ctx
+            ref = level_reference(self, level)[0]
+            ctx = NoiseContext.of(ref.data, ref.fs, self.signal_band, self.acceleration_noise)
+            cache["noise_context"] = ctx
         return ctx
+
+    @property
+    def judged(self) -> list:
+        """The passes the verdict and the best pass judge: every complete pass, or in a
+        staged run those of the highest level played (:func:`.levels.judged_passes`)."""
+        if self.staging is None:
+            return self.completed
+        from .levels import judged_passes
+
+        return judged_passes(self)
 
     def verdicts(self) -> list:
         """The :class:`~shaketest.signals.criteria.Verdict` of every complete pass."""
@@ -204,7 +225,7 @@ class IterationRun:
         ctx = self.noise_context
         floors = (self.measured_floor or {}).get("floors")
         return [judge(it.metrics.as_dict(), self.acceptance, ctx, it.index, floors)
-                for it in self.completed]
+                for it in self.judged]
 
     @property
     def best(self) -> Iteration | None:
@@ -212,20 +233,27 @@ class IterationRun:
         failing criteria, then the lowest in-band RMS error."""
         from ..signals.criteria import best_index
 
-        done = self.completed
+        done = self.judged
         if not done:
             return None
         errors = [it.metrics.bands.inband_rms_error for it in done]
         return done[best_index(self.verdicts(), errors)]
 
 
-def iteration_metrics(run: IterationRun, response: Response) -> Metrics:
+def iteration_metrics(run: IterationRun, response: Response, level: float = 1.0) -> Metrics:
     """Achieved vs reference (acceleration and displacement) over the whole pass; and, when the
-    stroke fit changed the record, the TRS against the record as given (``trs_given``)."""
-    m = compute_metrics(run.reference, response.acceleration, run.config.band,
-                        run.reference_displacement, response.displacement,
+    stroke fit changed the record, the TRS against the record as given (``trs_given``).
+
+    ``level`` (fraction) judges a pass of a staged run against the reference at its level.
+    """
+    from .levels import level_cache, level_reference
+
+    reference, displacement = level_reference(run, level)
+    m = compute_metrics(reference, response.acceleration, run.config.band,
+                        displacement, response.displacement,
                         signal_band=run.signal_band,
-                        acceleration_noise=run.acceleration_noise, cache=run.metrics_cache)
+                        acceleration_noise=run.acceleration_noise,
+                        cache=level_cache(run, level))
     judged = run.reference.meta.get("conditioning", {}).get("judgement")
     if not judged:
         return m
@@ -233,32 +261,17 @@ def iteration_metrics(run: IterationRun, response: Response) -> Metrics:
 
     f = np.asarray(judged["given_psa_frequency_hz"])
     ratio = (response_spectrum(response.acceleration, f).psa
-             / np.asarray(judged["given_psa_m_per_s2"]))
+             / (level * np.asarray(judged["given_psa_m_per_s2"])))
     return replace(m, trs_given=(float(ratio.min()), float(ratio.max())))
 
 
-def double_integral(acc: Trace, band: tuple, noise_rms: float = 0.0) -> Trace:
-    """Displacement whose second difference is ``acc`` within ``band`` (m), by FFT.
-
-    X(f) = A(f) w(f) W(f) / D₂(f) with the band taper w of the identification (0 below lo/2)
-    and the noise-aware gain W of :func:`shaketest.chain.update.noise_weight` (1 when ``noise_rms``
-    is 0), over the zero-padded record so the circular wrap stays in the padding.
-    """
-    from .update import noise_weight
-
-    n = acc.npts
-    nfft = 1 << int(np.ceil(np.log2(2 * n)))
-    f = np.fft.rfftfreq(nfft, acc.dt)
-    d2 = second_difference_response(f, acc.fs)
-    spec = np.fft.rfft(acc.data, nfft)
-    w = band_weight(f, band) * noise_weight(spec, f[1], n, noise_rms)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(w > 0, spec * w / d2, 0.0)
-    return acc.with_data(np.fft.irfft(x, nfft)[:n], units="m", name="displacement")
-
-
 def next_pass_inputs(run: IterationRun) -> tuple[np.ndarray | None, Trace, float]:
-    """Base drive, error and gain of the next pass (pass 1: no base, error = r, gain 1)."""
+    """Base drive, error and gain of the next pass (pass 1: no base, error = r, gain 1; a
+    staged run's: :func:`.levels.staged_inputs`)."""
+    if run.staging is not None:
+        from .levels import staged_inputs
+
+        return staged_inputs(run)
     done = run.completed
     if not done:
         return None, run.reference_displacement, 1.0
@@ -285,13 +298,17 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
         After appending the partial pass (frames measured so far) to ``run``; the impedance is
         put back as it was before the pass, so a resumed run repeats the pass exactly.
     """
+    from .levels import current_level, level_reference
+
     index = len(run.completed) + 1
+    level = 1.0 if run.staging is None else current_level(run)
+    reference = level_reference(run, level)[0]
     # the reference the pass is to reproduce, judged for a yielding specimen's storey drifts
     record = run.reference.meta.get("record", "the reference")
-    require_storey_drift_within(run.reference.data, run.reference.fs, backend.info.storeys,
+    require_storey_drift_within(reference.data, reference.fs, backend.info.storeys,
                                 what=f"pass {index} of {record}")
+    start_impedance = run.impedance  # before a staged level's prediction changes it
     base, error, gain = inputs if inputs is not None else next_pass_inputs(run)
-    start_impedance = run.impedance
     keep = None if sink is None else set(REQUIRED_CHANNELS)
     player = FramePlayer(run, base, error, gain, backend.info, on_frame, keep, sink)
     n_frames = len(player.bounds)
@@ -299,7 +316,7 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
         sink.begin(run, index, n_frames)
     if live.active():  # the live view judges the pass as it grows (shaketest/live/)
         live.stage("pass", index=index, n_frames=n_frames, fs=run.reference.fs,
-                   reference=run.reference.data, band=list(run.config.band),
+                   reference=reference.data, band=list(run.config.band),
                    signal_band=list(run.signal_band), acceptance=run.acceptance,
                    acceleration_noise=run.acceleration_noise, iterations=run.config.iterations)
     del base, error  # the player holds what it needs
@@ -314,14 +331,14 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
         if partial is not None:
             run.iterations.append(Iteration(index, run.reference.with_data(
                 player.drive[:partial.npts], units="m", name="drive"), partial, None,
-                exc.frames_done, n_frames, stored=sink is not None))
+                exc.frames_done, n_frames, stored=sink is not None, level=level))
         raise
     response = player.measured.response(run.reference.fs)
     drive = run.reference.with_data(player.drive, units="m", name="drive")
     del player  # its copies of the drive and the error are not needed for the metrics
     release_free_memory()  # the pass's temporaries, under the metrics' FFTs
-    it = Iteration(index, drive, response, iteration_metrics(run, response), n_frames,
-                   n_frames, stored=sink is not None)
+    it = Iteration(index, drive, response, iteration_metrics(run, response, level), n_frames,
+                   n_frames, stored=sink is not None, level=level)
     run.iterations = run.completed + [it]
     live.note("pass_end", index=index, metrics=it.metrics.as_dict())
     return it
@@ -333,13 +350,22 @@ def run_iterations(make_backend: Callable[[], Backend], run: IterationRun,
     """Run passes until ``run.stop_reason`` (``iterations`` done, ``until`` reached or
     stalled), each on a fresh session.
 
+    A simulated yielding specimen is carried from session to session as the pass before left
+    it, brought to rest (docs/theory.md §8.6): a real specimen keeps its damage.
+
     ``on_iteration(run)`` is called after each complete pass (to save it); ``sink`` receives
     every frame as it is measured (:func:`run_pass`). An interruption
     propagates as :class:`PlaybackInterrupted` with the partial pass already in ``run``.
     """
     while run.stop_reason is None:
-        with make_backend() as backend:
+        backend = make_backend()
+        carry = hasattr(backend, "carry_specimen")  # a simulator: its specimen keeps its damage
+        if carry:
+            backend.carry_specimen(run.specimen_state)
+        with backend:
             run_pass(backend, run, on_frame, sink)
+        if carry:
+            run.specimen_state = backend.specimen_state()
         if on_iteration is not None:
             on_iteration(run)
     return run

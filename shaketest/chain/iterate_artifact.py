@@ -8,6 +8,13 @@ its metrics, ``complete``, ``frames_done``), ``final_metrics`` (the last pass's)
 ``best_pass``, ``verdict``, ``acceptance`` and ``noise_context`` (docs/acceptance.md). A pass
 cut short is stored with ``complete = false`` and the artifact's ``status`` is ``incomplete``
 with the reason.
+
+A staged run (``--levels``, :mod:`shaketest.chain.levels`) is schema version 2: each entry of
+``iterations`` also has its ``level`` (fraction), the root attribute ``levels`` lists the levels
+in order (``level``, ``final``, ``passes``, ``done``, ``best_pass``, ``stop_reason``) and
+``parameters["levels"]`` the staging asked for; ``best_pass`` and ``verdict`` judge the highest
+level played. A run on a yielding specimen keeps the specimen as the last complete pass left
+it in ``specimen_state`` (docs/theory.md §8.6), what ``--resume`` carries on from.
 """
 
 from __future__ import annotations
@@ -24,7 +31,9 @@ from .stopped import finite_part
 #: the reason stored while the pretest is identified but no pass has been played
 NOT_STARTED = "pretest identified; no pass played yet"
 #: parameters that must agree between a run and the command that resumes it
-RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "seed", "config")
+RESUME_KEYS = ("record", "pga_g", "band", "controller", "plant", "seed", "config", "levels")
+#: the schema version of a staged run's artifact (:data:`shaketest.artifacts.READABLE_VERSIONS`)
+STAGED_SCHEMA = 2
 #: key of ``source`` holding the backend's declared acceleration noise, m/s² RMS
 NOISE_KEY = "acceleration_noise_m_per_s2"
 
@@ -44,7 +53,8 @@ def iterate_artifact(run: IterationRun, initial: Impedance, parameters: dict, so
     :mod:`shaketest.chain.iterate_stream`) is copied from there rather than from memory.
     """
     status, attrs = run_attrs(run, parameters, source, conditioning, reason)
-    art = Artifact("iterate", status=status)
+    art = Artifact("iterate", status=status,
+                   schema_version=None if run.staging is None else STAGED_SCHEMA)
     art.add_trace("reference/acceleration", run.reference)
     art.add_trace("reference/displacement", run.reference_displacement)
     add_impedance_group(art, "impedance/initial", initial)
@@ -73,8 +83,17 @@ def run_attrs(run: IterationRun, parameters: dict, source: dict, conditioning: d
     entries = [{"index": it.index, "complete": it.complete, "frames_done": it.frames_done,
                 "n_frames": it.n_frames, "metrics": it.metrics.as_dict() if it.metrics else None}
                for it in run.iterations]
+    if run.staging is not None:
+        from .levels import level_summary
+
+        for entry, it in zip(entries, run.iterations, strict=True):
+            entry["level"] = float(it.level)
     attrs = dict(parameters=parameters, source=source, conditioning=conditioning,
                  iterations=entries)
+    if run.staging is not None:
+        attrs["levels"] = level_summary(run)
+    if run.specimen_state is not None:
+        attrs["specimen_state"] = run.specimen_state
     if run.completed:
         attrs["final_metrics"] = run.completed[-1].metrics.as_dict()
         attrs.update(verdict_attrs(run))
@@ -91,7 +110,7 @@ def verdict_attrs(run: IterationRun) -> dict:
     floors (docs/acceptance.md)."""
     from ..signals.criteria import best_index, resolve_spec, worsening
 
-    done = run.completed
+    done = run.judged
     verdicts = run.verdicts()
     i = best_index(verdicts, [it.metrics.bands.inband_rms_error for it in done])
     best = verdicts[i]
@@ -151,6 +170,10 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
                        read_impedance_group(art, "impedance/current"), config,
                        acceleration_noise=float(source.get(NOISE_KEY, 0.0)))
     run.reference.meta["conditioning"] = art.attrs.get("conditioning", {})
+    from .levels import Staging
+
+    run.staging = Staging.of(stored.get("levels"))
+    run.specimen_state = art.attrs.get("specimen_state")
     for entry in art.attrs.get("iterations", []):
         if not entry["complete"]:
             continue
@@ -159,9 +182,10 @@ def resume_run(path, parameters: dict) -> tuple[IterationRun, Impedance, dict]:
         resp = Response({n: art.array(f"{key}/response/{n}") for n in names}, run.reference.fs,
                         {n: art.datasets[f"{key}/response/{n}"].units for n in names})
         drive = art.trace(f"{key}/drive", "drive")
+        level = float(entry.get("level", 1.0))
         run.iterations.append(Iteration(entry["index"], drive, resp,
-                                        iteration_metrics(run, resp), entry["n_frames"],
-                                        entry["n_frames"], stored=True))
+                                        iteration_metrics(run, resp, level), entry["n_frames"],
+                                        entry["n_frames"], stored=True, level=level))
     return run, read_impedance_group(art, "impedance/initial"), source
 
 
@@ -182,3 +206,33 @@ def stored_metrics(art: Artifact) -> list[dict]:
     """Per-pass metrics as stored (complete passes only)."""
     return [dict(e["metrics"], iteration=e["index"]) for e in art.attrs.get("iterations", [])
             if e["complete"] and e["metrics"]]
+
+
+def pass_level(art: Artifact, index: int | None = None) -> float:
+    """The level (fraction) pass ``index`` played at (default: the last complete); 1 in an
+    artifact of a run that was not staged (schema version 1)."""
+    entries = [e for e in art.attrs.get("iterations", []) if e["complete"]]
+    entry = entries[-1] if index is None and entries else next(
+        (e for e in entries if e["index"] == index), {})
+    return float(entry.get("level", 1.0))
+
+
+def top_level_passes(art: Artifact) -> list[int]:
+    """The complete passes of the highest level played: those a staged run's verdict judges
+    (every complete pass of a run that was not staged)."""
+    entries = [e for e in art.attrs.get("iterations", []) if e["complete"]]
+    if not entries:
+        return []
+    top = max(float(e.get("level", 1.0)) for e in entries)
+    return [e["index"] for e in entries if float(e.get("level", 1.0)) == top]
+
+
+def reference_at(art: Artifact, index: int | None = None) -> tuple[Trace, Trace]:
+    """The reference acceleration and displacement pass ``index`` was to reproduce: the
+    stored reference scaled by the pass's level (:func:`pass_level`)."""
+    ref = art.trace("reference/acceleration", "reference")
+    ref_d = art.trace("reference/displacement", "reference displacement")
+    level = pass_level(art, index)
+    if level == 1.0:
+        return ref, ref_d
+    return ref.with_data(level * ref.data), ref_d.with_data(level * ref_d.data)

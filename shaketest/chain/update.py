@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import STALL_FRACTION, STALL_PASSES, UPDATE_NOISE_MARGIN, UPDATE_SMOOTH_HZ
+from ..signals.trace import Trace
 
 
 def noise_weight(spectrum: np.ndarray, df: float, npts: int, noise_rms: float) -> np.ndarray:
@@ -101,3 +102,23 @@ def stalled(errors: list[float], passes: int = STALL_PASSES) -> bool:
         if errors[i] <= (1.0 - STALL_FRACTION) * min(errors[:i]):
             return False
     return True
+
+
+def double_integral(acc: Trace, band: tuple, noise_rms: float = 0.0) -> Trace:
+    """Displacement whose second difference is ``acc`` within ``band`` (m), by FFT.
+
+    X(f) = A(f) w(f) W(f) / D₂(f) with the band taper w of the identification (0 below lo/2)
+    and the noise-aware gain W of :func:`shaketest.chain.update.noise_weight` (1 when ``noise_rms``
+    is 0), over the zero-padded record so the circular wrap stays in the padding.
+    """
+    from .identify import band_weight, second_difference_response
+
+    n = acc.npts
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    f = np.fft.rfftfreq(nfft, acc.dt)
+    d2 = second_difference_response(f, acc.fs)
+    spec = np.fft.rfft(acc.data, nfft)
+    w = band_weight(f, band) * noise_weight(spec, f[1], n, noise_rms)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(w > 0, spec * w / d2, 0.0)
+    return acc.with_data(np.fft.irfft(x, nfft)[:n], units="m", name="displacement")

@@ -106,6 +106,58 @@ def _chain_table(c):
     return t
 
 
+def _yielding_tables(result):
+    """Per case and variant the first full-level run's figures, then the done-when counts
+    (bench/yielding.py)."""
+    from rich.table import Table
+
+    from ..bench.yielding import BOUNDS, VARIANTS
+
+    t = Table(title=f"first full-level run on yielding specimens ({result['set']} set): "
+                    "2 passes at 25 % and 50 %, then 100 % once",
+              caption="corr.: broadband correlation; TRS: share of 5 %-damped TRS/RRS points "
+                      "within −10/+30 %; drift: peak storey drift / declared limit; μ: "
+                      "ductility reached (target)")
+    for col in ("case", "mass", "f Hz", "variant", "corr.", "in-band", "TRS", "drift", "μ",
+                "trips"):
+        t.add_column(col, justify="right")
+    for r in result["rows"]:
+        head = [r["case"], f"{r['mass_ratio']:.2f}×", f"{r['frequency_hz']:.2f}"]
+        if "staged_error" in r:
+            t.add_row(*head, "staged", "stopped", "", "", "", "", r["staged_error"][:60])
+            continue
+        for name in VARIANTS:
+            g = r.get(name, {})
+            if "not_built" in g:
+                t.add_row(*head, name, "not built yet", "", "", "", "", "")
+            elif "error" in g:
+                t.add_row(*head, name, "stopped", "", "", "", "", g["error"][:60])
+            else:
+                t.add_row(*head, name, f"{100 * g['correlation']:.2f}%",
+                          f"{100 * g['inband']:.2f}%", f"{100 * g['trs_share']:.0f}%",
+                          f"{g['peak_drift_m'] / r['drift_limit_m']:.2f}",
+                          f"{g['ductility']:.1f} ({r['target_ductility']:.1f})", "")
+            head = ["", "", ""]
+    s = Table(title=f"done-when counts over {result['summary']['cases']} cases (corr. ≥ "
+                    f"{100 * BOUNDS['correlation']:g} %, in-band ≤ {100 * BOUNDS['inband']:g} %,"
+                    f" TRS ≥ {100 * BOUNDS['trs_share']:g} % of points)")
+    for col in ("variant", "played", "stopped", "corr.", "in-band", "TRS", "all three",
+                "median in-band", "largest drift / limit"):
+        s.add_column(col, justify="right")
+    for name in VARIANTS:
+        c = result["summary"].get(name)
+        if c is None:
+            s.add_row(name, "not built yet", *[""] * 7)
+            continue
+        drift = c["largest_drift_over_limit"]
+        med = c["median_inband"]
+        s.add_row(name, str(c["played"]), str(c["stopped"]), str(c["correlation"]),
+                  str(c["inband"]), str(c["trs"]), str(c["all_three"]),
+                  "—" if med is None else f"{100 * med:.2f}%",
+                  "—" if drift is None else f"{drift:.2f}")
+    return t, s
+
+
 @contextmanager
 def step_reporter(json_out: bool):
     """What ``bench`` shows while it measures, on stderr: a spinner naming the step on a
@@ -137,6 +189,8 @@ def register(app: typer.Typer) -> None:
                   None, "--write-campaign", help="commissioning: write the --tables held-out "
                   "tables' truth and data-sheet files, a commissioning script and a campaign "
                   "plan into this folder, and run nothing."),
+              cases: int = typer.Option(None, "--cases", min=1, help="yielding: the first "
+                                        "CASES report cases only (default all 24)."),
               json_out: bool = JSON):
         """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check,
         unseen tables commissioned."""
@@ -162,7 +216,8 @@ def register(app: typer.Typer) -> None:
                                      f"{', '.join(SECTIONS)}", param_hint="--only")
         with step_reporter(json_out) as on_step:
             results = benchmarks.run_all(chosen, on_step=on_step, commissioning={
-                "tables": tables, "workers": workers, "keep": keep})
+                "tables": tables, "workers": workers, "keep": keep},
+                yielding={"cases": cases})
         if json_out:
             print_json(results)
             return
@@ -190,3 +245,13 @@ def register(app: typer.Typer) -> None:
             console.print(markdown(rows), markup=False, highlight=False, soft_wrap=True)
         if "amplitude" in results:
             console.print(_amplitude_table(results["amplitude"]))
+        if "yielding" in results:
+            y = results["yielding"]
+            for table in _yielding_tables(y):
+                console.print(table)
+            sm = y["summary"]
+            if "predicted_better_than_scaled" in sm:
+                console.print(f"predicted drive better than the scaled one on "
+                              f"{sm['predicted_better_than_scaled']} of the cases (median "
+                              f"in-band ratio {sm['predicted_over_scaled_median']:.2f}); "
+                              f"cases with a trip: {sm['trips']}", highlight=False)

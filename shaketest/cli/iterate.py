@@ -53,16 +53,21 @@ def _summary_table(run, title, best=None):
               caption="errors (%): PGA, RMS, in-band RMS; disp: displacement peak\n"
                       ">band: out-of-band RMS error (mg); * the best pass",
               caption_justify="left")
-    for col in ("#", "PGA", "RMS", "corr.", "in-band", ">band mg", "PSD g²/Hz", "TRS/RRS",
-                "disp"):
+    staged = run.staging is not None
+    for col in ("#", "level") if staged else ("#",):
+        t.add_column(col, justify="right", no_wrap=True)
+    psd = not staged  # a staged run shows its level instead (the report has the PSD)
+    for col in ("PGA", "RMS", "corr.", "in-band", ">band mg") + ("PSD g²/Hz",) * psd + (
+            "TRS/RRS", "disp"):
         t.add_column(col, justify="right", no_wrap=True)
     for it in run.completed:
         m, b = it.metrics, it.metrics.bands
         oob = f"{1e3 * b.out_of_band_error / G:.2f}{'' if b.out_of_band_passed else ' FAIL'}"
         mark = "*" if best is not None and it.index == best else ""
-        t.add_row(f"{it.index}{mark}", _pct(m.peak_error), _pct(m.rms_error),
+        level = (f"{100 * it.level:g}%",) if staged else ()
+        t.add_row(f"{it.index}{mark}", *level, _pct(m.peak_error), _pct(m.rms_error),
                   f"{100 * m.correlation:.4f}%", _pct(b.inband_rms_error), oob,
-                  f"{m.psd_deviation:.1e}", f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
+                  *(f"{m.psd_deviation:.1e}",) * psd, f"{m.trs_rrs_min:.2f}–{m.trs_rrs_max:.2f}",
                   _pct(m.displacement_peak_error or 0.0))
     return t
 
@@ -121,7 +126,16 @@ def register(app: typer.Typer) -> None:
                 backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
-                                               help="Most passes."),
+                                               help="Most passes (at each level with "
+                                                    "--levels)."),
+                levels: str = typer.Option(None, "--levels", metavar="A%,B%,...",
+                                           help="Staged levels, rising, e.g. 25%,50%,100%: "
+                                                "the passes at each level, the next level's "
+                                                "first drive predicted from the ones below "
+                                                "(docs/theory.md §9)."),
+                final: bool = typer.Option(False, "--final", help="With --levels ending at "
+                                           "100%: play the 100 % level once, after the "
+                                           "staged levels."),
                 until: float = typer.Option(None, "--until", metavar="TOL",
                                             help="Stop once the in-band RMS error is at most "
                                                  "TOL %."),
@@ -163,11 +177,13 @@ def register(app: typer.Typer) -> None:
         """Reproduce a record on the table: pretest → identify → invert → iterate (Steps 1–8)."""
         from ..chain.earthquake import EarthquakeTest, run_earthquake_test
         from ..chain.iterate import IterateConfig
+        from ..chain.levels import parse_levels
         from ..plant.multiaxis_preset import is_multiaxis
         from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json
 
         accepted = parse_accept(accept)
+        staging = parse_levels(levels, final)
 
         target = resume if resume is not None else output
         checked_output(target, inputs={"--record": record, "--inverse": inverse,
@@ -191,6 +207,7 @@ def register(app: typer.Typer) -> None:
                                              "--accept-conditioning": accept_conditioning,
                                              "--accept": accept,
                                              "--measure-floor": measure_floor,
+                                             "--levels": levels,
                                              "--live": live_page or live_terminal},
                                 json_out=json_out)
         if components or axes or specimen:
@@ -198,6 +215,11 @@ def register(app: typer.Typer) -> None:
 
             raise InputError(f"--components, --axes and --specimen need a multi-axis plant "
                              f"(biaxial, 3dof, ...), not {plant}")
+        if staging is not None and (rehearse or measure_floor):
+            from ..errors import InputError
+
+            raise InputError("--levels cannot be combined with --rehearse or --measure-floor "
+                             "(yet); run the staged test without them")
         if rehearse and (table is None or resume is not None):
             from ..errors import InputError
 
@@ -210,7 +232,8 @@ def register(app: typer.Typer) -> None:
                               controller=controller, plant=plant, backend=backend, seed=seed,
                               config=cfg, inverse=None if inverse is None else str(inverse),
                               units=units, dt=dt, accept_conditioning=accept_conditioning,
-                              acceptance=accepted, measure_floor=measure_floor)
+                              acceptance=accepted, measure_floor=measure_floor,
+                              levels=staging)
         if iterations > defaults.MANY_PASSES:
             err_console.print(f"warning: --iterations {iterations}: every pass plays the whole "
                               f"record on the table and is stored in {target}; "
@@ -220,8 +243,11 @@ def register(app: typer.Typer) -> None:
         live = err_console if json_out else console
 
         def on_iteration(run):
-            m = run.completed[-1].metrics
-            live.print(f"pass {run.completed[-1].index}/{iterations}: error peak "
+            last = run.completed[-1]
+            m = last.metrics
+            of = (f" at {100 * last.level:g} %" if run.staging is not None
+                  else f"/{iterations}")
+            live.print(f"pass {last.index}{of}: error peak "
                        f"{_pct(m.peak_error)}, RMS {_pct(m.rms_error)}, in-band "
                        f"{_pct(m.bands.inband_rms_error)}; corr. "
                        f"{100 * m.correlation:.4f}%", highlight=False)
@@ -269,7 +295,8 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json({"artifact": str(target), "record": record, "pga_g": pga,
                         "controller": controller, "plant": plant,
-                        "iterations": [dict(it.metrics.as_dict(), iteration=it.index)
+                        "iterations": [dict(it.metrics.as_dict(), iteration=it.index,
+                                            **({"level": it.level} if run.staging else {}))
                                        for it in run.completed],
                         "final": final.as_dict(), "best_pass": best,
                         "best": next(it for it in run.completed

@@ -183,3 +183,76 @@ def elastic_apparent_mass(plant: PlantParams, s: np.ndarray) -> np.ndarray:
         x = np.linalg.solve(a, b)  # storey motions per unit table motion
         out.flat[j] = -kc[0] * (x[0] - 1.0) / (sj * sj)
     return out
+
+
+def _unload_rates(zb: float, eb: float, sign: float, pp: np.ndarray) -> tuple[float, float]:
+    """dz̄/dū and dε̄/dū of a storey moving quasi-statically in direction ``sign``
+    (ū = u/u_y; eq. 8.2 with w = ±1, so the rate per second is the rate per unit ū)."""
+    return float(H.zbar_rate(sign, zb, eb, pp)) * sign, zb
+
+
+def storey_at_rest(drift: float, zb: float, eb: float, q: int, pp: np.ndarray,
+                   steps: int = 8, newton: int = 30) -> tuple[float, float, float]:
+    """The storey's drift (m), z̄ and ε̄ once it has come to rest: moved quasi-statically along
+    its own hysteresis (eq. 8.2, RK4 in ū) until its restoring force is zero (docs/theory.md
+    §8.6). A storey at rest carries no shear, so each storey settles on its own."""
+    alpha, uy = pp[q + H.Q_ALPHA], pp[q + H.Q_UY]
+    ub = drift / uy
+
+    def force(u, z):  # F / (k u_y)
+        return alpha * u + (1.0 - alpha) * z
+
+    for _ in range(newton):
+        f = force(ub, zb)
+        if abs(f) < 1e-12:
+            break
+        sign = -1.0 if f > 0 else 1.0
+        slope = alpha + (1.0 - alpha) * _unload_rates(zb, eb, sign, pp)[0]
+        du = -f / max(slope, alpha)  # the tangent never falls below the post-yield one
+        h = du / steps
+        for _ in range(steps):  # RK4 of (z̄, ε̄) over ū
+            k1 = _unload_rates(zb, eb, sign, pp)
+            k2 = _unload_rates(zb + 0.5 * h * k1[0], eb + 0.5 * h * k1[1], sign, pp)
+            k3 = _unload_rates(zb + 0.5 * h * k2[0], eb + 0.5 * h * k2[1], sign, pp)
+            k4 = _unload_rates(zb + h * k3[0], eb + h * k3[1], sign, pp)
+            zb += h * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]) / 6
+            eb += h * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]) / 6
+            ub += h
+    return ub * uy, zb, eb
+
+
+def specimen_at_rest(x: np.ndarray, loop: np.ndarray, loop_base: int,
+                     pp: np.ndarray) -> dict:
+    """The specimen's state to carry into the next session, at rest on a table at zero
+    (docs/theory.md §8.6): per storey drift m, z̄, ε̄ after :func:`storey_at_rest`, and the
+    secant trackers' slots (their excursion restarted at the rest drift)."""
+    from . import kernel as K
+
+    n = int(pp[H.P_STOREYS])
+    drifts, zs, es = [], [], []
+    below = x[K.X_Y]
+    for i in range(n):
+        b, q = H.X_STOREY0 + H.X_STRIDE * i, H.P_STOREY0 + H.P_STRIDE * i
+        d, z, e = storey_at_rest(x[b + H.S_X] - below, x[b + H.S_Z], x[b + H.S_E], q, pp)
+        below = x[b + H.S_X]
+        drifts.append(d)
+        zs.append(z)
+        es.append(e)
+    trackers = loop[loop_base:loop_base + H.L_STRIDE * n].reshape(n, H.L_STRIDE).copy()
+    trackers[:, H.T_DIR] = 0.0
+    trackers[:, H.T_EXT_U] = drifts
+    trackers[:, H.T_EXT_F] = 0.0
+    return {"drift_m": drifts, "zbar": zs, "epsbar": es, "trackers": trackers.tolist()}
+
+
+def place_specimen(state: dict, x: np.ndarray, loop: np.ndarray, loop_base: int) -> None:
+    """Put a carried specimen (:func:`specimen_at_rest`) on a table at rest at zero: storeys
+    at their rest drifts, still, with their z̄ and ε̄; the session's energy sums start at 0."""
+    n = len(state["drift_m"])
+    level = 0.0
+    for i in range(n):
+        b = H.X_STOREY0 + H.X_STRIDE * i
+        level += state["drift_m"][i]
+        x[b + H.S_X], x[b + H.S_V] = level, 0.0
+        x[b + H.S_Z], x[b + H.S_E] = state["zbar"][i], state["epsbar"][i]
+    loop[loop_base:loop_base + H.L_STRIDE * n] = np.asarray(state["trackers"]).ravel()

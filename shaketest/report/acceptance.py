@@ -135,19 +135,21 @@ def declared_noise(art: Artifact) -> float:
 
 def recompute_iterate(art: Artifact) -> Recomputation:
     """Recompute every complete pass's metrics of an iterate artifact (see module doc)."""
-    from ..chain.iterate_artifact import achieved
+    from ..chain.iterate_artifact import achieved, reference_at
 
-    ref = art.trace("reference/acceleration", "reference")
-    ref_d = art.trace("reference/displacement", "reference displacement")
     band = iterate_band(art)
     extra = {"signal_band": signal_band(art), "acceleration_noise": declared_noise(art)}
     passes, bad = [], []
     cache: dict = {}  # the reference's PSD and response spectrum, once for every pass
+    levels: dict = {}  # a staged run's other levels: their references' own
     for entry in art.attrs.get("iterations") or []:
         if not entry.get("complete"):
             continue
         acc, disp = achieved(art, entry["index"])
-        m = compute_metrics(ref, acc, band, ref_d, disp, cache=cache, **extra).as_dict()
+        ref, ref_d = reference_at(art, entry["index"])
+        level = float(entry.get("level", 1.0))
+        here = cache if level == 1.0 else levels.setdefault(level, {})
+        m = compute_metrics(ref, acc, band, ref_d, disp, cache=here, **extra).as_dict()
         passes.append(dict(m, iteration=entry["index"]))
         bad += compare(entry.get("metrics") or {}, m, ITERATE_KEYS,
                        f"iteration {entry['index']}")
@@ -220,7 +222,7 @@ def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
     """:func:`spectrum_check` of an iterate run's pass ``index`` (default: the last complete),
     in its metrics' band; the reference's spectrum is taken from ``cache`` (the
     :func:`recompute_iterate` metrics' own) when it holds it at these frequencies."""
-    from ..chain.iterate_artifact import achieved
+    from ..chain.iterate_artifact import achieved, pass_level, reference_at
 
     fm = art.attrs.get("final_metrics") or {}
     band = tuple(fm.get("spectrum_band_hz") or SPECTRUM_BAND_HZ)
@@ -228,11 +230,11 @@ def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
     acc, _ = achieved(art, index)
     f = np.geomspace(band[0], band[1], SPECTRUM_POINTS)
     cached = cache or {}
-    if (cached.get("key", (None,) * 4)[2:] == (band, damping)
+    if (pass_level(art, index) == 1.0 and cached.get("key", (None,) * 4)[2:] == (band, damping)
             and np.array_equal(cached.get("spectrum_frequencies"), f)):
         return SpectrumCheck(f, response_spectrum(acc, f, damping).psa, cached["psa"], damping,
                              tuple(float(x) for x in tolerance))
-    return spectrum_check(art.trace("reference/acceleration"), acc, tolerance, band, damping)
+    return spectrum_check(reference_at(art, index)[0], acc, tolerance, band, damping)
 
 
 def out_of_band_line(metrics: dict) -> str | None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..chain.iterate_artifact import achieved
+from ..chain.iterate_artifact import achieved, reference_at
 from ..signals.metrics import welch_psd
 from . import style
 from .acceptance import Recomputation, SpectrumCheck, iterate_band
@@ -69,8 +69,7 @@ def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]
     """The whole record (acceleration, its error under it, displacement) and a zoom on the
     strongest 5 s beside one on the largest instantaneous error, of the pass shown."""
     art = run.art
-    ref = art.trace("reference/acceleration")
-    ref_d = art.trace("reference/displacement")
+    ref, ref_d = reference_at(art, rc.best)  # at the pass's level in a staged run
     acc, disp = achieved(art, rc.best)
     m = rc.shown
     label = (f"achieved (PGA error {style.pct(m['peak_error_fraction'])}, "
@@ -116,7 +115,7 @@ def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]
 def psd_figure(run: Run, rc: Recomputation, prefix: str) -> Plot:
     """Welch PSDs (g²/Hz) of reference and achieved acceleration and their difference."""
     art = run.art
-    ref = art.trace("reference/acceleration")
+    ref = reference_at(art, rc.best)[0]
     acc, _ = achieved(art, rc.best)
     f, pr = welch_psd(ref)
     _, pa = welch_psd(acc)

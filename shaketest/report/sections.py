@@ -43,7 +43,7 @@ from .verdicts import (
 )
 
 #: root attributes shown as tables instead of in the provenance block
-SHOWN_ELSEWHERE = {"iterations", "final_metrics", "metrics", "distortion_acceleration",
+SHOWN_ELSEWHERE = {"iterations", "levels", "final_metrics", "metrics", "distortion_acceleration",
                    "distortion_displacement"}
 KIND_NAMES = {"iterate": "earthquake tests", "sine": "sine tests",
               "impedance": "impedances"}
@@ -193,12 +193,17 @@ def _cut_short(art) -> str:
             f"{p.get('n_frames')} frames, stored under partial/ and not shown")
 
 
-def passes_table(rc: Recomputation) -> Table:
-    """Recomputed metrics of every complete pass (rows) of an iterate run, the best marked."""
+def passes_table(rc: Recomputation, art=None) -> Table:
+    """Recomputed metrics of every complete pass (rows) of an iterate run, the best marked;
+    a staged run's passes also name their level."""
+    from ..chain.iterate_artifact import pass_level
+
+    staged = art is not None and bool(art.attrs.get("levels"))
     rows = [[f"{p['iteration']}{'*' if p['iteration'] == rc.best else ''}"]
+            + ([f"{100 * pass_level(art, p['iteration']):g} %"] if staged else [])
             + [fmt(p.get(key)) for _, key, fmt in ITERATE_ROWS] for p in rc.passes]
     return Table("Metrics per pass (recomputed; * the best pass)",
-                 ["pass"] + [r[0] for r in ITERATE_ROWS],
+                 ["pass"] + (["level"] if staged else []) + [r[0] for r in ITERATE_ROWS],
                  rows, [False] * len(rows))
 
 
@@ -223,7 +228,10 @@ def run_section(a: Analysis, number: int) -> Section:
     if a.recomputation is not None:
         tables.append(check_table(run.kind, a.recomputation))
         if run.kind == "iterate":
-            tables.append(passes_table(a.recomputation))
+            from .tables import levels_table
+
+            tables += [t for t in (levels_table(run.art),) if t is not None]
+            tables.append(passes_table(a.recomputation, run.art))
     if run.kind in other_kinds.KINDS and other_kinds.table(run) is not None:
         tables.append(other_kinds.table(run))
     return Section(f"{number}. {run.title} ({run.path.name})", lines, alerts, tables,

@@ -138,3 +138,24 @@ def impedance_summary(run) -> dict:
 
     return identify(run.art.trace("drive"), run.art.trace("response/acceleration"),
                     artifact_band(run)).summary()
+
+
+def levels_table(art) -> Table | None:
+    """A staged run's levels (``levels``, docs/artifacts.md): one row per level, its passes,
+    the best and its in-band error as stored, why the level ended; None for a run that was not
+    staged."""
+    levels = art.attrs.get("levels")
+    if not levels:
+        return None
+    rows = []
+    for lv in levels:
+        best = lv.get("best_inband_rms_error")
+        rows.append([f"{100 * lv['level']:g} %" + (" (final)" if lv.get("final") else ""),
+                     ", ".join(map(str, lv.get("passes") or [])) or "—",
+                     str(lv.get("best_pass", "—")),
+                     "—" if best is None else f"{100 * best:.3g} %",
+                     lv.get("stop_reason", "not reached")])
+    return Table("Staged levels (each pass judged against the reference at its level; the "
+                 "verdict judges the highest level played)",
+                 ["level", "passes", "best pass", "best in-band RMS error", "ended"], rows,
+                 [False] * len(rows))

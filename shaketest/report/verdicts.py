@@ -56,20 +56,25 @@ def iterate_verdict(art: Artifact, rc: Recomputation, tolerance=None,
                     accept: dict | None = None) -> RunVerdict:
     """Every recomputed pass judged; the best (:func:`~shaketest.signals.criteria.best_index`)
     carries the warnings of criteria worsening pass after pass."""
+    from ..chain.iterate_artifact import reference_at, top_level_passes
+
     spec = report_spec(art, tolerance, accept)
-    ctx = NoiseContext.of(art.array("reference/acceleration"), float(art.attrs["fs"]),
+    judged = set(top_level_passes(art))  # a staged run is judged at its highest level
+    top = next((p["iteration"] for p in reversed(rc.passes) if p["iteration"] in judged), None)
+    ctx = NoiseContext.of(reference_at(art, top)[0].data, float(art.attrs["fs"]),
                           signal_band(art), declared_noise(art))
     floors = measured_floors(art)
     # the TRS against the record as given needs the record as given, which the artifact does
     # not hold: it is judged as stored
     given = {e["index"]: (e.get("metrics") or {}).get("trs_given")
              for e in art.attrs.get("iterations") or []}
+    shown = [p for p in rc.passes if p["iteration"] in judged]
     passes = [judge(dict(p, trs_given=given.get(p["iteration"])), spec, ctx, p["iteration"],
-                    floors) for p in rc.passes]
-    i = best_index(passes, [p.get("inband_rms_error_fraction", 0.0) for p in rc.passes])
+                    floors) for p in shown]
+    i = best_index(passes, [p.get("inband_rms_error_fraction", 0.0) for p in shown])
     best = passes[i]
     best.warnings = worsening(passes)
-    return RunVerdict(best, passes, rc.passes[i]["iteration"], ctx, spec)
+    return RunVerdict(best, passes, shown[i]["iteration"], ctx, spec)
 
 
 def sine_verdict(art: Artifact, rc: Recomputation, accept: dict | None = None) -> RunVerdict:
@@ -81,10 +86,10 @@ def sine_verdict(art: Artifact, rc: Recomputation, accept: dict | None = None) -
 def lab_scores(art: Artifact, rc: Recomputation, check) -> dict:
     """Anderson's (2004) score and the NCREE triple of the pass shown
     (:mod:`shaketest.signals.gof`), from the spectra of its response-spectrum check."""
-    from ..chain.iterate_artifact import achieved
+    from ..chain.iterate_artifact import achieved, reference_at
     from ..signals.gof import anderson, ncree
 
-    r = art.array("reference/acceleration")
+    r = reference_at(art, rc.best)[0].data
     a = achieved(art, rc.best)[0].data
     fs = float(art.attrs["fs"])
     lo, hi = check.tolerance
