@@ -4,11 +4,13 @@ offline iteration at reduced levels (issue 25, item 5; docs/theory.md §8.6 and 
 A case is a shipped record at :data:`~shaketest.defaults.BENCH_YIELDING_PGA_G` on the ``lab``
 table carrying a yielding specimen: an SDOF or a uniform 3-storey shear building of 1–3× the
 table's 100 kg, its first mode at 2–4 Hz (3-storey: 1.5–3 Hz), 2 % damped, the Bouc–Wen storeys
-of the shipped presets (degradation and pinching) with the yield drift chosen so that the
-elastic first-storey drift the conditioned record asks for is the case's target ductility
-(2–6; the equal-displacement rule, so the ductility reached is measured, not assumed), and a
-declared ``storey_drift_limit`` of :data:`LIMIT_MARGIN` times the equal-energy bound of that
-design (docs/safety.md, "Storey drift"). The test is staged as a lab stages it: the pretest,
+of the shipped presets (degradation and pinching) with the yield drift chosen so that on a
+rigid base moving as the conditioned record its largest storey drift is the case's target
+ductility (2–6) times the yield drift (:mod:`.yielding_design`; on the table, staged and
+damaged, the ductility reached is measured, not assumed), and a declared
+``storey_drift_limit`` of :data:`LIMIT_MARGIN` times that drift, at least :data:`CHECK_MARGIN`
+times the equal-energy bound the check before a drive plays uses (docs/safety.md, "Storey
+drift"). The test is staged as a lab stages it: the pretest,
 :data:`PASSES` passes at 25 % and at 50 %, then one full-level run. The same staged state is
 branched into the full-level run's variants (:data:`VARIANTS`): the drive predicted from the
 lower levels (eq. 9.2, what ``iterate --levels 25%,50%,100% --final`` plays), the 50 % drive
@@ -50,8 +52,12 @@ REPORT_SEED = 2500
 PASSES = 2
 #: the reduced levels the iteration runs at
 LEVELS = (0.25, 0.5)
-#: declared storey drift limit over the design's equal-energy bound
-LIMIT_MARGIN = 1.25
+#: declared storey drift limit over the design's peak drift (the target ductility's)
+LIMIT_MARGIN = 1.5
+#: and at least this over the equal-energy bound the check before a drive plays uses
+#: (docs/safety.md, "Storey drift"): a lab declares what its specimen takes, and the bench
+#: plays only specimens that check accepts
+CHECK_MARGIN = 1.05
 #: the cases tuned on (looked at while the method was written)
 TUNE = (("elcentro", "lab-specimen-yielding"), ("elcentro", "lab-specimen-3storey"))
 #: the full-level run's variants: name -> (predicted from the lower levels, online correction)
@@ -121,18 +127,21 @@ def design(case: Case, folder: Path) -> str:
     """Write the case's plant file with its yield drift and limit (module doc); its path."""
     from ..backends.sim import SimBackend
     from ..chain.conditioning import condition_record
+    from ..plant.presets import load_preset
     from ..safety.storey_drift import predict_storey_drifts, yielding_bound
+    from .yielding_design import yield_drift_for
 
     probe = folder / f"{case.record}-{case.storeys}-probe.toml"
-    probe.write_text(plant_text(case, 1.0, 1e3, 1e3))  # elastic drifts need no yield drift
+    probe.write_text(plant_text(case, 0.01, 1e3, 1e3))
     info = SimBackend(str(probe)).describe()
     cond = condition_record(case.record, BENCH_YIELDING_PGA_G, SPECTRUM_BAND_HZ, info.fs,
                             info.limits, info.moving_mass, info.friction_force,
                             specimen=info.specimen)
+    uy, drift = yield_drift_for(load_preset(str(probe)), cond.displacement.data,
+                                cond.velocity.data, info.fs, case.ductility)
     elastic = predict_storey_drifts(cond.acceleration.data, info.fs, info.storeys).elastic
-    uy = float(np.max(elastic)) / case.ductility
-    bound = yielding_bound(elastic, uy, info.storeys.post_yield_ratio)
-    limit = LIMIT_MARGIN * float(np.max(bound))
+    bound = float(np.max(yielding_bound(elastic, uy, info.storeys.post_yield_ratio)))
+    limit = max(LIMIT_MARGIN * drift, CHECK_MARGIN * bound)
     path = folder / f"{case.record}-{case.storeys}.toml"
     path.write_text(plant_text(case, uy, limit, 2.0 * case.storeys * limit))
     probe.unlink()
@@ -140,14 +149,13 @@ def design(case: Case, folder: Path) -> str:
 
 
 def online_config(config, online: bool):
-    """``config`` with online correction on or off; None when this shaketest has none yet
-    (issue 25 item 3: the variant is then not played)."""
-    if not online:
-        return config
+    """``config`` with online correction on or off (``IterateConfig.online_correction``, issue
+    25 item 3); None for "on" when this shaketest has none yet (the variant is then not
+    played). The staged levels are always played with it off: offline iteration."""
     fields = {f.name for f in dataclasses.fields(config)}
     if "online_correction" not in fields:
-        return None
-    return dataclasses.replace(config, online_correction=True)
+        return None if online else config
+    return dataclasses.replace(config, online_correction="on" if online else "off")
 
 
 def branch(run, predict: bool, config):
@@ -198,7 +206,8 @@ def run_case(case: Case, folder: Path, record: str | None = None, plant_path=Non
            "yield_drift_m": plant.hysteresis.yield_drift,
            "drift_limit_m": plant.hysteresis.storey_drift_limit, "trips": []}
     test = EarthquakeTest(record=record or case.record, pga_g=BENCH_YIELDING_PGA_G, plant=path,
-                          accept_conditioning=True, config=IterateConfig(iterations=PASSES),
+                          accept_conditioning=True,
+                          config=online_config(IterateConfig(iterations=PASSES), False),
                           levels=Staging(LEVELS))
     try:
         staged = run_earthquake_test(test, folder / f"{Path(path).stem}.h5")
