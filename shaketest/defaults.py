@@ -99,6 +99,25 @@ FRAME_COHERENCE_MIN = 0.995
 MERGE_ALPHA = 0.3
 #: FIR length of a frame's inverse, samples: 2 s at 1 kHz
 FRAME_TAPS = 2048
+#: online correction of the drive within a run (docs/theory.md §6.2): "auto" runs it when the
+#: backend declares a yielding specimen ([specimen] model = "bouc-wen"), "on" always, "off" never
+ONLINE_CORRECTION = "auto"
+#: the values --online-correction takes
+ONLINE_CORRECTION_MODES = ("auto", "on", "off")
+#: fraction of a frame's measured ratio T − 1 the correction steps by
+CORRECTION_GAIN = 1.0
+#: coherence (drive→response and drive→reference) a frequency needs to be corrected at
+CORRECTION_COHERENCE_MIN = 0.9
+#: |T − 1| must exceed this many standard errors of the frame's estimate: noise is not corrected
+CORRECTION_SIGNIFICANCE = 3.0
+#: |T − 1| below this is not corrected either: a drive already within 2 % is left as it is
+CORRECTION_DEADBAND = 0.02
+#: largest change of the correction factor in one frame, |ΔM|
+CORRECTION_STEP_MAX = 0.15
+#: largest correction factor away from 1, |M − 1|
+CORRECTION_MAX = 0.5
+#: Welch segment of a frame's correction estimate, samples: 1 s at 1 kHz
+CORRECTION_NPERSEG = 1024
 #: stop the passes when one no longer improves (docs/theory.md, stall rule)
 STOP_ON_STALL = True
 #: a pass improving the in-band error by less than this fraction of the best so far stalls

@@ -15,6 +15,7 @@ from .framing import EDGE_SECONDS, frame_bounds, rest_taper, splice_window
 from .identify import Impedance, SpectraConfig, identify, second_difference_response
 from .impedance_merge import merge
 from .invert import InverseFilter, design_inverse, filter_aligned
+from .online_correction import DriveCorrector, corrector_for
 from .pass_buffer import PassBuffer
 
 
@@ -57,6 +58,8 @@ class FramePlayer:
         self.edges = rest_taper(run.reference.npts, int(round(EDGE_SECONDS * fs)))
         self._candidate_for: InverseFilter | None = None
         self._candidate = np.zeros(0)
+        #: the online correction of the drive still to play (None: off; docs/theory.md §6.2)
+        self.corrector: DriveCorrector | None = corrector_for(cfg, fs, info)
 
     def candidate(self) -> np.ndarray:
         """The whole drive as the current inverse would make it, at rest at both ends.
@@ -70,15 +73,21 @@ class FramePlayer:
             self._candidate_for = self.inverse
         return self._candidate
 
+    def _segment(self, drive, previous, s, e) -> np.ndarray:
+        seg = drive[s:e].copy()
+        if previous is not None and self.n_splice:
+            w = splice_window(min(self.n_splice, e - s))
+            n = w.size
+            seg[:n] = (1 - w) * previous[s:s + n] + w * seg[:n]
+        return seg
+
     def frames(self):
         previous = None
         for j, (s, e) in enumerate(self.bounds):
             drive = self.candidate()
-            seg = drive[s:e].copy()
-            if previous is not None and self.n_splice:
-                w = splice_window(min(self.n_splice, e - s))
-                n = w.size
-                seg[:n] = (1 - w) * previous[s:s + n] + w * seg[:n]
+            if self.corrector is not None and self.corrector.active:
+                drive = self._corrected(drive, previous, s, e)
+            seg = self._segment(drive, previous, s, e)
             t0 = s / self.run.reference.fs
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
                                   self.info.moving_mass, self.info.friction_force,
@@ -90,12 +99,39 @@ class FramePlayer:
             self.filled = e
             yield seg
 
+    def _corrected(self, drive, previous, s, e) -> np.ndarray:
+        """The drive filtered by the online correction, or with its last step undone when that
+        would pass the table's limits or a storey's drift limit (docs/theory.md §6.2)."""
+        from ..safety.limits import drive_exceedances
+        from ..safety.storey_drift import predict_storey_drifts
+
+        c = self.corrector
+        while c.active:
+            corrected = c.apply(drive, self.edges)
+            seg = self._segment(corrected, previous, s, e)
+            info = self.info
+            if drive_exceedances(Trace(seg, info.fs, "m", "drive"), info.limits,
+                                 info.moving_mass, info.friction_force, self.held,
+                                 info.specimen):
+                reason = "the corrected drive would pass the table's limits"
+            elif info.storeys is not None and np.any(predict_storey_drifts(
+                    c.predicted_acceleration(self.run.reference.data), info.fs,
+                    info.storeys).bound >= info.storeys.drift_limit):
+                reason = "the corrected drive would pass a storey's drift limit"
+            else:
+                return corrected
+            c.refuse(reason)  # back to the last accepted factor; none left: M = 1
+        return drive
+
     def observe(self, j: int, n: int, response: Response) -> None:
         cfg = self.run.config
         s, e = self.bounds[j]
         self.measured.add(response)
         if self.sink is not None:
             self.sink.frame(self._drive[s:e], response)
+        if self.corrector is not None:
+            self.corrector.step(j + 1, self._drive[s:e], self.run.reference.data[s:e],
+                                response.acceleration.data)
         if cfg.online_update:
             drive = Trace(self._drive[s:e], self.info.fs, "m", "drive")
             new = identify(drive, response.acceleration, cfg.band,

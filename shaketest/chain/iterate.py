@@ -56,6 +56,7 @@ from ..defaults import (
     FRAME_TAPS,
     ITERATIONS,
     MERGE_ALPHA,
+    ONLINE_CORRECTION,
     ONLINE_UPDATE,
     SPLICE_S,
     STOP_ON_STALL,
@@ -72,6 +73,7 @@ from .identify import (
     band_weight,
     second_difference_response,
 )
+from .online_correction import resolve_mode
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,9 @@ class IterateConfig:
     band: tuple = BAND_HZ
     until: float | None = None
     stop_on_stall: bool = STOP_ON_STALL
+    #: the online correction of the drive within a pass (docs/theory.md §6.2): "auto" (on for
+    #: a yielding specimen), "on" or "off" (:mod:`shaketest.chain.online_correction`)
+    online_correction: str = ONLINE_CORRECTION
 
     def check(self, reference: Trace) -> None:
         """Refuse settings that cannot work on this reference, naming the option."""
@@ -116,6 +121,7 @@ class IterateConfig:
         if self.frame_seconds > reference.duration:
             raise InputError(f"--frame {self.frame_seconds:g} s is longer than the record "
                              f"({reference.duration:.1f} s); use a shorter frame")
+        resolve_mode(self.online_correction, False)  # an unknown mode, named
         if not 0.0 <= self.splice_seconds < self.frame_seconds / 2:
             raise InputError(f"splice {self.splice_seconds:g} s must be shorter than half a "
                              f"frame ({self.frame_seconds / 2:g} s)")
@@ -123,6 +129,8 @@ class IterateConfig:
     def as_dict(self) -> dict:
         d = asdict(self)
         d["band"] = list(self.band)
+        if self.online_correction == ONLINE_CORRECTION:  # stored only when given: the runs
+            del d["online_correction"]                  # made before it still resume
         return d
 
 
@@ -140,6 +148,9 @@ class Iteration:
     #: :data:`~shaketest.backends.interface.REQUIRED_CHANNELS`
     #: (:mod:`shaketest.chain.iterate_stream`)
     stored: bool = False
+    #: the pass's online correction (:class:`~shaketest.chain.online_correction.DriveCorrector`:
+    #: its per-frame log and final factor); None when it was off
+    correction: object | None = None
 
     @property
     def complete(self) -> bool:
@@ -318,10 +329,11 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
         raise
     response = player.measured.response(run.reference.fs)
     drive = run.reference.with_data(player.drive, units="m", name="drive")
+    correction = player.corrector
     del player  # its copies of the drive and the error are not needed for the metrics
     release_free_memory()  # the pass's temporaries, under the metrics' FFTs
     it = Iteration(index, drive, response, iteration_metrics(run, response), n_frames,
-                   n_frames, stored=sink is not None)
+                   n_frames, stored=sink is not None, correction=correction)
     run.iterations = run.completed + [it]
     live.note("pass_end", index=index, metrics=it.metrics.as_dict())
     return it

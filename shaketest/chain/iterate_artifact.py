@@ -73,6 +73,9 @@ def run_attrs(run: IterationRun, parameters: dict, source: dict, conditioning: d
     entries = [{"index": it.index, "complete": it.complete, "frames_done": it.frames_done,
                 "n_frames": it.n_frames, "metrics": it.metrics.as_dict() if it.metrics else None}
                for it in run.iterations]
+    for entry, it in zip(entries, run.iterations, strict=True):
+        if it.correction is not None:  # written only when it ran: earlier artifacts unchanged
+            entry["online_correction"] = it.correction.summary()
     attrs = dict(parameters=parameters, source=source, conditioning=conditioning,
                  iterations=entries)
     if run.completed:

@@ -134,6 +134,11 @@ def register(app: typer.Typer) -> None:
                 online: bool = typer.Option(defaults.ONLINE_UPDATE,
                                             "--online-update/--no-online-update",
                                             help="Re-identify H⁻¹ after every frame."),
+                correction: str = typer.Option(
+                    defaults.ONLINE_CORRECTION, "--online-correction",
+                    metavar="|".join(defaults.ONLINE_CORRECTION_MODES),
+                    help="Correct the drive still to play from the frames just measured "
+                         "(docs/theory.md §6.2): auto = on for a yielding specimen."),
                 inverse: Path = typer.Option(None, "--inverse",
                                              help="Inverse or impedance artifact to start "
                                                   "from (default: run the pretest chain); on "
@@ -177,6 +182,7 @@ def register(app: typer.Typer) -> None:
         multiaxis = is_multiaxis(plant)
         cfg = IterateConfig(iterations=iterations, frame_seconds=frame, beta=beta,
                             online_update=online and not multiaxis, band=tuple(band),
+                            online_correction=correction,
                             until=None if until is None else until / 100,
                             stop_on_stall=stop_on_stall)
         if multiaxis:
