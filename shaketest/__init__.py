@@ -37,9 +37,9 @@ _API = {
     "write_artifact": "shaketest.artifacts:write_artifact",
     "Trace": "shaketest.signals.trace:Trace",
     "Frf": "shaketest.signals.frf:Frf",
-    "identify_mimo": "shaketest.chain.mimo_identify:identify_mimo",
-    "design_matrix_inverse": "shaketest.chain.mimo_invert:design_matrix_inverse",
-    "apply_matrix_inverse": "shaketest.chain.mimo_invert:apply_matrix_inverse",
+    "identify_mimo": "shaketest.chain.identify:identify_mimo",
+    "design_matrix_inverse": "shaketest.chain.invert:design_matrix_inverse",
+    "apply_matrix_inverse": "shaketest.chain.invert:apply_matrix_inverse",
 }
 
 __all__ = ["__version__", *_API]

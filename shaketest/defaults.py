@@ -59,6 +59,8 @@ PRETEST_WHITE = "acceleration"
 IDENTIFY_METHOD = "h1"
 #: coherence γ² under which H⁻¹ is Tikhonov-weighted (docs/theory.md, regularisation)
 REGULARIZE_COHERENCE_MIN = 0.9
+#: condition number of an FRF matrix above which H⁺ is Tikhonov-regularised (theory §4.1)
+REGULARIZE_CONDITION_MAX = 100.0
 
 # --- conditioning a record for a table ----------------------------------------------------------
 

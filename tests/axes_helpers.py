@@ -5,9 +5,8 @@ import numpy as np
 from scipy import signal
 
 from shaketest.artifacts import Artifact, write_artifact
-from shaketest.chain.identify import SpectraConfig
+from shaketest.chain.identify import SpectraConfig, identify_mimo
 from shaketest.chain.mimo_artifact import add_frf_group, mimo_impedance_artifact
-from shaketest.chain.mimo_identify import identify_mimo
 from shaketest.signals.records import read_record
 from shaketest.signals.trace import Trace
 
@@ -17,7 +16,7 @@ BAND = (1.0, 20.0)
 
 def coupled_masses():
     """Discrete (A, B, C, D) of two masses coupled by a spring, forces in, accelerations out
-    (the system of tests/test_mimo_identify.py)."""
+    (the system of tests/test_identify_matrix.py)."""
     M = np.diag([1.0, 1.5])
     w1, w2, w12 = 2 * np.pi * 3.0, 2 * np.pi * 5.0, 2 * np.pi * 2.0
     K = np.array([[1.2 * w1 ** 2, -w12 ** 2], [-w12 ** 2, 1.5 * w2 ** 2]])

@@ -110,7 +110,7 @@ def graph():
 
 def test_graph_is_read(graph):
     # the reader sees relative, absolute, submodule and function-level imports
-    assert "shaketest.chain.identify" in graph["shaketest.chain.invert"]
+    assert "shaketest.signals.scipy_signal" in graph["shaketest.chain.invert"]  # in a function
     assert "shaketest.signals.bandlimited" in graph["shaketest.safety.limits"]
     assert "shaketest.bench.suite" in graph["shaketest.cli.bench"]
     assert "shaketest.backends" in graph["shaketest.cli.play"]

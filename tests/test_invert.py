@@ -12,14 +12,13 @@ import pytest
 from lti_backend import LTIBackend
 
 from shaketest.chain.identify import band_weight, identify
+from shaketest.chain.inverse_refine import refine_inverse
+from shaketest.chain.inversion_quality import frequency_response, inversion_quality
 from shaketest.chain.invert import (
     apply_inverse,
     default_taps,
     design_inverse,
-    frequency_response,
-    inversion_quality,
     pad_reference,
-    refine_inverse,
 )
 from shaketest.chain.pretest import PretestConfig, run_pretest
 from shaketest.errors import InputError

@@ -13,11 +13,10 @@ from shaketest.chain.components import (
     parse_components,
     select_components,
 )
-from shaketest.chain.identify import second_difference_response
+from shaketest.chain.identify import identify_mimo, second_difference_response
+from shaketest.chain.invert import filter_matrix
 from shaketest.chain.iterate import IterateConfig
 from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
-from shaketest.chain.mimo_identify import identify_mimo
-from shaketest.chain.mimo_invert import filter_matrix
 from shaketest.chain.mimo_iterate import displacement_matrix_inverse
 from shaketest.chain.mimo_iterate_artifact import read_mimo_iterate
 from shaketest.chain.mimo_pretest import dof_noise_drive

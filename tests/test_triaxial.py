@@ -198,9 +198,9 @@ def test_the_chain_drives_three_components_and_holds_the_rotations(tmp_path):
 def test_a_pretest_too_short_for_six_dof_is_refused_before_it_plays(tmp_path):
     # 20 s holds 3 Welch segments of 8.2 s (the 0.25 Hz band edge): G_xx of 6 inputs would have
     # rank 3. A 3-DOF table can still be identified from it.
+    from shaketest.chain.identify import require_enough_segments
     from shaketest.chain.iterate import IterateConfig
     from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
-    from shaketest.chain.mimo_identify import require_enough_segments
     from shaketest.chain.pretest import PretestConfig
 
     test = MimoEarthquakeTest(record="northridge-sylmar-090", plant="triaxial",

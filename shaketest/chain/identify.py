@@ -1,8 +1,8 @@
-"""Identification of the table's impedance from a drive and its response (paper Step 1, Eq. 32).
+"""Identification of the table's impedance from drives and responses (paper Step 1, Eq. 32).
 
 The forward frequency response H runs from the drive (displacement command, m) to the table
 acceleration (m/s²); its inverse H⁻¹ maps a reference acceleration straight to a drive. With
-averaged (Welch) spectra of drive i and output o,
+averaged (Welch) spectra of drive i and output o (:mod:`.spectra`),
 
     S_ii = <|I|²>,  S_oo = <|O|²>,  S_io = <I* O>          (one-sided densities)
     H1 = S_io / S_ii,   H⁻¹ = S_ii / S_io                    (Eq. 32, the default)
@@ -12,6 +12,12 @@ averaged (Welch) spectra of drive i and output o,
 H⁻¹ is regularised, never inverted blindly: it is multiplied by a weight
 w(f) = w_band(f) · w_coh(f) in [0, 1], equal to exactly 1 in the band where γ² ≥ γ²_min, so
 there H⁻¹ is Eq. 32 to the bit (see :func:`regularize`).
+
+A table of several DOF is the same estimate on matrices (docs/theory.md §4.1): drives x
+(inputs) and responses y (outputs), H1 = G_yx G_xx⁻¹ (f × outputs × inputs), the multiple
+coherence of each output, the condition number, and the Tikhonov pseudo-inverse H⁺
+(:func:`.regularize.tikhonov_inverse`): :func:`identify_mimo`. With one drive and one response
+it is :func:`identify` itself, so the 1 × 1 result is the single-axis one bit for bit.
 
 Spectral defaults (:class:`SpectraConfig`): Hann window, 50 % overlap, mean removed per segment,
 segments of about 2 cycles of the band's lower edge (rounded up to a power of two: 8192 samples
@@ -31,84 +37,36 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import numbers
 from ..defaults import IDENTIFY_METHOD
 from ..errors import InputError
 from ..signals.frf import Frf
 from ..signals.trace import Trace
 from .regularize import (  # noqa: F401  (re-exported: the regularisation belongs to H⁻¹)
     COHERENCE_MIN,
+    CONDITION_MAX,
     TAPER_ABOVE,
     TAPER_BELOW,
     band_weight,
     check_band,
     coherence_weight,
     regularize,
+    tikhonov_inverse,
+    tikhonov_lambda,
+)
+from .spectra import (  # noqa: F401  (re-exported: the spectra an identification is made of)
+    MimoSpectra,
+    Spectra,
+    SpectraConfig,
+    cross_spectra,
+    cross_spectral_matrices,
+    default_nperseg,
+    require_enough_segments,
+    second_difference,
+    second_difference_response,
+    welch_parameters,
 )
 
 METHODS = ("h1", "h2", "hv")
-
-
-@dataclass(frozen=True)
-class SpectraConfig:
-    """How the averaged spectra are estimated (scipy.signal.welch / csd).
-
-    Parameters
-    ----------
-    nperseg : int, optional
-        Segment length, samples. Default :func:`default_nperseg` (≈ 2 cycles of the band's lower
-        edge, a power of two, at most the record length).
-    overlap : float
-        Fraction of a segment shared with the next one (0.5 for Hann).
-    window : str
-        Window name for scipy.signal.get_window.
-    detrend : str or False
-        Per-segment detrending (``"constant"`` removes sensor offsets).
-    prewhiten : bool
-        Estimate the drive's spectra from its second difference i″ (:func:`second_difference`)
-        and undo the known factor exactly: S_ii = S_i″i″/|D2|², S_io = S_i″o/D2. In
-        expectation this is the plain estimate; but the window then averages T = H/D2, which
-        is nearly flat, instead of H ≈ −(2πf)² T, which is not, so the leakage bias of H at the
-        band's lower edge drops from ≈ 7σ²/f² (σ² = 1/(3·segment²), Hann) to well under 0.1 %.
-    """
-
-    nperseg: int | None = None
-    overlap: float = 0.5
-    window: str = "hann"
-    detrend: str | bool = "constant"
-    prewhiten: bool = True
-
-
-def welch_parameters(spectra) -> dict:
-    """The Welch settings a set of spectra (single- or multi-channel) was estimated with."""
-    return {"nperseg": spectra.nperseg, "noverlap": spectra.noverlap,
-            "n_segments": spectra.n_segments, "window": spectra.window,
-            "detrend": spectra.detrend, "prewhiten": spectra.prewhiten, "fs": spectra.fs}
-
-
-@dataclass(frozen=True)
-class Spectra:
-    """Averaged one-sided auto- and cross-spectral densities of a drive i and output o.
-
-    ``s_ii`` in i_units²/Hz, ``s_oo`` in o_units²/Hz, ``s_io`` = <I* O> in i_units·o_units/Hz.
-    """
-
-    frequency: np.ndarray
-    s_ii: np.ndarray
-    s_oo: np.ndarray
-    s_io: np.ndarray
-    fs: float
-    nperseg: int
-    noverlap: int
-    n_segments: int
-    window: str
-    detrend: str | bool
-    input_units: str
-    output_units: str
-    prewhiten: bool = False
-
-    def parameters(self) -> dict:
-        return welch_parameters(self)
 
 
 @dataclass(frozen=True)
@@ -175,83 +133,6 @@ class Impedance:
                 "worst_frequency_hz": float(self.frequency[m][i]),
                 "fraction_regularized": float(np.mean(self.weight[m] < 1.0)),
                 "n_frequencies": int(m.sum())}
-
-
-def default_nperseg(fs: float, band: tuple[float, float], npts: int, cycles: float = 2.0) -> int:
-    """Segment length, samples: the power of two ≥ ``cycles · fs / lo``, capped at ``npts``.
-
-    Raises
-    ------
-    InputError
-        If the record cannot hold one segment of 2 cycles of the lower band edge.
-    """
-    want = int(2 ** np.ceil(np.log2(cycles * fs / band[0])))
-    n = want
-    while n > npts:
-        n //= 2
-    if n < 2.0 * fs / band[0]:
-        raise InputError(f"record of {npts / fs:.3g} s is too short to identify down to "
-                         f"{band[0]:g} Hz (a segment needs ≥ {2.0 / band[0]:.3g} s); lengthen "
-                         "--duration or raise the band's lower edge")
-    return n
-
-
-def cross_spectra(drive: Trace, response: Trace, band: tuple[float, float],
-                  config: SpectraConfig = SpectraConfig()) -> Spectra:
-    """Averaged spectra S_ii, S_oo, S_io of ``drive`` → ``response`` (Welch's method).
-
-    ``S_io = scipy.signal.csd(drive, response)`` = <I* O>, so H1 = S_io/S_ii (each signal
-    transformed once: :class:`shaketest.signals.welch.Segments`).
-
-    Raises
-    ------
-    InputError
-        On mismatched rates or lengths, non-finite samples or a record too short for the band.
-    """
-    from ..signals.welch import Segments
-
-    if not np.isclose(drive.fs, response.fs):
-        raise InputError(f"drive at {drive.fs} Hz and response at {response.fs} Hz differ")
-    if drive.npts != response.npts:
-        raise InputError(f"drive has {drive.npts} samples, response {response.npts}")
-    for t in (drive, response):
-        if not np.all(np.isfinite(t.data)):
-            raise InputError(f"{t.name or 'signal'} contains NaN or inf samples")
-    if config.nperseg is None:
-        nperseg = default_nperseg(drive.fs, band, drive.npts)
-    else:  # 0 is a bad segment, not the default
-        nperseg = numbers.nperseg(config.nperseg, "nperseg")
-    if nperseg > drive.npts:
-        raise InputError(f"nperseg {nperseg} exceeds the record's {drive.npts} samples")
-    noverlap = int(round(config.overlap * nperseg))
-    # each signal transformed once, the spectra those of welch and csd (signals/welch.py)
-    segments = Segments(drive.fs, nperseg, noverlap, config.window, config.detrend)
-    f = segments.frequencies
-    s_response, s_drive = segments.transform(response.data), segments.transform(drive.data)
-    s_oo, s_ii = segments.auto(s_response), segments.auto(s_drive)
-    s_io = segments.cross(s_drive, s_response)
-    if config.prewhiten:
-        s_d2 = segments.transform(second_difference(drive).data)
-        s_dd, s_do = segments.auto(s_d2), segments.cross(s_d2, s_response)
-        g = second_difference_response(f, drive.fs)
-        nz = g != 0  # every bin but DC, which keeps the plain estimate
-        s_ii[nz] = s_dd[nz] / g[nz] ** 2
-        s_io[nz] = s_do[nz] / g[nz]
-    n_seg = 1 + (drive.npts - nperseg) // (nperseg - noverlap)
-    return Spectra(f, s_ii, s_oo, s_io, float(drive.fs), nperseg, noverlap, n_seg,
-                   config.window, config.detrend, drive.units, response.units,
-                   config.prewhiten)
-
-
-def second_difference(x: Trace) -> Trace:
-    """(x[n+1] − 2x[n] + x[n−1]) fs², zeros outside the record (units/s²)."""
-    y = np.convolve(x.data, [1.0, -2.0, 1.0], mode="same") * x.fs ** 2
-    return x.processed("second difference", y, units=f"{x.units}/s^2", name=f"{x.name}''")
-
-
-def second_difference_response(frequency: np.ndarray, fs: float) -> np.ndarray:
-    """FRF of :func:`second_difference`: D2(f) = −4 fs² sin²(πf/fs) (real, zero-phase), 1/s²."""
-    return -4.0 * fs ** 2 * np.sin(np.pi * np.asarray(frequency, dtype=float) / fs) ** 2
 
 
 def coherence(spectra: Spectra) -> np.ndarray:
@@ -357,6 +238,134 @@ def identify(drive: Trace, response: Trace, band: tuple[float, float],
     """
     spectra = cross_spectra(drive, response, band, config)
     return impedance_from_spectra(spectra, band, method, coherence_min)
+
+
+@dataclass(frozen=True)
+class MimoImpedance:
+    """An identified FRF matrix and its regularised pseudo-inverse on one frequency grid.
+
+    Parameters
+    ----------
+    frf : Frf
+        H (f × outputs × inputs) with coherences and condition number.
+    inverse : Frf
+        H⁺ (f × inputs × outputs), regularised and band-tapered: what the matrix FIR is made
+        of. Its inputs are ``frf``'s outputs (the reference channels), its outputs the drives.
+    inverse_raw : ndarray, complex
+        The unregularised pseudo-inverse pinv(H), (f × inputs × outputs).
+    lam : ndarray
+        Tikhonov λ(f), in (output/input units)² (0 where H⁺ = pinv(H) in the band).
+    band : (float, float)
+        Hz.
+    coherence_min, condition_max : float
+        The regularisation's thresholds (:func:`.regularize.tikhonov_lambda`).
+    fs : float
+        Data rate, Hz.
+    spectra : MimoSpectra or None
+        The spectra it came from (None for the 1×1 case, whose spectra are ``siso``'s).
+    siso : Impedance or None
+        The single-axis impedance the 1×1 case was made from, bit for bit.
+    """
+
+    frf: Frf
+    inverse: Frf
+    inverse_raw: np.ndarray
+    lam: np.ndarray
+    band: tuple[float, float]
+    coherence_min: float
+    condition_max: float
+    fs: float
+    spectra: MimoSpectra | None = None
+    siso: Impedance | None = None
+
+    @property
+    def frequency(self) -> np.ndarray:
+        return self.frf.frequency
+
+    @property
+    def H_inv(self) -> np.ndarray:
+        """H⁺, (f × inputs × outputs)."""
+        return self.inverse.H
+
+    def in_band(self) -> np.ndarray:
+        return self.frf.in_band(self.band)
+
+    @classmethod
+    def from_impedance(cls, imp: Impedance, input: str = "drive",
+                       output: str = "acceleration") -> MimoImpedance:
+        """The 1×1 case of a single-axis impedance (H, H⁻¹ and coherence unchanged)."""
+        frf = imp.frf(input, output)
+        inverse = Frf(frf.frequency, imp.H_inv[:, None, None], frf.outputs, frf.inputs,
+                      frf.output_units, frf.input_units, fs=imp.fs)
+        h2 = np.abs(imp.H) ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.where(imp.coherence > 0, h2 * np.maximum(
+                imp.coherence_min / imp.coherence - 1.0, 0.0), np.inf)
+        return cls(frf, inverse, imp.H_inv_raw[:, None, None], lam, imp.band,
+                   imp.coherence_min, np.inf, imp.fs, None, imp)
+
+
+def h1_matrix(spectra: MimoSpectra) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(H1, multiple coherence, ordinary coherence) of the spectra.
+
+    H1 = G_yx G_xx⁻¹ (f × outputs × inputs; a pseudo-inverse where G_xx is singular, e.g. at
+    DC); γ²_o = Re Σ_i H_oi conj(G_yx)_oi / (G_yy)_oo; γ²_oi = |G_yx,oi|²/(G_xx,ii G_yy,oo).
+    Coherences are clipped to 0..1 and 0 where a spectrum is 0. For 1 × 1 spectra H1 is
+    S_io/S_ii and both coherences the ordinary γ² of :func:`coherence`, to rounding.
+    """
+    H = spectra.G_yx @ np.linalg.pinv(spectra.G_xx, rcond=1e-12, hermitian=True)
+    s_xx = np.real(np.diagonal(spectra.G_xx, axis1=1, axis2=2))  # (f, inputs)
+    s_yy = np.real(np.diagonal(spectra.G_yy, axis1=1, axis2=2))  # (f, outputs)
+    explained = np.real(np.sum(H * np.conj(spectra.G_yx), axis=2))
+    den = s_yy[:, :, None] * s_xx[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        multiple = np.where(s_yy > 0, explained / s_yy, 0.0)
+        ordinary = np.where(den > 0, np.abs(spectra.G_yx) ** 2 / den, 0.0)
+    return H, np.clip(multiple, 0.0, 1.0), np.clip(ordinary, 0.0, 1.0)
+
+
+def condition_number(H: np.ndarray) -> np.ndarray:
+    """σ_max/σ_min of each H[f] (2-norm), inf where H[f] is rank-deficient."""
+    s = np.linalg.svd(H, compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+
+
+def identify_mimo(drive: Trace, response: Trace, band: tuple[float, float],
+                  config: SpectraConfig = SpectraConfig(),
+                  coherence_min: float = COHERENCE_MIN,
+                  condition_max: float = CONDITION_MAX) -> MimoImpedance:
+    """Identify the FRF matrix from drives (n × inputs, m) and responses (n × outputs).
+
+    With one drive and one response channel this is :func:`identify` (``h1``), bit for bit
+    (:meth:`MimoImpedance.from_impedance`).
+
+    Raises
+    ------
+    InputError
+        On mismatched traces, a record too short for the band, or a drive without power in it.
+    """
+    if drive.n_channels == 1 and response.n_channels == 1:
+        imp = identify(drive.channel(0), response.channel(0), band, "h1", config,
+                       coherence_min)
+        return MimoImpedance.from_impedance(imp, drive.channels[0], response.channels[0])
+    spectra = cross_spectral_matrices(drive, response, band, config)
+    band = check_band(band, spectra.fs)
+    f = spectra.frequency
+    inb = (f >= band[0]) & (f <= band[1])
+    s_xx = np.real(np.diagonal(spectra.G_xx, axis1=1, axis2=2))
+    if not inb.any() or np.any(s_xx[inb] <= 0):
+        raise InputError("a drive channel has no power somewhere in the band; re-run the "
+                         "pretest with band-limited noise on every input covering --band")
+    H, multiple, ordinary = h1_matrix(spectra)
+    frf = Frf(f, H, drive.channels, response.channels, drive.channel_units,
+              response.channel_units, multiple, ordinary, condition_number(H), spectra.fs)
+    lam = tikhonov_lambda(H, multiple, coherence_min, condition_max)
+    inverse = Frf(f, tikhonov_inverse(H, lam, f, band), frf.outputs, frf.inputs,
+                  frf.output_units, frf.input_units, fs=spectra.fs)
+    raw = np.linalg.pinv(H, rcond=1e-12)
+    return MimoImpedance(frf, inverse, raw, lam, band, coherence_min, condition_max,
+                         spectra.fs, spectra)
 
 
 from ..callable_module import make_callable  # noqa: E402  (docs/api.md)

@@ -12,7 +12,8 @@ from pathlib import Path
 from ..artifacts import Artifact, read_artifact
 from ..errors import ArtifactError
 from .impedance_artifact import add_impedance_group, read_impedance
-from .invert import InverseFilter, inversion_quality
+from .inversion_quality import inversion_quality
+from .invert import InverseFilter
 from .provenance import artifact_table, upstream_source
 
 
@@ -22,7 +23,8 @@ def invert_impedance(path, taps: int | None = None) -> tuple[InverseFilter, dict
     Quality is measured against the identified H at the grid frequencies where the inverse is
     not regularised (weight = 1, in band).
     """
-    from .invert import design_inverse, frequency_response
+    from .inversion_quality import frequency_response
+    from .invert import design_inverse
 
     imp, src = read_impedance(path)
     inv = design_inverse(imp, taps=taps)

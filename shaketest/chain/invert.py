@@ -5,19 +5,27 @@ circular, two-sided impulse response: the acausal part (the inverse of a low-pas
 the reference) sits at the end of the circular buffer. :func:`design_inverse` rotates it by an
 explicit ``delay_samples`` D, keeps ``taps`` samples and applies a Tukey window, giving a real,
 causal FIR whose response is H⁻¹(f)·e^{−j2πfD/fs}. :func:`apply_inverse` convolves a reference
-with it and removes the delay again. :func:`inversion_quality` measures how well the FIR inverts
-a forward FRF: the in-band error of h * h⁻¹ against the delayed impulse, |H·F·e^{j2πfD/fs} − 1|.
+with it and removes the delay again. How well the FIR inverts a forward FRF is measured by
+:mod:`.inversion_quality`.
+
+A table of several DOF has an inverse matrix H⁺ (f × drives × references): each element h⁺_io
+is designed exactly as the single-axis inverse, all with the same taps and delay, so the matrix
+filter (:class:`MatrixInverseFilter`) has one delay, and the drive is the sum of the filtered
+references, d_i[n] = Σ_o (r_o * h⁺_io)[n + D]. With one reference and one drive channel every
+matrix function is the single-axis one.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
 from .. import numbers
 from ..errors import InputError
 from ..signals.trace import Trace
+from .inverse_refine import refine_inverse
 
 #: default Tukey taper fraction of the FIR window (flat in the middle 75 %)
 TUKEY_ALPHA = 0.25
@@ -63,26 +71,6 @@ class InverseFilter:
         return "m/(m/s^2)"
 
 
-@dataclass(frozen=True)
-class InversionQuality:
-    """In-band error of h * h⁻¹ against a delayed impulse: e(f) = |H F e^{j2πfD/fs} − 1|.
-
-    ``max_error`` and ``rms_error`` are fractions (0.02 = 2 %); ``worst_frequency_hz`` is where
-    the maximum is; ``error`` is e(f) at ``frequency`` (Hz).
-    """
-
-    max_error: float
-    rms_error: float
-    worst_frequency_hz: float
-    frequency: np.ndarray
-    error: np.ndarray
-
-    def as_dict(self) -> dict:
-        return {"max_error": self.max_error, "rms_error": self.rms_error,
-                "worst_frequency_hz": self.worst_frequency_hz,
-                "n_frequencies": int(self.frequency.size)}
-
-
 def default_taps(fs: float, band: tuple[float, float], cycles: float = 8.0) -> int:
     """FIR length, samples: the power of two ≥ ``cycles · fs / lo``.
 
@@ -91,54 +79,6 @@ def default_taps(fs: float, band: tuple[float, float], cycles: float = 8.0) -> i
     in-band error near 1 % at the edge and ≈ 0.2 % above 2·lo (measured, tests/test_invert.py).
     """
     return int(2 ** np.ceil(np.log2(cycles * fs / band[0])))
-
-
-def _loglog_interp(f_new: np.ndarray, f: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Complex interpolation: log|z| linear in log f (exact for power laws), phase in f."""
-    mag = np.abs(z)
-    phase = np.interp(f_new, f, np.unwrap(np.angle(z)))
-    lin = np.interp(f_new, f, mag)
-    k = np.clip(np.searchsorted(f, f_new, side="right") - 1, 0, f.size - 2)
-    m0, m1, f0, f1 = mag[k], mag[k + 1], f[k], f[k + 1]
-    ok = (m0 > 0) & (m1 > 0) & (f0 > 0) & (f_new > 0)
-    safe = np.where(ok, 1.0, 0.0)
-    t = np.log(np.where(ok, f_new, 2.0) / np.where(ok, f0, 1.0)) / np.log(
-        np.where(ok, f1, 2.0) / np.where(ok, f0, 1.0))
-    logmag = np.log(np.where(ok, m0, 1.0)) + t * np.log(np.where(ok, m1, 1.0) /
-                                                         np.where(ok, m0, 1.0))
-    return np.where(ok, np.exp(logmag * safe), lin) * np.exp(1j * phase)
-
-
-def refine_inverse(frequency: np.ndarray, H_inv: np.ndarray, fs: float,
-                   band: tuple[float, float], nfft: int) -> np.ndarray:
-    """``H_inv`` on the finer rfft grid k·fs/nfft.
-
-    The band taper w_band (:func:`shaketest.chain.identify.band_weight`) is divided out, the rest
-    q = H⁻¹/w_band (continued into the stop bands as the power law of its two outermost pass
-    bins) is interpolated with log|q| linear
-    in log f, exact for power laws such as the double integration H⁻¹ ≈ −1/(2πf)² that
-    dominates the low band (a linear interpolation would be off by several % there), and
-    its unwrapped phase linearly in f; w_band is then evaluated on the fine grid. On the
-    original grid points the result equals ``H_inv`` (to rounding).
-    """
-    from .identify import band_weight
-
-    f_old = np.asarray(frequency, dtype=float)
-    w_old = band_weight(f_old, band)
-    pas = np.flatnonzero(w_old > 0)
-    if pas.size == 0:
-        raise InputError(f"band {band[0]:g}–{band[1]:g} Hz holds no frequency of the grid")
-    idx = np.clip(np.arange(f_old.size), pas[0], pas[-1])
-    q = np.asarray(H_inv, dtype=complex)[idx] / w_old[idx]
-    if pas.size >= 2:  # continue the power law of the first/last two pass bins outwards
-        for edge, nxt, out in ((pas[0], pas[1], np.arange(1, pas[0])),
-                               (pas[-1], pas[-2], np.arange(pas[-1] + 1, f_old.size))):
-            if out.size and abs(q[edge]) > 0 and abs(q[nxt]) > 0:
-                slope = np.log(abs(q[nxt]) / abs(q[edge])) / np.log(f_old[nxt] / f_old[edge])
-                q[out] = q[edge] * (f_old[out] / f_old[edge]) ** slope
-        q[0] = q[1]
-    f = np.arange(nfft // 2 + 1) * fs / nfft
-    return _loglog_interp(f, f_old, q) * band_weight(f, band)
 
 
 def design_inverse(imp, taps: int | None = None, delay: int | None = None,
@@ -195,45 +135,6 @@ def design_inverse(imp, taps: int | None = None, delay: int | None = None,
     w = get_window(("tukey", tukey_alpha), taps, fftbins=False) if tukey_alpha > 0 else 1.0
     return InverseFilter(h * w, fs, delay, (float(imp.band[0]), float(imp.band[1])),
                          n_design, f"tukey({tukey_alpha})")
-
-
-def frequency_response(inverse: InverseFilter, frequency: np.ndarray,
-                       compensate_delay: bool = True) -> np.ndarray:
-    """The FIR's DTFT F(f) = Σ h[k] e^{−j2πfk/fs} at ``frequency`` (Hz), m/(m/s²).
-
-    With ``compensate_delay`` it is multiplied by e^{+j2πfD/fs}, so it compares with H⁻¹.
-    """
-    from ..signals.scipy_signal import load as load_scipy_signal
-
-    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
-    from scipy.signal import freqz
-
-    f = np.asarray(frequency, dtype=float)
-    _, F = freqz(inverse.h_inv, 1.0, worN=f, fs=inverse.fs)
-    if compensate_delay:
-        F = F * np.exp(2j * np.pi * f * inverse.delay_samples / inverse.fs)
-    return F
-
-
-def inversion_quality(inverse: InverseFilter, frequency: np.ndarray, H: np.ndarray,
-                      mask: np.ndarray | None = None) -> InversionQuality:
-    """In-band error of the FIR against a forward FRF H (drive m → acceleration m/s²).
-
-    e(f) = |H(f) F(f) e^{j2πfD/fs} − 1| is the spectrum of (h * h⁻¹)[n] − δ[n − D] (the
-    forward impulse response convolved with the inverse, against the delayed impulse) at the
-    frequencies of ``inverse.band`` (and ``mask``, if given).
-    """
-    f = np.asarray(frequency, dtype=float)
-    sel = (f >= inverse.band[0]) & (f <= inverse.band[1])
-    if mask is not None:
-        sel &= np.asarray(mask, dtype=bool)
-    if not sel.any():
-        raise InputError("no frequency of the band to evaluate the inverse at")
-    F = frequency_response(inverse, f[sel])
-    err = np.abs(np.asarray(H)[sel] * F - 1.0)
-    i = int(np.argmax(err))
-    return InversionQuality(float(err[i]), float(np.sqrt(np.mean(err ** 2))), float(f[sel][i]),
-                            f[sel], err)
 
 
 def _check_reference(reference: Trace, inverse: InverseFilter) -> None:
@@ -298,6 +199,127 @@ def pad_reference(reference: Trace, inverse: InverseFilter) -> Trace:
     return reference.processed(f"zero-padded by {before} + {after} samples", data,
                                meta=dict(reference.meta, lead_in_samples=before),
                                start=reference.start - before / reference.fs)
+
+
+@dataclass(frozen=True)
+class MatrixInverseFilter:
+    """A real matrix FIR of H⁺ with one delay: ``h[k, i, o]`` from reference o to drive i.
+
+    Parameters
+    ----------
+    h : ndarray
+        (taps × drives × references), s² (drive m per reference m/s²).
+    fs : float
+        Hz.
+    delay_samples : int
+        D, the sample of time 0 of every element.
+    band : (float, float)
+        Hz.
+    nfft : int
+        Length of the grid it was designed on.
+    drives, references : tuple of str
+        Channel names of the drive (H's inputs) and of the reference (H's outputs).
+    window : str
+        Window applied to the coefficients.
+    """
+
+    h: np.ndarray
+    fs: float
+    delay_samples: int
+    band: tuple[float, float]
+    nfft: int
+    drives: tuple[str, ...]
+    references: tuple[str, ...]
+    window: str = f"tukey({TUKEY_ALPHA})"
+
+    @property
+    def taps(self) -> int:
+        return int(self.h.shape[0])
+
+    def element(self, drive: int, reference: int) -> InverseFilter:
+        """The single-axis :class:`InverseFilter` from reference channel to drive channel."""
+        return InverseFilter(self.h[:, drive, reference], self.fs, self.delay_samples,
+                             self.band, self.nfft, self.window)
+
+
+def design_matrix_inverse(mimp, taps: int | None = None, delay: int | None = None,
+                          tukey_alpha: float = TUKEY_ALPHA) -> MatrixInverseFilter:
+    """h⁺ = IFFT(H⁺) per element, each by :func:`design_inverse`.
+
+    ``mimp`` is a :class:`shaketest.chain.identify.MimoImpedance` (its H⁺, frequency, fs, band and
+    channel names are used).
+
+    The 1×1 filter is the single-axis filter of ``mimp.siso`` (or of H⁺ itself) bit for bit.
+    """
+    H_inv = mimp.inverse.H
+    n_drive, n_ref = H_inv.shape[1], H_inv.shape[2]
+    elements = {}
+    for i in range(n_drive):
+        for o in range(n_ref):
+            source = SimpleNamespace(frequency=mimp.frequency, H_inv=H_inv[:, i, o],
+                                     fs=mimp.fs, band=mimp.band)
+            elements[i, o] = design_inverse(source, taps, delay, tukey_alpha)
+    first = elements[0, 0]
+    h = np.empty((first.taps, n_drive, n_ref))
+    for (i, o), e in elements.items():
+        h[:, i, o] = e.h_inv
+    return MatrixInverseFilter(h, first.fs, first.delay_samples, first.band, first.nfft,
+                               mimp.frf.inputs, mimp.frf.outputs, first.window)
+
+
+def _check_matrix_reference(reference: Trace, inverse: MatrixInverseFilter) -> None:
+    if reference.n_channels != len(inverse.references):
+        raise InputError(f"reference {reference.name!r} has {reference.n_channels} channels "
+                         f"but the inverse filter takes {len(inverse.references)} "
+                         f"({', '.join(inverse.references)}); give one column per channel")
+    if not np.isclose(reference.fs, inverse.fs):
+        raise InputError(f"reference {reference.name!r} is sampled at {reference.fs:g} Hz but "
+                         f"the inverse filter at {inverse.fs:g} Hz; resample the reference")
+    bad = [u for u in reference.channel_units if u != "m/s^2"]
+    if bad:
+        raise InputError(f"reference {reference.name!r} has a channel in {bad[0]!r}; an "
+                         "acceleration in m/s^2 is needed on every channel")
+    if not np.all(np.isfinite(reference.data)):
+        raise InputError(f"reference {reference.name!r} contains NaN or inf samples")
+
+
+def filter_matrix(x: np.ndarray, inverse: MatrixInverseFilter) -> np.ndarray:
+    """y_i[n] = Σ_o (x_o * h_io)[n + D] for (n × references) samples, (n × drives).
+
+    The delay-aligned matrix convolution itself, on bare arrays of any units (e.g. a
+    displacement through the FIR of H⁺ D₂, :mod:`shaketest.chain.mimo_iterate`).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.empty((x.shape[0], inverse.h.shape[1]))
+    for i in range(inverse.h.shape[1]):
+        y[:, i] = filter_aligned(x[:, 0], inverse.element(i, 0))
+        for o in range(1, inverse.h.shape[2]):
+            y[:, i] += filter_aligned(x[:, o], inverse.element(i, o))
+    return y
+
+
+def apply_matrix_inverse(reference: Trace, inverse: MatrixInverseFilter,
+                         pad: bool = False) -> Trace:
+    """Drive d = h⁺ * r (n × drives, m) of a reference (n × references, m/s²).
+
+    ``pad`` as in :func:`apply_inverse`: the reference is first padded
+    by D zeros before and taps − 1 − D after, the drive then starts at t = −D/fs
+    (``start``) and ``meta["lead_in_samples"] = D``. With one channel each way this is
+    :func:`apply_inverse` itself.
+    """
+    if reference.n_channels == 1 and inverse.h.shape[1:] == (1, 1):
+        return apply_inverse(reference.channel(0) if reference.data.ndim == 2 else reference,
+                             inverse.element(0, 0), pad)
+    _check_matrix_reference(reference, inverse)
+    r = reference.as_2d()
+    before = inverse.delay_samples if pad else 0
+    if pad:
+        r = np.pad(r, ((before, inverse.taps - 1 - before), (0, 0)))
+    d = filter_matrix(r, inverse)
+    meta = dict(reference.meta, lead_in_samples=before)
+    step = f"matrix inverse filter: {inverse.taps} taps, delay {inverse.delay_samples}"
+    return Trace(d, reference.fs, "m", "drive", meta, inverse.drives,
+                 reference.start - before / reference.fs, reference.history + (step,))
 
 
 from ..callable_module import make_callable  # noqa: E402  (docs/api.md)

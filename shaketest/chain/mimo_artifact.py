@@ -2,7 +2,7 @@
 
 :func:`add_frf_group` / :func:`read_frf_group` store an :class:`~shaketest.signals.frf.Frf`
 under a group of any artifact; :func:`mimo_impedance_artifact` / :func:`read_mimo_impedance`
-write and read a whole :class:`~shaketest.chain.mimo_identify.MimoImpedance` as an
+write and read a whole :class:`~shaketest.chain.identify.MimoImpedance` as an
 ``impedance`` artifact (docs/artifacts.md, "multi-channel impedance"). A single-axis
 ``impedance`` artifact keeps its own layout and is read here as the 1×1 case, unchanged.
 """
@@ -14,8 +14,9 @@ import numpy as np
 from ..artifacts import Artifact, read_artifact
 from ..errors import ArtifactError
 from ..signals.frf import Frf
+from .identify import MimoImpedance, MimoSpectra
 from .impedance_artifact import read_impedance
-from .mimo_identify import MimoImpedance, MimoSpectra, tikhonov_inverse, tikhonov_lambda
+from .regularize import tikhonov_inverse, tikhonov_lambda
 
 #: condition numbers are stored capped here (an artifact holds only finite values)
 CONDITION_CAP = 1e16

@@ -4,7 +4,7 @@
 :func:`shaketest.chain.earthquake.run_earthquake_test` (docs/multiaxis-chain.md): it conditions
 the record's components per axis (:mod:`.components`), plays the MIMO pretest
 (:mod:`.mimo_pretest`), identifies H1 and its Tikhonov pseudo-inverse
-(:func:`shaketest.chain.mimo_identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
+(:func:`shaketest.chain.identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
 and writes the ``iterate-mimo`` artifact once the pretest is identified and every pass frame
 by frame as it is measured (:mod:`.mimo_iterate_stream`).
 Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
@@ -93,7 +93,7 @@ def new_run(test: MimoEarthquakeTest) -> tuple:
 def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -> None:
     """Play the MIMO pretest on a fresh session and set ``run.impedance`` (H1, H⁺) and
     ``source["identification"]``."""
-    from .mimo_identify import identify_mimo, require_enough_segments
+    from .identify import identify_mimo, require_enough_segments
     from .mimo_pretest import run_mimo_pretest
 
     fs = run.info.fs  # refused before anything plays

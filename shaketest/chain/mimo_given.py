@@ -26,7 +26,7 @@ IDENTIFY_HERE = "run without --inverse to identify this table"
 
 
 def given_identification(path, info, band) -> tuple:
-    """The :class:`~shaketest.chain.mimo_identify.MimoImpedance` stored in ``path`` and the
+    """The :class:`~shaketest.chain.identify.MimoImpedance` stored in ``path`` and the
     ``source["identification"]`` entry that names it, checked against the table ``info``
     (a :class:`~shaketest.backends.multiaxis_backend.MultiAxisInfo`) and the run's ``band``.
 

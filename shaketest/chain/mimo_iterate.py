@@ -5,8 +5,9 @@ The chain of :mod:`shaketest.chain.iterate` with vectors for signals and matrice
 
     d_k = d_{k−1} + β · T⁺ * e_d,    e_d = E/D₂ of e = r − y_{k−1}      (vectors, n × DOF)
 
-with T⁺ = H⁺ D₂ the matrix FIR of the regularised pseudo-inverse (:mod:`.mimo_identify`,
-:mod:`.mimo_invert`) times the second-difference response, applied in the displacement domain
+with T⁺ = H⁺ D₂ the matrix FIR of the regularised pseudo-inverse
+(:func:`.identify.identify_mimo`, :func:`.invert.design_matrix_inverse`) times the
+second-difference response, applied in the displacement domain
 for the reason iterate.py gives (H⁺ holds a band-limited double integration whose FIR would ring
 for tens of seconds). The error's double integral is the single-axis one per channel, with the
 same noise-aware Wiener weight (:func:`shaketest.chain.iterate.double_integral`). Each pass is
@@ -35,12 +36,12 @@ from ..backends.interface import PlaybackInterrupted
 from ..signals.frf import Frf
 from ..signals.trace import Trace
 from .framing import EDGE_SECONDS, frame_bounds, rest_taper, splice_window
-from .identify import second_difference_response
+from .identify import MimoImpedance, second_difference_response
+from .invert import MatrixInverseFilter, design_matrix_inverse, filter_matrix
 from .iterate import IterateConfig, double_integral
-from .mimo_identify import MimoImpedance, tikhonov_inverse
-from .mimo_invert import MatrixInverseFilter, design_matrix_inverse, filter_matrix
 from .mimo_metrics import PassMetrics, pass_metrics
 from .mimo_pretest import dof_acceleration, play_dof_frames
+from .regularize import tikhonov_inverse
 
 COMPENSATIONS = ("matrix", "diagonal")
 

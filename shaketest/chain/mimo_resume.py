@@ -141,7 +141,7 @@ def check_same_test(path, art: Artifact, parameters: dict, info) -> None:
 
 
 def stored_impedance(path, art: Artifact):
-    """The run's :class:`~shaketest.chain.mimo_identify.MimoImpedance`, H⁺ checked against H
+    """The run's :class:`~shaketest.chain.identify.MimoImpedance`, H⁺ checked against H
     (:func:`~shaketest.chain.mimo_artifact.checked_impedance`)."""
     frf = read_frf_group(art, "impedance")
     try:

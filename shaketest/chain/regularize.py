@@ -3,7 +3,10 @@
 H⁻¹ is never inverted blindly. It is multiplied by a weight w(f) = w_band(f) · w_coh(f) in
 [0, 1]: a raised-cosine taper outside the identification band, and a Tikhonov weighting where
 the ordinary coherence γ² is below γ²_min. Where w = 1 the inverse is left bit for bit as
-estimated (Eq. 32 for the default estimator).
+estimated (Eq. 32 for the default estimator). An FRF matrix (f × outputs × inputs) gets the
+same band taper and the Tikhonov pseudo-inverse H⁺ = (HᴴH + λI)⁻¹Hᴴ, with λ(f) from the
+coherence and the condition number (:func:`tikhonov_lambda`, docs/theory.md §4.1); for a 1 × 1
+H that is the scalar rule above.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import REGULARIZE_COHERENCE_MIN as COHERENCE_MIN
+from ..defaults import REGULARIZE_CONDITION_MAX as CONDITION_MAX
 from ..errors import InputError
 
 #: band taper: raised cosine from the band edge to lo/2 below and 1.5·hi above
@@ -65,3 +69,39 @@ def check_band(band: tuple[float, float], fs: float) -> tuple[float, float]:
                          f"{2 * TAPER_ABOVE * hi:g} Hz but the table runs at {fs:g} Hz; "
                          f"use HI below {fs / (2 * TAPER_ABOVE):.4g} Hz")
     return lo, hi
+
+
+def tikhonov_lambda(H: np.ndarray, coherence: np.ndarray, coherence_min: float = COHERENCE_MIN,
+                    condition_max: float = CONDITION_MAX) -> np.ndarray:
+    """λ(f) = max(λ_coh, λ_cond) of H⁺ = (HᴴH + λI)⁻¹Hᴴ (docs/theory.md §4.1).
+
+    ``H`` is (f × outputs × inputs), ``coherence`` the outputs' multiple coherence (f ×
+    outputs). λ_coh = σ_max² (γ²_min/γ²_w − 1)₊ with γ²_w the worst multiple coherence of the
+    outputs (the single-axis rule when H is 1×1: H⁺ = H⁻¹ · min(1, γ²/γ²_min)); λ_cond =
+    (σ_max²/κ_max² − σ_min²)₊, which keeps the weakest direction's gain σ_min/(σ_min² + λ) of
+    H⁺ at most κ_max²·σ_min/σ_max² when κ > κ_max. λ = inf where γ²_w = 0 (H⁺ = 0 there).
+    """
+    s = np.linalg.svd(H, compute_uv=False)
+    smax2, smin2 = s[:, 0] ** 2, s[:, -1] ** 2
+    worst = np.min(coherence, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam_coh = np.where(worst > 0, smax2 * np.maximum(coherence_min / worst - 1.0, 0.0),
+                           np.inf)
+    lam_cond = np.maximum(smax2 / condition_max ** 2 - smin2, 0.0)
+    return np.maximum(lam_coh, lam_cond)
+
+
+def tikhonov_inverse(H: np.ndarray, lam: np.ndarray, frequency: np.ndarray,
+                     band: tuple[float, float]) -> np.ndarray:
+    """H⁺ = w_band (HᴴH + λI)⁻¹Hᴴ per frequency, (f × inputs × outputs); 0 where λ = inf.
+
+    ``w_band`` is the scalar band taper (:func:`band_weight`). With λ = 0 it is the
+    Moore–Penrose pseudo-inverse of H.
+    """
+    Hh = np.conj(np.swapaxes(H, 1, 2))
+    finite = np.isfinite(lam)
+    eye = np.eye(H.shape[2])
+    gram = Hh @ H + np.where(finite, lam, 0.0)[:, None, None] * eye
+    out = np.linalg.pinv(gram, rcond=1e-12, hermitian=True) @ Hh
+    out[~finite] = 0.0
+    return out * band_weight(frequency, band)[:, None, None]

@@ -71,7 +71,7 @@ def frf_groups(art: Artifact) -> list[tuple[str, Frf]]:
 
 def impedance_summary(art: Artifact) -> dict:
     """In-band multiple coherence, condition number and regularised share of an impedance."""
-    from ..chain.mimo_identify import tikhonov_lambda
+    from ..chain.regularize import tikhonov_lambda
 
     frf = read_frf(art, "")
     band = tuple(float(b) for b in art.attrs["band"])

@@ -13,22 +13,23 @@ import pytest
 from axes_helpers import coupled_masses, simulate
 from scipy import signal
 
-from shaketest.chain.identify import SpectraConfig, cross_spectra, identify
-from shaketest.chain.invert import apply_inverse, design_inverse
-from shaketest.chain.mimo_identify import (
+from shaketest.chain.identify import (
     MimoImpedance,
+    SpectraConfig,
+    cross_spectra,
     cross_spectral_matrices,
     h1_matrix,
+    identify,
     identify_mimo,
-    tikhonov_inverse,
-    tikhonov_lambda,
 )
-from shaketest.chain.mimo_invert import (
+from shaketest.chain.inversion_quality import identity_error, matrix_frequency_response
+from shaketest.chain.invert import (
+    apply_inverse,
     apply_matrix_inverse,
+    design_inverse,
     design_matrix_inverse,
-    identity_error,
-    matrix_frequency_response,
 )
+from shaketest.chain.regularize import tikhonov_inverse, tikhonov_lambda
 from shaketest.errors import InputError
 from shaketest.signals.trace import Trace
 
@@ -117,7 +118,7 @@ def test_inverse_drive_through_the_system_reproduces_a_two_axis_reference(identi
 
 def test_matrix_convolution_is_the_sum_of_element_convolutions():
     rng = np.random.default_rng(2)
-    from shaketest.chain.mimo_invert import MatrixInverseFilter
+    from shaketest.chain.invert import MatrixInverseFilter
 
     h = rng.standard_normal((16, 2, 3))
     inv = MatrixInverseFilter(h, 100.0, 5, (1.0, 10.0), 16, ("a", "b"), ("x", "y", "z"))
