@@ -20,6 +20,7 @@ from shaketest.backends.interface import play_drive
 
 STARTUP = 180.0  # s: a fresh interpreter importing numpy/scipy/numba and loading the cache
 # (or compiling the kernels, about 10 s on an idle machine, when the cache is cold: a fresh clone)
+STOPPING = 60.0  # s: bound on a serving rig closing and exiting after Ctrl-C on a loaded machine
 
 
 def unwrapped(text: str) -> str:
@@ -145,7 +146,7 @@ def test_rig_serve_runs_the_simulator_and_stops_cleanly_on_ctrl_c(tmp_path, sigi
             assert rig.info.name.endswith("(sim:linear/backstepping)")
             assert rig.play(np.zeros(50)).npts == 50
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=WAIT * 3)
+        _, err = proc.communicate(timeout=STOPPING)
         assert proc.returncode == 0
         assert "stopped after 1 sessions and 1 frames; table at rest: True" in err
     finally:
@@ -167,6 +168,8 @@ def test_rig_check_prints_the_channels_and_per_channel_limits_of_a_multi_axis_ri
                     "drive channels x (m), y (m), yaw (rad)", "yaw.acceleration rad/s^2",
                     "act.x1.force N"):
             assert row in text, row
+        # the rig frees its one session slot on its own thread after the client leaves
+        assert wait_until(lambda: not emu.busy)
         code, out, _ = run_cli(["rig", "check", emu.url, "--json"], capsys)
         report = json.loads(out)
         assert report["declaration"]["limits"]["stroke"] == [0.05, 0.05, 0.02]

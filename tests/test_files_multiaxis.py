@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 from cli_helpers import run_cli
-from files_helpers import POLL, WAIT, header_value, write_marker
+from files_helpers import POLL, header_value, write_marker
 from rig_helpers import write_drive_artifact
 
 from shaketest.artifacts import read_artifact
@@ -19,6 +19,8 @@ from shaketest.errors import InputError, LimitError
 from shaketest.safety.interlocks import InterlockTrip
 from shaketest.signals.trace import Trace
 from shaketest.signals.units import G
+
+GIVE_UP = 120.0  # s: the operator thread's bound; a loaded machine can take many seconds a frame
 
 FS = 1000.0
 DECLARATION = """\
@@ -63,7 +65,7 @@ class BiaxialOperator(threading.Thread):
         self.drives, self.headers = [], []
 
     def run(self):
-        deadline = time.monotonic() + WAIT * 4
+        deadline = time.monotonic() + GIVE_UP
         k = 1
         while k <= self.frames and time.monotonic() < deadline:
             found = list(self.directory.glob(f"session-*/drive_{k:04d}.csv"))
@@ -100,7 +102,7 @@ def test_a_two_axis_drive_round_trips_through_the_files(tmp_path):
     backend = FileBackend(tmp_path, poll=POLL, prompt=lambda _: None)
     with backend:
         got = play_drive(backend, d, frame_samples=200)
-    operator.join(WAIT)
+    operator.join(GIVE_UP)
     assert operator.headers == ["time_s,x_m,y_m"] * 2
     assert np.array_equal(np.vstack(operator.drives), d.data)  # 17 digits: bit for bit
     expected = MultiAxisTable("biaxial")
@@ -119,7 +121,7 @@ def test_a_response_in_g_and_mm_is_read_in_si(tmp_path):
     operator.start()
     with FileBackend(tmp_path, poll=POLL, prompt=lambda _: None) as backend:
         got = play_drive(backend, d)
-    operator.join(WAIT)
+    operator.join(GIVE_UP)
     with MultiAxisTable("biaxial") as table:
         want = table.play(d.data)
     for name in got.channels:
@@ -168,7 +170,7 @@ def test_each_axis_is_watched_by_its_own_interlocks(tmp_path):
     with FileBackend(tmp_path, poll=POLL, prompt=lambda _: None) as backend:
         with pytest.raises(PlaybackInterrupted) as stop:
             play_drive(backend, d)
-    operator.join(WAIT)
+    operator.join(GIVE_UP)
     trip = stop.value.__cause__
     assert isinstance(trip, InterlockTrip) and trip.detector == "y.displacement"
     assert trip.limit == pytest.approx(1.05 * 0.04) and trip.units == "m"

@@ -75,8 +75,9 @@ def _bouc_wen_ode(plant, table_y, table_v):
                                "specimen.stiffness_degradation": 0.0})])
 def test_the_kernel_matches_solve_ivp_in_peak_force_and_dissipated_energy(name, overrides):
     """The table's motion the kernel computed (noise-free, at the data rate) drives the same
-    equations integrated by solve_ivp (Radau, rtol 1e-9): peak storey force and dissipated
-    energy agree within 0.5 % (the issue's bound) and, as measured, within 1e-5."""
+    equations integrated by solve_ivp (LSODA, rtol 1e-9: stiff steps only where needed, about
+    half Radau's calls): peak storey force and dissipated energy agree within 0.5 % (the
+    issue's bound) and, as measured, within 1e-5."""
     plant = load_preset(name, {**QUIET, **overrides})
     fs = plant.timing.data_rate
     drive = _drive(fs, 10.0, 0.012)
@@ -87,7 +88,7 @@ def test_the_kernel_matches_solve_ivp_in_peak_force_and_dissipated_energy(name, 
     base = CubicHermiteSpline(t, ch["displacement"], ch["velocity"])
     rhs = _bouc_wen_ode(plant, base, base.derivative())
     n = plant.hysteresis.storeys
-    sol = solve_ivp(rhs, (0.0, t[-1]), np.zeros(4 * n), method="Radau", t_eval=t,
+    sol = solve_ivp(rhs, (0.0, t[-1]), np.zeros(4 * n), method="LSODA", t_eval=t,
                     rtol=1e-9, atol=1e-12, max_step=2e-3)
     assert sol.success
     st, h = storeys_of(plant), plant.hysteresis
