@@ -56,7 +56,8 @@ REFUSED = {"shaketest sine --freq 0.5 --amplitude 0.2": 2}
 SLOW = ("shaketest sweep", "--plant biaxial", "--plant 3dof", "shaketest qualify",
         "shaketest reproduce", "shaketest campaign", "--plant lab --pga 0.2 --until",
         "--no-stop-on-stall", "--strict", "report biaxial-2.h5", "motion.csv --pga",
-        "from shaketest import", "--plant lab-specimen-yielding", "--plant triaxial")
+        "from shaketest import", "--plant lab-specimen-yielding", "--plant triaxial",
+        "--plant examples/platen")
 
 #: files the README's commands read that the user brings: made here, small and smooth
 def _fixtures(where: Path) -> None:
@@ -168,6 +169,7 @@ EXPECTED = {
     "triaxial.h5": _holds("iterate-mimo", plant="triaxial"),
     "tri-xz.h5": _holds("iterate-mimo", plant="triaxial-lab"),
     "biaxial-2.h5": _holds("iterate-mimo", plant="biaxial"),
+    "mismatch.h5": _holds("iterate-mimo", plant="examples/platen/biaxial-lab-mismatch.toml"),
     "report-biaxial/report.html": _exists,
     "friction.h5": _holds("friction", plant="lab"),
     "pretest.h5": _holds("pretest", plant="paper", controller="backstepping"),

@@ -69,7 +69,7 @@ def dof_limits(params: MultiAxisParams) -> dict:
     largest lever arm, and the torque they can give.
     """
     lim = params.actuator.limits
-    j = np.abs(params.geometry_matrix())
+    j = np.abs(params.model_geometry_matrix())  # what the controller knows of the table
     out = {}
     for d, dof in enumerate(params.dofs):
         if dof in ROTATIONS:
@@ -89,6 +89,22 @@ def actuator_force_budget(params: MultiAxisParams) -> np.ndarray:
     if params.gravity == 0.0:
         return np.full(len(params.mounts), rated)
     return rated - np.abs(static_equilibrium(params).force)
+
+
+def platen_provenance(params: MultiAxisParams, sim: MultiAxisSim) -> dict:
+    """Where the platen sensors are and what the controllers' model says (docs/multiaxis.md
+    §10): the sensors as declared (positions m, angles deg, noise SI) and the model's mounts
+    and sensors; {} on a table that declares neither (its provenance stays as it was)."""
+    out = {}
+    if sim.platen is not None:
+        out["platen_sensors"] = sim.platen.description()
+    if params.model_mounts or params.model_platen_sensors:
+        from .platen_readout import describe
+
+        out["controller_model"] = {
+            "actuators": [describe(m) for m in params.controller_mounts],
+            "platen_sensors": [describe(s) for s in params.controller_platen_sensors]}
+    return out
 
 
 class MultiAxisSimBackend(Session):
@@ -121,7 +137,8 @@ class MultiAxisSimBackend(Session):
             transformation=self.sim.transformation, readout=self.sim.readout,
             provenance={"backend": "sim-multiaxis", "plant": p.name, "plant_source": p.source,
                         "actuator_plant": p.actuator.name, "controller": controller,
-                        "seed": seed, "control_rate_hz": p.actuator.timing.control_rate})
+                        "seed": seed, "control_rate_hz": p.actuator.timing.control_rate,
+                        **platen_provenance(p, self.sim)})
         self._open = False
 
     def describe(self) -> MultiAxisInfo:

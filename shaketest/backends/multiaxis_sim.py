@@ -26,6 +26,7 @@ from ..plant.multiaxis_preset import load_multiaxis
 from ..safety.interlocks import DETECTOR_UNITS, DETECTORS, NON_FINITE, InterlockTrip
 from . import multiaxis_spatial as spatial
 from . import sim_stop
+from .platen_readout import PlatenReadout
 from .sim_pack import command_filter, interlock_vector, plant_vector
 
 #: per-actuator channel -> (kernel column offset, SI units)
@@ -148,6 +149,7 @@ class MultiAxisSim:
         s = p.actuator.sensors
         self._noisy = any(v > 0 for v in (s.displacement_noise, s.velocity_noise,
                                            s.pressure_noise, s.acceleration_noise))
+        self.platen = PlatenReadout(p, self.seed) if p.platen_sensors else None
         self.names, self.units, self._columns = self._channel_table()
         self.interlocks = p.actuator.interlock_thresholds  # every actuator's detectors
         self._il = interlock_vector(self.interlocks, self.dt)
@@ -218,6 +220,8 @@ class MultiAxisSim:
         dof_units = [DOF_UNITS[dof] + per for _, per in DOF_QUANTITIES for dof in p.dofs]
         names = (*dof_names, *table)
         units = (*dof_units, *(u for _, u in table.values()))
+        if self.platen is not None:  # each platen sensor's raw reading (§10)
+            names, units = (*names, *self.platen.names), (*units, *self.platen.units)
         return names, units, np.array([c for c, _ in table.values()], dtype=int)
 
     # -- running ---------------------------------------------------------------------------------
@@ -234,6 +238,8 @@ class MultiAxisSim:
         self._rng = np.random.default_rng(self.seed)
         self._ist = np.zeros((n, K.N_IST))
         self._ist[:, K.S_TRIP] = -1.0
+        if self.platen is not None:
+            self.platen.reset()
         self.trip: MultiAxisTrip | None = None  # set by a trip, cleared by reset()
 
     def _n_ctrl(self, fs: float) -> int:
@@ -352,5 +358,16 @@ class MultiAxisSim:
         act = out[:, self._kern.C_ACT:].reshape(len(out), self.n_act, MK.A_STRIDE)
         # the DOF as a controller reads them: the readout matrix on the measured strokes
         dof = [act[:, :, col] @ self.readout.T for col in (MK.A_DISP, MK.A_VEL, MK.A_ACC)]
-        data = np.column_stack([*dof, out[:, self._columns]])
+        if self.platen is None:
+            return MultiAxisResult(np.column_stack([*dof, out[:, self._columns]]), self.names,
+                                   self.units, fs)
+        # with platen sensors the DOF displacement (when transducers are declared) and
+        # acceleration are the sensors' least-squares estimate (docs/multiaxis.md §10)
+        n_q, k = (SK.N_Q if self._spatial else 3), len(self.params.dofs)
+        q = out[:, self._kern.C_Q:self._kern.C_Q + k]
+        qdd = out[:, self._kern.C_Q + 2 * n_q:self._kern.C_Q + 2 * n_q + k]
+        readings, estimates = self.platen.measure(q, qdd)
+        dof[0] = estimates.get("displacement", dof[0])
+        dof[2] = estimates["acceleration"]
+        data = np.column_stack([*dof, out[:, self._columns], readings])
         return MultiAxisResult(data, self.names, self.units, fs)

@@ -67,7 +67,13 @@ class MimoEarthquakeTest:
 
 
 def dof_noise(params, dofs) -> np.ndarray:
-    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖."""
+    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖; on a table
+    with platen sensors their least-squares estimate's, docs/multiaxis.md Eq. 10.3."""
+    if params.platen_sensors:
+        from ..plant.platen_sensors import readouts
+
+        ro = readouts(params.platen_sensors, params.controller_platen_sensors, params.dofs)
+        return ro["acceleration"].dof_noise()[:len(dofs)]
     sigma = params.actuator.sensors.acceleration_noise
     R = params.readout_matrix()
     return sigma * np.linalg.norm(R, axis=1)[:len(dofs)]

@@ -2,7 +2,9 @@
 
 Datasets (n × DOF, with channel names and units, :meth:`Artifact.add_trace`): ``reference``,
 ``reference_displacement``; per pass ``passes/<k>/drive``, ``acceleration``, ``displacement``
-and, on an over-actuated table, ``force_fight`` (N); ``baseline/...`` likewise for the
+and, on an over-actuated table, ``force_fight`` (N); on a table with platen sensors
+``platen_sensors`` and, from a simulator, ``true_acceleration``/``true_displacement`` labelled
+truth (:func:`platen_datasets`); ``baseline/...`` likewise for the
 diagonal-only pass. ``impedance/...`` holds the identified H (f × out × in), its coherences and
 condition number (:func:`shaketest.chain.mimo_artifact.add_frf_group`) and ``impedance/H_inv``
 the regularised H⁺ (f × in × out), with the thresholds ``coherence_min`` and ``condition_max``
@@ -29,6 +31,8 @@ from ..artifacts import Artifact, Dataset, read_artifact, trace_dataset
 from .mimo_artifact import add_frf_group, read_frf_group
 
 KIND = "iterate-mimo"
+#: a platen sensor's channel in a backend's result (``sensor.<name>``)
+SENSOR_PREFIX = "sensor."
 #: the group of the pass playback stopped in (never under ``passes/`` or ``baseline/``)
 PARTIAL = "partial"
 #: the reason of a run stored between two passes
@@ -50,6 +54,29 @@ def pass_datasets(p) -> dict[str, Dataset]:
            "displacement": trace_dataset(p.displacement)}
     if "force_fight" in p.result.names:
         out["force_fight"] = Dataset(np.asarray(p.result["force_fight"]), "N")
+    out.update(platen_datasets(p.result, p.acceleration.channels))
+    return out
+
+
+def platen_datasets(result, dofs) -> dict[str, Dataset]:
+    """On a table with platen sensors (docs/multiaxis.md §10): ``platen_sensors`` (n × sensors,
+    each sensor's raw reading, its ``channels``, ``channel_units``) and, where the backend is a
+    simulator, ``true_acceleration`` and ``true_displacement`` (n × DOF), the platen's true
+    motion, labelled ``truth`` (for checking the sensors only; the chain never reads it)."""
+    names = [n for n in result.names if n.startswith(SENSOR_PREFIX)]
+    if not names:
+        return {}
+    out = {"platen_sensors": Dataset(
+        np.column_stack([result[n] for n in names]), "per channel",
+        {"channels": [n[len(SENSOR_PREFIX):] for n in names],
+         "channel_units": [result.unit(n) for n in names]})}
+    for quantity in ("acceleration", "displacement"):
+        cols = [f"true.{d}.{quantity}" for d in dofs]
+        if all(c in result.names for c in cols):
+            out[f"true_{quantity}"] = Dataset(
+                np.column_stack([result[c] for c in cols]), "per channel",
+                {"channels": list(dofs), "channel_units": [result.unit(c) for c in cols],
+                 "truth": "the simulator's true platen motion, for checking only"})
     return out
 
 

@@ -158,12 +158,31 @@ def stored_pass(art: Artifact, key: str, index: int, compensation: str,
                 metrics: dict) -> MimoPass:
     """A complete pass read back: its series, its force fight if stored, its stored metrics."""
     fs = float(art.attrs["fs"])
+    columns, names, units = [], [], []
     if art.has(f"{key}/force_fight"):
-        result = MultiAxisResult(art.array(f"{key}/force_fight")[:, None], ("force_fight",),
-                                 (art.datasets[f"{key}/force_fight"].units,), fs)
-    else:
-        result = MultiAxisResult(np.zeros((0, 0)), (), (), fs)
+        columns.append(art.array(f"{key}/force_fight")[:, None])
+        names.append("force_fight")
+        units.append(art.datasets[f"{key}/force_fight"].units)
+    for stored, prefix, suffix in platen_channels(art, key):  # the platen sensors', the truth
+        ds = art.datasets[stored]
+        columns.append(ds.data)
+        names += [f"{prefix}{c}{suffix}" for c in ds.attrs["channels"]]
+        units += list(ds.attrs["channel_units"])
+    result = MultiAxisResult(np.column_stack(columns) if columns else np.zeros((0, 0)),
+                             tuple(names), tuple(units), fs)
     return MimoPass(index, compensation, art.trace(f"{key}/drive", "drive"),
                     art.trace(f"{key}/acceleration", "acceleration"),
                     art.trace(f"{key}/displacement", "displacement"), result,
                     StoredMetrics(metrics))
+
+
+def platen_channels(art: Artifact, key: str) -> list[tuple[str, str, str]]:
+    """The stored platen-sensor datasets of a pass, each with the prefix and suffix that make
+    its channels the result's names again (``sensor.ax``, ``true.x.acceleration``)."""
+    out = []
+    if art.has(f"{key}/platen_sensors"):
+        out.append((f"{key}/platen_sensors", "sensor.", ""))
+    for quantity in ("acceleration", "displacement"):
+        if art.has(f"{key}/true_{quantity}"):
+            out.append((f"{key}/true_{quantity}", "true.", f".{quantity}"))
+    return out

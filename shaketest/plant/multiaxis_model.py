@@ -122,6 +122,23 @@ class MultiAxisParams:
     gravity: float = 0.0             # m/s², along −Z (triaxial only; 0: no gravity)
     description: str = ""
     source: str = ""
+    #: accelerometers and displacement transducers on the platen (§10); () = none: the DOF are
+    #: read from the actuators' strokes through the readout matrix (§2)
+    platen_sensors: tuple = ()
+    #: the controller's model of the mounts and of the sensors (``[controller_model]``, §10.2);
+    #: () = the table's own (the model is right)
+    model_mounts: tuple[Mount, ...] = ()
+    model_platen_sensors: tuple = ()
+
+    @property
+    def controller_mounts(self) -> tuple[Mount, ...]:
+        """The mounts the controllers and the chain compute with (the model's, §10.2)."""
+        return self.model_mounts or self.mounts
+
+    @property
+    def controller_platen_sensors(self) -> tuple:
+        """Where the controllers believe the platen sensors are (§10.2)."""
+        return self.model_platen_sensors or self.platen_sensors
 
     @property
     def dofs(self) -> tuple[str, ...]:
@@ -142,18 +159,29 @@ class MultiAxisParams:
                 "yaw": self.yaw_inertia}[dof]
 
     def geometry_matrix(self) -> np.ndarray:
-        """J (actuators × DOF): row i = ∂l_i/∂q at rest, so strokes l = J q (§2, §9.1)."""
+        """J (actuators × DOF) of the table as built: row i = ∂l_i/∂q at rest, so strokes
+        l = J q (§2, §9.1). What the simulator plays; the controllers use
+        :meth:`model_geometry_matrix`."""
+        return self._geometry(self.mounts)
+
+    def model_geometry_matrix(self) -> np.ndarray:
+        """J of the controller's model of the mounts (§10.2): the table's own unless the plant
+        file declares ``[[controller_model.actuators]]``."""
+        return self._geometry(self.controller_mounts)
+
+    def _geometry(self, mounts) -> np.ndarray:
         if self.kind == "triaxial":
-            return np.array([spatial_row(m.unit3, m.position3) for m in self.mounts])
+            return np.array([spatial_row(m.unit3, m.position3) for m in mounts])
         rows = []
-        for m in self.mounts:
+        for m in mounts:
             n, (rx, ry) = m.unit, m.position
             rows.append([n[0], n[1], -n[0] * ry + n[1] * rx][:len(self.dofs)])
         return np.array(rows)
 
     def readout_matrix(self) -> np.ndarray:
-        """J⁺ (DOF × actuators): the DOF from the actuators' strokes, least squares (§2)."""
-        return np.linalg.pinv(self.geometry_matrix())
+        """J⁺ (DOF × actuators): the DOF from the actuators' strokes, least squares (§2), with
+        the controller's model of the mounts."""
+        return np.linalg.pinv(self.model_geometry_matrix())
 
     def transformation_matrix(self) -> np.ndarray:
         """T = (J⁺)⁺ (actuators × DOF): DOF displacement commands to actuator commands (§2)."""
@@ -162,9 +190,10 @@ class MultiAxisParams:
     def redundant_direction(self) -> np.ndarray:
         """Unit n (actuators,) with Jᵀ n = 0: the force combination that moves no DOF (§4).
 
-        Zeros when the table is not over-actuated (as many actuators as DOF).
+        Zeros when the table is not over-actuated (as many actuators as DOF). From the
+        controller's model of the mounts (its force balance computes with it).
         """
-        j = self.geometry_matrix()
+        j = self.model_geometry_matrix()
         if j.shape[0] == j.shape[1]:
             return np.zeros(j.shape[0])
         _, _, vt = np.linalg.svd(j.T)
@@ -172,8 +201,9 @@ class MultiAxisParams:
         return n * np.sign(n[np.argmax(np.abs(n))])
 
     def shares(self) -> list[int]:
-        """How many actuators push along each mount's line (they share its mass and friction)."""
-        units = [m.unit3 for m in self.mounts]
+        """How many actuators push along each mount's line (they share its mass and friction),
+        as the controller's model of the mounts has it."""
+        units = [m.unit3 for m in self.controller_mounts]
         return [sum(abs(float(u @ w)) > 0.999 for w in units) for u in units]
 
     def actuator_plant(self, i: int) -> PlantParams:

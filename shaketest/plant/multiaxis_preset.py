@@ -5,6 +5,7 @@ refused in one line naming the file and the key.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -14,10 +15,16 @@ from ..defaults import MULTIAXIS_PLANT
 from ..errors import PresetError
 from .model import Friction
 from .multiaxis_model import KINDS, Mount, MultiAxisParams, Specimen2D
+from .platen_sensors import QUANTITIES, PlatenSensor, rank_problem
 from .presets import _build, _raw, apply_overrides, load_preset
 
 TOP_LEVEL = {"description", "kind", "actuator", "platen", "friction", "geometry", "actuators",
-             "specimen", "force_balance", "limits", "gravity"}
+             "specimen", "force_balance", "limits", "gravity", "platen_sensors",
+             "controller_model"}
+#: keys of a ``[[controller_model.actuators]]`` / ``[[controller_model.platen_sensors]]`` entry:
+#: the geometry the controllers believe (docs/multiaxis.md §10.2)
+MODEL_MOUNT_KEYS = {"name", "direction", "position"}
+SPATIAL_KEYS = {"elevation", "height"}
 
 
 def _number(table: dict, key: str, where: str, path: Path, default=None, *, low=0.0,
@@ -158,6 +165,8 @@ def load_multiaxis(name_or_path: str = MULTIAXIS_PLANT, overrides: dict | None =
     friction = (_build(Friction, raw["friction"], "friction", path) if "friction" in raw
                 else actuator.friction)
     mounts = _mounts(raw, path, kind)
+    sensors = _platen_sensors(raw, path, kind, actuator.sensors)
+    model = _table(raw, "controller_model", path, {"actuators", "platen_sensors"})
     swivel = _flag(geometry, "swivel", "geometry", path, False)
     if spatial and swivel:
         raise PresetError(f"{path}: 'geometry.swivel' is not modelled on a triaxial table; set "
@@ -174,8 +183,12 @@ def load_multiaxis(name_or_path: str = MULTIAXIS_PLANT, overrides: dict | None =
                             if _flag(balance, "enabled", "force_balance", path, False) else 0.0),
         yaw_limit=_number(limits, "yaw", "limits", path) if three else 0.0,
         **(_spatial_fields(platen, limits, gravity, path) if spatial else {}),
-        description=str(raw.get("description", "")), source=str(path))
+        description=str(raw.get("description", "")), source=str(path),
+        platen_sensors=sensors,
+        model_mounts=_model_entries(model, "actuators", mounts, path, kind),
+        model_platen_sensors=_model_entries(model, "platen_sensors", sensors, path, kind))
     _check_geometry(params, path)
+    _check_sensors(params, path)
     return params
 
 
@@ -212,3 +225,92 @@ def is_multiaxis(name_or_path: str) -> bool:
     except (PresetError, OSError):
         return False
     return raw.get("kind") in KINDS
+
+
+def _platen_sensors(raw: dict, path: Path, kind: str, noise) -> tuple[PlatenSensor, ...]:
+    """``[[platen_sensors]]``: name, quantity, direction (deg), position (m), noise (RMS, SI;
+    default the actuator preset's accelerometer or displacement noise), and on a triaxial
+    table elevation (deg) and height (m) (docs/multiaxis.md §10)."""
+    items = raw.get("platen_sensors", [])
+    if not isinstance(items, list) or not all(isinstance(t, dict) for t in items):
+        raise PresetError(f"{path}: 'platen_sensors' must be a list of [[platen_sensors]] tables")
+    known = {"name", "quantity", "direction", "position", "noise"}
+    known |= SPATIAL_KEYS if kind == "triaxial" else set()
+    default_noise = {"acceleration": noise.acceleration_noise,
+                     "displacement": noise.displacement_noise}
+    out = []
+    for k, t in enumerate(items):
+        where = f"platen_sensors[{k}]"
+        _known_keys(t, known, where, path)
+        name = t.get("name")
+        if not isinstance(name, str) or not name.isidentifier():
+            raise PresetError(f"{path}: '{where}.name' must be a short name like 'ax1', got "
+                              f"{name!r}")
+        quantity = t.get("quantity", "acceleration")
+        if quantity not in QUANTITIES:
+            raise PresetError(f"{path}: '{where}.quantity' must be one of "
+                              f"{tuple(QUANTITIES)}, got {quantity!r}")
+        out.append(PlatenSensor(
+            name, quantity, math.radians(_number(t, "direction", where, path, 0.0,
+                                                 negative_ok=True)),
+            _pair(t, "position", where, path, (0.0, 0.0), negative_ok=True),
+            _number(t, "noise", where, path, default_noise[quantity], zero_ok=True),
+            math.radians(_number(t, "elevation", where, path, 0.0, negative_ok=True)),
+            _number(t, "height", where, path, 0.0, negative_ok=True)))
+    names = [s.name for s in out]
+    if len(set(names)) != len(names):
+        raise PresetError(f"{path}: 'platen_sensors' names must differ, got {names}")
+    return tuple(out)
+
+
+def _known_keys(t: dict, known: set, where: str, path: Path) -> None:
+    unknown = sorted(set(t) - known)
+    if unknown:
+        raise PresetError(f"{path}: unknown key '{where}.{unknown[0]}' (known: "
+                          f"{', '.join(sorted(known))})")
+
+
+def _model_entries(model: dict, key: str, true: tuple, path: Path, kind: str) -> tuple:
+    """The controller's model of the mounts or sensors: each entry names one of the table's and
+    replaces the keys it gives (direction and elevation in degrees, position and height in m);
+    the rest are the table's. () when the plant file declares none (the model is right)."""
+    items = model.get(key, [])
+    if not isinstance(items, list) or not all(isinstance(t, dict) for t in items):
+        raise PresetError(f"{path}: 'controller_model.{key}' must be a list of "
+                          f"[[controller_model.{key}]] tables")
+    if not items:
+        return ()
+    known = MODEL_MOUNT_KEYS | (SPATIAL_KEYS if kind == "triaxial" else set())
+    by_name = {t.name: t for t in true}
+    changed = {}
+    for k, t in enumerate(items):
+        where = f"controller_model.{key}[{k}]"
+        _known_keys(t, known, where, path)
+        name = t.get("name")
+        if name not in by_name:
+            raise PresetError(f"{path}: '{where}.name' must name one of the table's {key} "
+                              f"({', '.join(by_name)}), got {name!r}")
+        fields = {}
+        for angle in ("direction", "elevation"):
+            if angle in t:
+                fields[angle] = math.radians(_number(t, angle, where, path, negative_ok=True))
+        if "position" in t:
+            fields["position"] = _pair(t, "position", where, path, negative_ok=True)
+        if "height" in t:
+            fields["height"] = _number(t, "height", where, path, negative_ok=True)
+        changed[name] = dataclasses.replace(by_name[name], **fields)
+    return tuple(changed.get(t.name, t) for t in true)
+
+
+def _check_sensors(params: MultiAxisParams, path: Path) -> None:
+    if np.linalg.matrix_rank(params.model_geometry_matrix()) < len(params.dofs):
+        raise PresetError(f"{path}: 'controller_model.actuators' cannot move every DOF "
+                          f"{params.dofs}; check their direction and position")
+    if not params.platen_sensors:
+        return
+    for sensors, where in ((params.platen_sensors, "platen_sensors"),
+                           (params.controller_platen_sensors, "controller_model.platen_sensors")):
+        problem = rank_problem(sensors, params.dofs)
+        if problem:
+            raise PresetError(f"{path}: '{where}': {problem}; add sensors along other "
+                              f"directions or at other positions")
