@@ -4,7 +4,7 @@
 :func:`shaketest.chain.earthquake.run_earthquake_test` (docs/multiaxis-chain.md): it conditions
 the record's components per axis (:mod:`.components`), plays the MIMO pretest
 (:mod:`.mimo_pretest`), identifies H1 and its Tikhonov pseudo-inverse
-(:func:`shaketest.chain.mimo_identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
+(:func:`shaketest.chain.identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
 and writes the ``iterate-mimo`` artifact once the pretest is identified and every pass frame
 by frame as it is measured (:mod:`.mimo_iterate_stream`).
 Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
@@ -67,7 +67,13 @@ class MimoEarthquakeTest:
 
 
 def dof_noise(params, dofs) -> np.ndarray:
-    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖."""
+    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖; on a table
+    with platen sensors their least-squares estimate's, docs/multiaxis.md Eq. 10.3."""
+    if params.platen_sensors:
+        from ..plant.platen_sensors import readouts
+
+        ro = readouts(params.platen_sensors, params.controller_platen_sensors, params.dofs)
+        return ro["acceleration"].dof_noise()[:len(dofs)]
     sigma = params.actuator.sensors.acceleration_noise
     R = params.readout_matrix()
     return sigma * np.linalg.norm(R, axis=1)[:len(dofs)]
@@ -93,7 +99,7 @@ def new_run(test: MimoEarthquakeTest) -> tuple:
 def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -> None:
     """Play the MIMO pretest on a fresh session and set ``run.impedance`` (H1, H⁺) and
     ``source["identification"]``."""
-    from .mimo_identify import identify_mimo, require_enough_segments
+    from .identify import identify_mimo, require_enough_segments
     from .mimo_pretest import run_mimo_pretest
 
     fs = run.info.fs  # refused before anything plays
