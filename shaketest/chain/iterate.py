@@ -56,6 +56,7 @@ from ..defaults import (
     FRAME_TAPS,
     ITERATIONS,
     MERGE_ALPHA,
+    ONLINE_CORRECTION,
     ONLINE_UPDATE,
     SPLICE_S,
     STOP_ON_STALL,
@@ -68,6 +69,7 @@ from ..signals.metrics import Metrics, compute_metrics
 from ..signals.trace import Trace
 from .frame_player import FramePlayer
 from .identify import Impedance
+from .online_correction import resolve_mode
 from .update import double_integral  # noqa: F401  (here since the passes were; levels.py too)
 
 
@@ -96,6 +98,9 @@ class IterateConfig:
     band: tuple = BAND_HZ
     until: float | None = None
     stop_on_stall: bool = STOP_ON_STALL
+    #: the online correction of the drive within a pass (docs/theory.md §6.2): "auto" (on for
+    #: a yielding specimen), "on" or "off" (:mod:`shaketest.chain.online_correction`)
+    online_correction: str = ONLINE_CORRECTION
 
     def check(self, reference: Trace) -> None:
         """Refuse settings that cannot work on this reference, naming the option."""
@@ -113,6 +118,7 @@ class IterateConfig:
         if self.frame_seconds > reference.duration:
             raise InputError(f"--frame {self.frame_seconds:g} s is longer than the record "
                              f"({reference.duration:.1f} s); use a shorter frame")
+        resolve_mode(self.online_correction, False)  # an unknown mode, named
         if not 0.0 <= self.splice_seconds < self.frame_seconds / 2:
             raise InputError(f"splice {self.splice_seconds:g} s must be shorter than half a "
                              f"frame ({self.frame_seconds / 2:g} s)")
@@ -120,6 +126,8 @@ class IterateConfig:
     def as_dict(self) -> dict:
         d = asdict(self)
         d["band"] = list(self.band)
+        if self.online_correction == ONLINE_CORRECTION:  # stored only when given: the runs
+            del d["online_correction"]                  # made before it still resume
         return d
 
 
@@ -139,6 +147,9 @@ class Iteration:
     stored: bool = False
     #: the level the pass played at, a fraction of the reference (:mod:`.levels`)
     level: float = 1.0
+    #: the pass's online correction (:class:`~shaketest.chain.online_correction.DriveCorrector`:
+    #: its per-frame log and final factor); None when it was off
+    correction: object | None = None
 
     @property
     def complete(self) -> bool:
@@ -310,7 +321,8 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
     start_impedance = run.impedance  # before a staged level's prediction changes it
     base, error, gain = inputs if inputs is not None else next_pass_inputs(run)
     keep = None if sink is None else set(REQUIRED_CHANNELS)
-    player = FramePlayer(run, base, error, gain, backend.info, on_frame, keep, sink)
+    player = FramePlayer(run, base, error, gain, backend.info, on_frame, keep, sink,
+                         reference=reference)
     n_frames = len(player.bounds)
     if sink is not None:
         sink.begin(run, index, n_frames)
@@ -335,10 +347,11 @@ def run_pass(backend: Backend, run: IterationRun, on_frame=None, sink=None,
         raise
     response = player.measured.response(run.reference.fs)
     drive = run.reference.with_data(player.drive, units="m", name="drive")
+    correction = player.corrector
     del player  # its copies of the drive and the error are not needed for the metrics
     release_free_memory()  # the pass's temporaries, under the metrics' FFTs
     it = Iteration(index, drive, response, iteration_metrics(run, response, level), n_frames,
-                   n_frames, stored=sink is not None, level=level)
+                   n_frames, stored=sink is not None, level=level, correction=correction)
     run.iterations = run.completed + [it]
     live.note("pass_end", index=index, metrics=it.metrics.as_dict())
     return it
