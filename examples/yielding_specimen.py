@@ -59,15 +59,20 @@ def summary(path: Path, plant) -> dict:
                 row.update(specimen({k: g[k][()] for k in g if k.startswith("specimen")},
                                     plant.hysteresis.yield_drift))
             rows[str(p["index"])] = row
-        return {"passes": rows, "stopped": f.attrs.get("incomplete_reason")}
+        stopped = f.attrs.get("incomplete_reason")
+        return {"passes": rows, "stopped": None if stopped is None else str(stopped),
+                "stopped_in": None if stopped is None else len(passes)}
 
 
 results = {}
 for key, plant_name in PLANTS.items():
     path = out / f"{key}.h5"
     path.unlink(missing_ok=True)  # this script's own output of an earlier run
-    iterate(EarthquakeTest(record="elcentro", pga_g=0.3, plant=plant_name,
-                           config=IterateConfig(iterations=3), levels=STAGED), path)
+    try:
+        iterate(EarthquakeTest(record="elcentro", pga_g=0.3, plant=plant_name,
+                               config=IterateConfig(iterations=3), levels=STAGED), path)
+    except BackendError:
+        pass  # an interlock: the summary says which pass it stopped
     results[key] = summary(path, load_preset(plant_name))
 
 path = out / "sdof-full.h5"

@@ -214,3 +214,21 @@ def test_the_report_and_export_read_a_staged_artifact(staged_run, tmp_path):
     acc, _ = achieved(art)
     assert isinstance(acc, Trace) and acc.npts == run.reference.npts
     assert [m["iteration"] for m in stored_metrics(art)] == [1, 2, 3]
+
+
+@pytest.mark.parametrize("levels", [["--levels", "150%"], ["--levels", "50%,25%"],
+                                    ["--levels", "25%,50%", "--final"], ["--final"]])
+def test_the_cli_refuses_bad_levels_in_one_line_before_anything_is_written(tmp_path, levels):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run.h5"
+    done = subprocess.run([sys.executable, "-c", "import sys; from shaketest.cli.entry import "
+                           "main; sys.argv[0] = 'shaketest'; sys.exit(main())", "iterate",
+                           *levels, "--output", str(out)], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 2, done.stderr
+    lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:")
+    assert "--levels" in lines[0] or "--final" in lines[0]
+    assert not out.exists()

@@ -243,56 +243,67 @@ def _api(out: Output) -> str:
 
 
 def _yielding(out: Output) -> str:
-    """The README's table and figures of El Centro on the yielding specimens
-    (examples/yielding_specimen.py)."""
-    from ..plant.presets import load_preset
-    from ..plant.shear_building import storeys_of
-
+    """The README's table and paragraph of El Centro at 0.3 g on the yielding specimens,
+    staged and iterated at full level (examples/yielding_specimen.py)."""
     j = out.json()
-    sdof, three, elastic, replay = j["sdof"], j["3storey"], j["elastic"], j["replay"]
-    plant = load_preset("lab-specimen-yielding")
-    yield_force = storeys_of(plant).stiffness[0] * plant.hysteresis.yield_drift
-    first, best = sdof["passes"]["1"], sdof["passes"][str(sdof["best_pass"])]
-    twin = elastic["passes"][str(elastic["best_pass"])]
-    t_best = three["passes"][str(three["best_pass"])]
 
     def pct(x, digits=2):
         return f"{100 * x:.{digits}f} %"
 
+    def last_at(run, level):
+        rows = [(int(k), r) for k, r in run["passes"].items() if r["level"] == level]
+        return max(rows, key=lambda kr: kr[0]) if rows else (None, None)
+
     def freqs(r):
         return ", ".join(f"{f:.2f}" for f in r["frequency_hz"]) + " Hz"
 
-    rows = [("in-band RMS error", pct(first["inband"]), pct(best["inband"]),
-             pct(twin["inband"])),
-            ("correlation", pct(first["correlation"], 3), pct(best["correlation"], 3),
-             pct(twin["correlation"], 3)),
-            ("PGA error", pct(first["pga_error"]), pct(best["pga_error"]),
-             pct(twin["pga_error"])),
-            ("specimen: ductility (peak drift / 8 mm)", f"{first['ductility'][0]:.2f}",
-             f"{best['ductility'][0]:.2f}", "—"),
-            ("specimen: frequency at the start, lowest, at the end", freqs(first),
-             freqs(best), f"{plant.payload.specimen_frequency:.2f} Hz"),
-            ("specimen: peak force, dissipated energy",
-             f"{first['peak_force_n']:.0f} N, {first['dissipated_j']:.0f} J",
-             f"{best['peak_force_n']:.0f} N, {best['dissipated_j']:.0f} J", "—")]
-    table = [f"| | pass 1 | pass {sdof['best_pass']} (best) | same specimen kept elastic, "
-             f"pass {elastic['best_pass']} |", "|---|---|---|---|"]
-    table += [f"| {' | '.join(r)} |" for r in rows]
-    drop = 1 - best["frequency_hz"][1] / best["frequency_hz"][0]
-    d3 = t_best["ductility"]
-    text = (f"On `lab-specimen-3storey` the same command gives {pct(t_best['inband'])} in-band "
-            f"error and {pct(t_best['correlation'], 3)} correlation at pass "
-            f"{three['best_pass']}, the storeys at ductility "
-            f"{', '.join(f'{d:.2f}' for d in d3)} (bottom first), the first mode at "
-            f"{freqs(t_best)} (start, lowest, end), {t_best['dissipated_j']:.0f} J dissipated. "
-            f"On the SDOF the specimen yields (yield force {yield_force:.0f} N; ductility "
-            f"{best['ductility'][0]:.2f}, its frequency down by {100 * drop:.0f} % at the "
-            f"lowest). Played once more on the specimen it has already damaged (same session, "
-            f"5 s later; seed 99), the best pass's drive gives {pct(replay['damaged']['inband'])} "
-            f"in-band error against {pct(replay['fresh']['inband'])} on a fresh specimen, at "
-            f"ductility {replay['damaged']['ductility'][0]:.2f} and a frequency down to "
-            f"{replay['damaged']['frequency_hz'][1]:.2f} Hz.")
-    return "\n" + "\n".join(table) + "\n\n" + _wrap(text) + "\n"
+    cols = [("SDOF, 25 %", j["sdof"], 0.25), ("SDOF, 50 %", j["sdof"], 0.5),
+            ("SDOF, 100 % once", j["sdof"], 1.0), ("elastic twin, 100 % once", j["elastic"], 1.0),
+            ("3-storey, 100 % once", j["3storey"], 1.0)]
+    picked = []
+    for name, run, level in cols:
+        k, r = last_at(run, level)
+        if r is None and run.get("stopped_in"):
+            picked.append((f"{name} (pass {run['stopped_in']})", None, run["stopped"]))
+        else:
+            picked.append((f"{name} (pass {k})", r, None))
+    lines = ["| | " + " | ".join(p[0] for p in picked) + " |",
+             "|---|" + "---|" * len(picked)]
+
+    def row(label, cell):
+        cells = []
+        for _, r, stop in picked:
+            if r is None:
+                cells.append("stopped: storey-drift interlock" if stop else "—")
+            else:
+                cells.append(cell(r))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+
+    row("in-band RMS error", lambda r: pct(r["inband"]))
+    row("correlation", lambda r: pct(r["correlation"], 3))
+    row("PGA error", lambda r: pct(r["pga_error"]))
+    row("ductility (peak drift / yield drift, storey 1)",
+        lambda r: f"{r['ductility'][0]:.2f}" if "ductility" in r else "—")
+    row("specimen frequency: start, lowest, end",
+        lambda r: freqs(r) if "frequency_hz" in r else "elastic")
+    row("hysteretic energy since new", lambda r: f"{r['dissipated_j']:.0f} J"
+        if "dissipated_j" in r else "—")
+    full = j["full"]
+    done = sorted((int(k), r) for k, r in full["passes"].items())
+    errors = ", ".join(pct(r["inband"]) for _, r in done)
+    ductility = ", ".join(f"{r['ductility'][0]:.2f}" for _, r in done)
+    text = (f"Iterated at full level instead, every pass meeting the specimen the passes "
+            f"before it damaged, the SDOF gives in-band errors {errors} at ductilities "
+            f"{ductility} in passes 1–{len(done)}")
+    if full.get("stopped"):
+        text += (f", and pass {full['stopped_in']} is stopped by the storey-drift interlock "
+                 f"({full['stopped'].split('; ')[0].split('interlock tripped: ')[-1]})")
+    text += "."
+    if j["3storey"].get("stopped"):
+        text += (f" On the 3-storey specimen the full-level run after the staged levels is "
+                 f"stopped by the storey-drift interlock: "
+                 f"{j['3storey']['stopped'].split('; ')[0].split('interlock tripped: ')[-1]}.")
+    return "\n" + "\n".join(lines) + "\n\n" + _wrap(text) + "\n"
 
 
 def _wrap(text: str, width: int = 96) -> str:
