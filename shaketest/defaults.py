@@ -112,6 +112,14 @@ LEVEL_RHO_SMOOTH_BINS = 3
 #: g, the level every record of `shaketest bench --only yielding` is scaled to: `lab-specimen-
 #: yielding`'s El Centro level, which takes the shipped specimen well past yield
 BENCH_YIELDING_PGA_G = 0.3
+#: issue 25's bound on the first full-level run's broadband correlation (done when)
+BENCH_YIELDING_CORRELATION = 0.98
+#: issue 25's bound on its in-band RMS error, fraction
+BENCH_YIELDING_INBAND = 0.05
+#: issue 25's bound on its share of TRS/RRS points within −10/+30 %
+BENCH_YIELDING_TRS_SHARE = 0.95
+#: issue 25's share of the cases that must meet all three
+BENCH_YIELDING_CASES_SHARE = 0.90
 #: FIR length of a frame's inverse, samples: 2 s at 1 kHz
 FRAME_TAPS = 2048
 #: online correction of the drive within a run (docs/theory.md §6.2): "auto" runs it when the

@@ -39,7 +39,11 @@ from pathlib import Path
 import numpy as np
 
 from ..defaults import (
+    BENCH_YIELDING_CASES_SHARE,
+    BENCH_YIELDING_CORRELATION,
+    BENCH_YIELDING_INBAND,
     BENCH_YIELDING_PGA_G,
+    BENCH_YIELDING_TRS_SHARE,
     SPECTRUM_BAND_HZ,
     SPECTRUM_DAMPING,
     SPECTRUM_POINTS,
@@ -63,7 +67,8 @@ TUNE = (("elcentro", "lab-specimen-yielding"), ("elcentro", "lab-specimen-3store
 #: the full-level run's variants: name -> (predicted from the lower levels, online correction)
 VARIANTS = {"predicted": (True, False), "scaled": (False, False), "online": (True, True)}
 #: the issue's bounds on the first full-level run
-BOUNDS = {"correlation": 0.98, "inband": 0.05, "trs_share": 0.95, "cases_share": 0.90}
+BOUNDS = {"correlation": BENCH_YIELDING_CORRELATION, "inband": BENCH_YIELDING_INBAND,
+          "trs_share": BENCH_YIELDING_TRS_SHARE, "cases_share": BENCH_YIELDING_CASES_SHARE}
 
 SPECIMEN = """[specimen]
 model = "bouc-wen"
@@ -183,10 +188,18 @@ def first_run_figures(run, plant) -> dict:
     drifts = [np.max(np.abs(it.response.channels[f"specimen_drift_{i + 1}"]))
               for i in range(plant.hysteresis.storeys)]
     m = it.metrics
-    return {"correlation": float(m.correlation), "inband": float(m.bands.inband_rms_error),
-            "trs_share": float(np.mean(side(ratio, SPECTRUM_TOLERANCE) == 0)),
-            "peak_drift_m": float(max(drifts)),
-            "ductility": float(max(drifts)) / plant.hysteresis.yield_drift}
+    out = {"correlation": float(m.correlation), "inband": float(m.bands.inband_rms_error),
+           "trs_share": float(np.mean(side(ratio, SPECTRUM_TOLERANCE) == 0)),
+           "peak_drift_m": float(max(drifts)),
+           "ductility": float(max(drifts)) / plant.hysteresis.yield_drift}
+    correction = getattr(it, "correction", None)
+    if correction is not None:  # what the online correction did (its own summary)
+        log = correction.summary()["frames"]
+        out["online_correction"] = {
+            "largest": correction.summary()["largest"],
+            "updated_frames": sum(r["updated_bins"] > 0 for r in log),
+            "refused": sorted({r["refused"] for r in log if r["refused"]})}
+    return out
 
 
 def run_case(case: Case, folder: Path, record: str | None = None, plant_path=None) -> dict:
