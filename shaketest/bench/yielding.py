@@ -271,6 +271,12 @@ def summary(rows: list[dict]) -> dict:
     if pairs:
         out["predicted_better_than_scaled"] = sum(p < s for p, s in pairs)
         out["predicted_over_scaled_median"] = float(np.median([p / s for p, s in pairs]))
+    # the issue's comparison: the same staged drive played with online correction and without
+    pairs = [(r["online"]["inband"], r["predicted"]["inband"]) for r in rows
+             if "inband" in r.get("online", {}) and "inband" in r.get("predicted", {})]
+    if pairs:
+        out["online_halves_offline"] = sum(2 * o <= p for o, p in pairs)
+        out["online_over_offline_median"] = float(np.median([o / p for o, p in pairs]))
     return out
 
 
@@ -299,3 +305,60 @@ def run(which: str = "report", cases: int | None = None, on_case=None) -> dict:
                     on_case(case.name)
                 rows.append(run_case(case, folder))
     return {"set": which, "rows": rows, "summary": summary(rows)}
+
+
+def markdown(rows: list[dict]) -> str:
+    """The README's table: one row per case, the full-level run's in-band error and
+    correlation per variant, TRS share, drift over its limit, ductility reached; then the
+    done-when counts."""
+    def cell(g, key, fmt):
+        if "not_built" in g:
+            return "not built"
+        if "error" in g:
+            return "stopped"
+        return fmt(g[key])
+
+    head = ("| case | mass | f₁ | μ target → reached | in-band: predicted / scaled / online | "
+            "corr. predicted | TRS in tol. | drift / limit |")
+    out = [head, "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "staged_error" in r:
+            out.append(f"| {r['case']} | {r['mass_ratio']:.2f}× | {r['frequency_hz']:.2f} Hz | "
+                       f"{r['target_ductility']:.1f} → staged run stopped | | | | |")
+            continue
+        p = r.get("predicted", {})
+        inband = " / ".join(cell(r.get(v, {}), "inband", lambda x: f"{100 * x:.2f} %")
+                            for v in VARIANTS)
+        reached = cell(p, "ductility", lambda x: f"{x:.1f}")
+        limit = r["drift_limit_m"]
+        drift = cell(p, "peak_drift_m", lambda x, lim=limit: f"{x / lim:.2f}")
+        out.append(f"| {r['case']} | {r['mass_ratio']:.2f}× | {r['frequency_hz']:.2f} Hz | "
+                   f"{r['target_ductility']:.1f} → {reached} | {inband} | "
+                   f"{cell(p, 'correlation', lambda x: f'{100 * x:.2f} %')} | "
+                   f"{cell(p, 'trs_share', lambda x: f'{100 * x:.0f} %')} | "
+                   f"{drift} |")
+    s = summary(rows)
+    lines = ["", f"Over {s['cases']} cases ({s['trips']} with a trip or a refusal):"]
+    for name in VARIANTS:
+        c = s.get(name)
+        if c is None:
+            lines.append(f"- {name}: not built yet")
+            continue
+        lines.append(f"- {name}: played {c['played']}, stopped {c['stopped']}; correlation ≥ "
+                     f"{100 * BOUNDS['correlation']:g} % on {c['correlation']}, in-band ≤ "
+                     f"{100 * BOUNDS['inband']:g} % on {c['inband']}, TRS ≥ "
+                     f"{100 * BOUNDS['trs_share']:g} % of points on {c['trs']}, all three on "
+                     f"{c['all_three']}; median in-band "
+                     + ("—" if c["median_inband"] is None else f"{100 * c['median_inband']:.2f} %")
+                     + "; largest drift / limit "
+                     + ("—" if c["largest_drift_over_limit"] is None
+                        else f"{c['largest_drift_over_limit']:.2f}"))
+    if "predicted_better_than_scaled" in s:
+        lines.append(f"- predicted better than scaled on {s['predicted_better_than_scaled']}, "
+                     f"median ratio of their in-band errors "
+                     f"{s['predicted_over_scaled_median']:.2f}")
+    if "online_over_offline_median" in s:
+        lines.append(f"- online correction: in-band at least 2× lower than offline on "
+                     f"{s['online_halves_offline']}, median ratio online / offline "
+                     f"{s['online_over_offline_median']:.2f}")
+    return "\n".join(out + lines)

@@ -255,3 +255,7 @@ def register(app: typer.Typer) -> None:
                               f"{sm['predicted_better_than_scaled']} of the cases (median "
                               f"in-band ratio {sm['predicted_over_scaled_median']:.2f}); "
                               f"cases with a trip: {sm['trips']}", highlight=False)
+            from ..bench.yielding import markdown
+
+            console.print("README table:", highlight=False)
+            console.print(markdown(y["rows"]), markup=False, highlight=False, soft_wrap=True)
