@@ -9,7 +9,7 @@ from rig_helpers import TOKEN
 from serve_helpers import ANSWER, Rig
 from spec_client import RigRefused, SpecClient, limit_check
 
-from shaketest.backends.multiaxis_table import simulated_table
+from shaketest.backends import make_backend
 from shaketest.plant.paper import paper_limits, paper_moving_mass
 from shaketest.safety.limits import drive_exceedances
 from shaketest.signals.trace import Trace
@@ -73,7 +73,8 @@ def test_the_spec_client_runs_a_session_against_rig_serve(tmp_path):
         rig.stop()
     assert rig.proc.returncode == 0
 
-    table = simulated_table("paper", "backstepping", 0)  # the table `rig serve` serves
+    table = make_backend("sim", plant="paper", controller="backstepping",
+                         seed=0)  # the table `rig serve` serves
     table.open()
     try:
         names = [n for n, _ in decl["response_channels"]]

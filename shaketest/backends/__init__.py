@@ -11,7 +11,7 @@ __all__ = ["Backend", "BackendInfo", "BackendUrl", "PlaybackInterrupted", "Respo
 
 
 def make_backend(spec: str = BACKEND, *, plant=PLANT, controller: str = CONTROLLER,
-                 seed: int = SEED, **options) -> Backend:
+                 seed: int = SEED, single_axis: bool = False, **options) -> Backend:
     """Create a backend from its spec string.
 
     Parameters
@@ -20,12 +20,26 @@ def make_backend(spec: str = BACKEND, *, plant=PLANT, controller: str = CONTROLL
         ``"sim"`` (simulated table), ``"rig://HOST:PORT"`` (a rig over the streaming protocol),
         or ``"files:DIR"`` (file exchange with a controller that imports/exports files).
     plant, controller, seed :
-        Simulator settings (preset name/path or PlantParams, inner loop, noise seed).
+        Simulator settings (preset name/path or loaded parameters, inner loop, noise seed). A
+        multi-axis plant (:func:`shaketest.plant.multiaxis_preset.is_multiaxis`: ``biaxial``,
+        ``3dof``, ``triaxial``, …) is simulated by
+        :class:`~shaketest.backends.multiaxis_table.MultiAxisTable`, the same Backend with one
+        drive channel per DOF (docs/multiaxis.md §7); a rig serves whatever table it drives.
+    single_axis : bool
+        For a stage that drives one axis (``sine``, ``sweep``, ``pretest``, …): a multi-axis
+        ``plant`` is then refused as a single-axis preset would be read (PresetError), before
+        anything is played.
     options :
         Passed to the rig or file backend.
     """
     url = parse_backend_url(spec)
     if url.kind == "sim":
+        from ..plant.multiaxis_preset import is_multiaxis
+
+        if is_multiaxis(plant) and not single_axis:
+            from .multiaxis_table import MultiAxisTable
+
+            return MultiAxisTable(plant, controller, seed)
         from .sim import SimBackend
 
         return SimBackend(plant, controller, seed)

@@ -23,10 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..defaults import CONTROLLER, MULTIAXIS_PLANT, PLANT, SEED
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
 from ..plant.multiaxis_model import ROTATIONS, MultiAxisParams
-from ..plant.multiaxis_preset import load_multiaxis
-from ..plant.presets import _raw
 from ..safety.limits import TableLimits
 from .codes import MAX_CHANNELS
 from .interface import Backend, BackendInfo, Response
@@ -117,23 +115,3 @@ class MultiAxisTable(Backend):
 
     def close(self) -> None:
         self.table.close()
-
-
-def is_multiaxis(plant) -> bool:
-    """True for a multi-axis preset (its TOML has a ``kind``) or loaded parameters."""
-    if isinstance(plant, MultiAxisParams):
-        return True
-    if not isinstance(plant, str):
-        return False
-    return "kind" in _raw(plant)[0]
-
-
-def simulated_table(plant=PLANT, controller: str = CONTROLLER, seed: int = SEED) -> Backend:
-    """The simulated table of ``plant``: :class:`MultiAxisTable` for a multi-axis preset
-    (``biaxial``, ``3dof``, ``…-lab``), else the single-axis ``SimBackend``."""
-    if is_multiaxis(plant):
-        return MultiAxisTable(plant if isinstance(plant, MultiAxisParams) else
-                              load_multiaxis(plant), controller, seed)
-    from .sim import SimBackend
-
-    return SimBackend(plant, controller, seed)

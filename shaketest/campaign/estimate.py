@@ -88,9 +88,9 @@ def probe_rate(spec: RunSpec, cache) -> float:
 
     if spec.kind == "iterate":
         spec = dataclasses.replace(spec, parameters={**spec.parameters, "iterations": 1})
-    from .multiaxis import is_multiaxis_plant
+    from ..plant.multiaxis_preset import is_multiaxis
 
-    if not is_multiaxis_plant(spec.plant_base):  # the MIMO chain loads its own kernels
+    if not is_multiaxis(spec.plant_base):  # the MIMO chain loads its own kernels
         plant = cache.plant(spec.plant_base, spec.plant_overrides)
         SimBackend(plant, spec.parameters["controller"]).play(np.zeros(2))  # load the kernel
     with tempfile.TemporaryDirectory(prefix="shaketest-probe-") as tmp:

@@ -26,13 +26,6 @@ SINGLE_AXIS_ONLY = ("friction_scale", "model_friction_scaled", "specimen_frequen
                     "specimen_yield_drift_m")
 
 
-def is_multiaxis_plant(plant: str) -> bool:
-    """Whether ``plant`` (preset name or path) is a multi-axis table (as ``shaketest iterate``)."""
-    from ..plant.multiaxis_preset import is_multiaxis
-
-    return is_multiaxis(plant)
-
-
 def axes_text(value) -> str | None:
     """The ``axes`` key as the command line's ``--axes`` text (``None``: every axis)."""
     return None if value in (None, "all") else ",".join(value)
@@ -55,11 +48,12 @@ def resolve_run(cache, params: dict, loc_of):
     InputError
         Naming the key's line (``loc_of(key)``) of the first problem.
     """
+    from ..plant.multiaxis_preset import is_multiaxis
     from .inputs import Resolved
     from .keys import run_keys
 
     base = cache.plant_base(params["plant"])
-    if params["kind"] != "iterate" or not is_multiaxis_plant(base):
+    if params["kind"] != "iterate" or not is_multiaxis(base):
         for key in MIMO_KEYS:
             if key in params:
                 raise loc_of(key).error(

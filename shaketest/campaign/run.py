@@ -128,7 +128,8 @@ def _run_sine(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     from ..signals.units import G
 
     p = spec.parameters
-    table = make_backend(p["backend"], plant=plant, controller=p["controller"], seed=p["seed"])
+    table = make_backend(p["backend"], plant=plant, controller=p["controller"], seed=p["seed"],
+                         single_axis=True)
     with table:
         result = run_sine(table, SineSpec(p["freq_hz"], p["amplitude_g"] * G))
     params = {**p, "plant_file": plant, "campaign_run": spec.name}
@@ -151,10 +152,11 @@ def _resumable(path: Path, kind: str = "iterate") -> bool:
 def _run_iterate(spec: RunSpec, plant: str, path: Path) -> tuple[dict, float]:
     from ..chain.earthquake import run_earthquake_test
     from ..errors import InputError
+    from ..plant.multiaxis_preset import is_multiaxis
     from .inputs import iterate_test
-    from .multiaxis import is_multiaxis_plant, run_mimo
+    from .multiaxis import run_mimo
 
-    if is_multiaxis_plant(plant):  # resumed from its last complete pass, as below
+    if is_multiaxis(plant):  # resumed from its last complete pass, as below
         return run_mimo(spec, plant, path, _resumable(path, "iterate-mimo"))
     test = iterate_test(spec.parameters, plant=plant, record=spec.record,
                         acceptance=spec.acceptance)

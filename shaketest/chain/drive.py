@@ -137,7 +137,7 @@ def condition_for_plant(record: Trace, pga_g: float, plant=PLANT, band=BAND_HZ,
     from ..backends import make_backend
     from .conditioning import condition
 
-    table = make_backend("sim", plant=plant).describe()
+    table = make_backend("sim", plant=plant, single_axis=True).describe()
     return condition(record, pga_g, band=band, fs_out=table.fs, limits=table.limits,
                      fit_stroke=fit_stroke, moving_mass=table.moving_mass,
                      friction_force=table.friction_force, specimen=table.specimen)

@@ -78,7 +78,7 @@ class EarthquakeTest:
 
     def new_backend(self):
         return make_backend(self.backend, plant=self.plant, controller=self.controller,
-                            seed=self.seed)
+                            seed=self.seed, single_axis=True)
 
 
 def initial_impedance(test: EarthquakeTest, info=None, on_frame=None):

@@ -322,7 +322,8 @@ def pretest_stage(config, backend: str = BACKEND, plant: str = PLANT,
     from ..backends.interface import PlaybackInterrupted
     from .stopped import mark_stopped, measured, stop_error
 
-    table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+    table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                         single_axis=True)
     extra = {"backend": backend, "plant": plant, "controller": controller}
     try:
         with table:

@@ -83,7 +83,8 @@ def register(app: typer.Typer) -> None:
 
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         config = _config(levels, v_min, v_max, amplitude_um)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                             single_axis=True)
         with table, frame_progress("friction identification", not json_out) as on_frame:
             result = identify_friction(table, config, piston_area, on_frame)
         params = {"backend": backend, "plant": plant, "controller": controller, "seed": seed}

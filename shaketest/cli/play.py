@@ -51,7 +51,8 @@ def register(app: typer.Typer) -> None:
         checked_output(output, inputs={"FILE": file, "--plant": plant, "--table": table},
                        overwrite=overwrite)
         prepared = load_drive(file, units, rate)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                             single_axis=True)
         params = {"file": str(file), "units": units, "rate_hz": rate, "backend": backend,
                   "plant": plant, "controller": controller, "seed": seed}
         with live_option(output, "play", live_page, live_terminal, live_port), \

@@ -146,10 +146,10 @@ def register(app: typer.Typer) -> None:
         """
         import signal
 
+        from ..backends import make_backend
         from ..backends.auth import load_token
         from ..backends.declaration import drive_channels
         from ..backends.emulator import EmulatorConfig, RigEmulator
-        from ..backends.multiaxis_table import simulated_table
         from .output import err_console
 
         token = load_token(token_file)
@@ -157,7 +157,8 @@ def register(app: typer.Typer) -> None:
                                 heartbeat_timeout=heartbeat_timeout,
                                 handshake_timeout=handshake_timeout,
                                 latch_file=str(latch_file))
-        table = simulated_table(plant, controller, seed)  # biaxial, 3dof: protocol 3
+        table = make_backend("sim", plant=plant, controller=controller,
+                             seed=seed)  # biaxial, 3dof, triaxial: protocol 3
         emulator = RigEmulator(table, token, config,
                                on_event=lambda line: err_console.print(line, highlight=False))
         emulator.start()

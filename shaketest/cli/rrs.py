@@ -116,7 +116,7 @@ def register(app: typer.Typer) -> None:
         checked_output(output, inputs={"--rrs": rrs_file, "--seed-record": seed_record,
                                        "--plant": plant}, overwrite=overwrite)
         rrs = read_rrs(rrs_file)
-        table = make_backend("sim", plant=plant).describe()
+        table = make_backend("sim", plant=plant, single_axis=True).describe()
         syn = synthesize(rrs, duration, strong, seed, seed_record, limits=table.limits,
                          fs_out=table.fs, moving_mass=table.moving_mass,
                          friction_force=table.friction_force, specimen=table.specimen)

@@ -54,7 +54,8 @@ def register(app: typer.Typer) -> None:
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                             single_axis=True)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
         with live_option(output, "sine", live_page, live_terminal, live_port), table, \

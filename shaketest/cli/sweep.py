@@ -63,7 +63,8 @@ def register(app: typer.Typer) -> None:
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                             single_axis=True)
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
                   "amplitude_g": amplitude, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
@@ -138,7 +139,8 @@ def register(app: typer.Typer) -> None:
 
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = BeatSpec(freq, amplitude * G, cycles, beats, pause)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                             single_axis=True)
         params = {"freq_hz": freq, "cycles": cycles, "beats": beats, "amplitude_g": amplitude,
                   "pause_s": pause, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}

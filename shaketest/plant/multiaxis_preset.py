@@ -217,11 +217,17 @@ def _check_geometry(params: MultiAxisParams, path: Path) -> None:
                           f"(there is no redundant pair to balance)")
 
 
-def is_multiaxis(name_or_path: str) -> bool:
-    """Whether a preset name or TOML path is a multi-axis table (its ``kind`` is one of
-    :data:`KINDS`); False for a single-axis preset or one that cannot be read."""
+def is_multiaxis(plant) -> bool:
+    """Whether ``plant`` is a multi-axis table: loaded :class:`MultiAxisParams`, or a preset
+    name or TOML path whose ``kind`` is one of :data:`KINDS`. False for single-axis parameters,
+    a single-axis preset, or one that cannot be read (its loader then says why). The one test
+    of the package (``make_backend``, ``iterate``, campaigns)."""
+    if isinstance(plant, MultiAxisParams):
+        return True
+    if not isinstance(plant, (str, Path)):
+        return False
     try:
-        raw, _ = _raw(name_or_path)
+        raw, _ = _raw(str(plant))
     except (PresetError, OSError):
         return False
     return raw.get("kind") in KINDS

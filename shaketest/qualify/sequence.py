@@ -87,7 +87,7 @@ def _table(plan: QualifyPlan, seed_offset: int = 0):
     """A session on the plan's table; a simulator's noise seeded ``seed + seed_offset``."""
     t = plan.table
     return make_backend(t["backend"], plant=t["plant"], controller=t["controller"],
-                        seed=t["seed"] + seed_offset)
+                        seed=t["seed"] + seed_offset, single_axis=True)
 
 
 def run_qualification(plan: QualifyPlan, output, resume: bool = False,
