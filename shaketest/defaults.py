@@ -52,6 +52,11 @@ FIT_PRETEST_LEVEL = True
 PRETEST_DURATION_S = 60.0
 #: quantity with a flat pretest spectrum: acceleration, so H has the same SNR across the band
 PRETEST_WHITE = "acceleration"
+#: frames of a multi-axis pretest's drive, s (each limit-checked before it moves, the state
+#: carried over between them; docs/multiaxis-chain.md §1)
+MULTIAXIS_PRETEST_FRAME_S = 5.0
+#: a multi-axis pretest's yaw noise peaks at most this fraction of the yaw limit
+MULTIAXIS_PRETEST_YAW_FRACTION = 0.5
 
 # --- identification and inversion (Steps 2–3) ---------------------------------------------------
 

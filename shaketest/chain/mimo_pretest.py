@@ -25,14 +25,15 @@ import numpy as np
 
 from ..backends.interface import PlaybackInterrupted
 from ..backends.multiaxis_sim import MultiAxisResult
+from ..defaults import MULTIAXIS_PRETEST_FRAME_S, MULTIAXIS_PRETEST_YAW_FRACTION
 from ..signals.trace import Trace
 from .pretest import PretestConfig, noise_drive
 from .stopped import trip_of
 
 #: frames of a played multi-axis drive, s
-FRAME_SECONDS = 5.0
+FRAME_SECONDS = MULTIAXIS_PRETEST_FRAME_S
 #: the yaw noise's peak is at most this fraction of the yaw limit
-YAW_FRACTION = 0.5
+YAW_FRACTION = MULTIAXIS_PRETEST_YAW_FRACTION
 
 
 def join_results(parts: list[MultiAxisResult]) -> MultiAxisResult:
