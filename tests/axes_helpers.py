@@ -6,7 +6,7 @@ from scipy import signal
 
 from shaketest.artifacts import Artifact, write_artifact
 from shaketest.chain.identify import SpectraConfig, identify_mimo
-from shaketest.chain.mimo_artifact import add_frf_group, mimo_impedance_artifact
+from shaketest.chain.impedance_artifact import add_frf_group, mimo_impedance_artifact
 from shaketest.signals.records import read_record
 from shaketest.signals.trace import Trace
 

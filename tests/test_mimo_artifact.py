@@ -7,8 +7,12 @@ from scipy import signal
 
 from shaketest.artifacts import write_artifact
 from shaketest.chain.identify import identify, identify_mimo
-from shaketest.chain.impedance_artifact import impedance_artifact, read_impedance
-from shaketest.chain.mimo_artifact import mimo_impedance_artifact, read_mimo_impedance
+from shaketest.chain.impedance_artifact import (
+    impedance_artifact,
+    mimo_impedance_artifact,
+    read_impedance,
+    read_mimo_impedance,
+)
 from shaketest.errors import ArtifactError
 from shaketest.signals.trace import Trace
 

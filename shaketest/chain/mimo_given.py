@@ -4,7 +4,8 @@ A lab identifies its table with the specimen on once and plays several records a
 identification, without shaking the specimen with a pretest before each one. The identification
 is taken from an earlier ``iterate-mimo`` run (its H and the regularised H⁺ it played with,
 checked as :func:`shaketest.chain.mimo_resume.stored_impedance` checks them) or from a
-multi-channel ``impedance`` artifact (:func:`shaketest.chain.mimo_artifact.read_mimo_impedance`).
+multi-channel ``impedance`` artifact
+(:func:`shaketest.chain.impedance_artifact.read_mimo_impedance`).
 
 Where it meets the table (as :func:`shaketest.chain.provenance.require_compatible` for one
 axis): another sample rate, or other DOF, is refused: the matrix inverse cannot be applied;
@@ -37,7 +38,7 @@ def given_identification(path, info, band) -> tuple:
     ArtifactError
         Not an ``iterate-mimo`` or ``impedance`` artifact, or an H⁺ that is not H's inverse.
     """
-    from .mimo_artifact import read_mimo_impedance
+    from .impedance_artifact import read_mimo_impedance
     from .mimo_resume import stored_impedance
 
     art = read_artifact(path, ("iterate-mimo", "impedance"), allow_incomplete=True)

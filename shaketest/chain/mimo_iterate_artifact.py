@@ -6,7 +6,7 @@ and, on an over-actuated table, ``force_fight`` (N); on a table with platen sens
 ``platen_sensors`` and, from a simulator, ``true_acceleration``/``true_displacement`` labelled
 truth (:func:`platen_datasets`); ``baseline/...`` likewise for the
 diagonal-only pass. ``impedance/...`` holds the identified H (f × out × in), its coherences and
-condition number (:func:`shaketest.chain.mimo_artifact.add_frf_group`) and ``impedance/H_inv``
+condition number (:func:`shaketest.chain.impedance_artifact.add_frf_group`) and ``impedance/H_inv``
 the regularised H⁺ (f × in × out), with the thresholds ``coherence_min`` and ``condition_max``
 it was made with as root attributes. Attributes: the DOF, the driven axes, the components and
 their conditioning, the declared acceleration noise per DOF (``acceleration_noise``, m/s²), the
@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..artifacts import Artifact, Dataset, read_artifact, trace_dataset
-from .mimo_artifact import add_frf_group, read_frf_group
+from .impedance_artifact import add_frf_group, read_frf_group
 
 KIND = "iterate-mimo"
 #: a platen sensor's channel in a backend's result (``sensor.<name>``)

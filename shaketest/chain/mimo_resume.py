@@ -3,7 +3,7 @@
 :func:`resume_mimo_run` reads an ``iterate-mimo`` artifact back into a
 :class:`~shaketest.chain.mimo_iterate.MimoRun`: the reference, the identification (H with its
 coherences, and H⁺ checked to be the regularised inverse of H, as
-:func:`shaketest.chain.mimo_artifact.read_mimo_impedance` checks an impedance file), the
+:func:`shaketest.chain.impedance_artifact.read_mimo_impedance` checks an impedance file), the
 complete passes and the diagonal baseline, each with the metrics it was stored with. The pass
 playback stopped in (``partial/``) is dropped: the run plays it again. Passes are seeded by
 their number (:func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test`), so the resumed
@@ -24,8 +24,8 @@ import numpy as np
 from ..artifacts import Artifact, read_artifact
 from ..backends.multiaxis_sim import MultiAxisResult
 from ..errors import ArtifactError, InputError
+from .impedance_artifact import checked_matrix_impedance, read_frf_group
 from .iterate import IterateConfig
-from .mimo_artifact import checked_impedance, read_frf_group
 from .mimo_iterate import MimoPass, MimoRun
 from .mimo_iterate_artifact import KIND
 from .pretest import PretestConfig
@@ -142,7 +142,7 @@ def check_same_test(path, art: Artifact, parameters: dict, info) -> None:
 
 def stored_impedance(path, art: Artifact):
     """The run's :class:`~shaketest.chain.identify.MimoImpedance`, H⁺ checked against H
-    (:func:`~shaketest.chain.mimo_artifact.checked_impedance`)."""
+    (:func:`~shaketest.chain.impedance_artifact.checked_matrix_impedance`)."""
     frf = read_frf_group(art, "impedance")
     try:
         band = (float(art.attrs["band"][0]), float(art.attrs["band"][1]))
@@ -150,8 +150,8 @@ def stored_impedance(path, art: Artifact):
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise InputError(f"{path}: root attribute {exc} is missing or malformed (written "
                          f"before multi-axis runs could be resumed?); {START_AGAIN}") from None
-    return checked_impedance(path, frf, art.array("impedance/H_inv"), band, cmin, kmax,
-                             float(art.attrs["fs"]), fix=START_AGAIN)
+    return checked_matrix_impedance(path, frf, art.array("impedance/H_inv"), band, cmin,
+                                    kmax, float(art.attrs["fs"]), fix=START_AGAIN)
 
 
 def stored_pass(art: Artifact, key: str, index: int, compensation: str,

@@ -1,7 +1,7 @@
 """Multi-channel runs in the report: what is read from them and recomputed, per axis.
 
 A multi-channel ``impedance`` artifact (root attribute ``inputs``, docs/artifacts.md) is read
-with :func:`shaketest.chain.mimo_artifact.read_frf_group`. A multi-axis iterate run is the
+with :func:`shaketest.chain.impedance_artifact.read_frf_group`. A multi-axis iterate run is the
 ``iterate-mimo`` artifact `shaketest iterate` writes on a multi-axis plant
 (:mod:`shaketest.chain.mimo_iterate_artifact`); the report reads, and needs, only:
 
@@ -12,7 +12,7 @@ with :func:`shaketest.chain.mimo_artifact.read_frf_group`. A multi-axis iterate 
   (the diagonal-only pass, shown as pass 0) when present, with the reference's channel names
   (matched by name, any column order; ``x.acceleration`` also matches ``x``); the
   ``displacement`` beside each, optional;
-- ``impedance/...`` (:func:`~shaketest.chain.mimo_artifact.add_frf_group`), optional;
+- ``impedance/...`` (:func:`~shaketest.chain.impedance_artifact.add_frf_group`), optional;
 - ``band`` (else ``parameters.config.band``, else 0.25–20 Hz), ``conditioning.<dof>.band_hz``
   (each axis's signal band) and ``acceleration_noise`` (per DOF, m/s²), optional.
 
@@ -57,7 +57,7 @@ def is_multichannel(art: Artifact) -> bool:
 
 def read_frf(art: Artifact, prefix: str) -> Frf:
     """The multi-channel FRF under ``prefix`` ("" for an impedance artifact's root)."""
-    from ..chain.mimo_artifact import read_frf_group
+    from ..chain.impedance_artifact import read_frf_group
 
     return read_frf_group(art, prefix)
 
