@@ -1,4 +1,4 @@
-"""A multi-axis pass goes to its artifact frame by frame (shaketest/chain/mimo_iterate_stream.py).
+"""A multi-axis pass goes to its artifact frame by frame (chain/iterate_stream.py, MimoPassStream).
 
 The short biaxial run of :func:`mimo_failing.short_test` (the baseline and two passes of three
 frames) is played whole with a copy of the temporary file taken after every frame, as a reader

@@ -1,7 +1,7 @@
 """A step of a run (an iterate pass) written to its artifact piece by piece, as it is measured.
 
 :class:`StepStream` is what the single-axis and the multi-axis pass streams share
-(:mod:`shaketest.chain.iterate_stream`, :mod:`shaketest.chain.mimo_iterate_stream`). At the
+(:mod:`shaketest.chain.iterate_stream`, single- and multi-axis). At the
 start of the step the run as it stands is written to the artifact's temporary file
 (:class:`~.writer.ArtifactWriter`, :meth:`StepStream.open`); every measured piece (a frame) is
 appended to datasets of unlimited length (:meth:`~StepStream.append_finite`) and its progress

@@ -17,6 +17,20 @@ and the multi-axis stream share).
 
 A pass then holds in memory only the channels the metrics and the next pass use
 (:data:`~shaketest.backends.interface.REQUIRED_CHANNELS`), not every channel of a long record.
+
+A multi-axis pass (:class:`MimoPassStream`) is written by the same scheme to the
+``iterate-mimo`` layout. When it starts, the run so far (the reference, the identification, the
+baseline and the complete passes:
+:func:`~shaketest.chain.mimo_iterate_artifact.mimo_iterate_artifact`) is written to the
+temporary file, ``incomplete`` with the reason "pass N in progress", and the pass goes under
+``partial/`` (``drive``, ``acceleration``, ``displacement`` and, on an over-actuated table,
+``force_fight``; n × DOF, chunked, of unlimited length), described by the root attribute
+``partial_pass``; each measured frame is appended and ``partial_pass.frames_done`` and
+``samples`` updated. When the pass ends, ``partial/`` is renamed to its group (``passes/<k>``,
+or ``baseline`` for the diagonal pass); when playback stops, the pass stays under ``partial/``
+with the rest of a frame a trip cut short, the reason and the trip recorded: the file
+:meth:`~shaketest.chain.mimo_earthquake.MimoTestRun.save` writes at once. Its modules are
+imported only when a multi-axis pass streams, so a single-axis command does not load them.
 """
 
 from __future__ import annotations
@@ -90,3 +104,60 @@ class PassStream(StepStream):
                 w.add(key, ds)
             if not any(e["index"] == self.entries[-1]["index"] for e in attrs["iterations"]):
                 w.remove(self.key)  # stopped before its first frame was measured
+
+
+class MimoPassStream(StepStream):
+    """Writes a pass of a multi-axis run to the artifact ``output`` as its frames are measured.
+
+    ``parameters`` and ``source`` are those
+    :func:`~shaketest.chain.mimo_iterate_artifact.mimo_iterate_artifact` takes.
+    """
+
+    def __init__(self, output, parameters: dict, source: dict):
+        super().__init__(output)
+        self.parameters, self.source = parameters, source
+
+    def begin(self, run, index: int, compensation: str, n_frames: int) -> None:
+        """Open pass ``index`` (0: the diagonal baseline): the run so far, no frame yet."""
+        from .mimo_iterate_artifact import in_progress, mimo_iterate_artifact
+
+        self.run = run
+        self.group = "baseline" if compensation == "diagonal" else f"passes/{index}"
+        art = mimo_iterate_artifact(run, self.parameters, self.source, in_progress(index))
+        self.entry = {"index": index, "compensation": compensation, "frames_done": 0,
+                      "n_frames": n_frames, "samples": 0}
+        art.attrs["partial_pass"] = self.entry
+        self.open(art)
+        self.progress()
+
+    def frame(self, drive, result) -> None:
+        """Append one measured frame: its drive rows as played (n × DOF) and its result."""
+        from .mimo_iterate import MimoPass, pass_series
+        from .mimo_iterate_artifact import PARTIAL, pass_datasets
+
+        if not self.taking:
+            return
+        piece = MimoPass(self.entry["index"], self.entry["compensation"],
+                         *pass_series(self.run, [drive], result), result, None)
+        datasets = pass_datasets(piece)
+        self.entry["samples"] += self.append_finite(
+            {f"{PARTIAL}/{name}": ds for name, ds in datasets.items()})
+        self.entry["frames_done"] += 1
+        self.progress(partial_pass=self.entry)
+
+    def end(self, run, reason: str | None = None, stop: BaseException | None = None) -> None:
+        """Close the pass: complete, in its group with its metrics; or stopped (``reason``,
+        ``stop``), under ``partial/`` as far as it was measured. Then rename."""
+        from .mimo_iterate_artifact import PARTIAL, mimo_iterate_artifact
+
+        with self.closing() as w:
+            art = mimo_iterate_artifact(run, self.parameters, self.source, reason)
+            if stop is not None:
+                mark_stopped(art, stop)
+            if art.has(f"{self.group}/drive") and PARTIAL in w.file:
+                w.move(PARTIAL, self.group)
+            elif not art.has(f"{PARTIAL}/drive"):
+                w.remove(PARTIAL)  # stopped before its first frame was measured
+            for key, ds in art.datasets.items():
+                w.extend_to(key, ds)  # what only the end knows: the trip's, a cut frame's rest
+            w.set_status(art.status, art.attrs)

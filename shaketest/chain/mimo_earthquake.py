@@ -6,7 +6,7 @@ the record's components per axis (:mod:`.components`), plays the MIMO pretest
 (:mod:`.mimo_pretest`), identifies H1 and its Tikhonov pseudo-inverse
 (:func:`shaketest.chain.identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
 and writes the ``iterate-mimo`` artifact once the pretest is identified and every pass frame
-by frame as it is measured (:mod:`.mimo_iterate_stream`).
+by frame as it is measured (:class:`.iterate_stream.MimoPassStream`).
 Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
 (see :func:`shaketest.chain.earthquake.pass_backend`: one noise realisation repeated every pass
 would be learnt by the drive update); the pass number also keeps a resumed run
@@ -129,7 +129,8 @@ class MimoTestRun:
     def save(self, reason: str | None = None, stop: BaseException | None = None) -> None:
         """Write the run as it stands (``reason``: why it is incomplete; ``stop``: the
         interruption, recorded with :func:`~shaketest.chain.stopped.mark_stopped`); a pass
-        being written frame by frame is closed in its file (:mod:`.mimo_iterate_stream`)."""
+        being written frame by frame is closed in its file
+        (:class:`.iterate_stream.MimoPassStream`)."""
         from .mimo_iterate_artifact import mimo_iterate_artifact
 
         if self.output is None:
@@ -190,8 +191,8 @@ class MimoTestRun:
     def play(self, compensation: str) -> None:
         """One pass on a fresh session seeded ``seed + k`` (pass k, the baseline counted),
         written to the file frame by frame as it is measured."""
+        from .iterate_stream import MimoPassStream
         from .mimo_iterate import run_mimo_pass
-        from .mimo_iterate_stream import MimoPassStream
 
         run = self.run
         if self.output is not None:
@@ -217,7 +218,7 @@ def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool
     """Run (or, ``resume``, continue) the test; ``output`` (a path) is written as soon as the
     pretest is identified and every pass frame by frame as it is measured (after a ``kill -9``
     it holds the run before the pass, the pass's frames are in its temporary file:
-    :mod:`.mimo_iterate_stream`). Returns the MimoRun.
+    :class:`.iterate_stream.MimoPassStream`). Returns the MimoRun.
 
     A resumed run starts from the last complete pass stored in ``output``
     (:func:`shaketest.chain.mimo_resume.resume_mimo_run`) and plays the pass it stopped in again;

@@ -179,7 +179,7 @@ def run_mimo_pass(backend, run: MimoRun, compensation: str = "matrix",
 
     The first matrix pass (and the baseline) plays T⁺ * r_d; later ones correct the last
     matrix pass by β T⁺ * e_d. With ``sink``
-    (:class:`shaketest.chain.mimo_iterate_stream.MimoPassStream`) the pass is opened in it
+    (:class:`shaketest.chain.iterate_stream.MimoPassStream`) the pass is opened in it
     before its first frame and every frame goes to it as soon as it is measured, before
     ``on_frame`` sees it.
     """
