@@ -1,6 +1,11 @@
 """The whole earthquake test as one call: condition the record, identify the table (or take a
 given inverse), iterate, and keep the artifact up to date after every pass.
 
+The identification a run starts from when it is given instead of a pretest is read here for
+both chains: :func:`initial_impedance` for one axis, :func:`given_identification` for a
+multi-axis run (a lab identifies its table with the specimen on once and plays several records
+against it, without shaking the specimen with a pretest before each one).
+
 This is what ``shaketest iterate`` and campaign runs call; it knows nothing of the terminal.
 """
 
@@ -11,11 +16,13 @@ from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
+import numpy as np
+
 from ..artifacts import file_digest, read_artifact, write_artifact
 from ..backends import make_backend
 from ..backends.interface import PlaybackInterrupted
 from ..defaults import BACKEND, CONTROLLER, FIT_STROKE, PGA_G, PLANT, RECORD, SEED
-from ..errors import ArtifactError, BackendError, ShaketestWarning
+from ..errors import ArtifactError, BackendError, InputError, ShaketestWarning
 from ..memory import release_free_memory
 from .iterate import IterateConfig, IterationRun, run_iterations
 from .iterate_artifact import (
@@ -115,6 +122,71 @@ def initial_impedance(test: EarthquakeTest, info=None, on_frame=None):
         pt = run_pretest(backend, test.pretest, on_frame)
     imp = identify(pt.drive, pt.response.acceleration, test.config.band)
     return imp, {"pretest": "run in-line", "levels": pt.levels, **imp.summary()}
+
+
+#: the fix a refused multi-axis identification names
+IDENTIFY_HERE = "run without --inverse to identify this table"
+
+
+def given_identification(path, info, band) -> tuple:
+    """A multi-axis run's identification made before (``iterate --plant biaxial --inverse``):
+    the :class:`~shaketest.chain.identify.MimoImpedance` stored in ``path`` and the
+    ``source["identification"]`` entry that names it, checked against the table ``info``
+    (a :class:`~shaketest.backends.multiaxis_backend.MultiAxisInfo`) and the run's ``band``.
+
+    It is an earlier ``iterate-mimo`` run's H and the H⁺ it played (checked as
+    :func:`shaketest.chain.mimo_resume.stored_impedance` checks them) or a multi-channel
+    ``impedance`` artifact (:func:`shaketest.chain.impedance_artifact.read_mimo_impedance`).
+    Another sample rate or other DOF is refused (the matrix inverse cannot be applied);
+    another table, inner loop or band is warned of (the first passes then start from a wrong
+    inverse, and the iteration corrects only within the band the inverse was made for), as
+    :func:`shaketest.chain.provenance.require_compatible` does for one axis.
+
+    Raises
+    ------
+    InputError
+        Another sample rate or other DOF than the table's.
+    ArtifactError
+        Not an ``iterate-mimo`` or ``impedance`` artifact, or an H⁺ that is not H's inverse.
+    """
+    from .impedance_artifact import read_mimo_impedance
+    from .mimo_resume import stored_impedance
+
+    art = read_artifact(path, ("iterate-mimo", "impedance"), allow_incomplete=True)
+    if art.kind == "iterate-mimo":
+        mimp = stored_impedance(path, art)
+        made_on = (art.attrs.get("source") or {}).get("backend_name", "")
+    else:
+        mimp, art = read_mimo_impedance(path)
+        made_on = (art.attrs.get("table") or {}).get("name", "")
+    _require_same_axes(path, mimp, info)
+    _warn_if_other(path, made_on, mimp.band, info, band)
+    return mimp, {"inverse": str(path), "kind": art.kind, "file_digest": file_digest(path),
+                  "identified_on": made_on,
+                  "identification": (art.attrs.get("source") or {}).get("identification")}
+
+
+def _require_same_axes(path, mimp, info) -> None:
+    if not np.isclose(mimp.fs, info.fs):
+        raise InputError(f"{path}: identified at {mimp.fs:g} Hz but {info.name} runs at "
+                         f"{info.fs:g} Hz; {IDENTIFY_HERE}")
+    dofs = tuple(info.dofs)
+    if tuple(mimp.frf.outputs) != dofs or tuple(mimp.frf.inputs) != dofs:
+        raise InputError(f"{path}: identified for DOF {', '.join(mimp.frf.inputs)} but "
+                         f"{info.name} has {', '.join(dofs)}; {IDENTIFY_HERE}")
+
+
+def _warn_if_other(path, made_on: str, inverse_band, info, band) -> None:
+    other = []
+    if made_on and made_on != info.name:
+        other.append(f"identified on {made_on!r}, not {info.name!r}")
+    if not np.allclose(inverse_band, band):
+        other.append(f"its inverse covers {inverse_band[0]:g}-{inverse_band[1]:g} Hz, this run "
+                     f"{band[0]:g}-{band[1]:g} Hz")
+    if other:
+        warnings.warn(ShaketestWarning(
+            f"{path}: {'; '.join(other)}; the first passes start from a wrong inverse "
+            f"({IDENTIFY_HERE})"), stacklevel=3)
 
 
 def pass_backend(test: EarthquakeTest, run: IterationRun):

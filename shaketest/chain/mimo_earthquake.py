@@ -48,7 +48,7 @@ class MimoEarthquakeTest:
     config: IterateConfig = field(default_factory=lambda: IterateConfig(online_update=False))
     pretest: PretestConfig = field(default_factory=PretestConfig)
     baseline: bool | None = None  # None: only when some axis is undriven
-    inverse: str | None = None  # an earlier identification, instead of a pretest (mimo_given)
+    inverse: str | None = None  # an earlier identification, instead of a pretest
 
     def params(self):
         from ..plant.multiaxis_preset import load_multiaxis
@@ -145,7 +145,7 @@ class MimoTestRun:
 
     def start(self) -> None:
         """Condition the components, play the pretest and identify (or take the test's
-        ``inverse``, :mod:`.mimo_given`); write the run."""
+        ``inverse``, :func:`.earthquake.given_identification`); write the run."""
         from .mimo_iterate_artifact import NOT_STARTED
 
         self.run, self.source = new_run(self.test)
@@ -164,7 +164,7 @@ class MimoTestRun:
         """The run's H and H⁺ from an earlier identification, checked against this table."""
         from pathlib import Path
 
-        from .mimo_given import given_identification
+        from .earthquake import given_identification
 
         if self.output is not None and Path(path).resolve() == Path(self.output).resolve():
             raise InputError(f"{self.output}: the output is the --inverse input; choose "
