@@ -162,3 +162,35 @@ def test_cache_key_includes_a_new_controllers_module(tmp_path, p_only):
     found = {p.relative_to(root).as_posix() for p in jit_cache.compiled_sources(modules, root)}
     assert "control/p_only.py" in found
     assert jit_cache.kernel_source_digest(root, modules) != jit_cache.kernel_source_digest(root)
+
+
+def test_the_remembered_digest_is_the_digest_and_follows_every_change(tmp_path, monkeypatch):
+    root = _package_copy(tmp_path)
+    record = tmp_path / "record.json"
+    digest = jit_cache.remembered_source_digest(record, root)
+    assert digest == jit_cache.kernel_source_digest(root)
+
+    def no_parse(*args, **kwargs):
+        raise AssertionError("parsed although nothing changed")
+
+    with monkeypatch.context() as m:  # unchanged sources: the record answers, nothing parsed
+        m.setattr(jit_cache.ast, "parse", no_parse)
+        assert jit_cache.remembered_source_digest(record, root) == digest
+    robust = root / "control" / "robust.py"  # a compiled file edited
+    text = robust.read_text(encoding="utf-8")
+    robust.write_text(text + "\n# edited\n", encoding="utf-8")
+    assert jit_cache.remembered_source_digest(record, root) == \
+        jit_cache.kernel_source_digest(root) != digest
+    robust.write_text(text, encoding="utf-8")
+    assert jit_cache.remembered_source_digest(record, root) == digest
+    # a name the search found no file for gets one (that compiles): the record does not stand
+    kept = json.loads(record.read_text())
+    missing = next(m for m in kept["missing"] if m.startswith("shaketest.control.lugre."))
+    new = root.joinpath(*missing.split(".")[1:]).with_suffix(".py")
+    new.parent.mkdir()
+    new.write_text("from numba import njit\n\n\n@njit(cache=True)\ndef f(x):\n    return x\n",
+                   encoding="utf-8")
+    assert jit_cache.remembered_source_digest(record, root) == \
+        jit_cache.kernel_source_digest(root) != digest
+    record.write_text("{not json")  # a damaged record is computed again
+    assert jit_cache.remembered_source_digest(record, root) == jit_cache.kernel_source_digest(root)

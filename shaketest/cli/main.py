@@ -12,7 +12,10 @@ import sys
 import typer
 
 from ..errors import ShaketestError
+from ..signals import scipy_startup
 from . import interrupts, output
+
+scipy_startup.install()  # before any command imports scipy (signals/scipy_startup.py)
 
 app = typer.Typer(
     name="shaketest",

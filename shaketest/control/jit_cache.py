@@ -7,7 +7,9 @@ correct cache. The sources are found, not listed: the simulation kernel's module
 module of every registered controller (:mod:`shaketest.control.registry`), and every module
 they import from the package, keeping those that define numba-compiled functions
 (:func:`compiled_sources`). :func:`configure` runs before any ``@njit``: ``shaketest.plant``
-and every compiling module of ``shaketest.control`` call it at import.
+and every compiling module of ``shaketest.control`` call it at import. The search parses
+some 30 files; :func:`remembered_source_digest` keeps its result with the bytes it read, so a
+process whose sources are unchanged hashes them instead of parsing them again.
 
 Each edit leaves the previous version's folder behind (1–2 MB), so :func:`configure` also
 removes the sibling ``kernel-<16 hex>`` folders no process has used for
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -39,6 +42,9 @@ ROOT = Path(__file__).resolve().parents[1]
 KERNEL_MODULE = f"{PACKAGE}.plant.kernel"
 #: a cache folder's name: ``kernel-`` and the 16 hex digits of :func:`kernel_source_digest`
 FOLDER = re.compile(r"kernel-[0-9a-f]{16}")
+#: where :func:`configure` keeps what the digest was computed from (beside Python's bytecode of
+#: ``control/``, not in numba's cache base, whose other entries are not touched)
+SOURCES_RECORD = Path(__file__).resolve().parent / "__pycache__" / "kernel-sources.json"
 #: a folder :func:`prune_stale` renamed and could not remove whole (removed on the next run)
 REMOVING = re.compile(r"\.kernel-[0-9a-f]{16}\.removing-[0-9]+")
 
@@ -91,20 +97,33 @@ def _compiles(tree: ast.Module) -> bool:
     return False
 
 
+def _walk(modules, root: Path) -> tuple[dict[Path, ast.Module], set[str]]:
+    """The package files ``modules`` reach through their imports (parsed), and the dotted
+    names they import that are no file of the package (a name imported from a module)."""
+    seen: dict[Path, ast.Module] = {}
+    missing: set[str] = set()
+    todo = [m for m in modules]
+    while todo:
+        dotted = todo.pop()
+        path = _module_file(root, dotted)
+        if path is None:
+            if dotted.split(".")[0] == PACKAGE:
+                missing.add(dotted)
+            continue
+        if path in seen:
+            continue
+        seen[path] = tree = ast.parse(path.read_bytes(), filename=str(path))
+        todo += _imports(root, path, tree)
+    return seen, missing
+
+
 def compiled_sources(modules, root: Path = ROOT) -> list[Path]:
     """Files under ``root`` that ``modules`` (dotted names) and their package imports compile.
 
     Follows the package's imports from each module (modules outside the package are skipped:
     numba checks their own file) and keeps the files that define ``@njit`` functions.
     """
-    seen: dict[Path, ast.Module] = {}
-    todo = [m for m in modules]
-    while todo:
-        path = _module_file(root, todo.pop())
-        if path is None or path in seen:
-            continue
-        seen[path] = tree = ast.parse(path.read_bytes(), filename=str(path))
-        todo += _imports(root, path, tree)
+    seen, _ = _walk(modules, root)
     return sorted(p for p, tree in seen.items() if _compiles(tree))
 
 
@@ -122,6 +141,49 @@ def kernel_source_digest(root: Path = ROOT, modules=None) -> str:
         h.update(path.relative_to(root).as_posix().encode() + b"\0")
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+def _contents_hash(root: Path, names) -> str | None:
+    h = hashlib.sha256()
+    try:
+        for name in names:
+            h.update(name.encode() + b"\0" + (root / name).read_bytes())
+    except OSError:
+        return None
+    return h.hexdigest()
+
+
+def remembered_source_digest(record: Path, root: Path = ROOT, modules=None) -> str:
+    """:func:`kernel_source_digest`, without parsing the sources again when none changed.
+
+    ``record`` (a small JSON file) keeps the digest with every file the search read and the
+    package names it found no file for; while those files hold the same bytes (SHA-256) and
+    those names still have no file, the search would read the same files and find the same
+    compiled ones, so the digest stands. Otherwise it is computed again and the record
+    rewritten (atomically; a record that cannot be written costs the next process the parse).
+    """
+    modules = list(kernel_modules() if modules is None else modules)
+    key = {"root": str(root), "modules": modules}
+    try:
+        kept = json.loads(record.read_text())
+        if ({k: kept[k] for k in key} == key
+                and _contents_hash(root, kept["read"]) == kept["contents"]
+                and all(_module_file(root, m) is None for m in kept["missing"])):
+            return kept["digest"]
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    seen, missing = _walk(modules, root)
+    digest = kernel_source_digest(root, modules)
+    read = sorted(p.relative_to(root).as_posix() for p in seen)
+    text = json.dumps({**key, "read": read, "contents": _contents_hash(root, read),
+                       "missing": sorted(missing), "digest": digest})
+    try:
+        tmp = record.with_name(f".{record.name}.{os.getpid()}")
+        tmp.write_text(text)
+        os.replace(tmp, record)
+    except OSError:
+        pass
+    return digest
 
 
 def configure() -> None:
@@ -144,7 +206,7 @@ def configure() -> None:
         except OSError:
             writable = False
         base = str(here if writable else Path.home() / ".cache" / "shaketest")
-    current = Path(base) / f"kernel-{kernel_source_digest()}"
+    current = Path(base) / f"kernel-{remembered_source_digest(SOURCES_RECORD)}"
     numba.config.CACHE_DIR = str(current)
     _configured = True
     try:
