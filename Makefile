@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench robustness lint lock clean docs-numbers
+.PHONY: install test demo bench robustness lint lock clean docs-numbers bench-numbers
 
 install: $(STAMP)
 
@@ -50,6 +50,11 @@ robustness: install
 # `make docs-numbers CHECK=1` writes nothing and fails listing the stale blocks.
 docs-numbers: install
 	$(BIN)/python -m shaketest.bench.docs_numbers $(if $(CHECK),--check)
+
+# The benchmark table's timings (issue 26's bounds, `shaketest bench --only chain`): they depend
+# on the machine and its load, so `make docs-numbers` leaves them as they are.
+bench-numbers: install
+	$(BIN)/python -m shaketest.bench.docs_numbers --timings
 
 lint: install
 	$(BIN)/ruff check .

@@ -29,19 +29,21 @@ BOUNDS = {"iterate": 1.5, "sine": 1.5, "iterate_new_process_s": 3.5, "report_s":
 
 @contextmanager
 def kernel_clock():
-    """Time every call of the single-axis kernel while the block runs; yields a one-element
-    list holding the seconds spent in it so far."""
+    """Time every call of the single-axis kernel while the block runs; yields a two-element
+    list: the wall seconds spent in it so far, and the CPU seconds of the thread running it
+    (the kernel runs in the caller's thread, so that is the kernel's own CPU time)."""
     from ..plant import kernel
 
     run_frame = kernel.run_frame
-    spent = [0.0]
+    spent = [0.0, 0.0]
 
     def timed(*args):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             return run_frame(*args)
         finally:
             spent[0] += time.perf_counter() - t0
+            spent[1] += time.thread_time() - c0
 
     kernel.run_frame = timed
     try:
@@ -51,21 +53,34 @@ def kernel_clock():
 
 
 def _ratios(run_once, repeats: int) -> dict:
-    """Run ``run_once()`` once untimed, then ``repeats`` times with the kernel timed."""
+    """Run ``run_once()`` once untimed, then ``repeats`` times with the kernel timed.
+
+    Besides the wall-time ratio, the CPU-time ratio: the process's CPU time during the run
+    (every thread: the simulator's noise thread is the chain's work too) over the kernel
+    thread's CPU time in ``run_frame``. A busy machine stretches both wall times by its
+    waits, but a CPU time only by what sharing a core costs, so on a shared machine the CPU
+    ratio is the steadier of the two.
+    """
     run_once()
-    walls, kernels = [], []
+    walls, kernels, cpus, kernel_cpus = [], [], [], []
     load = os.getloadavg()[0]
     for _ in range(repeats):
         with kernel_clock() as spent:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run_once()
             walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
         kernels.append(spent[0])
+        kernel_cpus.append(spent[1])
     ratios = [w / k for w, k in zip(walls, kernels, strict=True)]
+    cpu_ratios = [c / k for c, k in zip(cpus, kernel_cpus, strict=True)]
     best = min(range(repeats), key=ratios.__getitem__)
     return {"wall_s": statistics.median(walls), "kernel_s": statistics.median(kernels),
             "ratio_median": statistics.median(ratios), "ratio_best": ratios[best],
             "best_wall_s": walls[best], "best_kernel_s": kernels[best], "runs": repeats,
+            "cpu_s": statistics.median(cpus), "kernel_cpu_s": statistics.median(kernel_cpus),
+            "cpu_ratio_median": statistics.median(cpu_ratios),
+            "cpu_ratio_best": min(cpu_ratios),
             "load_before": load, "load_after": os.getloadavg()[0]}
 
 

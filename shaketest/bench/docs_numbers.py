@@ -11,8 +11,10 @@ between the markers. ``python -m shaketest.bench.docs_numbers`` rewrites every b
 float beyond its first :data:`CHECK_DIGITS` significant digits); ``--fast`` keeps to the
 producers cheap enough for the test suite (tests/test_docs_numbers.py). The simulation is
 deterministic (seeded noise, fixed-step kernel), so a producer's text is exact, not a range.
-Timings (`make bench`) and the 25-minute robustness table (`make robustness`) are not
-producers here: they depend on the machine, and the benchmarks print them.
+The 25-minute robustness table (`make robustness`) is not a producer here. Timings are
+producers marked ``timing`` (the benchmark table's issue-26 rows): their text depends on the
+machine and its load, so ``--timings`` (``make bench-numbers``) or naming them makes them, and
+neither a whole run nor ``--check`` does.
 """
 
 from __future__ import annotations
@@ -104,7 +106,8 @@ class Outcome:
 
 
 def regenerate(root: Path, fast: bool = False, only: tuple[str, ...] = (),
-               write: bool = True, workdir: Path | None = None) -> Outcome:
+               write: bool = True, workdir: Path | None = None,
+               timings: bool = False) -> Outcome:
     """Run the producers of the blocks found under ``root``; rewrite or only compare them.
 
     Parameters
@@ -119,6 +122,9 @@ def regenerate(root: Path, fast: bool = False, only: tuple[str, ...] = (),
         Rewrite stale blocks in place (False: ``--check``, nothing is written).
     workdir : Path, optional
         Where the commands write their artifacts (default: a temporary folder).
+    timings : bool
+        Only the timing producers (``--timings``: the benchmark's numbers, which depend on
+        the machine and its load); without it they run only when named in ``only``.
     """
     from .docs_producers import PRODUCERS, produce
 
@@ -126,7 +132,8 @@ def regenerate(root: Path, fast: bool = False, only: tuple[str, ...] = (),
     unknown = [b for b in blocks if b.name not in PRODUCERS]
     wanted = sorted({b.name for b in blocks if b.name in PRODUCERS
                      and (not only or b.name in only)
-                     and (not fast or PRODUCERS[b.name].cheap)})
+                     and (not fast or PRODUCERS[b.name].cheap)
+                     and (b.name in only or PRODUCERS[b.name].timing == timings)})
     bodies = produce(wanted, root, workdir)
     changed = [(b, bodies[b.name]) for b in blocks
                if b.name in bodies and b.body != bodies[b.name]]
@@ -146,9 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true",
                         help="write nothing; exit 1 if a block is stale")
     parser.add_argument("--fast", action="store_true", help="only the cheap producers")
+    parser.add_argument("--timings", action="store_true",
+                        help="only the benchmark's timings (machine-dependent; minutes)")
     args = parser.parse_args(argv)
     root = repository_root()
-    outcome = regenerate(root, fast=args.fast, only=tuple(args.names), write=not args.check)
+    outcome = regenerate(root, fast=args.fast, only=tuple(args.names), write=not args.check,
+                         timings=args.timings)
     for block in outcome.unknown:
         print(f"error: {block.path.relative_to(root)}: block {block.name!r} has no producer "
               f"(shaketest/bench/docs_producers.py)", file=sys.stderr)

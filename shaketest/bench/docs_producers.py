@@ -41,6 +41,9 @@ class Producer:
     commands: tuple[str, ...]
     render: Callable[..., str]
     cheap: bool = True
+    #: a timing: its text depends on the machine and its load, so it is made only when asked
+    #: for (``make bench-numbers``, or by name), never by a whole run or ``--check``
+    timing: bool = False
 
 
 def _lines(text: str) -> str:
@@ -295,6 +298,38 @@ def _yielding(out: Output) -> str:
     return "\n" + "\n".join(table) + "\n\n" + _wrap(text) + "\n"
 
 
+CHAIN = "shaketest bench --only chain --json"
+
+
+def _load(d: dict) -> str:
+    return f"load average {d['load_before']:.1f}–{d['load_after']:.1f}"
+
+
+def _chain_ratio(key: str):
+    """The README's cell for ``iterate`` or ``sine`` in-process against its kernel time."""
+    def render(out: Output) -> str:
+        from .chain import BOUNDS
+
+        d, bound = out.json()["chain"][key], BOUNDS[key]
+        met = "met" if d["ratio_median"] <= bound else "not met"
+        return (f"{d['ratio_median']:.2f}× wall (best of {d['runs']} {d['ratio_best']:.2f}×), "
+                f"{d['cpu_ratio_median']:.2f}× in CPU time (best {d['cpu_ratio_best']:.2f}×; "
+                f"kernel {d['kernel_cpu_s']:.2f} s of CPU) at {_load(d)}: bound {bound}× {met}")
+    return render
+
+
+def _chain_process(key: str):
+    """The README's cell for ``iterate`` or ``report`` as a new process."""
+    def render(out: Output) -> str:
+        from .chain import BOUNDS
+
+        d, bound = out.json()["chain"], BOUNDS[key]
+        met = "met" if d[key] <= bound else "not met"
+        return (f"{d[key]:.1f} s wall, {d[key.replace('_s', '_cpu_s')]:.1f} s of CPU at "
+                f"{_load(d)}: bound {bound} s {met}")
+    return render
+
+
 def _wrap(text: str, width: int = 96) -> str:
     """``text`` as lines of at most ``width`` characters (the docs' line length)."""
     import textwrap
@@ -321,4 +356,10 @@ PRODUCERS: dict[str, Producer] = {
     "readme-amplitude": Producer((AMPLITUDE,), _amplitude, cheap=False),
     # about 3 min: three 5-pass runs and a replay, so only in `make docs-numbers`
     "readme-yielding": Producer((YIELDING,), _yielding, cheap=False),
+    # issue 26's bounds (bench/chain.py), 2-5 min: timings, so only `make bench-numbers`
+    "readme-chain-iterate": Producer((CHAIN,), _chain_ratio("iterate"), False, True),
+    "readme-chain-sine": Producer((CHAIN,), _chain_ratio("sine"), False, True),
+    "readme-chain-iterate-process": Producer((CHAIN,), _chain_process("iterate_new_process_s"),
+                                             False, True),
+    "readme-chain-report": Producer((CHAIN,), _chain_process("report_s"), False, True),
 }

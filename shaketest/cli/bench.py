@@ -88,7 +88,8 @@ def _chain_table(c):
 
     t = Table(title="the chain beyond the kernel: El Centro 0.26 g, lab, backstepping, pretest "
                     "+ 5 passes; the default sine",
-              caption=f"ratio: wall time over the kernel time of the same run (median of "
+              caption=f"ratio: wall (CPU) time over the kernel's wall (CPU) time in the same run "
+                      f"(median of "
                       f"{c['iterate']['runs']}, best in brackets); load average "
                       f"{c['iterate']['load_before']:.2f} before, {c['load_after']:.2f} after")
     for col in ("what", "measured", "kernel", "bound", "met"):
@@ -98,6 +99,9 @@ def _chain_table(c):
         t.add_row(f"{key} in-process", f"{r['wall_s']:.2f} s: {r['ratio_median']:.2f}× "
                   f"({r['ratio_best']:.2f}×)", f"{r['kernel_s']:.2f} s",
                   f"≤ {BOUNDS[key]}×", "yes" if r["ratio_median"] <= BOUNDS[key] else "no")
+        t.add_row(f"{key} in-process, CPU", f"{r['cpu_s']:.2f} s: {r['cpu_ratio_median']:.2f}× "
+                  f"({r['cpu_ratio_best']:.2f}×)", f"{r['kernel_cpu_s']:.2f} s",
+                  f"≤ {BOUNDS[key]}×", "yes" if r["cpu_ratio_median"] <= BOUNDS[key] else "no")
     for key, what in (("iterate_new_process_s", "iterate, new process (warm)"),
                       ("report_s", "report of that run, new process")):
         cpu = c.get(key.replace("_s", "_cpu_s"))
