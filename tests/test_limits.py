@@ -145,3 +145,37 @@ def test_held_samples_cover_the_specimen_memory():
     assert held_samples(FS) == HELD_SAMPLES == 2 * HALF_WIDTH  # the seam and its kernel reach
     n = held_samples(FS, SPECIMEN)  # 5 / (ζ ωn) = 3.18 s
     assert n == HELD_SAMPLES + int(np.ceil(5 / (0.05 * 2 * np.pi * 5.0) * FS))
+
+
+def test_a_drive_found_within_its_limits_is_not_judged_again_and_a_refusal_always_is(
+        monkeypatch):
+    import shaketest.safety.limits as limits_module
+
+    judged = []
+    real = limits_module.drive_exceedances
+
+    def counted(*args, **kwargs):
+        judged.append(args[0].data.copy())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(limits_module, "_PASSED", [])
+    monkeypatch.setattr(limits_module, "drive_exceedances", counted)
+    t = np.arange(2000) / FS
+    drive = Trace(0.004 * np.sin(2 * np.pi * 2 * t) * np.sin(np.pi * t / t[-1]) ** 2, FS, "m",
+                  "drive")
+    require_within_limits(drive, LIMITS, MASS)
+    require_within_limits(Trace(drive.data.copy(), FS, "m", "drive"), LIMITS, MASS)
+    assert len(judged) == 1  # the same samples against the same limits: judged once
+    moved = drive.data.copy()
+    moved[1000] += 1e-12  # one sample one picometre off: judged again
+    require_within_limits(Trace(moved, FS, "m", "drive"), LIMITS, MASS)
+    require_within_limits(drive, LIMITS, MASS, held=np.zeros(3))  # another held state
+    require_within_limits(drive, LIMITS, MASS * 1.01)  # another mass
+    require_within_limits(drive, LIMITS, MASS, specimen=SPECIMEN)  # another specimen
+    assert len(judged) == 5
+    stroke = Trace(np.full(100, 0.2), FS, "m", "drive")  # 0.2 m on a 0.05 m stroke
+    for _ in range(2):
+        with pytest.raises(LimitError, match="displacement 200 mm exceeds 50 mm"):
+            require_within_limits(stroke, LIMITS, MASS, held=np.full(2, 0.2))
+    assert len(judged) == 7
+    assert len(limits_module._PASSED) == 5

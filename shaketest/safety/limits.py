@@ -324,6 +324,28 @@ def _channel_exceedances(drive: Trace, limits: TableLimits, moving_mass, frictio
     return found
 
 
+#: the last drives found within their limits (keys of :func:`_check_key`), most recent last
+_PASSED: list[bytes] = []
+#: how many such drives are remembered
+_PASSED_KEPT = 8
+
+
+def _check_key(drive: Trace, limits, moving_mass, friction_force, held, specimen) -> bytes:
+    """A digest of everything :func:`drive_exceedances` judges: the samples, rate and channels
+    of ``drive``, the limits, masses, friction, the held state and the specimen."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=32)
+    data = np.ascontiguousarray(drive.data)
+    h.update(repr((data.dtype.str, data.shape, float(drive.fs), tuple(drive.channels),
+                   limits, specimen)).encode())
+    h.update(data.tobytes())
+    for value in (moving_mass, friction_force, held):
+        array = np.ascontiguousarray(value, dtype=float)
+        h.update(repr(array.shape).encode() + array.tobytes())
+    return h.digest()
+
+
 def require_within_limits(drive: Trace, limits: TableLimits, moving_mass: float,
                           friction_force: float = 0.0, what: str = "drive",
                           held=AT_REST, specimen: Specimen | None = None) -> None:
@@ -331,9 +353,17 @@ def require_within_limits(drive: Trace, limits: TableLimits, moving_mass: float,
 
     By default the drive is taken to start from a table at rest (``held`` = :data:`AT_REST`).
     A drive of several channels is judged channel by channel, each against its own limits
-    (``limits`` per channel, or the same for all).
+    (``limits`` per channel, or the same for all). A drive found within the same limits a
+    moment ago (the same samples, limits, masses, held state and specimen: a stage checks the
+    drive it plans, then playing it checks it again) is not judged twice; a refusal is never
+    remembered, so a refused drive is judged, and refused, every time.
     """
+    key = _check_key(drive, limits, moving_mass, friction_force, held, specimen)
+    if key in _PASSED:
+        return
     found = drive_exceedances(drive, limits, moving_mass, friction_force, held, specimen)
     if found:
         raise LimitError(f"{what} refused, it would exceed the table's limits: "
                          + "; ".join(str(e) for e in found), found)
+    _PASSED.append(key)
+    del _PASSED[:-_PASSED_KEPT]
