@@ -46,6 +46,40 @@ def _group_bytes(obj) -> int:
     return int(sum(sizes))
 
 
+_STRING_TYPES: list = []  # h5py's variable-length UTF-8 string types, made once
+
+
+def set_attr(obj, name: str, value) -> None:
+    """``obj.attrs[name] = value``; a ``str`` by HDF5's own calls (h5py's high-level attribute
+    assignment costs several times the write: dtype guessing, array building).
+
+    A string gets exactly the attribute h5py's ``attrs[name] = value`` makes: a scalar,
+    variable-length UTF-8 string (tests/test_artifact_attrs.py reads both back alike); anything
+    else goes through h5py.
+    """
+    if type(value) is not str:
+        obj.attrs[name] = value
+        return
+    import h5py
+    from h5py import h5a, h5s, h5t
+
+    if not _STRING_TYPES:
+        _STRING_TYPES[:] = [h5t.py_create(h5py.string_dtype(), logical=True),
+                            h5t.py_create(h5py.string_dtype())]
+    file_type, memory_type = _STRING_TYPES
+    key = name.encode()
+    if h5a.exists(obj.id, key):
+        h5a.delete(obj.id, key)
+    attr = h5a.create(obj.id, key, file_type, h5s.create(h5s.SCALAR))
+    try:
+        attr.write(np.array(value, dtype=h5py.string_dtype()), mtype=memory_type)
+    except BaseException:
+        attr.close()
+        h5a.delete(obj.id, key)
+        raise
+    attr.close()
+
+
 class ArtifactWriter:
     """An artifact being written: its temporary file stays open until :meth:`commit`.
 
@@ -81,11 +115,11 @@ class ArtifactWriter:
             with self._writing():
                 self._room(0)
                 self.file = f = h5py.File(self.tmp, "w")
-                f.attrs["kind"] = artifact.kind
+                set_attr(f, "kind", artifact.kind)
                 f.attrs["schema_version"] = KINDS[artifact.kind][0]
-                f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-                f.attrs["shaketest_version"] = __version__
-                f.attrs["command"] = command if command is not None else command_line()
+                set_attr(f, "created", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
+                set_attr(f, "shaketest_version", __version__)
+                set_attr(f, "command", command if command is not None else command_line())
                 self.set_attrs(**{"status": artifact.status, **artifact.attrs})
                 for key, ds in artifact.datasets.items():
                     self._create(key, ds)
@@ -146,15 +180,15 @@ class ArtifactWriter:
     def _create(self, key: str, ds: Dataset) -> None:
         self._room(np.asarray(ds.data).nbytes)
         d = self.file.create_dataset(key, data=ds.data, track_times=False)
-        d.attrs["units"] = ds.units
+        set_attr(d, "units", ds.units)
         for k, v in ds.attrs.items():
-            d.attrs[k] = _encode_attr(v)
+            set_attr(d, k, _encode_attr(v))
 
     def set_attrs(self, **attrs) -> None:
         """Set root attributes (dicts and lists stored as JSON, as on every artifact)."""
         with self._writing():
             for key, value in attrs.items():
-                self.file.attrs[key] = _encode_attr(value)
+                set_attr(self.file, key, _encode_attr(value))
 
     def delete_attr(self, key: str) -> None:
         with self._writing():
@@ -208,9 +242,9 @@ class ArtifactWriter:
             self._room(0)
             d = self.file.create_dataset(key, shape=(0, *tail), maxshape=(None, *tail),
                                          dtype=float, chunks=(chunk, *tail), track_times=False)
-            d.attrs["units"] = units
+            set_attr(d, "units", units)
             for k, v in attrs.items():
-                d.attrs[k] = _encode_attr(v)
+                set_attr(d, k, _encode_attr(v))
             self._grown[key] = (d.id, SAMPLE_BYTES * int(np.prod(d.chunks)))
 
     def append(self, key: str, data) -> None:
