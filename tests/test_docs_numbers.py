@@ -94,3 +94,45 @@ def test_check_forgives_a_raw_floats_last_digits_not_a_drifted_number():
                     '"thd_max_pct": 8.719833693622075, corr. 99.8813%, PGA 0.811 g',
                     '"thd_max_pct": 8.719833693622075, corr. 99.8812%, PGA 0.829 g'):
         assert significant(printed) != significant(drifted)
+
+
+def test_timing_blocks_are_made_only_when_asked_for(tmp_path, monkeypatch):
+    producers = {"version": Producer(("shaketest --version",), lambda o: o.stdout.strip()),
+                 "timing": Producer(("shaketest --version",), lambda o: "measured", False, True)}
+    monkeypatch.setattr(docs_producers, "PRODUCERS", producers)
+    md = tmp_path / "README.md"
+    md.write_text("<!-- docs-numbers:version -->?<!-- /docs-numbers -->"
+                  "<!-- docs-numbers:timing -->old<!-- /docs-numbers -->")
+    assert regenerate(tmp_path, write=False).checked == ["version"]  # a whole run, --check
+    assert regenerate(tmp_path, fast=True, write=False).checked == ["version"]
+    outcome = regenerate(tmp_path, write=False, timings=True)  # make bench-numbers
+    assert outcome.checked == ["timing"] and [b.name for b, _ in outcome.stale] == ["timing"]
+    assert regenerate(tmp_path, only=("timing",), write=False).checked == ["timing"]  # by name
+    monkeypatch.setattr(docs_numbers, "repository_root", lambda: tmp_path)
+    assert docs_numbers.main(["--timings"]) == 0
+    assert "measured" in md.read_text() and "?" in md.read_text()
+
+
+def test_the_chain_timings_render_from_the_benchmarks_json(tmp_path):
+    import json
+
+    from shaketest.bench.docs_producers import CHAIN, Output
+
+    ratio = {"ratio_median": 1.62, "ratio_best": 1.41, "runs": 3, "cpu_ratio_median": 1.31,
+             "cpu_ratio_best": 1.28, "kernel_cpu_s": 2.05, "load_before": 3.04,
+             "load_after": 5.96}
+    chain = {"iterate": ratio, "sine": dict(ratio, ratio_median=1.49),
+             "iterate_new_process_s": 3.51, "iterate_new_process_cpu_s": 3.2,
+             "report_s": 1.9, "report_cpu_s": 2.5, "load_before": 3.0, "load_after": 6.0}
+    out = Output(json.dumps({"chain": chain}), "", 0, tmp_path)
+    text = {name: docs_producers.PRODUCERS[name].render(out) for name in
+            ("readme-chain-iterate", "readme-chain-sine", "readme-chain-iterate-process",
+             "readme-chain-report")}
+    assert all(docs_producers.PRODUCERS[n].commands == (CHAIN,) for n in text)
+    assert text["readme-chain-iterate"] == (
+        "1.62× wall (best of 3 1.41×), 1.31× in CPU time (best 1.28×; kernel 2.05 s of CPU) at "
+        "load average 3.0–6.0: bound 1.5× not met")
+    assert text["readme-chain-sine"].endswith("bound 1.5× met")
+    assert text["readme-chain-iterate-process"] == (
+        "3.51 s wall, 3.20 s of CPU at load average 3.0–6.0: bound 3.5 s not met")
+    assert text["readme-chain-report"].endswith("bound 2.0 s met")

@@ -325,7 +325,7 @@ def _chain_process(key: str):
 
         d, bound = out.json()["chain"], BOUNDS[key]
         met = "met" if d[key] <= bound else "not met"
-        return (f"{d[key]:.1f} s wall, {d[key.replace('_s', '_cpu_s')]:.1f} s of CPU at "
+        return (f"{d[key]:.2f} s wall, {d[key.replace('_s', '_cpu_s')]:.2f} s of CPU at "
                 f"{_load(d)}: bound {bound} s {met}")
     return render
 
