@@ -6,9 +6,10 @@ attachment point 5 % further from the centre), the model keeping the preset's mo
 (``[[controller_model.actuators]]``), and the default platen-sensor layout of the table's kind.
 El Centro (180/270, and UP on a triaxial table) at 0.2 g, backstepping, 5 passes. Per driven axis
 it prints the stored figures (from the platen sensors) beside the same figures computed from the
-simulator's true platen motion: in-band RMS error and correlation, after pass 1 and pass 5. With
-``--strokes`` also (``--strokes-only``: only) the same case without platen sensors (the DOF read
-from the strokes), which is how the mismatch went unseen.
+simulator's true platen motion: in-band RMS error, correlation, peak error and in-band peak
+error (multiaxis-chain.md §4), after pass 1 and pass 5. With ``--strokes`` also
+(``--strokes-only``: only) the same case without platen sensors (the DOF read from the
+strokes), which is how the mismatch went unseen.
 
 Case ``biaxial-x+`` is the one looked at while building the sensors (tuned on); every other case
 was run only to report. ``python -m shaketest.bench.platen [CASE ...]`` prints the rows.
@@ -115,11 +116,14 @@ def plant_toml(case: Case, sensors: bool = True) -> str:
 
 
 def _figures(run, p, acceleration, displacement) -> dict:
-    from ..chain.mimo_metrics import axis_metrics
+    from ..chain.mimo_metrics import axis_metrics, inband_peak_error
 
     metrics = axis_metrics(run, acceleration, displacement)
+    low = inband_peak_error(run, acceleration)
     return {d: {"inband_error_pct": 100 * m.bands.inband_rms_error,
-                "correlation_pct": 100 * m.correlation} for d, m in metrics.items()}
+                "correlation_pct": 100 * m.correlation, "peak_error_pct": 100 * m.peak_error,
+                "inband_peak_error_pct": 100 * low[d]}
+            for d, m in metrics.items()}
 
 
 def _true_traces(run, p):
@@ -165,7 +169,9 @@ def format_row(row: dict) -> list[str]:
                        f"pass {index} {d:2s} in-band {s['inband_error_pct']:6.2f} % stored / "
                        f"{t['inband_error_pct']:6.2f} % true (gap "
                        f"{abs(s['inband_error_pct'] - t['inband_error_pct']):.2f} pt); corr "
-                       f"{s['correlation_pct']:7.3f} / {t['correlation_pct']:7.3f} %"
+                       f"{s['correlation_pct']:7.3f} / {t['correlation_pct']:7.3f} %; peak "
+                       f"{s['peak_error_pct']:5.2f} / {t['peak_error_pct']:5.2f} % (in band "
+                       f"{s['inband_peak_error_pct']:5.2f} / {t['inband_peak_error_pct']:5.2f} %)"
                        f"{'  [tuned]' if row['tuned'] else ''}")
     return out
 
