@@ -149,6 +149,33 @@ ACCEPT_SINE_DISTORTION_PCT = 25.0
 #: sine test: fundamental acceleration amplitude error, at most (%): ±15 % at the reference
 #: point, IEC 60068-2-6
 ACCEPT_SINE_AMPLITUDE_ERROR_PCT = 15.0
+# the multi-axis run's interplay of its axes (docs/acceptance.md, "Multi-axis runs")
+#: in-band RMS of an undriven translation over the largest driven one's, at most (fraction):
+#: 5 %, lab practice for an earthquake table (IEC 60068-2-6 allows a vibration table's
+#: transverse motion up to 50 %, far looser; no seismic standard sets one)
+ACCEPT_COUPLING = 0.05
+#: peak of each held rotation (roll, pitch, yaw) over its limit, at most (fraction): 1 %, a
+#: platen that rocks by more tests its specimen with a motion nobody asked for (lab practice)
+ACCEPT_ROTATION = 0.01
+#: peak force fight of redundant actuators over one actuator's rated force, at most
+#: (fraction): 5 %, the force the actuators spend against each other instead of on the platen
+#: (lab practice for over-actuated tables)
+ACCEPT_FORCE_FIGHT = 0.05
+#: |zero-lag correlation| of two achieved (or given) components, at most: 0.3, the bound
+#: qualification practice for simultaneous multi-axis tests sets (IEEE 344, AC156)
+ACCEPT_AXES_CORRELATION = 0.3
+#: mean magnitude-squared coherence of two components over the judged band, at most: 0.5,
+#: the same practice's bound on coherence between the axes
+ACCEPT_AXES_COHERENCE = 0.5
+#: Welch segment of that coherence, s: 4 s resolves 0.25 Hz, and a 30 s motion gives 14
+#: half-overlapping segments (two independent noises then read about 1/14)
+INDEPENDENCE_SEGMENT_S = 4.0
+#: fewest half-overlapping segments a short record's coherence is averaged over (its segments
+#: are shortened to reach it)
+INDEPENDENCE_MIN_SEGMENTS = 8
+#: most draws of a component's random phases a multi-component synthesis tries for one that
+#: is independent of the components before it
+SYNTHESIS_INDEPENDENCE_DRAWS = 8
 #: a criterion that worsens in each of this many consecutive passes is warned of
 WORSENING_PASSES = 2
 #: ... and by at least this fraction in all over those passes

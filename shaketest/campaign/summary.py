@@ -82,7 +82,7 @@ def _artifact_metrics(path: Path, kind: str, accept: dict | None = None) -> dict
     if art.kind == "iterate-mimo":
         last = (art.attrs.get("metrics") or [{}])[-1]
         return dict(flat_metrics(last), axes_driven=",".join(art.attrs.get("driven", [])),
-                    acceptance=mimo_acceptance(last, report_spec(art, None, accept)))
+                    **mimo_verdict_columns(art, report_spec(art, None, accept)))
     if kind == "iterate":
         return iterate_verdict_columns(art, accept)
     return dict(art.attrs.get("metrics") or {})
@@ -118,14 +118,17 @@ def iterate_verdict_columns(art, accept: dict | None = None) -> dict:
     return out
 
 
-def mimo_acceptance(metrics: dict, spec: dict | None = None) -> str:
-    """``PASS`` if every driven axis passes :func:`acceptance` under ``spec`` (the run's
-    acceptance with the summary's ``--accept`` over it; None: the defaults), ``FAIL`` if one
-    fails, ``""`` when an axis gives no verdict."""
-    verdicts = [acceptance(m, spec) for m in metrics.get("axes", {}).values()]
-    if not verdicts or "" in verdicts:
-        return ""
-    return "FAIL" if "FAIL" in verdicts else "PASS"
+def mimo_verdict_columns(art, spec: dict) -> dict:
+    """``acceptance`` (the banner) and an ``accept_<criterion>`` column per criterion of a
+    multi-axis run's last complete pass, judged by the report's judge
+    (:func:`shaketest.report.axes_verdict.mimo_verdict`) under ``spec`` (the run's acceptance
+    with the summary's ``--accept`` over it); ``acceptance`` ``""`` without a complete pass."""
+    from ..report.axes_verdict import mimo_verdict
+
+    v = mimo_verdict(art, spec)
+    if v is None:
+        return {"acceptance": ""}
+    return {"acceptance": v.banner(), **{f"accept_{c.name}": c.text() for c in v.criteria}}
 
 
 def _row(output: Path, name: str, plan: dict, entry: dict | None,

@@ -147,7 +147,20 @@ def condition_components(chosen: dict[str, str], info, moving_mass: float, pga_g
     history = tuple(f"{a}: {c.acceleration.history[-1]}" for a, c in done.items())
     history += (f"components on one time base: record start at {lead / fs:.3f} s",)
     units = tuple("rad/s^2" if d in ROTATIONS else "m/s^2" for d in info.dofs)
+    for line in component_dependence(acc, fs, info.dofs, chosen):
+        warnings.warn(ShaketestWarning(line), stacklevel=2)
     r = Trace(acc, fs, units, "acceleration", meta, info.dofs, history=history)
     rd = Trace(disp, fs, tuple(info.drive_units), "displacement", meta, info.dofs,
                history=history)
     return r, rd, summaries
+
+
+def component_dependence(acc: np.ndarray, fs: float, dofs, chosen: dict) -> list[str]:
+    """A line for every pair of the conditioned components (n × DOF, one time base) that is
+    not statistically independent (:mod:`shaketest.signals.independence`: |ρ| or the mean
+    coherence over the judged band above their bounds), naming the records and the figures:
+    a simultaneous test of such a pair is not one of independent motions."""
+    from ..signals.independence import dependence_warnings, pairs_independence
+
+    columns = {f"{a}={chosen[a]}": acc[:, dofs.index(a)] for a in chosen}
+    return dependence_warnings(pairs_independence(columns, fs), "record pair")

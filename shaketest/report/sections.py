@@ -70,7 +70,8 @@ def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
     stored acceptance, ``--tolerance`` and ``--accept``: one judge, one answer)."""
     if run.group == "iterate-axes":
         spec = report_spec(run.art, tolerance, accept)
-        return Analysis(run, axes=analyse_axes(run.art, tolerance_of_spec(spec)))
+        axes = analyse_axes(run.art, tolerance_of_spec(spec))
+        return Analysis(run, axes=axes, verdict=_axes_verdict(run, axes, spec))
     if run.group == "impedance-axes":
         return Analysis(run, summary=axes_impedance_summary(run.art))
     if run.group == "tripped":
@@ -87,6 +88,15 @@ def analyse(run: Run, tolerance, accept: dict | None = None) -> Analysis:
     if run.kind in other_kinds.KINDS:
         return Analysis(run)
     return Analysis(run, summary=impedance_summary(run))
+
+
+def _axes_verdict(run: Run, axes: AxesAnalysis, spec: dict) -> RunVerdict | None:
+    """The multi-axis verdict of the last complete pass, on the recomputed per-axis metrics
+    (:mod:`.axes_verdict`)."""
+    from .axes_verdict import mimo_verdict
+
+    v = mimo_verdict(run.art, spec, axes.final.metrics if axes.final.iteration else None)
+    return None if v is None else RunVerdict(v, [], v.iteration, None, spec)
 
 
 def by_kind(analyses) -> dict:
@@ -145,7 +155,8 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
                       f"shown up to its last complete pass{_cut_short(art)}")
     if a.verdict is not None:
         v = a.verdict.verdict
-        where = f"pass {v.iteration} (the best): " if v.iteration is not None else ""
+        which = "the last complete" if a.axes is not None else "the best"
+        where = f"pass {v.iteration} ({which}): " if v.iteration is not None else ""
         (lines if v.passed else alerts).append(f"VERDICT {where}{v.line()}")
         alerts += [f"WARNING: {w}" for w in v.warnings]
     if a.run.group == "tripped" or art.attrs.get("interlock_trip"):

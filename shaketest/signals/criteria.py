@@ -22,11 +22,16 @@ import math
 from dataclasses import dataclass, field
 
 from ..defaults import (
+    ACCEPT_AXES_COHERENCE,
+    ACCEPT_AXES_CORRELATION,
     ACCEPT_CORRELATION,
+    ACCEPT_COUPLING,
+    ACCEPT_FORCE_FIGHT,
     ACCEPT_HIGH_BAND_RATIO,
     ACCEPT_INBAND_RMS_ERROR,
     ACCEPT_INSTANTANEOUS_PEAK_ERROR,
     ACCEPT_PGA_ERROR,
+    ACCEPT_ROTATION,
     ACCEPT_SINE_AMPLITUDE_ERROR_PCT,
     ACCEPT_SINE_DISTORTION_PCT,
     OOB_NOISE_FACTOR,
@@ -70,6 +75,19 @@ EARTHQUAKE = (
     ("trs_given_max", "trs_given.ratio_max", "max", "TRS / record as given, highest", None,
      "as trs_rrs_max"),
 )
+#: (name, direction, what, default, source) of the criteria of a multi-axis run's interplay
+#: (:mod:`shaketest.signals.axes_criteria`), one result per axis or pair (``coupling[y]``)
+MULTIAXIS = (
+    ("coupling", "max", "in-band RMS of an undriven translation / the largest driven one's",
+     ACCEPT_COUPLING, "lab practice"),
+    ("rotation", "max", "peak of a held rotation / its limit", ACCEPT_ROTATION, "lab practice"),
+    ("force_fight", "max", "peak force fight / rated force of one actuator", ACCEPT_FORCE_FIGHT,
+     "lab practice"),
+    ("axes_correlation", "max", "|correlation| of two achieved axes", ACCEPT_AXES_CORRELATION,
+     "IEEE 344 / AC156 practice: independent components"),
+    ("axes_coherence", "max", "mean coherence of two achieved axes", ACCEPT_AXES_COHERENCE,
+     "IEEE 344 / AC156 practice: independent components"),
+)
 #: settings of the out-of-band threshold, settable like the thresholds
 OOB_SETTINGS = {"out_of_band_noise_factor": OOB_NOISE_FACTOR,
                 "out_of_band_reference_fraction": OOB_REFERENCE_FRACTION}
@@ -89,7 +107,7 @@ SWEEP = (("sine_distortion_pct", "thd_max_pct", "max", "largest distortion (%)",
 def default_spec() -> dict:
     """Every settable name with its default (out-of-band threshold: its two settings)."""
     spec = {name: thr for name, _, _, _, thr, _ in EARTHQUAKE + SINE if thr is not None}
-    return {**spec, **OOB_SETTINGS}
+    return {**spec, **{name: thr for name, _, _, thr, _ in MULTIAXIS}, **OOB_SETTINGS}
 
 
 def resolve_spec(*layers, where: str = "[acceptance]") -> dict:
@@ -252,6 +270,9 @@ def _fmt(name: str, value) -> str:
     """A criterion's value as text in its natural unit."""
     if value is None:
         return "—"
+    name = name.split("[")[0]  # a multi-axis run's per-axis or per-pair name: correlation[x]
+    if name in ("coupling", "rotation", "force_fight"):
+        return f"{100 * value:.3g} %"
     if name in ("correlation",):
         return f"{100 * value:.3f} %"
     if name.endswith("_pct"):
