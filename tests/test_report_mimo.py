@@ -81,12 +81,19 @@ def test_strict_fails_on_a_stored_metric_the_series_do_not_reproduce(tmp_path, c
     from shaketest.artifacts import write_artifact
 
     path, art = lab_pair
-    code, res = _report(capsys, path, tmp_path / "ok", "--format", "html", "--strict")
+    # Northridge-Sylmar 090/360 is no pair of independent components (ρ ≈ −0.41), and one
+    # pass leaves the in-band error above 3 %: the multi-axis verdict fails on those alone
+    code, res = _report(capsys, path, tmp_path / "verdict", "--format", "html", "--strict")
+    failing = [c["name"] for c in res["runs"][0]["verdict"]["criteria"] if not c["passed"]]
+    assert code == 1 and failing == ["inband_rms_error[x]", "inband_rms_error[y]",
+                                     "axes_correlation[x-y]"]
+    loose = ("--accept", "axes_correlation=0.45", "--accept", "inband_rms_error=0.05")
+    code, res = _report(capsys, path, tmp_path / "ok", "--format", "html", "--strict", *loose)
     assert code == 0 and res["failures"] == []
     art.attrs["metrics"][0]["axes"]["y"]["correlation"] += 0.01
     write_artifact(tmp_path / "edited.h5", art)
     code, res = _report(capsys, tmp_path / "edited.h5", tmp_path / "bad", "--format", "html",
-                        "--strict")
+                        "--strict", *loose)
     assert code != 0 and not res["agrees"]
     assert res["runs"][0]["disagreements"][0].startswith("pass 1 axis y: correlation stored")
     assert "DISAGREEMENT: pass 1 axis y" in (tmp_path / "bad" / "report.html").read_text()

@@ -11,7 +11,7 @@ import pytest
 from cli_helpers import run_cli
 from test_report import synthetic_iterate
 
-from shaketest.campaign.summary import acceptance, mimo_acceptance
+from shaketest.campaign.summary import acceptance, mimo_verdict_columns
 from shaketest.defaults import SPECTRUM_TOLERANCE
 from shaketest.qualification.compliance import BOUNDS, SpectrumCompliance
 from shaketest.qualification.verdict import ZPACheck
@@ -75,15 +75,29 @@ def test_the_summary_and_the_criteria_judge_the_extremes_alike(lo, hi):
     assert (acceptance(m) == "PASS") == all(trs) == extremes_comply(lo, hi)
 
 
-def test_the_campaign_summary_judges_a_multi_axis_run_under_the_acceptance():
+def test_the_campaign_summary_judges_a_multi_axis_run_under_the_acceptance(tmp_path):
     """It judged the TRS of a multi-axis run at −10/+30 % whatever the campaign's
     ``[acceptance]`` or ``--accept`` said, where a single-axis run of the same campaign was
     judged under them: the specification is the judge's (docs/acceptance.md), so it was
-    wrong; this fails on it (``mimo_acceptance`` took no specification)."""
-    metrics = {"axes": {"x": _metrics(0.85, 1.1), "y": _metrics(0.95, 1.05)}}
-    assert mimo_acceptance(metrics) == "FAIL"  # 0.85 < 0.9
-    assert mimo_acceptance(metrics, {"trs_rrs_min": 0.8}) == "PASS"
-    assert mimo_acceptance(metrics, {"trs_rrs_min": 0.8, "trs_rrs_max": 1.08}) == "FAIL"
+    wrong; this fails on it (the summary's multi-axis verdict took no specification). The
+    summary now judges a multi-axis run as the report does (shaketest.report.axes_verdict)."""
+    from axes_helpers import elcentro_xy, write_axes_iterate
+
+    from shaketest.artifacts import read_artifact, write_artifact
+
+    ref, fs = elcentro_xy(30.0)
+    write_axes_iterate(tmp_path / "xy.h5", ref, fs, [ref])
+    art = read_artifact(tmp_path / "xy.h5", "iterate-mimo")
+    art.attrs["metrics"][-1]["axes"] = {"x": _metrics(0.85, 1.1), "y": _metrics(0.95, 1.05)}
+    write_artifact(tmp_path / "xy.h5", art)
+    art = read_artifact(tmp_path / "xy.h5", "iterate-mimo")
+
+    def verdict(spec):
+        return mimo_verdict_columns(art, resolve_spec(spec))["acceptance"]
+
+    assert verdict({}) == "FAIL"  # 0.85 < 0.9
+    assert verdict({"trs_rrs_min": 0.8}) == "PASS"
+    assert verdict({"trs_rrs_min": 0.8, "trs_rrs_max": 1.08}) == "FAIL"
 
 
 def test_the_report_checks_the_spectrum_under_the_verdicts_bounds(tmp_path, capsys):

@@ -21,14 +21,15 @@ def register(app: typer.Typer) -> None:
                 live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
                 live_port: int = LIVE_PORT, json_out: bool = JSON):
         """Resonance search, RRS, synthesis, iteration to the TRS, resonance search, report."""
+        from ..plant.multiaxis_preset import is_multiaxis
         from ..qualify.plan import read_plan
-        from ..qualify.sequence import AXIS_BY_AXIS, run_qualification
+        from ..qualify.sequence import AXIS_BY_AXIS, SIMULTANEOUS, run_qualification
         from .output import console, err_console, print_json
 
         p = read_plan(plan)
         checked_output(output, inputs={"PLAN": plan}, folder=True, resume=resume)
         if len(p.axes) > 1 and not json_out:
-            console.print(AXIS_BY_AXIS)
+            console.print(SIMULTANEOUS if is_multiaxis(p.table["plant"]) else AXIS_BY_AXIS)
 
         def on_step(name: str, state: str) -> None:
             if not json_out:
@@ -62,5 +63,10 @@ def _print(summary: dict, console) -> None:
             flag = "  POSSIBLE DAMAGE" if r["damage_suspected"] else ""
             console.print(f"  resonance {r['before_hz']:.3f} Hz before, {after} after{flag}",
                           highlight=False)
+    together = summary.get("simultaneous")
+    if together:
+        for c in together["criteria"]:
+            console.print(f"  {c['name']}: {c['value']:.4g} (<= {c['threshold']:g}) "
+                          f"{c['verdict']}", highlight=False)
     console.print(f"{summary['verdict']}; report: {summary['report']['html']}",
                   highlight=False)

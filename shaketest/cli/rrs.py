@@ -88,7 +88,13 @@ def register(app: typer.Typer) -> None:
 
     @app.command("synthesize")
     def synthesize_cmd(
-        rrs_file: Path = typer.Option(..., "--rrs", help="RRS file (`shaketest rrs`)."),
+        rrs_file: Path | None = typer.Option(None, "--rrs", help="RRS file (`shaketest "
+                                             "rrs`) of a one-component motion."),
+        components: str | None = typer.Option(
+            None, "--components", help="Several statistically independent components at "
+            "once, AXIS=RRS_FILE pairs, e.g. x=h.csv,z=v.csv: one motion file per axis "
+            "(OUTPUT's name with -AXIS), each fitted to that axis of --plant, every pair "
+            "checked (|correlation| <= 0.3, coherence <= 0.5)."),
         duration: float = typer.Option(D.SYNTHESIS_DURATION_S, "--duration",
                                        help="Total duration, s."),
         strong: float = typer.Option(D.SYNTHESIS_STRONG_S, "--strong", help="Strong motion "
@@ -106,9 +112,20 @@ def register(app: typer.Typer) -> None:
         overwrite: bool = OVERWRITE,
         json_out: bool = JSON,
     ):
-        """A spectrum-compatible motion for an RRS, fitted to the table of --plant."""
+        """A spectrum-compatible motion for an RRS, fitted to the table of --plant (or, with
+        --components, one independent motion per axis)."""
         from ..backends import make_backend
-        from ..errors import LimitError
+        from ..errors import InputError, LimitError
+
+        if (rrs_file is None) == (components is None):
+            raise InputError("synthesize: give --rrs FILE (one motion) or --components "
+                             "x=h.csv,z=v.csv (one per axis), not both or neither")
+        if components is not None:
+            from .synthesize_axes import synthesize_axes_cmd
+
+            synthesize_axes_cmd(components, duration, strong, seed, plant, output,
+                                allow_reduced, overwrite, json_out)
+            return
         from ..qualification.rrs import read_rrs
         from ..qualification.synthesize import synthesize, write_motion
         from .output import err_console, print_json

@@ -292,9 +292,10 @@ def _fit(spectrum, shape, fs, fs_out, highpass, limits, moving_mass, friction_fo
                      specimen=specimen, remedy=SYNTHESIS_REMEDY)
 
 
-def write_motion(syn: Synthesis, path) -> None:
-    """Write the motion as ``time [s],acceleration [g]`` CSV with provenance comments, through
-    a temporary file (readable by ``--record``)."""
+def write_motion(syn: Synthesis, path, notes=()) -> None:
+    """Write the motion as ``time [s],acceleration [g]`` CSV with provenance comments (and
+    ``notes``, one comment line each: a component's independence), through a temporary file
+    (readable by ``--record``)."""
     from pathlib import Path
 
     from .. import __version__
@@ -310,6 +311,7 @@ def write_motion(syn: Synthesis, path) -> None:
             f"# trs/rrs within {c.bounds[0]:g}-{c.bounds[1]:g}: "
             f"{100 * c.share_within:.1f} % of {c.frequencies.size} points "
             f"{c.frequencies[0]:g}-{c.frequencies[-1]:g} Hz",
+            *(f"# {line}" for line in notes),
             "time [s],acceleration [g]"]
     rows = [f"{ti:.6f},{ai:.8g}" for ti, ai in zip(t, m.data / G, strict=True)]
     write_text_atomic(Path(path), "\n".join(head + rows) + "\n")

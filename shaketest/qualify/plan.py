@@ -185,12 +185,16 @@ def specimen_overrides(specimen: dict) -> dict:
 def _check_table(path: Path, lines: KeyLines, out: dict) -> None:
     """A plant file relative to the plan; the plant with the plan's specimen must load."""
     from ..errors import PresetError
+    from ..plant.multiaxis_preset import is_multiaxis
     from ..plant.presets import is_plant_file, load_preset
 
     table = out["table"]
     plant = Path(table["plant"])
     if is_plant_file(table["plant"]) and not plant.is_absolute():
         table["plant"] = str(path.parent / plant)
+    if is_multiaxis(table["plant"]):
+        _check_multiaxis(path, lines, out)
+        return
     try:
         load_preset(table["plant"], specimen_overrides(out["specimen"]))
     except PresetError as exc:
@@ -198,6 +202,32 @@ def _check_table(path: Path, lines: KeyLines, out: dict) -> None:
             "table",)
         raise Location(str(path), lines, where, None if where == ("specimen",) else
                        "plant").error(f"does not make a plant: {exc}") from None
+
+
+def _check_multiaxis(path: Path, lines: KeyLines, out: dict) -> None:
+    """A multi-axis table: it loads, carries its specimen in its own plant file, and has every
+    axis of the plan (the plan then runs them at once, docs/qualification-sequence.md §5)."""
+    from ..errors import PresetError
+    from ..plant.multiaxis_preset import load_multiaxis
+
+    if any(v is not None for v in out["specimen"].values()):
+        raise Location(str(path), lines, ("specimen",)).error(
+            "is for a single-axis table; a multi-axis table's specimen is set in its plant "
+            "file ([specimen])")
+    try:
+        params = load_multiaxis(out["table"]["plant"])
+    except PresetError as exc:
+        raise Location(str(path), lines, ("table",), "plant").error(
+            f"does not make a plant: {exc}") from None
+    missing = [a for a in out["axes"] if a not in params.dofs]
+    if missing:
+        raise InputError(f"{path}, line {lines.line((), 'axes')}: key 'axes' lists "
+                         f"{', '.join(missing)}, which the table {params.name} does not have "
+                         f"(its axes: {', '.join(params.dofs)})")
+    if len(out["axes"]) < 2:
+        raise InputError(f"{path}, line {lines.line((), 'axes')}: key 'axes' on the multi-axis "
+                         f"table {params.name} needs two or more axes tested at once, e.g. "
+                         '["x", "z"]')
 
 
 def _check_rrs(path: Path, lines: KeyLines, rrs: dict) -> None:

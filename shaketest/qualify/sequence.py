@@ -4,83 +4,30 @@ envelops the RRS, a second resonance search; then the verdict and the report.
 
 Each step writes its artifact into the output folder and is recorded in its manifest
 (:mod:`shaketest.qualify.steps`), so a run stopped anywhere continues with ``resume=True``.
-Until multi-axis tables exist a triaxial plan runs axis by axis on the plan's single-axis
-table, each axis in its own sub-folder (z with the vertical RRS).
+On a single-axis table a triaxial plan runs axis by axis, each axis in its own sub-folder (z
+with the vertical RRS); on a multi-axis table (``triaxial-lab``) every axis of the plan is
+played at once through the multi-axis chain (:mod:`.multiaxis`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..backends import make_backend
 from ..errors import BackendError, LimitError
+from ..plant.multiaxis_preset import is_multiaxis
 from ..qualification.compliance import spectrum_compliance
 from ..qualification.rrs import RRS, ac156, read_rrs, write_rrs
-from ..qualification.verdict import AxisVerdict, judge_axis
+from ..qualification.verdict import judge_axis
 from ..signals.units import G
 from .plan import QualifyPlan
+from .result import AxisRun, QualifyResult, motion_durations, qualifies
 from .steps import Steps
 
 AXIS_BY_AXIS = ("axis by axis: the table is single-axis, so each axis of the plan is run in "
-                "turn on it (multi-axis tables are not yet supported)")
-
-
-@dataclass
-class AxisRun:
-    """What one axis's steps left: the verdict and the artifacts the report reads."""
-
-    axis: str
-    verdict: AxisVerdict
-    rrs: RRS
-    files: dict
-    notes: list = field(default_factory=list)
-    stop_reason: str = ""
-    synthesis: dict = field(default_factory=dict)
-
-    @property
-    def anomalies(self) -> list[str]:
-        """The verdict's anomalies and the run's own: the motion, its table fit and how the
-        passes stopped."""
-        out = list(self.verdict.anomalies)
-        fit = self.synthesis.get("conditioned", {})
-        if fit.get("corner_raised"):
-            out.append(f"synthesis: the table's stroke or velocity raised the high-pass corner "
-                       f"to {fit.get('highpass_corner_hz', 0):.3g} Hz")
-        margin = self.synthesis.get("compliance", {}).get("margin")
-        if margin is not None and margin < self.verdict.margin:
-            out.append(f"synthesis: the motion's TRS keeps only {100 * margin:.1f} % inside the "
-                       f"nearer bound (margin aimed at: {100 * self.verdict.margin:g} %)")
-        if not self.stop_reason.startswith("qualified"):
-            out.append(f"iteration stopped without the TRS margin: {self.stop_reason or '?'}")
-        return out
-
-
-@dataclass
-class QualifyResult:
-    """The whole sequence: one :class:`AxisRun` per axis, the steps run and skipped."""
-
-    plan: QualifyPlan
-    output: Path
-    axes: list
-    ran: list
-    skipped: list
-    report: dict = field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        return all(a.verdict.passed for a in self.axes)
-
-    def summary(self) -> dict:
-        """The ``--json`` object."""
-        return {"passed": self.passed, "verdict": "PASS" if self.passed else "FAIL",
-                "plan": str(self.plan.path), "table": self.plan.table, "rrs": self.plan.rrs,
-                "sweep": self.plan.sweep,
-                "output": str(self.output),
-                "axes": {a.axis: dict(a.verdict.as_dict(), anomalies=a.anomalies)
-                         for a in self.axes},
-                "axis_by_axis": len(self.axes) > 1, "steps_run": self.ran,
-                "steps_skipped": self.skipped, "report": self.report}
+                "turn on it (a multi-axis table runs them at once)")
+SIMULTANEOUS = ("simultaneous: every axis of the plan played at once on the multi-axis table, "
+                "from statistically independent motions, through the multi-axis chain")
 
 
 def _table(plan: QualifyPlan, seed_offset: int = 0):
@@ -108,15 +55,24 @@ def run_qualification(plan: QualifyPlan, output, resume: bool = False,
         current[:] = [name]
         told(name, state)
 
+    together = None
     try:
         plan = _with_plant_digest(_with_specimen(plan, output))
-        # everything that reads a file or can refuse the plan, before the table moves
-        ready = {axis: _prepare(plan, steps, axis, note) for axis in plan.axes}
-        axes = [_axis(plan, steps, axis, *ready[axis], note) for axis in plan.axes]
+        if is_multiaxis(plan.table["plant"]):
+            from .multiaxis import simultaneous
+
+            # the RRS of every axis first; the motions are made together, before anything moves
+            rrs = {axis: _rrs(plan, steps, axis, note) for axis in plan.axes}
+            axes, together = simultaneous(plan, steps, rrs, note)
+        else:
+            # everything that reads a file or can refuse the plan, before the table moves
+            ready = {axis: _prepare(plan, steps, axis, note) for axis in plan.axes}
+            axes = [_axis(plan, steps, axis, *ready[axis], note) for axis in plan.axes]
     except KeyboardInterrupt:  # outside playback (which keeps its frames itself)
         raise BackendError(_interrupted(plan, steps, current)) from None
-    result = QualifyResult(plan, output, axes, steps.ran, steps.skipped)
-    notes = [AXIS_BY_AXIS] if len(axes) > 1 else []
+    result = QualifyResult(plan, output, axes, steps.ran, steps.skipped, simultaneous=together)
+    notes = ([SIMULTANEOUS] if together is not None else
+             [AXIS_BY_AXIS] if len(axes) > 1 else [])
     result.report = write_qualification_report(output, result.summary(), axes, notes)
     return result
 
@@ -147,9 +103,11 @@ def _with_plant_digest(plan: QualifyPlan) -> QualifyPlan:
     import dataclasses
 
     from ..campaign.inputs import plant_digest
+    from ..plant.multiaxis_preset import load_multiaxis
     from ..plant.presets import load_preset
 
-    digest = plant_digest(load_preset(plan.table["plant"]))
+    load = load_multiaxis if is_multiaxis(plan.table["plant"]) else load_preset
+    digest = plant_digest(load(plan.table["plant"]))
     return dataclasses.replace(plan, table={**plan.table, "plant_sha256": digest})
 
 
@@ -194,14 +152,7 @@ def _axis(plan: QualifyPlan, steps: Steps, axis: str, rrs: RRS, motion: str, syn
     return AxisRun(axis, verdict, rrs, files, syn["notes"], stop, syn)
 
 
-def _motion_durations(path, summary: dict):
-    """The durations of the motion file as measured on it (its D5-95, not the envelope's),
-    its designed total and plateau from the synthesis step."""
-    from ..qualification.duration import durations_of
-    from ..signals.records import read_record
-
-    d = summary["duration"]
-    return durations_of(read_record(path), d["total"], d.get("plateau"))
+_motion_durations = motion_durations
 
 
 def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note) -> str:
@@ -365,10 +316,7 @@ def _achieved(path):
     return achieved(art)[0], passes, str(art.attrs.get("stop_reason", ""))
 
 
-def _qualifies(c, judge: dict) -> bool:
-    """The passes may stop: the TRS complies, and keeps the plan's margin inside both bounds
-    (when every point must comply; with a smaller share the worst points are allowed out)."""
-    return c.passed and (c.margin >= judge["margin"] or judge["share"] < 1.0)
+_qualifies = qualifies
 
 
 def _last_pass_complies(path, rrs: RRS, judge: dict) -> bool:

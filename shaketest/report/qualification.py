@@ -197,7 +197,8 @@ def write_qualification_report(output, summary: dict, axes: list, notes: list) -
             sec.alerts.append(line)
         for plot in (trs_figure(run.axis, v),
                      time_history_figure(run.axis, run.files["iterate"]),
-                     resonance_figure(run.axis, v, run.files["pre"], run.files["post"])):
+                     resonance_figure(run.axis, v, run.files["pre"], run.files["post"])
+                     if "pre" in run.files else None):
             if plot is None:
                 continue
             number += 1
@@ -209,12 +210,16 @@ def write_qualification_report(output, summary: dict, axes: list, notes: list) -
                     [[a.axis, _pf(a.verdict.trs.passed), _pf(a.verdict.trs_sixth.passed),
                       _pf(a.verdict.zpa.passed), _pf(a.verdict.pga.passed),
                       _pf(a.verdict.duration.passed and a.verdict.table_duration.passed),
-                      "possible damage" if a.verdict.damage_suspected else "PASS",
+                      "possible damage" if a.verdict.damage_suspected else
+                      "PASS" if "pre" in a.files else "not run",
                       str(len(a.anomalies)), _pf(a.verdict.passed)] for a in axes],
                     [not a.verdict.passed for a in axes])
+    tables = [overall, anomaly_table(axes)]
+    if summary.get("simultaneous"):
+        tables.insert(1, simultaneous_table(summary["simultaneous"]))
     content = ReportContent(f"Seismic qualification — {summary['verdict']}",
                             [f"plan: {summary['plan']}", *_table_facts(summary), *notes],
-                            [overall, anomaly_table(axes)], sections)
+                            tables, sections)
     html = output / "report.html"
     write_text_atomic(html, render_html(content))
     js = output / "summary.json"
@@ -222,6 +227,23 @@ def write_qualification_report(output, summary: dict, axes: list, notes: list) -
     write_text_atomic(js, json.dumps({**summary, "report": paths}, indent=1,
                                      default=_plain))
     return paths
+
+
+def simultaneous_table(together: dict) -> Table:
+    """The axes played at once: every criterion of their interplay (docs/acceptance.md,
+    "Multi-axis runs"), and the independence of the motions as synthesised."""
+    from ..signals.criteria import format_value
+
+    rows = [[c["name"], c["what"], format_value(c["name"], c["value"]),
+             f"≤ {format_value(c['name'], c['threshold'])}", c["verdict"]]
+            for c in together["criteria"]]
+    motions = (together.get("motions_independence") or {}).get("pairs") or []
+    note = "; ".join(f"motions {'/'.join(p['axes'])} as synthesised: correlation "
+                     f"{p['correlation']:+.3f}, coherence {p['coherence_mean']:.3f}"
+                     for p in motions)
+    return Table(f"Axes {', '.join(together['axes'])} at once: their interplay (last pass)",
+                 ["criterion", "what", "value", "threshold", "verdict"], rows,
+                 [c["verdict"] != "PASS" for c in together["criteria"]], note=note)
 
 
 def _table_facts(summary: dict) -> list[str]:

@@ -103,9 +103,17 @@ def time_history_figure(axis: str, iterate_path) -> style.Plot:
     from ..qualification.duration import d5_95_of
     from ..signals.intensity import intensity_measures
 
-    art = read_artifact(iterate_path, "iterate", allow_incomplete=True)
-    motion = art.trace("reference/acceleration", "reference")
-    table, _ = achieved(art)
+    art = read_artifact(iterate_path, ("iterate", "iterate-mimo"), allow_incomplete=True)
+    if art.kind == "iterate-mimo":  # every axis at once: this axis's column of the last pass
+        from .axes import _matched
+
+        ref = art.trace("reference", "reference")
+        last = int(art.attrs["metrics"][-1]["index"])
+        motion = ref.channel(axis)
+        table = _matched(art, f"passes/{last}/acceleration", ref.channels).channel(axis)
+    else:
+        motion = art.trace("reference/acceleration", "reference")
+        table, _ = achieved(art)
     fig, axes = style.new_figure(2, 1, f"Axis {axis}: time histories", sharex=True,
                                  gridspec_kw={"height_ratios": [3, 2]})
     a0, a1 = axes[0, 0], axes[1, 0]
