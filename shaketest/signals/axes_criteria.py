@@ -23,7 +23,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from .criteria import MULTIAXIS, CriterionResult, NoiseContext, Verdict, judge, resolve_spec
+from .criteria import (
+    MULTIAXIS,
+    CriterionResult,
+    NoiseContext,
+    Verdict,
+    judge,
+    multiaxis_defaults,
+    resolve_spec,
+)
 
 
 @dataclass
@@ -68,7 +76,7 @@ def _result(name: str, key: str | None, value, spec: dict, what: str | None = No
 
 def judge_interplay(interplay: AxesInterplay, spec: dict | None = None) -> list:
     """The interplay's criteria (module doc) under ``spec`` (None: the defaults)."""
-    spec = resolve_spec(spec or {})
+    spec = {**multiaxis_defaults(), **resolve_spec(spec or {})}
     out = [_result("coupling", axis, v, spec) for axis, v in sorted(interplay.coupling.items())]
     out += [_result("rotation", axis, v, spec) for axis, v in interplay.rotations.items()]
     if interplay.force_fight is not None:

@@ -107,7 +107,14 @@ SWEEP = (("sine_distortion_pct", "thd_max_pct", "max", "largest distortion (%)",
 def default_spec() -> dict:
     """Every settable name with its default (out-of-band threshold: its two settings)."""
     spec = {name: thr for name, _, _, _, thr, _ in EARTHQUAKE + SINE if thr is not None}
-    return {**spec, **{name: thr for name, _, _, thr, _ in MULTIAXIS}, **OOB_SETTINGS}
+    return {**spec, **OOB_SETTINGS}
+
+
+def multiaxis_defaults() -> dict:
+    """The multi-axis criteria's names with their defaults: settable everywhere, but kept
+    out of :func:`resolve_spec`'s result unless a layer sets them, so a single-axis run stores
+    the specification it always did."""
+    return {name: thr for name, _, _, thr, _ in MULTIAXIS}
 
 
 def resolve_spec(*layers, where: str = "[acceptance]") -> dict:
@@ -125,12 +132,13 @@ def resolve_spec(*layers, where: str = "[acceptance]") -> dict:
         An unknown name or a value that is not a finite number, naming where it came from.
     """
     spec = default_spec()
+    known = {**spec, **multiaxis_defaults()}
     for layer in layers:
         table, source = layer if isinstance(layer, tuple) else (layer, where)
         for name, value in (table or {}).items():
-            if name not in spec:
+            if name not in known:
                 raise InputError(f"{source}: unknown acceptance criterion '{name}' (known: "
-                                 f"{', '.join(spec)})")
+                                 f"{', '.join(known)})")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                     math.isfinite(value) and value >= 0):
                 raise InputError(f"{source}: acceptance '{name}' = {value!r} must be a "
