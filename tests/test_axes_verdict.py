@@ -67,8 +67,8 @@ def test_a_rotation_past_its_share_of_the_limit_fails(tmp_path, pair):
     art = _artifact(tmp_path / "rot.h5", ref, fs, rotation_peak_fraction_of_limit={
         "roll": 0.004, "pitch": 0.013, "yaw": 0.002})
     v = mimo_verdict(art, resolve_spec())
-    assert [c.name for c in v.failing] == ["rotation[pitch]"]
-    assert {c.name: c.value for c in v.criteria}["rotation[roll]"] == 0.004
+    assert [c.name for c in v.failing] == ["rotation(pitch)"]
+    assert {c.name: c.value for c in v.criteria}["rotation(roll)"] == 0.004
 
 
 def test_a_correlated_pair_fails_on_its_correlation_as_numpy_computes_it(tmp_path, pair):
@@ -79,22 +79,22 @@ def test_a_correlated_pair_fails_on_its_correlation_as_numpy_computes_it(tmp_pat
     v = mimo_verdict(art, resolve_spec())
     got = {c.name: c for c in v.criteria}
     ach = art.array("passes/1/acceleration")
-    assert got["axes_correlation[x-y]"].value == pytest.approx(
+    assert got["axes_correlation(x-y)"].value == pytest.approx(
         abs(np.corrcoef(ach[:, 0], ach[:, 1])[0, 1]), rel=1e-12)
-    assert got["axes_correlation[x-y]"].value > 0.3 and not got["axes_correlation[x-y]"].passed
+    assert got["axes_correlation(x-y)"].value > 0.3 and not got["axes_correlation(x-y)"].passed
     # El Centro as recorded: ρ ≈ −0.12, independent
     v = mimo_verdict(_artifact(tmp_path / "own.h5", ref, fs), resolve_spec())
-    assert {c.name: c.passed for c in v.criteria}["axes_correlation[x-y]"]
+    assert {c.name: c.passed for c in v.criteria}["axes_correlation(x-y)"]
 
 
 def test_an_undriven_axis_moving_with_the_driven_one_is_coupling(tmp_path, pair):
-    """x driven, y undriven but moving 8 % of x (in band): coupling[y] = 8 % > 5 %."""
+    """x driven, y undriven but moving 8 % of x (in band): coupling(y) = 8 % > 5 %."""
     ref, fs = pair
     one = np.column_stack([ref[:, 0], np.zeros(ref.shape[0])])
     write_axes_iterate(tmp_path / "x.h5", one, fs, [np.column_stack(
         [ref[:, 0], 0.08 * ref[:, 0]])])
     art = read_artifact(tmp_path / "x.h5", "iterate-mimo")
     got = {c.name: c for c in mimo_verdict(art, resolve_spec()).criteria}
-    assert got["coupling[y]"].value == pytest.approx(0.08, rel=1e-9)
-    assert not got["coupling[y]"].passed
+    assert got["coupling(y)"].value == pytest.approx(0.08, rel=1e-9)
+    assert not got["coupling(y)"].passed
     assert not any(n.startswith("axes_") for n in got)  # one driven axis: no pair

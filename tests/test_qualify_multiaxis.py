@@ -49,8 +49,8 @@ def test_a_biaxial_plan_passes_with_independent_components(biaxial):
     together = s["simultaneous"]
     assert together["passed"] and together["axes"] == ["x", "z"]
     names = {c["name"] for c in together["criteria"]}
-    assert {"coupling[y]", "rotation[roll]", "rotation[pitch]", "axes_correlation[x-z]",
-            "axes_coherence[x-z]"} <= names
+    assert {"coupling(y)", "rotation(roll)", "rotation(pitch)", "axes_correlation(x-z)",
+            "axes_coherence(x-z)"} <= names
     # the achieved pair's correlation is numpy's, on the last pass of the one artifact
     art = read_artifact(out / "iterate.h5", "iterate-mimo")
     last = int(art.attrs["metrics"][-1]["index"])
@@ -79,7 +79,7 @@ def test_it_resumes_without_playing_again(biaxial, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("edit, message", [
-    (lambda t: t + "\n[specimen]\nmass = 50.0\n", "is for a single-axis table"),
+    (lambda t: t + "\n(specimen)\nmass = 50.0\n", "is for a single-axis table"),
     (lambda t: t.replace('axes = ["x", "z"]', 'axes = ["z"]'), "needs two or more axes"),
 ])
 def test_plans_a_multi_axis_table_cannot_run_are_refused(tmp_path, capsys, edit, message):

@@ -62,9 +62,9 @@ def test_report_of_a_real_biaxial_run_equals_its_stored_metrics(tmp_path, capsys
         for axis, m in got["metrics"].items():
             for key, value in want["axes"][axis].items():
                 if isinstance(value, float):
-                    assert m[key] == pytest.approx(value, rel=1e-9, abs=1e-15), (axis, key)
+                    assert m(key) == pytest.approx(value, rel=1e-9, abs=1e-15), (axis, key)
                 else:
-                    assert m[key] == value, (axis, key)
+                    assert m(key) == value, (axis, key)
     # per driven axis a response-spectrum verdict, and the pair's RotD
     assert set(run["response_spectrum"]["per_axis"]) == {"x", "y"}
     assert len(run["rotd"]["achieved_rotd50_m_per_s2"]) == len(run["rotd"]["frequencies_hz"])
@@ -85,8 +85,8 @@ def test_strict_fails_on_a_stored_metric_the_series_do_not_reproduce(tmp_path, c
     # pass leaves the in-band error above 3 %: the multi-axis verdict fails on those alone
     code, res = _report(capsys, path, tmp_path / "verdict", "--format", "html", "--strict")
     failing = [c["name"] for c in res["runs"][0]["verdict"]["criteria"] if not c["passed"]]
-    assert code == 1 and failing == ["inband_rms_error[x]", "inband_rms_error[y]",
-                                     "axes_correlation[x-y]"]
+    assert code == 1 and failing == ["inband_rms_error(x)", "inband_rms_error(y)",
+                                     "axes_correlation(x-y)"]
     loose = ("--accept", "axes_correlation=0.45", "--accept", "inband_rms_error=0.05")
     code, res = _report(capsys, path, tmp_path / "ok", "--format", "html", "--strict", *loose)
     assert code == 0 and res["failures"] == []

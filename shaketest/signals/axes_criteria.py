@@ -3,15 +3,15 @@ axes' interplay (docs/acceptance.md, "Multi-axis runs").
 
 One judge for the report (and ``--strict``) and the campaign summary: :func:`judge_multiaxis`.
 Each driven axis's metrics go through :func:`shaketest.signals.criteria.judge` with that
-axis's reference and declared noise (criteria named ``correlation[x]``, ...); then the
+axis's reference and declared noise (criteria named ``correlation(x)``, ...); then the
 interplay, each criterion of :data:`~shaketest.signals.criteria.MULTIAXIS` once per axis or
 pair it concerns:
 
-- ``coupling[y]``: an undriven translation's in-band RMS over the largest driven one's;
-- ``rotation[pitch]``: the peak of a held rotation over its limit;
+- ``coupling(y)``: an undriven translation's in-band RMS over the largest driven one's;
+- ``rotation(pitch)``: the peak of a held rotation over its limit;
 - ``force_fight``: the peak force the redundant actuators spend against each other over one
   actuator's rated force (tables with more actuators than DOF);
-- ``axes_correlation[x-z]``, ``axes_coherence[x-z]``: |ρ| and the mean coherence of two
+- ``axes_correlation(x-z)``, ``axes_coherence(x-z)``: |ρ| and the mean coherence of two
   driven translations' achieved accelerations (:mod:`shaketest.signals.independence`).
 
 A figure the run has no means to give (no undriven axis, no rotation, no redundant actuator,
@@ -69,7 +69,7 @@ def _what(name: str) -> tuple[str, str]:
 
 def _result(name: str, key: str | None, value, spec: dict, what: str | None = None):
     direction, default_what = _what(name)
-    label = f"{name}[{key}]" if key else name
+    label = f"{name}({key})" if key else name
     return CriterionResult(label, what or default_what, direction,
                            None if value is None else float(value), spec[name])
 
@@ -108,7 +108,7 @@ def judge_multiaxis(axes: dict, interplay: AxesInterplay, spec: dict | None = No
     out = []
     for axis, (metrics, context) in axes.items():
         for c in judge(metrics, spec, context).criteria:
-            out.append(dataclasses.replace(c, name=f"{c.name}[{axis}]",
+            out.append(dataclasses.replace(c, name=f"{c.name}({axis})",
                                            what=f"{c.what}, axis {axis}"))
     return Verdict(out + judge_interplay(interplay, spec), iteration)
 

@@ -76,7 +76,7 @@ EARTHQUAKE = (
      "as trs_rrs_max"),
 )
 #: (name, direction, what, default, source) of the criteria of a multi-axis run's interplay
-#: (:mod:`shaketest.signals.axes_criteria`), one result per axis or pair (``coupling[y]``)
+#: (:mod:`shaketest.signals.axes_criteria`), one result per axis or pair (``coupling(y)``)
 MULTIAXIS = (
     ("coupling", "max", "in-band RMS of an undriven translation / the largest driven one's",
      ACCEPT_COUPLING, "lab practice"),
@@ -278,7 +278,7 @@ def _fmt(name: str, value) -> str:
     """A criterion's value as text in its natural unit."""
     if value is None:
         return "—"
-    name = name.split("[")[0]  # a multi-axis run's per-axis or per-pair name: correlation[x]
+    name = name.split("(")[0]  # a multi-axis run's per-axis or per-pair name: correlation(x)
     if name in ("coupling", "rotation", "force_fight"):
         return f"{100 * value:.3g} %"
     if name in ("correlation",):
