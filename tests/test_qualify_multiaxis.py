@@ -79,7 +79,7 @@ def test_it_resumes_without_playing_again(biaxial, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("edit, message", [
-    (lambda t: t + "\n(specimen)\nmass = 50.0\n", "is for a single-axis table"),
+    (lambda t: t + "\n[specimen]\nmass = 50.0\n", "is for a single-axis table"),
     (lambda t: t.replace('axes = ["x", "z"]', 'axes = ["z"]'), "needs two or more axes"),
 ])
 def test_plans_a_multi_axis_table_cannot_run_are_refused(tmp_path, capsys, edit, message):

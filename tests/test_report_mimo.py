@@ -62,9 +62,9 @@ def test_report_of_a_real_biaxial_run_equals_its_stored_metrics(tmp_path, capsys
         for axis, m in got["metrics"].items():
             for key, value in want["axes"][axis].items():
                 if isinstance(value, float):
-                    assert m(key) == pytest.approx(value, rel=1e-9, abs=1e-15), (axis, key)
+                    assert m[key] == pytest.approx(value, rel=1e-9, abs=1e-15), (axis, key)
                 else:
-                    assert m(key) == value, (axis, key)
+                    assert m[key] == value, (axis, key)
     # per driven axis a response-spectrum verdict, and the pair's RotD
     assert set(run["response_spectrum"]["per_axis"]) == {"x", "y"}
     assert len(run["rotd"]["achieved_rotd50_m_per_s2"]) == len(run["rotd"]["frequencies_hz"])
