@@ -6,8 +6,8 @@ the decision ``shaketest iterate`` makes) runs
 :func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test` and writes an ``iterate-mimo``
 artifact. Its keys ``components`` and ``axes`` are checked with the parsers of
 :mod:`shaketest.chain.components`, the same ones the command line uses. An interrupted MIMO run
-continues from its last complete pass (:mod:`shaketest.chain.mimo_resume`), as a single-axis
-one does.
+continues from its last complete pass
+(:func:`shaketest.chain.iterate_artifact.resume_mimo_run`), as a single-axis one does.
 """
 
 from __future__ import annotations

@@ -135,7 +135,7 @@ def given_identification(path, info, band) -> tuple:
     (a :class:`~shaketest.backends.multiaxis_backend.MultiAxisInfo`) and the run's ``band``.
 
     It is an earlier ``iterate-mimo`` run's H and the H⁺ it played (checked as
-    :func:`shaketest.chain.mimo_resume.stored_impedance` checks them) or a multi-channel
+    :func:`shaketest.chain.iterate_artifact.stored_impedance` checks them) or a multi-channel
     ``impedance`` artifact (:func:`shaketest.chain.impedance_artifact.read_mimo_impedance`).
     Another sample rate or other DOF is refused (the matrix inverse cannot be applied);
     another table, inner loop or band is warned of (the first passes then start from a wrong
@@ -150,7 +150,7 @@ def given_identification(path, info, band) -> tuple:
         Not an ``iterate-mimo`` or ``impedance`` artifact, or an H⁺ that is not H's inverse.
     """
     from .impedance_artifact import read_mimo_impedance
-    from .mimo_resume import stored_impedance
+    from .iterate_artifact import stored_impedance
 
     art = read_artifact(path, ("iterate-mimo", "impedance"), allow_incomplete=True)
     if art.kind == "iterate-mimo":

@@ -10,7 +10,7 @@ by frame as it is measured (:class:`.iterate_stream.MimoPassStream`).
 Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
 (see :func:`shaketest.chain.earthquake.pass_backend`: one noise realisation repeated every pass
 would be learnt by the drive update); the pass number also keeps a resumed run
-(:mod:`.mimo_resume`) identical to an uninterrupted one.
+(:func:`.iterate_artifact.resume_mimo_run`) identical to an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -173,8 +173,9 @@ class MimoTestRun:
             path, self.run.info, self.test.config.band)
 
     def resume(self) -> None:
-        """Read the run back up to its last complete pass (:mod:`.mimo_resume`)."""
-        from .mimo_resume import resume_mimo_run
+        """Read the run back up to its last complete pass
+        (:func:`.iterate_artifact.resume_mimo_run`)."""
+        from .iterate_artifact import resume_mimo_run
 
         self.run, self.source = resume_mimo_run(self.output, self.test,
                                                 self.test.new_backend().describe())
@@ -221,9 +222,9 @@ def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool
     :class:`.iterate_stream.MimoPassStream`). Returns the MimoRun.
 
     A resumed run starts from the last complete pass stored in ``output``
-    (:func:`shaketest.chain.mimo_resume.resume_mimo_run`) and plays the pass it stopped in again;
-    pass k's noise is seeded ``seed + k`` (counting the baseline), so it ends exactly as the
-    run would have without the interruption.
+    (:func:`shaketest.chain.iterate_artifact.resume_mimo_run`) and plays the pass it stopped
+    in again; pass k's noise is seeded ``seed + k`` (counting the baseline), so it ends exactly
+    as the run would have without the interruption.
 
     Raises
     ------

@@ -19,8 +19,9 @@ kept as far as it was measured under ``partial/`` (drive, acceleration, displace
 by the root attribute ``partial_pass`` (``index``, 0 for the baseline; ``compensation``;
 ``frames_done`` of ``n_frames``; ``samples``). It is no complete pass: it has no entry in
 ``metrics`` and readers of passes never see it. ``--resume`` drops it and plays it again
-(:mod:`shaketest.chain.mimo_resume`). A pass being measured is there too, in the artifact's
-temporary file, frame by frame (:class:`shaketest.chain.iterate_stream.MimoPassStream`).
+(:func:`shaketest.chain.iterate_artifact.resume_mimo_run`). A pass being measured is there
+too, in the artifact's temporary file, frame by frame
+(:class:`shaketest.chain.iterate_stream.MimoPassStream`).
 """
 
 from __future__ import annotations
