@@ -5,6 +5,10 @@ import pytest
 
 from shaketest.bench.commissioning import HELD_OUT_SEED, draw_table
 
+#: a table of the first held-out set (2000–2019), looked at since: the files-and-campaign test
+#: commissions it without spending a held-out seed
+LOOKED_AT_SEED = 2000
+
 
 @pytest.mark.parametrize("seed", range(HELD_OUT_SEED + 100, HELD_OUT_SEED + 120))
 def test_the_tables_lie_in_the_documented_ranges(seed):
@@ -40,9 +44,9 @@ def test_the_family_as_files_and_a_campaign_is_the_benchmark(tmp_path, capsys):
     from shaketest.commission.run import commission
     from shaketest.plant.table import join_spec, with_controller_of
 
-    seed = HELD_OUT_SEED
+    seed = LOOKED_AT_SEED
     code, out, err = run_cli(["bench", "--only", "commissioning", "--tables", "1",
-                              "--write-campaign", tmp_path], capsys)
+                              "--first-seed", seed, "--write-campaign", tmp_path], capsys)
     assert code == 0, err
     code, out, err = run_cli(["commission", "--plant", tmp_path / f"truth-{seed}.toml",
                               "--datasheet", tmp_path / f"datasheet-{seed}.toml", "--seed",

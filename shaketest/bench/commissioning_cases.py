@@ -56,13 +56,18 @@ def judge_run(run) -> dict:
 def run_case(truth_path: str, table_path: str, record: str, controller: str,
              out_dir: Path, seed: int, rehearse: bool = False) -> dict:
     """One record × controller on the true table with the commissioned settings (rehearsed on
-    the twin first when ``rehearse``); a refusal or a trip is returned as ``error``."""
+    the twin first when ``rehearse``); a refusal or a trip is returned as ``error``. A
+    controller that ``table_path`` marks not designed is refused as ``iterate --table`` refuses
+    it (``refused_not_designed``), before anything plays."""
     from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from ..chain.iterate import IterateConfig
     from ..chain.rehearse import rehearsal_record, run_rehearsed_test
     from ..errors import ShaketestError
-    from ..plant.table import join_spec
+    from ..plant.table import join_spec, not_designed
 
+    refused = not_designed(table_path, controller)
+    if refused is not None:  # what `iterate --table` refuses is counted as refused, not run
+        return {"error": refused.message("--allow-undesigned"), "refused_not_designed": True}
     test = EarthquakeTest(record=record, pga_g=PGA_G, controller=controller,
                           plant=join_spec(truth_path, table_path), seed=seed,
                           config=IterateConfig(iterations=PASSES))

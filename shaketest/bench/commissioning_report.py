@@ -137,6 +137,7 @@ def summary(rows: list[dict]) -> dict:
            "loops": len(loops), "loops_met_on_truth": sum(m["met_on_truth"] for m in loops),
            "loops_unstable_on_truth": sum(not m["stable"] for m in loops),
            "runs": len(runs), "run_errors": sum("error" in x for x in runs),
+           "runs_refused_not_designed": sum(bool(x.get("refused_not_designed")) for x in runs),
            "backstepping_cases": len(bs),
            "backstepping_cases_passed": sum(x.get("passed", False) for x in bs_ok),
            **{f"backstepping_{name}_passed": sum(name not in x["failing"] for x in bs_ok)
@@ -161,7 +162,10 @@ def _pct(x, digits: int = 1, sign: bool = True) -> str:
 
 
 def _failure(error: str) -> str:
-    """A run's error in a word or two: the loop diverged, an interlock tripped, or refused."""
+    """A run's error in a word or two: the loop diverged, an interlock tripped, refused as not
+    designed (its TABLE.toml's verdict), or refused."""
+    if "not designed" in error:
+        return "refused: not designed"
     if "no longer finite" in error:
         return "diverged"
     return "tripped" if "interlock tripped" in error else "refused"
@@ -256,7 +260,8 @@ def aggregate_markdown(s: dict) -> str:
              *share(s["tables_all_loops_met_on_truth"], n)),
             ("no designed loop unstable on the truth (linear, friction-free margins)",
              *every(s["loops"] - s["loops_unstable_on_truth"], s["loops"])),
-            ("every run completes: no divergence, trip or refusal (runs on the truth)",
+            ("every run completes: no divergence, trip or refusal (runs on the truth; "
+             f"{s['runs_refused_not_designed']} refused as not designed)",
              *every(s["runs"] - s["run_errors"], s["runs"])),
             ("backstepping meets the whole bound, ≥ 95 % of table × record cases",
              *share(s["backstepping_cases_passed"], cases)),

@@ -191,6 +191,13 @@ class InputCache:
             if table is None:
                 raise loc_of("table").error(f"names no file: {params['table']}")
             base = join_spec(base, str(table))
+        from ..plant.table import not_designed
+
+        found = None if params.get("allow_undesigned") else not_designed(
+            base, params["controller"])
+        if found is not None:  # a controller its TABLE.toml marks not designed
+            raise loc_of("table" if params.get("table") else "plant").error(
+                found.message("allow_undesigned = true"))
         if params["backend"] != "sim":
             return Resolved(record, base, {}, inputs)
         overrides = dict(params["plant_overrides"])

@@ -127,8 +127,11 @@ def register(app: typer.Typer) -> None:
     def bench(only: list[str] = typer.Option(None, "--only",
                                              help=f"Sections to run: {', '.join(SECTIONS)}."),
               tables: int = typer.Option(BENCH_COMMISSION_TABLES, "--tables", min=1,
-                                         help="commissioning: held-out tables to run (seeds "
-                                         f"{BENCH_COMMISSION_HELD_OUT_SEED} up)."),
+                                         help="commissioning: tables to run (seeds "
+                                         "--first-seed up)."),
+              first_seed: int = typer.Option(BENCH_COMMISSION_HELD_OUT_SEED, "--first-seed",
+                                             min=0, help="commissioning: the first table's "
+                                             "seed (the held-out set's, defaults.py)."),
               workers: int = typer.Option(BENCH_COMMISSION_WORKERS, "--workers", min=1,
                                           help="commissioning: tables run at once."),
               keep: Path = typer.Option(None, "--keep", help="commissioning: JSON-lines file "
@@ -146,7 +149,7 @@ def register(app: typer.Typer) -> None:
         if write_campaign is not None:
             from ..bench.commissioning_campaign import PLAN, SCRIPT, write_family
 
-            written = write_family(write_campaign, tables)
+            written = write_family(write_campaign, tables, first_seed)
             console.print(f"wrote {len(written)} files to {write_campaign}; then:\n"
                           f"  sh {write_campaign / SCRIPT}\n"
                           f"  shaketest campaign run {write_campaign / PLAN} --output "
@@ -162,7 +165,8 @@ def register(app: typer.Typer) -> None:
                                      f"{', '.join(SECTIONS)}", param_hint="--only")
         with step_reporter(json_out) as on_step:
             results = benchmarks.run_all(chosen, on_step=on_step, commissioning={
-                "tables": tables, "workers": workers, "keep": keep})
+                "tables": tables, "first_seed": first_seed, "workers": workers,
+                "keep": keep})
         if json_out:
             print_json(results)
             return

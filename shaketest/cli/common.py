@@ -61,6 +61,20 @@ def _with_table(ctx: typer.Context, table: str | None) -> str | None:
 TABLE = typer.Option(None, "--table", callback=_with_table,
                      help="TABLE.toml whose [controllers.*] and [controller_model] the plant "
                           "of --plant runs with (a commissioned table, docs/commissioning.md).")
+ALLOW_UNDESIGNED = typer.Option(
+    False, "--allow-undesigned", help="Play a controller that the TABLE.toml of --table (or "
+    "a TABLE.toml given as --plant) marks not designed: its gains miss their margins or trip "
+    "on the twin (docs/commissioning.md §6.4). Without it such a run is refused.")
+
+
+def refuse_not_designed(plant: str, controller: str, allow: bool) -> None:
+    """Refuse, before anything is written or moves, a controller that the plant spec's
+    TABLE.toml marks not designed (plant/table.py), unless ``--allow-undesigned``."""
+    from ..plant.table import refuse_not_designed as refuse
+
+    refuse(plant, controller, allow)
+
+
 SEED = seed_option()
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
 LIVE = typer.Option(False, "--live", help="Serve a live view of the test at "

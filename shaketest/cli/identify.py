@@ -9,6 +9,7 @@ import typer
 
 from .. import defaults, numbers
 from .common import (
+    ALLOW_UNDESIGNED,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -21,6 +22,7 @@ from .common import (
     dt_option,
     frame_progress,
     given,
+    refuse_not_designed,
 )
 
 BAND = typer.Option(defaults.BAND_HZ, "--band", help="Identification band LO HI, Hz.")
@@ -108,6 +110,7 @@ def _impedance_rows(s: dict) -> list[tuple[str, str]]:
 def register(app: typer.Typer) -> None:
     @app.command()
     def pretest(ctx: typer.Context, plant: str = PLANT, table: str = TABLE,
+                allow_undesigned: bool = ALLOW_UNDESIGNED,
                 controller: str = CONTROLLER, backend: str = BACKEND,
                 band: tuple[float, float] = BAND, level: str = LEVEL,
                 duration: float = DURATION, seed: int = SEED, white: str = WHITE,
@@ -117,6 +120,7 @@ def register(app: typer.Typer) -> None:
         """White-noise pretest (Step 1): band-limited random drive, recorded response."""
         from .output import print_json
 
+        refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         config = _pretest_config(band, level, duration, seed, white,
                                  defaults.FIT_PRETEST_LEVEL and not given(ctx, "level"))
@@ -150,7 +154,7 @@ def register(app: typer.Typer) -> None:
         nperseg: int | None = typer.Option(None, "--nperseg", callback=checked(numbers.nperseg),
                                            help="Welch segment, samples "
                                            "(default ≈ 2 cycles of LO, a power of two)."),
-        plant: str = PLANT, table: str = TABLE,
+        plant: str = PLANT, table: str = TABLE, allow_undesigned: bool = ALLOW_UNDESIGNED,
         controller: str = CONTROLLER, backend: str = BACKEND,
         level: str = LEVEL, duration: float = DURATION, seed: int = SEED, white: str = WHITE,
         pretest_output: Path | None = typer.Option(None, "--pretest-output", help="Where the "
@@ -162,6 +166,8 @@ def register(app: typer.Typer) -> None:
         from ..chain.impedance_artifact import identify_pretest
         from .output import print_json
 
+        if pretest_file is None:  # the pretest plays the controller on the table
+            refuse_not_designed(plant, controller, allow_undesigned)
         out: dict = {}
         written = []
         checked_output(output, inputs={"PRETEST": pretest_file, "--plant": plant, "--table": table},

@@ -10,6 +10,7 @@ from .. import defaults
 from ..signals.units import G
 from .common import (
     ACCEPT,
+    ALLOW_UNDESIGNED,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -23,6 +24,7 @@ from .common import (
     checked_output,
     dt_option,
     live_option,
+    refuse_not_designed,
     verdict_table,
 )
 
@@ -118,6 +120,7 @@ def register(app: typer.Typer) -> None:
                     f"{100 * defaults.CONDITIONING_SPECTRUM_TOLERANCE:g} % (its TRS is then "
                     "also judged against the record as given)."),
                 controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+                allow_undesigned: bool = ALLOW_UNDESIGNED,
                 backend: str = BACKEND,
                 seed: int = SEED,
                 iterations: int = typer.Option(defaults.ITERATIONS, "--iterations",
@@ -168,6 +171,7 @@ def register(app: typer.Typer) -> None:
         from .output import console, err_console, print_json
 
         accepted = parse_accept(accept)
+        refuse_not_designed(plant, controller, allow_undesigned)
 
         target = resume if resume is not None else output
         checked_output(target, inputs={"--record": record, "--inverse": inverse,

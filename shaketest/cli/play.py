@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from .common import (
+    ALLOW_UNDESIGNED,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -20,6 +21,7 @@ from .common import (
     checked_output,
     frame_progress,
     live_option,
+    refuse_not_designed,
 )
 
 
@@ -33,7 +35,7 @@ def register(app: typer.Typer) -> None:
              rate: float = typer.Option(None, "--rate",
                                         help="Sample rate, Hz, of a CSV without a time column."),
              backend: str = BACKEND, plant: str = PLANT, table: str = TABLE,
-             controller: str = CONTROLLER,
+             controller: str = CONTROLLER, allow_undesigned: bool = ALLOW_UNDESIGNED,
              seed: int = SEED,
              output: Path = typer.Option(Path("play.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
@@ -48,6 +50,7 @@ def register(app: typer.Typer) -> None:
         from ..chain.play import play as play_prepared
         from .output import console, print_json
 
+        refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"FILE": file, "--plant": plant, "--table": table},
                        overwrite=overwrite)
         prepared = load_drive(file, units, rate)

@@ -9,6 +9,7 @@ import typer
 from .. import defaults
 from .common import (
     ACCEPT,
+    ALLOW_UNDESIGNED,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -24,6 +25,7 @@ from .common import (
     frame_progress,
     judged,
     live_option,
+    refuse_not_designed,
 )
 
 
@@ -36,6 +38,7 @@ def register(app: typer.Typer) -> None:
                                                   "given: the default, lowered to what the "
                                                   "table and its specimen can take)."),
              controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+             allow_undesigned: bool = ALLOW_UNDESIGNED,
              backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
@@ -51,6 +54,7 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, print_json
 
+        refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing

@@ -9,6 +9,7 @@ import typer
 from .. import defaults as D
 from .common import (
     ACCEPT,
+    ALLOW_UNDESIGNED,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -24,6 +25,7 @@ from .common import (
     frame_progress,
     judged,
     live_option,
+    refuse_not_designed,
 )
 
 SPECIMEN = typer.Option(None, "--specimen-channel",
@@ -46,6 +48,7 @@ def register(app: typer.Typer) -> None:
                                                    "take)."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
               plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
+              allow_undesigned: bool = ALLOW_UNDESIGNED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               accept: list[str] = ACCEPT,
@@ -61,6 +64,7 @@ def register(app: typer.Typer) -> None:
         from .output import console, print_json
 
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
+        refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)
@@ -125,6 +129,7 @@ def register(app: typer.Typer) -> None:
                                          help="Pause after each beat, s."),
              specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
+              allow_undesigned: bool = ALLOW_UNDESIGNED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
@@ -136,6 +141,7 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, print_json
 
+        refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = BeatSpec(freq, amplitude * G, cycles, beats, pause)
         table = make_backend(backend, plant=plant, controller=controller, seed=seed)

@@ -12,6 +12,7 @@ goes (``--plant`` with ``--table``, a campaign's ``table`` key).
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 from .model import PlantParams
 
@@ -69,3 +70,61 @@ def knowledge_of(plant: PlantParams) -> PlantParams:
                                friction=plant.controller_friction, model_hydraulics=None,
                                model_payload=None, model_sensors=None, model_friction=None,
                                model_mass=None, name=f"{plant.name} (data sheet)")
+
+
+@dataclass(frozen=True)
+class NotDesigned:
+    """A controller that a commissioned TABLE.toml marks not designed
+    (``[commissioning.margins.NAME] met = false``, docs/commissioning.md §6, §6.3)."""
+
+    table: str                # the TABLE.toml
+    controller: str
+    limiting: str             # the part of the table the commissioning names
+    designed: tuple           # the controllers the same file marks designed
+
+    def message(self, override: str) -> str:
+        """One line: the file, the controller, the limiting part and the two fixes."""
+        other = (f"run a controller designed there ({' or '.join(self.designed)})"
+                 if self.designed else "no controller is designed there")
+        return (f"{self.table}: [commissioning.margins.{self.controller}] marks "
+                f"{self.controller} not designed (limiting: {self.limiting}); {other}, or "
+                f"play its gains anyway with {override}")
+
+
+def commissioned_file(spec: str) -> str | None:
+    """The TABLE.toml whose controllers ``spec`` runs with: the table of ``PLANT@TABLE.toml``,
+    or a plant file that is itself a commissioned table (its twin); else None."""
+    plant, table = split_spec(str(spec))
+    return table if table is not None else (plant if plant.endswith(".toml") else None)
+
+
+def not_designed(spec: str, controller: str) -> NotDesigned | None:
+    """What refuses ``controller`` on ``spec``, or None (designed, or not commissioned)."""
+    import tomllib
+
+    path = commissioned_file(spec)
+    if path is None:
+        return None
+    try:
+        with open(path, "rb") as f:
+            margins = tomllib.load(f).get("commissioning", {}).get("margins", {})
+    except (OSError, tomllib.TOMLDecodeError):
+        return None  # the plant's own loader names an unreadable file
+    verdict = margins.get(controller) if isinstance(margins, dict) else None
+    if not isinstance(verdict, dict) or verdict.get("met", True) is not False:
+        return None
+    designed = tuple(k for k, v in margins.items()
+                     if isinstance(v, dict) and v.get("met") is True)
+    return NotDesigned(str(path), controller, str(verdict.get("limiting") or "unknown"),
+                       designed)
+
+
+def refuse_not_designed(spec: str, controller: str, allow: bool = False,
+                        override: str = "--allow-undesigned") -> None:
+    """Raise InputError when ``spec``'s TABLE.toml marks ``controller`` not designed and
+    ``allow`` is False; ``override`` names the flag or key that allows it."""
+    from ..errors import InputError
+
+    found = None if allow else not_designed(spec, controller)
+    if found is not None:
+        raise InputError(found.message(override))

@@ -18,6 +18,7 @@ from ..campaign.keys import (
     Location,
     _backend,
     _band,
+    _boolean,
     _choice,
     _controller,
     _integer,
@@ -71,7 +72,8 @@ def _share(value):
 SCHEMA = {
     "table": {"plant": (_text, QUALIFY_PLANT), "backend": (_backend, BACKEND),
               "controller": (_controller, CONTROLLER),
-              "seed": (_integer(0, "a seed"), SEED)},
+              "seed": (_integer(0, "a seed"), SEED),
+              "allow_undesigned": (_boolean, False)},
     "specimen": {"mass": (_number(what="a mass in kg"), None),
                  "frequency": (_number(what="a frequency in Hz"), None),
                  "damping": (_number(upper=1.0, what="a damping ratio"), None)},
@@ -185,12 +187,17 @@ def specimen_overrides(specimen: dict) -> dict:
 def _check_table(path: Path, lines: KeyLines, out: dict) -> None:
     """A plant file relative to the plan; the plant with the plan's specimen must load."""
     from ..errors import PresetError
-    from ..plant.presets import is_plant_file, load_preset
+    from ..plant.presets import load_preset
+    from ..plant.table import not_designed
 
     table = out["table"]
-    plant = Path(table["plant"])
-    if is_plant_file(table["plant"]) and not plant.is_absolute():
-        table["plant"] = str(path.parent / plant)
+    table["plant"] = _relative_to_plan(path, table["plant"])
+    if not table["allow_undesigned"]:  # kept out of the steps' inputs unless given
+        del table["allow_undesigned"]
+        found = not_designed(table["plant"], table["controller"])
+        if found is not None:
+            raise Location(str(path), lines, ("table",), "controller").error(
+                found.message("[table] allow_undesigned = true"))
     try:
         load_preset(table["plant"], specimen_overrides(out["specimen"]))
     except PresetError as exc:
@@ -198,6 +205,19 @@ def _check_table(path: Path, lines: KeyLines, out: dict) -> None:
             "table",)
         raise Location(str(path), lines, where, None if where == ("specimen",) else
                        "plant").error(f"does not make a plant: {exc}") from None
+
+
+def _relative_to_plan(path: Path, spec: str) -> str:
+    """A plant spec with its files (``PLANT@TABLE.toml``: both) relative to the plan."""
+    from ..plant.presets import is_plant_file
+    from ..plant.table import join_spec, split_spec
+
+    def resolve(part):
+        return (str(path.parent / part) if is_plant_file(part) and not Path(part).is_absolute()
+                else part)
+
+    plant, table = split_spec(spec)
+    return join_spec(resolve(plant), None if table is None else resolve(table))
 
 
 def _check_rrs(path: Path, lines: KeyLines, rrs: dict) -> None:
