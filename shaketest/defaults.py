@@ -376,12 +376,16 @@ COMMISSION_SINE_S = 6.0
 #: written (docs/commissioning.md §6.3): a loop that meets its linear margins can still diverge in
 #: the nonlinear table within seconds of such a drive
 COMMISSION_TWIN_CHECK_S = 30.0
+#: most runs the twin check plays for one controller (members × the friction observers'
+#: back-offs, docs/commissioning.md §6.4) before it marks the controller not designed
+COMMISSION_TWIN_CHECK_PLAYS = 16
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned, runs 3 records × 3 controllers and El Centro once rehearsed, 4–6 min here
 BENCH_COMMISSION_TABLES = 3
-#: first held-out seed of the commissioning benchmark: seeds 0–3 were looked at while the method
-#: was written (tuning), 1000–1002 were run with an earlier version of it (docs/commissioning.md §8)
-BENCH_COMMISSION_HELD_OUT_SEED = 2000
+#: first held-out seed of the commissioning benchmark (`--first-seed`): seeds 0–3 and 3000–3299
+#: are tuning, 1000–1002 were run with an earlier version of the method, 2000–2019 were the first
+#: held-out set and have all been looked at since; 2020 up are held out (docs/commissioning.md §8)
+BENCH_COMMISSION_HELD_OUT_SEED = 2020
 #: commissioning tables run at once by `shaketest bench --only commissioning` (--workers)
 BENCH_COMMISSION_WORKERS = 1
 #: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the

@@ -1,7 +1,7 @@
 """A controller that a commissioned TABLE.toml marks not designed is refused, before anything is
 written or moves, by every command that plays it, by a campaign and by a qualification plan;
 ``--allow-undesigned`` (``allow_undesigned = true``) plays it anyway (docs/commissioning.md
-§6.4)."""
+§6.5)."""
 
 import pytest
 from cli_helpers import run_cli

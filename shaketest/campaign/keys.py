@@ -188,7 +188,7 @@ def run_keys() -> dict[str, Key]:
         "controller": Key(both, _controller, test.controller),
         "plant": Key(both, _text, test.plant),
         "table": Key(both, _table_file, None, sim_only=True),
-        # play a controller the table marks not designed (docs/commissioning.md §6.4)
+        # play a controller the table marks not designed (docs/commissioning.md §6.5)
         "allow_undesigned": Key(both, _boolean, False, sim_only=True, optional=True),
         "friction_scale": Key(both, _number(what="a factor"), 1.0, sim_only=True),
         "model_friction_scaled": Key(both, _boolean, False, sim_only=True),

@@ -64,7 +64,7 @@ TABLE = typer.Option(None, "--table", callback=_with_table,
 ALLOW_UNDESIGNED = typer.Option(
     False, "--allow-undesigned", help="Play a controller that the TABLE.toml of --table (or "
     "a TABLE.toml given as --plant) marks not designed: its gains miss their margins or trip "
-    "on the twin (docs/commissioning.md §6.4). Without it such a run is refused.")
+    "on the twin (docs/commissioning.md §6.5). Without it such a run is refused.")
 
 
 def refuse_not_designed(plant: str, controller: str, allow: bool) -> None:

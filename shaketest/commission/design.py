@@ -25,6 +25,15 @@ from ..plant.linear import loop_margins
 CROSSOVERS_HZ = tuple(float(f) for f in np.geomspace(40.0, 1.0, 17))
 #: backstepping's λ² tried, 1/s², largest first (λ² sets how hard e2 is driven: its loop's speed)
 LAMBDA2 = (3e5, 2e5, 1e5, 7e4, 5e4, 3e4, 2e4, 1e4, 5e3)
+#: backstepping's second tier, tried after every λ² with the data sheet's other gains
+#: (docs/commissioning.md §6.4): softer c3 (1/s), c4 (1/s) and load-observer corner (Hz), each
+#: (c3, c4, corner) with every λ², the largest λ² first; None keeps the data sheet's value
+SOFT_C3 = (None, 100.0)
+SOFT_C4 = (None, 100.0)
+SOFT_LOAD_OBSERVER_HZ = (None, 10.0, 0.0)
+#: the friction observers' gains μ0, μ1 divided by these, in turn, on a member that trips or
+#: diverges on the twin, before the next member is tried (twin_check.py, §6.4)
+OBSERVER_BACKOFF = (3.0, 10.0)
 #: PID's integral per proportional gain, 1/s, and TVC's velocity and acceleration feedback per
 #: displacement gain, s and s²: the paper's ratios (presets/paper.toml), kept as the gains scale
 PID_KI_RATIO = 0.02
@@ -78,7 +87,37 @@ def candidates(controller: str, twin) -> list:
         return [dataclasses.replace(base, kd=f * per_hz, kv=TVC_KV_RATIO * f * per_hz,
                                     ka=TVC_KA_RATIO * f * per_hz, feedforward=True)
                 for f in CROSSOVERS_HZ]
-    return [dataclasses.replace(base, lambda2=lam) for lam in LAMBDA2]
+    sheet, *soft = backstepping_tiers(base)
+    members = [(*sheet, lam) for lam in LAMBDA2]               # the data sheet's gains first
+    members += [(*tier, lam) for lam in LAMBDA2 for tier in soft]  # then softer, fastest first
+    return [observers_at_rate(dataclasses.replace(base, c3=c3, c4=c4, load_observer=lo,
+                                                  lambda2=lam), base)
+            for c3, c4, lo, lam in members]
+
+
+def backstepping_tiers(base) -> list:
+    """(c3, c4, load-observer corner) of each tier, the data sheet's first."""
+    tiers = [(base.c3 if c3 is None else c3, base.c4 if c4 is None else c4,
+              base.load_observer if lo is None else lo)
+             for c3 in SOFT_C3 for c4 in SOFT_C4 for lo in SOFT_LOAD_OBSERVER_HZ]
+    return list(dict.fromkeys(tiers))  # the sheet's own values may repeat a soft one
+
+
+def observers_at_rate(gains, sheet):
+    """``gains`` with the friction observers' μ0, μ1 lowered in proportion to λ² below the
+    data sheet's λ², never raised: the observer loop's rate μ0 γ0 |∂φ1/∂v| / λ²
+    (docs/control-design.md §5) stays at most the data sheet's (docs/commissioning.md §6.4)."""
+    scale = min(1.0, gains.lambda2 / sheet.lambda2)
+    return dataclasses.replace(gains, mu0=sheet.mu0 * scale, mu1=sheet.mu1 * scale)
+
+
+def observer_backoffs(controller: str, gains) -> list:
+    """``gains`` and, for backstepping, the same member with its friction observers' gains
+    divided by each of OBSERVER_BACKOFF: what the twin check tries in turn."""
+    if controller != "backstepping":
+        return [gains]
+    return [gains] + [dataclasses.replace(gains, mu0=gains.mu0 / k, mu1=gains.mu1 / k)
+                      for k in OBSERVER_BACKOFF]
 
 
 def worst_margins(plants, controller: str, gains, freqs) -> dict:

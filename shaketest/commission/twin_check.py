@@ -13,9 +13,17 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..defaults import COMMISSION_TWIN_CHECK_S, SEED
+from ..defaults import COMMISSION_TWIN_CHECK_PLAYS, COMMISSION_TWIN_CHECK_S, SEED
 from ..errors import BackendError
-from .design import Design, Margins, candidates, design_freqs, limiting_part, worst_margins
+from .design import (
+    Design,
+    Margins,
+    candidates,
+    design_freqs,
+    limiting_part,
+    observer_backoffs,
+    worst_margins,
+)
 
 
 def play_on_twin(twin, controller: str, gains, seed: int = SEED,
@@ -39,9 +47,12 @@ def play_on_twin(twin, controller: str, gains, seed: int = SEED,
 
 def checked_design(d: Design, twin, linear, corners: list, parts: dict | None = None,
                    margins: Margins = Margins(), seed: int = SEED,
-                   duration: float = COMMISSION_TWIN_CHECK_S) -> Design:
+                   duration: float = COMMISSION_TWIN_CHECK_S,
+                   plays: int = COMMISSION_TWIN_CHECK_PLAYS) -> Design:
     """``d`` if it plays on ``twin``; else the fastest slower member of its family that meets
-    ``margins`` on ``linear`` and ``corners`` and plays; else ``d`` marked not met, its
+    ``margins`` on ``linear`` and ``corners`` and plays — each member tried as it is, then
+    (backstepping) with its friction observers' gains backed off (design.py
+    :func:`observer_backoffs`), at most ``plays`` runs in all; else ``d`` marked not met, its
     limiting part the one of ``parts`` nearest the frequency where its loop comes closest to
     −1 (design.py's rule), named as found by the run on the twin.
 
@@ -54,16 +65,21 @@ def checked_design(d: Design, twin, linear, corners: list, parts: dict | None = 
     family = candidates(d.controller, linear)
     start = next(i for i, g in enumerate(family) if g == d.gains)
     tried = []
-    for gains in family[start:]:
-        m = d.margins if gains == d.gains else worst_margins(
-            [linear, *corners], d.controller, gains, design_freqs(linear))
+    for member in family[start:]:
+        if len(tried) >= plays:
+            break
+        m = d.margins if member == d.gains else worst_margins(
+            [linear, *corners], d.controller, member, design_freqs(linear))
         if not margins.met(m):
             continue
-        stopped = play_on_twin(twin, d.controller, gains, seed, duration)
-        tried.append({"gains": label(d.controller, gains), "stopped": stopped})
-        if stopped is None:
-            return dataclasses.replace(d, gains=gains, margins=m,
-                                       twin_check=twin_record(tried, duration))
+        for gains in observer_backoffs(d.controller, member):  # μ0, μ1 only: same margins
+            if len(tried) >= plays:
+                break
+            stopped = play_on_twin(twin, d.controller, gains, seed, duration)
+            tried.append({"gains": label(d.controller, gains), "stopped": stopped})
+            if stopped is None:
+                return dataclasses.replace(d, gains=gains, margins=m,
+                                           twin_check=twin_record(tried, duration))
     part = limiting_part(d.margins["modulus_margin_hz"], parts or {})
     return dataclasses.replace(d, met=False, limiting=f"{part}: trips or diverges on the twin",
                                twin_check=twin_record(tried, duration))
@@ -72,7 +88,8 @@ def checked_design(d: Design, twin, linear, corners: list, parts: dict | None = 
 def label(controller: str, gains) -> str:
     """The gain that sets the member's speed (design.py's family parameter)."""
     if controller == "backstepping":
-        return f"lambda2={gains.lambda2:g}"
+        return (f"lambda2={gains.lambda2:g} c3={gains.c3:g} c4={gains.c4:g} "
+                f"load_observer={gains.load_observer:g} mu0={gains.mu0:g}")
     return f"kp={gains.kp:g}" if controller == "pid" else f"kd={gains.kd:g}"
 
 
