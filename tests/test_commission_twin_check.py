@@ -80,12 +80,19 @@ def test_the_friction_observers_at_the_data_sheets_rate_play_where_its_gains_div
     """Tuning seed 3105 (a 253 kg specimen at 7.8 Hz on 89 kg): λ² = 3·10⁴ meets the margins
     (the observers are not in the friction-free loop), yet with the data sheet's μ0 the twin's
     run trips; μ0 lowered with λ² (the observer loop's rate kept) plays (§6.4)."""
-    from shaketest.commission.design import design_freqs, observers_at_rate, worst_margins
+    from shaketest.commission.design import (
+        design_freqs,
+        observers_at_rate,
+        table_share,
+        worst_margins,
+    )
 
     plant, sheet = _known(3105)
     fast = dataclasses.replace(sheet, lambda2=3e4)
-    scaled = observers_at_rate(fast, sheet)
-    assert scaled.mu0 == pytest.approx(0.3 * sheet.mu0)
+    share = table_share(plant)
+    assert share == pytest.approx(plant.payload.table_mass / plant.payload.total_mass)
+    scaled = observers_at_rate(fast, sheet, share)
+    assert scaled.mu0 == pytest.approx(0.3 * share * sheet.mu0)
     linear = _linear(plant)
     freqs = design_freqs(linear)
     assert (worst_margins([linear], "backstepping", fast, freqs)

@@ -90,9 +90,20 @@ def candidates(controller: str, twin) -> list:
     sheet, *soft = backstepping_tiers(base)
     members = [(*sheet, lam) for lam in LAMBDA2]               # the data sheet's gains first
     members += [(*tier, lam) for lam in LAMBDA2 for tier in soft]  # then softer, fastest first
+    light = table_share(twin)
     return [observers_at_rate(dataclasses.replace(base, c3=c3, c4=c4, load_observer=lo,
-                                                  lambda2=lam), base)
+                                                  lambda2=lam), base, light)
             for c3, c4, lo, lam in members]
+
+
+def table_share(twin) -> float:
+    """m_t / m_c: the mass that moves rigidly with the piston over the controller's mass (the
+    weighed total), at most 1; 1 on a rigid payload. Above a specimen's frequency the table
+    moves m_c/m_t times as much per unit force as the controller's one-mass model expects."""
+    pl = twin.payload
+    if pl.type != "sdof":
+        return 1.0
+    return min(1.0, pl.table_mass / twin.controller_mass)
 
 
 def backstepping_tiers(base) -> list:
@@ -103,11 +114,13 @@ def backstepping_tiers(base) -> list:
     return list(dict.fromkeys(tiers))  # the sheet's own values may repeat a soft one
 
 
-def observers_at_rate(gains, sheet):
+def observers_at_rate(gains, sheet, table_share: float = 1.0):
     """``gains`` with the friction observers' μ0, μ1 lowered in proportion to λ² below the
-    data sheet's λ², never raised: the observer loop's rate μ0 γ0 |∂φ1/∂v| / λ²
-    (docs/control-design.md §5) stays at most the data sheet's (docs/commissioning.md §6.4)."""
-    scale = min(1.0, gains.lambda2 / sheet.lambda2)
+    data sheet's λ² and to ``table_share`` (m_t/m_c, :func:`table_share`), never raised: the
+    observer loop's rate μ0 γ0 |∂φ1/∂v| / λ² (docs/control-design.md §5), times the table's
+    lightness above its specimen m_c/m_t, stays at most the data sheet's on a rigid table
+    (docs/commissioning.md §6.4)."""
+    scale = min(1.0, gains.lambda2 / sheet.lambda2) * min(1.0, table_share)
     return dataclasses.replace(gains, mu0=sheet.mu0 * scale, mu1=sheet.mu1 * scale)
 
 
