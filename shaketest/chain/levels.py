@@ -297,3 +297,35 @@ def level_summary(run) -> list[dict]:
             entry["stop_reason"] = state.reasons[i]
         out.append(entry)
     return out
+
+
+# --- reading a staged run's artifact back (schema 2; schema 1 reads as 100 %) ---
+
+def pass_level(art, index: int | None = None) -> float:
+    """The level (fraction) pass ``index`` played at (default: the last complete); 1 in an
+    artifact of a run that was not staged (schema version 1)."""
+    entries = [e for e in art.attrs.get("iterations", []) if e["complete"]]
+    entry = entries[-1] if index is None and entries else next(
+        (e for e in entries if e["index"] == index), {})
+    return float(entry.get("level", 1.0))
+
+
+def top_level_passes(art) -> list[int]:
+    """The complete passes of the highest level played: those a staged run's verdict judges
+    (every complete pass of a run that was not staged)."""
+    entries = [e for e in art.attrs.get("iterations", []) if e["complete"]]
+    if not entries:
+        return []
+    top = max(float(e.get("level", 1.0)) for e in entries)
+    return [e["index"] for e in entries if float(e.get("level", 1.0)) == top]
+
+
+def reference_at(art, index: int | None = None) -> tuple[Trace, Trace]:
+    """The reference acceleration and displacement pass ``index`` was to reproduce: the
+    stored reference scaled by the pass's level (:func:`pass_level`)."""
+    ref = art.trace("reference/acceleration", "reference")
+    ref_d = art.trace("reference/displacement", "reference displacement")
+    level = pass_level(art, index)
+    if level == 1.0:
+        return ref, ref_d
+    return ref.with_data(level * ref.data), ref_d.with_data(level * ref_d.data)

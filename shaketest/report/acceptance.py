@@ -135,7 +135,8 @@ def declared_noise(art: Artifact) -> float:
 
 def recompute_iterate(art: Artifact) -> Recomputation:
     """Recompute every complete pass's metrics of an iterate artifact (see module doc)."""
-    from ..chain.iterate_artifact import achieved, reference_at
+    from ..chain.iterate_artifact import achieved
+    from ..chain.levels import reference_at
 
     band = iterate_band(art)
     extra = {"signal_band": signal_band(art), "acceleration_noise": declared_noise(art)}
@@ -222,7 +223,8 @@ def iterate_spectrum_check(art: Artifact, tolerance=DEFAULT_TOLERANCE,
     """:func:`spectrum_check` of an iterate run's pass ``index`` (default: the last complete),
     in its metrics' band; the reference's spectrum is taken from ``cache`` (the
     :func:`recompute_iterate` metrics' own) when it holds it at these frequencies."""
-    from ..chain.iterate_artifact import achieved, pass_level, reference_at
+    from ..chain.iterate_artifact import achieved
+    from ..chain.levels import pass_level, reference_at
 
     fm = art.attrs.get("final_metrics") or {}
     band = tuple(fm.get("spectrum_band_hz") or SPECTRUM_BAND_HZ)

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..chain.iterate_artifact import achieved, reference_at
+from ..chain.iterate_artifact import achieved
+from ..chain.levels import reference_at
 from ..signals.metrics import welch_psd
 from . import style
 from .acceptance import Recomputation, SpectrumCheck, iterate_band

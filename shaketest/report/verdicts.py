@@ -56,7 +56,7 @@ def iterate_verdict(art: Artifact, rc: Recomputation, tolerance=None,
                     accept: dict | None = None) -> RunVerdict:
     """Every recomputed pass judged; the best (:func:`~shaketest.signals.criteria.best_index`)
     carries the warnings of criteria worsening pass after pass."""
-    from ..chain.iterate_artifact import reference_at, top_level_passes
+    from ..chain.levels import reference_at, top_level_passes
 
     spec = report_spec(art, tolerance, accept)
     judged = set(top_level_passes(art))  # a staged run is judged at its highest level
@@ -86,7 +86,8 @@ def sine_verdict(art: Artifact, rc: Recomputation, accept: dict | None = None) -
 def lab_scores(art: Artifact, rc: Recomputation, check) -> dict:
     """Anderson's (2004) score and the NCREE triple of the pass shown
     (:mod:`shaketest.signals.gof`), from the spectra of its response-spectrum check."""
-    from ..chain.iterate_artifact import achieved, reference_at
+    from ..chain.iterate_artifact import achieved
+    from ..chain.levels import reference_at
     from ..signals.gof import anderson, ncree
 
     r = reference_at(art, rc.best)[0].data
