@@ -203,7 +203,9 @@ def connect(scheduler: str):
     InputError
         If dask.distributed is not installed.
     BackendError
-        If no scheduler answers within :data:`CONNECT_TIMEOUT_S`.
+        If no scheduler answers within :data:`CONNECT_TIMEOUT_S`, or a worker cannot load
+        shaketest (:class:`shaketest.campaign.dask_worker.Preload`, registered here, imports
+        the stages and loads the kernel on every worker before its first run).
     """
     try:
         from distributed import Client
@@ -211,10 +213,20 @@ def connect(scheduler: str):
         raise InputError("--scheduler needs dask.distributed: pip install "
                          "'shaketest[dask]'") from None
     try:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except OSError as exc:
         raise BackendError(f"--scheduler {scheduler}: no Dask scheduler answers ({exc}); "
                            "start one with `dask scheduler`") from None
+    from .dask_worker import register_preload
+
+    try:
+        register_preload(client)  # each worker imports and loads the kernel once, now
+    except Exception as exc:
+        client.close()
+        raise BackendError(f"--scheduler {scheduler}: a Dask worker could not load shaketest "
+                           f"({type(exc).__name__}: {exc}); install the same shaketest on "
+                           "every worker") from None
+    return client
 
 
 def _dask(specs: list, output: str, client) -> Iterator[tuple]:
