@@ -34,6 +34,9 @@ class RunOutcome:
         ``skipped``: its artifact was already complete and verified.
     wall_s : float
         Wall time of the run, s.
+    cpu_s : float
+        CPU time of the process that ran it, over the run, s (on a loaded machine the wall
+        time says little of a run's cost; this does).
     simulated_s : float
         Table time played (pretest and every pass, or the sine), s.
     sha256 : str or None
@@ -56,6 +59,7 @@ class RunOutcome:
     traceback: str | None = None
     host: str = ""
     metrics: dict = field(default_factory=dict)
+    cpu_s: float = 0.0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -197,7 +201,7 @@ def execute_run(spec: RunSpec, output: str) -> RunOutcome:
     output : str
         Campaign output folder (must be the same path on every worker).
     """
-    t0, started = time.perf_counter(), time.time()
+    t0, started, c0 = time.perf_counter(), time.time(), time.process_time()
     host = f"{socket.gethostname()}:{os.getpid()}"
     path = artifact_path(output, spec.name)
     try:
@@ -207,7 +211,8 @@ def execute_run(spec: RunSpec, output: str) -> RunOutcome:
         from ..artifacts import file_digest
 
         outcome = RunOutcome(spec.name, "done", time.perf_counter() - t0, played,
-                             file_digest(path), host=host, metrics=metrics)
+                             file_digest(path), host=host, metrics=metrics,
+                             cpu_s=time.process_time() - c0)
         write_outcome(output, outcome)
         return outcome
     except KeyboardInterrupt:

@@ -26,8 +26,8 @@ from pathlib import Path
 from ..errors import BackendError, InputError, Interrupted, ShaketestError
 from .manifest import (
     MANIFEST,
+    Bookkeeper,
     read_manifest,
-    record_outcome,
     utc_now,
     verified,
     write_manifest,
@@ -314,31 +314,36 @@ def run_campaign(campaign: Campaign, output, workers: int = 1, scheduler: str | 
                         on_progress)
 
 
-def _adopt_reports(campaign, output, manifest) -> int:
+def _adopt_reports(campaign, output, keeper: Bookkeeper, unverified=None) -> set:
     """Record every run whose worker reported it finished (``<name>.outcome.json``, with the
-    digest of the artifact still there) but whose answer never reached the manifest; how many."""
+    digest of the artifact still there) but whose answer never reached the manifest; the
+    names of those recorded. ``unverified``: the runs not verified already (default: all
+    not :func:`verified` now)."""
     from ..artifacts import file_digest
 
-    adopted = 0
-    for spec in campaign.runs:
-        if verified(spec, output, manifest):
-            continue
+    manifest = keeper.manifest
+    if unverified is None:
+        unverified = [s for s in campaign.runs if not verified(s, output, manifest)]
+    adopted = set()
+    for spec in unverified:
         outcome = read_outcome(output, spec.name)
         path = artifact_path(output, spec.name)
         if (outcome is None or outcome.status != "done" or not path.is_file()
                 or file_digest(path) != outcome.sha256):
             continue
-        record_outcome(output, manifest, spec, outcome)
-        adopted += verified(spec, output, manifest)
+        keeper.record(spec, outcome)
+        if verified(spec, output, manifest):
+            adopted.add(spec.name)
     return adopted
 
 
-def _interrupted(campaign, output, manifest, streams) -> CampaignInterrupted:
+def _interrupted(campaign, output, keeper, streams) -> CampaignInterrupted:
     """Stop the workers, record what finished, and say so."""
     for stream in streams:
         stream.close()  # a pool's workers are terminated (see _pool)
-    _adopt_reports(campaign, output, manifest)
-    done = sum(verified(s, output, manifest) for s in campaign.runs)
+    _adopt_reports(campaign, output, keeper)
+    keeper.flush()
+    done = sum(verified(s, output, keeper.manifest) for s in campaign.runs)
     left = len(campaign.runs) - done
     return CampaignInterrupted(
         f"campaign interrupted: the workers are stopped; {done} of {len(campaign.runs)} runs "
@@ -347,8 +352,10 @@ def _interrupted(campaign, output, manifest, streams) -> CampaignInterrupted:
 
 
 def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progress):
-    _adopt_reports(campaign, output, manifest)  # finished before an interruption
-    todo = [s for s in campaign.runs if not verified(s, output, manifest)]
+    keeper = Bookkeeper(output, manifest)
+    unverified = [s for s in campaign.runs if not verified(s, output, manifest)]
+    adopted = _adopt_reports(campaign, output, keeper, unverified)  # finished before a stop
+    todo = [s for s in unverified if s.name not in adopted]
     pending = {s.name for s in todo}
     outcomes = {s.name: RunOutcome(s.name, "skipped") for s in campaign.runs
                 if s.name not in pending}
@@ -362,7 +369,7 @@ def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progres
         for stream, width, count in phases:
             left = count
             for spec, outcome in stream:
-                record_outcome(output, manifest, spec, outcome)
+                keeper.record(spec, outcome)
                 outcomes[spec.name] = outcome
                 left -= 1
                 progress.done += outcome.status == "done"
@@ -370,7 +377,9 @@ def _execute(campaign, output, manifest, workers, scheduler, confirm, on_progres
                 progress.running, progress.last = min(width, left), outcome
                 _notify(on_progress, progress)
     except KeyboardInterrupt:
-        raise _interrupted(campaign, output, manifest, [s for s, _, _ in phases]) from None
+        raise _interrupted(campaign, output, keeper, [s for s, _, _ in phases]) from None
+    finally:
+        keeper.flush()
     return CampaignResult([outcomes[s.name] for s in campaign.runs if s.name in outcomes],
                           [s.name for s in campaign.runs if s.name not in outcomes])
 
