@@ -260,7 +260,8 @@ def _require_finite(path: Path, artifact: Artifact) -> None:
 
 
 def read_artifact(path, kind: str | tuple[str, ...] | None = None,
-                  allow_incomplete: bool = False) -> Artifact:
+                  allow_incomplete: bool = False, only: tuple[str, ...] | None = None
+                  ) -> Artifact:
     """Read and validate an artifact.
 
     Parameters
@@ -271,6 +272,10 @@ def read_artifact(path, kind: str | tuple[str, ...] | None = None,
         the right one.
     allow_incomplete : bool
         Accept an artifact whose run was interrupted (``status = "incomplete"``).
+    only : tuple of str, optional
+        Read just these datasets (those present) besides the attributes, and check just
+        them: for a reader that needs little of a large file whose digest it has verified (the
+        campaign summary). None: every dataset.
 
     Raises
     ------
@@ -298,7 +303,10 @@ def read_artifact(path, kind: str | tuple[str, ...] | None = None,
                     units = dattrs.pop("units", None)
                     datasets[name] = Dataset(obj[()], units, dattrs)
 
-            f.visititems(visit)
+            if only is None:
+                f.visititems(visit)
+            for name in only or ():
+                visit(name, f.get(name))
     except (OSError, RuntimeError, KeyError) as exc:
         raise ArtifactError(f"{path}: corrupt or truncated HDF5 file ({exc})") from exc
     art_kind = attrs.get("kind")

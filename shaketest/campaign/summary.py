@@ -37,6 +37,9 @@ UNITS = {"correlation": "1", "psd_deviation_g2_per_hz": "g^2/Hz", "damping_ratio
          "friction_scale": "1", "beta": "1", "seed": "1", "iterations": "1",
          "frame_seconds": "s", "splice_seconds": "s", "specimen_mass_kg": "kg",
          "specimen_damping": "1", "specimen_yield_drift_m": "m"}
+#: the datasets a row needs (the rest is attributes): a summary reads one series of each
+#: artifact, not its tens of MB of series, whose digest it has checked against the manifest
+READ = ("reference/acceleration",)
 SUFFIX_UNITS = (("_pct", "%"), ("_fraction", "1"), ("_g", "g"), ("_hz", "Hz"), ("_s", "s"),
                 ("_mm", "mm"), ("ratio_min", "1"), ("ratio_max", "1"))
 
@@ -78,7 +81,7 @@ def _artifact_metrics(path: Path, kind: str, accept: dict | None = None) -> dict
     from ..report.verdicts import report_spec
     from .multiaxis import ITERATE_KINDS, flat_metrics
 
-    art = read_artifact(path, ITERATE_KINDS if kind == "iterate" else kind)
+    art = read_artifact(path, ITERATE_KINDS if kind == "iterate" else kind, only=READ)
     if art.kind == "iterate-mimo":
         last = (art.attrs.get("metrics") or [{}])[-1]
         return dict(flat_metrics(last), axes_driven=",".join(art.attrs.get("driven", [])),
