@@ -62,7 +62,8 @@ def test_cluster_campaign_survives_a_killed_worker_and_matches_local(tmp_path):
                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                 env={**os.environ, "PYTHONWARNINGS": "ignore"})
             try:
-                pid, killed_run = kill_worker_mid_run(cluster, out, running=proc)
+                pid, killed_run = kill_worker_mid_run(
+                    cluster, out, ended=lambda: proc.poll() is not None, snapshot=True)
                 rc = proc.wait(timeout=1800)
             finally:
                 if proc.poll() is None:

@@ -135,30 +135,37 @@ def local_cluster(workers: int = 2):
 KEY_PREFIX, TOKEN_CHARS = "shaketest-", 8
 
 
-def _runs_in_progress(client, output: Path) -> list[tuple[str, str]]:
-    """(worker address, run name) of each run a worker is playing whose artifact has its
-    first snapshot (pretest or later) and whose outcome is not written yet."""
+def executing(dask_worker) -> list[str]:
+    """Keys of the tasks a worker is executing now (for ``client.run``)."""
+    return [str(ts.key) for ts in dask_worker.state.executing]
+
+
+def _runs_in_progress(client, output: Path, snapshot: bool) -> list[tuple[str, str]]:
+    """(worker address, run name) of each run a worker is executing whose outcome is not
+    written yet; with ``snapshot``, only those whose artifact has its first snapshot (an
+    earthquake run's pretest or a later pass), so that the run is continued from it."""
     from ..campaign.run import artifact_path, outcome_path
 
     found = []
-    for addr, keys in client.processing().items():
+    for addr, keys in client.run(executing).items():
         for key in keys:
-            key = str(key)
             if not key.startswith(KEY_PREFIX):
                 continue
             name = key[len(KEY_PREFIX):-(TOKEN_CHARS + 1)]
-            if artifact_path(output, name).is_file() and not outcome_path(output,
-                                                                          name).exists():
+            if outcome_path(output, name).exists():
+                continue
+            if not snapshot or artifact_path(output, name).is_file():
                 found.append((addr, name))
     return found
 
 
 def kill_worker_mid_run(cluster: Cluster, output, deadline_s: float = START_DEADLINE_S,
-                        running: subprocess.Popen | None = None) -> tuple[int, str]:
+                        ended=None, snapshot: bool = False) -> tuple[int, str]:
     """SIGKILL the worker process playing a run of the campaign writing into ``output``;
     (its pid, the run's name). A kill that came after the run had finished (its outcome
-    written by that pid) does not count, and another running run is chosen. ``running``: the
-    campaign's process, if it is one (its end stops the wait)."""
+    written by that pid) does not count, and another running run is chosen. ``ended``: a
+    callable, true once the campaign has ended (which stops the wait); ``snapshot``: see
+    :func:`_runs_in_progress`."""
     from ..campaign.run import read_outcome
 
     output = Path(output)
@@ -166,7 +173,7 @@ def kill_worker_mid_run(cluster: Cluster, output, deadline_s: float = START_DEAD
     with cluster.client() as client:
         while time.monotonic() < end:
             pids = cluster.worker_pids(client)
-            for addr, name in _runs_in_progress(client, output):
+            for addr, name in _runs_in_progress(client, output, snapshot):
                 pid = pids.get(addr)
                 if pid is None:
                     continue
@@ -174,8 +181,7 @@ def kill_worker_mid_run(cluster: Cluster, output, deadline_s: float = START_DEAD
                 done = read_outcome(output, name)
                 if done is None or not done.host.endswith(f":{pid}"):
                     return pid, name
-            if running is not None and running.poll() is not None:
-                raise ClusterError(f"the campaign ended (exit {running.returncode}) before "
-                                   "a run was seen in progress")
+            if ended is not None and ended():
+                raise ClusterError("the campaign ended before a run was seen in progress")
             time.sleep(POLL_S)
     raise ClusterError(f"no run of {output} was seen in progress within {deadline_s:.0f} s")

@@ -302,6 +302,26 @@ def _wrap(text: str, width: int = 96) -> str:
     return "\n".join(textwrap.wrap(text, width, break_on_hyphens=False))
 
 
+CAMPAIGN_SCALE = "shaketest bench --only campaign-scale --json"
+
+
+def _campaign_scale(out: Output) -> str:
+    """The README's benchmark cell of `bench --only campaign-scale` (timings: this machine's,
+    at the load it had, which the cell states)."""
+    r = out.json()["campaign-scale"]
+    engines = "; ".join(
+        f"{what} {r[k]['runs_per_s']:.2f} runs/s ({r[k]['overhead_per_run_s']:.2f} s a run "
+        f"beyond the run itself)" for k, what in (("local", "local pool"),
+                                                   ("dask", "Dask, a worker killed")) if k in r)
+    same = ("identical to the local one but for wall times" if r.get("summaries_identical")
+            else "NOT identical to the local one")
+    return (f"{engines}, {r['workers']} workers, load average {r['load_before']:.0f}–"
+            f"{r['load_after']:.0f}; Dask summary {same}; summary peak RSS "
+            f"{r['summary_sine']['peak_rss_bytes'] / 1e6:.0f} MB over 1,000 sine artifacts, "
+            f"{r['summary_quake']['peak_rss_bytes'] / 1e6:.0f} MB over 1,000 earthquake "
+            f"artifacts ({r['summary_quake']['seconds']:.0f} s; bound < 500 MB)")
+
+
 PRODUCERS: dict[str, Producer] = {
     "readme-iterate": Producer((ITERATE,), _iterate),
     "readme-sine-pid": Producer((SINE_PID,), lambda o: fenced(SINE_PID, o)),
@@ -321,4 +341,6 @@ PRODUCERS: dict[str, Producer] = {
     "readme-amplitude": Producer((AMPLITUDE,), _amplitude, cheap=False),
     # about 3 min: three 5-pass runs and a replay, so only in `make docs-numbers`
     "readme-yielding": Producer((YIELDING,), _yielding, cheap=False),
+    # 2,000 short runs and two summaries: minutes, so only in `make docs-numbers`
+    "readme-campaign-scale": Producer((CAMPAIGN_SCALE,), _campaign_scale, cheap=False),
 }

@@ -4,7 +4,8 @@ Sections: the simulation kernel against a ``solve_ivp`` baseline; the whole El C
 (pretest, identify, invert, 5 iterations) with a warm compile cache; the chain's cost beyond
 the kernel (iterate and sine against their own kernel time, iterate and report as new
 processes); the rig protocol's
-overhead on loopback; a 16-run campaign with 1 and 2 workers; the limit check of a 1-hour drive.
+overhead on loopback; a 16-run campaign with 1 and 2 workers; a 1,000-run campaign locally and on a
+Dask cluster with the summary's memory; the limit check of a 1-hour drive.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import time
 from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
-SECTIONS = ("kernel", "iterate", "chain", "rig", "campaign", "limits", "multiaxis",
-            "commissioning", "amplitude")
+SECTIONS = ("kernel", "iterate", "chain", "rig", "campaign", "campaign-scale", "limits",
+            "multiaxis", "commissioning", "amplitude")
 
 
 def elcentro_wall_time() -> dict:
@@ -71,6 +72,8 @@ STEPS = {
               "processes",),
     "rig": ("rig: protocol overhead on loopback",),
     "campaign": ("campaign: 16 runs with 1, then 2 workers",),
+    "campaign-scale": ("campaign-scale: 1,000 runs locally and on a Dask cluster, the summary's "
+                       "memory",),
     "limits": ("limits: limit check of a 1-hour drive",),
     "multiaxis": ("multiaxis: the multi-axis kernels",),
     "commissioning": ("commissioning: unseen tables commissioned, then run",),
@@ -122,6 +125,11 @@ def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None) 
 
         say(STEPS["campaign"][0])
         out["campaign"] = campaign_speedup()
+    if "campaign-scale" in sections:
+        from . import campaign_scale
+
+        say(STEPS["campaign-scale"][0])
+        out["campaign-scale"] = campaign_scale.run(on_step=say)
     if "limits" in sections:
         say(STEPS["limits"][0])
         out["limits"] = limit_check_cost()

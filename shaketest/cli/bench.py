@@ -106,6 +106,37 @@ def _chain_table(c):
     return t
 
 
+def _scale_table(r):
+    """The ``campaign-scale`` section (bench/campaign_scale.py)."""
+    from rich.table import Table
+
+    t = Table(title=f"1,000-run campaign (sine tests on paper), {r['workers']} workers",
+              caption=f"overhead: wall × workers / runs − the run's own time; load average "
+                      f"{r['load_before']:.1f} before, {r['load_after']:.1f} after")
+    for col in ("engine", "runs", "failed", "runs/s", "run (mean)", "overhead per run"):
+        t.add_column(col, justify="right")
+    for key, what in (("local", "local pool"), ("dask", "Dask cluster, a worker killed")):
+        if key in r:
+            e = r[key]
+            t.add_row(what, str(e["runs"]), str(e["failed"]), f"{e['runs_per_s']:.2f}",
+                      f"{e['run_s_mean']:.3f} s", f"{e['overhead_per_run_s']:.3f} s")
+    return t
+
+
+def _scale_lines(r) -> list[str]:
+    lines = [f"summary of {r[k]['rows']} {what} artifacts: peak RSS "
+             f"{r[k]['peak_rss_bytes'] / 1e6:.0f} MB, {r[k]['seconds']:.1f} s (bound < 500 MB)"
+             for k, what in (("summary_sine", "sine"), ("summary_quake", "earthquake"))]
+    if "dask" in r:
+        lines.append(f"killed run played again: {r['dask']['killed_run_played_again']}; "
+                     "summaries local = Dask (but wall time): "
+                     f"{'identical' if r['summaries_identical'] else 'DIFFERENT'}"
+                     + "".join(f"\n  differs: {d}" for d in r["summary_differences"]))
+    else:
+        lines.append("Dask run skipped: dask.distributed is not installed")
+    return lines
+
+
 @contextmanager
 def step_reporter(json_out: bool):
     """What ``bench`` shows while it measures, on stderr: a spinner naming the step on a
@@ -176,6 +207,10 @@ def register(app: typer.Typer) -> None:
                 console.print(_dict_table(title, results[key]))
         if "chain" in results:
             console.print(_chain_table(results["chain"]))
+        if "campaign-scale" in results:
+            console.print(_scale_table(results["campaign-scale"]))
+            for line in _scale_lines(results["campaign-scale"]):
+                console.print(line, highlight=False)
         if "multiaxis" in results:
             console.print(_multiaxis_table(results["multiaxis"]))
         if "commissioning" in results:
