@@ -24,6 +24,10 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..defaults import RIG_HOST
+
+#: the cluster's processes listen on loopback only, as the rig's test server does
+LOOPBACK = RIG_HOST
 #: seconds to wait for the scheduler's address, the workers to join, or a process to end
 START_DEADLINE_S = 180.0
 STOP_GRACE_S = 10.0
@@ -110,13 +114,13 @@ def local_cluster(workers: int = 2):
     folder = Path(tempfile.mkdtemp(prefix="shaketest-dask-"))
     dask = [sys.executable, "-m", "dask"]
     scheduler_file = folder / "scheduler.json"
-    procs = [_start(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0",
+    procs = [_start(dask + ["scheduler", "--host", LOOPBACK, "--port", "0",
                             "--no-dashboard", "--scheduler-file", str(scheduler_file)],
                     folder / "scheduler.log")]
     try:
         address = _wait_for(lambda: _address(scheduler_file), "dask scheduler", procs)
         for i in range(workers):
-            procs.append(_start(dask + ["worker", address, "--host", "127.0.0.1",
+            procs.append(_start(dask + ["worker", address, "--host", LOOPBACK,
                                         "--nworkers", "1", "--nthreads", "1",
                                         "--no-dashboard", "--name", f"worker-{i}",
                                         "--local-directory", str(folder / f"w{i}")],

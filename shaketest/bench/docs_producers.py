@@ -315,8 +315,8 @@ def _campaign_scale(out: Output) -> str:
                                                    ("dask", "Dask, a worker killed")) if k in r)
     same = ("identical to the local one but for wall times" if r.get("summaries_identical")
             else "NOT identical to the local one")
-    return (f"{r['plan_runs']} runs: {engines}, {r['workers']} workers, load average {r['load_before']:.0f}–"
-            f"{r['load_after']:.0f}; Dask summary {same}; summary peak RSS "
+    return (f"{r['plan_runs']} runs: {engines}, {r['workers']} workers, load average "
+            f"{r['load_before']:.0f}–{r['load_after']:.0f}; Dask summary {same}; summary peak RSS "
             f"{r['summary_sine']['peak_rss_bytes'] / 1e6:.0f} MB over 1,000 sine artifacts, "
             f"{r['summary_quake']['peak_rss_bytes'] / 1e6:.0f} MB over 1,000 earthquake "
             f"artifacts ({r['summary_quake']['seconds']:.0f} s; bound < 500 MB)")
