@@ -213,7 +213,10 @@ def run(workers: int = 2, seeds: int = PLAN_SEEDS, on_step=None) -> dict:
                                                            SUMMARY_ARTIFACTS))
         (tmp / "quake.toml").write_text(QUAKE_PLAN, encoding="utf-8")
         say("campaign-scale: four earthquake runs, then a summary of 1,000 links to them")
-        run_campaign(load_campaign(tmp / "quake.toml"), tmp / "quake", workers=workers)
+        quake = run_campaign(load_campaign(tmp / "quake.toml"), tmp / "quake", workers=1)
+        out["quake_failed"] = [o.error for o in quake.outcomes if o.status == "failed"]
+        if out["quake_failed"]:
+            return out
         linked = linked_campaign(tmp / "quake", tmp / "quake-links", SUMMARY_ARTIFACTS)
         out["summary_quake"] = summary_cost(linked)
     out["load_after"] = os.getloadavg()[0]
