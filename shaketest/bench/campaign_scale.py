@@ -215,9 +215,8 @@ def run(workers: int = 2, seeds: int = PLAN_SEEDS, on_step=None) -> dict:
         say("campaign-scale: four earthquake runs, then a summary of 1,000 links to them")
         quake = run_campaign(load_campaign(tmp / "quake.toml"), tmp / "quake", workers=1)
         out["quake_failed"] = [o.error for o in quake.outcomes if o.status == "failed"]
-        if out["quake_failed"]:
-            return out
-        linked = linked_campaign(tmp / "quake", tmp / "quake-links", SUMMARY_ARTIFACTS)
-        out["summary_quake"] = summary_cost(linked)
+        if not out["quake_failed"]:
+            linked = linked_campaign(tmp / "quake", tmp / "quake-links", SUMMARY_ARTIFACTS)
+            out["summary_quake"] = summary_cost(linked)
     out["load_after"] = os.getloadavg()[0]
     return out

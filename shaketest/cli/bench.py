@@ -126,7 +126,9 @@ def _scale_table(r):
 def _scale_lines(r) -> list[str]:
     lines = [f"summary of {r[k]['rows']} {what} artifacts: peak RSS "
              f"{r[k]['peak_rss_bytes'] / 1e6:.0f} MB, {r[k]['seconds']:.1f} s (bound < 500 MB)"
-             for k, what in (("summary_sine", "sine"), ("summary_quake", "earthquake"))]
+             for k, what in (("summary_sine", "sine"), ("summary_quake", "earthquake"))
+             if k in r]
+    lines += [f"earthquake run failed: {e}" for e in r.get("quake_failed", [])]
     if "dask" in r:
         lines.append(f"killed run played again: {r['dask']['killed_run_played_again']}; "
                      "summaries local = Dask (but wall time): "
