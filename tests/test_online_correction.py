@@ -172,3 +172,52 @@ def test_modes():
         IterateConfig(online_correction="yes").check(_reference(20.0)[0])
     assert "online_correction" not in IterateConfig().as_dict()
     assert replace(IterateConfig(), online_correction="on").as_dict()["online_correction"] == "on"
+
+
+def test_a_correction_that_would_pass_the_limits_is_refused(table):
+    """The stepped table with its stroke set just above the uncorrected drive's peak: the
+    correction (which asks for 25 % more) is refused frame by frame, and what plays stays
+    within the stroke."""
+    from dataclasses import replace as _replace
+
+    from shaketest.plant.paper import paper_limits
+
+    imp, ref, disp, drive = table
+    stroke = 1.05 * float(np.max(np.abs(drive)))
+    limits = _replace(paper_limits(), stroke=stroke)
+    cfg = IterateConfig(online_update=False, online_correction="on")
+    run = IterationRun(ref, disp, imp, cfg, acceleration_noise=NOISE)
+    with SteppedLTI(15000, acceleration_noise=NOISE, seed=21, limits=limits) as b:
+        it = run_pass(b, run, inputs=(drive, disp.with_data(np.zeros(disp.npts)), 0.0))
+    refused = [r.refused for r in it.correction.log]
+    assert "the corrected drive would pass the table's limits" in refused
+    assert np.max(np.abs(it.drive.data)) <= stroke
+
+
+def test_a_correction_that_would_pass_a_storey_drift_limit_is_refused(table):
+    """A yielding SDOF declared on the stepped table, its drift limit 5 % above the bound the
+    reference itself gives: the correction, which asks 25 % more of an unchanged table, is
+    refused by the storey-drift pre-check."""
+    import warnings
+    from dataclasses import replace as _replace
+
+    from shaketest.safety.storey_drift import StoreyModel, predict_storey_drifts
+
+    imp, ref, disp, drive = table
+    k = 100.0 * (2 * np.pi * 3.0) ** 2
+    model = StoreyModel((100.0,), (k,), (2 * 0.02 / (2 * np.pi * 3.0) * k,), 0.004, 1.0, 0.1,
+                        0.02)
+    bound = float(predict_storey_drifts(ref.data, FS, model).bound[0])
+    model = _replace(model, drift_limit=1.05 * bound)
+    cfg = IterateConfig(online_update=False, online_correction="on")
+    run = IterationRun(ref, disp, imp, cfg, acceleration_noise=NOISE)
+    b = SteppedLTI(15000, acceleration_noise=NOISE, seed=21)
+    b.info = _replace(b.info, storeys=model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the substitute structures' warning on the reference
+        with b:
+            it = run_pass(b, run, inputs=(drive, disp.with_data(np.zeros(disp.npts)), 0.0))
+    refused = [r.refused for r in it.correction.log]
+    assert "the corrected drive would pass a storey's drift limit" in refused
+    # every step was undone before a frame played it (the last frame's step plays nowhere)
+    assert all(reason is not None for reason in refused[:-1])
