@@ -115,7 +115,7 @@ CORRECTION_SIGNIFICANCE = 3.0
 #: |T − 1| below this is not corrected either: a drive already within 2 % is left as it is
 CORRECTION_DEADBAND = 0.02
 #: largest change of the correction factor in one frame, |ΔM|
-CORRECTION_STEP_MAX = 0.15
+CORRECTION_STEP_MAX = 0.25
 #: largest correction factor away from 1, |M − 1|
 CORRECTION_MAX = 0.5
 #: Welch segment of a frame's correction estimate, samples: 1 s at 1 kHz

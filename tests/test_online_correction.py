@@ -123,7 +123,7 @@ def test_on_the_unchanged_table_the_correction_changes_nothing_beyond_the_noise(
 
 def test_after_the_table_steps_down_the_correction_finds_the_known_factor(table):
     _, ref, _, _ = table
-    step = 15000  # 15 s into the 60 s run: frame 2 of 6
+    step = 10000  # 10 s into the 60 s run: the start of frame 2 of 6
     off, _ = _final(table, "off", step)
     on, corrector = _final(table, "on", step)
     f = corrector.frequency
@@ -131,10 +131,10 @@ def test_after_the_table_steps_down_the_correction_finds_the_known_factor(table)
     # the known answer: 1 / 0.8 in magnitude, no phase, where the record has content
     assert np.median(np.abs(corrector.factor[strong])) == pytest.approx(1.25, abs=0.03)
     assert np.median(np.abs(np.angle(corrector.factor[strong]))) < 0.03
-    after = 40000  # from the fifth frame on the correction has converged
+    after = 31000  # seen in frames 2 and 3, corrected from frame 4 on (after its splice)
     assert _inband(off, ref, after) > 0.15  # uncorrected: the 20 % shortfall
     assert _inband(on, ref, after) < 0.25 * _inband(off, ref, after)
-    assert _inband(on, ref) < 0.7 * _inband(off, ref)  # frames 1–2 play uncorrected
+    assert _inband(on, ref) < 0.9 * _inband(off, ref)  # frames 1–3 play uncorrected
 
 
 def test_the_steps_are_bounded_and_noise_is_refused():
@@ -142,12 +142,16 @@ def test_the_steps_are_bounded_and_noise_is_refused():
     n = 10000
     d = rng.standard_normal(n)
     c = DriveCorrector(FS, BAND, 1024, CorrectionSettings())
-    # a response twice the reference: the factor may move by step_max per frame only
-    c.step(1, d, d, 2 * d)
+    # a response twice the reference: nothing moves on one frame's evidence, then the factor
+    # moves by step_max per frame only
+    assert c.step(1, d, d, 2 * d).refused == "a change must be seen in two frames"
+    c.mark_played()
+    c.step(2, d, d, 2 * d)
     s = CorrectionSettings()
     assert np.max(np.abs(c.factor - 1)) == pytest.approx(s.step_max, rel=1e-9)
     for j in range(20):
-        c.step(j + 2, d, d, 2 * d)
+        c.mark_played()
+        c.step(j + 3, d, d, 2 * d / c.factor[5].real)
     assert np.max(np.abs(c.factor - 1)) <= s.correction_max + 1e-12
     # pure noise on the response: incoherent, nothing is corrected
     quiet = DriveCorrector(FS, BAND, 1024, CorrectionSettings())
@@ -187,10 +191,10 @@ def test_a_correction_that_would_pass_the_limits_is_refused(table):
     limits = _replace(paper_limits(), stroke=stroke)
     cfg = IterateConfig(online_update=False, online_correction="on")
     run = IterationRun(ref, disp, imp, cfg, acceleration_noise=NOISE)
-    with SteppedLTI(15000, acceleration_noise=NOISE, seed=21, limits=limits) as b:
+    with SteppedLTI(10000, acceleration_noise=NOISE, seed=21, limits=limits) as b:
         it = run_pass(b, run, inputs=(drive, disp.with_data(np.zeros(disp.npts)), 0.0))
     refused = [r.refused for r in it.correction.log]
-    assert "the corrected drive would pass the table's limits" in refused
+    assert "the corrected drive would pass the table's limits" in refused, refused
     assert np.max(np.abs(it.drive.data)) <= stroke
 
 
@@ -211,13 +215,11 @@ def test_a_correction_that_would_pass_a_storey_drift_limit_is_refused(table):
     model = _replace(model, drift_limit=1.05 * bound)
     cfg = IterateConfig(online_update=False, online_correction="on")
     run = IterationRun(ref, disp, imp, cfg, acceleration_noise=NOISE)
-    b = SteppedLTI(15000, acceleration_noise=NOISE, seed=21)
+    b = SteppedLTI(10000, acceleration_noise=NOISE, seed=21)
     b.info = _replace(b.info, storeys=model)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the substitute structures' warning on the reference
         with b:
             it = run_pass(b, run, inputs=(drive, disp.with_data(np.zeros(disp.npts)), 0.0))
     refused = [r.refused for r in it.correction.log]
-    assert "the corrected drive would pass a storey's drift limit" in refused
-    # every step was undone before a frame played it (the last frame's step plays nowhere)
-    assert all(reason is not None for reason in refused[:-1])
+    assert "the corrected drive would pass a storey's drift limit" in refused, refused

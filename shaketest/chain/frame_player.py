@@ -85,8 +85,10 @@ class FramePlayer:
         previous = None
         for j, (s, e) in enumerate(self.bounds):
             drive = self.candidate()
-            if self.corrector is not None and self.corrector.active:
-                drive = self._corrected(drive, previous, s, e)
+            if self.corrector is not None:
+                if self.corrector.active:
+                    drive = self._corrected(drive, previous, s, e)
+                self.corrector.mark_played()
             seg = self._segment(drive, previous, s, e)
             t0 = s / self.run.reference.fs
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,

@@ -8,13 +8,15 @@ on the frame's drive,
     T_j(f) = S_dr(f) / S_dy(f)          (reference r and response y against the drive d)
 
 says by how much the drive must change, per frequency, for the response to become the
-reference. A running complex factor M(f) (1 at the start of the run) is stepped towards it,
+reference: the frame, played with the factor M_j, needed N_j = M_j T_j. A running complex
+factor M(f) (1 at the start of the run) is stepped towards the mean of two frames' needs,
 
-    M ← M · (1 + μ (T_j − 1))
+    M ← M + μ (½ (N_j + N_{j−1}) − M)
 
-only where both of the frame's coherences (drive→response, drive→reference) reach
-``coherence_min`` and |T_j − 1| exceeds both ``significance`` times the estimate's own
-standard error and ``deadband``. The step is clipped to ``step_max``, and M to
+only where, in both frames, both coherences (drive→response, drive→reference) reach
+``coherence_min`` and |T − 1| exceeds both ``significance`` times the estimate's own
+standard error and ``deadband``, and where the two frames agree with each other better than
+with M (|N_j − N_{j−1}| ≤ ½ |½ (N_j + N_{j−1}) − M|). The step is clipped to ``step_max``, and M to
 ``|M − 1| ≤ correction_max``. Every frame still to be played is the run's drive filtered by M
 (a zero-padded FFT over the whole record, so nothing is truncated; the rest taper kept). Where
 the update is refused (every frequency gated out, or the corrected drive would pass the table's
@@ -153,6 +155,8 @@ class DriveCorrector:
         self.frequency = np.fft.rfftfreq(nperseg, 1.0 / fs)
         self.factor = np.ones(self.frequency.size, dtype=complex)
         self._accepted = self.factor.copy()
+        self._played = self.factor.copy()
+        self._previous = None  # (needed factor, significant) of the frame before
         self.log: list[FrameCorrection] = []
         self._filtered_for = None
         self._filtered = np.zeros(0)
@@ -162,9 +166,19 @@ class DriveCorrector:
         """Whether M differs from 1 anywhere (the drive is then filtered)."""
         return bool(np.any(self.factor != 1.0))
 
+    def mark_played(self) -> None:
+        """Note the factor the frame about to play is filtered with (M, or 1 if refused)."""
+        self._played = self.factor.copy() if self.active else np.ones_like(self.factor)
+
     def step(self, frame: int, drive, reference, response) -> FrameCorrection:
-        """Step M from one measured frame (m, m/s², m/s²); the step is kept provisionally until
-        :meth:`accept` or :meth:`refuse`."""
+        """Step M from one measured frame (m, m/s², m/s²); the step is provisional until the
+        next frame is judged (:meth:`refuse` undoes it).
+
+        The factor the frame needed is N = M_played · T. A frequency is stepped only where
+        this frame and the one before both found N significantly away from 1 and agree with
+        each other better than with the current M (a change seen twice, not one frame's
+        content or noise); M then moves towards their mean.
+        """
         s = self.settings
         if drive.size < 2 * self.nperseg:
             return self._record(frame, 0, 0.0, "frame shorter than two Welch segments")
@@ -172,12 +186,23 @@ class DriveCorrector:
                                                   response, self.fs, self.nperseg)
         sigma = np.hypot(standard_error(coh_dy, n), standard_error(coh_dr, n))
         in_band = (f >= self.band[0]) & (f <= self.band[1])
-        take = (in_band & (coh_dy >= s.coherence_min) & (coh_dr >= s.coherence_min)
-                & (np.abs(ratio - 1.0) > np.maximum(s.significance * sigma, s.deadband)))
-        if not take.any():
+        significant = (in_band & (coh_dy >= s.coherence_min) & (coh_dr >= s.coherence_min)
+                       & (np.abs(ratio - 1.0) > np.maximum(s.significance * sigma,
+                                                            s.deadband)))
+        needed = self._played * ratio
+        previous, self._previous = self._previous, (needed, significant)
+        if not significant.any():
             return self._record(frame, 0, 0.0, "nothing coherent and significant")
-        delta = np.where(take, _clip_magnitude(s.gain * (ratio - 1.0), s.step_max), 0.0)
-        new = 1.0 + _clip_magnitude(self.factor * (1.0 + delta) - 1.0, s.correction_max)
+        if previous is None:
+            return self._record(frame, 0, 0.0, "a change must be seen in two frames")
+        target = 0.5 * (needed + previous[0])
+        take = (significant & previous[1]
+                & (np.abs(needed - previous[0]) <= 0.5 * np.abs(target - self.factor)))
+        if not take.any():
+            return self._record(frame, 0, 0.0, "not seen in two frames in a row")
+        delta = np.where(take, _clip_magnitude(s.gain * (target - self.factor), s.step_max),
+                         0.0)
+        new = 1.0 + _clip_magnitude(self.factor + delta - 1.0, s.correction_max)
         largest_step = float(np.max(np.abs(new - self.factor)))
         self._accepted, self.factor = self.factor, new
         return self._record(frame, int(take.sum()), largest_step, None)
@@ -211,10 +236,11 @@ class DriveCorrector:
         M is 1. Cached for the same drive array and factor."""
         if not self.active:
             return drive
-        key = (id(drive), self.factor.tobytes())
-        if self._filtered_for != key:
+        source, factor = self._filtered_for or (None, None)
+        if source is not drive or not np.array_equal(factor, self.factor):
             self._filtered = self.filtered(drive) * edges
-            self._filtered_for = key
+            # the source array itself is kept, not its id: a freed array's id is reused
+            self._filtered_for = (drive, self.factor.copy())
         return self._filtered
 
     def filtered(self, x: np.ndarray) -> np.ndarray:
