@@ -88,7 +88,8 @@ def _chain_table(c):
 
     t = Table(title="the chain beyond the kernel: El Centro 0.26 g, lab, backstepping, pretest "
                     "+ 5 passes; the default sine",
-              caption=f"ratio: wall time over the kernel time of the same run (median of "
+              caption=f"ratio: wall (CPU) time over the kernel's wall (CPU) time in the same run "
+                      f"(median of "
                       f"{c['iterate']['runs']}, best in brackets); load average "
                       f"{c['iterate']['load_before']:.2f} before, {c['load_after']:.2f} after")
     for col in ("what", "measured", "kernel", "bound", "met"):
@@ -98,6 +99,9 @@ def _chain_table(c):
         t.add_row(f"{key} in-process", f"{r['wall_s']:.2f} s: {r['ratio_median']:.2f}× "
                   f"({r['ratio_best']:.2f}×)", f"{r['kernel_s']:.2f} s",
                   f"≤ {BOUNDS[key]}×", "yes" if r["ratio_median"] <= BOUNDS[key] else "no")
+        t.add_row(f"{key} in-process, CPU", f"{r['cpu_s']:.2f} s: {r['cpu_ratio_median']:.2f}× "
+                  f"({r['cpu_ratio_best']:.2f}×)", f"{r['kernel_cpu_s']:.2f} s",
+                  f"≤ {BOUNDS[key]}×", "yes" if r["cpu_ratio_median"] <= BOUNDS[key] else "no")
     for key, what in (("iterate_new_process_s", "iterate, new process (warm)"),
                       ("report_s", "report of that run, new process")):
         cpu = c.get(key.replace("_s", "_cpu_s"))
@@ -127,8 +131,11 @@ def register(app: typer.Typer) -> None:
     def bench(only: list[str] = typer.Option(None, "--only",
                                              help=f"Sections to run: {', '.join(SECTIONS)}."),
               tables: int = typer.Option(BENCH_COMMISSION_TABLES, "--tables", min=1,
-                                         help="commissioning: held-out tables to run (seeds "
-                                         f"{BENCH_COMMISSION_HELD_OUT_SEED} up)."),
+                                         help="commissioning: tables to run (seeds "
+                                         "--first-seed up)."),
+              first_seed: int = typer.Option(BENCH_COMMISSION_HELD_OUT_SEED, "--first-seed",
+                                             min=0, help="commissioning: the first table's "
+                                             "seed (the held-out set's, defaults.py)."),
               workers: int = typer.Option(BENCH_COMMISSION_WORKERS, "--workers", min=1,
                                           help="commissioning: tables run at once."),
               keep: Path = typer.Option(None, "--keep", help="commissioning: JSON-lines file "
@@ -146,7 +153,7 @@ def register(app: typer.Typer) -> None:
         if write_campaign is not None:
             from ..bench.commissioning_campaign import PLAN, SCRIPT, write_family
 
-            written = write_family(write_campaign, tables)
+            written = write_family(write_campaign, tables, first_seed)
             console.print(f"wrote {len(written)} files to {write_campaign}; then:\n"
                           f"  sh {write_campaign / SCRIPT}\n"
                           f"  shaketest campaign run {write_campaign / PLAN} --output "
@@ -162,7 +169,8 @@ def register(app: typer.Typer) -> None:
                                      f"{', '.join(SECTIONS)}", param_hint="--only")
         with step_reporter(json_out) as on_step:
             results = benchmarks.run_all(chosen, on_step=on_step, commissioning={
-                "tables": tables, "workers": workers, "keep": keep})
+                "tables": tables, "first_seed": first_seed, "workers": workers,
+                "keep": keep})
         if json_out:
             print_json(results)
             return

@@ -9,6 +9,7 @@ import typer
 from .. import defaults
 from .common import (
     ACCEPT,
+    ALLOW_UNDESIGNED,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -24,6 +25,7 @@ from .common import (
     frame_progress,
     judged,
     live_option,
+    refuse_not_designed,
 )
 
 
@@ -36,6 +38,7 @@ def register(app: typer.Typer) -> None:
                                                   "given: the default, lowered to what the "
                                                   "table and its specimen can take)."),
              controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
+             allow_undesigned: bool = ALLOW_UNDESIGNED,
              backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
@@ -51,10 +54,12 @@ def register(app: typer.Typer) -> None:
         from ..signals.units import G
         from .output import console, print_json
 
+        refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed)
+        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                             single_axis=True)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
         with live_option(output, "sine", live_page, live_terminal, live_port), table, \
