@@ -211,3 +211,41 @@ def test_the_artifact_stores_the_sensors_and_the_truth_and_resumes_bit_for_bit(
     shutil.copy(stopped, resumed)
     run_mimo_earthquake_test(short_test(plant=plant), resumed, resume=True)
     assert_same_file(resumed, whole)
+
+
+TRIAXIAL_SENSORS = "".join(
+    f'[[platen_sensors]]\nname = "{n}"\ndirection = {d}\nelevation = {e}\n'
+    f'position = [{x}, {y}]\nheight = {h}\n\n'
+    for n, d, e, x, y, h in (("ax1", 0, 0, 0.0, 0.5, 0.1), ("ax2", 0, 0, 0.0, -0.5, -0.1),
+                             ("ay1", 90, 0, 0.5, 0.0, 0.0), ("ay2", 90, 0, -0.5, 0.0, 0.2),
+                             ("az1", 0, 90, 0.5, 0.5, 0.0), ("az2", 0, 90, -0.5, 0.5, 0.0),
+                             ("az3", 0, 90, 0.0, -0.5, 0.0)))
+
+
+def test_on_a_triaxial_table_without_gravity_the_sensors_give_all_six_dof(tmp_path):
+    plant = plant_file(tmp_path, "triaxial", "[gravity]\nenabled = false\n", TRIAXIAL_SENSORS)
+    sim = MultiAxisSim(load_multiaxis(plant), "pid")
+    d = np.zeros((2000, 6))
+    d[:, :2] = drive(sim.fs, 2000)
+    d[:, 2] = 0.5 * d[:, 0]
+    r = sim.run(d)
+    for dof in ("x", "y", "z", "roll", "pitch", "yaw"):
+        true = r[f"true.{dof}.acceleration"]  # yaw and roll barely move: an absolute floor
+        assert np.max(np.abs(r[f"{dof}.acceleration"] - true)) <= 1e-9 * max(
+            np.max(np.abs(true)), 1e-3), dof
+
+
+def test_a_tilted_accelerometer_reads_gravity_along_its_tilted_axis(tmp_path):
+    from shaketest.backends.platen_readout import PlatenReadout
+
+    p = load_multiaxis(plant_file(tmp_path, "triaxial", TRIAXIAL_SENSORS))
+    ro = PlatenReadout(p, 0)
+    q = np.array([[0.0, 0.0, 0.0, 3e-4, -2e-4, 1e-4]])  # a tilted platen at rest
+    readings, _ = ro.measure(q, np.zeros_like(q))
+    up = np.array([0.0, 0.0, p.gravity])  # the specific force at rest, m/s²
+    rot = _rotation(*q[0, 3:])
+    second_order = p.gravity * float(np.sum(q[0, 3:] ** 2))  # what Eq. 10.4 leaves out
+    for k, s in enumerate(p.platen_sensors):  # exactly: (R n)·f − n·f, zeroed at rest
+        want = (rot @ s.unit3) @ up - s.unit3 @ up
+        assert abs(readings[0, k] - want) <= second_order, s.name
+    assert readings[0, 0] == pytest.approx(-p.gravity * -2e-4, rel=1e-3)  # X: −g ϑ
