@@ -9,7 +9,7 @@ it prints the stored figures (from the platen sensors) beside the same figures c
 simulator's true platen motion: in-band RMS error, correlation, peak error and in-band peak
 error (multiaxis-chain.md §4), after pass 1 and pass 5. With ``--strokes`` also
 (``--strokes-only``: only) the same case without platen sensors (the DOF read from the
-strokes), which is how the mismatch went unseen.
+strokes), which is how the mismatch went unseen; ``--seed=N`` another noise seed (default 0).
 
 Case ``biaxial-x+`` is the one looked at while building the sensors (tuned on); every other case
 was run only to report. ``python -m shaketest.bench.platen [CASE ...]`` prints the rows.
@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ..defaults import SEED
 
 #: a mount "5 % off": its line of action turned by atan(0.05), or its lever arm 5 % longer
 TURN_DEG = math.degrees(math.atan(0.05))
@@ -138,7 +140,8 @@ def _true_traces(run, p):
     return out
 
 
-def run_case(case: Case, sensors: bool = True, workdir: Path | None = None) -> dict:
+def run_case(case: Case, sensors: bool = True, workdir: Path | None = None,
+             seed: int = SEED) -> dict:
     """One case: stored and true figures after pass 1 and the last pass."""
     from ..chain.iterate import IterateConfig
     from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
@@ -146,12 +149,12 @@ def run_case(case: Case, sensors: bool = True, workdir: Path | None = None) -> d
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         plant = Path(tmp) / f"{case.name}.toml"
         plant.write_text(plant_toml(case, sensors))
-        test = MimoEarthquakeTest(pga_g=PGA_G, plant=str(plant),
+        test = MimoEarthquakeTest(pga_g=PGA_G, plant=str(plant), seed=seed,
                                   config=IterateConfig(online_update=False, iterations=PASSES,
                                                        stop_on_stall=False))
         run = run_mimo_earthquake_test(test)
     row = {"case": case.name, "preset": case.preset, "tuned": case.tuned, "sensors": sensors,
-           "passes": {}}
+           "seed": seed, "passes": {}}
     for p in (run.passes[0], run.passes[-1]):
         true_acc, true_disp = _true_traces(run, p)
         row["passes"][p.index] = {"stored": _figures(run, p, p.acceleration, p.displacement),
@@ -179,11 +182,12 @@ def format_row(row: dict) -> list[str]:
 def main(argv: list[str]) -> None:
     variants = ((False,) if "--strokes-only" in argv
                 else (True, False) if "--strokes" in argv else (True,))
+    seed = next((int(a.split("=", 1)[1]) for a in argv if a.startswith("--seed=")), SEED)
     names = [a for a in argv if not a.startswith("--")]
     cases = [c for c in CASES if not names or c.name in names]
     for case in cases:
         for sensors in variants:
-            row = run_case(case, sensors)
+            row = run_case(case, sensors, seed=seed)
             print("\n".join(format_row(row)), flush=True)
             print("JSON " + json.dumps(row), flush=True)
 
