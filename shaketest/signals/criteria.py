@@ -22,11 +22,16 @@ import math
 from dataclasses import dataclass, field
 
 from ..defaults import (
+    ACCEPT_AXES_COHERENCE,
+    ACCEPT_AXES_CORRELATION,
     ACCEPT_CORRELATION,
+    ACCEPT_COUPLING,
+    ACCEPT_FORCE_FIGHT,
     ACCEPT_HIGH_BAND_RATIO,
     ACCEPT_INBAND_RMS_ERROR,
     ACCEPT_INSTANTANEOUS_PEAK_ERROR,
     ACCEPT_PGA_ERROR,
+    ACCEPT_ROTATION,
     ACCEPT_SINE_AMPLITUDE_ERROR_PCT,
     ACCEPT_SINE_DISTORTION_PCT,
     OOB_NOISE_FACTOR,
@@ -70,6 +75,19 @@ EARTHQUAKE = (
     ("trs_given_max", "trs_given.ratio_max", "max", "TRS / record as given, highest", None,
      "as trs_rrs_max"),
 )
+#: (name, direction, what, default, source) of the criteria of a multi-axis run's interplay
+#: (:mod:`shaketest.signals.axes_criteria`), one result per axis or pair (``coupling(y)``)
+MULTIAXIS = (
+    ("coupling", "max", "in-band RMS of an undriven translation / the largest driven one's",
+     ACCEPT_COUPLING, "lab practice"),
+    ("rotation", "max", "peak of a held rotation / its limit", ACCEPT_ROTATION, "lab practice"),
+    ("force_fight", "max", "peak force fight / rated force of one actuator", ACCEPT_FORCE_FIGHT,
+     "lab practice"),
+    ("axes_correlation", "max", "|correlation| of two achieved axes", ACCEPT_AXES_CORRELATION,
+     "IEEE 344 / AC156 practice: independent components"),
+    ("axes_coherence", "max", "mean coherence of two achieved axes", ACCEPT_AXES_COHERENCE,
+     "IEEE 344 / AC156 practice: independent components"),
+)
 #: settings of the out-of-band threshold, settable like the thresholds
 OOB_SETTINGS = {"out_of_band_noise_factor": OOB_NOISE_FACTOR,
                 "out_of_band_reference_fraction": OOB_REFERENCE_FRACTION}
@@ -92,6 +110,13 @@ def default_spec() -> dict:
     return {**spec, **OOB_SETTINGS}
 
 
+def multiaxis_defaults() -> dict:
+    """The multi-axis criteria's names with their defaults: settable everywhere, but kept
+    out of :func:`resolve_spec`'s result unless a layer sets them, so a single-axis run stores
+    the specification it always did."""
+    return {name: thr for name, _, _, thr, _ in MULTIAXIS}
+
+
 def resolve_spec(*layers, where: str = "[acceptance]") -> dict:
     """The defaults overlaid with each of ``layers`` (dicts, later ones win), every name and
     value checked.
@@ -107,12 +132,13 @@ def resolve_spec(*layers, where: str = "[acceptance]") -> dict:
         An unknown name or a value that is not a finite number, naming where it came from.
     """
     spec = default_spec()
+    known = {**spec, **multiaxis_defaults()}
     for layer in layers:
         table, source = layer if isinstance(layer, tuple) else (layer, where)
         for name, value in (table or {}).items():
-            if name not in spec:
+            if name not in known:
                 raise InputError(f"{source}: unknown acceptance criterion '{name}' (known: "
-                                 f"{', '.join(spec)})")
+                                 f"{', '.join(known)})")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                     math.isfinite(value) and value >= 0):
                 raise InputError(f"{source}: acceptance '{name}' = {value!r} must be a "
@@ -252,6 +278,9 @@ def _fmt(name: str, value) -> str:
     """A criterion's value as text in its natural unit."""
     if value is None:
         return "—"
+    name = name.split("(")[0]  # a multi-axis run's per-axis or per-pair name: correlation(x)
+    if name in ("coupling", "rotation", "force_fight"):
+        return f"{100 * value:.3g} %"
     if name in ("correlation",):
         return f"{100 * value:.3f} %"
     if name.endswith("_pct"):
