@@ -19,7 +19,7 @@ from shaketest import (
     read_record,
     report,
 )
-from shaketest.chain.invert import inversion_quality
+from shaketest.chain.inversion_quality import inversion_quality
 from shaketest.signals.units import G
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "api-out")
