@@ -104,6 +104,27 @@ FRAME_NPERSEG = 2048
 FRAME_COHERENCE_MIN = 0.995
 #: weight of a frame's estimate in the merge: follows a real change over a few frames
 MERGE_ALPHA = 0.3
+
+# --- staged levels (docs/theory.md §9) ----------------------------------------------------------
+
+#: largest change |ρ − 1| the level-to-level FRF extrapolation (eq. 9.1) may make at any
+#: frequency: a straight line through two reduced levels is a first-order guess, and a guess
+#: that more than halves or doubles the table's response is more likely scatter than physics
+LEVEL_PREDICTION_MAX_CHANGE = 0.5
+#: bins the extrapolated ratio ρ is averaged over: removes single-bin Welch scatter, far
+#: narrower than a specimen resonance's half-power band on the pretest's grid
+LEVEL_RHO_SMOOTH_BINS = 3
+#: g, the level every record of `shaketest bench --only yielding` is scaled to: `lab-specimen-
+#: yielding`'s El Centro level, which takes the shipped specimen well past yield
+BENCH_YIELDING_PGA_G = 0.3
+#: issue 25's bound on the first full-level run's broadband correlation (done when)
+BENCH_YIELDING_CORRELATION = 0.98
+#: issue 25's bound on its in-band RMS error, fraction
+BENCH_YIELDING_INBAND = 0.05
+#: issue 25's bound on its share of TRS/RRS points within −10/+30 %
+BENCH_YIELDING_TRS_SHARE = 0.95
+#: issue 25's share of the cases that must meet all three
+BENCH_YIELDING_CASES_SHARE = 0.90
 #: FIR length of a frame's inverse, samples: 2 s at 1 kHz
 FRAME_TAPS = 2048
 #: online correction of the drive within a run (docs/theory.md §6.2): "auto" runs it when the
@@ -120,7 +141,7 @@ CORRECTION_SIGNIFICANCE = 3.0
 #: |T − 1| below this is not corrected either: a drive already within 2 % is left as it is
 CORRECTION_DEADBAND = 0.02
 #: largest change of the correction factor in one frame, |ΔM|
-CORRECTION_STEP_MAX = 0.15
+CORRECTION_STEP_MAX = 0.25
 #: largest correction factor away from 1, |M − 1|
 CORRECTION_MAX = 0.5
 #: Welch segment of a frame's correction estimate, samples: 1 s at 1 kHz

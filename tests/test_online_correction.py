@@ -123,7 +123,7 @@ def test_on_the_unchanged_table_the_correction_changes_nothing_beyond_the_noise(
 
 def test_after_the_table_steps_down_the_correction_finds_the_known_factor(table):
     _, ref, _, _ = table
-    step = 15000  # 15 s into the 60 s run: frame 2 of 6
+    step = 10000  # 10 s into the 60 s run: the start of frame 2 of 6
     off, _ = _final(table, "off", step)
     on, corrector = _final(table, "on", step)
     f = corrector.frequency
@@ -131,10 +131,10 @@ def test_after_the_table_steps_down_the_correction_finds_the_known_factor(table)
     # the known answer: 1 / 0.8 in magnitude, no phase, where the record has content
     assert np.median(np.abs(corrector.factor[strong])) == pytest.approx(1.25, abs=0.03)
     assert np.median(np.abs(np.angle(corrector.factor[strong]))) < 0.03
-    after = 40000  # from the fifth frame on the correction has converged
+    after = 31000  # seen in frames 2 and 3, corrected from frame 4 on (after its splice)
     assert _inband(off, ref, after) > 0.15  # uncorrected: the 20 % shortfall
     assert _inband(on, ref, after) < 0.25 * _inband(off, ref, after)
-    assert _inband(on, ref) < 0.7 * _inband(off, ref)  # frames 1–2 play uncorrected
+    assert _inband(on, ref) < 0.9 * _inband(off, ref)  # frames 1–3 play uncorrected
 
 
 def test_the_steps_are_bounded_and_noise_is_refused():
@@ -142,12 +142,16 @@ def test_the_steps_are_bounded_and_noise_is_refused():
     n = 10000
     d = rng.standard_normal(n)
     c = DriveCorrector(FS, BAND, 1024, CorrectionSettings())
-    # a response twice the reference: the factor may move by step_max per frame only
-    c.step(1, d, d, 2 * d)
+    # a response twice the reference: nothing moves on one frame's evidence, then the factor
+    # moves by step_max per frame only
+    assert c.step(1, d, d, 2 * d).refused == "a change must be seen in two frames"
+    c.mark_played()
+    c.step(2, d, d, 2 * d)
     s = CorrectionSettings()
     assert np.max(np.abs(c.factor - 1)) == pytest.approx(s.step_max, rel=1e-9)
     for j in range(20):
-        c.step(j + 2, d, d, 2 * d)
+        c.mark_played()
+        c.step(j + 3, d, d, 2 * d / c.factor[5].real)
     assert np.max(np.abs(c.factor - 1)) <= s.correction_max + 1e-12
     # pure noise on the response: incoherent, nothing is corrected
     quiet = DriveCorrector(FS, BAND, 1024, CorrectionSettings())
@@ -172,3 +176,50 @@ def test_modes():
         IterateConfig(online_correction="yes").check(_reference(20.0)[0])
     assert "online_correction" not in IterateConfig().as_dict()
     assert replace(IterateConfig(), online_correction="on").as_dict()["online_correction"] == "on"
+
+
+def test_a_correction_that_would_pass_the_limits_is_refused(table):
+    """The stepped table with its stroke set just above the uncorrected drive's peak: the
+    correction (which asks for 25 % more) is refused frame by frame, and what plays stays
+    within the stroke."""
+    from dataclasses import replace as _replace
+
+    from shaketest.plant.paper import paper_limits
+
+    imp, ref, disp, drive = table
+    stroke = 1.05 * float(np.max(np.abs(drive)))
+    limits = _replace(paper_limits(), stroke=stroke)
+    cfg = IterateConfig(online_update=False, online_correction="on")
+    run = IterationRun(ref, disp, imp, cfg, acceleration_noise=NOISE)
+    with SteppedLTI(10000, acceleration_noise=NOISE, seed=21, limits=limits) as b:
+        it = run_pass(b, run, inputs=(drive, disp.with_data(np.zeros(disp.npts)), 0.0))
+    refused = [r.refused for r in it.correction.log]
+    assert "the corrected drive would pass the table's limits" in refused, refused
+    assert np.max(np.abs(it.drive.data)) <= stroke
+
+
+def test_a_correction_that_would_pass_a_storey_drift_limit_is_refused(table):
+    """A yielding SDOF declared on the stepped table, its drift limit 5 % above the bound the
+    reference itself gives: the correction, which asks 25 % more of an unchanged table, is
+    refused by the storey-drift pre-check."""
+    import warnings
+    from dataclasses import replace as _replace
+
+    from shaketest.safety.storey_drift import StoreyModel, predict_storey_drifts
+
+    imp, ref, disp, drive = table
+    k = 100.0 * (2 * np.pi * 3.0) ** 2
+    model = StoreyModel((100.0,), (k,), (2 * 0.02 / (2 * np.pi * 3.0) * k,), 0.004, 1.0, 0.1,
+                        0.02)
+    bound = float(predict_storey_drifts(ref.data, FS, model).bound[0])
+    model = _replace(model, drift_limit=1.05 * bound)
+    cfg = IterateConfig(online_update=False, online_correction="on")
+    run = IterationRun(ref, disp, imp, cfg, acceleration_noise=NOISE)
+    b = SteppedLTI(10000, acceleration_noise=NOISE, seed=21)
+    b.info = _replace(b.info, storeys=model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the substitute structures' warning on the reference
+        with b:
+            it = run_pass(b, run, inputs=(drive, disp.with_data(np.zeros(disp.npts)), 0.0))
+    refused = [r.refused for r in it.correction.log]
+    assert "the corrected drive would pass a storey's drift limit" in refused, refused

@@ -116,7 +116,7 @@ class ArtifactWriter:
                 self._room(0)
                 self.file = f = h5py.File(self.tmp, "w")
                 set_attr(f, "kind", artifact.kind)
-                f.attrs["schema_version"] = KINDS[artifact.kind][0]
+                f.attrs["schema_version"] = artifact.schema_version or KINDS[artifact.kind][0]
                 set_attr(f, "created", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
                 set_attr(f, "shaketest_version", __version__)
                 set_attr(f, "command", command if command is not None else command_line())

@@ -36,11 +36,14 @@ class FramePlayer:
 
     ``run`` is the :class:`~shaketest.chain.iterate.IterationRun` the pass belongs to (its
     ``impedance`` is updated frame by frame when the configuration asks for the online update).
+    ``reference`` (m/s²) is what the pass is to reproduce: ``run.reference``, or a staged
+    level's (:func:`shaketest.chain.levels.level_reference`).
     """
 
     def __init__(self, run, base: np.ndarray | None, error: Trace, gain: float,
-                 info, on_frame=None, keep=None, sink=None):
+                 info, on_frame=None, keep=None, sink=None, reference: Trace | None = None):
         self.run, self.base, self.error, self.gain = run, base, error, gain
+        self.reference = run.reference if reference is None else reference
         self.info, self.on_frame = info, on_frame
         cfg = run.config
         fs = run.reference.fs
@@ -85,8 +88,10 @@ class FramePlayer:
         previous = None
         for j, (s, e) in enumerate(self.bounds):
             drive = self.candidate()
-            if self.corrector is not None and self.corrector.active:
-                drive = self._corrected(drive, previous, s, e)
+            if self.corrector is not None:
+                if self.corrector.active:
+                    drive = self._corrected(drive, previous, s, e)
+                self.corrector.mark_played()
             seg = self._segment(drive, previous, s, e)
             t0 = s / self.run.reference.fs
             require_within_limits(Trace(seg, self.info.fs, "m", "drive"), self.info.limits,
@@ -115,7 +120,7 @@ class FramePlayer:
                                  info.specimen):
                 reason = "the corrected drive would pass the table's limits"
             elif info.storeys is not None and np.any(predict_storey_drifts(
-                    c.predicted_acceleration(self.run.reference.data), info.fs,
+                    c.predicted_acceleration(self.reference.data), info.fs,
                     info.storeys).bound >= info.storeys.drift_limit):
                 reason = "the corrected drive would pass a storey's drift limit"
             else:
@@ -130,7 +135,7 @@ class FramePlayer:
         if self.sink is not None:
             self.sink.frame(self._drive[s:e], response)
         if self.corrector is not None:
-            self.corrector.step(j + 1, self._drive[s:e], self.run.reference.data[s:e],
+            self.corrector.step(j + 1, self._drive[s:e], self.reference.data[s:e],
                                 response.acceleration.data)
         if cfg.online_update:
             drive = Trace(self._drive[s:e], self.info.fs, "m", "drive")

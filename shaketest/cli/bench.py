@@ -110,6 +110,91 @@ def _chain_table(c):
     return t
 
 
+def _yielding_tables(result):
+    """Per case and variant the first full-level run's figures, then the done-when counts
+    (bench/yielding.py)."""
+    from rich.table import Table
+
+    from ..bench.yielding import BOUNDS, VARIANTS
+
+    t = Table(title=f"first full-level run on yielding specimens ({result['set']} set): "
+                    "2 passes at 25 % and 50 %, then 100 % once",
+              caption="corr.: broadband correlation; TRS: share of 5 %-damped TRS/RRS points "
+                      "within −10/+30 %; drift: peak storey drift / declared limit; μ: "
+                      "ductility reached (target)")
+    for col in ("case", "mass", "f Hz", "variant", "corr.", "in-band", "TRS", "drift", "μ",
+                "trips"):
+        t.add_column(col, justify="right")
+    for r in result["rows"]:
+        head = [r["case"], f"{r['mass_ratio']:.2f}×", f"{r['frequency_hz']:.2f}"]
+        if "staged_error" in r:
+            t.add_row(*head, "staged", "stopped", "", "", "", "", r["staged_error"][:60])
+            continue
+        for name in VARIANTS:
+            g = r.get(name, {})
+            if "not_built" in g:
+                t.add_row(*head, name, "not built yet", "", "", "", "", "")
+            elif "error" in g:
+                t.add_row(*head, name, "stopped", "", "", "", "", g["error"][:60])
+            else:
+                t.add_row(*head, name, f"{100 * g['correlation']:.2f}%",
+                          f"{100 * g['inband']:.2f}%", f"{100 * g['trs_share']:.0f}%",
+                          f"{g['peak_drift_m'] / r['drift_limit_m']:.2f}",
+                          f"{g['ductility']:.1f} ({r['target_ductility']:.1f})", "")
+            head = ["", "", ""]
+    s = Table(title=f"done-when counts over {result['summary']['cases']} cases (corr. ≥ "
+                    f"{100 * BOUNDS['correlation']:g} %, in-band ≤ {100 * BOUNDS['inband']:g} %,"
+                    f" TRS ≥ {100 * BOUNDS['trs_share']:g} % of points)")
+    for col in ("variant", "played", "stopped", "corr.", "in-band", "TRS", "all three",
+                "median in-band", "largest drift / limit"):
+        s.add_column(col, justify="right")
+    for name in VARIANTS:
+        c = result["summary"].get(name)
+        if c is None:
+            s.add_row(name, "not built yet", *[""] * 7)
+            continue
+        drift = c["largest_drift_over_limit"]
+        med = c["median_inband"]
+        s.add_row(name, str(c["played"]), str(c["stopped"]), str(c["correlation"]),
+                  str(c["inband"]), str(c["trs"]), str(c["all_three"]),
+                  "—" if med is None else f"{100 * med:.2f}%",
+                  "—" if drift is None else f"{drift:.2f}")
+    return t, s
+
+
+def _scale_table(r):
+    """The ``campaign-scale`` section (bench/campaign_scale.py)."""
+    from rich.table import Table
+
+    t = Table(title=f"1,000-run campaign (sine tests on paper), {r['workers']} workers",
+              caption=f"overhead: wall × workers / runs − the run's own time; load average "
+                      f"{r['load_before']:.1f} before, {r['load_after']:.1f} after")
+    for col in ("engine", "runs", "failed", "runs/s", "run (mean)", "overhead per run"):
+        t.add_column(col, justify="right")
+    for key, what in (("local", "local pool"), ("dask", "Dask cluster, a worker killed")):
+        if key in r:
+            e = r[key]
+            t.add_row(what, str(e["runs"]), str(e["failed"]), f"{e['runs_per_s']:.2f}",
+                      f"{e['run_s_mean']:.3f} s", f"{e['overhead_per_run_s']:.3f} s")
+    return t
+
+
+def _scale_lines(r) -> list[str]:
+    lines = [f"summary of {r[k]['rows']} {what} artifacts: peak RSS "
+             f"{r[k]['peak_rss_bytes'] / 1e6:.0f} MB, {r[k]['seconds']:.1f} s (bound < 500 MB)"
+             for k, what in (("summary_sine", "sine"), ("summary_quake", "earthquake"))
+             if k in r]
+    lines += [f"earthquake run failed: {e}" for e in r.get("quake_failed", [])]
+    if "dask" in r:
+        lines.append(f"killed run played again: {r['dask']['killed_run_played_again']}; "
+                     "summaries local = Dask (but wall time): "
+                     f"{'identical' if r['summaries_identical'] else 'DIFFERENT'}"
+                     + "".join(f"\n  differs: {d}" for d in r["summary_differences"]))
+    else:
+        lines.append("Dask run skipped: dask.distributed is not installed")
+    return lines
+
+
 @contextmanager
 def step_reporter(json_out: bool):
     """What ``bench`` shows while it measures, on stderr: a spinner naming the step on a
@@ -144,6 +229,8 @@ def register(app: typer.Typer) -> None:
                   None, "--write-campaign", help="commissioning: write the --tables held-out "
                   "tables' truth and data-sheet files, a commissioning script and a campaign "
                   "plan into this folder, and run nothing."),
+              cases: int = typer.Option(None, "--cases", min=1, help="yielding: the first "
+                                        "CASES report cases only (default all 24)."),
               json_out: bool = JSON):
         """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check,
         unseen tables commissioned."""
@@ -170,7 +257,7 @@ def register(app: typer.Typer) -> None:
         with step_reporter(json_out) as on_step:
             results = benchmarks.run_all(chosen, on_step=on_step, commissioning={
                 "tables": tables, "first_seed": first_seed, "workers": workers,
-                "keep": keep})
+                "keep": keep}, yielding={"cases": cases})
         if json_out:
             print_json(results)
             return
@@ -184,6 +271,10 @@ def register(app: typer.Typer) -> None:
                 console.print(_dict_table(title, results[key]))
         if "chain" in results:
             console.print(_chain_table(results["chain"]))
+        if "campaign-scale" in results:
+            console.print(_scale_table(results["campaign-scale"]))
+            for line in _scale_lines(results["campaign-scale"]):
+                console.print(line, highlight=False)
         if "multiaxis" in results:
             console.print(_multiaxis_table(results["multiaxis"]))
         if "commissioning" in results:
@@ -198,3 +289,17 @@ def register(app: typer.Typer) -> None:
             console.print(markdown(rows), markup=False, highlight=False, soft_wrap=True)
         if "amplitude" in results:
             console.print(_amplitude_table(results["amplitude"]))
+        if "yielding" in results:
+            y = results["yielding"]
+            for table in _yielding_tables(y):
+                console.print(table)
+            sm = y["summary"]
+            if "predicted_better_than_scaled" in sm:
+                console.print(f"predicted drive better than the scaled one on "
+                              f"{sm['predicted_better_than_scaled']} of the cases (median "
+                              f"in-band ratio {sm['predicted_over_scaled_median']:.2f}); "
+                              f"cases with a trip: {sm['trips']}", highlight=False)
+            from ..bench.yielding import markdown
+
+            console.print("README table:", highlight=False)
+            console.print(markdown(y["rows"]), markup=False, highlight=False, soft_wrap=True)
