@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.signal import csd, welch
 
 from ..defaults import (
     CORRECTION_COHERENCE_MIN,
@@ -104,6 +103,11 @@ def frame_ratio(drive: np.ndarray, reference: np.ndarray, response: np.ndarray, 
     best given prewhitened (:func:`prewhitened`): the ratio does not depend on it, but the
     window's leakage of a displacement's strong low frequencies would swamp the coherence.
     """
+    from ..signals.scipy_signal import load as load_scipy_signal
+
+    load_scipy_signal()  # without scipy.stats (signals/scipy_signal.py)
+    from scipy.signal import csd, welch
+
     kw = dict(fs=fs, nperseg=nperseg, noverlap=nperseg // 2, detrend=False)
     f, s_dd = welch(drive, **kw)
     _, s_dr = csd(drive, reference, **kw)
