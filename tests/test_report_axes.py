@@ -140,8 +140,9 @@ def test_multiaxis_iterate_report_per_axis(tmp_path, xy, mimp):
     ratio = np.asarray(rotd["achieved_rotd50_m_per_s2"]) / rotd["reference_rotd50_m_per_s2"]
     assert np.all(np.abs(ratio - 1.01) < 0.01)
     titles = [t.title for t in res.summary]
-    assert titles == ["Multi-axis earthquake tests (last complete pass, per axis)"]
-    assert res.summary[0].header[1:] == [f"{run['label']} · x", f"{run['label']} · y"]
+    # the verdict (docs/acceptance.md, "Multi-axis runs") comes first, then the per-axis table
+    assert titles == ["Verdict", "Multi-axis earthquake tests (last complete pass, per axis)"]
+    assert res.summary[1].header[1:] == [f"{run['label']} · x", f"{run['label']} · y"]
     assert (tmp_path / "out" / "report.pdf").stat().st_size > 0
 
 
@@ -180,9 +181,14 @@ def test_undriven_axis_gives_the_cross_axis_coupling_per_pass(tmp_path, xy):
                                rtol=1e-9)
     html = (tmp_path / "out" / "report.html").read_text()
     assert "Cross-axis coupling per pass" in html
-    rows = [t for t in res.summary[0].rows if t[0].startswith("coupling")]
+    tables = {t.title: t for t in res.summary}
+    axes_table = tables["Multi-axis earthquake tests (last complete pass, per axis)"]
+    rows = [t for t in axes_table.rows if t[0].startswith("coupling")]
     assert rows == [["coupling y / x (RMS)", f"{100 * want[1]:.2f} %"],
                     ["coupling y / x (RMS in band)", f"{100 * inband[1]:.2f} %"]]
+    # the verdict judges the in-band coupling against its 5 % default
+    verdict = [t for t in tables["Verdict"].rows if t[0] == "coupling(y)"]
+    assert verdict == [["coupling(y)", f"{100 * inband[1]:.2f} % (≤ 5 %): PASS"]]
 
 
 def test_response_channels_are_matched_by_name(tmp_path, xy):

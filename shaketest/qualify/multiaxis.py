@@ -79,11 +79,11 @@ def _interplay(acc, driven, band, entry: dict, rrs: dict):
 
 def _last_pass(art):
     """The last complete pass's stored metrics and table acceleration (n × DOF)."""
-    from ..report.axes import _matched
+    from ..report.axes import matched_trace
 
     entry = art.attrs["metrics"][-1]
     axes = art.trace("reference").channels
-    return entry, _matched(art, f"passes/{int(entry['index'])}/acceleration", axes)
+    return entry, matched_trace(art, f"passes/{int(entry['index'])}/acceleration", axes)
 
 
 def _synthesis(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> dict:

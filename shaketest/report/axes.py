@@ -147,7 +147,8 @@ class AxesAnalysis:
         return (low["x"], low["y"]) if all(h in low for h in HORIZONTAL) else None
 
 
-def _band(art: Artifact) -> tuple[float, float]:
+def judged_band(art: Artifact) -> tuple[float, float]:
+    """The band a multi-axis run is judged in (Hz): the artifact's own, else the default."""
     p = art.attrs.get("parameters") or {}
     band = art.attrs.get("band") or (p.get("config") or {}).get("band") or BAND_HZ
     return float(band[0]), float(band[1])
@@ -174,7 +175,7 @@ def _column(channels: tuple, axis: str, quantity: str) -> int | None:
     return None
 
 
-def _matched(art: Artifact, key: str, axes: tuple) -> Trace:
+def matched_trace(art: Artifact, key: str, axes: tuple) -> Trace:
     """The (n × axes) trace ``key`` with its columns in the order of ``axes``, matched by
     name: a column is named as the axis (``x``) or as the axis and the dataset's quantity
     (``x.acceleration``, as the multi-axis simulator names its channels)."""
@@ -190,7 +191,7 @@ def _matched(art: Artifact, key: str, axes: tuple) -> Trace:
 
 
 def _optional(art: Artifact, key: str, axes: tuple) -> Trace | None:
-    return _matched(art, key, axes) if art.has(key) else None
+    return matched_trace(art, key, axes) if art.has(key) else None
 
 
 def _rms(x: np.ndarray) -> float:
@@ -234,10 +235,10 @@ def analyse_axes(art: Artifact, tolerance) -> AxesAnalysis:
     names = art.attrs.get("driven")
     driven = tuple(a in names if names is not None else bool(np.any(ref.channel(a).data != 0))
                    for a in axes)
-    band, options = _band(art), _metric_options(art, axes)
+    band, options = judged_band(art), _metric_options(art, axes)
     passes, last = [], None
     for key, index in stored_passes(art):
-        acc = _matched(art, f"{key}/acceleration", axes)
+        acc = matched_trace(art, f"{key}/acceleration", axes)
         disp = _optional(art, f"{key}/displacement", axes)
         passes.append(_pass(ref, ref_d, acc, disp, driven, band, index, options))
         last = (acc, disp)

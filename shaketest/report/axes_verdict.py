@@ -70,15 +70,15 @@ def contexts(art: Artifact, metrics: dict) -> dict:
 
 def run_band(art: Artifact) -> tuple[float, float]:
     """The run's band (the coupling's), Hz."""
-    from .axes import _band
+    from .axes import judged_band
 
-    return _band(art)
+    return judged_band(art)
 
 
 def mimo_verdict(art: Artifact, spec: dict, metrics: dict | None = None) -> Verdict | None:
     """The verdict of the run's last complete pass (None without one): ``metrics`` the driven
     axes' metrics (the report's recomputed ones; None: those stored with the pass)."""
-    from .axes import _matched
+    from .axes import matched_trace
 
     entries = art.attrs.get("metrics") or []
     if not entries:
@@ -88,7 +88,7 @@ def mimo_verdict(art: Artifact, spec: dict, metrics: dict | None = None) -> Verd
     axes, units = ref.channels, ref.channel_units
     names = art.attrs.get("driven") or []
     driven = tuple(a in names for a in axes)
-    acc = _matched(art, f"passes/{int(entry['index'])}/acceleration", axes)
+    acc = matched_trace(art, f"passes/{int(entry['index'])}/acceleration", axes)
     play = interplay(acc.as_2d(), acc.fs, axes, units, driven, run_band(art), entry)
     per_axis = metrics if metrics is not None else dict(entry.get("axes") or {})
     return judge_multiaxis(contexts(art, per_axis), play, spec, int(entry["index"]))

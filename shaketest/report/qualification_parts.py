@@ -105,12 +105,12 @@ def time_history_figure(axis: str, iterate_path) -> style.Plot:
 
     art = read_artifact(iterate_path, ("iterate", "iterate-mimo"), allow_incomplete=True)
     if art.kind == "iterate-mimo":  # every axis at once: this axis's column of the last pass
-        from .axes import _matched
+        from .axes import matched_trace
 
         ref = art.trace("reference", "reference")
         last = int(art.attrs["metrics"][-1]["index"])
         motion = ref.channel(axis)
-        table = _matched(art, f"passes/{last}/acceleration", ref.channels).channel(axis)
+        table = matched_trace(art, f"passes/{last}/acceleration", ref.channels).channel(axis)
     else:
         motion = art.trace("reference/acceleration", "reference")
         table, _ = achieved(art)
