@@ -24,16 +24,12 @@ from ..errors import LimitError
 from ..qualification.compliance import spectrum_compliance
 from ..qualification.verdict import judge_axis
 from .plan import QualifyPlan
-from .result import AxisRun, motion_durations, qualifies
+from .result import AxisRun, Complied, mark_complete, motion_durations, qualifies
 from .steps import Steps
 
 NO_SWEEP = ("no resonance search: the sweep plays on a single-axis table only, so the "
             "specimen's frequencies before and after the test are not compared")
 SYNTHESIS, ITERATE = "synthesis", "iterate"
-
-
-class _Complied(Exception):
-    """Raised from the pass callback once every axis's TRS qualifies: no further pass."""
 
 
 def simultaneous(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> tuple[list, dict]:
@@ -176,11 +172,11 @@ def _iterate(plan: QualifyPlan, steps: Steps, rrs: dict, syn: dict, note) -> str
                                               p.metrics.as_dict(), rrs), resolve_spec())
         if all(qualifies(c, plan.judge) for c in found) and all(c.passed for c in together) \
                 and run.stop_reason is None:
-            raise _Complied(f"qualified: every axis's TRS within {found[0].bounds[0]:g}-"
-                            f"{found[0].bounds[1]:g} x RRS, the nearest "
-                            f"{100 * min(c.margin for c in found):.1f} % inside its bound, "
-                            f"and the axes' interplay within its bounds, after pass "
-                            f"{len(run.passes)}")
+            raise Complied(f"qualified: every axis's TRS within {found[0].bounds[0]:g}-"
+                           f"{found[0].bounds[1]:g} x RRS, the nearest "
+                           f"{100 * min(c.margin for c in found):.1f} % inside its bound, "
+                           f"and the axes' interplay within its bounds, after pass "
+                           f"{len(run.passes)}")
 
     try:
         try:
@@ -189,19 +185,8 @@ def _iterate(plan: QualifyPlan, steps: Steps, rrs: dict, syn: dict, note) -> str
             if not resume:
                 raise
             run_mimo_earthquake_test(test, path, resume=False, on_pass=complied)
-    except _Complied as done:
-        _mark_complete(path, str(done))
+    except Complied as done:
+        mark_complete(path, "iterate-mimo", str(done))
     steps.finish(ITERATE)
     return ITERATE
 
-
-def _mark_complete(path, reason: str) -> None:
-    """The passes stopped because every axis qualifies: the artifact, written after that pass
-    as incomplete (passes were still due), is complete with that stop reason."""
-    from ..artifacts import read_artifact, write_artifact
-
-    art = read_artifact(path, "iterate-mimo", allow_incomplete=True)
-    art.status = "complete"
-    art.attrs.pop("incomplete_reason", None)
-    art.attrs["stop_reason"] = reason
-    write_artifact(path, art, command="shaketest qualify")

@@ -103,3 +103,20 @@ def motion_durations(path, summary: dict):
 
     d = summary["duration"]
     return durations_of(read_record(path), d["total"], d.get("plateau"))
+
+
+class Complied(Exception):
+    """Raised from a pass callback once the TRS envelops the RRS on every axis: no further
+    pass is played."""
+
+
+def mark_complete(path, kind: str, reason: str) -> None:
+    """The passes stopped because the TRS complies: the ``kind`` artifact at ``path``, written
+    after that pass as incomplete (passes were still due), is complete with that stop reason."""
+    from ..artifacts import read_artifact, write_artifact
+
+    art = read_artifact(path, kind, allow_incomplete=True)
+    art.status = "complete"
+    art.attrs.pop("incomplete_reason", None)
+    art.attrs["stop_reason"] = reason
+    write_artifact(path, art, command="shaketest qualify")

@@ -21,7 +21,7 @@ from ..qualification.rrs import RRS, ac156, read_rrs, write_rrs
 from ..qualification.verdict import judge_axis
 from ..signals.units import G
 from .plan import QualifyPlan
-from .result import AxisRun, QualifyResult, motion_durations, qualifies
+from .result import AxisRun, Complied, QualifyResult, mark_complete, motion_durations, qualifies
 from .steps import Steps
 
 AXIS_BY_AXIS = ("axis by axis: the table is single-axis, so each axis of the plan is run in "
@@ -241,10 +241,6 @@ def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
     return name, steps.data["steps"][name]["summary"]
 
 
-class _Complied(Exception):
-    """Raised from the pass callback once the TRS envelops the RRS: no further pass."""
-
-
 def _iterate(plan, steps: Steps, axis: str, rrs: RRS, motion: str, note) -> str:
     from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from ..chain.iterate import IterateConfig
@@ -272,10 +268,10 @@ def _iterate(plan, steps: Steps, axis: str, rrs: RRS, motion: str, note) -> str:
         acc = run.reference.with_data(run.completed[-1].response.channels["acceleration"])
         c = spectrum_compliance(acc, rrs, required_share=plan.judge["share"])
         if _qualifies(c, plan.judge) and run.stop_reason is None:
-            raise _Complied(f"qualified: TRS within {c.bounds[0]:g}-{c.bounds[1]:g} x "
-                            f"RRS at {100 * c.share_within:.1f} % of {c.frequencies.size} "
-                            f"points, {100 * c.margin:.1f} % inside the nearer bound, after "
-                            f"pass {len(run.completed)}")
+            raise Complied(f"qualified: TRS within {c.bounds[0]:g}-{c.bounds[1]:g} x "
+                           f"RRS at {100 * c.share_within:.1f} % of {c.frequencies.size} "
+                           f"points, {100 * c.margin:.1f} % inside the nearer bound, after "
+                           f"pass {len(run.completed)}")
 
     if resume and _last_pass_complies(path, rrs, plan.judge):
         steps.finish(name)
@@ -287,22 +283,10 @@ def _iterate(plan, steps: Steps, axis: str, rrs: RRS, motion: str, note) -> str:
             if not resume:
                 raise
             run_earthquake_test(test, path, resume=False, on_iteration=complied)
-    except _Complied as done:
-        _mark_complete(path, str(done))
+    except Complied as done:
+        mark_complete(path, "iterate", str(done))
     steps.finish(name)
     return name
-
-
-def _mark_complete(path, reason: str) -> None:
-    """The iteration stopped because the TRS complies: the artifact, written after the pass
-    as incomplete (passes were still due), is complete with that stop reason."""
-    from ..artifacts import read_artifact, write_artifact
-
-    art = read_artifact(path, "iterate", allow_incomplete=True)
-    art.status = "complete"
-    art.attrs.pop("incomplete_reason", None)
-    art.attrs["stop_reason"] = reason
-    write_artifact(path, art, command="shaketest qualify")
 
 
 def _achieved(path):
