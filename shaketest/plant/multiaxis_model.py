@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .model import Friction, PlantParams
-from .spatial import SPATIAL_DOFS, spatial_row
+from .spatial import SPATIAL_DOFS, spatial_row, unit3
 
 KINDS = {"biaxial": ("x", "y"), "3dof": ("x", "y", "yaw"), "triaxial": SPATIAL_DOFS}
 DOF_UNITS = {"x": "m", "y": "m", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
@@ -48,11 +48,7 @@ class Mount:
     @property
     def unit3(self) -> np.ndarray:
         """The 3-D unit vector of the line of action (docs/multiaxis.md §9.1)."""
-        c = math.cos(self.elevation)
-        n = np.array([c * math.cos(self.direction), c * math.sin(self.direction),
-                      math.sin(self.elevation)])
-        n[np.abs(n) < 1e-12] = 0.0
-        return n
+        return unit3(self.direction, self.elevation)
 
     @property
     def position3(self) -> np.ndarray:

@@ -10,12 +10,11 @@ The DOF are the least-squares solution over the sensors of one quantity, ``q̂ =
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .spatial import SPATIAL_DOFS, spatial_row
+from .spatial import SPATIAL_DOFS, spatial_row, unit3
 
 #: what a platen sensor measures -> its SI units
 QUANTITIES = {"acceleration": "m/s^2", "displacement": "m"}
@@ -40,11 +39,7 @@ class PlatenSensor:
     @property
     def unit3(self) -> np.ndarray:
         """The sensor's axis as a 3-D unit vector (cos 90° snapped to an exact 0)."""
-        c = math.cos(self.elevation)
-        n = np.array([c * math.cos(self.direction), c * math.sin(self.direction),
-                      math.sin(self.elevation)])
-        n[np.abs(n) < 1e-12] = 0.0
-        return n
+        return unit3(self.direction, self.elevation)
 
     @property
     def position3(self) -> np.ndarray:

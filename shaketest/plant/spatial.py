@@ -10,12 +10,22 @@ actuators carry it at a static pressure found before the test (§9.2).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 #: the DOF of a triaxial table, in the order of the geometry matrix's columns
 SPATIAL_DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def unit3(direction: float, elevation: float) -> np.ndarray:
+    """The 3-D unit vector at ``direction`` rad from X in plan and ``elevation`` rad above the
+    horizontal, with cos 90° snapped to an exact 0 (docs/multiaxis.md §9.1)."""
+    c = math.cos(elevation)
+    n = np.array([c * math.cos(direction), c * math.sin(direction), math.sin(elevation)])
+    n[np.abs(n) < 1e-12] = 0.0
+    return n
 
 
 def spatial_row(unit: np.ndarray, position: np.ndarray) -> np.ndarray:
