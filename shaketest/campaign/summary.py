@@ -84,11 +84,19 @@ def _artifact_metrics(path: Path, kind: str, accept: dict | None = None) -> dict
     art = read_artifact(path, ITERATE_KINDS if kind == "iterate" else kind, only=READ)
     if art.kind == "iterate-mimo":
         last = (art.attrs.get("metrics") or [{}])[-1]
+        if "index" in last:  # the verdict judges the last pass against the reference
+            art = read_artifact(path, "iterate-mimo", only=mimo_verdict_datasets(last))
         return dict(flat_metrics(last), axes_driven=",".join(art.attrs.get("driven", [])),
                     **mimo_verdict_columns(art, report_spec(art, None, accept)))
     if kind == "iterate":
         return iterate_verdict_columns(art, accept)
     return dict(art.attrs.get("metrics") or {})
+
+
+def mimo_verdict_datasets(last: dict) -> tuple[str, ...]:
+    """The datasets :func:`mimo_verdict_columns` reads of a multi-axis run whose last complete
+    pass has the stored metrics ``last``."""
+    return ("reference", f"passes/{int(last['index'])}/acceleration")
 
 
 def iterate_verdict_columns(art, accept: dict | None = None) -> dict:
