@@ -39,7 +39,8 @@ def _run(args: list[str]) -> tuple[float, float]:
 def warm_iterate_wall_time() -> dict:
     """Wall time of ``shaketest iterate --record elcentro`` in a new process, warm caches."""
     with tempfile.TemporaryDirectory() as tmp:
-        args = _command("iterate", "--record", "elcentro", "-o", str(Path(tmp) / "run.h5"))
+        args = _command("iterate", "--record", "elcentro", "-o", str(Path(tmp) / "run.h5"),
+                        "--overwrite")
         _run(args)  # warms the numba cache and the files the imports read
         wall, _ = _run(args)
     return {"warm_cli_wall_s": wall}
