@@ -68,7 +68,7 @@ def _phase_deg(H: np.ndarray) -> np.ndarray:
 
 def impedance_figure(curves: list[Curve], title: str, band: tuple[float, float]):
     """|H| (log-log), phase (degrees) and coherence of ``curves`` over 0.5·lo … 1.5·hi."""
-    fig, axes = style.new_figure(3, 1, title, sharex=True,
+    fig, axes = style.new_figure(3, 1, title, margins=style.STACKED_TITLED, sharex=True,
                                  gridspec_kw={"height_ratios": [2, 1.2, 1]})
     a0, a1, a2 = axes[:, 0]
     lo, hi = band

@@ -56,9 +56,12 @@ def _time_axes(axes, t, ref, ach, ref_d, ach_d, label_ach, error: bool):
 
 def _zoom_axes(a0, a1, t, ref, ach) -> None:
     """Reference over achieved acceleration (g) on ``a0``, their difference (g) on ``a1``."""
-    a0.plot(t, style.to_g(ach), color=style.ACHIEVED, lw=1.4, alpha=0.7, label="achieved")
-    a0.plot(t, style.to_g(ref), color="black", lw=0.6, zorder=3, label="reference")
-    a1.plot(t, style.to_g(ach - ref), color="tab:purple", lw=0.6, label="achieved − reference")
+    a0.plot(*style.envelope(t, style.to_g(ach)), color=style.ACHIEVED, lw=1.4, alpha=0.7,
+            label="achieved")
+    a0.plot(*style.envelope(t, style.to_g(ref)), color="black", lw=0.6, zorder=3,
+            label="reference")
+    a1.plot(*style.envelope(t, style.to_g(ach - ref)), color="tab:purple", lw=0.6,
+            label="achieved − reference")
     a0.set_ylabel("acceleration (g)")
     a1.set_ylabel("acc. error (g)")
     a1.set_xlabel("time (s)")
@@ -79,7 +82,8 @@ def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]
     t = ref.time
     what = pass_text(run, rc)
     fig, axes = style.new_figure(3, 1, f"{run.title} — {what}: reference vs achieved",
-                                 sharex=True, gridspec_kw={"height_ratios": [2, 1, 2]})
+                                 margins=style.STACKED_TITLED, sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1, 2]})
     _time_axes(axes, t, ref, acc, ref_d, disp, label, error=True)
     for ax in axes.flat:
         ax.axvspan(t[start], t[stop - 1], color="0.88", zorder=0)
@@ -98,7 +102,8 @@ def time_history_figures(run: Run, rc: Recomputation, prefix: str) -> list[Plot]
     half = int(round(0.5 * ref.fs))
     lo, hi = max(0, k - half), min(ref.npts, k + half)
     fig, axes = style.new_figure(2, 2, f"{run.title} — {what}: strongest 5 s and the "
-                                 "largest error", gridspec_kw={"height_ratios": [2, 1]})
+                                 "largest error", margins=style.GRID_TITLED,
+                                 gridspec_kw={"height_ratios": [2, 1]})
     for col, (a, b) in enumerate(((start, stop), (lo, hi))):
         _zoom_axes(axes[0, col], axes[1, col], t[a:b], ref.data[a:b], acc.data[a:b])
     axes[1, 1].axvline(t[k], color=style.OUTSIDE, lw=0.8, ls="--")
@@ -123,7 +128,7 @@ def psd_figure(run: Run, rc: Recomputation, prefix: str) -> Plot:
     lo, hi = iterate_band(art)
     show = (f > 0) & (f <= 1.25 * hi)
     fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run, rc)}: acceleration PSD",
-                                 sharex=True)
+                                 margins=style.STACKED_TITLED, sharex=True)
     a0, a1 = axes[0, 0], axes[1, 0]
     a0.semilogy(f[show], pr[show], color=style.REFERENCE, lw=1.0, label="reference")
     a0.semilogy(f[show], pa[show], color=style.ACHIEVED, lw=0.8, label="achieved")
@@ -193,7 +198,8 @@ def convergence_figure(run: Run, rc: Recomputation, tolerance, prefix: str,
     noise floor; the best pass ringed."""
     stored = [dict(e["metrics"], iteration=e["index"]) for e in run.art.attrs["iterations"]
               if e.get("complete") and e.get("metrics")]
-    fig, axes = style.new_figure(2, 4, f"{run.title}: every criterion over the passes")
+    fig, axes = style.new_figure(2, 4, f"{run.title}: every criterion over the passes",
+                                 margins=style.GRID_LABELLED)
     for ax, (key, label, scale) in zip(axes.flat, CONVERGENCE, strict=True):
         if key == "trs_rrs":
             for k, mk in (("trs_rrs_ratio_min", "v"), ("trs_rrs_ratio_max", "^")):
@@ -232,7 +238,8 @@ def spectrum_figure(run: Run, check: SpectrumCheck, prefix: str,
     rr, ra = style.to_g(check.psa_reference), style.to_g(check.psa_achieved)
     lo, hi = check.tolerance
     fig, axes = style.new_figure(2, 1, f"{run.title} — {pass_text(run, rc)}: response spectrum",
-                                 sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+                                 margins=style.STACKED_TITLED, sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1]})
     a0, a1 = axes[0, 0], axes[1, 0]
     a0.fill_between(f, rr * (1 + lo), rr * (1 + hi), color=style.BAND, alpha=0.2,
                     label=f"tolerance {check.band_text()} of the reference")
