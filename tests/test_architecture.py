@@ -113,7 +113,7 @@ def test_graph_is_read(graph):
     assert "shaketest.signals.scipy_signal" in graph["shaketest.chain.invert"]  # in a function
     assert "shaketest.signals.bandlimited" in graph["shaketest.safety.limits"]
     assert "shaketest.bench.suite" in graph["shaketest.cli.bench"]
-    assert "shaketest.backends" in graph["shaketest.cli.play"]
+    assert "shaketest.backends" in graph["shaketest.cli.common"]  # in a function
     assert sum(map(len, graph.values())) > 150
 
 

@@ -11,7 +11,8 @@ __all__ = ["Backend", "BackendInfo", "BackendUrl", "PlaybackInterrupted", "Respo
 
 
 def make_backend(spec: str = BACKEND, *, plant=PLANT, controller: str = CONTROLLER,
-                 seed: int = SEED, single_axis: bool = False, **options) -> Backend:
+                 seed: int = SEED, single_axis: bool = False, one_axis: bool = False,
+                 axis: str | None = None, **options) -> Backend:
     """Create a backend from its spec string.
 
     Parameters
@@ -29,6 +30,12 @@ def make_backend(spec: str = BACKEND, *, plant=PLANT, controller: str = CONTROLL
         For a stage that drives one axis (``sine``, ``sweep``, ``pretest``, …): a multi-axis
         ``plant`` is then refused as a single-axis preset would be read (PresetError), before
         anything is played.
+    one_axis, axis : bool, str or None
+        For a stage that drives one axis of any table (``sine``, ``sweep``, ``beat``,
+        ``play``): a multi-axis ``plant`` is served as the one-channel view of its translation
+        ``axis`` (None: the first), every other DOF held at zero
+        (:class:`~shaketest.backends.axis_view.AxisView`, docs/multiaxis.md §11); ``axis``
+        on a single-axis plant is refused (InputError).
     options :
         Passed to the rig or file backend.
     """
@@ -39,7 +46,17 @@ def make_backend(spec: str = BACKEND, *, plant=PLANT, controller: str = CONTROLL
         if is_multiaxis(plant) and not single_axis:
             from .multiaxis_table import MultiAxisTable
 
-            return MultiAxisTable(plant, controller, seed)
+            table = MultiAxisTable(plant, controller, seed)
+            if not one_axis:
+                return table
+            from .axis_view import AxisView
+
+            return AxisView(table, axis)
+        if axis is not None:
+            from ..errors import InputError
+
+            raise InputError(f"--axis {axis}: {getattr(plant, 'name', plant)} is a "
+                             "single-axis table; drop --axis")
         from .sim import SimBackend
 
         return SimBackend(plant, controller, seed)

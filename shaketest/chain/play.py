@@ -80,11 +80,13 @@ def load_drive(path, units: str | None = None, rate: float | None = None) -> Pre
                     {"input": str(path), "file_digest": file_digest(path), **kind})
 
 
-def check_drive(prepared: Prepared, info) -> None:
+def check_drive(prepared: Prepared, info, table=None) -> None:
     """Refuse, before anything moves, a drive the table ``info`` cannot play.
 
     The drive is judged from rest and followed by K + 1 samples of its last command (the table
-    holds it after the last frame), so a drive that does not end at rest is judged stopping.
+    holds it after the last frame), so a drive that does not end at rest is judged stopping;
+    with ``table`` (the Backend), by the table's own checks first (each actuator of a
+    multi-axis table, :func:`shaketest.backends.axis_view.require_table_accepts`).
 
     Raises
     ------
@@ -97,10 +99,15 @@ def check_drive(prepared: Prepared, info) -> None:
     if not np.isclose(drive.fs, info.fs):
         raise InputError(f"{prepared.source['input']}: the drive is at {drive.fs:g} Hz but "
                          f"{info.name} runs at {info.fs:g} Hz; resample the drive")
-    held = np.concatenate([drive.data, np.full(HALF_WIDTH + 1, drive.data[-1])])
-    require_within_limits(Trace(held, drive.fs, "m", "drive"), info.limits, info.moving_mass,
-                          info.friction_force, what=f"{prepared.source['input']}: drive",
-                          held=AT_REST, specimen=info.specimen)
+    held = Trace(np.concatenate([drive.data, np.full(HALF_WIDTH + 1, drive.data[-1])]),
+                 drive.fs, "m", "drive")
+    what = f"{prepared.source['input']}: drive"
+    if table is not None:
+        from ..backends.axis_view import require_table_accepts
+
+        require_table_accepts(table, held, what)
+    require_within_limits(held, info.limits, info.moving_mass, info.friction_force,
+                          what=what, held=AT_REST, specimen=info.specimen)
 
 
 def play_artifact(prepared: Prepared, info, response, parameters: dict,
@@ -121,6 +128,11 @@ def play_artifact(prepared: Prepared, info, response, parameters: dict,
         "limit_check": "passed: band-limited reconstruction, docs/limit-check.md"})
     art.add_trace("drive", prepared.drive)
     response = finite_part(response)
+    from .cross_axis import cross_axis
+
+    summary = cross_axis(response, info)
+    if summary is not None:  # a multi-axis table: every axis, the coupling
+        art.attrs["cross_axis"] = summary
     if response is not None:
         for name, data in response.channels.items():
             art.add(f"response/{name}", data, response.units[name])
@@ -148,7 +160,7 @@ def play(prepared: Prepared, table, parameters: dict, on_frame=None, output=None
     from ..backends.interface import PlaybackInterrupted, play_drive
 
     info = table.describe()
-    check_drive(prepared, info)
+    check_drive(prepared, info, table)
     if output is not None:  # the drive and every channel are stored
         from ..artifacts.outputs import require_room, series_bytes
 

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..artifacts import Artifact
+from ..backends.axis_view import require_table_accepts
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
 from ..defaults import AMPLITUDE_OVERSHOOT, SINE_FEEDFORWARD_DEADBAND
 from ..errors import InputError
@@ -69,6 +70,8 @@ class SineResult:
     displacement: Distortion | None
     #: the drive's correction by the predicted table response (complex), None: rigid drive
     feedforward: complex | None = None
+    #: every axis's response on a multi-axis table (:mod:`shaketest.chain.cross_axis`)
+    cross_axis: dict | None = None
 
     def metrics(self) -> dict:
         acc, disp = self.acceleration, self.displacement
@@ -228,11 +231,13 @@ def planned_drive(backend: Backend, spec: SineSpec, what: str):
     Raises
     ------
     LimitError
-        Naming ``what``: the drive exceeds the table's stroke, velocity, acceleration or force.
+        Naming ``what``: the drive exceeds the table's stroke, velocity, acceleration or force
+        (on a multi-axis table, naming the actuator, :mod:`shaketest.backends.axis_view`).
     """
     info = backend.info
     gain, _ = sine_feedforward(backend, spec)
     drive, window = sine_drive(spec, info.fs, gain, sine_ramp_seconds(info))
+    require_table_accepts(backend, drive, what)  # each actuator of a multi-axis table
     require_within_limits(drive, info.limits, info.moving_mass, info.friction_force,
                           what=what, specimen=info.specimen)
     return drive, window, gain
@@ -273,7 +278,10 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
                      spec.amplitude, t0)
     disp = distortion(response.channels["displacement"][start:stop], info.fs, spec.freq,
                       spec.displacement_amplitude, t0)
-    return SineResult(spec, drive, response, (start, stop), acc, disp, gain)
+    from .cross_axis import cross_axis
+
+    return SineResult(spec, drive, response, (start, stop), acc, disp, gain,
+                      cross_axis(response, info, (start, stop), spec.freq))
 
 
 def _closed_loop(backend: Backend, spec: SineSpec, gain: complex | None, what: str,
@@ -318,6 +326,8 @@ def sine_artifact(result: SineResult, info, parameters: dict) -> Artifact:
         art.attrs.update(metrics=result.metrics(),
                          distortion_acceleration=asdict(result.acceleration),
                          distortion_displacement=asdict(result.displacement))
+    if result.cross_axis is not None:  # a multi-axis table: every axis, the coupling
+        art.attrs["cross_axis"] = result.cross_axis
     art.add_trace("drive", result.drive)
     if result.response is not None:
         for name, data in result.response.channels.items():

@@ -76,6 +76,26 @@ def refuse_not_designed(plant: str, controller: str, allow: bool) -> None:
 
 
 SEED = seed_option()
+AXIS = typer.Option(None, "--axis",
+                    help="On a multi-axis plant: the translation driven (x, y or z; not "
+                         "given: the first), every other DOF held at zero; the artifact "
+                         "stores every axis's response.")
+
+
+def one_axis_table(backend: str, plant, controller: str, seed: int, axis, params: dict):
+    """The table a one-axis stage plays (``make_backend(..., one_axis=True)``); on a
+    multi-axis plant ``params`` records the axis driven (a single-axis run's stay as they
+    were)."""
+    from ..backends import make_backend
+
+    table = make_backend(backend, plant=plant, controller=controller, seed=seed,
+                         one_axis=True, axis=axis)
+    driven = getattr(table, "axis", None)  # an AxisView's (a rig is not asked: no session)
+    if driven is not None:
+        params["axis"] = driven
+    return table
+
+
 JSON = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables.")
 LIVE = typer.Option(False, "--live", help="Serve a live view of the test at "
                     f"http://127.0.0.1:{defaults.LIVE_PORT}/ (see --live-port) while it runs "

@@ -8,6 +8,7 @@ import typer
 
 from .common import (
     ALLOW_UNDESIGNED,
+    AXIS,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -21,6 +22,7 @@ from .common import (
     checked_output,
     frame_progress,
     live_option,
+    one_axis_table,
     refuse_not_designed,
 )
 
@@ -36,7 +38,7 @@ def register(app: typer.Typer) -> None:
                                         help="Sample rate, Hz, of a CSV without a time column."),
              backend: str = BACKEND, plant: str = PLANT, table: str = TABLE,
              controller: str = CONTROLLER, allow_undesigned: bool = ALLOW_UNDESIGNED,
-             seed: int = SEED,
+             seed: int = SEED, axis: str = AXIS,
              output: Path = typer.Option(Path("play.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
@@ -45,7 +47,6 @@ def register(app: typer.Typer) -> None:
         """Play a prepared drive after checking it against the table's limits
         (docs/limit-check.md); a drive over them is refused and nothing moves."""
         from ..artifacts import write_artifact
-        from ..backends import make_backend
         from ..chain.play import load_drive
         from ..chain.play import play as play_prepared
         from .output import console, print_json
@@ -54,10 +55,9 @@ def register(app: typer.Typer) -> None:
         checked_output(output, inputs={"FILE": file, "--plant": plant, "--table": table},
                        overwrite=overwrite)
         prepared = load_drive(file, units, rate)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
-                             single_axis=True)
         params = {"file": str(file), "units": units, "rate_hz": rate, "backend": backend,
                   "plant": plant, "controller": controller, "seed": seed}
+        table = one_axis_table(backend, plant, controller, seed, axis, params)
         with live_option(output, "play", live_page, live_terminal, live_port), \
                 frame_progress(f"play {file.name}", not (json_out or live_terminal)) as on_frame:
             art, error = play_prepared(prepared, table, params, on_frame, output)
@@ -70,9 +70,15 @@ def register(app: typer.Typer) -> None:
         summary = {"artifact": str(output), "backend": table.info.name, "fs_hz": drive.fs,
                    "samples": drive.npts, "duration_s": drive.duration,
                    "drive_peak_mm": float(abs(drive.data).max() * 1e3)}
+        if "cross_axis" in art.attrs:
+            summary["cross_axis"] = art.attrs["cross_axis"]
         if json_out:
             print_json(summary)
             return
         console.print(f"played {drive.npts} samples ({drive.duration:.3f} s at {drive.fs:g} Hz, "
                       f"peak {summary['drive_peak_mm']:.3f} mm) on {table.info.name}")
+        from ..chain.cross_axis import coupling_lines
+
+        for line in coupling_lines(summary.get("cross_axis")):
+            console.print(line, highlight=False)
         console.print(f"artifact: {output}")

@@ -10,6 +10,7 @@ from .. import defaults
 from .common import (
     ACCEPT,
     ALLOW_UNDESIGNED,
+    AXIS,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -25,6 +26,7 @@ from .common import (
     frame_progress,
     judged,
     live_option,
+    one_axis_table,
     refuse_not_designed,
 )
 
@@ -38,7 +40,7 @@ def register(app: typer.Typer) -> None:
                                                   "given: the default, lowered to what the "
                                                   "table and its specimen can take)."),
              controller: str = CONTROLLER, plant: str = PLANT, table: str = TABLE,
-             allow_undesigned: bool = ALLOW_UNDESIGNED,
+             axis: str = AXIS, allow_undesigned: bool = ALLOW_UNDESIGNED,
              backend: str = BACKEND,
              seed: int = SEED,
              output: Path = typer.Option(Path("sine.h5"), "--output", "-o",
@@ -48,7 +50,6 @@ def register(app: typer.Typer) -> None:
              live_port: int = LIVE_PORT,
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine test: acceleration and displacement distortion at steady state (paper Fig. 7/9)."""
-        from ..backends import make_backend
         from ..chain.sine import SineSpec, fitted_spec, sine_stage
         from ..signals.criteria import judge_sine
         from ..signals.units import G
@@ -58,10 +59,9 @@ def register(app: typer.Typer) -> None:
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SineSpec(freq=freq, amplitude=amplitude * G)
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
-                             single_axis=True)
         params = {"freq_hz": freq, "amplitude_g": amplitude, "controller": controller,
                   "plant": plant, "backend": backend, "seed": seed}
+        table = one_axis_table(backend, plant, controller, seed, axis, params)
         with live_option(output, "sine", live_page, live_terminal, live_port), table, \
                 frame_progress(f"sine {freq:g} Hz", not (json_out or live_terminal)) as on_frame:
             spec = default_level_fitted(ctx, spec, fitted_spec, table.info, params)
@@ -71,7 +71,9 @@ def register(app: typer.Typer) -> None:
         verdict = judge_sine(m, acceptance)
         if json_out:
             print_json({"artifact": str(output), "backend": table.info.name, **m,
-                        "passed": verdict.passed, "verdict": verdict.as_dict()})
+                        "passed": verdict.passed, "verdict": verdict.as_dict(),
+                        **({} if result.cross_axis is None
+                           else {"cross_axis": result.cross_axis})})
             return
         from rich.table import Table
 
@@ -91,6 +93,10 @@ def register(app: typer.Typer) -> None:
         for row in rows:
             t.add_row(*row)
         console.print(t)
+        from ..chain.cross_axis import coupling_lines
+
+        for line in coupling_lines(result.cross_axis):
+            console.print(line, highlight=False)
         colour = "green" if verdict.passed else "bold red"
         console.print(f"[{colour}]{verdict.line()}[/]", highlight=False)
         console.print(f"artifact: {output}")

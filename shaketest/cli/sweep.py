@@ -10,6 +10,7 @@ from .. import defaults as D
 from .common import (
     ACCEPT,
     ALLOW_UNDESIGNED,
+    AXIS,
     BACKEND,
     CONTROLLER,
     JSON,
@@ -25,6 +26,7 @@ from .common import (
     frame_progress,
     judged,
     live_option,
+    one_axis_table,
     refuse_not_designed,
 )
 
@@ -48,7 +50,7 @@ def register(app: typer.Typer) -> None:
                                                    "take)."),
               specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
               plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
-              allow_undesigned: bool = ALLOW_UNDESIGNED,
+              axis: str = AXIS, allow_undesigned: bool = ALLOW_UNDESIGNED,
               output: Path = typer.Option(Path("sweep.h5"), "--output", "-o",
                                           help="HDF5 artifact to write."),
               accept: list[str] = ACCEPT,
@@ -56,7 +58,6 @@ def register(app: typer.Typer) -> None:
               live_port: int = LIVE_PORT,
               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
-        from ..backends import make_backend
         from ..qualification.sweep import SweepSpec, fitted_spec
         from ..qualification.sweep_result import sweep_stage
         from ..signals.criteria import judge_sweep
@@ -67,11 +68,10 @@ def register(app: typer.Typer) -> None:
         refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = SweepSpec(f_start, f_stop, rate, amplitude * G)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
-                             single_axis=True)
         params = {"f_start_hz": f_start, "f_stop_hz": f_stop, "rate_oct_per_min": rate,
                   "amplitude_g": amplitude, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
+        table = one_axis_table(backend, plant, controller, seed, axis, params)
         with live_option(output, "sweep", live_page, live_terminal, live_port), table, \
                 frame_progress(f"sweep {f_start:g}-{f_stop:g} Hz",
                                not (json_out or live_terminal)) as on_frame:
@@ -95,6 +95,15 @@ def register(app: typer.Typer) -> None:
                       f"amplitude error: max {m['amplitude_error_max_all_pct']:.2f} %")
         console.print(f"harmonic distortion (2-5): median {m['thd_median_pct']:.2f} %, "
                       f"max {m['thd_max_pct']:.2f} %")
+        from ..chain.cross_axis import coupling_lines
+
+        for line in coupling_lines(result.cross_axis):
+            row = result.cross_axis["axes"][line.split(" ", 1)[0]]
+            most = row.get("cycle_fundamental_ratio_max")
+            console.print(line + ("" if most is None else
+                                  f"; per cycle at most {100 * most:.3g} % (at "
+                                  f"{row['cycle_fundamental_ratio_max_hz']:.3g} Hz)"),
+                          highlight=False)
         colour = "green" if verdict.passed else "bold red"
         console.print(f"[{colour}]{verdict.line()}[/]", highlight=False)
         from rich.table import Table
@@ -130,14 +139,13 @@ def register(app: typer.Typer) -> None:
                                          help="Pause after each beat, s."),
              specimen_channel: str = SPECIMEN, controller: str = CONTROLLER,
              plant: str = PLANT, table: str = TABLE, backend: str = BACKEND, seed: int = SEED,
-              allow_undesigned: bool = ALLOW_UNDESIGNED,
+             axis: str = AXIS, allow_undesigned: bool = ALLOW_UNDESIGNED,
              output: Path = typer.Option(Path("beat.h5"), "--output", "-o",
                                          help="HDF5 artifact to write."),
              live_page: bool = LIVE, live_terminal: bool = LIVE_TERMINAL,
              live_port: int = LIVE_PORT,
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine-beat test (IEEE 693): beats of a sine under a half-sine envelope."""
-        from ..backends import make_backend
         from ..qualification.beat import BeatSpec, beat_stage
         from ..signals.units import G
         from .output import console, print_json
@@ -145,17 +153,18 @@ def register(app: typer.Typer) -> None:
         refuse_not_designed(plant, controller, allow_undesigned)
         checked_output(output, inputs={"--plant": plant, "--table": table}, overwrite=overwrite)
         spec = BeatSpec(freq, amplitude * G, cycles, beats, pause)
-        table = make_backend(backend, plant=plant, controller=controller, seed=seed,
-                             single_axis=True)
         params = {"freq_hz": freq, "cycles": cycles, "beats": beats, "amplitude_g": amplitude,
                   "pause_s": pause, "specimen_channel": specimen_channel,
                   "controller": controller, "plant": plant, "backend": backend, "seed": seed}
+        table = one_axis_table(backend, plant, controller, seed, axis, params)
         with live_option(output, "beat", live_page, live_terminal, live_port), table, \
                 frame_progress(f"beat {freq:g} Hz", not (json_out or live_terminal)) as on_frame:
             result = beat_stage(table, spec, params, output, specimen_channel, on_frame)
         m = result.metrics()
         if json_out:
-            print_json({**m, "artifact": str(output), "backend": table.info.name})
+            print_json({**m, "artifact": str(output), "backend": table.info.name,
+                        **({} if result.cross_axis is None
+                           else {"cross_axis": result.cross_axis})})
             return
         from rich.table import Table
 
@@ -171,4 +180,8 @@ def register(app: typer.Typer) -> None:
                       f"{b['amplitude_g']:.4f} g ({b['amplitude_error_pct']:+.2f} %)",
                       "—" if sp is None else f"{sp:.4f} g")
         console.print(t)
+        from ..chain.cross_axis import coupling_lines
+
+        for line in coupling_lines(result.cross_axis):
+            console.print(line, highlight=False)
         console.print(f"artifact: {output}")

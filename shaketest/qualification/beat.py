@@ -148,6 +148,8 @@ class BeatResult:
     beats: list[BeatMeasure]
     #: the drive gain each beat was played at (docs/qualification-sweep.md §6a), None: unknown
     gains: np.ndarray | None = None
+    #: every axis's response on a multi-axis table (:mod:`shaketest.chain.cross_axis`)
+    cross_axis: dict | None = None
 
     def metrics(self) -> dict:
         """Peak per beat against the command, in g and %."""
@@ -194,6 +196,7 @@ def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | N
     :class:`~shaketest.chain.amplitude.OvershootGuard` that watches it play and the player
     that sets each beat's drive gain (docs/safety.md, docs/qualification-sweep.md §6a).
     Returns (guard, player)."""
+    from ..backends.axis_view import require_table_accepts
     from ..chain.amplitude import GUARD_FRAME_SECONDS, OvershootGuard
     from ..defaults import AMPLITUDE_OVERSHOOT
     from ..safety.limits import require_within_limits
@@ -203,6 +206,7 @@ def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | N
     info = backend.info
     what = f"beat {spec.freq:g} Hz at {spec.amplitude / G:.3g} g"
     c0 = first_beat_gain(backend, spec.freq, what)
+    require_table_accepts(backend, bd.drive.with_data(c0 * bd.drive.data), what)
     require_within_limits(bd.drive.with_data(c0 * bd.drive.data), info.limits,
                           info.moving_mass, info.friction_force, what=what,
                           specimen=info.specimen)
@@ -238,9 +242,12 @@ def run_beat(backend: Backend, spec: BeatSpec, specimen_channel: str | None = No
         live.stage("beat", fs=backend.info.fs, reference=bd.command.data, freq=spec.freq,
                    amplitude=spec.amplitude)
     response = play_beats(backend, spec, bd, guard, player)
+    from ..chain.cross_axis import cross_axis
+
     played = BeatDrive(bd.drive.with_data(player.drive), bd.command, bd.windows)
     return BeatResult(spec, played, response, channel,
-                      measure_beats(played, spec, response, channel), player.gains)
+                      measure_beats(played, spec, response, channel), player.gains,
+                      cross_axis(response, backend.info))
 
 
 def beat_artifact(result: BeatResult, info, parameters: dict) -> Artifact:
@@ -253,6 +260,8 @@ def beat_artifact(result: BeatResult, info, parameters: dict) -> Artifact:
     art.add("beats/windows", result.drive.windows, "samples")
     if result.gains is not None:
         art.add("beats/drive_gain", result.gains, "1")
+    if result.cross_axis is not None:  # a multi-axis table: every axis, the coupling
+        art.attrs["cross_axis"] = result.cross_axis
     if result.beats:
         art.attrs["metrics"] = result.metrics()
         art.add("beats/peak", [b.peak for b in result.beats], "m/s^2")

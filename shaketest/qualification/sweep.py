@@ -359,12 +359,14 @@ def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepC
         With the frames measured so far (``partial``) and, as its ``sweep_drive`` attribute,
         the drive of the frames produced.
     """
+    from ..backends.axis_view import require_table_accepts
     from ..chain.amplitude import OvershootGuard
     from ..safety.specimen import SpecimenLimits, require_specimen_within
 
     info = backend.info
     timeline = sweep_timeline(spec, info.fs)
     what = f"sweep {spec.f_start:g}-{spec.f_stop:g} Hz at {spec.amplitude / G:.3g} g"
+    require_table_accepts(backend, nominal_drive(timeline, spec), what)  # every actuator
     require_within_limits(nominal_drive(timeline, spec), info.limits, info.moving_mass,
                           info.friction_force, what=what, specimen=info.specimen)
     command = spec.amplitude * timeline.envelope * np.sin(timeline.phase)

@@ -55,6 +55,10 @@ class SweepResult:
     specimen_channel: str | None = None
     spectral: tuple[np.ndarray, np.ndarray] | None = None
     resonances: list[Resonance] = field(default_factory=list)
+    #: on a multi-axis table: every axis's response (:mod:`shaketest.chain.cross_axis`) and,
+    #: per undriven translation, its fundamental over the driven axis's in every cycle
+    cross_axis: dict | None = None
+    cycle_coupling: dict[str, np.ndarray] | None = None
 
     def outside_resonance(self) -> np.ndarray:
         """Sweep cycles (not ramps) farther than :data:`RESONANCE_HALF_WIDTHS` ζfₙ from
@@ -108,7 +112,8 @@ class SweepResult:
         return {"resonances": [{"frequency_hz": r.frequency_hz,
                                 "damping_ratio": r.damping_ratio,
                                 "amplification": r.amplification} for r in self.resonances],
-                **self.metrics()}
+                **self.metrics(),
+                **({} if self.cross_axis is None else {"cross_axis": self.cross_axis})}
 
 
 def specimen_channel_of(backend: Backend, name: str | None) -> str | None:
@@ -170,7 +175,31 @@ def run_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepCo
         sweep = ~cycles.ramp
         result.resonances = find_resonances(*result.spectral, cycles.frequency[sweep],
                                             cycles.transmissibility[sweep])
+    _add_coupling(result, backend.info)
     return result
+
+
+def _add_coupling(result: SweepResult, info) -> None:
+    """On a multi-axis table: every axis's response, and per undriven translation its
+    fundamental over the driven axis's in each cycle (the coupling against frequency), its
+    largest over the sweep's cycles in the summary."""
+    from ..chain.cross_axis import cross_axis
+
+    summary = cross_axis(result.response, info)
+    if summary is None:
+        return
+    tl, sweep = result.timeline, ~result.cycles.ramp
+    per_cycle = {}
+    for dof, row in summary["axes"].items():
+        if dof == summary["driven"] or "rms_ratio" not in row:
+            continue
+        fit = fit_cycles(np.asarray(result.response.channels[row["channel"]])[:, None],
+                         tl.phase, tl.cycles, harmonics=1)
+        per_cycle[dof] = fit.amplitude[:, 0] / result.cycles.amplitude
+        row["cycle_fundamental_ratio_max"] = float(per_cycle[dof][sweep].max())
+        row["cycle_fundamental_ratio_max_hz"] = float(
+            result.cycles.frequency[sweep][np.argmax(per_cycle[dof][sweep])])
+    result.cross_axis, result.cycle_coupling = summary, per_cycle
 
 
 def _add_channels(art: Artifact, response: Response | None) -> None:
@@ -203,6 +232,10 @@ def sweep_artifact(result: SweepResult, info, parameters: dict) -> Artifact:
     art.add("cycles/thd", cyc.thd, "1")
     art.add("cycles/residual", cyc.residual, "1")
     art.add("cycles/ramp", cyc.ramp.astype(np.int8), "1")
+    if result.cross_axis is not None:  # a multi-axis table: every axis, the coupling
+        art.attrs["cross_axis"] = result.cross_axis
+        for dof, ratio in result.cycle_coupling.items():
+            art.add(f"cycles/coupling/{dof}", ratio, "1")
     if cyc.transmissibility is not None:
         art.add("cycles/transmissibility_magnitude", np.abs(cyc.transmissibility), "1")
         art.add("cycles/transmissibility_phase", np.angle(cyc.transmissibility), "rad")
