@@ -191,3 +191,42 @@ def test_play_of_a_short_record_on_triaxial_lab_y(tmp_path, capsys):
                          str(tmp_path / "big.h5")], capsys)
     assert code == 2 and "actuator y: displacement" in err
     assert not (tmp_path / "big.h5").exists()
+
+
+def test_report_and_export_read_every_axis_of_a_one_axis_sine(tmp_path, capsys):
+    """The report recomputes the stored every-axis summary from the stored series (and says
+    so when it does not reproduce), shows its table and figure; export writes the DOF drive
+    with the undriven DOF at zero."""
+    out = tmp_path / "sine.h5"
+    code, _, err = _run(["sine", "--plant", "3dof-lab", "--axis", "y", "--freq", "3",
+                         "--amplitude", "0.2", "-o", str(out)], capsys)
+    assert code == 0, err
+    code, stdout, err = _run(["report", str(out), "-o", str(tmp_path / "rep"), "--json"],
+                             capsys)
+    assert code == 0, err
+    rep = json.loads(stdout)
+    run = rep["runs"][0]
+    assert run["cross_axis"]["agrees"] and rep["agrees"]
+    assert run["cross_axis"]["driven"] == "y" and "01-sine-axes.png" in rep["figures"]
+    html = (tmp_path / "rep" / "report.html").read_text()
+    assert "Every axis (driven y, the others commanded to zero)" in html
+    with h5py.File(out, "r+") as f:  # a stored figure the series do not give
+        attrs = json.loads(f.attrs["cross_axis"])
+        attrs["axes"]["x"]["fundamental_ratio"] *= 2
+        f.attrs["cross_axis"] = json.dumps(attrs)
+    code, stdout, _ = _run(["report", str(out), "-o", str(tmp_path / "rep2"), "--json"],
+                           capsys)
+    rep = json.loads(stdout)
+    assert not rep["agrees"] and "x fundamental_ratio" in rep["runs"][0]["disagreements"][0]
+    csv = tmp_path / "drive.csv"
+    code, stdout, err = _run(["export", str(out), "--format", "csv", "-o", str(csv),
+                              "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["channels"] == ["x", "y", "yaw"]
+    rows = [r for r in csv.read_text().splitlines() if not r.startswith("#")]
+    assert rows[0] == "time [s],x [m],y [m],yaw [rad]"
+    data = np.loadtxt(rows[1:], delimiter=",")
+    with h5py.File(out) as f:
+        drive = f["drive"][()]
+    assert np.allclose(data[:, 2], drive, rtol=1e-8, atol=1e-15)
+    assert np.all(data[:, 1] == 0.0) and np.all(data[:, 3] == 0.0)

@@ -43,7 +43,9 @@ def cross_axis(response, info, window: tuple[int, int] | None = None,
     """Every axis's response over ``window`` (samples; None: all), against the driven one's.
 
     Returns None on a single-axis table; else ``{"driven", "dofs", "window", "axes": {dof:
-    {...}}}``: for every translation its acceleration channel and units, RMS and peak
+    {...}}}`` (and where the table declares accelerometer noise, ``acceleration_noise``, m/s² RMS,
+    and ``noise_rms_ratio``, it over the driven axis's RMS: the floor of an RMS ratio): for every
+    translation its acceleration channel and units, RMS and peak
     (m/s²), with ``freq`` its fundamental, and for an undriven one each over the driven
     axis's (``rms_ratio``, ``peak_ratio``, ``fundamental_ratio``); for a rotation its peak
     angle (rad) and, where the table declares it, that over its limit (``peak_of_limit``).
@@ -80,7 +82,11 @@ def cross_axis(response, info, window: tuple[int, int] | None = None,
         for q in ("rms", "peak", "fundamental"):
             if q in row and ref.get(q):
                 row[f"{q}_ratio"] = row[q] / ref[q]
-    return {"driven": driven, "dofs": dofs, "window": [int(s), int(e)], "axes": out}
+    summary = {"driven": driven, "dofs": dofs, "window": [int(s), int(e)], "axes": out}
+    noise = float(getattr(info, "acceleration_noise", 0.0) or 0.0)
+    if noise > 0 and ref.get("rms"):  # what the accelerometer's noise alone gives an RMS ratio
+        summary.update(acceleration_noise=noise, noise_rms_ratio=noise / ref["rms"])
+    return summary
 
 
 def coupling_lines(summary: dict | None) -> list[str]:
@@ -101,4 +107,7 @@ def coupling_lines(summary: dict | None) -> list[str]:
             lines.append(f"{dof} coupling ({dof}/{summary['driven']}): {fund}"
                          f"RMS {100 * row['rms_ratio']:.3g} %, peak "
                          f"{100 * row['peak_ratio']:.3g} %")
+    if lines and "noise_rms_ratio" in summary:
+        lines.append(f"(one accelerometer's declared noise alone is "
+                     f"{100 * summary['noise_rms_ratio']:.3g} % of the driven axis's RMS)")
     return lines

@@ -3,7 +3,9 @@
 The drive exported is the displacement command of one pass of an ``iterate`` run (the last
 complete pass by default: the drive whose response was measured and accepted), of an
 ``iterate-mimo`` run (one channel per DOF, ``x``, ``y`` and ``yaw``: what a multi-axis
-controller's DOF drive files hold), or of a ``drive`` artifact. Every file carries its units,
+controller's DOF drive files hold), of a ``drive`` artifact, or the drive a ``sine``,
+``sweep``, ``beat`` or ``play`` played (on one axis of a multi-axis table, its DOF drive with
+the undriven DOF at zero). Every file carries its units,
 sample rate and where it came from (the artifact, the pass, the record, the table), in the form
 its readers expect:
 
@@ -63,7 +65,31 @@ class ExportedDrive:
                 "peaks": list(self.peaks)}
 
 
-def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None, dict]:
+#: the artifacts whose drive ``play`` replays
+DRIVE_KINDS = ("iterate", "iterate-mimo", "drive")
+#: the artifacts whose drive ``export`` writes: those, and the one-axis tests' (a multi-axis
+#: table's as its DOF drive, docs/multiaxis.md §11)
+EXPORT_KINDS = DRIVE_KINDS + ("sine", "sweep", "beat", "play")
+
+
+def played_drive(art) -> Trace:
+    """The drive a ``sine``, ``sweep``, ``beat`` or ``play`` artifact played: one channel (m),
+    or on a multi-axis table one per DOF (m, rad), the driven axis's the drive and every
+    other zero, as the table was commanded."""
+    drive = art.trace("drive", "drive")
+    source = art.attrs.get("source") or {}
+    prov = source.get("provenance", source) if art.kind == "play" else source
+    axis, dofs = prov.get("axis"), prov.get("dofs")
+    if axis is None or not dofs:
+        return drive
+    data = np.zeros((drive.npts, len(dofs)))
+    data[:, dofs.index(axis)] = drive.data
+    units = tuple("rad" if d in ("roll", "pitch", "yaw") else "m" for d in dofs)
+    return Trace(data, drive.fs, units, "drive", channel_names=tuple(dofs))
+
+
+def stored_drive(path, pass_index: int | None = None,
+                 kinds: tuple[str, ...] = DRIVE_KINDS) -> tuple[Trace, int | None, dict]:
     """The drive of an ``iterate`` or ``iterate-mimo`` pass or a ``drive`` artifact, with its
     provenance.
 
@@ -88,12 +114,14 @@ def stored_drive(path, pass_index: int | None = None) -> tuple[Trace, int | None
         ``sim:paper/backstepping``), ``plant``, ``plant_source``, ``controller``, ``seed`` and
         ``pass`` where known.
     """
-    art = read_artifact(path, ("iterate", "iterate-mimo", "drive"), allow_incomplete=True)
+    art = read_artifact(path, kinds, allow_incomplete=True)
     prov = {"artifact": str(Path(path).resolve()), "kind": art.kind, **_table_provenance(art)}
-    if art.kind == "drive":
+    if art.kind not in ("iterate", "iterate-mimo"):
         if pass_index is not None:
-            raise InputError(f"{path}: a drive artifact has no passes; drop --pass")
-        return art.trace("drive", "drive"), None, prov
+            raise InputError(f"{path}: a {art.kind} artifact has no passes; drop --pass")
+        if art.kind == "drive":
+            return art.trace("drive", "drive"), None, prov
+        return played_drive(art), None, prov
     complete = _complete_passes(art)
     best = art.attrs.get("best_pass") if art.kind == "iterate" else None
     if pass_index is None and best is not None and int(best) in complete:
@@ -169,7 +197,7 @@ def export_drive(run_path, fmt: str, output, pass_index: int | None = None,
     output = Path(output)
     if output.exists() and output.resolve() == Path(run_path).resolve():
         raise InputError(f"{output}: the output is the input artifact; choose another --output")
-    drive, chosen, prov = stored_drive(run_path, pass_index)
+    drive, chosen, prov = stored_drive(run_path, pass_index, EXPORT_KINDS)
     prov["samples"] = drive.npts  # RPC III pads to whole frames; its readers return the zeros
     data, names, channel_units = _columns(drive, units)
     _WRITERS[fmt](output, data, drive.fs, names, channel_units, prov)

@@ -14,7 +14,8 @@ def register(app: typer.Typer) -> None:
     @app.command("export")
     def export(
         run: Path = typer.Argument(..., help="An iterate or iterate-mimo artifact (or a drive "
-                                   "artifact)."),
+                                   "artifact, or the drive a sine, sweep, beat or play "
+                                   "played: on a multi-axis table one column per DOF)."),
         fmt: str = typer.Option(..., "--format", help="rpc3 (MTS RPC III), csv or mat."),
         output: Path = typer.Option(..., "--output", "-o", help="File to write."),
         pass_index: int | None = typer.Option(None, "--pass", min=1, help="Pass to export "

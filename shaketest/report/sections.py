@@ -11,7 +11,7 @@ from functools import partial
 
 from ..artifacts import file_digest
 from ..signals.spectrum_judge import tolerance_of_spec
-from . import compare, other_kinds
+from . import compare, cross_axis, other_kinds
 from .acceptance import (
     Recomputation,
     SpectrumCheck,
@@ -188,6 +188,8 @@ def findings(a: Analysis) -> tuple[list[str], list[str]]:
         alerts += [f"DISAGREEMENT: {d}" for d in rc.disagreements]
     if a.run.kind in other_kinds.KINDS:
         lines += other_kinds.findings(a.run)
+    for line in cross_axis.findings(art):  # every axis of a one-axis test, multi-axis table
+        (alerts if line.startswith("DISAGREEMENT") else lines).append(line)
     if a.summary:
         s = a.summary
         lines.append(f"Mean coherence in band {s['mean_coherence']:.4f}, worst "
@@ -245,6 +247,8 @@ def run_section(a: Analysis, number: int) -> Section:
             tables.append(passes_table(a.recomputation, run.art))
     if run.kind in other_kinds.KINDS and other_kinds.table(run) is not None:
         tables.append(other_kinds.table(run))
+    if cross_axis.table(run.art) is not None:
+        tables.append(cross_axis.table(run.art))
     return Section(f"{number}. {run.title} ({run.path.name})", lines, alerts, tables,
                    provenance=provenance(run))
 
@@ -264,10 +268,16 @@ def run_plots(a: Analysis, prefix: str, tolerance):
         return partial(_with_trip, partial(iterate_figures, run, a.recomputation, a.check,
                                            tolerance, prefix, a.verdict), run, prefix)
     if run.kind == "sine":
-        return partial(sine_figures, run, a.recomputation, prefix)
+        return partial(_with_axes, partial(sine_figures, run, a.recomputation, prefix), run,
+                       prefix)
     if run.kind in other_kinds.KINDS:
-        return partial(other_kinds.figures, run, prefix)
+        return partial(_with_axes, partial(other_kinds.figures, run, prefix), run, prefix)
     return partial(impedance_figures, run, prefix)
+
+
+def _with_axes(figures, run: Run, prefix: str):
+    """``figures()``, then every translation's acceleration on a multi-axis table."""
+    return figures() + cross_axis.figures(run, prefix)
 
 
 def _with_trip(figures, run: Run, prefix: str):
@@ -340,6 +350,12 @@ def run_json(a: Analysis) -> dict:
         out["summary"] = a.summary
     if a.axes is not None:
         out.update(axes_json(a.axes))
+    if cross_axis.stored(run.art) is not None:  # every axis of a one-axis test (§11)
+        bad = cross_axis.disagreements(run.art)
+        out["cross_axis"] = {**cross_axis.stored(run.art), "agrees": not bad,
+                             "disagreements": bad}
+        out["agrees"] = out.get("agrees", True) and not bad
+        out["disagreements"] = out.get("disagreements", []) + bad
     return out
 
 
