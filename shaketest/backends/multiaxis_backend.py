@@ -126,7 +126,7 @@ class MultiAxisSimBackend(Session):
         p = self.sim.params
         lim = p.actuator.limits
         self.info = MultiAxisInfo(
-            name=f"sim:{p.name}/{controller}", fs=self.sim.fs, dofs=p.dofs,
+            name=f"sim:{p.name}/{self.sim.controller}", fs=self.sim.fs, dofs=p.dofs,
             drive_units=tuple(DOF_UNITS[d] for d in p.dofs),
             actuators=tuple(m.name for m in p.mounts),
             channels=dict(zip(self.sim.names, self.sim.units, strict=True)),
@@ -136,9 +136,9 @@ class MultiAxisSimBackend(Session):
                              for m in p.mounts},
             transformation=self.sim.transformation, readout=self.sim.readout,
             provenance={"backend": "sim-multiaxis", "plant": p.name, "plant_source": p.source,
-                        "actuator_plant": p.actuator.name, "controller": controller,
+                        "actuator_plant": p.actuator.name, "controller": self.sim.controller,
                         "seed": seed, "control_rate_hz": p.actuator.timing.control_rate,
-                        **platen_provenance(p, self.sim)})
+                        **self.sim.entry.provenance(), **platen_provenance(p, self.sim)})
         self._open = False
 
     def describe(self) -> MultiAxisInfo:

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import numbers
+from ..control import law_file
 from ..control import planar_backstepping as planar
-from ..control import registry
 from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
 from ..errors import BackendError, InputError
 from ..plant import kernel as K
@@ -108,16 +108,18 @@ class MultiAxisSim:
         A multi-axis preset name/path or loaded parameters.
     controller : str
         A registered controller (:mod:`shaketest.control.registry`: ``pid``, ``backstepping``,
-        ``tvc``, ...): the inner loop of every actuator (each with its own states).
+        ``tvc``, ..., or a law's ``.py`` file or entry point, :mod:`shaketest.control.law_file`):
+        the inner loop of every actuator (each with its own states).
     seed : int
         Seed of the sensor-noise generator (only used when the actuator preset has noise).
     """
 
     def __init__(self, params: MultiAxisParams | str = MULTIAXIS_PLANT,
                  controller: str = CONTROLLER, seed: int = SEED):
+        entry = law_file.controller(controller)  # a law's file is loaded before the plant
+        controller, code = entry.name, entry.code()
+        self.entry = entry
         self.params = load_multiaxis(params) if isinstance(params, str) else params
-        entry = registry.get(controller)
-        code = entry.code()
         self.controller, self.seed = controller, numbers.seed(seed, "seed")
         p = self.params
         self._spatial = p.kind == "triaxial"
@@ -130,7 +132,7 @@ class MultiAxisSim:
         self.readout = p.readout_matrix()
         self._step, self._observers = code.step, code.observer_slots
         self._has_observers = bool(entry.observers)
-        self._cp = np.array([code.parameter_vector(p.actuator.gains[controller],
+        self._cp = np.array([code.parameter_vector(law_file.gains_of(p.actuator, entry),
                                                    p.actuator_plant(i))
                              for i in range(self.n_act)])
         self._state_size = max(code.state_size, 1)

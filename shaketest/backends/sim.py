@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from .. import numbers
-from ..control import registry
+from ..control import law_file, registry
 from ..defaults import CONTROLLER, PLANT, SEED
 from ..errors import BackendError, InputError
 from ..plant import hysteresis as H
@@ -84,23 +84,24 @@ class SimBackend(Backend):
         A preset name/path or loaded parameters.
     controller : str
         A registered controller (:mod:`shaketest.control.registry`): ``pid``,
-        ``backstepping``, ``tvc``, ...
+        ``backstepping``, ``tvc``, ..., or a law's ``.py`` file or installed entry point
+        (:mod:`shaketest.control.law_file`).
     seed : int
         Seed of the sensor-noise generator (only used when the preset has noise).
     """
 
     def __init__(self, plant: PlantParams | str = PLANT, controller: str = CONTROLLER,
                  seed: int = SEED):
+        entry = law_file.controller(controller)  # a law's file is loaded before the plant
+        controller, code = entry.name, entry.code()  # file sets its [controllers.NAME] gains
         self.plant = load_preset(plant) if isinstance(plant, str) else plant
-        entry = registry.get(controller)
-        code = entry.code()
         self.controller = controller
         self.seed = numbers.seed(seed, "seed")
         t = self.plant.timing
         self.n_ctrl = int(round(t.control_rate / t.data_rate))
         self.dt = 1.0 / t.control_rate
         self._step, self._observers = code.step, code.observer_slots
-        self._cp = code.parameter_vector(self.plant.gains[controller], self.plant)
+        self._cp = code.parameter_vector(law_file.gains_of(self.plant, entry), self.plant)
         self._state_size = code.state_size
         self._pp = plant_vector(self.plant)
         self._ad, self._bd = command_filter(t.reference_filter, self.dt)
@@ -138,7 +139,7 @@ class SimBackend(Backend):
             provenance={"backend": "sim", "plant": self.plant.name,
                         "plant_source": self.plant.source, "controller": controller,
                         "seed": seed, "control_rate_hz": t.control_rate,
-                        "substeps": t.substeps})
+                        "substeps": t.substeps, **entry.provenance()})
         self._open = False
         self.trip: InterlockTrip | None = None  # set by a trip, cleared by open()
         self._il = interlock_vector(self.interlocks, self.dt,

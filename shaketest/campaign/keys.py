@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..backends.url import FORMS, parse_backend_url
-from ..control import registry
+from ..control import law_file, registry
 from ..defaults import BETA_MAX
 from ..errors import InputError
 
@@ -62,9 +62,19 @@ def _choice(options: tuple):
 
 
 def _controller(value):
-    """A registered controller's name (:mod:`shaketest.control.registry`)."""
+    """A registered controller's name (:mod:`shaketest.control.registry`), or a control law's
+    ``.py`` file or installed entry point (:mod:`shaketest.control.law_file`), loaded and
+    registered here: the run then names it by its ``NAME``."""
+    if isinstance(value, str) and law_file.is_law_file(value):
+        try:
+            return law_file.load_file(value)
+        except InputError as exc:
+            raise ValueError(str(exc)) from None
+    if isinstance(value, str) and value not in registry.names():
+        law_file.load_entry_point(value)
     if value not in registry.names():
-        raise ValueError(f"must be one of {', '.join(registry.names())}")
+        raise ValueError(f"must be one of {', '.join(registry.names())} or a control law's "
+                         f".py file")
     return value
 
 

@@ -23,6 +23,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..control import law_file
 from ..errors import BackendError, InputError, Interrupted, ShaketestError
 from .manifest import (
     MANIFEST,
@@ -132,6 +133,13 @@ def worker_signals() -> None:
     signal.signal(signal.SIGTERM, stop)
 
 
+def worker_start(law_files: tuple = ()) -> None:
+    """A pool worker's start: :func:`worker_signals`, and the control laws the campaign
+    loaded from users' files registered here too (its runs name them)."""
+    worker_signals()
+    law_file.load_files(law_files)
+
+
 def _stop_workers(procs: list) -> None:
     """End the pool's worker processes now, not after their current run: SIGTERM, and after
     :data:`STOP_GRACE_S` another, then SIGKILL."""
@@ -149,8 +157,8 @@ def _pool(specs: list, output: str, workers: int) -> Iterator[tuple]:
 
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(list(WORKER_PRELOAD))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                             initializer=worker_signals) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_start,
+                             initargs=(law_file.loaded_files(),)) as pool:
         futures = {pool.submit(execute_run, s, output): s for s in specs}
         try:
             for fut in as_completed(futures):
@@ -229,15 +237,23 @@ def connect(scheduler: str):
     return client
 
 
+def _run_with_laws(law_files: tuple, spec: RunSpec, output: str) -> RunOutcome:
+    """:func:`execute_run` on a Dask worker, the campaign's laws from files registered first."""
+    law_file.load_files(law_files)
+    return execute_run(spec, output)
+
+
 def _dask(specs: list, output: str, client) -> Iterator[tuple]:
     import uuid
 
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
+    laws = law_file.loaded_files()  # at the same path on every worker, as the output is
     with client:
-        futures = {client.submit(execute_run, s, output, key=f"shaketest-{s.name}-{token}",
-                                 pure=False): s for s in specs}
+        futures = {client.submit(_run_with_laws, laws, s, output,
+                                 key=f"shaketest-{s.name}-{token}", pure=False): s
+                   for s in specs}
         try:
             for fut in as_completed(futures):
                 yield futures[fut], _visible(_result(fut, futures[fut]), output)

@@ -39,8 +39,30 @@ def port_option(default: int, help: str):
 
 PLANT = typer.Option(defaults.PLANT, "--plant",
                      help="Plant preset (paper, linear, lab) or TOML path.")
-CONTROLLER = typer.Option(defaults.CONTROLLER, "--controller",
-                          help=f"Inner loop: {registry.choices_text()}.")
+def load_controller(ctx: typer.Context, param: typer.CallbackParam, value):
+    """Register a ``--controller`` that is a law's ``.py`` file or an installed entry point
+    (:mod:`shaketest.control.law_file`) before anything else runs, and pass on its name; a
+    registered name passes as it is, an unknown one is refused where it is used."""
+    if value is None or ctx.resilient_parsing:
+        return value
+    from ..control import law_file
+
+    if law_file.is_law_file(value):
+        return law_file.load_file(value)
+    if value not in registry.names():
+        law_file.load_entry_point(value)
+    return value
+
+
+def controller_option(default: str, help: str):
+    """``--controller``: a registered name, a law's ``.py`` file or an entry point."""
+    return typer.Option(default, "--controller", callback=load_controller,
+                        help=f"{help} Or a control law's .py file, or an installed one's "
+                             f"entry point (docs/control-design.md §7).")
+
+
+CONTROLLER = controller_option(defaults.CONTROLLER,
+                               f"Inner loop: {registry.choices_text()}.")
 BACKEND = typer.Option(defaults.BACKEND, "--backend",
                        help="sim (simulated table), rig://HOST:PORT or files:DIR.")
 

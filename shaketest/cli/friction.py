@@ -11,13 +11,22 @@ import typer
 
 from .. import defaults
 from ..control import registry
-from .common import BACKEND, JSON, OVERWRITE, PLANT, SEED, TABLE, checked_output, frame_progress
+from .common import (
+    BACKEND,
+    JSON,
+    OVERWRITE,
+    PLANT,
+    SEED,
+    TABLE,
+    checked_output,
+    controller_option,
+    frame_progress,
+)
 
 #: PID by default: it needs no friction model, so it runs on a table nobody has identified yet
-ID_CONTROLLER = typer.Option(defaults.FRICTION_CONTROLLER, "--controller",
-                             help="Inner loop during the test: "
-                             f"{registry.choices_text()} (default pid: needs no friction "
-                             "model).")
+ID_CONTROLLER = controller_option(defaults.FRICTION_CONTROLLER, "Inner loop during the "
+                                  f"test: {registry.choices_text()} (default pid: needs no "
+                                  "friction model).")
 
 
 def _config(levels: int, v_min: float, v_max: float | None, amplitude_um: float):

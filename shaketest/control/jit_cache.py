@@ -42,11 +42,13 @@ ROOT = Path(__file__).resolve().parents[1]
 KERNEL_MODULE = f"{PACKAGE}.plant.kernel"
 #: a cache folder's name: ``kernel-`` and the 16 hex digits of :func:`kernel_source_digest`
 FOLDER = re.compile(r"kernel-[0-9a-f]{16}")
+#: a user's law's cache folder inside the kernel's (control/law_file.py): ``law-`` and 16 hex
+LAW_FOLDER = re.compile(r"law-[0-9a-f]{16}")
 #: where :func:`configure` keeps what the digest was computed from (beside Python's bytecode of
 #: ``control/``, not in numba's cache base, whose other entries are not touched)
 SOURCES_RECORD = Path(__file__).resolve().parent / "__pycache__" / "kernel-sources.json"
 #: a folder :func:`prune_stale` renamed and could not remove whole (removed on the next run)
-REMOVING = re.compile(r"\.kernel-[0-9a-f]{16}\.removing-[0-9]+")
+REMOVING = re.compile(r"\.(kernel|law)-[0-9a-f]{16}\.removing-[0-9]+")
 
 _configured = False
 
@@ -218,10 +220,11 @@ def configure() -> None:
 
 
 def prune_stale(base: Path, current: str, max_age: float = JIT_CACHE_STALE_S,
-                now: float | None = None) -> list[Path]:
+                now: float | None = None, pattern: re.Pattern = FOLDER) -> list[Path]:
     """Remove the cache folders of other kernel versions unused for ``max_age`` seconds.
 
-    Only directories of ``base`` named like :data:`FOLDER` (not links, not files, not
+    Only directories of ``base`` named like ``pattern`` (:data:`FOLDER`; a user's law's
+    folders inside the kernel's: :data:`LAW_FOLDER`) (not links, not files, not
     ``current``) whose modification time is older than ``now - max_age`` (s, default: the
     clock) go. They are first renamed out of the way (atomic), so a process starting with that
     version meanwhile makes a fresh folder instead of writing into one being removed. Errors
@@ -246,7 +249,7 @@ def prune_stale(base: Path, current: str, max_age: float = JIT_CACHE_STALE_S,
             if REMOVING.fullmatch(entry.name):
                 shutil.rmtree(entry.path, ignore_errors=True)
                 continue
-            if entry.name == current or not FOLDER.fullmatch(entry.name) or \
+            if entry.name == current or not pattern.fullmatch(entry.name) or \
                     now - entry.stat(follow_symlinks=False).st_mtime < max_age:
                 continue
             doomed = Path(base) / f".{entry.name}.removing-{os.getpid()}"

@@ -68,6 +68,9 @@ class Controller:
         ``observer_z0``, ``observer_z1`` (the LuGre observers' ẑ0, ẑ1, m); () for none.
     may_be_zero : tuple of str
         Gain keys a preset may set to 0 (every other numeric key must be > 0).
+    source_file, source_sha256 : str or None
+        A law loaded from a user's file or an installed package (:mod:`.law_file`): the file
+        and the SHA-256 of its bytes, recorded in the artifacts' provenance; None when shipped.
     """
 
     name: str
@@ -80,6 +83,15 @@ class Controller:
     linear_law: str | None = None
     observers: tuple = ()
     may_be_zero: tuple = ()
+    source_file: str | None = None
+    source_sha256: str | None = None
+
+    def provenance(self) -> dict:
+        """``controller_file`` and ``controller_sha256`` of a law from a file; {} if shipped
+        (the shipped laws' artifacts keep the keys they always had)."""
+        if self.source_file is None:
+            return {}
+        return {"controller_file": self.source_file, "controller_sha256": self.source_sha256}
 
     def code(self) -> ControllerCode:
         """Import the controller's module and return its objects."""
@@ -146,6 +158,11 @@ def get(name: str, option: str = "--controller") -> Controller:
 
 def all_controllers() -> tuple[Controller, ...]:
     return tuple(_REGISTRY.values())
+
+
+def shipped() -> tuple[Controller, ...]:
+    """The controllers of the package itself (not loaded from a user's file)."""
+    return tuple(c for c in _REGISTRY.values() if c.source_file is None)
 
 
 register(Controller(
