@@ -1,62 +1,54 @@
-"""A fourth controller is one module plus one registry entry (docs/control-design.md §7).
+"""A fourth controller is one file written to the interface (docs/control-design.md §7).
 
-The P-only loop u = kp (r − y_m) is defined here, in the test, and registered at test time;
-nothing else in shaketest is told about it. It then runs through the normal paths: the preset's
+The P-only loop u = kp (r − y_m) is the documented example, ``examples/controllers/p_only.py``,
+loaded at test time as a user would (``--controller examples/controllers/p_only.py``); nothing in
+shaketest is told about it. It then runs through the normal paths: the preset's
 ``[controllers.p-only]`` table, ``SimBackend`` by name, the analytic friction-free FRF, a
-campaign's ``controller`` key and ``shaketest sine --controller p-only``.
+campaign's ``controller`` key and ``shaketest sine``.
 """
 
+import ast
+import hashlib
+import importlib
 import json
 import math
 import shutil
-from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
 from cli_helpers import run_cli
-from numba import njit
 
 from shaketest.artifacts import read_artifact
 from shaketest.backends.sim import SimBackend
-from shaketest.control import jit_cache, registry
+from shaketest.control import jit_cache, law_file, registry
 from shaketest.errors import InputError
 from shaketest.plant.linear import closed_loop_frf
 from shaketest.plant.presets import load_preset
 
-STATE_SIZE = 0
-
-
-@dataclass(frozen=True)
-class PGains:
-    kp: float = 1000.0  # V/m (PID has 2500: the two loops differ)
-
-
-def p_parameters(gains: PGains, plant) -> np.ndarray:
-    return np.array([gains.kp])
-
-
-@njit(cache=True, error_model="numpy")
-def p_only_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):
-    return cp[0] * (r0 - ym)
-
-
-def p_law(plant, gains, meas, u_prev, r, s):
-    """The same law on phasors, friction off (meas = [Y, V, A, P])."""
-    return gains.kp * (r - meas[0])
-
-
-P_ONLY = registry.Controller(
-    name="p-only", help="proportional displacement loop", module=__name__, gains="PGains",
-    step="p_only_step", parameter_vector="p_parameters", linear_law=f"{__name__}:p_law")
+#: docs/control-design.md §7's worked example, as a file
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "controllers" / "p_only.py"
 
 
 @pytest.fixture
 def p_only():
-    registry.register(P_ONLY)
+    name = law_file.load_file(EXAMPLE)
     try:
-        yield P_ONLY
+        yield registry.get(name)
     finally:
-        registry.unregister(P_ONLY.name)
+        registry.unregister(name)
+
+
+def test_the_documented_example_is_the_file_that_runs():
+    doc = (EXAMPLE.parents[2] / "docs" / "control-design.md").read_text(encoding="utf-8")
+    section = doc[doc.index("## 7. Adding a controller"):]
+    block = section[section.index("```python\n") + len("```python\n"):]
+    block = block[:block.index("```")]
+    assert block == EXAMPLE.read_text(encoding="utf-8")
+    # it is the whole law: no import of the package (the §7 example used to need one)
+    imports = [n for n in ast.walk(ast.parse(block)) if isinstance(n, ast.ImportFrom)]
+    assert imports and all(n.level == 0 and not n.module.startswith("shaketest")
+                           for n in imports)
 
 
 def _response_at(sim, freq, amp=1e-3):
@@ -74,7 +66,7 @@ def _response_at(sim, freq, amp=1e-3):
 
 def test_registered_controller_runs_and_matches_its_analytic_frf(p_only):
     plant = load_preset("linear")
-    assert plant.gains["p-only"] == PGains()
+    assert plant.gains["p-only"] == p_only.code().gains() and plant.gains["p-only"].kp == 1000.0
     for freq in (2.0, 15.0):
         measured = _response_at(SimBackend(plant, "p-only"), freq)
         expected = closed_loop_frf(plant, "p-only", freq)
@@ -95,13 +87,17 @@ def test_preset_table_sets_the_new_controllers_gains(p_only, tmp_path):
 
 def test_sine_cli_and_campaign_key_accept_the_new_controller(p_only, tmp_path, capsys):
     out = tmp_path / "sine.h5"
-    code, stdout, _ = run_cli(["sine", "--controller", "p-only", "--plant", "paper",
+    code, stdout, _ = run_cli(["sine", "--controller", EXAMPLE, "--plant", "paper",
                                "--freq", "2", "--amplitude", "0.1", "--output", out, "--json"],
                               capsys)
     assert code == 0
     metrics = json.loads(stdout)
     art = read_artifact(out, "sine")
     assert art.attrs["parameters"]["controller"] == "p-only"
+    # provenance: the law's file and the digest of the bytes that ran
+    assert art.attrs["source"]["controller_file"] == str(EXAMPLE)
+    assert art.attrs["source"]["controller_sha256"] == hashlib.sha256(
+        EXAMPLE.read_bytes()).hexdigest()
     assert "response/observer_z0" not in art.datasets  # only backstepping has observers
     # the P loop tracks the 2 Hz fundamental within a few per cent; the table's friction,
     # which it does not compensate, shows as stick-slip spikes in the acceleration only
@@ -111,16 +107,22 @@ def test_sine_cli_and_campaign_key_accept_the_new_controller(p_only, tmp_path, c
     from shaketest.campaign.keys import run_keys
 
     assert run_keys()["controller"].check("p-only") == "p-only"
+    assert run_keys()["controller"].check(str(EXAMPLE)) == "p-only"  # the file: its NAME
 
 
 def test_unknown_controller_is_refused_in_one_line():
-    with pytest.raises(InputError, match=r"--controller p-only: unknown controller \(choose "
-                                         r"pid, backstepping or tvc\)"):
+    with pytest.raises(InputError) as exc:
         SimBackend("paper", "p-only")
+    # the message lists what the registry holds, whatever it holds
+    assert str(exc.value) == (f"--controller p-only: unknown controller (choose "
+                              f"{registry.choices_text()})")
+    for name in registry.names():
+        assert name in str(exc.value)
     from shaketest.campaign.keys import run_keys
 
-    with pytest.raises(ValueError, match="must be one of pid, backstepping, tvc"):
+    with pytest.raises(ValueError) as exc:
         run_keys()["controller"].check("p-only")
+    assert str(exc.value).startswith(f"must be one of {', '.join(registry.names())}")
 
 
 def _package_copy(tmp_path):
@@ -130,17 +132,48 @@ def _package_copy(tmp_path):
     return root
 
 
+def _reachable_compiled_files(modules) -> set:
+    """Files of the numba functions that ``modules`` reach at run time: through their globals
+    (a compiled function, a module of the package), followed into each function's own module.
+    Independent of jit_cache's reading of the import statements."""
+    from types import ModuleType
+
+    from numba.core.registry import CPUDispatcher
+
+    files, seen = set(), set()
+    todo = [importlib.import_module(m) for m in modules]
+    while todo:
+        mod = todo.pop()
+        if mod.__name__ in seen:
+            continue
+        seen.add(mod.__name__)
+        for value in vars(mod).values():
+            if isinstance(value, CPUDispatcher):
+                files.add(Path(value.py_func.__code__.co_filename).resolve())
+                todo.append(importlib.import_module(value.py_func.__module__))
+            elif isinstance(value, ModuleType) and value.__name__.startswith("shaketest."):
+                todo.append(value)
+    return {f for f in files if jit_cache.ROOT in f.parents}
+
+
 def test_cache_key_follows_the_compiled_sources(tmp_path):
     root = _package_copy(tmp_path)
-    found = {p.relative_to(root).as_posix()
-             for p in jit_cache.compiled_sources(jit_cache.kernel_modules(), root)}
-    assert found == {"plant/kernel.py", "control/lugre.py", "control/pid.py",
-                     "control/backstepping.py", "control/tvc.py", "control/robust.py",
-                     "plant/hysteresis.py"}
+    modules = jit_cache.kernel_modules()
+    found = {p.relative_to(root).as_posix() for p in jit_cache.compiled_sources(modules, root)}
+    # the kernel's module and every registered controller's, whatever the registry holds
+    expected = {jit_cache.KERNEL_MODULE, *(c.module for c in registry.shipped())}
+    for module in expected:
+        assert jit_cache._module_file(root, module).relative_to(root).as_posix() in found
+    # every compiled function the kernel or a controller can reach is in a hashed file
+    reached = {f.relative_to(jit_cache.ROOT).as_posix()
+               for f in _reachable_compiled_files(sorted(expected))}
+    assert reached <= found and len(reached) > len(expected)
+    for name in found:  # and nothing that does not compile
+        assert "njit" in (root / name).read_text(encoding="utf-8"), name
     before = jit_cache.kernel_source_digest(root)
     (root / "plant" / "presets.py").write_text("# not compiled\n", encoding="utf-8")
     assert jit_cache.kernel_source_digest(root) == before
-    for compiled in ("control/robust.py", "control/tvc.py", "control/lugre.py"):
+    for compiled in sorted(found):
         path = root / compiled
         text = path.read_text(encoding="utf-8")
         path.write_text(text + "\n# edited\n", encoding="utf-8")
@@ -155,9 +188,9 @@ def test_cache_key_includes_a_new_controllers_module(tmp_path, p_only):
         "from numba import njit\n\nfrom . import robust\n\n\n@njit(cache=True)\n"
         "def p_only_step(ym, vm, pm, am, r0, r1, r2, r3, cp, cs, dt):\n"
         "    return cp[0] * (r0 - ym)\n", encoding="utf-8")
-    # this test's module lies outside the package: numba checks that file itself
+    # the loaded law lies outside the package: its own folder's digest covers it (law_file)
     assert jit_cache.kernel_source_digest(root) == jit_cache.kernel_source_digest(
-        root, [m for m in jit_cache.kernel_modules() if m != __name__])
+        root, [m for m in jit_cache.kernel_modules() if m != p_only.module])
     modules = [*jit_cache.kernel_modules(), "shaketest.control.p_only"]
     found = {p.relative_to(root).as_posix() for p in jit_cache.compiled_sources(modules, root)}
     assert "control/p_only.py" in found

@@ -6,14 +6,15 @@ import subprocess
 import sys
 import time
 
-from shaketest.control import jit_cache
+from shaketest.control import jit_cache, registry
 
 SCRIPT = """
 import hashlib, numpy as np
 from shaketest.backends.sim import SimBackend
+from shaketest.control import registry
 from shaketest.plant import kernel
 out = []
-for ctrl in ("pid", "backstepping", "tvc"):
+for ctrl in registry.names():  # every registered controller, whatever the registry holds
     b = SimBackend("lab", ctrl, seed=1)
     b.open()
     t = np.arange(1500) / 1000
@@ -31,6 +32,7 @@ def test_compiled_and_cached_kernels_agree_bit_for_bit(tmp_path):
     (hits_first, *first), (hits_second, *second) = runs
     assert hits_first == "0" and int(hits_second) > 0   # compiled, then loaded
     assert first == second
+    assert len(first) == len(registry.names()) and len(set(first)) == len(first)
 
 
 # --- old kernel versions' folders (docs/control-design.md, "The cache folder") ----------------

@@ -3,6 +3,7 @@
 capability is the rig it was, for new clients and old."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from shaketest.backends.codes import ErrorCode, MsgType, ProtocolError
 from shaketest.backends.protocol import decode, encode
 from shaketest.backends.sim import SimBackend
 from shaketest.commission.rig_settings import IN_EFFECT, NOT_DECLARED, REFUSED, set_on_rig
+from shaketest.control import registry
 from shaketest.errors import BackendError
 from shaketest.plant.presets import load_preset
 from shaketest.plant.settings import ControllerSettings
@@ -86,7 +88,8 @@ def test_settings_the_rig_will_not_take_are_refused_and_the_session_goes_on():
                 assert not result.accepted and why in result.message
             frame = smooth_drive(0.2, 1e-4).data
             assert rig.play(frame).channels["acceleration"].size == frame.size
-            with pytest.raises(BackendError, match="runs pid, backstepping, tvc"):
+            with pytest.raises(BackendError, match=re.escape(
+                    f"runs {', '.join(registry.names())}")):
                 rig.send_settings(dataclasses.replace(good, controller="fuzzy"))
         assert emu.settings_id == "" and emu.backend.controller == "backstepping"
 
