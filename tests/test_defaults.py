@@ -1,10 +1,11 @@
-"""One table of defaults (shaketest/defaults.py): no copy of a default elsewhere in the package,
-and the library, the campaign keys and the CLI all show the table's values."""
+"""One table of defaults (the package shaketest/defaults/): no copy of a default elsewhere in
+the package, and the library, the campaign keys and the CLI all show the table's values."""
 
 from __future__ import annotations
 
 import ast
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -29,12 +30,16 @@ NUMBERS = {D.FRAME_COHERENCE_MIN: "FRAME_COHERENCE_MIN", D.PGA_G: "PGA_G", D.RIG
 STRINGS = {D.RIG_HOST: "RIG_HOST"}
 #: modules allowed to write one of them: the table itself, and the paper's own experiment list
 #: (report/reproduce.py reproduces the paper's El Centro at 0.26 g whatever the default PGA)
-ALLOWED = {"defaults.py": set(TUPLES.values()) | set(NUMBERS.values()) | set(STRINGS.values()),
-           "report/reproduce.py": {"PGA_G"}}
+ALLOWED = {"report/reproduce.py": {"PGA_G"}}
 #: a grid over a band is a band: the first two arguments of these calls are read as a pair
 GRIDS = ("geomspace", "linspace", "logspace")
-#: modules that write defaults by design: the table itself
-WRITES_DEFAULTS = {"defaults.py"}
+#: the table itself (a package: shaketest/defaults/, its topic modules re-exported by its
+#: __init__): the one place that writes defaults
+TABLE = "defaults/"
+
+
+def _is_table(rel: str) -> bool:
+    return rel.startswith(TABLE)
 
 
 def _number(node) -> float | None:
@@ -209,13 +214,14 @@ def test_no_default_is_written_twice():
     names = shipped_names()
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE).as_posix()
+        if _is_table(rel):
+            continue
         allowed = ALLOWED.get(rel, set())
         source = path.read_text()
         found += [f"{rel}:{line}: {name}" for line, name in copies(source)
                   if name not in allowed]
-        if rel not in WRITES_DEFAULTS:
-            found += [f"{rel}:{line}: {why}" for line, why in written_defaults(source, names)]
-    assert not found, ("defaults written outside shaketest/defaults.py (or the paper's table "
+        found += [f"{rel}:{line}: {why}" for line, why in written_defaults(source, names)]
+    assert not found, ("defaults written outside shaketest/defaults/ (or the paper's table "
                        "outside plant/presets/paper.toml):\n" + "\n".join(found))
 
 
@@ -355,13 +361,16 @@ def test_the_friction_config_and_its_command_agree():
 
 
 def test_every_default_has_a_line_saying_why():
-    """Each name in the table carries a ``#:`` comment (units and why) right above it."""
-    lines = (PACKAGE / "defaults.py").read_text().splitlines()
+    """Each name in the table (any of its modules) carries a ``#:`` comment (units and why)
+    right above it, and is defined once."""
+    files = sorted((PACKAGE / TABLE).glob("*.py"))
+    lines = [line for f in files for line in ["", *f.read_text().splitlines()]]
     names = [n for n in vars(D) if n.isupper()]
     assert len(names) > 40
     for name in names:
-        i = next(i for i, line in enumerate(lines) if line.startswith(f"{name} = "))
-        assert lines[i - 1].startswith("#: "), name
+        at = [i for i, line in enumerate(lines) if line.startswith(f"{name} = ")]
+        assert len(at) == 1, f"{name} is defined {len(at)} times in the table"
+        assert lines[at[0] - 1].startswith("#: "), name
 
 
 def test_the_paper_table_comes_from_its_preset(tmp_path):
@@ -382,3 +391,181 @@ def test_the_paper_table_comes_from_its_preset(tmp_path):
         k: raw["limits"][k] for k in ("stroke", "velocity", "force")}
     assert example["limits"]["acceleration"] == pytest.approx(raw["limits"]["acceleration"],
                                                               rel=1e-4)
+
+
+# --- the widened scan: every number a module writes as a default or a constant -----------------
+
+#: numbers that are no default, by what they are (each name: ``NAME`` of a module constant,
+#: ``function.parameter`` or ``Class.field``; ``"*"``: a whole module of that kind). Everything
+#: else a module writes as a number with units (a float, or an int named for a unit or a seed)
+#: is a default and lives in shaketest/defaults/.
+NOT_DEFAULTS = {
+    "physical constants and unit factors": {
+        "signals/units.py": "*", "bench/rig.py": {"MS"}},
+    "the standards' published values (AC156, IEEE 693: spectra and duration rules)": {
+        "qualification/rrs.py": "*", "qualification/duration.py": {"MIN_TOTAL_S, MIN_STRONG_S"}},
+    "the paper's own experiments, reproduced whatever the defaults (report/reproduce.py)": {
+        "report/reproduce.py": {"SINE_FREQ_HZ, SINE_AMPLITUDE_G"}},
+    "the rig protocol's wire limits and the bounds of what input is accepted": {
+        "backends/codes.py": "*", "numbers.py": "*", "signals/record_formats/": "*",
+        "safety/limits.py": {"LARGEST_COMMAND", "LARGEST_RATE", "LARGEST_MASS"},
+        "plant/presets.py": {"LARGEST_VALUE"}, "signals/records.py": {"PLAUSIBLE_PGA_G"},
+        "backends/response_csv.py": {"DT_TOLERANCE"}},
+    "codes and slots of the kernels' parameter and state vectors": {
+        "plant/kernel.py": {"PAYLOAD_RIGID, SPECIMEN_LINEAR, SPECIMEN_HYSTERETIC"}},
+    "the software's own pacing (polls, lingers, socket and process timeouts), no test's": {
+        "backends/emulator.py": {"ACCEPT_POLL", "JOIN_TIMEOUT", "CLOSE_LINGER"},
+        "backends/emulator_session.py": {"IDLE_POLL", "REALTIME_ALLOWANCE"},
+        "backends/gate.py": {"CLOSE_LINGER", "SEND_TIMEOUT"},
+        "backends/transport.py": {"DEFAULT_IO_TIMEOUT"}, "backends/rig.py": {"REALTIME_ALLOWANCE"},
+        "live/server.py": {"KEEPALIVE_S"},
+        "bench/dask_cluster.py": {"START_DEADLINE_S", "STOP_GRACE_S", "POLL_S"},
+        "campaign/runner.py": {"CONNECT_TIMEOUT_S", "STOP_GRACE_S"},
+        "campaign/manifest.py": {"MANIFEST_MIN_INTERVAL_S", "MANIFEST_WRITE_SHARE"}},
+    "page and figure layout": {"report/pdf.py": "*", "report/style.py": "*",
+                               "report/figures_grid.py": {"ROW_INCHES"}},
+    "a law's own gains: the paper's, which every plant file's [controllers] table sets": {
+        "control/backstepping.py": {f"BacksteppingGains.{g}" for g in (
+            "c1", "c2", "c3", "c4", "lambda2", "mu1")},
+        "control/pid.py": {"PIDGains.kp", "PIDGains.ki", "PIDGains.kd"},
+        "control/tvc.py": {"TVCGains.kd", "TVCGains.kv", "TVCGains.ka"}},
+    "a numerical method's own constants (a window's shape, a solver's tolerance, step or "
+    "search ladder, a design rule's ratio), fixed with the method in its doc": {
+        "chain/invert.py": {"TUKEY_ALPHA", "default_taps.cycles"},
+        "chain/regularize.py": {"TAPER_BELOW, TAPER_ABOVE"},
+        "chain/impedance_artifact.py": {"CONDITION_CAP"},
+        "chain/record_shaping.py": {"QUIET"},
+        "chain/spectra.py": {"SpectraConfig.overlap", "default_nperseg.cycles"},
+        "commission/design.py": {"LAMBDA2", "OBSERVER_BACKOFF", "PID_KI_RATIO", "TVC_KV_RATIO",
+                                 "TVC_KA_RATIO"},
+        "commission/fit.py": {"SPECIMEN_MASS_SHARE", "SPECIMEN_GAIN", "SECOND_ORDER_GAIN",
+                              "HOLD_SAMPLES", "COMPLIANCE_SPAN", "_full_jacobian.rel"},
+        "friction/fit.py": {"fit_stribeck.floor_fraction"},
+        "plant/valve_lead.py": {"LEAD_RATIO", "POLE_DAMPING"},
+        "qualification/duration.py": {"_GRID_HZ"},
+        "qualification/matching.py": {"_CONVERGED", "_LOW_FLOOR", "_LOW_STEP"},
+        "signals/bandlimited.py": {"BETA"}, "signals/gof.py": {"FOURIER_BIN_OCTAVES"},
+        "bench/yielding_design.py": {"yield_drift_for.bracket"},
+        "report/acceptance.py": {"REL_TOL"}},
+}
+#: an int is a count, an index, a size or a code, unless its name says a unit or a seed
+UNIT_NAME = re.compile(r"(?i)(_s|_hz|_g|seconds|seed)$")
+
+
+def _spec_number(node) -> bool:
+    """A number with units: a float literal (also ``-0.5``, ``2.0 / 3.0``) or a tuple or list
+    of number literals holding one."""
+    if isinstance(node, (ast.Tuple, ast.List)):
+        return bool(node.elts) and all(_numeric(e) for e in node.elts) \
+            and any(_spec_number(e) for e in node.elts)
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        return _spec_number(node.operand)
+    if isinstance(node, ast.BinOp):
+        return _numeric(node) and (_spec_number(node.left) or _spec_number(node.right))
+    return isinstance(node, ast.Constant) and type(node.value) is float
+
+
+def _numeric(node) -> bool:
+    if isinstance(node, ast.BinOp):
+        return _numeric(node.left) and _numeric(node.right)
+    return _number(node) is not None
+
+
+def _neutral(node, constant: bool) -> bool:
+    """0 (off, none) anywhere; 1 (the identity factor) for a parameter or a field."""
+    if isinstance(node, (ast.Tuple, ast.List)):
+        return all(_neutral(e, constant) for e in node.elts)
+    value = _number(node) if not isinstance(node, ast.BinOp) else None
+    return value == 0 or (not constant and value == 1)
+
+
+def numbers_written(tree) -> list[tuple[int, str, str]]:
+    """(line, name, value) of every number with units ``tree`` writes as a module constant
+    (``NAME``), a parameter's default (``function.parameter``) or a class field's
+    (``Class.field``); an int only when the name says a unit or a seed (:data:`UNIT_NAME`)."""
+    out = []
+
+    def add(name, node, constant):
+        if node is None or _neutral(node, constant):
+            return
+        bare = name.rpartition(".")[2]
+        if _spec_number(node) or (_numeric(node) and UNIT_NAME.search(bare.replace(", ", "_"))):
+            out.append((node.lineno, name, ast.unparse(node)))
+
+    for st in tree.body:
+        if isinstance(st, (ast.Assign, ast.AnnAssign)):
+            targets = st.targets if isinstance(st, ast.Assign) else [st.target]
+            for t in targets:
+                name = ast.unparse(t).strip("()")
+                if not name.startswith("__"):
+                    add(name, st.value, True)
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            a = node.args
+            positional = a.posonlyargs + a.args
+            pairs = list(zip(positional[len(positional) - len(a.defaults):], a.defaults,
+                             strict=True)) + list(zip(a.kwonlyargs, a.kw_defaults, strict=True))
+            for arg, d in pairs:
+                add(f"{node.name}.{arg.arg}", d, False)
+        elif isinstance(node, ast.ClassDef):
+            for st in node.body:
+                if isinstance(st, ast.AnnAssign) and isinstance(st.target, ast.Name):
+                    add(f"{node.name}.{st.target.id}", st.value, False)
+    return sorted(out)
+
+
+def _not_a_default(rel: str, name: str) -> bool:
+    for modules in NOT_DEFAULTS.values():
+        for where, names in modules.items():
+            if (rel == where or (where.endswith("/") and rel.startswith(where))) \
+                    and (names == "*" or name in names):
+                return True
+    return False
+
+
+def test_the_number_scan_finds_numbers_with_units():
+    src = ("import numpy as np\nRATE = 200.0\nN_STATES = 8\nFRAME_S = 10\nSEED = 7\n"  # 2-5
+           "OFF = 0.0\nGAIN = 2.0 / 3.0\nBAND = (0.25, 50)\nSLOTS = (0, 3, 6)\n"  # 6-9
+           "def f(x, tilt=0.5, scale=1.0, n=4, low: float = 2.0, *, top=None, eps=-1e-6):\n"
+           "    LOCAL = 3.5\n"  # 11: not a module constant, a local
+           "class C:\n    gain: float = 0.8\n    level: float = 1.0\n    count: int = 3\n"
+           "ONE = 1.0\n")
+    assert numbers_written(ast.parse(src)) == [
+        (2, "RATE", "200.0"), (4, "FRAME_S", "10"), (5, "SEED", "7"), (7, "GAIN", "2.0 / 3.0"),
+        (8, "BAND", "(0.25, 50)"), (10, "f.eps", "-1e-06"), (10, "f.low", "2.0"),
+        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (16, "ONE", "1.0")]
+    assert _not_a_default("signals/units.py", "G") and _not_a_default(
+        "signals/record_formats/cosmos.py", "UNDEFINED")
+    assert not _not_a_default("qualification/synthesize.py", "SYNTHESIS_FS")
+
+
+def test_every_number_with_units_is_in_the_table():
+    """A module constant, a parameter's or a field's default that is a number with units (a
+    rate, a frequency, a duration, a level, a fraction of a limit, a seed) is one of the
+    table's, read from it by name; :data:`NOT_DEFAULTS` lists, by kind, the numbers that are
+    no test's default."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        if _is_table(rel):
+            continue
+        found += [f"{rel}:{line}: {name} = {value}"
+                  for line, name, value in numbers_written(ast.parse(path.read_text()))
+                  if not _not_a_default(rel, name)]
+    assert not found, ("numbers with units written outside shaketest/defaults/ (move each to "
+                       "a topic module there, with a '#:' line of units and why, and read it "
+                       "by name; or, if it is no default, list it in NOT_DEFAULTS by kind):\n"
+                       + "\n".join(found))
+
+
+def test_the_allow_list_names_what_exists():
+    """Every name :data:`NOT_DEFAULTS` allows is still written where it says (no stale entry
+    hides a future default under an old name)."""
+    written = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        written[rel] = {name for _, name, _ in numbers_written(ast.parse(path.read_text()))}
+    stale = [f"{where}: {name}" for modules in NOT_DEFAULTS.values()
+             for where, names in modules.items() if names != "*"
+             for name in names if name not in written.get(where, set())]
+    assert not stale, "NOT_DEFAULTS names numbers no module writes:\n" + "\n".join(stale)

@@ -26,7 +26,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from .. import numbers
-from ..defaults import RIG_HANDSHAKE_TIMEOUT_S, RIG_HEARTBEAT_TIMEOUT_S, RIG_HOST, RIG_PORT
+from ..defaults import (
+    RIG_HANDSHAKE_TIMEOUT_S,
+    RIG_HEARTBEAT_TIMEOUT_S,
+    RIG_HOST,
+    RIG_PORT,
+    RIG_RAMP_DOWN_S,
+)
 from ..errors import InputError
 from .codes import MAX_FRAME_SAMPLES, ErrorCode, ProtocolError, rig_versions
 from .emulator_session import RigSession
@@ -43,7 +49,7 @@ LOOPBACK = RIG_HOST
 DEFAULT_PORT = RIG_PORT
 DEFAULT_HEARTBEAT_TIMEOUT = RIG_HEARTBEAT_TIMEOUT_S  # s of client silence, then a ramp-down
 DEFAULT_HANDSHAKE_TIMEOUT = RIG_HANDSHAKE_TIMEOUT_S  # s, in all, to authenticate
-DEFAULT_RAMP_DOWN_SECONDS = 5.0  # s a ramp-down may take (declared to the client)
+DEFAULT_RAMP_DOWN_SECONDS = RIG_RAMP_DOWN_S  # s a ramp-down may take (declared to the client)
 DEFAULT_MAX_HANDSHAKES = 128  # unauthenticated connections held; a new one drops the oldest
 MAX_SESSION_THREADS = 4  # authenticated connections being served or refused at once
 ACCEPT_POLL = 0.1  # s between checks of the stop flag while listening

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import Artifact, file_digest, read_artifact, write_artifact
-from ..defaults import FILES_MAX_RESPONSE_BYTES
+from ..defaults import FILES_MAX_RESPONSE_BYTES, FILES_POLL_S, FILES_TIMEOUT_S
 from ..errors import BackendError, InputError
 from ..safety.limits import Specimen, TableLimits
 from .declaration import drive_channels
@@ -56,8 +56,8 @@ from .interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from .response_csv import read_response_csv, write_drive_csv
 
 DECLARATION_FILE = "rig.toml"
-DEFAULT_TIMEOUT = 600.0  # s to wait for each response file
-DEFAULT_POLL = 0.5  # s between looks for the response file
+DEFAULT_TIMEOUT = FILES_TIMEOUT_S  # s to wait for each response file
+DEFAULT_POLL = FILES_POLL_S  # s between looks for the response file
 FRAME_DIGITS = 4
 ABORT_FILE = "ABORT.txt"
 MAX_SESSIONS_PER_SECOND = 1000  # suffixes tried for a session folder name

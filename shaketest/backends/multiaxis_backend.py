@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED, SIM_RAMP_DOWN_S
 from ..errors import InputError, LimitError
 from ..plant.multiaxis_model import DOF_UNITS, ROTATIONS, MultiAxisParams
 from ..plant.spatial import static_equilibrium
@@ -28,7 +28,7 @@ from ..signals.trace import Trace
 from .interface import Session
 from .multiaxis_sim import MultiAxisResult, MultiAxisSim
 
-RAMP_DOWN_SECONDS = 1.0
+RAMP_DOWN_SECONDS = SIM_RAMP_DOWN_S
 
 
 @dataclass(frozen=True)

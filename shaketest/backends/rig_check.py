@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import RIG_CHECK_FRAME_S
 from .interface import BackendInfo
 from .rig import RigBackend
 
-ZERO_FRAME_SECONDS = 0.1  # length of the frame `shaketest rig check` round-trips
+ZERO_FRAME_SECONDS = RIG_CHECK_FRAME_S  # length of the frame `shaketest rig check` round-trips
 
 
 @dataclass

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import numbers
 from ..control import registry
-from ..defaults import CONTROLLER, PLANT, SEED
+from ..defaults import CONTROLLER, PLANT, SEED, SIM_RAMP_DOWN_S
 from ..errors import BackendError, InputError
 from ..plant import hysteresis as H
 from ..plant import kernel as K
@@ -65,7 +65,7 @@ def storey_channels(n: int) -> dict:
     return out
 
 
-RAMP_DOWN_SECONDS = 1.0
+RAMP_DOWN_SECONDS = SIM_RAMP_DOWN_S
 
 
 def specimen_of(payload) -> Specimen | None:

@@ -17,11 +17,12 @@ import numpy as np
 
 from ..control import tvc
 from ..control.tvc import TVCGains, tvc_kernel_step
+from ..defaults import STOP_FALLBACK_HZ, STOP_MOVE_FRACTION
 
 #: crossover of the fallback position loop, Hz
-FALLBACK_HZ = 5.0
+FALLBACK_HZ = STOP_FALLBACK_HZ
 #: share of ``ramp_down_seconds`` spent moving; the rest holds the centre while it settles
-MOVE_FRACTION = 0.8
+MOVE_FRACTION = STOP_MOVE_FRACTION
 
 
 #: the fallback loop's step (the kernel's uniform signature)

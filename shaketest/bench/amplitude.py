@@ -26,20 +26,23 @@ import time
 
 import numpy as np
 
-from ..defaults import BENCH_AMPLITUDE_TABLES
+from ..defaults import (
+    BENCH_AMPLITUDE_HELD_OUT_SEED,
+    BENCH_AMPLITUDE_LEVEL_G,
+    BENCH_AMPLITUDE_MIN_MODULUS_MARGIN,
+    BENCH_AMPLITUDE_SWEEP_RATE,
+    BENCH_AMPLITUDE_TABLES,
+    BENCH_AMPLITUDE_TUNING_SEEDS,
+)
 from ..errors import ShaketestError
 from ..signals.units import G
 
-#: first family seed reported; seeds below it are for tuning
-HELD_OUT_SEED = 4000
-#: family seeds tuned on: 3–17 while the sweep's loop was written; 3000–3014 were the first
-#: held-out set, whose sines at fₙ went over the bound (they led to the sine's slow ramps and
-#: the beat's fitted-amplitude cap), so they count as tuning now
-TUNING_SEEDS = (3, 6, 16, 17, 3000, 3006, 3009, 3010, 3013, 3014)
-MIN_MODULUS_MARGIN = 0.4
+HELD_OUT_SEED = BENCH_AMPLITUDE_HELD_OUT_SEED
+TUNING_SEEDS = BENCH_AMPLITUDE_TUNING_SEEDS
+MIN_MODULUS_MARGIN = BENCH_AMPLITUDE_MIN_MODULUS_MARGIN
 CONTROLLERS = ("backstepping", "pid", "tvc")
-SWEEP_RATE = 4.0      # oct/min: twice AC156's, so the resonance is passed faster
-LEVEL_G = 0.1         # the default level each test is lowered from
+SWEEP_RATE = BENCH_AMPLITUDE_SWEEP_RATE  # oct/min
+LEVEL_G = BENCH_AMPLITUDE_LEVEL_G
 
 ISSUE_A = """base = "lab"
 [payload]

@@ -26,7 +26,7 @@ from ..plant.paper import paper_plant
 from ..plant.presets import load_preset
 from ..signals.units import G
 
-#: first reported seed (its docstring in defaults.py says which seeds were looked at)
+#: first reported seed (its docstring in shaketest/defaults says which seeds were looked at)
 HELD_OUT_SEED = BENCH_COMMISSION_HELD_OUT_SEED
 
 

@@ -12,17 +12,24 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..defaults import ACCEPT_CORRELATION, SPECTRUM_TOLERANCE
+from ..defaults import (
+    ACCEPT_CORRELATION,
+    BENCH_COMMISSION_HIGH_BAND_BOUND,
+    BENCH_COMMISSION_INBAND_BOUND,
+    BENCH_COMMISSION_INBAND_FLOOR_FACTOR,
+    BENCH_COMMISSION_PGA_G,
+    SPECTRUM_TOLERANCE,
+)
 
 #: the issue's bounds on backstepping after commissioning (docs/commissioning.md §8)
-INBAND_BOUND = 0.02
-INBAND_FLOOR_FACTOR = 1.2
-HIGH_BAND_BOUND = 1.5
+INBAND_BOUND = BENCH_COMMISSION_INBAND_BOUND
+INBAND_FLOOR_FACTOR = BENCH_COMMISSION_INBAND_FLOOR_FACTOR
+HIGH_BAND_BOUND = BENCH_COMMISSION_HIGH_BAND_BOUND
 #: the criteria of the whole bound, by their names in :data:`criteria.EARTHQUAKE`
 JUDGED = ("correlation", "inband_rms_error", "high_band_ratio", "trs_rrs_min", "trs_rrs_max")
 #: the records every table runs, each from another earthquake, and their level (g)
 RECORDS = ("elcentro", "northridge-sylmar-090", "lomaprieta-corralitos-000")
-PGA_G = 0.15
+PGA_G = BENCH_COMMISSION_PGA_G
 CONTROLLERS = ("pid", "tvc", "backstepping")
 PASSES = 5
 

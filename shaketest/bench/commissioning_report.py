@@ -14,13 +14,17 @@ import subprocess
 import time
 from pathlib import Path
 
-from ..defaults import BENCH_COMMISSION_TABLES
+from ..defaults import (
+    BENCH_COMMISSION_REHEARSED_BOUND,
+    BENCH_COMMISSION_SHARE_BOUND,
+    BENCH_COMMISSION_TABLES,
+)
 from .commissioning import HELD_OUT_SEED, table_row
 from .commissioning_cases import CONTROLLERS, RECORDS, bound_spec
 
 #: the bounds counted over tables (share of tables or of cases; docs/commissioning.md §8)
-SHARE_BOUND = 0.95
-REHEARSED_BOUND = 0.03
+SHARE_BOUND = BENCH_COMMISSION_SHARE_BOUND
+REHEARSED_BOUND = BENCH_COMMISSION_REHEARSED_BOUND
 
 
 def source_commit() -> str:

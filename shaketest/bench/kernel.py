@@ -12,12 +12,13 @@ import time
 
 import numpy as np
 
+from ..defaults import BENCH_KERNEL_BASELINE_S, BENCH_KERNEL_REPEAT_S, BENCH_KERNEL_SCENARIO_S
 from ..signals.units import G
 
-SCENARIO_SECONDS = 20.0
+SCENARIO_SECONDS = BENCH_KERNEL_SCENARIO_S
 REPEATS = 7  # at least this many timed runs, best taken: noise only ever slows a run down
-REPEAT_SECONDS = 3.0  # and keep repeating for this long: a shared VM's slow spells last seconds
-BASELINE_SECONDS = 0.2
+REPEAT_SECONDS = BENCH_KERNEL_REPEAT_S  # and keep repeating for this long
+BASELINE_SECONDS = BENCH_KERNEL_BASELINE_S
 
 
 def _sine(seconds: float, fs: float) -> np.ndarray:

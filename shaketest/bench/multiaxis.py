@@ -15,9 +15,10 @@ import time
 
 import numpy as np
 
+from ..defaults import BENCH_KERNEL_SCENARIO_S
 from ..signals.units import G
 
-SCENARIO_SECONDS = 20.0
+SCENARIO_SECONDS = BENCH_KERNEL_SCENARIO_S
 REPEATS = 5  # best of: load on a shared machine only ever slows a run down
 TARGETS = {"biaxial": 100.0, "3dof": 50.0, "triaxial": 50.0}
 SCENARIOS = {"biaxial": {"specimen.enabled": True},

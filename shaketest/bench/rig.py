@@ -24,12 +24,18 @@ from ..backends.codes import SEAL
 from ..backends.emulator import EmulatorConfig, RigEmulator
 from ..backends.interface import REQUIRED_CHANNELS, Backend, BackendInfo, Response
 from ..backends.rig import RigBackend
+from ..defaults import (
+    BENCH_RIG_DRIVE_AMPLITUDE,
+    BENCH_RIG_DRIVE_FREQUENCY_HZ,
+    BENCH_RIG_FRAME_S,
+    BENCH_RIG_FS,
+)
 from ..plant.paper import paper_limits, paper_moving_mass
 
-BENCH_FS = 1000.0  # Hz
+BENCH_FS = BENCH_RIG_FS  # Hz
 BENCH_CHANNELS = 10  # about what the simulator returns (acceleration ... observers)
-DRIVE_AMPLITUDE = 1e-3  # m
-DRIVE_FREQUENCY = 1.0  # Hz
+DRIVE_AMPLITUDE = BENCH_RIG_DRIVE_AMPLITUDE  # m
+DRIVE_FREQUENCY = BENCH_RIG_DRIVE_FREQUENCY_HZ  # Hz
 TOKEN_BYTES = 32
 MS = 1e3
 IDLE_CONNECTIONS = 100  # unauthenticated connections an attacker holds open
@@ -115,7 +121,7 @@ def idle_connection_delay(backend_factory: Callable[[], Backend] | None = None, 
 
 
 def protocol_overhead(backend_factory: Callable[[], Backend] | None = None, *,
-                      frame_seconds: float = 5.0, frames: int = 20,
+                      frame_seconds: float = BENCH_RIG_FRAME_S, frames: int = 20,
                       tiny_frames: int = 200) -> dict:
     """Measure the rig protocol's overhead on loopback.
 

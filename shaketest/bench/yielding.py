@@ -40,9 +40,13 @@ import numpy as np
 
 from ..defaults import (
     BENCH_YIELDING_CASES_SHARE,
+    BENCH_YIELDING_CHECK_MARGIN,
     BENCH_YIELDING_CORRELATION,
     BENCH_YIELDING_INBAND,
+    BENCH_YIELDING_LEVELS,
+    BENCH_YIELDING_LIMIT_MARGIN,
     BENCH_YIELDING_PGA_G,
+    BENCH_YIELDING_REPORT_SEED,
     BENCH_YIELDING_TRS_SHARE,
     SPECTRUM_BAND_HZ,
     SPECTRUM_DAMPING,
@@ -51,17 +55,17 @@ from ..defaults import (
 )
 
 #: first seed of the report cases' draws (seeds below it were never drawn)
-REPORT_SEED = 2500
+REPORT_SEED = BENCH_YIELDING_REPORT_SEED
 #: passes at each reduced level
 PASSES = 2
 #: the reduced levels the iteration runs at
-LEVELS = (0.25, 0.5)
+LEVELS = BENCH_YIELDING_LEVELS
 #: declared storey drift limit over the design's peak drift (the target ductility's)
-LIMIT_MARGIN = 1.5
+LIMIT_MARGIN = BENCH_YIELDING_LIMIT_MARGIN
 #: and at least this over the equal-energy bound the check before a drive plays uses
 #: (docs/safety.md, "Storey drift"): a lab declares what its specimen takes, and the bench
 #: plays only specimens that check accepts
-CHECK_MARGIN = 1.05
+CHECK_MARGIN = BENCH_YIELDING_CHECK_MARGIN
 #: the cases tuned on (looked at while the method was written)
 TUNE = (("elcentro", "lab-specimen-yielding"), ("elcentro", "lab-specimen-3storey"))
 #: the full-level run's variants: name -> (predicted from the lower levels, online correction)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..defaults import AMPLITUDE_OVERSHOOT, FEEDFORWARD_MAX_GAIN, SINE_MAX_RISE
+from ..defaults import AMPLITUDE_OVERSHOOT, FEEDFORWARD_MAX_GAIN, GUARD_FRAME_S, SINE_MAX_RISE
 from ..errors import BackendError, InputError, LimitError
 from ..signals.units import G
 
@@ -56,7 +56,7 @@ def feedforward_gain(ratio: np.ndarray, what: str,
 
 
 #: frames a sine or a beat is played in, s: the overshoot guard judges each as it is measured
-GUARD_FRAME_SECONDS = 1.0
+GUARD_FRAME_SECONDS = GUARD_FRAME_S
 
 
 def cycle_fundamentals(x: np.ndarray, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

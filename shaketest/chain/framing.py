@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import DRIVE_EDGE_S
+
 
 def splice_window(n: int) -> np.ndarray:
     """Raised cosine rising from 0 to 1 over ``n`` samples; its complement fades out.
@@ -17,7 +19,7 @@ def splice_window(n: int) -> np.ndarray:
 
 
 #: the drive is tapered to rest over this much of the (still) padding at each end, s
-EDGE_SECONDS = 0.25
+EDGE_SECONDS = DRIVE_EDGE_S
 
 
 def rest_taper(npts: int, n_edge: int) -> np.ndarray:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import KINDS, Artifact, read_artifact
-from ..defaults import IDENTIFY_METHOD
+from ..defaults import IDENTIFY_METHOD, IMPEDANCE_MODEL_SPLIT_HZ
 from ..errors import ArtifactError, InputError, ShaketestError
 from ..signals.frf import Frf
 from .identify import (
@@ -181,7 +181,8 @@ def _checked_impedance(art: Artifact, prefix: str, band, method: str, cmin: floa
                      arrays["weight"], band, method, cmin, spectra, fs)
 
 
-def model_deviation(imp: Impedance, provenance: dict, split_hz: float = 8.0,
+def model_deviation(imp: Impedance, provenance: dict,
+                    split_hz: float = IMPEDANCE_MODEL_SPLIT_HZ,
                     min_coherence: float = 0.0) -> dict | None:
     """Deviation of H from the simulator's friction-free analytic loop, or None off the sim.
 

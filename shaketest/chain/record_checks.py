@@ -9,14 +9,10 @@ or a piece of a longer one); :func:`judge_conditioning` judges the change the st
 
 from __future__ import annotations
 
-from ..defaults import CONDITIONING_SPECTRUM_TOLERANCE, SPECTRUM_BAND_HZ
+from ..defaults import CONDITIONING_SPECTRUM_TOLERANCE, RECORD_START_MAX_S, SPECTRUM_BAND_HZ
 from ..errors import InputError
 from ..signals.trace import Trace
 from ..signals.units import G
-
-#: latest first sample of a record file's time column, s: files start at 0 or one step, or
-#: before 0 with pre-event samples; later than this, the file is a piece of a record
-RECORD_START_MAX_S = 1.0
 
 
 def check_record_span(record: Trace, band) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
-from ..defaults import AMPLITUDE_OVERSHOOT, SINE_FEEDFORWARD_DEADBAND
+from ..defaults import AMPLITUDE_OVERSHOOT, SINE_FEEDFORWARD_DEADBAND, SINE_MEASURE_S, SINE_SETTLE_S
 from ..errors import InputError
 from ..safety.limits import require_within_limits
 from ..safety.specimen import require_specimen_within
@@ -28,8 +28,8 @@ from ..signals.trace import Trace
 from ..signals.units import G
 
 RAMP_CYCLES = 2          # cycles of cosine ramp in and out
-SETTLE_SECONDS = 2.0     # steady state is measured after this
-MEASURE_SECONDS = 2.0    # at least this long, whole cycles
+SETTLE_SECONDS = SINE_SETTLE_S  # steady state is measured after this
+MEASURE_SECONDS = SINE_MEASURE_S  # at least this long, whole cycles
 
 
 @dataclass(frozen=True)

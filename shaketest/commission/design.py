@@ -43,7 +43,7 @@ TVC_KA_RATIO = 8e-6
 
 @dataclass(frozen=True)
 class Margins:
-    """Required margins (defaults.py)."""
+    """Required margins (shaketest/defaults)."""
 
     modulus: float = COMMISSION_MODULUS_MARGIN
     gain_db: float = COMMISSION_GAIN_MARGIN_DB

@@ -23,6 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import (
+    COMMISSION_FIT_COHERENCE_MIN,
+    COMMISSION_FIT_TOP_HZ,
+    COMMISSION_HYDRAULICS_LOW_HZ,
+    COMMISSION_LOW_TOP_HZ,
+    COMMISSION_RIGID_BAND_HZ,
+)
+
 #: a specimen is reported when its mass is at least this share of the table's and its model
 #: lowers the residual by at least a third (otherwise the rigid model explains the data)
 SPECIMEN_MASS_SHARE = 0.03
@@ -92,7 +100,7 @@ def _extra(spectra, sel) -> list:
     return [] if rate is None else [rate[sel]]
 
 
-def _band(freq, coherence, low, high, floor=0.8):
+def _band(freq, coherence, low, high, floor=COMMISSION_FIT_COHERENCE_MIN):
     return (freq >= low) & (freq <= high) & (coherence >= floor)
 
 
@@ -140,7 +148,8 @@ def _errors(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
 
 
 def fit_specimen_masses(freq, spectra, coherence, area: float, fn: float, zeta: float,
-                        low=20.0, high=100.0) -> MechanicsFit:
+                        low=COMMISSION_RIGID_BAND_HZ,
+                        high=COMMISSION_FIT_TOP_HZ) -> MechanicsFit:
     """Newton's equation (§3.1) with the specimen's (ω_s, ζ_s) given, for (m_t, m_s, c, k)."""
     sel = _band(freq, np.minimum(coherence["pressure"], coherence["acceleration"]), low, high)
     s = 2j * np.pi * freq[sel]
@@ -155,7 +164,7 @@ def fit_specimen_masses(freq, spectra, coherence, area: float, fn: float, zeta: 
 
 
 def fit_specimen(freq, spectra, coherence, area: float, table_mass: float, low=1.0,
-                 high=30.0) -> MechanicsFit:
+                 high=COMMISSION_LOW_TOP_HZ) -> MechanicsFit:
     """The specimen (m_s, ω_s, ζ_s) with the table's own mass m_t given (from
     :func:`fit_specimen_masses` above the specimens' band): A P − m_t Acc = m_s T_s Acc + c V
     + k V/s, (ω_s, ζ_s) searched from the fit of :func:`fit_mechanics`' grid."""
@@ -267,7 +276,8 @@ def valve_response(s, order: int, fv: float, zeta: float = 1.0):
     return w * w / (s * s + 2 * zeta * w * s + w * w)
 
 
-def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low=2.0,
+def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float,
+                   low=COMMISSION_HYDRAULICS_LOW_HZ,
                    high=None, orders=(1, 2), compliance=None) -> HydraulicsFit:
     """Fit the continuity equation (§3.2) with a first- and a second-order valve.
 

@@ -22,11 +22,13 @@ from ..backends.interface import play_drive
 from ..control.tvc import TVCGains
 from ..defaults import (
     COMMISSION_DRIVE_S,
+    COMMISSION_DRIVE_TILT,
     COMMISSION_HOLD_S,
     COMMISSION_LEVEL_FRACTION,
     COMMISSION_LOW_SEGMENT_S,
     COMMISSION_LOW_TOP_HZ,
     COMMISSION_PROBE_HZ,
+    COMMISSION_RAMP_S,
     COMMISSION_SEGMENT_S,
     COMMISSION_TOP_HZ,
     SEED,
@@ -40,7 +42,7 @@ PROBE_CONTROLLER = "tvc"
 NEEDED = {"voltage": "the valve command u", "pressure": "the load pressure",
           "velocity": "the table velocity", "acceleration": "the table acceleration",
           "displacement": "the table displacement"}
-RAMP_S = 2.0  # cosine ramps at either end of the drive, s; left out of the spectra
+RAMP_S = COMMISSION_RAMP_S  # cosine ramps at either end of the drive, s; left out of the spectra
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,8 @@ def check_channels(info) -> None:
 
 
 def measuring_drive(limits, mass: float, fs: float, config: ProbeConfig,
-                    top: float | None = None, tilt: float = 0.5, seed_offset: int = 0) -> Trace:
+                    top: float | None = None, tilt: float = COMMISSION_DRIVE_TILT,
+                    seed_offset: int = 0) -> Trace:
     """Random drive, m: acceleration amplitude ∝ f^tilt from 1 Hz to ``top`` (default the
     measuring band's), cosine ramps.
 

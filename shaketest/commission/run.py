@@ -15,7 +15,18 @@ import hashlib
 import math
 from dataclasses import dataclass
 
-from ..defaults import COMMISSION_FIT_TOP_HZ, COMMISSION_LOW_TOP_HZ, FRICTION_CONTROLLER, SEED
+from ..defaults import (
+    COMMISSION_CORNER_FLOOR,
+    COMMISSION_CORNER_SIGMAS,
+    COMMISSION_FIT_TOP_HZ,
+    COMMISSION_FRICTION_TRACKING_SHARE,
+    COMMISSION_LOW_TOP_HZ,
+    COMMISSION_RIGID_BAND_HZ,
+    COMMISSION_SPECIMEN_DAMPING_MAX,
+    COMMISSION_SPECIMEN_MASS_MAX,
+    FRICTION_CONTROLLER,
+    SEED,
+)
 from . import fit as F
 from .design import Margins, design
 from .friction import friction_corrected
@@ -26,20 +37,20 @@ from .twin_check import checked_design
 CONTROLLERS = ("pid", "tvc", "backstepping")
 #: the uncertainty corners the designs must also hold on: ± this many standard errors of the
 #: valve bandwidth and the oil compliance, and at least the floor share
-CORNER_SIGMAS = 2.0
-CORNER_FLOOR = 0.05
+CORNER_SIGMAS = COMMISSION_CORNER_SIGMAS
+CORNER_FLOOR = COMMISSION_CORNER_FLOOR
 #: a specimen fit is believed only within these bounds (else the rigid fit above the
 #: specimens' band gives the moving mass): damping below the search's edge, a mass up to ten
 #: times the table's
-SPECIMEN_DAMPING_MAX = 0.3
-SPECIMEN_MASS_MAX = 10.0
+SPECIMEN_DAMPING_MAX = COMMISSION_SPECIMEN_DAMPING_MAX
+SPECIMEN_MASS_MAX = COMMISSION_SPECIMEN_MASS_MAX
 #: a rigid table's mass is fitted from here up, where inertia outweighs friction
-RIGID_BAND_HZ = 20.0
+RIGID_BAND_HZ = COMMISSION_RIGID_BAND_HZ
 #: how often the masses and the friction are refitted in turn from the same runs (§3.3); the
 #: identification's loop is friction identify's own default, PID (it needs no friction model)
 FRICTION_PASSES = 6
 #: share of the tracking-error interlock the identification's following error may reach
-FRICTION_TRACKING_SHARE = 0.7
+FRICTION_TRACKING_SHARE = COMMISSION_FRICTION_TRACKING_SHARE
 
 
 @dataclass

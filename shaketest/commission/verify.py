@@ -15,13 +15,14 @@ import dataclasses
 import numpy as np
 
 from ..backends.interface import play_drive
+from ..defaults import COMMISSION_VERIFY_COHERENCE, COMMISSION_VERIFY_TOP_HZ
 from ..errors import BackendError
 from .probe import RAMP_S, ProbeConfig, measuring_drive
 
 VERIFY_CONTROLLER = "backstepping"
 #: top of the verification drive, Hz: the test band a table is tuned for, with room above it
-VERIFY_TOP_HZ = 50.0
-VERIFY_COHERENCE = 0.9
+VERIFY_TOP_HZ = COMMISSION_VERIFY_TOP_HZ
+VERIFY_COHERENCE = COMMISSION_VERIFY_COHERENCE
 
 
 def verify(open_table, twin, config: ProbeConfig = ProbeConfig()) -> dict:

@@ -9,11 +9,12 @@ import numpy as np
 
 from ..artifacts import Artifact
 from ..chain.pretest import table_attrs
+from ..defaults import FRICTION_FALLBACK_SIGMA1_TIME_S
 from .fit import stribeck_model
 from .identify import MODEL_KEYS, FrictionResult
 
 #: σ1 printed when the measurement cannot resolve it: a bristle time constant σ1/σ0 of 1 ms
-FALLBACK_SIGMA1_TIME = 1e-3
+FALLBACK_SIGMA1_TIME = FRICTION_FALLBACK_SIGMA1_TIME_S
 
 
 def block_values(result: FrictionResult) -> tuple[dict, str]:

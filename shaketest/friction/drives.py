@@ -30,6 +30,7 @@ from ..defaults import (
     FRICTION_PRESLIDING_FREQS_HZ,
     FRICTION_PRESLIDING_S,
     FRICTION_RELIEF_AMPLITUDE,
+    FRICTION_REPOSITION_VELOCITY,
     FRICTION_SETTLE_DISTANCE,
     FRICTION_SETTLE_S,
     FRICTION_STROKE_FRACTION,
@@ -39,7 +40,7 @@ from ..errors import InputError
 from ..safety.limits import TableLimits
 
 #: speed of the slow moves between levels, m/s (capped by the level's own velocity)
-REPOSITION_VELOCITY = 0.05
+REPOSITION_VELOCITY = FRICTION_REPOSITION_VELOCITY
 
 
 @dataclass(frozen=True)

@@ -8,11 +8,12 @@ threshold. Each line names the quantity, its value and the limit it is read agai
 
 from __future__ import annotations
 
+from ..defaults import QUALIFY_RIGIDITY_LIMIT
 from ..signals.units import G
 
 #: TRS at the rigid frequency over the table's PGA above which the motion is not rigid there:
 #: a rigid oscillator reads its base's peak, so 10 % more is content resonating it
-RIGIDITY_LIMIT = 1.10
+RIGIDITY_LIMIT = QUALIFY_RIGIDITY_LIMIT
 
 
 def _trs(name: str, c) -> list[str]:

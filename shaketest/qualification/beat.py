@@ -19,7 +19,7 @@ import numpy as np
 from .. import numbers
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response
-from ..defaults import BEAT_COUNT, BEAT_CYCLES, BEAT_PAUSE_S
+from ..defaults import BEAT_COUNT, BEAT_CYCLES, BEAT_PAUSE_S, BEAT_TAIL
 from ..errors import InputError
 from ..signals.trace import Trace
 from ..signals.units import G
@@ -165,7 +165,7 @@ class BeatResult:
 
 
 #: a beat's response is looked at until this share of a beat after its command ends (lag)
-TAIL = 0.1
+TAIL = BEAT_TAIL
 
 
 def measure_beats(bd: BeatDrive, spec: BeatSpec, response: Response,

@@ -23,7 +23,7 @@ from ..signals.metrics import response_spectrum
 from ..signals.trace import Trace
 from .compliance import BOUNDS, spectrum_compliance
 
-AIM = SYNTHESIS_AIM  # the geometric centre of the 0.9-1.3 tolerance (defaults.py)
+AIM = SYNTHESIS_AIM  # the geometric centre of the 0.9-1.3 tolerance (shaketest/defaults)
 _CONVERGED = 0.05  # inner loop stops when every point is within 5 % of the aim
 _PATIENCE = 5  # ... or when its largest error has not improved for this many iterations
 _LOW_FLOOR = 1.01  # stroke-bound points are pushed to 1 % above the lower bound less the margin

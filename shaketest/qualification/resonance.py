@@ -30,10 +30,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..defaults import RESONANCE_FIT_HALF_WIDTHS, RESONANCE_MIN_AMPLIFICATION
+
 #: a peak must rise at least this high (|T|) to count as a resonance
-MIN_AMPLIFICATION = 2.0
+MIN_AMPLIFICATION = RESONANCE_MIN_AMPLIFICATION
 #: the fit uses the spectral estimate within this many half-power half-widths of the peak
-FIT_HALF_WIDTHS = 3.0
+FIT_HALF_WIDTHS = RESONANCE_FIT_HALF_WIDTHS
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,12 @@ from ..backends.interface import Backend, PlaybackInterrupted, Response, play_fr
 from ..defaults import (
     AMPLITUDE_OVERSHOOT,
     STROKE_MARGIN,
+    SWEEP_CONTROL_GAIN,
     SWEEP_FALLING_LEAD,
+    SWEEP_FRAME_S,
     SWEEP_HOLD_TIME_CONSTANTS,
+    SWEEP_MAX_CORRECTION,
+    SWEEP_MAX_STEP,
     SWEEP_RISE_MARGIN,
 )
 from ..errors import InputError
@@ -96,11 +100,11 @@ class SweepControl:
     may it take a measured specimen acceleration above this share of its limit.
     """
 
-    gain: float = 0.8
-    max_step: float = 1.5
+    gain: float = SWEEP_CONTROL_GAIN
+    max_step: float = SWEEP_MAX_STEP
     overshoot: float = AMPLITUDE_OVERSHOOT
-    max_correction: float = 4.0
-    frame_seconds: float = 0.2
+    max_correction: float = SWEEP_MAX_CORRECTION
+    frame_seconds: float = SWEEP_FRAME_S
     predict: bool = True
     lead: float = SWEEP_FALLING_LEAD
     hold: float = SWEEP_HOLD_TIME_CONSTANTS

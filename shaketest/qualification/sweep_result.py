@@ -9,6 +9,7 @@ import numpy as np
 
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response
+from ..defaults import RESONANCE_OUTSIDE_HALF_WIDTHS
 from ..errors import InputError
 from ..signals.trace import Trace
 from ..signals.units import G
@@ -19,7 +20,7 @@ from .tracking import fit_cycles
 #: the simulator's specimen channel, used when no ``specimen_channel`` is named
 DEFAULT_SPECIMEN_CHANNEL = "specimen_acceleration"
 #: "outside the resonance": farther than this many half-power half-widths ζfₙ from every fₙ
-RESONANCE_HALF_WIDTHS = 3.0
+RESONANCE_HALF_WIDTHS = RESONANCE_OUTSIDE_HALF_WIDTHS
 
 
 @dataclass

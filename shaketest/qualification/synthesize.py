@@ -36,6 +36,8 @@ from ..defaults import (
     SYNTHESIS_DURATION_S,
     SYNTHESIS_HIGHPASS_HZ,
     SYNTHESIS_ITERATIONS,
+    SYNTHESIS_MATCH_TOP_HZ,
+    SYNTHESIS_RATE_HZ,
     SYNTHESIS_REFINEMENTS,
     SYNTHESIS_STRONG_S,
 )
@@ -59,8 +61,8 @@ __all__ = ["MIN_STRONG_S", "MIN_TOTAL_S", "DurationCheck", "Envelope", "Synthesi
            "envelope_for", "synthesize", "write_motion"]
 
 _DURATION_ATTEMPTS = 3  # syntheses with a widened envelope before a short D5-95 is reported
-SYNTHESIS_FS = 200.0  # Hz: rate of the matching (content up to 50 Hz)
-MATCH_TOP_HZ = 50.0  # matching holds the RRS's last value (its ZPA) up to here
+SYNTHESIS_FS = SYNTHESIS_RATE_HZ  # Hz: rate of the matching (content up to 50 Hz)
+MATCH_TOP_HZ = SYNTHESIS_MATCH_TOP_HZ  # matching holds the RRS's last value (its ZPA) up to here
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..defaults import INTERLOCK_HIGH_FREQUENCY_CORNER_HZ, INTERLOCK_HIGH_FREQUENCY_WINDOW_S
 from ..errors import BackendError
 from .limits import TableLimits
 
@@ -74,8 +75,8 @@ class Interlocks:
     tracking_error: float
     high_frequency_acceleration: float
     ramp_down_seconds: float
-    high_frequency_corner: float = 250.0
-    high_frequency_window: float = 0.02
+    high_frequency_corner: float = INTERLOCK_HIGH_FREQUENCY_CORNER_HZ
+    high_frequency_window: float = INTERLOCK_HIGH_FREQUENCY_WINDOW_S
 
     def thresholds(self) -> dict:
         """Detector name -> threshold (SI, see :data:`DETECTOR_UNITS`)."""

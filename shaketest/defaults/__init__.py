@@ -7,10 +7,23 @@ elsewhere in the package). SI units, except where a name says g (the user's edge
 The paper's table itself (hydraulics, friction, payload, rates, limits) is not here: it lives
 in ``plant/presets/paper.toml`` only (read through :mod:`shaketest.plant.paper`).
 
-This module imports nothing of the package (layer 0, docs/architecture.md).
+A package: this module holds the table's core (what runs, the band, the iteration, the
+acceptance, ...); its topic modules hold the rest and are re-exported here, so every default
+reads as ``defaults.NAME`` (``from shaketest import defaults``) wherever it is defined:
+:mod:`.backends` (ramps, the files exchange), :mod:`.stages` (the sine's measurement, frames,
+friction moves, the interlocks' detector), :mod:`.commissioning` (the fits' bands and trust
+bounds), :mod:`.qualification` (the synthesis's rate, the sweep's loop, what a resonance is)
+and :mod:`.bench` (the benchmarks' cases and bounds). The package imports nothing else of
+shaketest (layer 0, docs/architecture.md).
 """
 
 from __future__ import annotations
+
+from .backends import *  # noqa: F403
+from .bench import *  # noqa: F403
+from .commissioning import *  # noqa: F403
+from .qualification import *  # noqa: F403
+from .stages import *  # noqa: F403
 
 # --- what runs, and on what -------------------------------------------------------------------
 
@@ -460,8 +473,6 @@ BENCH_COMMISSION_TABLES = 3
 #: are tuning, 1000–1002 were run with an earlier version of the method, 2000–2019 were the first
 #: held-out set and have all been looked at since; 2020 up are held out (docs/commissioning.md §8)
 BENCH_COMMISSION_HELD_OUT_SEED = 2020
-#: commissioning tables run at once by `shaketest bench --only commissioning` (--workers)
-BENCH_COMMISSION_WORKERS = 1
 #: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the
 #: issue's two specimens); each runs a sweep, a beat and a sine, about 30 s here
 BENCH_AMPLITUDE_TABLES = 6
