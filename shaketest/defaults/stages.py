@@ -1,5 +1,6 @@
-"""Defaults of the test stages: the sine's measurement, frames, a record's checks, the
-friction identification's moves and the interlocks' high-frequency detector.
+"""Defaults of the test stages beside the core table's: the sine test, the sine's measurement,
+frames, a record's checks, the friction identification (docs/friction-identification.md) and
+the interlocks' high-frequency detector.
 
 Re-exported by :mod:`shaketest.defaults` (read them as ``defaults.NAME``). Imports nothing.
 """
@@ -28,3 +29,39 @@ FRICTION_FALLBACK_SIGMA1_TIME_S = 1e-3
 INTERLOCK_HIGH_FREQUENCY_CORNER_HZ = 250.0
 #: RMS window of the high-frequency acceleration interlock, s: a few cycles at its corner
 INTERLOCK_HIGH_FREQUENCY_WINDOW_S = 0.02
+
+# --- friction identification (docs/friction-identification.md) ---------------------------------
+
+#: velocity levels of the Stribeck runs, log-spaced: enough points to fit F_c, F_s, v_s, σ2
+FRICTION_LEVELS = 14
+#: lowest cruise velocity, m/s: well inside the Stribeck region of a hydraulic table
+FRICTION_V_MIN = 1e-3
+#: amplitude of the pre-sliding sines, µm: a few µm keeps the bristles from sliding
+FRICTION_PRESLIDING_AMPLITUDE_UM = 8.0
+#: share of the stroke (either side of centre) a Stribeck run travels across
+FRICTION_STROKE_FRACTION = 0.75
+#: peak of the sin² acceleration pulse between cruises, m/s²: at most half a table's limit
+FRICTION_ACCELERATION = 20.0
+#: cruise a Stribeck pass aims at, s (capped by the stroke)
+FRICTION_CRUISE_S = 1.5
+#: measured cruise each direction needs at a level, s: fast levels repeat passes until it
+FRICTION_MIN_WINDOW_S = 0.3
+#: cruise left out after each acceleration pulse, m (or FRICTION_SETTLE_S, whichever is
+#: longer): the bristles settle over a few F_s/σ0 of travel after a reversal
+FRICTION_SETTLE_DISTANCE = 0.5e-3
+#: ... s: the loop settles over a few oil-column periods after the pulse
+FRICTION_SETTLE_S = 0.03
+#: start amplitude of the decaying 5 Hz sine that relieves the bristles before the
+#: pre-sliding sines, m
+FRICTION_RELIEF_AMPLITUDE = 0.25e-3
+#: frequencies of the pre-sliding sines, Hz: two octaves and more for σ0 and σ1
+FRICTION_PRESLIDING_FREQS_HZ = (2.0, 5.0, 10.0, 20.0)
+#: measured time of each pre-sliding sine, s (rounded up to whole cycles)
+FRICTION_PRESLIDING_S = 3.0
+
+# --- the sine test ------------------------------------------------------------------------------
+
+#: sine test frequency, Hz: mid-band, where the table tracks well
+SINE_FREQ_HZ = 2.0
+#: sine test table-acceleration amplitude, g
+SINE_AMPLITUDE_G = 0.2
