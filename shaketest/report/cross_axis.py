@@ -10,11 +10,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import style
+from .acceptance import REL_TOL  # the report's one tolerance of a stored figure
 from .style import Plot
 from .tables import Table
 
-#: the summary's figures compared with their recomputation, relative
-AGREE = 1e-9
 COMPARED = ("rms", "peak", "fundamental", "rms_ratio", "peak_ratio", "fundamental_ratio",
             "peak_of_limit")
 
@@ -58,7 +57,7 @@ def disagreements(art) -> list[str]:
     for dof, row in want["axes"].items():
         again = (got or {"axes": {}})["axes"].get(dof, {})
         for q in COMPARED:
-            if q in row and not np.isclose(again.get(q, np.nan), row[q], rtol=AGREE,
+            if q in row and not np.isclose(again.get(q, np.nan), row[q], rtol=REL_TOL,
                                            atol=1e-300):
                 out.append(f"{dof} {q}: stored {row[q]:.6g}, recomputed "
                            f"{again.get(q, float('nan')):.6g}")
