@@ -13,6 +13,7 @@ import numpy as np
 from ..chain.iterate_artifact import achieved
 from ..chain.levels import reference_at
 from ..signals.metrics import welch_psd
+from ..signals.spectrum_judge import bounds
 from . import style
 from .acceptance import Recomputation, SpectrumCheck, iterate_band
 from .figures_impedance import impedance_figure, iterate_impedances
@@ -200,7 +201,7 @@ def convergence_figure(run: Run, rc: Recomputation, tolerance, prefix: str,
                 ax.plot([p["iteration"] for p in rc.passes], [p[k] for p in rc.passes],
                         mk + "-", color="tab:blue", ms=4)
             lo, hi = ((rv.spec["trs_rrs_min"], rv.spec["trs_rrs_max"]) if rv is not None
-                      else (1 + tolerance[0], 1 + tolerance[1]))
+                      else bounds(tolerance))
             for yv in (lo, hi):
                 ax.axhline(yv, color=style.OUTSIDE, ls="--", lw=1)
         elif rv is not None and key in {c.name for c in rv.verdict.criteria}:

@@ -20,6 +20,7 @@ from ..signals.criteria import (
     resolve_spec,
     worsening,
 )
+from ..signals.spectrum_judge import bounds
 from .acceptance import Recomputation, declared_noise, signal_band
 from .tables import Table
 
@@ -40,8 +41,8 @@ def report_spec(art: Artifact, tolerance=None, accept: dict | None = None) -> di
     and ``--accept``, over the defaults."""
     layers = [((art.attrs.get("acceptance") or {}), f"{art.path}: acceptance")]
     if tolerance is not None and tuple(tolerance) != tuple(SPECTRUM_TOLERANCE):
-        layers.append(({"trs_rrs_min": 1 + tolerance[0], "trs_rrs_max": 1 + tolerance[1]},
-                       "--tolerance"))
+        layers.append((dict(zip(("trs_rrs_min", "trs_rrs_max"), bounds(tolerance),
+                                strict=True)), "--tolerance"))
     layers.append((accept or {}, "--accept"))
     return resolve_spec(*layers)
 
