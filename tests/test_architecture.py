@@ -32,7 +32,8 @@ LAYERS = {
     "shaketest.chain": 6,
     "shaketest.friction": 7,
     "shaketest.commission": 7,  # plays drives on a backend and fits the table, as friction/
-    "shaketest.qualification": 7,  # sweep, beat, RRS and synthesis: built on the chain
+    "shaketest.sinetests": 7,  # sine sweep, resonance search, sine-beat: built on the chain
+    "shaketest.synthesis": 7,  # RRS, synthesised motions, a qualification run's verdict
     "shaketest.report": 8,
     "shaketest.live": 8,  # the live view: reads the side channel, judges with the chain's tools
     "shaketest.campaign": 9,

@@ -262,9 +262,9 @@ def test_the_multi_axis_test_and_the_qualification_read_the_table():
     and a plan, ``sweep``, ``synthesize`` and ``beat`` start from the same numbers."""
     from shaketest.backends.multiaxis_backend import MultiAxisSimBackend
     from shaketest.chain.mimo_earthquake import MimoEarthquakeTest
-    from shaketest.qualification.beat import BeatSpec
-    from shaketest.qualification.rrs import IEEE693_BAND
     from shaketest.qualify.plan import SCHEMA, TOP
+    from shaketest.sinetests.beat import BeatSpec
+    from shaketest.synthesis.rrs import IEEE693_BAND
 
     m = MimoEarthquakeTest()
     assert (m.record, m.pga_g, m.plant, m.controller, m.seed, m.fit_stroke) == (
@@ -403,7 +403,7 @@ NOT_DEFAULTS = {
     "physical constants and unit factors": {
         "signals/units.py": "*", "bench/rig.py": {"MS"}},
     "the standards' published values (AC156, IEEE 693: spectra and duration rules)": {
-        "qualification/rrs.py": "*", "qualification/duration.py": {"MIN_TOTAL_S, MIN_STRONG_S"}},
+        "synthesis/rrs.py": "*", "synthesis/duration.py": {"MIN_TOTAL_S, MIN_STRONG_S"}},
     "the paper's own experiments, reproduced whatever the defaults (report/reproduce.py)": {
         "report/reproduce.py": {"SINE_FREQ_HZ, SINE_AMPLITUDE_G"}},
     "the rig protocol's wire limits and the bounds of what input is accepted": {
@@ -442,8 +442,8 @@ NOT_DEFAULTS = {
                               "HOLD_SAMPLES", "COMPLIANCE_SPAN", "_full_jacobian.rel"},
         "friction/fit.py": {"fit_stribeck.floor_fraction"},
         "plant/valve_lead.py": {"LEAD_RATIO", "POLE_DAMPING"},
-        "qualification/duration.py": {"_GRID_HZ"},
-        "qualification/matching.py": {"_CONVERGED", "_LOW_FLOOR", "_LOW_STEP"},
+        "synthesis/duration.py": {"_GRID_HZ"},
+        "synthesis/matching.py": {"_CONVERGED", "_LOW_FLOOR", "_LOW_STEP"},
         "signals/bandlimited.py": {"BETA"}, "signals/gof.py": {"FOURIER_BIN_OCTAVES"},
         "bench/yielding_design.py": {"yield_drift_for.bracket"},
         "report/acceptance.py": {"REL_TOL"}},
@@ -536,7 +536,7 @@ def test_the_number_scan_finds_numbers_with_units():
         (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (16, "ONE", "1.0")]
     assert _not_a_default("signals/units.py", "G") and _not_a_default(
         "signals/record_formats/cosmos.py", "UNDEFINED")
-    assert not _not_a_default("qualification/synthesize.py", "SYNTHESIS_FS")
+    assert not _not_a_default("synthesis/synthesize.py", "SYNTHESIS_FS")
 
 
 def test_every_number_with_units_is_in_the_table():

@@ -18,14 +18,14 @@ from shaketest.chain.sine import SineSpec, run_sine
 from shaketest.defaults import STROKE_MARGIN
 from shaketest.errors import BackendError, LimitError, PresetError
 from shaketest.plant.presets import load_preset
-from shaketest.qualification.beat import BeatSpec, run_beat
-from shaketest.qualification.sweep import SweepSpec
-from shaketest.qualification.sweep_result import run_sweep
 from shaketest.safety.fit import fit_scale
 from shaketest.safety.limits import Specimen, TableLimits, drive_exceedances
 from shaketest.safety.specimen import predict_specimen
 from shaketest.signals.trace import Trace
 from shaketest.signals.units import G
+from shaketest.sinetests.beat import BeatSpec, run_beat
+from shaketest.sinetests.sweep import SweepSpec
+from shaketest.sinetests.sweep_result import run_sweep
 
 # the issue's tables, as the amplitude benchmark plays them (a 12 Hz specimen on a short
 # stroke; 9.3 Hz / 1 %; 25 Hz / 2 %)
@@ -182,7 +182,7 @@ def test_a_sweep_past_a_lightly_damped_specimen_stays_within_ten_percent(tmp_pat
     (docs/qualification-sweep.md §3a); the guard is lifted here so the ratio is measured."""
     import math
 
-    from shaketest.qualification.sweep import SweepControl
+    from shaketest.sinetests.sweep import SweepControl
 
     a = 0.05 * G
     with SimBackend(_plant(tmp_path, text, name)) as table:
@@ -203,7 +203,7 @@ def test_the_previous_loop_overshoots_where_the_new_one_holds(tmp_path):
     shape) goes past the bound: the test above would fail on it."""
     import math
 
-    from shaketest.qualification.sweep import SweepControl
+    from shaketest.sinetests.sweep import SweepControl
 
     with SimBackend(_plant(tmp_path, SMALL, "small")) as table:
         result = run_sweep(table, SweepSpec(8.0, 16.0, 4.0, 0.05 * G),
@@ -219,8 +219,8 @@ def test_a_sweep_keeps_the_specimen_within_its_limit_where_the_prediction_missed
     it would exceed by some 30 % otherwise (about 12 m/s² here at 0.05 g)."""
     import math
 
-    from shaketest.qualification.sweep import SweepControl
     from shaketest.safety import specimen
+    from shaketest.sinetests.sweep import SweepControl
 
     monkeypatch.setattr(specimen, "require_specimen_within", lambda *a, **k: None)
     spec = SweepSpec(8.0, 16.0, 4.0, 0.05 * G)
@@ -271,7 +271,7 @@ def test_a_default_sine_amplitude_is_lowered_to_fit_and_a_given_one_is_refused(t
 
 
 def test_a_default_sweep_amplitude_is_lowered_on_a_small_table(tmp_path):
-    from shaketest.qualification.sweep import fitted_spec, nominal_drive, sweep_timeline
+    from shaketest.sinetests.sweep import fitted_spec, nominal_drive, sweep_timeline
 
     info = SimBackend(_plant(tmp_path, SMALL, "small")).info
     spec = SweepSpec(1.0, 33.0, 2.0, 0.1 * G)

@@ -87,9 +87,9 @@ def test_the_sweep_finds_the_resonance_of_its_artifact(tmp_path):
     # lab-specimen-heavy was not looked at before the tolerances were set (they were set on
     # lab-specimen-light: live peak 6.20 Hz × 13.6 where the artifact has 6.32 Hz × 14.4)
     from shaketest.backends import make_backend
-    from shaketest.qualification.sweep import SweepSpec
-    from shaketest.qualification.sweep_result import sweep_stage
     from shaketest.signals.units import G
+    from shaketest.sinetests.sweep import SweepSpec
+    from shaketest.sinetests.sweep_result import sweep_stage
 
     out = tmp_path / "sweep.h5"
     table = make_backend("sim", plant="lab-specimen-heavy")

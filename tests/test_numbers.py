@@ -26,7 +26,7 @@ def impedance(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def rrs_file(tmp_path_factory):
-    from shaketest.qualification.rrs import ieee693, write_rrs
+    from shaketest.synthesis.rrs import ieee693, write_rrs
 
     path = tmp_path_factory.mktemp("rrs") / "rrs.csv"
     write_rrs(ieee693("moderate", low=1.0), path)
@@ -92,7 +92,7 @@ def test_the_api_checks_the_same_numbers():
     from shaketest.backends.emulator import EmulatorConfig
     from shaketest.backends.sim import SimBackend
     from shaketest.chain.pretest import PretestConfig, noise_drive
-    from shaketest.qualification.beat import BeatSpec, beat_drive
+    from shaketest.sinetests.beat import BeatSpec, beat_drive
 
     with pytest.raises(InputError, match="seed -1"):
         SimBackend("paper", "pid", -1)

@@ -1,4 +1,4 @@
-"""Durations of a qualification motion (shaketest.qualification.duration): Arias intensity,
+"""Durations of a qualification motion (shaketest.synthesis.duration): Arias intensity,
 D5-95 and the bracketed duration against closed forms, the envelope solved for a D5-95, and
 the synthesised motions' own D5-95 and TRS margin on seeds the synthesis was not tuned on
 (tuning seeds 10-14; these tests use the qualification example's seed 0 and 3, 6 and 8)."""
@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from shaketest.qualification.duration import (
+from shaketest.signals.intensity import bracketed_duration, intensity_measures
+from shaketest.signals.trace import Trace
+from shaketest.signals.units import G
+from shaketest.synthesis.duration import (
     DurationCheck,
     Envelope,
     d5_95_of,
     durations_of,
     envelope_for,
 )
-from shaketest.signals.intensity import bracketed_duration, intensity_measures
-from shaketest.signals.trace import Trace
-from shaketest.signals.units import G
 
 FS = 1000.0
 
@@ -97,8 +97,8 @@ def lab_motions():
     """AC156 S_DS 1.5 g, z/h 0 on the example's table: the example's seed 0 and seeds 3, 6, 8,
     all kept apart from tuning (10-14)."""
     from shaketest.backends import make_backend
-    from shaketest.qualification.rrs import ac156
-    from shaketest.qualification.synthesize import synthesize
+    from shaketest.synthesis.rrs import ac156
+    from shaketest.synthesis.synthesize import synthesize
 
     info = make_backend("sim", plant="lab-specimen-light").describe()
     rrs = ac156(1.5, 0.0)
@@ -120,7 +120,7 @@ def test_synthesised_motions_keep_their_trs_inside_both_bounds_and_their_peak_he
         lab_motions):
     import pyrotd
 
-    from shaketest.qualification.verdict import zpa_check
+    from shaketest.synthesis.verdict import zpa_check
 
     rrs, motions = lab_motions
     for syn in motions:

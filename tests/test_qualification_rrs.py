@@ -9,8 +9,11 @@ from cli_helpers import run_cli
 from scipy.signal import lsim
 
 from shaketest.errors import InputError
-from shaketest.qualification.compliance import spectrum_compliance
-from shaketest.qualification.rrs import (
+from shaketest.signals.metrics import response_spectrum
+from shaketest.signals.trace import Trace
+from shaketest.signals.units import G
+from shaketest.synthesis.compliance import spectrum_compliance
+from shaketest.synthesis.rrs import (
     RRS,
     ac156,
     ac156_levels,
@@ -20,9 +23,6 @@ from shaketest.qualification.rrs import (
     read_rrs,
     write_rrs,
 )
-from shaketest.signals.metrics import response_spectrum
-from shaketest.signals.trace import Trace
-from shaketest.signals.units import G
 
 
 @pytest.mark.parametrize("sds, zh, vertical, flexible, rigid", [

@@ -1,4 +1,4 @@
-"""Sweep, resonance search and sine-beat (shaketest.qualification): the tracking filter and the
+"""Sweep, resonance search and sine-beat (shaketest.sinetests): the tracking filter and the
 modal fit against closed forms, the compression loop against an exact LTI table, and the
 resonance search on the simulated lab and paper tables with an SDOF specimen."""
 
@@ -14,23 +14,23 @@ from lti_backend import LTIBackend
 from shaketest.artifacts import read_artifact
 from shaketest.chain.sine import distortion
 from shaketest.errors import BackendError, InputError
-from shaketest.qualification.beat import (
+from shaketest.safety.limits import Specimen, TableLimits, specimen_acceleration
+from shaketest.signals.units import G
+from shaketest.sinetests.beat import (
     BeatSpec,
     beat_acceleration,
     beat_displacement,
     beat_drive,
 )
-from shaketest.qualification.resonance import (
+from shaketest.sinetests.resonance import (
     find_resonances,
     modal_transmissibility,
     sdof_transmissibility,
     spectral_transmissibility,
 )
-from shaketest.qualification.sweep import SweepControl, SweepSpec, sweep_timeline
-from shaketest.qualification.sweep_result import read_resonances, run_sweep, sweep_stage
-from shaketest.qualification.tracking import fit_window
-from shaketest.safety.limits import Specimen, TableLimits, specimen_acceleration
-from shaketest.signals.units import G
+from shaketest.sinetests.sweep import SweepControl, SweepSpec, sweep_timeline
+from shaketest.sinetests.sweep_result import read_resonances, run_sweep, sweep_stage
+from shaketest.sinetests.tracking import fit_window
 
 FN, ZETA = 6.0, 0.03  # the lab-specimen-light preset's specimen
 

@@ -10,17 +10,17 @@ from cli_helpers import run_cli
 from scipy.signal import lsim
 
 from shaketest.plant.paper import paper_limits, paper_moving_mass
-from shaketest.qualification.compliance import spectrum_compliance
-from shaketest.qualification.rrs import RRS, ac156, ieee693, write_rrs
-from shaketest.qualification.synthesize import (
+from shaketest.safety.limits import TableLimits, require_within_limits
+from shaketest.signals.records import read_record
+from shaketest.signals.units import G
+from shaketest.synthesis.compliance import spectrum_compliance
+from shaketest.synthesis.rrs import RRS, ac156, ieee693, write_rrs
+from shaketest.synthesis.synthesize import (
     DurationCheck,
     Envelope,
     envelope_for,
     synthesize,
 )
-from shaketest.safety.limits import TableLimits, require_within_limits
-from shaketest.signals.records import read_record
-from shaketest.signals.units import G
 
 PAPER_LIMITS, PAPER_MOVING_MASS = paper_limits(), paper_moving_mass()
 

@@ -10,12 +10,12 @@ import pytest
 from cli_helpers import run_cli
 
 from shaketest.errors import InputError
-from shaketest.qualification.resonance import Resonance
-from shaketest.qualification.verdict import PGACheck, resonance_shifts
 from shaketest.qualify.plan import read_plan
 from shaketest.qualify.sequence import run_qualification
 from shaketest.qualify.steps import Steps
 from shaketest.signals.units import G
+from shaketest.sinetests.resonance import Resonance
+from shaketest.synthesis.verdict import PGACheck, resonance_shifts
 
 SHORT = """
 [table]
@@ -192,8 +192,8 @@ def test_short_sequence_on_lab_passes_the_trs_at_every_point(short_run):
 def test_trs_of_the_report_is_the_achieved_table_motion(short_run):
     from shaketest.artifacts import read_artifact
     from shaketest.chain.iterate_artifact import achieved
-    from shaketest.qualification.compliance import spectrum_compliance
-    from shaketest.qualification.rrs import read_rrs
+    from shaketest.synthesis.compliance import spectrum_compliance
+    from shaketest.synthesis.rrs import read_rrs
 
     tmp, _, result = short_run
     acc, _ = achieved(read_artifact(tmp / "out" / "x" / "iterate.h5", "iterate"))
@@ -237,8 +237,8 @@ def test_cli_json_summary_and_exit_code_on_fail(short_run, capsys):
 
 
 def test_a_shifted_resonance_is_flagged_as_possible_damage_in_the_report(short_run, tmp_path):
-    from shaketest.qualification.verdict import resonance_shifts
     from shaketest.report.qualification import write_qualification_report
+    from shaketest.synthesis.verdict import resonance_shifts
 
     _, _, result = short_run
     run = result.axes[0]
@@ -289,7 +289,7 @@ def test_an_interrupted_iteration_continues_on_resume_without_a_new_pretest(tmp_
 
 def _no_sweep(monkeypatch):
     """Record every sweep the sequence would play (none may, in these cases)."""
-    import shaketest.qualification.sweep_result as sweep_result
+    import shaketest.sinetests.sweep_result as sweep_result
 
     swept = []
     monkeypatch.setattr(sweep_result, "sweep_stage", lambda *a, **k: swept.append(a))
@@ -329,7 +329,7 @@ def test_a_plan_the_table_cannot_hold_exits_2_before_the_pre_sweep(tmp_path, cap
 
 
 def test_a_ctrl_c_in_the_pre_sweep_set_up_names_what_was_kept(tmp_path, capsys, monkeypatch):
-    import shaketest.qualification.sweep_result as sweep_result
+    import shaketest.sinetests.sweep_result as sweep_result
 
     def interrupted(*args, **kwargs):  # Ctrl-C while the session opens, before playback
         raise KeyboardInterrupt
@@ -357,8 +357,8 @@ def test_short_sequence_verdict_has_every_check_and_logs_what_failed(short_run):
     assert v.zpa.frequency == 33.0 and v.zpa.trs == pytest.approx(v.trs.trs[-1], rel=1e-9)
     assert v.zpa.pga == v.pga.pga
     # the table motion's durations are measured on the achieved acceleration
-    from shaketest.qualification.duration import d5_95_of
     from shaketest.qualify.sequence import _achieved
+    from shaketest.synthesis.duration import d5_95_of
 
     acc, _, _ = _achieved(run.files["iterate"])
     assert v.table_duration.d5_95 == pytest.approx(d5_95_of(acc), rel=1e-12)
@@ -378,8 +378,8 @@ def test_short_sequence_verdict_has_every_check_and_logs_what_failed(short_run):
 
 
 def test_a_trs_short_of_its_margin_is_an_anomaly_and_does_not_stop_the_passes(short_run):
-    from shaketest.qualification.compliance import SpectrumCompliance
     from shaketest.qualify.sequence import _qualifies
+    from shaketest.synthesis.compliance import SpectrumCompliance
 
     _, _, result = short_run
     v = dataclasses.replace(result.axes[0].verdict, margin=0.15)

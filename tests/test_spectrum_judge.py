@@ -13,8 +13,6 @@ from test_report import synthetic_iterate
 
 from shaketest.campaign.summary import acceptance, mimo_verdict_columns
 from shaketest.defaults import SPECTRUM_TOLERANCE
-from shaketest.qualification.compliance import BOUNDS, SpectrumCompliance
-from shaketest.qualification.verdict import ZPACheck
 from shaketest.report.acceptance import SpectrumCheck
 from shaketest.signals.criteria import NoiseContext, judge, resolve_spec
 from shaketest.signals.gof import ncree
@@ -25,6 +23,8 @@ from shaketest.signals.spectrum_judge import (
     side,
     tolerance_of_spec,
 )
+from shaketest.synthesis.compliance import BOUNDS, SpectrumCompliance
+from shaketest.synthesis.verdict import ZPACheck
 
 #: ratios about both bounds: just outside, on them, inside
 RATIOS = np.array([0.8999999, 0.9, 0.95, 1.0, 1.25, 1.3, 1.3000001, 2.0, 0.5])

@@ -1,4 +1,4 @@
-"""Statistically independent components (shaketest.qualification.synthesize_axes and
+"""Statistically independent components (shaketest.synthesis.synthesize_axes and
 `synthesize --components`): on seeds never used while the code was written (41, 97; seeds 0-5
 were looked at), each pair of motions fitted to `triaxial-lab` keeps |ρ| <= 0.3 and a mean
 coherence <= 0.5, the figures are numpy's and scipy's, and a dependent draw is drawn again."""
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from cli_helpers import run_cli
 
-from shaketest.qualification import synthesize_axes
-from shaketest.qualification.rrs import ac156
-from shaketest.qualification.synthesize_axes import axis_tables, synthesize_components
 from shaketest.signals.independence import coherence
+from shaketest.synthesis import synthesize_axes
+from shaketest.synthesis.rrs import ac156
+from shaketest.synthesis.synthesize_axes import axis_tables, synthesize_components
 
 
 @pytest.fixture(scope="module")

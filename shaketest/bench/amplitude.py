@@ -135,8 +135,8 @@ def _level(drive, command, info, what) -> float:
 
 
 def run_sweep_case(backend) -> dict:
-    from ..qualification.sweep import SweepSpec, fitted_spec
-    from ..qualification.sweep_result import RESONANCE_HALF_WIDTHS, run_sweep
+    from ..sinetests.sweep import SweepSpec, fitted_spec
+    from ..sinetests.sweep_result import RESONANCE_HALF_WIDTHS, run_sweep
 
     sp = backend.info.specimen
     spec = fitted_spec(SweepSpec(sp.frequency / 1.5, 1.5 * sp.frequency, SWEEP_RATE,
@@ -153,7 +153,7 @@ def run_sweep_case(backend) -> dict:
 
 
 def run_beat_case(backend) -> dict:
-    from ..qualification.beat import BeatSpec, beat_drive, run_beat
+    from ..sinetests.beat import BeatSpec, beat_drive, run_beat
 
     f = backend.info.specimen.frequency
     probe = BeatSpec(f, LEVEL_G * G, 10, 5, max(2.0, 1.0 / f))

@@ -31,7 +31,7 @@ def register(app: typer.Typer) -> None:
         if source is None:
             print(ctx.get_help())
             raise typer.Exit(0)
-        from ..qualification.rrs import read_rrs, write_rrs
+        from ..synthesis.rrs import read_rrs, write_rrs
 
         if output is not None:
             checked_output(output, inputs={"--from": source}, overwrite=overwrite)
@@ -52,7 +52,7 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JSON,
     ):
         """The ICC-ES AC156 RRS (5 % damping, 1.3-33 Hz) from S_DS and z/h."""
-        from ..qualification.rrs import ac156, write_rrs
+        from ..synthesis.rrs import ac156, write_rrs
 
         checked_output(output, overwrite=overwrite)
         rrs = ac156(sds, z_over_h, vertical)
@@ -77,7 +77,7 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JSON,
     ):
         """The IEEE 693-2005 RRS (high or moderate level, 0.3-50 Hz) at --damping."""
-        from ..qualification.rrs import ieee693, write_rrs
+        from ..synthesis.rrs import ieee693, write_rrs
 
         checked_output(output, overwrite=overwrite)
         rrs = ieee693(level, damping, vertical, performance, low)
@@ -126,8 +126,8 @@ def register(app: typer.Typer) -> None:
             synthesize_axes_cmd(components, duration, strong, seed, plant, output,
                                 allow_reduced, overwrite, json_out)
             return
-        from ..qualification.rrs import read_rrs
-        from ..qualification.synthesize import synthesize, write_motion
+        from ..synthesis.rrs import read_rrs
+        from ..synthesis.synthesize import synthesize, write_motion
         from .output import err_console, print_json
 
         checked_output(output, inputs={"--rrs": rrs_file, "--seed-record": seed_record,

@@ -57,10 +57,10 @@ def register(app: typer.Typer) -> None:
               overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Closed-loop log sine sweep: amplitude held per cycle, distortion, resonances."""
         from ..backends import make_backend
-        from ..qualification.sweep import SweepSpec, fitted_spec
-        from ..qualification.sweep_result import sweep_stage
         from ..signals.criteria import judge_sweep
         from ..signals.units import G
+        from ..sinetests.sweep import SweepSpec, fitted_spec
+        from ..sinetests.sweep_result import sweep_stage
         from .output import console, print_json
 
         acceptance = judged(plant, accept)  # a bad threshold is refused before playing
@@ -138,8 +138,8 @@ def register(app: typer.Typer) -> None:
              overwrite: bool = OVERWRITE, json_out: bool = JSON):
         """Sine-beat test (IEEE 693): beats of a sine under a half-sine envelope."""
         from ..backends import make_backend
-        from ..qualification.beat import BeatSpec, beat_stage
         from ..signals.units import G
+        from ..sinetests.beat import BeatSpec, beat_stage
         from .output import console, print_json
 
         refuse_not_designed(plant, controller, allow_undesigned)

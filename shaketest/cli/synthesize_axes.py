@@ -1,5 +1,5 @@
 """`shaketest synthesize --components x=h.csv,z=v.csv`: independent motions, one per axis
-(shaketest.qualification.synthesize_axes)."""
+(shaketest.synthesis.synthesize_axes)."""
 
 from __future__ import annotations
 
@@ -42,9 +42,9 @@ def synthesize_axes_cmd(components: str, duration: float, strong: float, seed: i
                         plant: str, output: Path, allow_reduced: bool, overwrite: bool,
                         json_out: bool) -> None:
     from ..errors import LimitError
-    from ..qualification.rrs import read_rrs
-    from ..qualification.synthesize import write_motion
-    from ..qualification.synthesize_axes import axis_tables, synthesize_components
+    from ..synthesis.rrs import read_rrs
+    from ..synthesis.synthesize import write_motion
+    from ..synthesis.synthesize_axes import axis_tables, synthesize_components
     from .output import err_console, print_json
 
     files = parse_rrs_components(components)

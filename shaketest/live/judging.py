@@ -86,7 +86,7 @@ def sweep_points(stage: dict, start: int, acc: np.ndarray, specimen) -> list[dic
     (Hz), the table's fundamental over the command's, the specimen's over the table's (None
     without a specimen channel), the table's distortion and whether the command was at full
     amplitude there. [] while they span under two cycles (the caller keeps them)."""
-    from ..qualification.tracking import fit_window
+    from ..sinetests.tracking import fit_window
 
     n = acc.size
     phase = np.asarray(stage["phase"])[start:start + n]

@@ -2,12 +2,12 @@
 (docs/qualification-sequence.md §5).
 
 After the RRS of every axis (:mod:`.sequence`): one statistically independent motion per axis
-(:func:`shaketest.qualification.synthesize_axes.synthesize_components`, each fitted to its axis
+(:func:`shaketest.synthesis.synthesize_axes.synthesize_components`, each fitted to its axis
 of the table; the step ``synthesis`` writes ``<axis>/motion.csv`` and ``synthesis.json``), then
 one multi-axis earthquake test with those motions as its components through the multi-axis
 chain (:func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test`; the step ``iterate``
 writes ``iterate.h5``), its passes stopped as soon as every axis's TRS qualifies. Each axis is
-judged as on a single-axis table (:func:`shaketest.qualification.verdict.judge_axis`), and the
+judged as on a single-axis table (:func:`shaketest.synthesis.verdict.judge_axis`), and the
 axes' interplay on the last pass by the multi-axis judge
 (:func:`shaketest.signals.axes_criteria.judge_interplay`: coupling of the axes not tested,
 rotations, force fight, and the correlation and coherence of the achieved axes over the RRS's
@@ -21,8 +21,8 @@ import json
 
 from ..artifacts import file_digest
 from ..errors import LimitError
-from ..qualification.compliance import spectrum_compliance
-from ..qualification.verdict import judge_axis
+from ..synthesis.compliance import spectrum_compliance
+from ..synthesis.verdict import judge_axis
 from .plan import QualifyPlan
 from .result import AxisRun, Complied, mark_complete, motion_durations, qualifies
 from .steps import Steps
@@ -64,8 +64,8 @@ def simultaneous(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> tuple[list
 def _interplay(acc, driven, band, entry: dict, rrs: dict):
     """The interplay of a pass (n × DOF acceleration, its stored metrics), the achieved axes'
     coherence over the band every RRS covers."""
-    from ..qualification.synthesize_axes import judged_band
     from ..report.axes_verdict import interplay
+    from ..synthesis.synthesize_axes import judged_band
 
     dofs = acc.channels
     return interplay(acc.as_2d(), acc.fs, dofs, acc.channel_units,
@@ -85,9 +85,9 @@ def _last_pass(art):
 def _synthesis(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> dict:
     """The step ``synthesis``: the motions, independent, fitted to the table; refused before
     anything moves when the table cannot hold an RRS or the motions are not independent."""
-    from ..qualification.rrs import write_text_atomic
-    from ..qualification.synthesize import write_motion
-    from ..qualification.synthesize_axes import axis_tables, synthesize_components
+    from ..synthesis.rrs import write_text_atomic
+    from ..synthesis.synthesize import write_motion
+    from ..synthesis.synthesize_axes import axis_tables, synthesize_components
 
     inputs = {"table": plan.table, "synthesis": plan.synthesis,
               "rrs": {a: steps.digest(key) for a, (_, key) in rrs.items()}}

@@ -7,8 +7,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..qualification.rrs import RRS
-from ..qualification.verdict import AxisVerdict
+from ..synthesis.rrs import RRS
+from ..synthesis.verdict import AxisVerdict
 from .plan import QualifyPlan
 
 
@@ -98,8 +98,8 @@ def qualifies(c, judge: dict) -> bool:
 def motion_durations(path, summary: dict):
     """The durations of the motion file as measured on it (its D5-95, not the envelope's),
     its designed total and plateau from the synthesis step."""
-    from ..qualification.duration import durations_of
     from ..signals.records import read_record
+    from ..synthesis.duration import durations_of
 
     d = summary["duration"]
     return durations_of(read_record(path), d["total"], d.get("plateau"))

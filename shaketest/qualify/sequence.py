@@ -16,10 +16,10 @@ from pathlib import Path
 from ..backends import make_backend
 from ..errors import BackendError, LimitError
 from ..plant.multiaxis_preset import is_multiaxis
-from ..qualification.compliance import spectrum_compliance
-from ..qualification.rrs import RRS, ac156, read_rrs, write_rrs
-from ..qualification.verdict import judge_axis
 from ..signals.units import G
+from ..synthesis.compliance import spectrum_compliance
+from ..synthesis.rrs import RRS, ac156, read_rrs, write_rrs
+from ..synthesis.verdict import judge_axis
 from .plan import QualifyPlan
 from .result import AxisRun, Complied, QualifyResult, mark_complete, motion_durations, qualifies
 from .steps import Steps
@@ -83,7 +83,7 @@ def _with_specimen(plan: QualifyPlan, output: Path) -> QualifyPlan:
     import dataclasses
 
     from ..campaign.inputs import derived_preset_text
-    from ..qualification.rrs import write_text_atomic
+    from ..synthesis.rrs import write_text_atomic
     from .plan import specimen_overrides
 
     overrides = specimen_overrides(plan.specimen)
@@ -125,7 +125,7 @@ def _prepare(plan: QualifyPlan, steps: Steps, axis: str, note):
     """An axis's RRS and motion, made before any step plays: a missing or bad RRS file, a
     sweep the table cannot play or an RRS the table cannot hold is refused before anything
     moves (docs/qualification-sequence.md, section 1)."""
-    from ..qualification.sweep import SweepSpec
+    from ..sinetests.sweep import SweepSpec
 
     s = plan.sweep
     SweepSpec(s["from"], s["to"], s["rate"], s["amplitude"] * G).check(_table(plan).describe().fs)
@@ -136,7 +136,7 @@ def _prepare(plan: QualifyPlan, steps: Steps, axis: str, note):
 
 def _axis(plan: QualifyPlan, steps: Steps, axis: str, rrs: RRS, motion: str, syn: dict,
           note) -> AxisRun:
-    from ..qualification.sweep_result import read_resonances
+    from ..sinetests.sweep_result import read_resonances
 
     pre = _sweep(plan, steps, axis, "pre-sweep", {}, note)
     it = _iterate(plan, steps, axis, rrs, motion, note)
@@ -156,8 +156,8 @@ _motion_durations = motion_durations
 
 
 def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note) -> str:
-    from ..qualification.sweep import SweepSpec
-    from ..qualification.sweep_result import sweep_stage
+    from ..sinetests.sweep import SweepSpec
+    from ..sinetests.sweep_result import sweep_stage
 
     name = f"{axis}/{which}"
     inputs = {"table": plan.table, "sweep": plan.sweep, **extra}
@@ -210,7 +210,7 @@ def _plan_rrs(plan: QualifyPlan) -> RRS:
 
 
 def _synthesis(plan, steps: Steps, axis: str, rrs: RRS, rrs_key: str, note):
-    from ..qualification.synthesize import synthesize, write_motion
+    from ..synthesis.synthesize import synthesize, write_motion
 
     name = f"{axis}/synthesis"
     inputs = {"table": plan.table, "synthesis": plan.synthesis, "rrs": steps.digest(rrs_key)}

@@ -164,7 +164,7 @@ def resonance_table(v, sweep: dict | None = None) -> Table:
 def write_qualification_report(output, summary: dict, axes: list, notes: list) -> dict:
     """Write ``report.html``, its PNGs and ``summary.json`` into ``output``; returns their
     paths. ``axes`` are the sequence's per-axis runs (verdict, rrs, files, notes)."""
-    from ..qualification.rrs import write_text_atomic
+    from ..synthesis.rrs import write_text_atomic
     from .build import render
     from .html import render_html
     from .qualification_parts import (

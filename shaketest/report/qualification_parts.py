@@ -19,7 +19,7 @@ from .tables import Table
 def rrs_derivation(plan_rrs: dict, axis: str, rrs) -> list[str]:
     """How the RRS of ``axis`` was obtained, in words with its numbers."""
     if plan_rrs.get("standard") == "ac156":
-        from ..qualification.rrs import AC156_CORNERS, ac156_levels
+        from ..synthesis.rrs import AC156_CORNERS, ac156_levels
 
         sds, zh = plan_rrs["sds"], plan_rrs["z_over_h"]
         vertical = axis == "z"
@@ -100,8 +100,8 @@ def time_history_figure(axis: str, iterate_path) -> style.Plot:
     marked (D5-95)."""
     from ..artifacts import read_artifact
     from ..chain.iterate_artifact import achieved
-    from ..qualification.duration import d5_95_of
     from ..signals.intensity import intensity_measures
+    from ..synthesis.duration import d5_95_of
 
     art = read_artifact(iterate_path, ("iterate", "iterate-mimo"), allow_incomplete=True)
     if art.kind == "iterate-mimo":  # every axis at once: this axis's column of the last pass

@@ -353,7 +353,7 @@ def judge_sine(metrics: dict, spec: dict | None = None) -> Verdict:
 
 
 def judge_sweep(summary: dict, spec: dict | None = None) -> Verdict:
-    """The verdict of a sweep's summary (:meth:`shaketest.qualification.sweep_result
+    """The verdict of a sweep's summary (:meth:`shaketest.sinetests.sweep_result
     .SweepResult.summary`): largest distortion and amplitude error outside the resonances."""
     spec = resolve_spec(spec or {})
     return Verdict([CriterionResult(name, what, d, _num(summary.get(key)), spec[name])

@@ -9,7 +9,7 @@ ratio lies within the bounds; a spectrum complies when at least ``required_share
 do (1: every one).
 
 Every TRS/RRS judgement calls this module: a qualification's at 1/12- and 1/6-octave points
-(:mod:`shaketest.qualification.compliance`, :mod:`shaketest.qualification.verdict`), the
+(:mod:`shaketest.synthesis.compliance`, :mod:`shaketest.synthesis.verdict`), the
 report's check of an earthquake run at its metrics' log-spaced points
 (:mod:`shaketest.report.acceptance`), the campaign summary's and the metrics' from the stored
 extremes of the ratio (:func:`extremes_comply`), and the NCREE score's share outside.

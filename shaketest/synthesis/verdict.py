@@ -16,10 +16,10 @@ from ..signals.metrics import response_spectrum
 from ..signals.spectrum_judge import bounds, side
 from ..signals.trace import Trace
 from ..signals.units import G
+from ..sinetests.resonance import Resonance
 from .anomalies import axis_anomalies
 from .compliance import BOUNDS, SpectrumCompliance, spectrum_compliance
 from .duration import DurationCheck, durations_of
-from .resonance import Resonance
 from .rrs import RRS
 
 #: the sixth-octave TRS reported and judged beside the suite's twelfth-octave one

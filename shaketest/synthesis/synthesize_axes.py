@@ -2,7 +2,7 @@
 (docs/qualification-spectra.md §5).
 
 :func:`synthesize_components` makes one spectrum-compatible motion per axis with
-:func:`shaketest.qualification.synthesize.synthesize`, each fitted to its own axis of the table
+:func:`shaketest.synthesis.synthesize.synthesize`, each fitted to its own axis of the table
 (:func:`axis_tables`), from its own random phases: the first axis from ``seed``, each next one
 from the next seed not yet used. A random-phase motion's correlation with another drawn from
 other phases scatters about 0 by about 1/√(the motion's independent samples); the matching keeps
@@ -38,7 +38,7 @@ class ComponentsSynthesis:
     Parameters
     ----------
     components : dict
-        Axis -> :class:`~shaketest.qualification.synthesize.Synthesis`.
+        Axis -> :class:`~shaketest.synthesis.synthesize.Synthesis`.
     pairs : list of PairIndependence
         Every pair of the fitted motions, in axis order.
     draws : dict
@@ -91,7 +91,7 @@ def synthesize_components(rrs: dict, tables: dict, duration: float = SYNTHESIS_D
                           strong: float = SYNTHESIS_STRONG_S, seed: int = SEED,
                           draws: int = SYNTHESIS_INDEPENDENCE_DRAWS) -> ComponentsSynthesis:
     """Independent motions for ``rrs`` (axis -> RRS), each fitted to ``tables[axis]`` (the
-    table keywords of :func:`~shaketest.qualification.synthesize.synthesize`: limits, fs_out,
+    table keywords of :func:`~shaketest.synthesis.synthesize.synthesize`: limits, fs_out,
     moving_mass, friction_force, specimen); module doc. A component still dependent after
     ``draws`` phases is kept, and the result says so (``independent`` False)."""
     band = judged_band(rrs)

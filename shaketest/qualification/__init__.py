@@ -1,1 +1,0 @@
-"""Qualification tests: required response spectra, synthesis, resonance search, sine-beat."""
