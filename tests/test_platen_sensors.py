@@ -16,8 +16,9 @@ import pytest
 from mimo_failing import assert_same_file, patch_play, short_test
 
 from shaketest.artifacts import read_artifact
+from shaketest.backends.multiaxis_backend import dof_acceleration_noise
 from shaketest.backends.multiaxis_sim import MultiAxisSim
-from shaketest.chain.mimo_earthquake import dof_noise, run_mimo_earthquake_test
+from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
 from shaketest.errors import BackendError, PresetError
 from shaketest.plant.multiaxis_preset import load_multiaxis
 from shaketest.plant.platen_sensors import PlatenSensor, readouts, sensor_row
@@ -152,7 +153,7 @@ noise = 0.02
     p = load_multiaxis(plant_file(tmp_path, "biaxial", text))
     sim = MultiAxisSim(p, "pid")
     r = sim.run(np.zeros((20000, 2)))
-    want = dof_noise(p, p.dofs)
+    want = dof_acceleration_noise(p)
     s = np.array([[1, 0], [0, 1], [math.cos(math.pi / 6), math.sin(math.pi / 6)]])
     closed = np.sqrt(np.diag(np.linalg.pinv(s) @ np.diag([0.01, 0.03, 0.02]) ** 2
                              @ np.linalg.pinv(s).T))

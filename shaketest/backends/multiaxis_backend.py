@@ -58,6 +58,10 @@ class MultiAxisInfo:
     transformation: np.ndarray
     readout: np.ndarray
     provenance: dict = field(default_factory=dict)
+    #: the translating mass (platen + specimen), kg: what a translation's drive moves
+    moving_mass: float = 0.0
+    #: declared accelerometer noise of each DOF as read out, RMS at ``fs`` (m/s², rad/s²)
+    acceleration_noise: tuple[float, ...] = ()
 
 
 def dof_limits(params: MultiAxisParams) -> dict:
@@ -81,6 +85,19 @@ def dof_limits(params: MultiAxisParams) -> dict:
             out[dof] = ChannelLimits(DOF_UNITS[dof], lim.stroke, lim.velocity, lim.acceleration,
                                      float(j[:, d].sum()) * lim.force - weight)
     return out
+
+
+def dof_acceleration_noise(params: MultiAxisParams) -> np.ndarray:
+    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖ with R the
+    readout matrix; on a table with platen sensors their least-squares estimate's
+    (docs/multiaxis.md Eq. 10.3)."""
+    if params.platen_sensors:
+        from ..plant.platen_sensors import readouts
+
+        ro = readouts(params.platen_sensors, params.controller_platen_sensors, params.dofs)
+        return ro["acceleration"].dof_noise()[:len(params.dofs)]
+    sigma = params.actuator.sensors.acceleration_noise
+    return sigma * np.linalg.norm(params.readout_matrix(), axis=1)[:len(params.dofs)]
 
 
 def actuator_force_budget(params: MultiAxisParams) -> np.ndarray:
@@ -138,7 +155,9 @@ class MultiAxisSimBackend(Session):
             provenance={"backend": "sim-multiaxis", "plant": p.name, "plant_source": p.source,
                         "actuator_plant": p.actuator.name, "controller": controller,
                         "seed": seed, "control_rate_hz": p.actuator.timing.control_rate,
-                        **platen_provenance(p, self.sim)})
+                        **platen_provenance(p, self.sim)},
+            moving_mass=p.total_mass,
+            acceleration_noise=tuple(float(v) for v in dof_acceleration_noise(p)))
         self._open = False
 
     def describe(self) -> MultiAxisInfo:

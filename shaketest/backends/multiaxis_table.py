@@ -13,13 +13,19 @@ It wraps :class:`~shaketest.backends.multiaxis_backend.MultiAxisSimBackend`: fra
   (torque, N·m, on yaw); per-DOF friction: the bearing's static friction on ``x`` and ``y``,
   none on ``yaw`` (the bearing acts at the platen's centre);
 - no SDOF specimen (a 2-DOF specimen is not one): its resonance is not in the force estimate;
-- the actuator preset's interlocks (each actuator is watched by them).
+- the actuator preset's interlocks (each actuator is watched by them);
+- in its provenance the DOF, actuators and transformation matrix, and under
+  :data:`AXES_KEY` each actuator's limits, the translating mass and each DOF's declared
+  acceleration noise: what the multi-axis chain needs beyond the protocol's fields
+  (:func:`~shaketest.backends.dof_session.axes_info` reads them back).
 
 Beyond the declared limits, :meth:`check_frame` runs the table's own check of every
 actuator's command and of yaw, which a rig runs on every frame before it moves.
 """
 
 from __future__ import annotations
+
+from dataclasses import asdict
 
 import numpy as np
 
@@ -32,6 +38,10 @@ from .multiaxis_backend import MultiAxisSimBackend, dof_limits
 
 #: actuator channels served for each actuator ``act.<name>.<quantity>``
 ACTUATOR_QUANTITIES = ("displacement", "force", "voltage", "reference")
+#: the provenance entry that declares what the multi-axis chain computes with beyond the
+#: protocol's fields (each actuator's limits, the translating mass, each DOF's noise), so
+#: that a client sees the table as the in-process chain does (:mod:`.dof_session`)
+AXES_KEY = "multiaxis"
 #: DOF channels served for each DOF ``<dof>.<quantity>``
 DOF_QUANTITIES = ("displacement", "velocity", "acceleration")
 
@@ -42,7 +52,12 @@ def served_channels(names: tuple[str, ...], dofs: tuple[str, ...],
     velocity and acceleration; the specimen's accelerations; the force fight; each actuator's
     stroke, force, valve voltage and reference: 14 on ``biaxial``, 26 on ``3dof``, two more
     with the specimen; within the protocol's 32: on ``triaxial`` (18 DOF channels, six
-    actuators) each actuator's reference and voltage are left out, 30 (32 with the specimen)."""
+    actuators) each actuator's reference and voltage are left out, 30 (32 with the specimen).
+
+    Then, each group only while it fits within the 32 (:func:`checking_channels`): the platen
+    sensors' readings (``sensor.<name>``), the platen's true acceleration and true displacement
+    per DOF (``true.<dof>.<quantity>``, the simulator's truth, for checking only): 18 on
+    ``biaxial``, 32 on ``3dof`` (29 with its specimen), none on ``triaxial``."""
     wanted = [f"{d}.{q}" for d in dofs for q in DOF_QUANTITIES]
     wanted += [f"specimen.{d}.acceleration" for d in dofs]
     wanted += ["force_fight"]
@@ -51,8 +66,24 @@ def served_channels(names: tuple[str, ...], dofs: tuple[str, ...],
         served = [n for n in wanted + [f"act.{a}.{q}" for a in actuators for q in quantities]
                   if n in names]
         if len(served) <= MAX_CHANNELS or len(quantities) <= 2:
-            return served
+            break
         quantities = quantities[:-1]
+    for group in checking_channels(names, dofs):
+        if len(served) + len(group) > MAX_CHANNELS:
+            break
+        served += group
+    return served
+
+
+def checking_channels(names: tuple[str, ...], dofs: tuple[str, ...]) -> list[list[str]]:
+    """The groups a rig serves after the table's own channels, if they fit: the platen
+    sensors' readings, the true acceleration, the true displacement (each complete or not at
+    all: the multi-axis chain reads the truth of every DOF or none)."""
+    groups = [[n for n in names if n.startswith("sensor.")]]
+    for quantity in ("acceleration", "displacement"):
+        group = [f"true.{d}.{quantity}" for d in dofs]
+        groups.append(group if all(n in names for n in group) else [])
+    return [g for g in groups if g]
 
 
 def table_info(table: MultiAxisSimBackend) -> BackendInfo:
@@ -70,7 +101,11 @@ def table_info(table: MultiAxisSimBackend) -> BackendInfo:
         moving_mass=mass,
         friction_force=tuple(0.0 if d in ROTATIONS or d == "z" else friction for d in dofs),
         provenance={**ma.provenance, "dofs": list(dofs), "actuators": list(ma.actuators),
-                    "transformation": ma.transformation.tolist()},
+                    "transformation": ma.transformation.tolist(),
+                    AXES_KEY: {"actuator_limits": {a: asdict(c) for a, c in
+                                                   ma.actuator_limits.items()},
+                               "translating_mass": ma.moving_mass,
+                               "acceleration_noise": list(ma.acceleration_noise)}},
         specimen=None, interlocks=table.sim.interlocks,
         acceleration_noise=p.actuator.sensors.acceleration_noise, drive_channels=dofs)
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..artifacts import Artifact, read_artifact
 from ..backends.interface import REQUIRED_CHANNELS, Response
+from ..defaults import BACKEND
 from ..errors import ArtifactError, InputError
 from ..signals.trace import Trace
 from .identify import Impedance
@@ -311,11 +312,16 @@ def _differences(stored: dict, asked: dict, prefix: str = ""):
             yield f"{prefix}{key}", old, new
 
 
+#: provenance keys that differ between two sessions on the same table: where its preset file
+#: lies (an installation moves it), the rig's session id (new at every handshake)
+SESSION_KEYS = ("plant_source", "rig_session")
+
+
 def _table(provenance) -> dict | None:
-    """The table's provenance but where its preset file lies (an installation moves it)."""
+    """The table's provenance but what differs between sessions on it (:data:`SESSION_KEYS`)."""
     if not isinstance(provenance, dict):
         return provenance
-    return {k: v for k, v in provenance.items() if k != "plant_source"}
+    return {k: v for k, v in provenance.items() if k not in SESSION_KEYS}
 
 
 def check_same_test(path, art: Artifact, parameters: dict, info) -> None:
@@ -336,9 +342,11 @@ def check_same_test(path, art: Artifact, parameters: dict, info) -> None:
     for key, cls in (("config", IterateConfig), ("pretest", PretestConfig)):
         if isinstance(stored.get(key), dict):
             stored[key] = {**_normal(cls().as_dict()), **stored[key]}
-    table = {**stored, "table": _table((art.attrs.get("source") or {}).get("backend")),
+    table = {"backend": BACKEND, **stored,  # a simulated run stores no backend
+             "table": _table((art.attrs.get("source") or {}).get("backend")),
              "dofs": art.attrs.get("dofs")}
-    asked = _normal({**parameters, "table": _table(info.provenance), "dofs": list(info.dofs)})
+    asked = _normal({"backend": BACKEND, **parameters, "table": _table(info.provenance),
+                     "dofs": list(info.dofs)})
     for key, old, new in _differences(table, asked):
         raise InputError(f"{path}: resume file has {key} = {old!r} but this command asks for "
                          f"{new!r}; {SAME_OPTIONS}")

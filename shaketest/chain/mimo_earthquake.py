@@ -21,7 +21,7 @@ import numpy as np
 
 from ..artifacts import write_artifact
 from ..backends.interface import PlaybackInterrupted
-from ..defaults import CONTROLLER, FIT_STROKE, MULTIAXIS_PLANT, PGA_G, RECORD, SEED
+from ..defaults import BACKEND, CONTROLLER, FIT_STROKE, MULTIAXIS_PLANT, PGA_G, RECORD, SEED
 from ..errors import BackendError, InputError
 from .iterate import IterateConfig
 from .pretest import PretestConfig
@@ -49,6 +49,9 @@ class MimoEarthquakeTest:
     pretest: PretestConfig = field(default_factory=PretestConfig)
     baseline: bool | None = None  # None: only when some axis is undriven
     inverse: str | None = None  # an earlier identification, instead of a pretest
+    #: the table, as :func:`~shaketest.backends.make_backend` takes it (``sim``: the preset
+    #: simulated; ``rig://HOST:PORT``: the multi-axis table a rig serves)
+    backend: str = BACKEND
 
     def params(self):
         from ..plant.multiaxis_preset import load_multiaxis
@@ -56,27 +59,22 @@ class MimoEarthquakeTest:
         return load_multiaxis(self.plant, self.plant_overrides or None)
 
     def new_backend(self, offset: int = 0):
-        from ..backends.multiaxis_backend import MultiAxisSimBackend
+        """A session on the table (:func:`~shaketest.backends.dof_session.dof_session` of
+        :func:`~shaketest.backends.make_backend`); a simulator's noise seeded ``seed + offset``
+        (a rig's noise is its own)."""
+        from ..backends import make_backend
+        from ..backends.dof_session import dof_session
 
-        return MultiAxisSimBackend(self.params(), self.controller, self.seed + offset)
+        plant = self.params() if self.backend == BACKEND else self.plant
+        return dof_session(make_backend(self.backend, plant=plant, controller=self.controller,
+                                        seed=self.seed + offset))
 
     def parameters(self) -> dict:
         d = asdict(self)
         d["config"], d["pretest"] = self.config.as_dict(), self.pretest.as_dict()
+        if self.backend == BACKEND:  # stored only when another: earlier runs still resume
+            del d["backend"]
         return d
-
-
-def dof_noise(params, dofs) -> np.ndarray:
-    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖; on a table
-    with platen sensors their least-squares estimate's, docs/multiaxis.md Eq. 10.3."""
-    if params.platen_sensors:
-        from ..plant.platen_sensors import readouts
-
-        ro = readouts(params.platen_sensors, params.controller_platen_sensors, params.dofs)
-        return ro["acceleration"].dof_noise()[:len(dofs)]
-    sigma = params.actuator.sensors.acceleration_noise
-    R = params.readout_matrix()
-    return sigma * np.linalg.norm(R, axis=1)[:len(dofs)]
 
 
 def new_run(test: MimoEarthquakeTest) -> tuple:
@@ -85,14 +83,13 @@ def new_run(test: MimoEarthquakeTest) -> tuple:
     from .components import condition_components, select_components
     from .mimo_iterate import MimoRun
 
-    params = test.params()
     info = test.new_backend().describe()
     chosen = select_components(test.record, info.dofs, test.components, test.axes)
-    ref, ref_d, _ = condition_components(chosen, info, params.total_mass, test.pga_g,
+    ref, ref_d, _ = condition_components(chosen, info, info.moving_mass, test.pga_g,
                                          test.config.band, test.fit_stroke)
     test.config.check(ref.channel(0))
     run = MimoRun(ref, ref_d, None, test.config, tuple(chosen), info,
-                  dof_noise(params, info.dofs))
+                  np.asarray(info.acceleration_noise, dtype=float))
     return run, {"backend": info.provenance, "backend_name": info.name}
 
 

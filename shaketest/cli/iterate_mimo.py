@@ -60,12 +60,17 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
                  json_out) -> None:
     """Run (``resume``: continue that file; ``inverse``: with an earlier identification) the
     MIMO chain and print one row per pass (``unsupported``: option -> given)."""
+    from ..backends import parse_backend_url
     from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
     from .output import console, err_console, print_json
 
-    if backend != "sim":
+    url = parse_backend_url(backend)
+    if url.kind == "files":
         raise InputError(f"--backend {backend}: a multi-axis plant runs on the simulator "
-                         "only (--backend sim)")
+                         "(--backend sim) or a rig (--backend rig://HOST:PORT)")
+    if specimen and not url.simulated:
+        raise InputError(f"--specimen with --backend {backend}: a rig serves its own table; "
+                         "put the specimen on there")
     for option, given in unsupported.items():
         if given:
             raise InputError(f"{option} is not available on a multi-axis plant ({plant})")
@@ -73,7 +78,8 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
                               seed=seed, components=components, axes=axes,
                               fit_stroke=fit_stroke, config=config,
                               plant_overrides={"specimen.enabled": True} if specimen else {},
-                              inverse=None if inverse is None else str(inverse))
+                              inverse=None if inverse is None else str(inverse),
+                              backend=url.text)
     live = err_console if json_out else console
 
     def on_pass(run, p):
@@ -87,6 +93,7 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
     rotd = run.rotd
     if json_out:
         print_json({"artifact": str(output), "record": record, "plant": plant,
+                    "backend": backend,
                     "components": run.reference.meta["components"],
                     "driven": list(run.driven), "pga_g": pga, "controller": controller,
                     "baseline": None if run.baseline is None else run.baseline.metrics.as_dict(),
