@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED, SIM_RAMP_DOWN_S
 from ..errors import InputError, LimitError
 from ..plant.multiaxis_model import DOF_UNITS, ROTATIONS, MultiAxisParams
 from ..plant.spatial import static_equilibrium
@@ -28,7 +28,7 @@ from ..signals.trace import Trace
 from .interface import Session
 from .multiaxis_sim import MultiAxisResult, MultiAxisSim
 
-RAMP_DOWN_SECONDS = 1.0
+RAMP_DOWN_SECONDS = SIM_RAMP_DOWN_S
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ class MultiAxisSimBackend(Session):
         p = self.sim.params
         lim = p.actuator.limits
         self.info = MultiAxisInfo(
-            name=f"sim:{p.name}/{controller}", fs=self.sim.fs, dofs=p.dofs,
+            name=f"sim:{p.name}/{self.sim.controller}", fs=self.sim.fs, dofs=p.dofs,
             drive_units=tuple(DOF_UNITS[d] for d in p.dofs),
             actuators=tuple(m.name for m in p.mounts),
             channels=dict(zip(self.sim.names, self.sim.units, strict=True)),
@@ -153,9 +153,9 @@ class MultiAxisSimBackend(Session):
                              for m in p.mounts},
             transformation=self.sim.transformation, readout=self.sim.readout,
             provenance={"backend": "sim-multiaxis", "plant": p.name, "plant_source": p.source,
-                        "actuator_plant": p.actuator.name, "controller": controller,
+                        "actuator_plant": p.actuator.name, "controller": self.sim.controller,
                         "seed": seed, "control_rate_hz": p.actuator.timing.control_rate,
-                        **platen_provenance(p, self.sim)},
+                        **self.sim.entry.provenance(), **platen_provenance(p, self.sim)},
             moving_mass=p.total_mass,
             acceleration_noise=tuple(float(v) for v in dof_acceleration_noise(p)))
         self._open = False
