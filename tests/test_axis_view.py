@@ -17,10 +17,10 @@ from shaketest.backends.sim import SimBackend
 from shaketest.chain.sine import SineSpec, run_sine
 from shaketest.cli.main import main
 from shaketest.errors import InputError, LimitError
+from shaketest.signals.units import G
 from shaketest.sinetests.beat import BeatSpec, run_beat
 from shaketest.sinetests.sweep import SweepSpec
 from shaketest.sinetests.sweep_result import run_sweep
-from shaketest.signals.units import G
 
 
 def _run(args, capsys):
