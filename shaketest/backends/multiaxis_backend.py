@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED
+from ..defaults import CONTROLLER, MULTIAXIS_PLANT, SEED, SIM_RAMP_DOWN_S
 from ..errors import InputError, LimitError
 from ..plant.multiaxis_model import DOF_UNITS, ROTATIONS, MultiAxisParams
 from ..plant.spatial import static_equilibrium
@@ -28,7 +28,7 @@ from ..signals.trace import Trace
 from .interface import Session
 from .multiaxis_sim import MultiAxisResult, MultiAxisSim
 
-RAMP_DOWN_SECONDS = 1.0
+RAMP_DOWN_SECONDS = SIM_RAMP_DOWN_S
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,10 @@ class MultiAxisInfo:
     transformation: np.ndarray
     readout: np.ndarray
     provenance: dict = field(default_factory=dict)
+    #: the translating mass (platen + specimen), kg: what a translation's drive moves
+    moving_mass: float = 0.0
+    #: declared accelerometer noise of each DOF as read out, RMS at ``fs`` (m/s², rad/s²)
+    acceleration_noise: tuple[float, ...] = ()
 
 
 def dof_limits(params: MultiAxisParams) -> dict:
@@ -81,6 +85,19 @@ def dof_limits(params: MultiAxisParams) -> dict:
             out[dof] = ChannelLimits(DOF_UNITS[dof], lim.stroke, lim.velocity, lim.acceleration,
                                      float(j[:, d].sum()) * lim.force - weight)
     return out
+
+
+def dof_acceleration_noise(params: MultiAxisParams) -> np.ndarray:
+    """Declared accelerometer noise of each DOF as read out (RMS at fs): σ ‖R_d‖ with R the
+    readout matrix; on a table with platen sensors their least-squares estimate's
+    (docs/multiaxis.md Eq. 10.3)."""
+    if params.platen_sensors:
+        from ..plant.platen_sensors import readouts
+
+        ro = readouts(params.platen_sensors, params.controller_platen_sensors, params.dofs)
+        return ro["acceleration"].dof_noise()[:len(params.dofs)]
+    sigma = params.actuator.sensors.acceleration_noise
+    return sigma * np.linalg.norm(params.readout_matrix(), axis=1)[:len(params.dofs)]
 
 
 def actuator_force_budget(params: MultiAxisParams) -> np.ndarray:
@@ -126,7 +143,7 @@ class MultiAxisSimBackend(Session):
         p = self.sim.params
         lim = p.actuator.limits
         self.info = MultiAxisInfo(
-            name=f"sim:{p.name}/{controller}", fs=self.sim.fs, dofs=p.dofs,
+            name=f"sim:{p.name}/{self.sim.controller}", fs=self.sim.fs, dofs=p.dofs,
             drive_units=tuple(DOF_UNITS[d] for d in p.dofs),
             actuators=tuple(m.name for m in p.mounts),
             channels=dict(zip(self.sim.names, self.sim.units, strict=True)),
@@ -136,9 +153,11 @@ class MultiAxisSimBackend(Session):
                              for m in p.mounts},
             transformation=self.sim.transformation, readout=self.sim.readout,
             provenance={"backend": "sim-multiaxis", "plant": p.name, "plant_source": p.source,
-                        "actuator_plant": p.actuator.name, "controller": controller,
+                        "actuator_plant": p.actuator.name, "controller": self.sim.controller,
                         "seed": seed, "control_rate_hz": p.actuator.timing.control_rate,
-                        **platen_provenance(p, self.sim)})
+                        **self.sim.entry.provenance(), **platen_provenance(p, self.sim)},
+            moving_mass=p.total_mass,
+            acceleration_noise=tuple(float(v) for v in dof_acceleration_noise(p)))
         self._open = False
 
     def describe(self) -> MultiAxisInfo:
