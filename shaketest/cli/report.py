@@ -89,9 +89,11 @@ def register(app: typer.Typer) -> None:
         """Report: the paper's figures, response spectra and acceptance, as HTML, PDF, PNG.
 
         The report is written in full either way; ``--strict`` only changes the exit code."""
-        import matplotlib
+        import os
 
-        matplotlib.use("Agg")
+        # Agg, without importing matplotlib here: the report's second process imports it
+        # itself, beside this one's analysis (report/pdf_process.py)
+        os.environ["MPLBACKEND"] = "Agg"
         from ..report.build import build_report
         from ..signals.criteria import parse_accept
         from .output import console, err_console, print_json

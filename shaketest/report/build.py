@@ -15,6 +15,7 @@ import shutil
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from .. import __version__
@@ -242,9 +243,40 @@ def build_report(paths, output_dir, formats=FORMATS, tolerance=DEFAULT_TOLERANCE
     InputError
         Bad ``formats`` or ``tolerance``.
     """
+    from .pdf_process import PdfProcess, can_fork
+
     formats = parse_formats(formats)
     tolerance = check_tolerance(tolerance)
     runs = load_runs(paths)
+    prepare = partial(_prepare, runs, tolerance, accept, extra_tables, title)
+    # the PDF in a second process where one can be forked (report/pdf_process.py), started
+    # before the analysis: its imports run while this process analyses
+    child = PdfProcess(lambda: prepare()[1:]) if "pdf" in formats and can_fork() else None
+    try:
+        if child is None:
+            analyses, content, plan = prepare()
+        else:
+            from .peaks_relay import relayed
+
+            with relayed() as relay:
+                analyses, content, plan = prepare()
+            child.relay(relay.known)
+        output_dir = Path(output_dir)
+        result = ReportResult(output_dir, runs=[run_json(a) for a in analyses],
+                              summary=content.summary, banner=content.banner)
+        with staging(output_dir) as tmp:
+            names = _write(tmp, content, plan, formats, result, child)
+            result.files = publish(tmp, output_dir, names)
+    except BaseException:
+        if child is not None:
+            child.stop()
+        raise
+    return result
+
+
+def _prepare(runs, tolerance, accept, extra_tables, title):
+    """(analyses, content, plan) of the report: every run analysed (recomputed and judged),
+    the summary and header, and the sections with their figure factories."""
     analyses = [analyse(r, tolerance, accept) for r in runs]
     content = ReportContent(title, _facts(runs, tolerance),
                             summary_tables(analyses) + list(extra_tables), [],
@@ -252,27 +284,18 @@ def build_report(paths, output_dir, formats=FORMATS, tolerance=DEFAULT_TOLERANCE
     plan = comparison_sections(analyses)
     plan += [(run_section(a, i + 1), run_plots(a, f"{i + 1:02d}-{a.run.kind}", tolerance))
              for i, a in enumerate(analyses)]
-    output_dir = Path(output_dir)
-    result = ReportResult(output_dir, runs=[run_json(a) for a in analyses],
-                          summary=content.summary, banner=content.banner)
-    with staging(output_dir) as tmp:
-        names = _write(tmp, content, plan, formats, result)
-        result.files = publish(tmp, output_dir, names)
-    return result
+    return analyses, content, plan
 
 
-def _write(tmp: Path, content: ReportContent, plan, formats, result: ReportResult):
-    """Draw every figure, write the PDF, PNGs and HTML into ``tmp``; return what to publish."""
+def _write(tmp: Path, content: ReportContent, plan, formats, result: ReportResult, child):
+    """Draw every figure, write the PDF (``child``'s, if it writes it), PNGs and HTML into
+    ``tmp``; return what to publish."""
     from .html import render_html
     from .pdf import PdfReport, cover_lines, section_lines
-    from .pdf_process import PdfProcess, can_fork
 
     png_dir = tmp / FIGURES_DIR if "png" in formats else None
     if png_dir is not None:
         png_dir.mkdir()
-    # the PDF in a second process where one can be forked (report/pdf_process.py)
-    child = PdfProcess(tmp / PDF_NAME, content, plan) if "pdf" in formats and can_fork() \
-        else None
     pdf = PdfReport(tmp / PDF_NAME, content.title) if "pdf" in formats and child is None \
         else None
     try:
@@ -286,10 +309,6 @@ def _write(tmp: Path, content: ReportContent, plan, formats, result: ReportResul
                 number += 1
                 section.figures.append(render(plot, number, png_dir, pdf))
             content.sections.append(section)
-    except BaseException:
-        if child is not None:
-            child.stop()
-        raise
     finally:
         if pdf is not None:
             pdf.close()
@@ -297,7 +316,7 @@ def _write(tmp: Path, content: ReportContent, plan, formats, result: ReportResul
     if pdf is not None:
         result.pdf_pages, result.pdf_figure_pages = pdf.pages, pdf.figure_pages
     if child is not None:
-        result.pdf_pages, result.pdf_figure_pages = child.result()
+        result.pdf_pages, result.pdf_figure_pages = child.result(tmp / PDF_NAME)
     names = []
     if "html" in formats:
         (tmp / HTML_NAME).write_text(render_html(content), encoding="utf-8")

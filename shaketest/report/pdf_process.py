@@ -1,14 +1,17 @@
 """The report's PDF written in a second process while the first draws the PNGs and the HTML.
 
-Drawing is most of a report's time (matplotlib: each figure laid out and drawn once to Agg for
-its PNG and once more to the PDF), and the two outputs need nothing of each other. On a system
-that can ``fork`` (Linux, macOS), the builder forks before the first figure: the child builds
-the same figures from the same plan, lays each out exactly as :func:`~.style.png_bytes` does
-(the same Agg renderer finds the same positions, then the layout is frozen) and writes every
-page of the PDF, as the one-process path would; the parent draws the PNGs and writes the HTML;
-on two cores the report takes about the longer of the two instead of their sum. The child
-reports its page counts, or its error, through a pipe; a child that fails fails the report
-(nothing is published: :func:`~.build.staging`).
+Drawing is most of a report's time (matplotlib: each figure drawn once to Agg for its PNG and
+once more to the PDF), and the two outputs need nothing of each other. On a system that can
+``fork`` (Linux, macOS), the builder forks as soon as the artifacts are read and checked: the
+child imports matplotlib's PDF backend while the parent analyses the runs, then analyses them
+itself (the same ``prepare``), builds the same figures at the positions the PNG has (fixed,
+or frozen as :func:`~.style.png_bytes` finds them: :func:`~.style.freeze_layout`) and writes
+every page of the PDF, as the one-process path would, into memory; the parent draws the PNGs,
+writes the HTML and then the PDF's bytes. The response spectra's compiled loop, the one part
+of the analysis that costs more to start than to run, the child takes from the parent
+(:mod:`.peaks_relay`). On two cores the report takes about the longer of the two outputs
+instead of their sum. The child reports its PDF and page counts, or its error, through a
+pipe; a child that fails fails the report (nothing is published: :func:`~.build.staging`).
 
 A process that runs other threads is not forked (a lock one of them holds would stay held in
 the child), nor one on a machine with no core free: the PDF is then written in turn,
@@ -36,14 +39,14 @@ def can_fork() -> bool:
             and threading.active_count() == 1 and cores > 1 and free)
 
 
-def write_pdf(path, content, plan) -> tuple[int, int]:
-    """Every page of the report's PDF at ``path``: the cover, then per section its text pages
-    and its figures (from ``plan``'s factories), as :func:`~.build._write` orders them.
-    Returns (pages, figure pages)."""
+def write_pdf(target, content, plan) -> tuple[int, int]:
+    """Every page of the report's PDF into ``target`` (a path or a binary file): the cover,
+    then per section its text pages and its figures (from ``plan``'s factories), as
+    :func:`~.build._write` orders them. Returns (pages, figure pages)."""
     from .pdf import PdfReport, cover_lines, section_lines
     from .style import freeze_layout
 
-    pdf = PdfReport(path, content.title)
+    pdf = PdfReport(target, content.title)
     try:
         pdf.text_pages(content.title, cover_lines(content))
         number = 0
@@ -61,27 +64,43 @@ def write_pdf(path, content, plan) -> tuple[int, int]:
 
 
 class PdfProcess:
-    """:func:`write_pdf` running in a forked child; :meth:`result` waits for it."""
+    """A forked child that runs ``prepare()`` (the report's content and figure plan, as the
+    parent makes them) and writes their PDF; :meth:`relay` gives it the parent's response
+    spectra, :meth:`result` waits for it and writes its PDF."""
 
-    def __init__(self, path, content, plan):
+    def __init__(self, prepare):
         import multiprocessing
 
         ctx = multiprocessing.get_context("fork")
-        self._path = path
         self._receive, send = ctx.Pipe(duplex=False)
+        peaks_in, self._peaks = ctx.Pipe(duplex=False)
 
         def child():
             try:
-                send.send(("ok", *write_pdf(path, content, plan)))
+                send.send(("ok", *_child_pdf(prepare, peaks_in)))
             except BaseException as exc:  # reported to the parent, which raises
                 send.send(("error", f"{type(exc).__name__}: {exc}"))
 
         self._process = ctx.Process(target=child, name="shaketest-report-pdf", daemon=True)
         self._process.start()
         send.close()
+        peaks_in.close()
+        #: response-spectrum peaks the child computed itself, and those it was sent
+        #: (:mod:`.peaks_relay`; it computes none where the parent sent them all)
+        self.child_computed: int | None = None
+        self.child_received: int | None = None
 
-    def result(self) -> tuple[int, int]:
-        """(pages, figure pages) of the PDF the child wrote.
+    def relay(self, peaks: dict) -> None:
+        """Send the parent's response-spectrum peaks (:class:`~.peaks_relay.Relay` ``known``)
+        to the child."""
+        try:
+            self._peaks.send(peaks)
+        except OSError:  # the child is gone: result() reports why
+            pass
+        self._peaks.close()
+
+    def result(self, path) -> tuple[int, int]:
+        """Write the child's PDF at ``path``; (pages, figure pages).
 
         Raises
         ------
@@ -97,10 +116,13 @@ class PdfProcess:
         finally:
             self._process.join()
             self._receive.close()
+            self._peaks.close()
         if message[0] != "ok":
-            raise ArtifactError(f"{self._path}: writing the report's PDF failed "
+            raise ArtifactError(f"{path}: writing the report's PDF failed "
                                 f"({message[1]}); nothing was left behind")
-        return message[1], message[2]
+        _, data, pages, figure_pages, self.child_computed, self.child_received = message
+        path.write_bytes(data)
+        return pages, figure_pages
 
     def stop(self) -> None:
         """End the child (the report failed elsewhere)."""
@@ -108,3 +130,23 @@ class PdfProcess:
             self._process.terminate()
         self._process.join()
         self._receive.close()
+        self._peaks.close()
+
+
+def _child_pdf(prepare, peaks_in) -> tuple:
+    """In the child: the PDF's bytes, its page counts, and the response-spectrum peaks it
+    computed itself and was sent."""
+    import io
+    import warnings
+
+    import matplotlib.backends.backend_pdf  # noqa: F401  (while the parent analyses)
+
+    from .peaks_relay import relayed
+
+    warnings.simplefilter("ignore")  # the parent's analysis warns of the same things
+    with relayed(peaks_in) as relay:
+        content, plan = prepare()
+    buffer = io.BytesIO()
+    pages, figure_pages = write_pdf(buffer, content, plan)
+    return (buffer.getvalue(), pages, figure_pages, relay.computed,
+            len(relay.known) - relay.computed)
