@@ -160,8 +160,8 @@ def test_cache_key_follows_the_compiled_sources(tmp_path):
     root = _package_copy(tmp_path)
     modules = jit_cache.kernel_modules()
     found = {p.relative_to(root).as_posix() for p in jit_cache.compiled_sources(modules, root)}
-    # the kernel's module and every registered controller's, whatever the registry holds
-    expected = {jit_cache.KERNEL_MODULE, *(c.module for c in registry.shipped())}
+    # every kernel's module and every registered controller's, whatever the registry holds
+    expected = {*jit_cache.KERNEL_MODULES, *(c.module for c in registry.shipped())}
     for module in expected:
         assert jit_cache._module_file(root, module).relative_to(root).as_posix() in found
     # every compiled function the kernel or a controller can reach is in a hashed file

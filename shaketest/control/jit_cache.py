@@ -3,7 +3,7 @@
 numba keys a cached function on its own file only, so editing a function it calls in another
 file (a control law's estimator, the LuGre functions) would leave stale compiled code in use.
 Naming the cache folder after a hash of every such source makes any edit start a fresh,
-correct cache. The sources are found, not listed: the simulation kernel's module and the
+correct cache. The sources are found, not listed: the simulation kernels' modules and the
 module of every registered controller (:mod:`shaketest.control.registry`), and every module
 they import from the package, keeping those that define numba-compiled functions
 (:func:`compiled_sources`). :func:`configure` runs before any ``@njit``: ``shaketest.plant``
@@ -40,6 +40,10 @@ PACKAGE = "shaketest"
 ROOT = Path(__file__).resolve().parents[1]
 #: module of the simulation kernel (a root of the search besides the controllers)
 KERNEL_MODULE = f"{PACKAGE}.plant.kernel"
+#: every kernel's module: the single-axis one, the planar and the spatial multi-axis ones and
+#: the planar-bearing variant of backstepping they swap in (roots of the search)
+KERNEL_MODULES = (KERNEL_MODULE, f"{PACKAGE}.plant.multiaxis_kernel",
+                  f"{PACKAGE}.plant.spatial_kernel", f"{PACKAGE}.control.planar_backstepping")
 #: a cache folder's name: ``kernel-`` and the 16 hex digits of :func:`kernel_source_digest`
 FOLDER = re.compile(r"kernel-[0-9a-f]{16}")
 #: a user's law's cache folder inside the kernel's (control/law_file.py): ``law-`` and 16 hex
@@ -130,10 +134,10 @@ def compiled_sources(modules, root: Path = ROOT) -> list[Path]:
 
 
 def kernel_modules() -> list[str]:
-    """The kernel's module and every registered controller's module."""
+    """Every kernel's module (:data:`KERNEL_MODULES`) and every registered controller's."""
     from ..control import registry
 
-    return [KERNEL_MODULE, *(c.module for c in registry.all_controllers())]
+    return [*KERNEL_MODULES, *(c.module for c in registry.all_controllers())]
 
 
 def kernel_source_digest(root: Path = ROOT, modules=None) -> str:
