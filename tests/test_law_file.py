@@ -170,6 +170,10 @@ table = SimBackend("paper", sys.argv[1], seed=0)
 table.open()
 t = np.arange(500) / table.info.fs
 r = table.play(1e-3 * np.sin(2 * np.pi * 2 * t))
+if len(sys.argv) > 2:  # the same law on a multi-axis table: the same compiled step
+    from shaketest.backends.multiaxis_sim import MultiAxisSim
+    sim = MultiAxisSim(sys.argv[2], sys.argv[1], seed=0)
+    sim.run(np.zeros((50, len(sim.params.dofs))))
 stats = registry.get(table.controller).code().step.stats
 print(json.dumps({"hits": sum(stats.cache_hits.values()),
                   "compiled": sum(stats.cache_misses.values()),
@@ -185,9 +189,9 @@ def gain(cp):
 """
 
 
-def _run(law: Path, cache: Path) -> dict:
+def _run(law: Path, cache: Path, *multiaxis: str) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    done = subprocess.run([sys.executable, "-c", SCRIPT, str(law)], env=env,
+    done = subprocess.run([sys.executable, "-c", SCRIPT, str(law), *multiaxis], env=env,
                           capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -217,9 +221,9 @@ def test_an_unchanged_law_loads_its_code_and_a_changed_one_compiles(tmp_path):
     helper = folder / "helper.py"
     helper.write_text(HELPER, encoding="utf-8")
     cache = _warm_cache(tmp_path / "numba")
-    first = _run(law, cache)
+    first = _run(law, cache, "biaxial")  # one compilation serves both tables
     assert first["compiled"] == 1 and first["hits"] == 0
-    again = _run(law, cache)
+    again = _run(law, cache, "biaxial")
     assert again["compiled"] == 0 and again["hits"] == 1
     assert again["response"] == first["response"]  # the cached code computes the same bits
     # a helper the step calls, in another file: numba would keep the step's stale code
