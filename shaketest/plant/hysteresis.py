@@ -5,7 +5,7 @@ has an absolute displacement and velocity, a normalised hysteretic displacement 
 a normalised hysteretic energy ε̄ = ∫ z̄ du/u_y; after the storeys come the energy the dampers
 dissipated and the work the table put in (kept as states so that RK4 integrates the energy
 balance with the motion). The kernel (``kernel._rates``) calls :func:`storey_rates` only for a
-hysteretic specimen, so every other plant runs the code it always ran.
+hysteretic specimen; every other plant runs a compiled loop without it (``kernel._play_frame``).
 
 Layouts (offsets after the kernel's own): parameters ``P_*`` from ``P_BASE``, states ``X_*``
 from ``X_STOREY0``, loop slots ``T_*`` per storey from the kernel's ``N_LOOP``, channels

@@ -61,10 +61,11 @@ def _friction_force(v, z, psi_v, pp):
 
 
 @njit(cache=True, error_model="numpy")
-def _rates(x, u, pp, dx, psi_v):
+def _rates(x, u, pp, dx, psi_v, storeys):
     """Time derivatives of the non-bristle states (z frozen); returns table acceleration.
 
     ``psi_v`` is ψ(x[X_V]) (:func:`_psi`), passed in because the caller often has it already.
+    ``storeys`` is ``pp`` on a plant with hysteretic storeys, else None (see :func:`run_frame`).
     """
     kind = pp[P_VALVE]
     if kind == VALVE_IDEAL:
@@ -87,8 +88,8 @@ def _rates(x, u, pp, dx, psi_v):
         force += spring
         dx[X_XS] = x[X_VS]
         dx[X_VS] = -spring * pp[P_INV_MS]
-    elif pp[P_SDOF] == SPECIMEN_HYSTERETIC:
-        force += H.storey_rates(x, x[X_Y], v, pp, dx)
+    elif storeys is not None:
+        force += H.storey_rates(x, x[X_Y], v, storeys, dx)
         dx[X_XS] = 0.0
         dx[X_VS] = 0.0
     else:
@@ -119,7 +120,7 @@ def _relax_bristles(x, pp, h, cache):
 
 
 @njit(cache=True, error_model="numpy")
-def plant_step(x, u, pp, h, work):
+def plant_step(x, u, pp, h, work, storeys):
     """Advance the plant state ``x`` by ``h`` s with valve command ``u`` V (Strang split).
 
     ``work`` is a (6, len(x)) scratch array whose last row caches [v, ψ(v), a, e^{−a}]
@@ -129,17 +130,17 @@ def plant_step(x, u, pp, h, work):
     cache = work[5]
     _relax_bristles(x, pp, 0.5 * h, cache)
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
-    _rates(x, u, pp, k1, cache[1])
-    nx = x.shape[0]  # N_STATES, more with hysteretic storeys
+    _rates(x, u, pp, k1, cache[1], storeys)
+    nx = N_STATES if storeys is None else x.shape[0]  # more with hysteretic storeys
     for i in range(nx):
         xt[i] = x[i] + 0.5 * h * k1[i]
-    _rates(xt, u, pp, k2, _psi(xt[X_V], pp))
+    _rates(xt, u, pp, k2, _psi(xt[X_V], pp), storeys)
     for i in range(nx):
         xt[i] = x[i] + 0.5 * h * k2[i]
-    _rates(xt, u, pp, k3, _psi(xt[X_V], pp))
+    _rates(xt, u, pp, k3, _psi(xt[X_V], pp), storeys)
     for i in range(nx):
         xt[i] = x[i] + h * k3[i]
-    _rates(xt, u, pp, k4, _psi(xt[X_V], pp))
+    _rates(xt, u, pp, k4, _psi(xt[X_V], pp), storeys)
     for i in range(nx):
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     _relax_bristles(x, pp, 0.5 * h, cache)
@@ -253,6 +254,83 @@ RUN_FRAME_SIGNATURE = _I(_V, _I, _I, types.float64, _V, STEP_TYPE, _V, _V, _V, _
                          _V, _M, _V, _V, _I, _I)
 
 
+@njit(cache=True, error_model="numpy")
+def _play_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, loop, out, il,
+                ist, zh0, zh1, storeys):
+    """The loop of :func:`run_frame`, whose arguments it takes, and ``storeys``: ``pp`` on a
+    plant with hysteretic storeys, else None.
+
+    numba compiles this function, :func:`plant_step` and :func:`_rates` once for each type of
+    ``storeys`` and prunes every ``storeys is not None`` branch from the None variant, so a
+    table without storeys runs a loop without the storey code. A branch never taken is not
+    free here: with the storey code merely present the loop took 1.6x the CPU time per
+    control sample (LLVM optimises the smaller loop better), docs/architecture.md, "The
+    kernel's two variants".
+    """
+    h = dt / n_sub
+    work = np.empty((6, x.shape[0]))
+    work[5, 0] = np.nan  # no cached velocity yet (NaN never equals a velocity)
+    work[5, 1] = 0.0
+    noisy = noise.shape[0] > 0
+    rnew = np.empty(4)
+    ny = nv = npr = na = 0.0
+    u_applied = 0.0
+    j = 0
+    for k in range(cmd.shape[0]):
+        d0 = loop[L_DPREV]
+        for i in range(n_ctrl):
+            if noisy:
+                ny = pp[P_NY] * noise[j, 0]
+                nv = pp[P_NV] * noise[j, 1]
+                npr = pp[P_NP] * noise[j, 2]
+                na = pp[P_NA] * noise[j, 3]
+            ym, vm, pm, am = x[X_Y] + ny, x[X_V] + nv, x[X_P] + npr, loop[L_ACC] + na
+            u = step(ym, vm, pm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
+            u = _valve_lead(u, pp, loop)
+            u_applied = u
+            if pp[P_DELAY] != 0.0:
+                u_applied = loop[L_UPREV]
+            loop[L_UPREV] = u
+            for _ in range(n_sub):
+                plant_step(x, u_applied, pp, h, work, storeys)
+            acc_now = _rates(x, u_applied, pp, work[0], work[5, 1], storeys)
+            if interlock_step(x, acc_now, pp[P_AREA] * x[X_P], rf[0], il, ist):
+                return k  # the frame stops here: rows 0..k-1 are complete
+            if storeys is not None:
+                if storey_drift_step(x, il, ist):
+                    return k
+            loop[L_ACC] = acc_now  # the accelerometer, read every control sample
+            d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
+            for r in range(4):
+                acc_r = bd[r] * d
+                for c in range(4):
+                    acc_r += ad[r, c] * rf[c]
+                rnew[r] = acc_r
+            for r in range(4):
+                rf[r] = rnew[r]
+            j += 1
+        loop[L_DPREV] = cmd[k]
+        out[k, CH_ACC] = loop[L_ACC] + na
+        out[k, CH_DISP] = x[X_Y] + ny
+        out[k, CH_VEL] = x[X_V] + nv
+        out[k, CH_PRESSURE] = x[X_P] + npr
+        out[k, CH_VOLTAGE] = u_applied
+        out[k, CH_FRICTION] = _friction_force(x[X_V], x[X_Z], work[5, 1], pp)
+        out[k, CH_Z] = x[X_Z]
+        out[k, CH_ZH0] = cs[zh0] if zh0 >= 0 else 0.0
+        out[k, CH_ZH1] = cs[zh1] if zh1 >= 0 else 0.0
+        out[k, CH_REF] = rf[0]
+        if pp[P_SDOF] == SPECIMEN_LINEAR:
+            spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - x[X_V])
+            out[k, CH_SPEC_ACC] = -spring / pp[P_MS]
+        elif storeys is not None:
+            out[k, CH_SPEC_ACC] = H.record_storeys(x, x[X_Y], x[X_V], pp, loop, N_LOOP, out[k],
+                                                   N_CHANNELS)
+        else:
+            out[k, CH_SPEC_ACC] = loop[L_ACC]
+    return cmd.shape[0]
+
+
 @njit(RUN_FRAME_SIGNATURE, cache=True, error_model="numpy")
 def run_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, loop, out, il,
               ist, zh0, zh1):
@@ -291,67 +369,11 @@ def run_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, lo
     int
         Rows of ``out`` filled: N, or fewer if an interlock tripped (``ist[S_TRIP]``).
     """
-    h = dt / n_sub
-    work = np.empty((6, x.shape[0]))
-    work[5, 0] = np.nan  # no cached velocity yet (NaN never equals a velocity)
-    work[5, 1] = 0.0
-    noisy = noise.shape[0] > 0
-    rnew = np.empty(4)
-    ny = nv = npr = na = 0.0
-    u_applied = 0.0
-    j = 0
-    for k in range(cmd.shape[0]):
-        d0 = loop[L_DPREV]
-        for i in range(n_ctrl):
-            if noisy:
-                ny = pp[P_NY] * noise[j, 0]
-                nv = pp[P_NV] * noise[j, 1]
-                npr = pp[P_NP] * noise[j, 2]
-                na = pp[P_NA] * noise[j, 3]
-            ym, vm, pm, am = x[X_Y] + ny, x[X_V] + nv, x[X_P] + npr, loop[L_ACC] + na
-            u = step(ym, vm, pm, am, rf[0], rf[1], rf[2], rf[3], cp, cs, dt)
-            u = _valve_lead(u, pp, loop)
-            u_applied = u
-            if pp[P_DELAY] != 0.0:
-                u_applied = loop[L_UPREV]
-            loop[L_UPREV] = u
-            for _ in range(n_sub):
-                plant_step(x, u_applied, pp, h, work)
-            acc_now = _rates(x, u_applied, pp, work[0], work[5, 1])
-            if interlock_step(x, acc_now, pp[P_AREA] * x[X_P], rf[0], il, ist):
-                return k  # the frame stops here: rows 0..k-1 are complete
-            if pp[P_SDOF] == SPECIMEN_HYSTERETIC and storey_drift_step(x, il, ist):
-                return k
-            loop[L_ACC] = acc_now  # the accelerometer, read every control sample
-            d = d0 + (cmd[k] - d0) * (i + 1) / n_ctrl
-            for r in range(4):
-                acc_r = bd[r] * d
-                for c in range(4):
-                    acc_r += ad[r, c] * rf[c]
-                rnew[r] = acc_r
-            for r in range(4):
-                rf[r] = rnew[r]
-            j += 1
-        loop[L_DPREV] = cmd[k]
-        out[k, CH_ACC] = loop[L_ACC] + na
-        out[k, CH_DISP] = x[X_Y] + ny
-        out[k, CH_VEL] = x[X_V] + nv
-        out[k, CH_PRESSURE] = x[X_P] + npr
-        out[k, CH_VOLTAGE] = u_applied
-        out[k, CH_FRICTION] = _friction_force(x[X_V], x[X_Z], work[5, 1], pp)
-        out[k, CH_Z] = x[X_Z]
-        out[k, CH_ZH0] = cs[zh0] if zh0 >= 0 else 0.0
-        out[k, CH_ZH1] = cs[zh1] if zh1 >= 0 else 0.0
-        out[k, CH_REF] = rf[0]
-        if pp[P_SDOF] == SPECIMEN_LINEAR:
-            spring = pp[P_KS] * (x[X_XS] - x[X_Y]) + pp[P_CS] * (x[X_VS] - x[X_V])
-            out[k, CH_SPEC_ACC] = -spring / pp[P_MS]
-        elif pp[P_SDOF] == SPECIMEN_HYSTERETIC:
-            out[k, CH_SPEC_ACC] = H.record_storeys(x, x[X_Y], x[X_V], pp, loop, N_LOOP, out[k],
-                                                   N_CHANNELS)
-        else:
-            out[k, CH_SPEC_ACC] = loop[L_ACC]
-    return cmd.shape[0]
+    if pp[P_SDOF] == SPECIMEN_HYSTERETIC:  # one type of `storeys` per compiled loop
+        return _play_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, loop,
+                           out, il, ist, zh0, zh1, pp)
+    return _play_frame(cmd, n_ctrl, n_sub, dt, pp, step, cp, x, cs, rf, ad, bd, noise, loop,
+                       out, il, ist, zh0, zh1, None)
 
 
 # the specimen's layouts continue the kernel's
