@@ -397,8 +397,8 @@ def test_the_paper_table_comes_from_its_preset(tmp_path):
 
 #: numbers that are no default, by what they are (each name: ``NAME`` of a module constant,
 #: ``function.parameter`` or ``Class.field``; ``"*"``: a whole module of that kind). Everything
-#: else a module writes as a number with units (a float, or an int named for a unit or a seed)
-#: is a default and lives in shaketest/defaults/.
+#: else a module writes as a number with units (a float, or an int named for a unit, a seed or
+#: a count of passes, cycles or harmonics) is a default and lives in shaketest/defaults/.
 NOT_DEFAULTS = {
     "physical constants and unit factors": {
         "signals/units.py": "*", "bench/rig.py": {"MS"}},
@@ -423,7 +423,8 @@ NOT_DEFAULTS = {
         "campaign/runner.py": {"CONNECT_TIMEOUT_S", "STOP_GRACE_S"},
         "campaign/manifest.py": {"MANIFEST_MIN_INTERVAL_S", "MANIFEST_WRITE_SHARE"}},
     "page and figure layout": {"report/pdf.py": "*", "report/style.py": "*",
-                               "report/figures_grid.py": {"ROW_INCHES"}},
+                               "report/figures_grid.py": {"ROW_INCHES"},
+                               "report/figures_sine.py": {"N_HARMONICS"}},
     "a law's own gains: the paper's, which every plant file's [controllers] table sets": {
         "control/backstepping.py": {f"BacksteppingGains.{g}" for g in (
             "c1", "c2", "c3", "c4", "lambda2", "mu1")},
@@ -448,8 +449,9 @@ NOT_DEFAULTS = {
         "bench/yielding_design.py": {"yield_drift_for.bracket"},
         "report/acceptance.py": {"REL_TOL"}},
 }
-#: an int is a count, an index, a size or a code, unless its name says a unit or a seed
-UNIT_NAME = re.compile(r"(?i)(_s|_hz|_g|seconds|seed)$")
+#: an int is a count, an index, a size or a code, unless its name says a unit, a seed or a
+#: test's count (passes, cycles, harmonics)
+UNIT_NAME = re.compile(r"(?i)(_s|_hz|_g|seconds|seed|passes|cycles|harmonics)$")
 
 
 def _spec_number(node) -> bool:
@@ -482,7 +484,8 @@ def _neutral(node, constant: bool) -> bool:
 def numbers_written(tree) -> list[tuple[int, str, str]]:
     """(line, name, value) of every number with units ``tree`` writes as a module constant
     (``NAME``), a parameter's default (``function.parameter``) or a class field's
-    (``Class.field``); an int only when the name says a unit or a seed (:data:`UNIT_NAME`)."""
+    (``Class.field``); an int only when the name says a unit, a seed or a test's count
+    (:data:`UNIT_NAME`)."""
     out = []
 
     def add(name, node, constant):
@@ -529,11 +532,12 @@ def test_the_number_scan_finds_numbers_with_units():
            "def f(x, tilt=0.5, scale=1.0, n=4, low: float = 2.0, *, top=None, eps=-1e-6):\n"
            "    LOCAL = 3.5\n"  # 11: not a module constant, a local
            "class C:\n    gain: float = 0.8\n    level: float = 1.0\n    count: int = 3\n"
-           "ONE = 1.0\n")
+           "ONE = 1.0\nRAMP_CYCLES = 2\nN_POINTS = 4\n")
     assert numbers_written(ast.parse(src)) == [
         (2, "RATE", "200.0"), (4, "FRAME_S", "10"), (5, "SEED", "7"), (7, "GAIN", "2.0 / 3.0"),
         (8, "BAND", "(0.25, 50)"), (10, "f.eps", "-1e-06"), (10, "f.low", "2.0"),
-        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (16, "ONE", "1.0")]
+        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (16, "ONE", "1.0"),
+        (17, "RAMP_CYCLES", "2")]
     assert _not_a_default("signals/units.py", "G") and _not_a_default(
         "signals/record_formats/cosmos.py", "UNDEFINED")
     assert not _not_a_default("synthesis/synthesize.py", "SYNTHESIS_FS")

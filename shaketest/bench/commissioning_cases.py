@@ -17,6 +17,7 @@ from ..defaults import (
     BENCH_COMMISSION_HIGH_BAND_BOUND,
     BENCH_COMMISSION_INBAND_BOUND,
     BENCH_COMMISSION_INBAND_FLOOR_FACTOR,
+    BENCH_COMMISSION_PASSES,
     BENCH_COMMISSION_PGA_G,
     SPECTRUM_TOLERANCE,
 )
@@ -31,7 +32,7 @@ JUDGED = ("correlation", "inband_rms_error", "high_band_ratio", "trs_rrs_min", "
 RECORDS = ("elcentro", "northridge-sylmar-090", "lomaprieta-corralitos-000")
 PGA_G = BENCH_COMMISSION_PGA_G
 CONTROLLERS = ("pid", "tvc", "backstepping")
-PASSES = 5
+PASSES = BENCH_COMMISSION_PASSES
 
 
 def bound_spec(inband_floor: float | None) -> dict:

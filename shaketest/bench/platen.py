@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..defaults import BENCH_PLATEN_PGA_G, BENCH_PLATEN_SHIFT, SEED
+from ..defaults import BENCH_PLATEN_PASSES, BENCH_PLATEN_PGA_G, BENCH_PLATEN_SHIFT, SEED
 
 #: a mount "5 % off": its line of action turned by atan(0.05), or its lever arm 5 % longer
 TURN_DEG = math.degrees(math.atan(0.05))
 SHIFT = BENCH_PLATEN_SHIFT
 PGA_G = BENCH_PLATEN_PGA_G
-PASSES = 5
+PASSES = BENCH_PLATEN_PASSES
 
 #: sensor layouts per table kind: (name, quantity, direction deg, elevation deg, x, y)
 LAYOUTS = {

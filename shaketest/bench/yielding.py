@@ -45,6 +45,7 @@ from ..defaults import (
     BENCH_YIELDING_INBAND,
     BENCH_YIELDING_LEVELS,
     BENCH_YIELDING_LIMIT_MARGIN,
+    BENCH_YIELDING_PASSES,
     BENCH_YIELDING_PGA_G,
     BENCH_YIELDING_REPORT_SEED,
     BENCH_YIELDING_TRS_SHARE,
@@ -57,7 +58,7 @@ from ..defaults import (
 #: first seed of the report cases' draws (seeds below it were never drawn)
 REPORT_SEED = BENCH_YIELDING_REPORT_SEED
 #: passes at each reduced level
-PASSES = 2
+PASSES = BENCH_YIELDING_PASSES
 #: the reduced levels the iteration runs at
 LEVELS = BENCH_YIELDING_LEVELS
 #: declared storey drift limit over the design's peak drift (the target ductility's)

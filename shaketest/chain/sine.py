@@ -20,14 +20,20 @@ import numpy as np
 
 from ..artifacts import Artifact
 from ..backends.interface import Backend, PlaybackInterrupted, Response, play_drive
-from ..defaults import AMPLITUDE_OVERSHOOT, SINE_FEEDFORWARD_DEADBAND, SINE_MEASURE_S, SINE_SETTLE_S
+from ..defaults import (
+    AMPLITUDE_OVERSHOOT,
+    SINE_FEEDFORWARD_DEADBAND,
+    SINE_MEASURE_S,
+    SINE_RAMP_CYCLES,
+    SINE_SETTLE_S,
+)
 from ..errors import InputError
 from ..safety.limits import require_within_limits
 from ..safety.specimen import require_specimen_within
 from ..signals.trace import Trace
 from ..signals.units import G
 
-RAMP_CYCLES = 2          # cycles of cosine ramp in and out
+RAMP_CYCLES = SINE_RAMP_CYCLES  # cycles of cosine ramp in and out
 SETTLE_SECONDS = SINE_SETTLE_S  # steady state is measured after this
 MEASURE_SECONDS = SINE_MEASURE_S  # at least this long, whole cycles
 

@@ -21,6 +21,7 @@ from ..defaults import (
     COMMISSION_FIT_TOP_HZ,
     COMMISSION_FRICTION_TRACKING_SHARE,
     COMMISSION_LOW_TOP_HZ,
+    COMMISSION_REFIT_PASSES,
     COMMISSION_RIGID_BAND_HZ,
     COMMISSION_SPECIMEN_DAMPING_MAX,
     COMMISSION_SPECIMEN_MASS_MAX,
@@ -48,7 +49,7 @@ SPECIMEN_MASS_MAX = COMMISSION_SPECIMEN_MASS_MAX
 RIGID_BAND_HZ = COMMISSION_RIGID_BAND_HZ
 #: how often the masses and the friction are refitted in turn from the same runs (§3.3); the
 #: identification's loop is friction identify's own default, PID (it needs no friction model)
-FRICTION_PASSES = 6
+FRICTION_PASSES = COMMISSION_REFIT_PASSES
 #: share of the tracking-error interlock the identification's following error may reach
 FRICTION_TRACKING_SHARE = COMMISSION_FRICTION_TRACKING_SHARE
 

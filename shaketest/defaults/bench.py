@@ -59,3 +59,9 @@ BENCH_YIELDING_LIMIT_MARGIN = 1.5
 #: (docs/safety.md, "Storey drift"): a lab declares what its specimen takes, and the bench
 #: plays only specimens that check accepts
 BENCH_YIELDING_CHECK_MARGIN = 1.05
+#: passes of each commissioning-benchmark run: the paper's 5
+BENCH_COMMISSION_PASSES = 5
+#: passes of each platen-benchmark run
+BENCH_PLATEN_PASSES = 5
+#: passes of the yielding benchmark at each reduced level
+BENCH_YIELDING_PASSES = 2

@@ -97,3 +97,5 @@ BENCH_AMPLITUDE_TABLES = 6
 #: tables `shaketest bench --only commissioning` runs at once: one, so a table's timings are
 #: its own on a shared machine (--workers N for a quicker, noisier pass)
 BENCH_COMMISSION_WORKERS = 1
+#: how often the masses and the friction are refitted in turn from the same runs (§3.3)
+COMMISSION_REFIT_PASSES = 6

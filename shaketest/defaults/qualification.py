@@ -103,3 +103,5 @@ QUALIFY_TRS_SHARE = 1.0
 #: shift of a resonance frequency between the searches before and after a test flagged as
 #: possible damage, fraction: 10 %
 RESONANCE_SHIFT = 0.10
+#: cycles of the sweep's ramp in at its start frequency and out at its end
+SWEEP_RAMP_CYCLES = 4

@@ -65,3 +65,8 @@ FRICTION_PRESLIDING_S = 3.0
 SINE_FREQ_HZ = 2.0
 #: sine test table-acceleration amplitude, g
 SINE_AMPLITUDE_G = 0.2
+#: cycles of cosine ramp into and out of a sine test
+SINE_RAMP_CYCLES = 2
+#: harmonics a cycle's tracking fits by default: the fundamental and 2…5 (the distortion of
+#: a sine test and a sweep is read from 2…5)
+TRACKING_HARMONICS = 5

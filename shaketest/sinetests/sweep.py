@@ -29,6 +29,7 @@ from ..defaults import (
     SWEEP_HOLD_TIME_CONSTANTS,
     SWEEP_MAX_CORRECTION,
     SWEEP_MAX_STEP,
+    SWEEP_RAMP_CYCLES,
     SWEEP_RISE_MARGIN,
 )
 from ..errors import InputError
@@ -48,7 +49,7 @@ class SweepSpec:
     f_stop: float
     rate: float
     amplitude: float
-    ramp_cycles: int = 4
+    ramp_cycles: int = SWEEP_RAMP_CYCLES
 
     def check(self, fs: float) -> None:
         """Refuse a sweep that cannot be played at the data rate ``fs``, naming the option."""

@@ -16,8 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import TRACKING_HARMONICS
+
 #: harmonics fitted by default (the fundamental and 2…5)
-HARMONICS = 5
+HARMONICS = TRACKING_HARMONICS
 
 
 @dataclass(frozen=True)
