@@ -49,6 +49,12 @@ def warm_iterate_wall_time() -> dict:
 #: a child process timing one import after numpy (which every command loads first)
 _TIMED_IMPORT = ("import time, numpy; t = time.perf_counter(); import {module}; "
                  "print(time.perf_counter() - t)")
+#: a child process timing scipy.signal as a CLI process loads it: through the CLI's import hook
+#: (signals/scipy_startup.py) and the loader its modules call (signals/scipy_signal.py)
+_TIMED_SCIPY_SIGNAL = ("import time, numpy; t = time.perf_counter(); "
+                       "from shaketest.signals import scipy_startup; scipy_startup.install(); "
+                       "from shaketest.signals.scipy_signal import load; load(); "
+                       "print(time.perf_counter() - t)")
 
 
 def _child_seconds(code: str) -> float:
@@ -77,14 +83,15 @@ def warm_iterate_breakdown(wall_s: float, simulated_s: float,
     the compiled kernel loaded from its cache (``import shaketest.backends.sim``), and the
     ``simulated_s`` of the run at the kernel's measured real-time factor (backstepping on
     ``paper``; ``real_time_factor`` when the kernel benchmark has just measured it).
-    scipy.signal's import is measured apart; the rest is identification, inversion, metrics,
-    the artifact and the terminal.
+    scipy.signal's import is measured apart, as the CLI loads it (its import hook and
+    ``signals/scipy_signal.load``); the rest is identification, inversion, metrics, the
+    artifact and the terminal.
     """
     from .kernel import kernel_rtf
 
     interpreter = _interpreter_seconds()
     numba_kernel = _child_seconds(_TIMED_IMPORT.format(module="shaketest.backends.sim"))
-    scipy_signal = _child_seconds(_TIMED_IMPORT.format(module="scipy.signal"))
+    scipy_signal = _child_seconds(_TIMED_SCIPY_SIGNAL)
     if real_time_factor is None:
         real_time_factor = kernel_rtf("backstepping")["real_time_factor"]
     simulation = simulated_s / real_time_factor
