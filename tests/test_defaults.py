@@ -514,6 +514,9 @@ def numbers_written(tree) -> list[tuple[int, str, str]]:
             for st in node.body:
                 if isinstance(st, ast.AnnAssign) and isinstance(st.target, ast.Name):
                     add(f"{node.name}.{st.target.id}", st.value, False)
+                elif isinstance(st, ast.Assign):  # a class constant
+                    for t in st.targets:
+                        add(f"{node.name}.{ast.unparse(t).strip('()')}", st.value, True)
     return sorted(out)
 
 
@@ -531,12 +534,12 @@ def test_the_number_scan_finds_numbers_with_units():
            "OFF = 0.0\nGAIN = 2.0 / 3.0\nBAND = (0.25, 50)\nSLOTS = (0, 3, 6)\n"  # 6-9
            "def f(x, tilt=0.5, scale=1.0, n=4, low: float = 2.0, *, top=None, eps=-1e-6):\n"
            "    LOCAL = 3.5\n"  # 11: not a module constant, a local
-           "class C:\n    gain: float = 0.8\n    level: float = 1.0\n    count: int = 3\n"
+           "class C:\n    gain: float = 0.8\n    level: float = 1.0\n    RATE_HZ = 1.0\n"
            "ONE = 1.0\nRAMP_CYCLES = 2\nN_POINTS = 4\n")
     assert numbers_written(ast.parse(src)) == [
         (2, "RATE", "200.0"), (4, "FRAME_S", "10"), (5, "SEED", "7"), (7, "GAIN", "2.0 / 3.0"),
         (8, "BAND", "(0.25, 50)"), (10, "f.eps", "-1e-06"), (10, "f.low", "2.0"),
-        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (16, "ONE", "1.0"),
+        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (15, "C.RATE_HZ", "1.0"), (16, "ONE", "1.0"),
         (17, "RAMP_CYCLES", "2")]
     assert _not_a_default("signals/units.py", "G") and _not_a_default(
         "signals/record_formats/cosmos.py", "UNDEFINED")
