@@ -457,9 +457,10 @@ COMMISSION_TWIN_CHECK_PLAYS = 16
 #: commissioned, runs 3 records × 3 controllers and El Centro once rehearsed, 4–6 min here
 BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark (`--first-seed`): seeds 0–3 and 3000–3299
-#: are tuning, 1000–1002 were run with an earlier version of the method, 2000–2019 were the first
-#: held-out set and have all been looked at since; 2020 up are held out (docs/commissioning.md §8)
-BENCH_COMMISSION_HELD_OUT_SEED = 2020
+#: are tuning, 1000–1002 were run with an earlier version of the method, 2000–2019 and 2020–2039
+#: were the first and second held-out sets and have all been looked at since; 2040 up are held
+#: out (docs/commissioning.md §8)
+BENCH_COMMISSION_HELD_OUT_SEED = 2040
 #: commissioning tables run at once by `shaketest bench --only commissioning` (--workers)
 BENCH_COMMISSION_WORKERS = 1
 #: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the

@@ -36,6 +36,9 @@ HOLD_SAMPLES = -0.5
 #: the oil compliance is sought within this factor of the data sheet's (oil column frequency
 #: within a factor 2): a second-order valve with rigid oil otherwise mimics a rigid table
 COMPLIANCE_SPAN = 4.0
+#: continuity refits weighted by the residual's random error at the fit before (§3.2); two
+#: settle the weight (a third moved no tuning table's valve by 0.1 %)
+REWEIGHTS = 2
 
 
 @dataclass
@@ -274,50 +277,33 @@ def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low
     ``orders`` are the valve orders tried (a data sheet that states the order gives one);
     ``compliance`` (m³/Pa), the data sheet's V_t/(4β_e), bounds C within a factor
     COMPLIANCE_SPAN of it: the oil is neither rigid nor a gas (§3.2, why a bound is needed).
+    The first fit weights every bin by its relative error; the fit is then repeated
+    REWEIGHTS times with each bin weighted by the random error its three spectra give the
+    equation's residual at the previous fit (:func:`continuity_weight`, §3.2).
     """
-    from scipy.optimize import least_squares
-
     high = high if high is not None else freq[-1]
     coh = np.minimum.reduce([coherence[k] for k in ("voltage", "velocity", "pressure")])
     sel = _band(freq, coh, low, high)
-    f = freq[sel]
-    s = 2j * np.pi * f
-    u, v, p = spectra["voltage"][sel], spectra["velocity"][sel], spectra["pressure"][sel]
+    s = 2j * np.pi * freq[sel]
+    data = {k: spectra[k][sel] for k in ("voltage", "velocity", "pressure")}
+    rel = {k: reliability(coherence[k][sel]) for k in data}
     hold = np.exp(-s * HOLD_SAMPLES * control_dt)
-    rhs = area * v
+    rhs = area * data["velocity"]
     weight = reliability(coh[sel]) / np.abs(rhs)
-
-    def columns(order, theta):
-        g = valve_response(s, order, theta[0], theta[1] if order == 2 else 1.0)
-        return [g * hold * u, -s * p, -p]
-
     bounds = None
     if compliance is not None:
         bounds = ([0.0, compliance / COMPLIANCE_SPAN, 0.0],
                   [np.inf, compliance * COMPLIANCE_SPAN, np.inf])
-
-    def residual(order):
-        return lambda theta: _solve(columns(order, theta), rhs, weight, bounds)[1]
-
-    fits = {}
-    candidates = {1: [(fv,) for fv in np.geomspace(20, 600, 40)],
-                  2: [(fv, z) for fv in np.geomspace(20, 600, 30) for z in (0.3, 0.5, 0.7, 1.0)]}
-    for order, starts in ((k, candidates[k]) for k in orders):
-        fun = residual(order)
-        best = min(starts, key=lambda th: float(np.sum(fun(th) ** 2)))
-        lo, hi = ([5.0], [5000.0]) if order == 1 else ([5.0, 0.1], [5000.0, 2.0])
-        opt = least_squares(fun, best, bounds=(lo, hi), x_scale=[best[0]] + [0.1] * (order - 1))
-        fits[order] = (float(np.sum(opt.fun ** 2)), opt.x)
-    order = orders[0]
-    if len(fits) == 2:
-        order = 2 if (fits[2][0] < SECOND_ORDER_GAIN * fits[1][0] and fits[2][1][1] < 1.2) else 1
-    theta = fits[order][1]
-    x, r = _solve(columns(order, theta), rhs, weight, bounds)
+    for _ in range(REWEIGHTS):
+        order, theta, x = _fit_continuity(s, data, hold, rhs, weight, orders, bounds)
+        weight = continuity_weight(s, data, rel, hold, rhs, order, theta, x)
+    order, theta, x = _fit_continuity(s, data, hold, rhs, weight, orders, bounds)
+    r = _solve(_continuity_columns(s, data, hold, order, theta), rhs, weight, bounds)[1]
 
     def full(th):
         kq, c, kce = th[-3:]
         g = valve_response(s, order, th[0], th[1] if order == 2 else 1.0)
-        e = (rhs - (kq * g * hold * u - (c * s + kce) * p)) * weight
+        e = (rhs - (kq * g * hold * data["voltage"] - (c * s + kce) * data["pressure"])) * weight
         return np.concatenate([e.real, e.imag])
 
     err = _errors(_full_jacobian(full, np.array([*theta, *x])), r)
@@ -325,6 +311,54 @@ def fit_hydraulics(freq, spectra, coherence, area: float, control_dt: float, low
     return HydraulicsFit(Estimate(x[0], err[order]), Estimate(x[1], err[order + 1]),
                          float(max(x[2], 0.0)), order, Estimate(float(theta[0]), float(err[0])),
                          damping, math.sqrt(float(r @ r) / r.size))
+
+
+def _continuity_columns(s, data, hold, order, theta) -> list:
+    g = valve_response(s, order, theta[0], theta[1] if order == 2 else 1.0)
+    return [g * hold * data["voltage"], -s * data["pressure"], -data["pressure"]]
+
+
+def _fit_continuity(s, data, hold, rhs, weight, orders, bounds):
+    """(order, valve θ, (K_q, C, K_ce)) of the weighted continuity fit: each order's θ from
+    the best of a grid, refined by nonlinear least squares with the linear unknowns solved
+    inside; the second order kept when it lowers the cost by SECOND_ORDER_GAIN."""
+    from scipy.optimize import least_squares
+
+    def residual(order):
+        return lambda theta: _solve(_continuity_columns(s, data, hold, order, theta), rhs,
+                                    weight, bounds)[1]
+
+    fits = {}
+    candidates = {1: [(fv,) for fv in np.geomspace(20, 600, 40)],
+                  2: [(fv, z) for fv in np.geomspace(20, 600, 30) for z in (0.3, 0.5, 0.7, 1.0)]}
+    for order in orders:
+        fun = residual(order)
+        best = min(candidates[order], key=lambda th: float(np.sum(fun(th) ** 2)))
+        lo, hi = ([5.0], [5000.0]) if order == 1 else ([5.0, 0.1], [5000.0, 2.0])
+        opt = least_squares(fun, best, bounds=(lo, hi), x_scale=[best[0]] + [0.1] * (order - 1))
+        fits[order] = (float(np.sum(opt.fun ** 2)), opt.x)
+    order = orders[0]
+    if len(fits) == 2:
+        order = 2 if (fits[2][0] < SECOND_ORDER_GAIN * fits[1][0] and fits[2][1][1] < 1.2) else 1
+    theta = fits[order][1]
+    x = _solve(_continuity_columns(s, data, hold, order, theta), rhs, weight, bounds)[0]
+    return order, theta, x
+
+
+def continuity_weight(s, data, rel, hold, rhs, order, theta, x) -> np.ndarray:
+    """1/σ of the continuity residual K_q G_v U − A V − (C s + K_ce) P at each bin (§3.2).
+
+    Each cross-spectrum's random error is its magnitude over its reliability (√(γ²/(1 − γ²)),
+    :func:`reliability`); the three are independent estimates, so their variances add, each
+    scaled by the term's coefficient at the given fit. Where the flow nearly all goes into
+    the oil (above the oil column, A V a small difference of two large terms) a bin's relative
+    error of A V says little about how well it is known; this weight says how much.
+    """
+    g = valve_response(s, order, theta[0], theta[1] if order == 2 else 1.0)
+    var = (np.abs(x[0] * g * hold * data["voltage"]) ** 2 / rel["voltage"] ** 2
+           + np.abs(rhs) ** 2 / rel["velocity"] ** 2
+           + np.abs((x[1] * s + x[2]) * data["pressure"]) ** 2 / rel["pressure"] ** 2)
+    return 1.0 / np.sqrt(var)
 
 
 def oil_column(hyd: HydraulicsFit, area: float, mass: float) -> tuple[float, float]:
