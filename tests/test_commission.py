@@ -116,3 +116,67 @@ def test_a_table_carrying_a_specimen_gives_its_valve_flow_gain_and_oil_complianc
     mech = F.fit_mechanics(m.frequency, m.spectra, m.coherence, area, low=20.0, high=150.0)
     # above the specimen's 4 Hz only the table's own 100 kg moves with the actuator
     assert mech.total_mass == pytest.approx(truth.payload.table_mass, rel=0.03)
+
+
+def test_the_continuity_weight_is_the_residuals_random_error():
+    """Spectra of a known continuity equation, each perturbed by complex Gaussian noise of the
+    size its reliability states (|X|/√(γ²/(1 − γ²))): at the truth the weighted residual has
+    unit variance, as 1/σ should give, bin by bin across realisations."""
+    rng = np.random.default_rng(7)
+    f = np.linspace(2.0, 100.0, 400)
+    s = 2j * np.pi * f
+    kq, c, kce, area, fv, zv = 2e-5, 2e-14, 7e-12, 1e-4, 76.0, 0.67
+    hold = np.ones_like(s)
+    p = 1e5 * np.exp(1j * f / 9.0)  # any pressure; velocity and command then follow
+    g = F.valve_response(s, 2, fv, zv)
+    v = (kq * g * 1.0 - (c * s + kce) * p) / area
+    u = np.ones_like(s)
+    coherence = {"voltage": np.full(f.size, 0.999), "velocity": 0.5 + 0.49 * np.cos(f / 30.0),
+                 "pressure": np.full(f.size, 0.95)}
+    rel = {k: F.reliability(coherence[k]) for k in coherence}
+    clean = {"voltage": u, "velocity": v, "pressure": p}
+    w = F.continuity_weight(s, clean, rel, hold, area * v, 2, (fv, zv), (kq, c, kce))
+    z = []
+    for _ in range(400):
+        noisy = {k: x + np.abs(x) / rel[k] * (rng.standard_normal(f.size)
+                                              + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+                 for k, x in clean.items()}
+        e = kq * g * noisy["voltage"] - area * noisy["velocity"] - (c * s + kce) * noisy["pressure"]
+        z.append(np.abs(e * w) ** 2)
+    per_bin = np.mean(z, axis=0)
+    assert np.all(np.abs(per_bin - 1.0) < 0.25)  # 400 draws: σ of a bin's mean is 0.05
+    assert np.mean(per_bin) == pytest.approx(1.0, abs=0.02)
+
+
+def test_a_small_table_with_a_leaky_oil_column_gives_its_valve_and_oil_column():
+    """Tuning table 3023 of the benchmark's family (35 kg, second-order 76.5 Hz valve at
+    ζ 0.67, 52.9 Hz oil column at ζ_h 0.52): at low frequency the valve's lag trades with the
+    leakage, and the relative-error weighting chose a 55 Hz valve with stiff oil (−29 %,
+    +49 %). Weighted by the residual's random error it finds both (docs/commissioning.md §3.2);
+    the old weighting (no reweighting) fails here, so this test can."""
+    from shaketest.bench.commissioning import draw_table
+
+    truth, ds = draw_table(3023)
+    table = Opaque(SimBackend(with_controller_of(truth, probe_settings(ds)), PROBE_CONTROLLER,
+                              3023))
+    with table:
+        m = measure(table, ds.controller_mass, ProbeConfig())
+    h = ds.controller_hydraulics
+    area, dt = h.piston_area, 1.0 / ds.timing.control_rate
+
+    def errors():
+        hyd = F.fit_hydraulics(m.frequency, m.spectra, m.coherence, area, dt, high=100.0,
+                               compliance=h.volume / (4 * h.bulk_modulus))
+        oil = F.oil_column(hyd, area, truth.payload.total_mass)[0]
+        return (hyd.valve_order, hyd.valve_bandwidth.value / truth.valve.bandwidth - 1,
+                oil / truth.derived()["oil-column frequency"] - 1)
+
+    order, valve, oil = errors()
+    assert order == 2 and abs(valve) < 0.03 and abs(oil) < 0.02
+    reweights = F.REWEIGHTS
+    try:
+        F.REWEIGHTS = 0
+        _, valve_before, oil_before = errors()
+    finally:
+        F.REWEIGHTS = reweights
+    assert abs(valve_before) > 0.1 and abs(oil_before) > 0.05
