@@ -84,16 +84,23 @@ COMMISSION_TWIN_CHECK_S = 30.0
 #: most runs the twin check plays for one controller (members × the friction observers'
 #: back-offs, docs/commissioning.md §6.4) before it marks the controller not designed
 COMMISSION_TWIN_CHECK_PLAYS = 16
+#: continuity refits weighted by the residual's random error at the fit before
+#: (docs/commissioning.md §3.2): two settle the weight (a third moved no tuning table's valve
+#: by 0.01 %)
+COMMISSION_CONTINUITY_REWEIGHTS = 2
 #: unseen tables of `shaketest bench --only commissioning` (held-out seeds): each is
 #: commissioned, runs 3 records × 3 controllers and El Centro once rehearsed, 4–6 min here
 BENCH_COMMISSION_TABLES = 3
 #: first held-out seed of the commissioning benchmark (`--first-seed`): seeds 0–3 and 3000–3299
-#: are tuning, 1000–1002 were run with an earlier version of the method, 2000–2019 were the first
-#: held-out set and have all been looked at since; 2020 up are held out (docs/commissioning.md §8)
-BENCH_COMMISSION_HELD_OUT_SEED = 2020
+#: are tuning, 1000–1002 were run with an earlier version of the method, 2000–2019 and 2020–2039
+#: were the first and second held-out sets and have all been looked at since; 2040 up are held
+#: out (docs/commissioning.md §8)
+BENCH_COMMISSION_HELD_OUT_SEED = 2040
 #: held-out family tables with a specimen in `shaketest bench --only amplitude` (besides the
 #: issue's two specimens); each runs a sweep, a beat and a sine, about 30 s here
 BENCH_AMPLITUDE_TABLES = 6
 #: tables `shaketest bench --only commissioning` runs at once: one, so a table's timings are
 #: its own on a shared machine (--workers N for a quicker, noisier pass)
 BENCH_COMMISSION_WORKERS = 1
+#: how often the masses and the friction are refitted in turn from the same runs (§3.3)
+COMMISSION_REFIT_PASSES = 6
