@@ -111,6 +111,22 @@ def test_a_file_missing_part_of_the_interface_is_refused_in_one_line(tmp_path, c
     assert registry.names() == before  # nothing half-registered
 
 
+@pytest.mark.parametrize("returned, why", [("[[gains.kp]]", "not shape (1, 1)"),
+                                            ("[float('nan')]", "with a NaN or inf"),
+                                            ("['kp']", "must return an array of floats")])
+def test_a_parameter_vector_that_is_no_vector_of_floats_is_refused(tmp_path, returned, why,
+                                                                   clean_registry):
+    from shaketest.backends.sim import SimBackend
+
+    path = tmp_path / "law.py"
+    path.write_text(GOOD.replace("return np.array([gains.kp])", f"return {returned}"),
+                    encoding="utf-8")
+    with pytest.raises(InputError) as exc:
+        SimBackend("paper", str(path))
+    assert str(exc.value).startswith(f"{path}: parameter_vector must return")
+    assert why in str(exc.value)
+
+
 def test_the_cli_refuses_a_bad_file_before_anything_is_written(tmp_path, capsys,
                                                                clean_registry):
     path = tmp_path / "law.py"

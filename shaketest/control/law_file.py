@@ -224,11 +224,37 @@ def _compile(module, where: str) -> None:
                          f"({', '.join(STEP_ARGS)}) -> float: {_one_line(exc)}") from exc
 
 
+#: the module attribute holding :func:`_checked_parameters` of the law's ``parameter_vector``
+CHECKED_PARAMETERS = "_shaketest_parameter_vector"
+
+
+def _checked_parameters(parameter_vector, where: str):
+    """``parameter_vector`` whose result is refused unless it is a finite 1-D float array
+    (the kernel reads ``cp`` as contiguous float64; anything else would fail inside numba)."""
+    import numpy as np
+
+    def checked(gains, plant):
+        try:
+            cp = np.ascontiguousarray(parameter_vector(gains, plant), dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: parameter_vector must return an array of floats "
+                             f"({_one_line(exc)})") from None
+        if cp.ndim != 1 or not np.all(np.isfinite(cp)):
+            raise InputError(f"{where}: parameter_vector must return a 1-D array of finite "
+                             f"floats, not shape {cp.shape}"
+                             + ("" if cp.ndim != 1 else " with a NaN or inf"))
+        return cp
+
+    return checked
+
+
 def _entry(module, name: str, module_name: str, source: Path | None) -> registry.Controller:
     digest = hashlib.sha256(source.read_bytes()).hexdigest() if source is not None else None
+    setattr(module, CHECKED_PARAMETERS,
+            _checked_parameters(module.parameter_vector, str(source or module_name)))
     return registry.Controller(
         name=name, help=getattr(module, "HELP", f"a control law from {source or module_name}"),
-        module=module_name, gains="Gains", step="step",
+        module=module_name, gains="Gains", step="step", parameter_vector=CHECKED_PARAMETERS,
         linear_law=f"{module_name}:linear_law" if hasattr(module, "linear_law") else None,
         observers=tuple(getattr(module, "OBSERVERS", ())),
         may_be_zero=tuple(getattr(module, "MAY_BE_ZERO", ())),
