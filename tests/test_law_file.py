@@ -295,3 +295,23 @@ def test_a_campaign_on_a_process_pool_runs_a_law_from_a_file(tmp_path, clean_reg
     assert set(sources) == {"p-only", "pid"}
     assert sources["p-only"]["controller_file"] == str(EXAMPLE)
     assert "controller_file" not in sources["pid"]
+
+
+def test_a_run_is_not_resumed_with_an_edited_law(tmp_path, clean_registry):
+    from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
+    from shaketest.chain.iterate import IterateConfig
+    from shaketest.chain.pretest import PretestConfig
+
+    law = tmp_path / "p_only.py"
+    law.write_text(GOOD, encoding="utf-8")
+    test = EarthquakeTest(record="northridge-sylmar-090", pga_g=0.1, controller=str(law),
+                          config=IterateConfig(iterations=1, band=(0.5, 20.0)),
+                          pretest=PretestConfig(band=(0.5, 20.0), duration=20.0))
+    out = tmp_path / "run.h5"
+    run_earthquake_test(test, out)
+    run_earthquake_test(test, out, resume=True)  # the same file: it goes on
+    law.write_text(GOOD.replace("kp: float = 1000.0", "kp: float = 1500.0"), encoding="utf-8")
+    with pytest.raises(InputError, match="resume file was played by a controller file of "
+                                         "SHA-256 [0-9a-f]{64} but this command's is "
+                                         "[0-9a-f]{64}"):
+        run_earthquake_test(test, out, resume=True)

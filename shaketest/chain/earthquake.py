@@ -229,6 +229,18 @@ def _require_room(output, run, info, samples=None, passes=None) -> None:
     require_room(output, 2 * final - per_pass)
 
 
+def _require_same_law(path, source: dict, info) -> None:
+    """Refuse to continue a run with a control law whose file changed since (the same
+    ``NAME``, other bytes: control/law_file.py records their SHA-256); shipped laws have none."""
+    stored = ((source or {}).get("backend") or {}).get("controller_sha256")
+    asked = info.provenance.get("controller_sha256")
+    if stored != asked:
+        raise InputError(f"{path}: resume file was played by a controller file of SHA-256 "
+                         f"{stored or 'none (a shipped controller)'} but this command's is "
+                         f"{asked or 'none (a shipped controller)'}; resume with the same "
+                         f"law file or start a new --output")
+
+
 def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
                         on_iteration=None, on_frame=None) -> IterationRun:
     """Run (or resume) the test and keep ``output`` written after every pass.
@@ -263,6 +275,7 @@ def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
 
     if resume:
         run, initial, source = resume_run(output, params)
+        _require_same_law(output, source, info)
         run.acceptance = spec
         conditioning = run.reference.meta["conditioning"]
         _require_room(output, run, info)
