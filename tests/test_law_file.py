@@ -285,7 +285,11 @@ def test_a_campaign_on_a_process_pool_runs_a_law_from_a_file(tmp_path, clean_reg
     plan = tmp_path / "plan.toml"
     plan.write_text(f'[defaults]\nkind = "sine"\namplitude_g = 0.1\nfreq_hz = 2.0\n\n'
                     f'[matrix]\ncontroller = ["{EXAMPLE}", "pid"]\n', encoding="utf-8")
+    other = tmp_path / "other.py"  # a file of the same NAME, loaded and unregistered before
+    other.write_text(GOOD, encoding="utf-8")
+    registry.unregister(law_file.load_file(other))
     campaign = load_campaign(plan)
+    assert law_file.loaded_files() == (str(EXAMPLE),)  # the workers load this one only
     result = run_campaign(campaign, tmp_path / "out", workers=2)  # the workers load the file
     assert [o.status for o in result.outcomes] == ["done", "done"], result.outcomes
     sources = {}

@@ -283,8 +283,8 @@ def load_file(path) -> str:
         raise InputError(f"{path}: no such controller file (--controller takes "
                          f"{registry.choices_text()} or a .py file written to {DOC})")
     path = path.resolve()
-    if str(path) in _LOADED and _LOADED[str(path)] in registry.names():
-        kept = registry.get(_LOADED[str(path)])
+    kept = _registered(str(path))
+    if kept is not None:
         if kept.source_sha256 == hashlib.sha256(path.read_bytes()).hexdigest():
             return kept.name
         registry.unregister(kept.name)  # edited while this process runs: load the new one
@@ -369,9 +369,19 @@ def gains_of(plant, entry: registry.Controller):
     return entry.code().gains() if gains is None else gains
 
 
+def _registered(path: str) -> registry.Controller | None:
+    """The entry this process registered from the file ``path`` (resolved), if it still is
+    registered (a name unregistered since may now be another file's)."""
+    name = _LOADED.get(path)
+    if name is None or name not in registry.names():
+        return None
+    entry = registry.get(name)
+    return entry if entry.source_file == path else None
+
+
 def loaded_files() -> tuple[str, ...]:
-    """The law files loaded in this process (for a worker process to load them too)."""
-    return tuple(p for p, n in _LOADED.items() if n in registry.names())
+    """The law files registered in this process (for a worker process to load them too)."""
+    return tuple(p for p in _LOADED if _registered(p) is not None)
 
 
 def load_files(paths) -> None:
