@@ -16,7 +16,7 @@ from pathlib import Path
 
 #: the benchmark's sections, in the order they run and print
 SECTIONS = ("kernel", "iterate", "chain", "rig", "campaign", "campaign-scale", "limits",
-            "multiaxis", "commissioning", "amplitude", "yielding")
+            "multiaxis", "commissioning", "amplitude", "yielding", "yielding-floor")
 
 
 def elcentro_wall_time() -> dict:
@@ -79,6 +79,8 @@ STEPS = {
     "commissioning": ("commissioning: unseen tables commissioned, then run",),
     "amplitude": ("amplitude: sine, beat and sweep through lightly damped specimens",),
     "yielding": ("yielding: staged levels and the first full-level run on yielding specimens",),
+    "yielding-floor": ("yielding-floor: the first full-level run's error split into noise and "
+                       "repeatable parts",),
 }
 
 
@@ -158,4 +160,11 @@ def run_all(sections=SECTIONS, on_step=None, commissioning: dict | None = None,
         say(STEPS["yielding"][0])
         out["yielding"] = yielding_bench.run(**(yielding or {}), on_case=lambda name: say(
             f"yielding: {name}"))
+    if "yielding-floor" in sections:
+        from . import yielding_floor
+
+        say(STEPS["yielding-floor"][0])
+        out["yielding-floor"] = yielding_floor.run(
+            cases=(yielding or {}).get("cases") or yielding_floor.CASES,
+            on_case=lambda name: say(f"yielding-floor: {name}"))
     return out

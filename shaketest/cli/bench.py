@@ -230,7 +230,8 @@ def register(app: typer.Typer) -> None:
                   "tables' truth and data-sheet files, a commissioning script and a campaign "
                   "plan into this folder, and run nothing."),
               cases: int = typer.Option(None, "--cases", min=1, help="yielding: the first "
-                                        "CASES report cases only (default all 24)."),
+                                        "CASES report cases only (default all 24; "
+                                        "yielding-floor: default 4)."),
               json_out: bool = JSON):
         """Real-time factors, El Centro wall time, rig overhead, campaign speed-up, limit check,
         unseen tables commissioned."""
@@ -303,3 +304,10 @@ def register(app: typer.Typer) -> None:
 
             console.print("README table:", highlight=False)
             console.print(markdown(y["rows"]), markup=False, highlight=False, soft_wrap=True)
+        if "yielding-floor" in results:
+            from ..bench.yielding_floor import markdown as floor_markdown
+
+            console.print("first full-level run's in-band error, split (bench/yielding_floor.py):",
+                          highlight=False)
+            console.print(floor_markdown(results["yielding-floor"]), markup=False,
+                          highlight=False, soft_wrap=True)
