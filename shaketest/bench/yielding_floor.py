@@ -38,12 +38,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import BENCH_YIELDING_FLOOR_SEED_OFFSET as OTHER_SEED
 from ..defaults import CONTROLLER
 
 #: report cases the section plays unless ``--cases`` says otherwise (about 5 min each here)
 CASES = 4
-#: seed offset of the second noise realisation of the same drive
-OTHER_SEED = 1000
 #: the plays of one case (module doc), in the order they are printed
 PLAYS = ("noisy", "other_seed", "quiet", "oracle_quiet", "oracle_noisy", "online",
          "staged_quiet")

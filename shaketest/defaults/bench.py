@@ -65,3 +65,6 @@ BENCH_COMMISSION_PASSES = 5
 BENCH_PLATEN_PASSES = 5
 #: passes of the yielding benchmark at each reduced level
 BENCH_YIELDING_PASSES = 2
+#: seed offset of the second noise realisation `bench --only yielding-floor` plays the same
+#: full-level drive with (any offset gives independent noise; this one is far from the passes')
+BENCH_YIELDING_FLOOR_SEED_OFFSET = 1000
