@@ -17,6 +17,8 @@ require_table_accepts`) and the table runs again on every frame.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..errors import InputError, LimitError
@@ -73,6 +75,27 @@ def axis_info(inner: BackendInfo, axis: str) -> BackendInfo:
         drive_channels=(axis,), specimen_limits=inner.specimen_limits)
 
 
+def specimen_modes(params, axis: str):
+    """The 2-DOF specimen of the multi-axis table ``params`` (MultiAxisParams) as seen from a
+    drive along ``axis``: its modes along the principal axes φ₁ = (cos α, sin α), φ₂ =
+    (−sin α, cos α) (docs/multiaxis.md §3), each reached by the axis's component along it,
+    rigid vertically (:class:`~shaketest.safety.specimen.ModalSpecimen`); None without one."""
+    import math
+
+    from ..safety.specimen import ModalSpecimen, Specimen
+
+    sp = getattr(params, "specimen", None)
+    if sp is None:
+        return None
+    u = {"x": (1.0, 0.0), "y": (0.0, 1.0), "z": (0.0, 0.0)}[axis]
+    c, s = math.cos(sp.angle), math.sin(sp.angle)
+    shapes = ((c, s), (-s, c))
+    return ModalSpecimen(tuple(Specimen(sp.mass, f, z) for f, z in
+                               zip(sp.frequencies, sp.dampings, strict=True)),
+                         tuple(u[0] * a + u[1] * b for a, b in shapes),
+                         rigid=1.0 if axis == "z" else 0.0)
+
+
 class AxisView(Backend):
     """Axis ``axis`` (None: the first translation) of the multi-channel ``table``.
 
@@ -92,6 +115,12 @@ class AxisView(Backend):
         self.index = inner.drive_channels.index(self.axis)
         self.n_drive = len(inner.drive_channels)
         self.info = axis_info(inner, self.axis)
+        modes = specimen_modes(getattr(getattr(getattr(table, "table", None), "sim", None),
+                                       "params", None), self.axis)
+        if modes is not None:  # the simulator's 2-DOF specimen, judged before a test moves
+            self.info = dataclasses.replace(
+                self.info, specimen_modes=modes,
+                provenance={**self.info.provenance, "specimen_modes": modes.as_dict()})
         self.aliases = dict(self.info.provenance["axis_channels"])
         self._open = False
 

@@ -19,7 +19,7 @@ from ..errors import BackendError, InputError
 from ..live import channel as live
 from ..safety.interlocks import Interlocks, InterlockTrip
 from ..safety.limits import Specimen, TableLimits, require_within_limits
-from ..safety.specimen import SpecimenLimits
+from ..safety.specimen import ModalSpecimen, SpecimenLimits
 from ..safety.storey_drift import StoreyModel
 from ..signals.trace import Trace
 
@@ -69,6 +69,10 @@ class BackendInfo:
         A yielding specimen's storeys and declared storey drift limit
         (:mod:`shaketest.safety.storey_drift`): drives are checked against the limit before
         they play; None: no yielding specimen.
+    specimen_modes : ModalSpecimen or None
+        A specimen of several modes seen along the one axis a stage drives (a multi-axis
+        table's 2-DOF specimen, :class:`~shaketest.backends.axis_view.AxisView`): its limits
+        are checked as an SDOF specimen's are (:attr:`specimen_model`); None: none.
     """
 
     name: str
@@ -85,6 +89,13 @@ class BackendInfo:
     specimen_limits: SpecimenLimits | None = None
     piston_area: float | None = None
     storeys: StoreyModel | None = None
+    specimen_modes: ModalSpecimen | None = None
+
+    @property
+    def specimen_model(self) -> Specimen | ModalSpecimen | None:
+        """The specimen whose predicted response is judged against its limits: the SDOF
+        ``specimen``, else ``specimen_modes``."""
+        return self.specimen if self.specimen is not None else self.specimen_modes
 
 
 @dataclass

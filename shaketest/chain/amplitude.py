@@ -158,9 +158,9 @@ def fitted_amplitude(drive, command: np.ndarray, info, amplitude: float, what: s
 
     scale = fit_scale(drive, info.limits, info.moving_mass, info.friction_force, STROKE_MARGIN,
                       what, specimen=info.specimen).scale
-    if info.specimen is not None:
+    if info.specimen_model is not None:
         lim = info.specimen_limits or SpecimenLimits()
-        p = predict_specimen((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen)
+        p = predict_specimen((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen_model)
         scale = min(scale, STROKE_MARGIN * lim.acceleration / p.acceleration,
                     STROKE_MARGIN * lim.relative_displacement / p.drift)
     return amplitude * min(1.0, scale)

@@ -140,7 +140,7 @@ def sine_ramp_seconds(info) -> float | None:
     after the end; None on a rigid table (the ramps of :data:`RAMP_CYCLES` cycles)."""
     from ..defaults import SINE_HOLD_TIME_CONSTANTS
 
-    sp = info.specimen
+    sp = info.specimen_model  # a multi-axis table's 2-DOF specimen: its mode most excited
     return None if sp is None else SINE_HOLD_TIME_CONSTANTS / (
         2 * np.pi * sp.frequency * sp.damping)
 
@@ -208,7 +208,7 @@ def sine_guard(spec: SineSpec, info, window_npts: int, on_frame=None):
     unit, _ = sine_drive(SineSpec(spec.freq, (2 * np.pi * spec.freq) ** 2), info.fs,
                          ramp_seconds=sine_ramp_seconds(info))
     command = spec.amplitude * unit.data  # A e(t) sin ωt: the drive's envelope and carrier
-    limit = None if info.specimen is None else _specimen_limit(info)
+    limit = None if info.specimen_model is None else _specimen_limit(info)
     return OvershootGuard(command, 2 * np.pi * spec.freq * t, spec.amplitude,
                           f"sine {spec.freq:g} Hz at {spec.amplitude / G:.3g} g",
                           "specimen_acceleration" if "specimen_acceleration" in info.channels
@@ -262,9 +262,9 @@ def run_sine(backend: Backend, spec: SineSpec, on_frame=None) -> SineResult:
         live.stage("sine", fs=info.fs, reference=-guard.command, freq=spec.freq,  # ÿ = −ω²y
                    amplitude=spec.amplitude, window=[start, stop])
     table = guard.command * (1.0 + AMPLITUDE_OVERSHOOT)  # the most the guard lets through
-    require_specimen_within(table, info.fs, info.specimen, info.specimen_limits, what,
+    require_specimen_within(table, info.fs, info.specimen_model, info.specimen_limits, what,
                             spec.amplitude, storeys=info.storeys)
-    if info.specimen is not None:  # a resonant specimen: the amplitude loop (§3a)
+    if info.specimen_model is not None:  # a resonant specimen: the amplitude loop (§3a)
         drive, response = _closed_loop(backend, spec, gain, what, on_frame)
     else:  # a rigid table plays the drive as made (and as the golden artifacts hold it)
         from .amplitude import GUARD_FRAME_SECONDS
@@ -295,7 +295,7 @@ def _closed_loop(backend: Backend, spec: SineSpec, gain: complex | None, what: s
     info = backend.info
     rigid, _ = sine_drive(spec, info.fs, ramp_seconds=sine_ramp_seconds(info))
     guard = sine_guard(spec, info, rigid.npts)
-    sp = info.specimen
+    sp = info.specimen_model
     loop = SineLoop(rigid.data, guard.command, guard.phase, abs(gain) if gain else 1.0, info,
                     frame_s=0.2, hold_s=SINE_HOLD_TIME_CONSTANTS / (
                         2 * np.pi * sp.frequency * sp.damping),

@@ -136,17 +136,73 @@ class SpecimenPrediction:
     drift_time: float
 
 
-def predict_specimen(table_acceleration: np.ndarray, fs: float,
-                     specimen: Specimen) -> SpecimenPrediction:
-    """The specimen's peak response to a table acceleration (m/s², from rest, at ``fs``)."""
-    acc = np.abs(specimen_acceleration(table_acceleration, fs, specimen))
-    drift = np.abs(specimen_drift(table_acceleration, fs, specimen))
+@dataclass(frozen=True)
+class ModalSpecimen:
+    """A specimen of several modes driven along one direction of the table: a multi-axis
+    table's 2-DOF specimen on one axis (docs/multiaxis.md §3, §11).
+
+    Mode j is the base-excited SDOF ``modes[j]`` (its mass, fixed-base frequency and damping)
+    along its shape φⱼ; the table's acceleration a(t) along the driven direction u reaches it
+    as pⱼ a(t), ``participations[j]`` = u·φⱼ; ``rigid`` is the share of u along which no mode
+    moves (the specimen follows the table there: 1 for a planar specimen driven vertically).
+    The specimen's absolute acceleration is the vector Σⱼ φⱼ pⱼ aⱼ(t) + rigid a(t) û and its
+    drift Σⱼ φⱼ pⱼ xⱼ(t), aⱼ and xⱼ the modes' responses to a(t); their magnitudes are judged.
+    """
+
+    modes: tuple[Specimen, ...]
+    participations: tuple[float, ...]
+    rigid: float = 0.0
+
+    @property
+    def frequency(self) -> float:
+        """The mode most excited, Hz (for messages)."""
+        return self.dominant.frequency
+
+    @property
+    def damping(self) -> float:
+        return self.dominant.damping
+
+    @property
+    def dominant(self) -> Specimen:
+        return self.modes[int(np.argmax(np.abs(self.participations)))]
+
+    def describe(self) -> str:
+        return ", ".join(f"{m.frequency:g} Hz at {100 * m.damping:g} % damping × {abs(p):.3g}"
+                         for m, p in zip(self.modes, self.participations, strict=True))
+
+    def as_dict(self) -> dict:
+        return {"modes": [m.as_dict() for m in self.modes],
+                "participations": list(self.participations), "rigid": self.rigid}
+
+    def predict(self, table_acceleration: np.ndarray, fs: float) -> SpecimenPrediction:
+        """Peaks of the magnitudes of the absolute acceleration (m/s²) and drift (m)."""
+        a = np.asarray(table_acceleration, dtype=float)
+        acc2, drift2 = (self.rigid * a) ** 2, np.zeros_like(a)
+        for mode, p in zip(self.modes, self.participations, strict=True):
+            if p != 0.0:
+                acc2 = acc2 + (p * specimen_acceleration(a, fs, mode)) ** 2
+                drift2 = drift2 + (p * specimen_drift(a, fs, mode)) ** 2
+        return _peaks(np.sqrt(acc2), np.sqrt(drift2), fs)
+
+
+def _peaks(acc: np.ndarray, drift: np.ndarray, fs: float) -> SpecimenPrediction:
     i, j = int(np.argmax(acc)), int(np.argmax(drift))
     return SpecimenPrediction(float(acc[i]), i / fs, float(drift[j]), j / fs)
 
 
+def predict_specimen(table_acceleration: np.ndarray, fs: float,
+                     specimen: Specimen | ModalSpecimen) -> SpecimenPrediction:
+    """The specimen's peak response to a table acceleration (m/s², from rest, at ``fs``)."""
+    if isinstance(specimen, ModalSpecimen):
+        return specimen.predict(table_acceleration, fs)
+    acc = np.abs(specimen_acceleration(table_acceleration, fs, specimen))
+    drift = np.abs(specimen_drift(table_acceleration, fs, specimen))
+    return _peaks(acc, drift, fs)
+
+
 def require_specimen_within(table_acceleration: np.ndarray, fs: float,
-                            specimen: Specimen | None, limits: SpecimenLimits | None,
+                            specimen: Specimen | ModalSpecimen | None,
+                            limits: SpecimenLimits | None,
                             what: str, amplitude: float,
                             storeys=None) -> SpecimenPrediction | None:
     """Refuse, before anything moves, a test whose specimen would exceed its limits.
@@ -181,8 +237,9 @@ def require_specimen_within(table_acceleration: np.ndarray, fs: float,
                      f"{1e3 * limits.relative_displacement:.3g} mm limit"))
     if over:
         scale = min(s for s, _ in over)
-        raise LimitError(f"{what} refused: the specimen ({specimen.frequency:g} Hz, "
-                         f"{100 * specimen.damping:g} % damping) would exceed "
+        which = (specimen.describe() if isinstance(specimen, ModalSpecimen) else
+                 f"{specimen.frequency:g} Hz, {100 * specimen.damping:g} % damping")
+        raise LimitError(f"{what} refused: the specimen ({which}) would exceed "
                          f"[specimen.limits]: " + "; ".join(t for _, t in over)
                          + f"; lower the amplitude to at most "
                            f"{0.999 * scale * amplitude / G:.3g} g")

@@ -211,7 +211,7 @@ def beat_guard(backend: Backend, spec: BeatSpec, bd: BeatDrive, channel: str | N
                           info.moving_mass, info.friction_force, what=what,
                           specimen=info.specimen)
     command = bd.command.data
-    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
+    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen_model,
                             info.specimen_limits, what, spec.amplitude, storeys=info.storeys)
     limit = (info.specimen_limits or SpecimenLimits()).acceleration
     player = BeatPlayer(spec, bd, info, c0, int(round(GUARD_FRAME_SECONDS * info.fs)), channel,

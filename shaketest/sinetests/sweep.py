@@ -212,7 +212,7 @@ class SweepPlayer:
         self.specimen_channel = specimen_channel
         self.specimen_limit = (None if specimen_channel is None else
                                (info.specimen_limits or SpecimenLimits()).acceleration)
-        sp = info.specimen  # its resonance's time constant 1/(ζωₙ) sets the hold (§3a)
+        sp = info.specimen_model  # its resonance's time constant 1/(ζωₙ) sets the hold (§3a)
         self.tau = 0.0 if sp is None else 1.0 / (2 * np.pi * sp.frequency * sp.damping)
         self.hold_seconds = control.hold * self.tau
         self._history: list[tuple[float, float]] = []  # (t, c*) of every update
@@ -374,7 +374,7 @@ def play_sweep(backend: Backend, spec: SweepSpec, control: SweepControl = SweepC
     require_within_limits(nominal_drive(timeline, spec), info.limits, info.moving_mass,
                           info.friction_force, what=what, specimen=info.specimen)
     command = spec.amplitude * timeline.envelope * np.sin(timeline.phase)
-    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen,
+    require_specimen_within((1 + AMPLITUDE_OVERSHOOT) * command, info.fs, info.specimen_model,
                             info.specimen_limits, what, spec.amplitude, storeys=info.storeys)
     player = SweepPlayer(timeline, spec, control, info, on_frame, specimen_channel)
     from ..live import channel as live
