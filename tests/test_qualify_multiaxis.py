@@ -63,8 +63,15 @@ def test_a_biaxial_plan_passes_with_independent_components(biaxial):
     assert abs(motions["correlation"]) <= 0.3 and motions["coherence_mean"] <= 0.5
     assert art.attrs["driven"] == ["x", "z"]
     assert art.attrs["stop_reason"].startswith("qualified")
-    for v in s["axes"].values():
-        assert any("no resonance search" in a for a in v["anomalies"])
+    # the resonance search is played on x alone (the first horizontal axis), z says so
+    assert not any("no resonance search" in a for a in s["axes"]["x"]["anomalies"])
+    assert any("no resonance search on this axis" in a and "on axis x alone" in a
+               for a in s["axes"]["z"]["anomalies"])
+    for which in ("pre-sweep", "post-sweep"):
+        sweep = read_artifact(out / "x" / f"{which}.h5", "sweep")
+        assert sweep.attrs["parameters"]["axis"] == "x"
+        assert sweep.attrs["source"]["axis"] == "x" and "cross_axis" in sweep.attrs
+        assert not (out / "z" / f"{which}.h5").exists()
     assert "at once" in (out / "report.html").read_text()
 
 

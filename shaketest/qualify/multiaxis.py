@@ -11,8 +11,9 @@ judged as on a single-axis table (:func:`shaketest.synthesis.verdict.judge_axis`
 axes' interplay on the last pass by the multi-axis judge
 (:func:`shaketest.signals.axes_criteria.judge_interplay`: coupling of the axes not tested,
 rotations, force fight, and the correlation and coherence of the achieved axes over the RRS's
-band). The resonance search is a single-axis sweep and is not played on a multi-axis table:
-each axis says so in its anomalies.
+band). The resonance search, before and after, is the plan's sweep on the plan's first
+horizontal axis alone (the others held at zero, :mod:`shaketest.backends.axis_view`), judged
+as on a single-axis table; every other axis says in its anomalies that it was not searched.
 """
 
 from __future__ import annotations
@@ -27,22 +28,37 @@ from .plan import QualifyPlan
 from .result import AxisRun, Complied, mark_complete, motion_durations, qualifies
 from .steps import Steps
 
-NO_SWEEP = ("no resonance search: the sweep plays on a single-axis table only, so the "
-            "specimen's frequencies before and after the test are not compared")
+NO_SWEEP = ("no resonance search on this axis: the sweep before and after the test is "
+            "played on axis {search} alone, the others held at zero")
 SYNTHESIS, ITERATE = "synthesis", "iterate"
 
 
-def simultaneous(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> tuple[list, dict]:
-    """Every axis of ``plan`` at once (module doc); ``rrs`` axis -> (RRS, its step). Returns
-    the per-axis runs and the simultaneous part of the result (``axes``, ``criteria``,
-    ``motions``, ``achieved``)."""
+def search_axis(axes) -> str:
+    """The axis the resonance search is played on: the plan's first horizontal one, else its
+    first."""
+    return next((a for a in axes if a in ("x", "y")), axes[0])
+
+
+def simultaneous(plan: QualifyPlan, steps: Steps, rrs: dict, note,
+                 search=None) -> tuple[list, dict]:
+    """Every axis of ``plan`` at once (module doc); ``rrs`` axis -> (RRS, its step);
+    ``search(axis, which, extra)`` plays the resonance search ``which`` (``pre-sweep``,
+    ``post-sweep``) on one axis and returns its step (None: no search). Returns the per-axis
+    runs and the simultaneous part of the result (``axes``, ``criteria``, ``motions``,
+    ``achieved``)."""
     from ..artifacts import read_artifact
     from ..report.axes_verdict import run_band
     from ..signals.axes_criteria import judge_interplay
     from ..signals.criteria import resolve_spec
+    from ..sinetests.sweep_result import read_resonances
 
     syn = _synthesis(plan, steps, rrs, note)
+    searched = search_axis(list(rrs)) if search is not None else None
+    pre = search(searched, "pre-sweep", {}) if search is not None else None
     path = steps.artifact(_iterate(plan, steps, rrs, syn, note))
+    post = (search(searched, "post-sweep", {"after": steps.digest(ITERATE)})
+            if search is not None else None)
+    sweeps = {} if pre is None else {"pre": steps.artifact(pre), "post": steps.artifact(post)}
     art = read_artifact(path, "iterate-mimo", allow_incomplete=True)
     entry, acc = _last_pass(art)
     stop = str(art.attrs.get("stop_reason", ""))
@@ -50,11 +66,16 @@ def simultaneous(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> tuple[list
     for axis, (r, _) in rrs.items():
         comp = syn["components"][axis]
         motion = steps.output / comp["file"]
-        verdict = judge_axis(axis, acc.channel(axis), r, motion_durations(motion, comp), [], [],
-                             plan.judge["frequency_shift"], plan.judge["share"],
-                             len(art.attrs["metrics"]), plan.judge["margin"])
-        runs.append(AxisRun(axis, verdict, r, {"iterate": path, "motion": motion},
-                            comp["notes"], stop, comp, [NO_SWEEP]))
+        here = axis == searched
+        before, after = ((read_resonances(sweeps["pre"]), read_resonances(sweeps["post"]))
+                         if here else ([], []))
+        verdict = judge_axis(axis, acc.channel(axis), r, motion_durations(motion, comp),
+                             before, after, plan.judge["frequency_shift"],
+                             plan.judge["share"], len(art.attrs["metrics"]),
+                             plan.judge["margin"])
+        files = {"iterate": path, "motion": motion, **(sweeps if here else {})}
+        runs.append(AxisRun(axis, verdict, r, files, comp["notes"], stop, comp,
+                            [] if here else [NO_SWEEP.format(search=searched)]))
     play = _interplay(acc, art.attrs["driven"], run_band(art), entry, rrs)
     return runs, {"axes": list(rrs), "criteria": judge_interplay(play, resolve_spec()),
                   "motions": syn["independence"],

@@ -30,9 +30,13 @@ SIMULTANEOUS = ("simultaneous: every axis of the plan played at once on the mult
                 "from statistically independent motions, through the multi-axis chain")
 
 
-def _table(plan: QualifyPlan, seed_offset: int = 0):
-    """A session on the plan's table; a simulator's noise seeded ``seed + seed_offset``."""
+def _table(plan: QualifyPlan, seed_offset: int = 0, axis: str | None = None):
+    """A session on the plan's table; a simulator's noise seeded ``seed + seed_offset``; with
+    ``axis``, that translation of a multi-axis table (backends/axis_view.py)."""
     t = plan.table
+    if axis is not None:
+        return make_backend(t["backend"], plant=t["plant"], controller=t["controller"],
+                            seed=t["seed"] + seed_offset, one_axis=True, axis=axis)
     return make_backend(t["backend"], plant=t["plant"], controller=t["controller"],
                         seed=t["seed"] + seed_offset, single_axis=True)
 
@@ -63,7 +67,11 @@ def run_qualification(plan: QualifyPlan, output, resume: bool = False,
 
             # the RRS of every axis first; the motions are made together, before anything moves
             rrs = {axis: _rrs(plan, steps, axis, note) for axis in plan.axes}
-            axes, together = simultaneous(plan, steps, rrs, note)
+
+            def search(axis, which, extra):  # the resonance search, on one axis (§5)
+                return _sweep(plan, steps, axis, which, extra, note, one_axis=True)
+
+            axes, together = simultaneous(plan, steps, rrs, note, search)
         else:
             # everything that reads a file or can refuse the plan, before the table moves
             ready = {axis: _prepare(plan, steps, axis, note) for axis in plan.axes}
@@ -155,7 +163,10 @@ def _axis(plan: QualifyPlan, steps: Steps, axis: str, rrs: RRS, motion: str, syn
 _motion_durations = motion_durations
 
 
-def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note) -> str:
+def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note,
+           one_axis: bool = False) -> str:
+    """The step ``<axis>/<which>``: the plan's sweep, on a single-axis table or (``one_axis``)
+    on that axis of a multi-axis table."""
     from ..sinetests.sweep import SweepSpec
     from ..sinetests.sweep_result import sweep_stage
 
@@ -172,7 +183,9 @@ def _sweep(plan, steps: Steps, axis: str, which: str, extra: dict, note) -> str:
     params = {"f_start_hz": s["from"], "f_stop_hz": s["to"], "rate_oct_per_min": s["rate"],
               "amplitude_g": s["amplitude"], "specimen_channel": s["specimen_channel"],
               **plan.table, "seed": plan.table["seed"] + offset, "qualify": which}
-    with _table(plan, offset) as table:
+    if one_axis:
+        params["axis"] = axis
+    with _table(plan, offset, axis if one_axis else None) as table:
         result = sweep_stage(table, SweepSpec(s["from"], s["to"], s["rate"],
                                               s["amplitude"] * G), params, path,
                              specimen_channel=s["specimen_channel"])
