@@ -43,14 +43,13 @@ def load_controller(ctx: typer.Context, param: typer.CallbackParam, value):
     """Register a ``--controller`` that is a law's ``.py`` file or an installed entry point
     (:mod:`shaketest.control.law_file`) before anything else runs, and pass on its name; a
     registered name passes as it is, an unknown one is refused where it is used."""
-    if value is None or ctx.resilient_parsing:
-        return value
+    if value is None or ctx.resilient_parsing or value in registry.names():
+        return value  # a shipped name: nothing to load (and nothing more imported)
     from ..control import law_file
 
     if law_file.is_law_file(value):
         return law_file.load_file(value)
-    if value not in registry.names():
-        law_file.load_entry_point(value)
+    law_file.load_entry_point(value)
     return value
 
 

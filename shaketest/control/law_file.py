@@ -31,7 +31,6 @@ import os
 import re
 import sys
 from dataclasses import is_dataclass
-from importlib import metadata
 from pathlib import Path
 
 from ..errors import InputError
@@ -301,6 +300,8 @@ def load_file(path) -> str:
 
 
 def _entry_point(name: str):
+    from importlib import metadata  # only for a name no shipped controller has
+
     try:
         found = metadata.entry_points(group=GROUP, name=name)
     except Exception:  # a broken installed distribution must not break a shipped name
