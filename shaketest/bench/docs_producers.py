@@ -125,6 +125,10 @@ RRS = "shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs-points.csv --json
 SYNTH = ("shaketest rrs ac156 --sds 0.9 --z-over-h 1 --output rrs.csv && shaketest synthesize "
          "--rrs rrs.csv --duration 30 --strong 20 --seed 0 --output motion.csv --json")
 API = "python examples/api_example.py api-out"
+#: docs/control-design.md §7: the law from a file against backstepping, the same 2 Hz sine
+SINE_LAW, SINE_LAW_BS = (f"shaketest sine --controller {c} --plant paper --freq 2 --amplitude 0.1 "
+                         f"--output sine-law-{n}.h5 --json" for c, n in (
+                             ("examples/controllers/p_only.py", "p-only"), ("backstepping", "bs")))
 QUALIFY = "shaketest qualify examples/ac156.toml --output qualify-ac156 --json"
 YIELDING = "python examples/yielding_specimen.py yielding-out"
 
@@ -147,6 +151,16 @@ def _sine_lab(bs: Output, pid: Output, tvc: Output) -> str:
                                                                ("tvc", tvc))}
     return (f"backstepping gives {thd['bs']:.1f} % against {thd['pid']:.1f} % for PID; the "
             f"three-variable controller (`--controller tvc`) gives {thd['tvc']:.1f} % on `paper`")
+
+
+def _law_file(law: Output, bs: Output) -> str:
+    m, b = law.json(), bs.json()
+    return (f"comes out at {m['acc_fundamental_g']:.4f} g "
+            f"({abs(m['acc_fundamental_g'] / 0.1 - 1) * 100:.1f} % "
+            f"{'low' if m['acc_fundamental_g'] < 0.1 else 'high'}); the P loop, which does not "
+            f"compensate friction, shows the stick-slip as acceleration distortion: "
+            f"{m['acc_thd_fundamental_pct']:.1f} % of the fundamental, against "
+            f"{b['acc_thd_fundamental_pct']:.2f} % for backstepping on the same sine")
 
 
 def _sweep_json(out: Output) -> str:
@@ -382,6 +396,7 @@ PRODUCERS: dict[str, Producer] = {
     "trs-points": Producer((SYNTH,), _trs_points),
     "rrs-points": Producer((RRS,), _rrs_points),
     "api-example": Producer((API,), _api),
+    "control-design-law-file": Producer((SINE_LAW, SINE_LAW_BS), _law_file),
     "readme-synth-range": Producer((SYNTH,), _synth_range),
     "readme-qualify": Producer((QUALIFY,), _qualify),
     "readme-amplitude": Producer((AMPLITUDE,), _amplitude, cheap=False),
