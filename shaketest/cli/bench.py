@@ -220,7 +220,7 @@ def register(app: typer.Typer) -> None:
                                          "--first-seed up)."),
               first_seed: int = typer.Option(BENCH_COMMISSION_HELD_OUT_SEED, "--first-seed",
                                              min=0, help="commissioning: the first table's "
-                                             "seed (the held-out set's, defaults.py)."),
+                                             "seed (the held-out set's, shaketest/defaults)."),
               workers: int = typer.Option(BENCH_COMMISSION_WORKERS, "--workers", min=1,
                                           help="commissioning: tables run at once."),
               keep: Path = typer.Option(None, "--keep", help="commissioning: JSON-lines file "
