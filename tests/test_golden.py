@@ -1,4 +1,6 @@
-"""The single-axis chain's artifacts are bit-identical to the golden digests (tests/golden/).
+"""The single-axis chain's artifacts are bit-identical to the golden digests (tests/golden/), and
+so are the multi-axis chain's (tests/golden/multiaxis.json: a short biaxial run with Y held and
+one on biaxial-lab with both components, backstepping, two passes each).
 
 On a platform that has digests (same numpy, scipy, numba, llvmlite and CPU: the reference file,
 or one under tests/golden/platforms/ made from the same code), every dataset and attribute must
@@ -17,7 +19,14 @@ import warnings
 
 import numpy as np
 import pytest
-from golden.golden import GOLDEN_FILE, platform_digests, platform_fingerprint, run_chain
+from golden.golden import (
+    GOLDEN_FILE,
+    MULTIAXIS_FILE,
+    MULTIAXIS_STAGES,
+    platform_digests,
+    platform_fingerprint,
+    run_chain,
+)
 
 
 def _same(got, want) -> bool:
@@ -51,9 +60,18 @@ def chain(tmp_path_factory):
         return run_chain(tmp_path_factory.mktemp("golden"))
 
 
-def test_the_chain_reproduces_the_golden_artifacts(chain):
-    golden = json.loads(GOLDEN_FILE.read_text())
-    bits = platform_digests(platform_fingerprint())
+@pytest.fixture(scope="module")
+def multiaxis_chain(tmp_path_factory):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_chain(tmp_path_factory.mktemp("golden-multiaxis"), MULTIAXIS_STAGES)
+
+
+def compare(chain, golden_file) -> None:
+    """Every artifact of ``chain`` against ``golden_file``'s digests: bit for bit where this
+    platform has digests, else the float summaries to 1e-9 (and the test is skipped after)."""
+    golden = json.loads(golden_file.read_text())
+    bits = platform_digests(platform_fingerprint(), golden_file)
     assert sorted(chain) == sorted(golden["artifacts"])
     problems = []
     for name, objects in golden["artifacts"].items():
@@ -76,6 +94,23 @@ def test_the_chain_reproduces_the_golden_artifacts(chain):
     if bits is None:
         pytest.skip("golden digests were made on another platform: summaries agree to 1e-9, "
                     "bit-identity not checked")
+
+
+def test_the_chain_reproduces_the_golden_artifacts(chain):
+    compare(chain, GOLDEN_FILE)
+
+
+def test_the_multi_axis_chain_reproduces_its_golden_artifacts(multiaxis_chain):
+    compare(multiaxis_chain, MULTIAXIS_FILE)
+
+
+def test_the_multi_axis_golden_covers_the_baseline_the_passes_and_the_identification():
+    """What the multi-axis digests guard: each run's passes, the Y-held run's baseline, H⁺."""
+    golden = json.loads(MULTIAXIS_FILE.read_text())["artifacts"]
+    held, both = golden["biaxial-iterate-x.h5"], golden["biaxial-lab-iterate-xy.h5"]
+    for objects in (held, both):
+        assert {"passes/1/drive", "passes/2/acceleration", "impedance/H_inv"} <= set(objects)
+    assert "baseline/acceleration" in held and "baseline/acceleration" not in both
 
 
 def test_the_keys_added_since_the_digests_are_in_the_iterate_artifacts(tmp_path):

@@ -1,5 +1,6 @@
 """Golden artifacts: digests of what the single-axis chain writes, to prove a refactor changes
-nothing.
+nothing; and, in a file of their own (:data:`MULTIAXIS_FILE`), of what the multi-axis chain
+writes (:data:`MULTIAXIS_STAGES`).
 
 The chain runs through the real entry point (``shaketest.cli.main.main``), so the digests do not
 depend on where the code lives. Every dataset and attribute is digested, except what names the
@@ -12,6 +13,9 @@ digests were made for, so that the code is the one they describe; see ``platform
     python tests/golden/golden.py --platform
 Extend with the entries of keys added since (``ADDED``), every other entry kept as it is:
     python tests/golden/golden.py --extend
+Write the multi-axis digests (the same format, its own platform; again only when a change is
+meant to alter multi-axis results):
+    python tests/golden/golden.py --write-multiaxis
 """
 
 import hashlib
@@ -51,6 +55,25 @@ STAGES = {
     for plant in ("paper", "lab")
 }
 
+# The multi-axis chain, digested apart (made later than the single-axis digests, on another
+# platform): a short biaxial run, backstepping, X driven by Northridge-Sylmar 090 with Y held
+# (the pretest, the diagonal baseline and two matrix passes), and both components on the noisy
+# biaxial-lab (every session seeded by its pass).
+MULTIAXIS_FILE = Path(__file__).with_name("multiaxis.json")
+MULTIAXIS_STAGES = {
+    "biaxial": [
+        ("biaxial-iterate-x.h5", ["iterate", "--plant", "biaxial", "--controller", "backstepping",
+                                  "--record", "northridge-sylmar-090", "--pga", "0.1",
+                                  "--axes", "x", "--iterations", "2", "--no-stop-on-stall",
+                                  "-o", "biaxial-iterate-x.h5"]),
+        ("biaxial-lab-iterate-xy.h5", ["iterate", "--plant", "biaxial-lab",
+                                       "--controller", "backstepping", "--components",
+                                       "x=northridge-sylmar-090,y=northridge-sylmar-360",
+                                       "--pga", "0.1", "--iterations", "2",
+                                       "--no-stop-on-stall", "-o", "biaxial-lab-iterate-xy.h5"]),
+    ]
+}
+
 
 def platform_fingerprint():
     """What a bit-identical float result depends on besides the code."""
@@ -85,14 +108,15 @@ def platform_key(fingerprint):
     return hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def platform_digests(fingerprint):
-    """{artifact: {object: sha256}} made on this platform, or None."""
-    if json.loads(GOLDEN_FILE.read_text())["platform"] == fingerprint:
-        golden = json.loads(GOLDEN_FILE.read_text())["artifacts"]
+def platform_digests(fingerprint, golden_file=GOLDEN_FILE):
+    """{artifact: {object: sha256}} of ``golden_file``'s artifacts made on this platform, or
+    None (the multi-axis file has no other platforms' digests yet)."""
+    if json.loads(golden_file.read_text())["platform"] == fingerprint:
+        golden = json.loads(golden_file.read_text())["artifacts"]
         return {a: {o: e["sha256"] for o, e in objs.items() if "sha256" in e}
                 for a, objs in golden.items()}
     path = PLATFORMS / f"{platform_key(fingerprint)}.json"
-    if path.exists():
+    if golden_file == GOLDEN_FILE and path.exists():
         return json.loads(path.read_text())["sha256"]
     return None
 
@@ -177,15 +201,16 @@ def digest_artifact(path):
     return out
 
 
-def run_chain(workdir):
-    """Run every stage in ``workdir``; {artifact name: digest}."""
+def run_chain(workdir, stages_of=None):
+    """Run every stage of ``stages_of`` (default :data:`STAGES`) in ``workdir``; {artifact name:
+    digest}."""
     from shaketest.cli.main import main
 
     here = os.getcwd()
     os.chdir(workdir)
     try:
         digests = {}
-        for stages in STAGES.values():
+        for stages in (STAGES if stages_of is None else stages_of).values():
             for name, args in stages:
                 try:
                     main(args + ["--json"])
@@ -202,8 +227,17 @@ def run_chain(workdir):
 if __name__ == "__main__":
     import tempfile
 
-    if not {"--write", "--extend", "--platform"} & set(sys.argv):
-        sys.exit("usage: python tests/golden/golden.py --write | --extend | --platform")
+    if not {"--write", "--extend", "--platform", "--write-multiaxis"} & set(sys.argv):
+        sys.exit("usage: python tests/golden/golden.py --write | --extend | --platform | "
+                 "--write-multiaxis")
+    if "--write-multiaxis" in sys.argv:
+        with tempfile.TemporaryDirectory() as tmp:
+            digests = run_chain(tmp, MULTIAXIS_STAGES)
+        MULTIAXIS_FILE.write_text(json.dumps({"platform": platform_fingerprint(),
+                                              "artifacts": digests}, indent=1,
+                                             sort_keys=True) + "\n")
+        print(f"wrote {MULTIAXIS_FILE} ({sum(len(d) for d in digests.values())} objects)")
+        sys.exit(0)
     with tempfile.TemporaryDirectory() as tmp:
         digests = run_chain(tmp)
     if "--platform" in sys.argv:
