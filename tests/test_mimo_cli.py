@@ -30,3 +30,11 @@ def test_unknown_axis_is_refused_before_anything_runs(tmp_path, capsys):
     code, _, err = run_cli(["iterate", "--plant", "biaxial", "--components", "z=elcentro",
                             "-o", out], capsys)
     assert code == 2 and "axis 'z'" in err and not out.exists()
+
+
+def test_an_online_update_asked_for_is_refused_on_a_multi_axis_plant(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    code, _, err = run_cli(["iterate", "--plant", "biaxial", "--online-update", "-o", out],
+                           capsys)
+    assert code == 2 and "--online-update is not available on a multi-axis plant" in err
+    assert not out.exists()

@@ -23,6 +23,7 @@ from .common import (
     TABLE,
     checked_output,
     dt_option,
+    given,
     live_option,
     refuse_not_designed,
     verdict_table,
@@ -102,7 +103,8 @@ def _rehearsal(twin_run, run, twin_output) -> dict:
 
 def register(app: typer.Typer) -> None:
     @app.command()
-    def iterate(record: str = typer.Option(defaults.RECORD, "--record",
+    def iterate(ctx: typer.Context,
+                record: str = typer.Option(defaults.RECORD, "--record",
                                            help="Record name (see `shaketest records list`) "
                                                 "or a record file (AT2, COSMOS, K-NET, "
                                                 "text/CSV)."),
@@ -218,7 +220,11 @@ def register(app: typer.Typer) -> None:
                                              "--accept": accept,
                                              "--measure-floor": measure_floor,
                                              "--levels": levels,
-                                             "--live": live_page or live_terminal},
+                                             "--live": live_page or live_terminal,
+                                             # the MIMO chain keeps the pretest's
+                                             # inverse (docs/multiaxis-chain.md §2)
+                                             "--online-update": online and given(ctx,
+                                                                                 "online")},
                                 json_out=json_out)
         if components or axes or specimen:
             from ..errors import InputError
