@@ -173,3 +173,40 @@ def test_a_single_axis_rig_is_refused_for_a_multi_axis_plant_before_anything_pla
         with pytest.raises(InputError, match="drives one axis"):
             session.describe()
         assert emu.frames_played == 0
+
+
+CAMPAIGN = """\
+[[run]]
+kind = "iterate"
+plant = "biaxial"
+record = "northridge-sylmar-090"
+axes = ["x"]
+pga_g = 0.1
+iterations = 1
+band = [0.5, 20.0]
+pretest_duration_s = 20.0
+"""
+
+
+def test_a_multi_axis_campaign_run_on_the_rig_writes_the_in_process_artifact(served, tmp_path,
+                                                                            monkeypatch):
+    from shaketest.campaign.plan import load_campaign
+    from shaketest.campaign.run import artifact_path
+    from shaketest.campaign.runner import run_campaign
+
+    monkeypatch.setenv(TOKEN_ENV, TOKEN.decode())
+    url = f"rig://127.0.0.1:{served.port}"
+    paths, asked = {}, []
+    for where, backend in (("sim", ""), ("rig", f'backend = "{url}"\n')):
+        plan = tmp_path / f"{where}.toml"
+        plan.write_text(CAMPAIGN + backend, encoding="utf-8")
+        campaign = load_campaign(plan)
+        result = run_campaign(campaign, tmp_path / where, workers=1,
+                              confirm=lambda spec: asked.append(spec.name) or True)
+        (outcome,) = result.outcomes
+        assert outcome.status == "done", outcome.error
+        paths[where] = artifact_path(tmp_path / where, campaign.runs[0].name)
+    assert len(asked) == 1  # the rig run, confirmed before it played
+    sim, rig = assert_same_datasets(paths["sim"], paths["rig"])
+    assert sim.attrs["metrics"] == rig.attrs["metrics"]
+    assert rig.attrs["parameters"]["backend"] == url

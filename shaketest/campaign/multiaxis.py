@@ -77,15 +77,17 @@ def resolve_multiaxis(params: dict, base: str, loc_of, record_of, keys: dict) ->
     Raises
     ------
     InputError
-        A single-axis plant key, a backend other than ``sim``, or components/axes the table
-        does not have.
+        A single-axis plant key, a ``files:`` backend, or components/axes the table does not
+        have (checked against the preset named; on a rig the run plays the table the rig
+        declares).
     """
+    from ..backends import parse_backend_url
     from ..plant.multiaxis_preset import load_multiaxis
     from .inputs import plant_digest
 
-    if params["backend"] != "sim":
-        raise loc_of("backend").error("must be \"sim\": a multi-axis plant runs on the "
-                                      "simulator only")
+    if parse_backend_url(params["backend"], "backend").kind == "files":
+        raise loc_of("backend").error("must be \"sim\" or \"rig://HOST:PORT\": a multi-axis "
+                                      "plant runs on the simulator or a rig")
     for key in SINGLE_AXIS_ONLY:
         if params.get(key, keys[key].default) != keys[key].default:
             raise loc_of(key).error(f"changes a single-axis preset and cannot apply to the "
@@ -144,7 +146,7 @@ def mimo_test(params: dict, plant: str, record: str):
                               components=params.get("components"),
                               axes=axes_text(params.get("axes")),
                               fit_stroke=params["fit_stroke"], config=config,
-                              pretest=single.pretest)
+                              pretest=single.pretest, backend=params["backend"])
 
 
 def flat_metrics(metrics: dict) -> dict:
