@@ -262,9 +262,9 @@ def test_the_multi_axis_test_and_the_qualification_read_the_table():
     and a plan, ``sweep``, ``synthesize`` and ``beat`` start from the same numbers."""
     from shaketest.backends.multiaxis_backend import MultiAxisSimBackend
     from shaketest.chain.mimo_earthquake import MimoEarthquakeTest
-    from shaketest.qualification.beat import BeatSpec
-    from shaketest.qualification.rrs import IEEE693_BAND
     from shaketest.qualify.plan import SCHEMA, TOP
+    from shaketest.sinetests.beat import BeatSpec
+    from shaketest.synthesis.rrs import IEEE693_BAND
 
     m = MimoEarthquakeTest()
     assert (m.record, m.pga_g, m.plant, m.controller, m.seed, m.fit_stroke) == (
@@ -397,13 +397,13 @@ def test_the_paper_table_comes_from_its_preset(tmp_path):
 
 #: numbers that are no default, by what they are (each name: ``NAME`` of a module constant,
 #: ``function.parameter`` or ``Class.field``; ``"*"``: a whole module of that kind). Everything
-#: else a module writes as a number with units (a float, or an int named for a unit or a seed)
-#: is a default and lives in shaketest/defaults/.
+#: else a module writes as a number with units (a float, or an int named for a unit, a seed or
+#: a count of passes, cycles or harmonics) is a default and lives in shaketest/defaults/.
 NOT_DEFAULTS = {
     "physical constants and unit factors": {
         "signals/units.py": "*", "bench/rig.py": {"MS"}},
     "the standards' published values (AC156, IEEE 693: spectra and duration rules)": {
-        "qualification/rrs.py": "*", "qualification/duration.py": {"MIN_TOTAL_S, MIN_STRONG_S"}},
+        "synthesis/rrs.py": "*", "synthesis/duration.py": {"MIN_TOTAL_S, MIN_STRONG_S"}},
     "the paper's own experiments, reproduced whatever the defaults (report/reproduce.py)": {
         "report/reproduce.py": {"SINE_FREQ_HZ, SINE_AMPLITUDE_G"}},
     "the rig protocol's wire limits and the bounds of what input is accepted": {
@@ -423,7 +423,8 @@ NOT_DEFAULTS = {
         "campaign/runner.py": {"CONNECT_TIMEOUT_S", "STOP_GRACE_S"},
         "campaign/manifest.py": {"MANIFEST_MIN_INTERVAL_S", "MANIFEST_WRITE_SHARE"}},
     "page and figure layout": {"report/pdf.py": "*", "report/style.py": "*",
-                               "report/figures_grid.py": {"ROW_INCHES"}},
+                               "report/figures_grid.py": {"ROW_INCHES"},
+                               "report/figures_sine.py": {"N_HARMONICS"}},
     "a law's own gains: the paper's, which every plant file's [controllers] table sets": {
         "control/backstepping.py": {f"BacksteppingGains.{g}" for g in (
             "c1", "c2", "c3", "c4", "lambda2", "mu1")},
@@ -442,14 +443,15 @@ NOT_DEFAULTS = {
                               "HOLD_SAMPLES", "COMPLIANCE_SPAN", "_full_jacobian.rel"},
         "friction/fit.py": {"fit_stribeck.floor_fraction"},
         "plant/valve_lead.py": {"LEAD_RATIO", "POLE_DAMPING"},
-        "qualification/duration.py": {"_GRID_HZ"},
-        "qualification/matching.py": {"_CONVERGED", "_LOW_FLOOR", "_LOW_STEP"},
+        "synthesis/duration.py": {"_GRID_HZ"},
+        "synthesis/matching.py": {"_CONVERGED", "_LOW_FLOOR", "_LOW_STEP"},
         "signals/bandlimited.py": {"BETA"}, "signals/gof.py": {"FOURIER_BIN_OCTAVES"},
         "bench/yielding_design.py": {"yield_drift_for.bracket"},
         "report/acceptance.py": {"REL_TOL"}},
 }
-#: an int is a count, an index, a size or a code, unless its name says a unit or a seed
-UNIT_NAME = re.compile(r"(?i)(_s|_hz|_g|seconds|seed)$")
+#: an int is a count, an index, a size or a code, unless its name says a unit, a seed or a
+#: test's count (passes, cycles, harmonics)
+UNIT_NAME = re.compile(r"(?i)(_s|_hz|_g|seconds|seed|passes|cycles|harmonics)$")
 
 
 def _spec_number(node) -> bool:
@@ -482,7 +484,8 @@ def _neutral(node, constant: bool) -> bool:
 def numbers_written(tree) -> list[tuple[int, str, str]]:
     """(line, name, value) of every number with units ``tree`` writes as a module constant
     (``NAME``), a parameter's default (``function.parameter``) or a class field's
-    (``Class.field``); an int only when the name says a unit or a seed (:data:`UNIT_NAME`)."""
+    (``Class.field``); an int only when the name says a unit, a seed or a test's count
+    (:data:`UNIT_NAME`)."""
     out = []
 
     def add(name, node, constant):
@@ -511,6 +514,9 @@ def numbers_written(tree) -> list[tuple[int, str, str]]:
             for st in node.body:
                 if isinstance(st, ast.AnnAssign) and isinstance(st.target, ast.Name):
                     add(f"{node.name}.{st.target.id}", st.value, False)
+                elif isinstance(st, ast.Assign):  # a class constant
+                    for t in st.targets:
+                        add(f"{node.name}.{ast.unparse(t).strip('()')}", st.value, True)
     return sorted(out)
 
 
@@ -528,15 +534,16 @@ def test_the_number_scan_finds_numbers_with_units():
            "OFF = 0.0\nGAIN = 2.0 / 3.0\nBAND = (0.25, 50)\nSLOTS = (0, 3, 6)\n"  # 6-9
            "def f(x, tilt=0.5, scale=1.0, n=4, low: float = 2.0, *, top=None, eps=-1e-6):\n"
            "    LOCAL = 3.5\n"  # 11: not a module constant, a local
-           "class C:\n    gain: float = 0.8\n    level: float = 1.0\n    count: int = 3\n"
-           "ONE = 1.0\n")
+           "class C:\n    gain: float = 0.8\n    level: float = 1.0\n    RATE_HZ = 1.0\n"
+           "ONE = 1.0\nRAMP_CYCLES = 2\nN_POINTS = 4\n")
     assert numbers_written(ast.parse(src)) == [
         (2, "RATE", "200.0"), (4, "FRAME_S", "10"), (5, "SEED", "7"), (7, "GAIN", "2.0 / 3.0"),
         (8, "BAND", "(0.25, 50)"), (10, "f.eps", "-1e-06"), (10, "f.low", "2.0"),
-        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (16, "ONE", "1.0")]
+        (10, "f.tilt", "0.5"), (13, "C.gain", "0.8"), (15, "C.RATE_HZ", "1.0"), (16, "ONE", "1.0"),
+        (17, "RAMP_CYCLES", "2")]
     assert _not_a_default("signals/units.py", "G") and _not_a_default(
         "signals/record_formats/cosmos.py", "UNDEFINED")
-    assert not _not_a_default("qualification/synthesize.py", "SYNTHESIS_FS")
+    assert not _not_a_default("synthesis/synthesize.py", "SYNTHESIS_FS")
 
 
 def test_every_number_with_units_is_in_the_table():
