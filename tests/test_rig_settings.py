@@ -59,7 +59,7 @@ def test_the_sim_rig_declares_its_piston_area_and_settings_and_runs_them_next_se
         with rig:
             cap = rig.settings_capability()
             assert rig.info.piston_area == plant.controller_hydraulics.piston_area
-            assert cap == {"controllers": ["pid", "backstepping", "tvc"],
+            assert cap == {"controllers": list(registry.names()),
                            "active": "backstepping", "id": ""}
             result = rig.send_settings(settings)
             assert result.accepted and result.id == settings.id
@@ -164,7 +164,7 @@ def test_commission_over_the_protocol_sets_the_rig_and_fits_what_the_simulator_f
                                                          "backstepping", "backstepping"]
     assert all(s["status"] == IN_EFFECT for s in steps.values())
     assert steps["session_1"]["active_before"] == "backstepping"
-    assert declared == {"controllers": ["pid", "backstepping", "tvc"],
+    assert declared == {"controllers": list(registry.names()),
                         "active": "backstepping", "id": steps["designed"]["id"]}
     assert steps["designed"]["id"] == ControllerSettings.of(load_preset(str(table)),
                                                             "backstepping").id
