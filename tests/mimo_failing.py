@@ -13,22 +13,22 @@ import numpy as np
 
 from shaketest.backends.multiaxis_backend import MultiAxisSimBackend
 from shaketest.backends.multiaxis_sim import MultiAxisResult, MultiAxisTrip
+from shaketest.chain.earthquake import EarthquakeTest
 from shaketest.chain.framing import frame_bounds
 from shaketest.chain.iterate import IterateConfig
-from shaketest.chain.mimo_earthquake import MimoEarthquakeTest
 from shaketest.chain.pretest import PretestConfig
 
 SHORT = "northridge-sylmar-090"
 
 
-def short_test(**kw) -> MimoEarthquakeTest:
+def short_test(**kw) -> EarthquakeTest:
     """X driven by the 20 s Northridge-Sylmar record at 0.1 g on the biaxial table, a 20 s
     pretest, the diagonal baseline and two passes of three frames; its sessions are seeded 0
     (the pretest), 1 (the baseline), 2 and 3 (passes 1 and 2)."""
     args = dict(record=SHORT, pga_g=0.1, plant="biaxial", axes="x",
                 config=IterateConfig(iterations=2, online_update=False, stop_on_stall=False),
                 pretest=PretestConfig(duration=20.0, ramp=2.0))
-    return MimoEarthquakeTest(**{**args, **kw})
+    return EarthquakeTest(**{**args, **kw})
 
 
 def pass_bounds(art):

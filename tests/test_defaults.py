@@ -258,17 +258,19 @@ def test_the_stages_and_campaign_keys_read_the_table():
 
 
 def test_the_multi_axis_test_and_the_qualification_read_the_table():
-    """One default each: the multi-axis API's PGA is the CLI's (it was 0.2 g beside 0.26 g),
-    and a plan, ``sweep``, ``synthesize`` and ``beat`` start from the same numbers."""
+    """One default each: a multi-axis test is the one specification's (its PGA the CLI's; it
+    was 0.2 g beside 0.26 g), and a plan, ``sweep``, ``synthesize`` and ``beat`` start from the
+    same numbers."""
     from shaketest.backends.multiaxis_backend import MultiAxisSimBackend
-    from shaketest.chain.mimo_earthquake import MimoEarthquakeTest
+    from shaketest.chain.earthquake import EarthquakeTest
     from shaketest.qualify.plan import SCHEMA, TOP
     from shaketest.sinetests.beat import BeatSpec
     from shaketest.synthesis.rrs import IEEE693_BAND
 
-    m = MimoEarthquakeTest()
-    assert (m.record, m.pga_g, m.plant, m.controller, m.seed, m.fit_stroke) == (
-        D.RECORD, D.PGA_G, D.MULTIAXIS_PLANT, D.CONTROLLER, D.SEED, D.FIT_STROKE)
+    m = EarthquakeTest(plant=D.MULTIAXIS_PLANT)  # one specification for every table
+    assert m.multiaxis and not EarthquakeTest().multiaxis
+    assert (m.record, m.pga_g, m.controller, m.seed, m.fit_stroke) == (
+        D.RECORD, D.PGA_G, D.CONTROLLER, D.SEED, D.FIT_STROKE)
     assert m.pga_g == _command("iterate").params[
         [p.name for p in _command("iterate").params].index("pga")].default
     assert MultiAxisSimBackend().info.provenance["seed"] == D.SEED

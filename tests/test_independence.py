@@ -63,11 +63,12 @@ def test_a_dependent_pair_is_named_with_its_figures():
 
 
 def _component_warnings(record, plant):
-    from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, new_run
+    from shaketest.chain.dof_run import new_run
+    from shaketest.chain.earthquake import EarthquakeTest
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        new_run(MimoEarthquakeTest(record=record, plant=plant, pga_g=0.15))
+        new_run(EarthquakeTest(record=record, plant=plant, pga_g=0.15))
     return [str(w.message) for w in caught if "independent" in str(w.message)]
 
 

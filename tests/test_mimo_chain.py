@@ -13,10 +13,10 @@ from shaketest.chain.components import (
     parse_components,
     select_components,
 )
+from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
 from shaketest.chain.identify import identify_mimo, second_difference_response
 from shaketest.chain.invert import filter_matrix
 from shaketest.chain.iterate import IterateConfig
-from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
 from shaketest.chain.mimo_iterate import displacement_matrix_inverse
 from shaketest.chain.mimo_iterate_artifact import read_mimo_iterate
 from shaketest.chain.mimo_pretest import dof_noise_drive
@@ -29,11 +29,11 @@ PRETEST = PretestConfig(duration=20.0, ramp=2.0)
 
 
 def _test(plant="biaxial", axes=None, iterations=2, **kw):
-    return MimoEarthquakeTest(record=SHORT, pga_g=0.15, plant=plant, axes=axes,
-                              plant_overrides={"specimen.enabled": True},
-                              config=IterateConfig(iterations=iterations, online_update=False,
+    return EarthquakeTest(record=SHORT, pga_g=0.15, plant=plant, axes=axes,
+                          plant_overrides={"specimen.enabled": True},
+                          config=IterateConfig(iterations=iterations, online_update=False,
                                                    stop_on_stall=False),
-                              pretest=PRETEST, **kw)
+                          pretest=PRETEST, **kw)
 
 
 def test_event_components_put_the_horizontal_pair_on_x_and_y():
@@ -127,7 +127,7 @@ def test_displacement_matrix_inverse_undoes_a_known_mixing():
 
 def test_biaxial_lab_passes_converge_per_axis(tmp_path):
     out = tmp_path / "run.h5"
-    run = run_mimo_earthquake_test(_test("biaxial-lab", iterations=3), out)
+    run = run_earthquake_test(_test("biaxial-lab", iterations=3), out)
     assert run.driven == ("x", "y") and run.baseline is None and len(run.passes) == 3
     first, last = run.passes[0].metrics, run.passes[-1].metrics
     for axis in ("x", "y"):
@@ -145,7 +145,7 @@ def test_biaxial_lab_passes_converge_per_axis(tmp_path):
 
 
 def test_axes_x_matrix_compensation_reduces_y_below_the_diagonal_baseline():
-    run = run_mimo_earthquake_test(_test("biaxial", axes="x", iterations=3))
+    run = run_earthquake_test(_test("biaxial", axes="x", iterations=3))
     assert run.driven == ("x",) and run.baseline is not None
     before = run.baseline.metrics.coupling["y"]
     after = run.passes[-1].metrics.coupling["y"]
@@ -158,8 +158,36 @@ def test_axes_x_matrix_compensation_reduces_y_below_the_diagonal_baseline():
 
 
 def test_3dof_keeps_yaw_and_force_fight_small():
-    run = run_mimo_earthquake_test(_test("3dof-lab", iterations=2))
+    run = run_earthquake_test(_test("3dof-lab", iterations=2))
     m = run.passes[-1].metrics
     assert m.yaw_fraction is not None and m.yaw_fraction < 0.05
     assert m.force_fight_fraction is not None and m.force_fight_fraction < 0.05
     assert all(a.correlation > 0.98 for a in m.axes.values())
+
+
+@pytest.mark.parametrize(("plant", "option", "named"), [
+    ("biaxial", {"units": "g"}, "units"),
+    ("biaxial", {"measure_floor": True}, "measure_floor"),
+    ("biaxial", {"config": IterateConfig(online_update=True)}, "online_update"),
+    ("paper", {"axes": "x"}, "axes"),
+    ("paper", {"plant_overrides": {"specimen.enabled": True}}, "plant_overrides"),
+])
+def test_one_specification_refuses_an_option_the_table_has_not(tmp_path, plant, option, named):
+    """One :class:`EarthquakeTest` for every table: an option of the other kind of table is
+    refused by name before anything plays (it would be ignored), and no artifact is written."""
+    out = tmp_path / "run.h5"
+    test = EarthquakeTest(record=SHORT, plant=plant, **option)
+    with pytest.raises(InputError, match=named):
+        run_earthquake_test(test, out)
+    assert not out.exists()
+
+
+def test_the_multi_axis_case_stores_the_keys_its_artifacts_always_had():
+    """The specification's multi-axis parameters are the keys earlier ``iterate-mimo`` runs
+    stored (so they still resume), the backend only when it is not the simulator."""
+    keys = ["record", "pga_g", "plant", "controller", "seed", "components", "axes",
+            "fit_stroke", "plant_overrides", "config", "pretest", "baseline", "inverse"]
+    assert list(_test().parameters()) == keys
+    rig = EarthquakeTest(plant="biaxial", backend="rig://localhost:1")
+    assert list(rig.parameters()) == [*keys, "backend"]
+    assert "band" in EarthquakeTest().parameters()  # the one-axis case keeps its own keys

@@ -11,8 +11,8 @@ from cli_helpers import run_cli
 from mimo_failing import patch_play, short_test
 
 from shaketest.artifacts import file_digest, read_artifact
+from shaketest.chain.earthquake import run_earthquake_test
 from shaketest.chain.iterate import IterateConfig
-from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
 from shaketest.errors import InputError, ShaketestWarning
 
 PRETEST = 0  # the session seed of a run's pretest (short_test: seed 0)
@@ -21,14 +21,14 @@ PRETEST = 0  # the session seed of a run's pretest (short_test: seed 0)
 @pytest.fixture(scope="module")
 def first(tmp_path_factory):
     path = tmp_path_factory.mktemp("mimo-first") / "run.h5"
-    run_mimo_earthquake_test(short_test(), path)
+    run_earthquake_test(short_test(), path)
     return path
 
 
 def test_a_given_identification_replaces_the_pretest_bit_for_bit(first, tmp_path, monkeypatch):
     log = patch_play(monkeypatch)
     out = tmp_path / "second.h5"
-    run_mimo_earthquake_test(short_test(inverse=str(first)), out)
+    run_earthquake_test(short_test(inverse=str(first)), out)
     assert PRETEST not in {seed for seed, _ in log}  # no pretest was played
     a, b = read_artifact(first, "iterate-mimo"), read_artifact(out, "iterate-mimo")
     for key in ("impedance/H", "impedance/H_inv", "impedance/coherence"):
@@ -43,10 +43,10 @@ def test_a_given_identification_replaces_the_pretest_bit_for_bit(first, tmp_path
 
 def test_an_identification_of_other_dof_or_the_output_itself_is_refused(first, tmp_path):
     with pytest.raises(InputError, match=r"identified for DOF x, y but .* has x, y, yaw"):
-        run_mimo_earthquake_test(short_test(plant="3dof", inverse=str(first)),
-                                 tmp_path / "3dof.h5")
+        run_earthquake_test(short_test(plant="3dof", inverse=str(first)),
+                            tmp_path / "3dof.h5")
     with pytest.raises(InputError, match="the output is the --inverse input"):
-        run_mimo_earthquake_test(short_test(inverse=str(first)), first)
+        run_earthquake_test(short_test(inverse=str(first)), first)
 
 
 def test_another_table_or_band_is_warned_of(first, tmp_path):
@@ -54,7 +54,7 @@ def test_another_table_or_band_is_warned_of(first, tmp_path):
                                band=(0.5, 20.0))
     with pytest.warns(ShaketestWarning, match=r"identified on 'sim:biaxial/backstepping', not "
                                               r"'sim:biaxial/pid'.*covers 0\.25-20 Hz"):
-        run_mimo_earthquake_test(short_test(controller="pid", config=other_band,
+        run_earthquake_test(short_test(controller="pid", config=other_band,
                                             inverse=str(first)), tmp_path / "pid.h5")
 
 

@@ -17,8 +17,8 @@ from cli_helpers import run_cli
 from mimo_failing import SHORT, assert_same_file, pass_bounds, patch_play, short_test
 
 from shaketest.artifacts import file_digest, read_artifact
+from shaketest.chain.earthquake import run_earthquake_test
 from shaketest.chain.iterate import IterateConfig
-from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
 from shaketest.chain.pretest import PretestConfig
 from shaketest.errors import ArtifactError, BackendError, InputError
 from shaketest.report.acceptance import DEFAULT_TOLERANCE
@@ -31,7 +31,7 @@ PASS_2 = 3  # session seed of pass 2 (seed 0 + 1 + one pass + the baseline)
 @pytest.fixture(scope="module")
 def whole(tmp_path_factory):
     path = tmp_path_factory.mktemp("mimo-whole") / "run.h5"
-    run_mimo_earthquake_test(short_test(), path)
+    run_earthquake_test(short_test(), path)
     return path
 
 
@@ -42,7 +42,7 @@ def stopped(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         patch_play(mp, fail=(PASS_2, 2), exc=RuntimeError("link lost"))
         with pytest.raises(BackendError, match="continue with --resume"):
-            run_mimo_earthquake_test(short_test(), path)
+            run_earthquake_test(short_test(), path)
     return path
 
 
@@ -72,7 +72,7 @@ def test_a_resumed_run_writes_the_artifact_of_an_uninterrupted_one(whole, stoppe
                                                                    monkeypatch):
     path = _copy(stopped, tmp_path)
     log = patch_play(monkeypatch)
-    run = run_mimo_earthquake_test(short_test(), path, resume=True)
+    run = run_earthquake_test(short_test(), path, resume=True)
     assert {seed for seed, _ in log} == {PASS_2}  # no pretest, baseline or pass 1 again
     assert [p.index for p in run.passes] == [1, 2] and run.baseline is not None
     assert read_artifact(path, "iterate-mimo").status == "complete"
@@ -98,7 +98,7 @@ def test_an_interlock_trip_in_the_baseline_keeps_the_tripped_frame_and_resumes(w
     path = tmp_path / "run.h5"
     patch_play(monkeypatch, fail=(1, 1), trip_samples=1234)
     with pytest.raises(BackendError, match="interlock tripped"):
-        run_mimo_earthquake_test(short_test(), path)
+        run_earthquake_test(short_test(), path)
     art = read_artifact(path, "iterate-mimo", allow_incomplete=True)
     trip = art.attrs["interlock_trip"]
     assert trip["detector"] == "displacement" and trip["limit"] == 0.05
@@ -113,7 +113,7 @@ def test_an_interlock_trip_in_the_baseline_keeps_the_tripped_frame_and_resumes(w
     with pytest.raises(ArtifactError, match="nothing complete to show"):
         load_run(path)  # the cut-short baseline is no pass to show
     monkeypatch.undo()
-    run_mimo_earthquake_test(short_test(), path, resume=True)
+    run_earthquake_test(short_test(), path, resume=True)
     assert_same_file(path, whole)
 
 
@@ -121,12 +121,12 @@ def test_a_run_stopped_in_its_pretest_is_not_resumed(tmp_path, monkeypatch):
     path = tmp_path / "run.h5"
     patch_play(monkeypatch, fail=(0, 1), exc=RuntimeError("link lost"))
     with pytest.raises(BackendError, match="no identification to resume from"):
-        run_mimo_earthquake_test(short_test(), path)
+        run_earthquake_test(short_test(), path)
     art = read_artifact(path, "iterate-mimo", allow_incomplete=True)
     assert art.has("reference") and not art.has("impedance/H")
     with pytest.raises(InputError, match=f"{path}: the run stopped before its pretest was "
                                          r"identified .*link lost.*without --resume"):
-        run_mimo_earthquake_test(short_test(), path, resume=True)
+        run_earthquake_test(short_test(), path, resume=True)
 
 
 @pytest.mark.parametrize("change, key", [
@@ -146,7 +146,7 @@ def test_resume_with_another_test_is_refused_naming_the_key(stopped, tmp_path, c
     before = file_digest(path)
     with pytest.raises(InputError, match=rf"^{path}: resume file has {key} = .* but this "
                                          "command asks for .*; resume with the same options"):
-        run_mimo_earthquake_test(short_test(**change), path, resume=True)
+        run_earthquake_test(short_test(**change), path, resume=True)
     assert file_digest(path) == before
 
 
@@ -155,12 +155,12 @@ def test_an_edited_inverse_or_a_file_without_thresholds_is_refused(stopped, tmp_
     with h5py.File(path, "r+") as f:
         f["impedance/H_inv"][10] *= 1.01
     with pytest.raises(ArtifactError, match="H_inv is not the regularised inverse of H"):
-        run_mimo_earthquake_test(short_test(), path, resume=True)
+        run_earthquake_test(short_test(), path, resume=True)
     path = _copy(stopped, tmp_path)
     with h5py.File(path, "r+") as f:
         del f.attrs["condition_max"]
     with pytest.raises(InputError, match="'condition_max' is missing .*without --resume"):
-        run_mimo_earthquake_test(short_test(), path, resume=True)
+        run_earthquake_test(short_test(), path, resume=True)
 
 
 def test_iterate_resume_continues_a_multiaxis_run(tmp_path, capsys, monkeypatch):
@@ -187,12 +187,12 @@ def test_both_axes_driven_resume_identically(plant, tmp_path, monkeypatch):
     """No baseline (seed 2 is pass 2), the RotD of the last pass, declared sensor noise, and on
     3dof yaw and the force fight."""
     whole, path = tmp_path / "whole.h5", tmp_path / "run.h5"
-    run_mimo_earthquake_test(short_test(plant=plant, axes=None), whole)
+    run_earthquake_test(short_test(plant=plant, axes=None), whole)
     patch_play(monkeypatch, fail=(2, 1), exc=RuntimeError("link lost"))
     with pytest.raises(BackendError, match="link lost"):
-        run_mimo_earthquake_test(short_test(plant=plant, axes=None), path)
+        run_earthquake_test(short_test(plant=plant, axes=None), path)
     monkeypatch.undo()
-    run = run_mimo_earthquake_test(short_test(plant=plant, axes=None), path, resume=True)
+    run = run_earthquake_test(short_test(plant=plant, axes=None), path, resume=True)
     assert run.baseline is None and run.rotd is not None
     assert_same_file(path, whole)
     assert read_artifact(path, "iterate-mimo").has("passes/2/force_fight") == (plant == "3dof-lab")

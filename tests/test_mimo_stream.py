@@ -19,7 +19,7 @@ from mimo_failing import assert_same_file, pass_bounds, patch_play, short_test
 
 import shaketest.artifacts as artifacts
 from shaketest.artifacts import ArtifactWriter, read_artifact, write_artifact
-from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
+from shaketest.chain.earthquake import run_earthquake_test
 from shaketest.chain.mimo_iterate_artifact import MORE_PASSES, in_progress, mimo_iterate_artifact
 from shaketest.chain.stopped import mark_stopped
 from shaketest.errors import ArtifactError, BackendError, ShaketestWarning
@@ -34,7 +34,7 @@ WAIT = 300.0  # s, for the child to reach the frame: an event awaited, not a tim
 CHILD = """
 import sys
 from mimo_failing import short_test
-from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
+from shaketest.chain.earthquake import run_earthquake_test
 
 done = []
 
@@ -43,8 +43,8 @@ def on_frame(j, n, result):
         print("stored", flush=True)
         sys.stdin.read()
 
-run_mimo_earthquake_test(short_test(), sys.argv[1], on_frame=on_frame,
-                         on_pass=lambda run, p: done.append(p.index))
+run_earthquake_test(short_test(), sys.argv[1], on_frame=on_frame,
+                    on_pass=lambda run, p: done.append(p.index))
 """
 
 
@@ -67,7 +67,7 @@ def watched(tmp_path_factory):
             shutil.copyfile(tmp[0], copy)
             copies.append((j, copy))
 
-    run = run_mimo_earthquake_test(short_test(), out, on_frame=on_frame)
+    run = run_earthquake_test(short_test(), out, on_frame=on_frame)
     return out, run, copies
 
 
@@ -109,7 +109,7 @@ def test_a_pass_stopped_by_a_trip_ends_with_the_file_written_at_once(tmp_path, m
     path, runs = tmp_path / "run.h5", []
     patch_play(monkeypatch, fail=(PASS_2, 1), trip_samples=1234)  # pass 2, its second frame
     with pytest.raises(BackendError, match="interlock tripped") as info:
-        run_mimo_earthquake_test(short_test(), path, on_pass=lambda run, p: runs.append(run))
+        run_earthquake_test(short_test(), path, on_pass=lambda run, p: runs.append(run))
     stop = info.value.__cause__
     art = read_artifact(path, KIND, allow_incomplete=True)
     assert art.attrs["partial_pass"]["samples"] == pass_bounds(art)[0][1] + 1234
@@ -157,7 +157,7 @@ def test_a_kill_9_mid_pass_keeps_the_last_snapshot_and_the_frames_and_resumes(wa
                                       whole.array(f"{group}/{name}")), (group, name)
     log = patch_play(monkeypatch)
     with pytest.warns(ShaketestWarning, match=rf"run\.killed-{proc.pid}\.h5: the frames"):
-        run_mimo_earthquake_test(short_test(), path, resume=True)
+        run_earthquake_test(short_test(), path, resume=True)
     assert {seed for seed, _ in log} == {PASS_2}  # only pass 2, played again
     assert _temporaries(tmp_path) == []  # the killed writer's file: kept by the next write
     kept = read_artifact(tmp_path / f"run.killed-{proc.pid}.h5", KIND, allow_incomplete=True)

@@ -18,7 +18,7 @@ from mimo_failing import assert_same_file, patch_play, short_test
 from shaketest.artifacts import read_artifact
 from shaketest.backends.multiaxis_backend import dof_acceleration_noise
 from shaketest.backends.multiaxis_sim import MultiAxisSim
-from shaketest.chain.mimo_earthquake import run_mimo_earthquake_test
+from shaketest.chain.earthquake import run_earthquake_test
 from shaketest.errors import BackendError, PresetError
 from shaketest.plant.multiaxis_preset import load_multiaxis
 from shaketest.plant.platen_sensors import PlatenSensor, readouts, sensor_row
@@ -193,7 +193,7 @@ def test_the_artifact_stores_the_sensors_and_the_truth_and_resumes_bit_for_bit(
         tmp_path, monkeypatch):
     plant = plant_file(tmp_path, "biaxial-lab", MISMATCH, BIAXIAL_SENSORS)
     whole = tmp_path / "whole.h5"
-    run_mimo_earthquake_test(short_test(plant=plant), whole)
+    run_earthquake_test(short_test(plant=plant), whole)
     art = read_artifact(whole, "iterate-mimo")
     ds = art.datasets["passes/2/platen_sensors"]
     assert ds.attrs["channels"] == ["ax", "ay", "dx", "dy"]
@@ -207,10 +207,10 @@ def test_the_artifact_stores_the_sensors_and_the_truth_and_resumes_bit_for_bit(
     with monkeypatch.context() as mp:
         patch_play(mp, fail=(3, 2), exc=RuntimeError("link lost"))
         with pytest.raises(BackendError):
-            run_mimo_earthquake_test(short_test(plant=plant), stopped)
+            run_earthquake_test(short_test(plant=plant), stopped)
     resumed = tmp_path / "resumed.h5"
     shutil.copy(stopped, resumed)
-    run_mimo_earthquake_test(short_test(plant=plant), resumed, resume=True)
+    run_earthquake_test(short_test(plant=plant), resumed, resume=True)
     assert_same_file(resumed, whole)
 
 

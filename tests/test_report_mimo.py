@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from cli_helpers import run_cli
 
+from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
 from shaketest.chain.iterate import IterateConfig
-from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
 from shaketest.chain.mimo_iterate_artifact import read_mimo_iterate
 from shaketest.chain.pretest import PretestConfig
 
@@ -20,12 +20,12 @@ GRID = ["frf-magnitude", "frf-phase", "frf-coherence", "frf-condition"]
 
 
 def _run(path, plant, axes=None):
-    test = MimoEarthquakeTest(record="northridge-sylmar-090", pga_g=0.15, plant=plant,
-                              axes=axes, plant_overrides={"specimen.enabled": True},
-                              config=IterateConfig(iterations=1, online_update=False,
+    test = EarthquakeTest(record="northridge-sylmar-090", pga_g=0.15, plant=plant,
+                          axes=axes, plant_overrides={"specimen.enabled": True},
+                          config=IterateConfig(iterations=1, online_update=False,
                                                    stop_on_stall=False),
-                              pretest=PretestConfig(duration=20.0, ramp=2.0))
-    run_mimo_earthquake_test(test, path)
+                          pretest=PretestConfig(duration=20.0, ramp=2.0))
+    run_earthquake_test(test, path)
     return read_mimo_iterate(path)
 
 

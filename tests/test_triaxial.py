@@ -174,18 +174,18 @@ def test_elevation_is_a_triaxial_key(tmp_path):
 def test_the_chain_drives_three_components_and_holds_the_rotations(tmp_path):
     # the 20 s Northridge-Sylmar triple, a 40 s pretest and two passes keep this fast; the
     # bounds are looser than the 5-pass El Centro figures of docs/multiaxis.md §9.6
+    from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
     from shaketest.chain.iterate import IterateConfig
-    from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
     from shaketest.chain.mimo_iterate_artifact import read_mimo_iterate
     from shaketest.chain.pretest import PretestConfig
 
-    test = MimoEarthquakeTest(record="northridge-sylmar-090", pga_g=0.2, plant="triaxial-lab",
-                              plant_overrides={"specimen.enabled": True},
-                              config=IterateConfig(iterations=2, online_update=False,
+    test = EarthquakeTest(record="northridge-sylmar-090", pga_g=0.2, plant="triaxial-lab",
+                          plant_overrides={"specimen.enabled": True},
+                          config=IterateConfig(iterations=2, online_update=False,
                                                    stop_on_stall=False),
-                              pretest=PretestConfig(duration=40.0, ramp=2.0))
+                          pretest=PretestConfig(duration=40.0, ramp=2.0))
     out = tmp_path / "tri.h5"
-    run = run_mimo_earthquake_test(test, out)
+    run = run_earthquake_test(test, out)
     assert run.driven == ("x", "y", "z")
     m = run.passes[-1].metrics
     assert all(a.correlation > 0.995 for a in m.axes.values())
@@ -198,18 +198,18 @@ def test_the_chain_drives_three_components_and_holds_the_rotations(tmp_path):
 def test_a_pretest_too_short_for_six_dof_is_refused_before_it_plays(tmp_path):
     # 20 s holds 3 Welch segments of 8.2 s (the 0.25 Hz band edge): G_xx of 6 inputs would have
     # rank 3. A 3-DOF table can still be identified from it.
+    from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
     from shaketest.chain.identify import require_enough_segments
     from shaketest.chain.iterate import IterateConfig
-    from shaketest.chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
     from shaketest.chain.pretest import PretestConfig
 
-    test = MimoEarthquakeTest(record="northridge-sylmar-090", plant="triaxial",
-                              config=IterateConfig(iterations=1, online_update=False),
-                              pretest=PretestConfig(duration=20.0, ramp=2.0))
+    test = EarthquakeTest(record="northridge-sylmar-090", plant="triaxial",
+                          config=IterateConfig(iterations=1, online_update=False),
+                          pretest=PretestConfig(duration=20.0, ramp=2.0))
     out = tmp_path / "tri.h5"
     with pytest.raises(InputError, match=r"pretest: 20 s gives 3 spectral segments .* 6 DOF "
                                          r".* at least 28.7 s"):
-        run_mimo_earthquake_test(test, out)
+        run_earthquake_test(test, out)
     assert not out.exists()
     require_enough_segments(20000, 1000.0, (0.25, 20.0), 3)
 

@@ -1,6 +1,6 @@
 """Any multi-axis :class:`~.interface.Backend` as the session the multi-axis chain plays.
 
-The multi-axis chain (:mod:`shaketest.chain.mimo_earthquake`) opens its sessions through
+The multi-axis chain (:mod:`shaketest.chain.earthquake`) opens its sessions through
 :func:`~shaketest.backends.make_backend` and plays them through :func:`dof_session`: frames of
 (n × DOF) drive in, a :class:`~.multiaxis_sim.MultiAxisResult` of named channels out, a
 :class:`~.multiaxis_backend.MultiAxisInfo` declared (docs/multiaxis-chain.md §6).

@@ -143,16 +143,16 @@ def _true_traces(run, p):
 def run_case(case: Case, sensors: bool = True, workdir: Path | None = None,
              seed: int = SEED) -> dict:
     """One case: stored and true figures after pass 1 and the last pass."""
+    from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from ..chain.iterate import IterateConfig
-    from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
 
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         plant = Path(tmp) / f"{case.name}.toml"
         plant.write_text(plant_toml(case, sensors))
-        test = MimoEarthquakeTest(pga_g=PGA_G, plant=str(plant), seed=seed,
-                                  config=IterateConfig(online_update=False, iterations=PASSES,
+        test = EarthquakeTest(pga_g=PGA_G, plant=str(plant), seed=seed,
+                              config=IterateConfig(online_update=False, iterations=PASSES,
                                                        stop_on_stall=False))
-        run = run_mimo_earthquake_test(test)
+        run = run_earthquake_test(test)
     row = {"case": case.name, "preset": case.preset, "tuned": case.tuned, "sensors": sensors,
            "seed": seed, "passes": {}}
     for p in (run.passes[0], run.passes[-1]):

@@ -3,7 +3,7 @@ runs"; docs/multiaxis-chain.md).
 
 An ``iterate`` run whose plant is multi-axis (:func:`shaketest.plant.multiaxis_preset.is_multiaxis`,
 the decision ``shaketest iterate`` makes) runs
-:func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test` and writes an ``iterate-mimo``
+:func:`shaketest.chain.earthquake.run_earthquake_test` and writes an ``iterate-mimo``
 artifact. Its keys ``components`` and ``axes`` are checked with the parsers of
 :mod:`shaketest.chain.components`, the same ones the command line uses. An interrupted MIMO run
 continues from its last complete pass
@@ -134,19 +134,19 @@ def _check_playable(params: dict, plant, loc_of, record_seconds: float) -> None:
 
 
 def mimo_test(params: dict, plant: str, record: str):
-    """The :class:`~shaketest.chain.mimo_earthquake.MimoEarthquakeTest` of a campaign run."""
-    from ..chain.mimo_earthquake import MimoEarthquakeTest
+    """The :class:`~shaketest.chain.earthquake.EarthquakeTest` of a campaign run."""
+    from ..chain.earthquake import EarthquakeTest
     from .inputs import iterate_test
 
     single = iterate_test(params, plant=plant, record=record)
     # the MIMO chain has no on-line update (shaketest iterate turns it off there alike)
     config = dataclasses.replace(single.config, online_update=False)
-    return MimoEarthquakeTest(record=record, pga_g=params["pga_g"], plant=plant,
-                              controller=params["controller"], seed=params["seed"],
-                              components=params.get("components"),
-                              axes=axes_text(params.get("axes")),
-                              fit_stroke=params["fit_stroke"], config=config,
-                              pretest=single.pretest, backend=params["backend"])
+    return EarthquakeTest(record=record, pga_g=params["pga_g"], plant=plant,
+                          controller=params["controller"], seed=params["seed"],
+                          components=params.get("components"),
+                          axes=axes_text(params.get("axes")),
+                          fit_stroke=params["fit_stroke"], config=config,
+                          pretest=single.pretest, backend=params["backend"])
 
 
 def flat_metrics(metrics: dict) -> dict:
@@ -171,16 +171,16 @@ def run_mimo(spec, plant: str, path, resume: bool = False) -> tuple[dict, float]
     complete pass; one that cannot be (another test, a run stopped before its identification)
     is started again.
     """
-    from ..chain.mimo_earthquake import run_mimo_earthquake_test
+    from ..chain.earthquake import run_earthquake_test
     from ..errors import InputError
 
     test = mimo_test(spec.parameters, plant, spec.record)
     try:
-        run = run_mimo_earthquake_test(test, path, resume=resume)
+        run = run_earthquake_test(test, path, resume=resume)
     except InputError:
         if not resume:
             raise
-        run = run_mimo_earthquake_test(test, path, resume=False)
+        run = run_earthquake_test(test, path, resume=False)
     passes = ([run.baseline] if run.baseline is not None else []) + run.passes
     played = test.pretest.duration + sum(p.drive.duration for p in passes)
     return flat_metrics(run.passes[-1].metrics.as_dict()), played

@@ -1,29 +1,31 @@
-"""The whole earthquake test as one call: condition the record, identify the table (or take a
-given inverse), iterate, and keep the artifact up to date after every pass.
+"""The whole earthquake test as one call, on a table of any number of axes: condition the
+record (its components, on more axes), identify the table (or take a given identification),
+iterate, and keep the artifact up to date after every pass.
 
-The identification a run starts from when it is given instead of a pretest is read here for
-both chains: :func:`initial_impedance` for one axis, :func:`given_identification` for a
-multi-axis run (a lab identifies its table with the specimen on once and plays several records
-against it, without shaking the specimen with a pretest before each one).
+One test specification, :class:`EarthquakeTest`, built from :mod:`shaketest.defaults`, says
+what to run on every table; :func:`run_earthquake_test` runs it. A one-axis plant is iterated
+frame by frame here (the ``iterate`` artifact), a multi-axis one in matrix form by
+:mod:`.dof_run` (the ``iterate-mimo`` artifact, docs/multiaxis-chain.md). The identification a
+run is given instead of a pretest is read by :mod:`.given_identification`.
 
-This is what ``shaketest iterate`` and campaign runs call; it knows nothing of the terminal.
+This is what ``shaketest iterate``, campaigns and ``qualify`` call; it knows nothing of the
+terminal.
 """
 
 from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from functools import partial
+from functools import cached_property, partial
 from pathlib import Path
 
-import numpy as np
-
-from ..artifacts import file_digest, read_artifact, write_artifact
+from ..artifacts import write_artifact
 from ..backends import make_backend
 from ..backends.interface import PlaybackInterrupted
 from ..defaults import BACKEND, CONTROLLER, FIT_STROKE, PGA_G, PLANT, RECORD, SEED
 from ..errors import ArtifactError, BackendError, InputError, ShaketestWarning
 from ..memory import release_free_memory
+from .given_identification import initial_impedance
 from .iterate import IterateConfig, IterationRun, run_iterations
 from .iterate_artifact import (
     NOISE_KEY,
@@ -37,21 +39,38 @@ from .pretest import PretestConfig
 from .record_checks import judge_conditioning
 from .stopped import mark_stopped
 
+#: options of a one-axis run only, with the value that leaves them off
+ONE_AXIS_ONLY = {"units": None, "dt": None, "accept_conditioning": False, "acceptance": {},
+                 "measure_floor": False, "levels": None}
+#: options of a multi-axis run only, likewise
+MULTI_AXIS_ONLY = {"components": None, "axes": None, "plant_overrides": {}, "baseline": None}
+
 
 @dataclass(frozen=True)
 class EarthquakeTest:
-    """What to run. ``pga_g`` None keeps the record's own peak; ``units`` and ``dt`` are the
-    record file's acceleration units and sample interval where the file does not state them."""
+    """What to run, on a table of any number of axes (:attr:`multiaxis`: the plant's kind).
+
+    ``pga_g`` None keeps the record's own peak; ``units`` and ``dt`` are the record file's
+    acceleration units and sample interval where the file does not state them. On a
+    multi-axis plant ``components`` and ``axes`` choose the record's components and the driven
+    axes (:func:`shaketest.chain.components.select_components`), ``plant_overrides`` are dotted
+    preset keys (e.g. ``{"specimen.enabled": True}``) and ``baseline`` plays the diagonal-only
+    pass first (None: only when some axis is undriven). An option of the other kind of table
+    is refused (:meth:`require_fits_table`).
+    """
 
     record: str = RECORD
     pga_g: float | None = PGA_G
     fit_stroke: bool = FIT_STROKE
     controller: str = CONTROLLER
     plant: str = PLANT
+    #: the table, as :func:`~shaketest.backends.make_backend` takes it (``sim``: the preset
+    #: simulated; ``rig://HOST:PORT``: the table a rig serves)
     backend: str = BACKEND
     seed: int = SEED
     config: IterateConfig = field(default_factory=IterateConfig)
     pretest: PretestConfig = field(default_factory=PretestConfig)
+    #: an earlier identification, instead of a pretest (:mod:`.given_identification`)
     inverse: str | None = None
     units: str | None = None
     dt: float | None = None
@@ -66,6 +85,36 @@ class EarthquakeTest:
     #: the levels of a staged run (:class:`shaketest.chain.levels.Staging`, ``--levels``;
     #: None: every pass at the record's level)
     levels: object | None = None
+    components: str | None = None
+    axes: str | None = None
+    plant_overrides: dict = field(default_factory=dict)
+    baseline: bool | None = None
+
+    @cached_property
+    def multiaxis(self) -> bool:
+        """Whether the plant is a multi-axis table
+        (:func:`~shaketest.plant.multiaxis_preset.is_multiaxis`)."""
+        from ..plant.multiaxis_preset import is_multiaxis
+
+        return is_multiaxis(self.plant)
+
+    def require_fits_table(self) -> None:
+        """Refuse an option the plant's kind of table does not have (it would be ignored).
+
+        Raises
+        ------
+        InputError
+            Naming the option, the plant and the fix.
+        """
+        other = ONE_AXIS_ONLY if self.multiaxis else MULTI_AXIS_ONLY
+        kind = "multi-axis" if self.multiaxis else "single-axis"
+        for name, off in other.items():
+            if getattr(self, name) != off:
+                raise InputError(f"{name} = {getattr(self, name)!r} is not available on the "
+                                 f"{kind} plant {self.plant!r}; leave it at {off!r}")
+        if self.multiaxis and self.config.online_update:
+            raise InputError(f"config.online_update is not available on the multi-axis plant "
+                             f"{self.plant!r}; set IterateConfig(online_update=False)")
 
     def acceptance_spec(self) -> dict:
         """The specification the run is judged on: the defaults, the plant file's
@@ -77,6 +126,10 @@ class EarthquakeTest:
                             (self.acceptance, "--accept"))
 
     def parameters(self) -> dict:
+        """The test as its artifact stores it (and a resume compares): each kind of table
+        stores the keys it always has, so that earlier runs still resume."""
+        if self.multiaxis:
+            return self._multiaxis_parameters()
         params = {"record": self.record, "pga_g": self.pga_g, "band": list(self.config.band),
                   "fit_stroke": self.fit_stroke, "controller": self.controller,
                   "plant": self.plant, "backend": self.backend, "seed": self.seed,
@@ -88,110 +141,37 @@ class EarthquakeTest:
             params["levels"] = self.levels.as_dict()
         return params
 
-    def new_backend(self):
-        return make_backend(self.backend, plant=self.plant, controller=self.controller,
-                            seed=self.seed, single_axis=True)
+    def _multiaxis_parameters(self) -> dict:
+        params = {"record": self.record, "pga_g": self.pga_g, "plant": self.plant,
+                  "controller": self.controller, "seed": self.seed,
+                  "components": self.components, "axes": self.axes,
+                  "fit_stroke": self.fit_stroke,
+                  "plant_overrides": dict(self.plant_overrides),
+                  "config": self.config.as_dict(), "pretest": self.pretest.as_dict(),
+                  "baseline": self.baseline, "inverse": self.inverse}
+        if self.backend != BACKEND:  # stored only when another: earlier runs still resume
+            params["backend"] = self.backend
+        return params
 
+    def params(self):
+        """A multi-axis plant's parameters, with :attr:`plant_overrides`
+        (:func:`~shaketest.plant.multiaxis_preset.load_multiaxis`)."""
+        from ..plant.multiaxis_preset import load_multiaxis
 
-def initial_impedance(test: EarthquakeTest, info=None, on_frame=None):
-    """The impedance the first frame uses: from ``test.inverse`` (checked against the table
-    ``info`` declares: :func:`shaketest.chain.provenance.require_compatible`) or a fresh pretest."""
-    from .identify import identify
-    from .impedance_artifact import read_impedance, read_impedance_group
-    from .pretest import run_pretest
-    from .provenance import require_compatible
+        return load_multiaxis(self.plant, self.plant_overrides or None)
 
-    if test.inverse is not None:
-        inv = read_artifact(test.inverse, ("inverse", "impedance"))
-        if info is not None:
-            require_compatible(inv, info)
-        if inv.kind == "impedance":
-            return read_impedance(test.inverse)[0], {"impedance": str(test.inverse),
-                                                     "file_digest": file_digest(test.inverse)}
-        src = inv.attrs.get("source", {})
-        if inv.has("impedance/frequency"):  # inverses carry their impedance
-            return read_impedance_group(inv, "impedance"), {
-                "inverse": str(test.inverse), "file_digest": file_digest(test.inverse),
-                "impedance": src.get("input", "")}
-        path = src.get("input")  # an inverse made before they did: its impedance file
-        if path and not Path(path).is_file():  # recorded relative to where it was made
-            path = str(Path(test.inverse).parent / Path(path).name)
-        if not path or not Path(path).is_file() or file_digest(path) != src.get("file_digest"):
-            raise ArtifactError(f"{test.inverse}: the impedance it was made from ({path}) is "
-                                "missing or changed; re-make the inverse with `shaketest "
-                                "invert` (it then carries its impedance)")
-        return read_impedance(path)[0], {"inverse": str(test.inverse), "impedance": path,
-                                         "file_digest": src.get("file_digest")}
-    backend = test.new_backend()
-    with backend:
-        pt = run_pretest(backend, test.pretest, on_frame)
-    imp = identify(pt.drive, pt.response.acceleration, test.config.band)
-    return imp, {"pretest": "run in-line", "levels": pt.levels, **imp.summary()}
+    def new_backend(self, offset: int = 0):
+        """A session on the table; a simulator's noise seeded ``seed + offset`` (a rig's noise
+        is its own). A multi-axis table's session reads in DOF
+        (:func:`~shaketest.backends.dof_session.dof_session`)."""
+        if not self.multiaxis:
+            return make_backend(self.backend, plant=self.plant, controller=self.controller,
+                                seed=self.seed + offset, single_axis=True)
+        from ..backends.dof_session import dof_session
 
-
-#: the fix a refused multi-axis identification names
-IDENTIFY_HERE = "run without --inverse to identify this table"
-
-
-def given_identification(path, info, band) -> tuple:
-    """A multi-axis run's identification made before (``iterate --plant biaxial --inverse``):
-    the :class:`~shaketest.chain.identify.MimoImpedance` stored in ``path`` and the
-    ``source["identification"]`` entry that names it, checked against the table ``info``
-    (a :class:`~shaketest.backends.multiaxis_backend.MultiAxisInfo`) and the run's ``band``.
-
-    It is an earlier ``iterate-mimo`` run's H and the H⁺ it played (checked as
-    :func:`shaketest.chain.iterate_artifact.stored_impedance` checks them) or a multi-channel
-    ``impedance`` artifact (:func:`shaketest.chain.impedance_artifact.read_mimo_impedance`).
-    Another sample rate or other DOF is refused (the matrix inverse cannot be applied);
-    another table, inner loop or band is warned of (the first passes then start from a wrong
-    inverse, and the iteration corrects only within the band the inverse was made for), as
-    :func:`shaketest.chain.provenance.require_compatible` does for one axis.
-
-    Raises
-    ------
-    InputError
-        Another sample rate or other DOF than the table's.
-    ArtifactError
-        Not an ``iterate-mimo`` or ``impedance`` artifact, or an H⁺ that is not H's inverse.
-    """
-    from .impedance_artifact import read_mimo_impedance
-    from .iterate_artifact import stored_impedance
-
-    art = read_artifact(path, ("iterate-mimo", "impedance"), allow_incomplete=True)
-    if art.kind == "iterate-mimo":
-        mimp = stored_impedance(path, art)
-        made_on = (art.attrs.get("source") or {}).get("backend_name", "")
-    else:
-        mimp, art = read_mimo_impedance(path)
-        made_on = (art.attrs.get("table") or {}).get("name", "")
-    _require_same_axes(path, mimp, info)
-    _warn_if_other(path, made_on, mimp.band, info, band)
-    return mimp, {"inverse": str(path), "kind": art.kind, "file_digest": file_digest(path),
-                  "identified_on": made_on,
-                  "identification": (art.attrs.get("source") or {}).get("identification")}
-
-
-def _require_same_axes(path, mimp, info) -> None:
-    if not np.isclose(mimp.fs, info.fs):
-        raise InputError(f"{path}: identified at {mimp.fs:g} Hz but {info.name} runs at "
-                         f"{info.fs:g} Hz; {IDENTIFY_HERE}")
-    dofs = tuple(info.dofs)
-    if tuple(mimp.frf.outputs) != dofs or tuple(mimp.frf.inputs) != dofs:
-        raise InputError(f"{path}: identified for DOF {', '.join(mimp.frf.inputs)} but "
-                         f"{info.name} has {', '.join(dofs)}; {IDENTIFY_HERE}")
-
-
-def _warn_if_other(path, made_on: str, inverse_band, info, band) -> None:
-    other = []
-    if made_on and made_on != info.name:
-        other.append(f"identified on {made_on!r}, not {info.name!r}")
-    if not np.allclose(inverse_band, band):
-        other.append(f"its inverse covers {inverse_band[0]:g}-{inverse_band[1]:g} Hz, this run "
-                     f"{band[0]:g}-{band[1]:g} Hz")
-    if other:
-        warnings.warn(ShaketestWarning(
-            f"{path}: {'; '.join(other)}; the first passes start from a wrong inverse "
-            f"({IDENTIFY_HERE})"), stacklevel=3)
+        plant = self.params() if self.backend == BACKEND else self.plant
+        return dof_session(make_backend(self.backend, plant=plant, controller=self.controller,
+                                        seed=self.seed + offset))
 
 
 def pass_backend(test: EarthquakeTest, run: IterationRun):
@@ -241,20 +221,45 @@ def _require_same_law(path, source: dict, info) -> None:
                          f"law file or start a new --output")
 
 
-def run_earthquake_test(test: EarthquakeTest, output, resume: bool = False,
-                        on_iteration=None, on_frame=None) -> IterationRun:
-    """Run (or resume) the test and keep ``output`` written after every pass.
+def run_earthquake_test(test: EarthquakeTest, output=None, resume: bool = False,
+                        on_iteration=None, on_frame=None, on_pass=None):
+    """Run (or resume) the test on its table and keep ``output`` written after every pass
+    (and, on a multi-axis table, frame by frame as each pass is measured).
+
+    A one-axis run returns its :class:`~shaketest.chain.iterate.IterationRun` and calls
+    ``on_iteration(run)`` after every pass; ``output`` is required. A multi-axis run returns its
+    :class:`~shaketest.chain.mimo_iterate.MimoRun` and calls ``on_pass(run, pass)``; without
+    ``output`` it is kept in memory only (:func:`.dof_run.run_dof_test`).
 
     Raises
     ------
+    InputError
+        An option the plant's kind of table does not have (:meth:`EarthquakeTest.
+        require_fits_table`), or a one-axis run without ``output``.
     BackendError
         If playback was interrupted; the artifact then holds every frame measured and is
         marked incomplete with the reason (and the interlock trip, if one stopped it). The
         artifact is first written as soon as the pretest is identified, so a run killed
         during pass 1 resumes without repeating the pretest.
     """
-    from .iterate import IterationRun
+    test.require_fits_table()
+    if test.multiaxis:
+        if on_iteration is not None:
+            raise TypeError("a multi-axis run reports its passes to on_pass(run, pass)")
+        from .dof_run import run_dof_test
 
+        return run_dof_test(test, output, resume, on_pass, on_frame)
+    if on_pass is not None:
+        raise TypeError("a one-axis run reports its passes to on_iteration(run)")
+    if output is None:
+        raise InputError(f"{test.plant}: a single-axis earthquake test needs an output "
+                         "artifact path")
+    return _run_one_axis(test, output, resume, on_iteration, on_frame)
+
+
+def _run_one_axis(test: EarthquakeTest, output, resume: bool, on_iteration,
+                  on_frame) -> IterationRun:
+    """The one-axis run, frame by frame, written to the ``iterate`` artifact."""
     params = test.parameters()
     spec = test.acceptance_spec()  # a bad [acceptance] is refused before anything is played
     info = test.new_backend().describe()

@@ -260,7 +260,7 @@ def resume_mimo_run(path, test, info) -> tuple:
     the artifact an uninterrupted one writes. Before anything is read the file is checked to
     be the same test (:func:`check_same_test`).
 
-    ``test`` is the :class:`~shaketest.chain.mimo_earthquake.MimoEarthquakeTest` of the command
+    ``test`` is the :class:`~shaketest.chain.earthquake.EarthquakeTest` of the command
     that resumes, ``info`` its table's :class:`~shaketest.backends.multiaxis_backend.MultiAxisInfo`.
 
     Raises

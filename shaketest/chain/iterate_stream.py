@@ -29,7 +29,7 @@ temporary file, ``incomplete`` with the reason "pass N in progress", and the pas
 ``samples`` updated. When the pass ends, ``partial/`` is renamed to its group (``passes/<k>``,
 or ``baseline`` for the diagonal pass); when playback stops, the pass stays under ``partial/``
 with the rest of a frame a trip cut short, the reason and the trip recorded: the file
-:meth:`~shaketest.chain.mimo_earthquake.MimoTestRun.save` writes at once. Its modules are
+:meth:`~shaketest.chain.dof_run.DofTestRun.save` writes at once. Its modules are
 imported only when a multi-axis pass streams, so a single-axis command does not load them.
 """
 

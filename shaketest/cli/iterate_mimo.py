@@ -61,7 +61,7 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
     """Run (``resume``: continue that file; ``inverse``: with an earlier identification) the
     MIMO chain and print one row per pass (``unsupported``: option -> given)."""
     from ..backends import parse_backend_url
-    from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
+    from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from .output import console, err_console, print_json
 
     url = parse_backend_url(backend)
@@ -74,12 +74,12 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
     for option, given in unsupported.items():
         if given:
             raise InputError(f"{option} is not available on a multi-axis plant ({plant})")
-    test = MimoEarthquakeTest(record=record, pga_g=pga, plant=plant, controller=controller,
-                              seed=seed, components=components, axes=axes,
-                              fit_stroke=fit_stroke, config=config,
-                              plant_overrides={"specimen.enabled": True} if specimen else {},
-                              inverse=None if inverse is None else str(inverse),
-                              backend=url.text)
+    test = EarthquakeTest(record=record, pga_g=pga, plant=plant, controller=controller,
+                          seed=seed, components=components, axes=axes,
+                          fit_stroke=fit_stroke, config=config,
+                          plant_overrides={"specimen.enabled": True} if specimen else {},
+                          inverse=None if inverse is None else str(inverse),
+                          backend=url.text)
     live = err_console if json_out else console
 
     def on_pass(run, p):
@@ -89,7 +89,7 @@ def iterate_mimo(*, record, components, axes, specimen, pga, band, fit_stroke, c
 
     if resume is not None:
         output = resume
-    run = run_mimo_earthquake_test(test, output, resume=resume is not None, on_pass=on_pass)
+    run = run_earthquake_test(test, output, resume=resume is not None, on_pass=on_pass)
     rotd = run.rotd
     if json_out:
         print_json({"artifact": str(output), "record": record, "plant": plant,

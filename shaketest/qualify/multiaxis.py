@@ -5,7 +5,7 @@ After the RRS of every axis (:mod:`.sequence`): one statistically independent mo
 (:func:`shaketest.synthesis.synthesize_axes.synthesize_components`, each fitted to its axis
 of the table; the step ``synthesis`` writes ``<axis>/motion.csv`` and ``synthesis.json``), then
 one multi-axis earthquake test with those motions as its components through the multi-axis
-chain (:func:`shaketest.chain.mimo_earthquake.run_mimo_earthquake_test`; the step ``iterate``
+chain (:func:`shaketest.chain.earthquake.run_earthquake_test`; the step ``iterate``
 writes ``iterate.h5``), its passes stopped as soon as every axis's TRS qualifies. Each axis is
 judged as on a single-axis table (:func:`shaketest.synthesis.verdict.judge_axis`), and the
 axes' interplay on the last pass by the multi-axis judge
@@ -159,8 +159,8 @@ def _synthesis(plan: QualifyPlan, steps: Steps, rrs: dict, note) -> dict:
 def _iterate(plan: QualifyPlan, steps: Steps, rrs: dict, syn: dict, note) -> str:
     """The step ``iterate``: one multi-axis test of the motions, stopped once every axis
     qualifies (or by the chain's own rules)."""
+    from ..chain.earthquake import EarthquakeTest, run_earthquake_test
     from ..chain.iterate import IterateConfig
-    from ..chain.mimo_earthquake import MimoEarthquakeTest, run_mimo_earthquake_test
     from ..chain.pretest import PretestConfig
     from ..errors import InputError
 
@@ -175,7 +175,7 @@ def _iterate(plan: QualifyPlan, steps: Steps, rrs: dict, syn: dict, note) -> str
     i, t = plan.iterate, plan.table
     band = tuple(i["band"])
     files = {a: str(steps.output / c["file"]) for a, c in syn["components"].items()}
-    test = MimoEarthquakeTest(
+    test = EarthquakeTest(
         record=next(iter(files.values())), pga_g=None, plant=t["plant"],
         controller=t["controller"], seed=t["seed"], baseline=False,
         components=",".join(f"{a}={f}" for a, f in files.items()),
@@ -201,11 +201,11 @@ def _iterate(plan: QualifyPlan, steps: Steps, rrs: dict, syn: dict, note) -> str
 
     try:
         try:
-            run_mimo_earthquake_test(test, path, resume=resume, on_pass=complied)
+            run_earthquake_test(test, path, resume=resume, on_pass=complied)
         except InputError:
             if not resume:
                 raise
-            run_mimo_earthquake_test(test, path, resume=False, on_pass=complied)
+            run_earthquake_test(test, path, resume=False, on_pass=complied)
     except Complied as done:
         mark_complete(path, "iterate-mimo", str(done))
     steps.finish(ITERATE)

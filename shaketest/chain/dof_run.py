@@ -1,12 +1,12 @@
-"""The whole multi-axis earthquake test as one call: components → pretest → H, H⁺ → passes.
+"""A multi-axis earthquake test's run: components → pretest → H, H⁺ → passes in matrix form.
 
-:func:`run_mimo_earthquake_test` is the multi-axis counterpart of
-:func:`shaketest.chain.earthquake.run_earthquake_test` (docs/multiaxis-chain.md): it conditions
-the record's components per axis (:mod:`.components`), plays the MIMO pretest
-(:mod:`.mimo_pretest`), identifies H1 and its Tikhonov pseudo-inverse
-(:func:`shaketest.chain.identify.identify_mimo`), runs the passes (:mod:`.mimo_iterate`)
-and writes the ``iterate-mimo`` artifact once the pretest is identified and every pass frame
-by frame as it is measured (:class:`.iterate_stream.MimoPassStream`).
+:func:`run_dof_test` runs an :class:`~shaketest.chain.earthquake.EarthquakeTest` on a
+multi-axis plant for :func:`shaketest.chain.earthquake.run_earthquake_test` (the one entry
+for every table; docs/multiaxis-chain.md): it conditions the record's components per axis
+(:mod:`.components`), plays the MIMO pretest (:mod:`.mimo_pretest`), identifies H1 and its
+Tikhonov pseudo-inverse (:func:`shaketest.chain.identify.identify_mimo`), runs the passes
+(:mod:`.mimo_iterate`) and writes the ``iterate-mimo`` artifact once the pretest is identified
+and every pass frame by frame as it is measured (:class:`.iterate_stream.MimoPassStream`).
 Each pass (and the pretest) runs on a fresh session whose sensor noise is seeded ``seed + pass``
 (see :func:`shaketest.chain.earthquake.pass_backend`: one noise realisation repeated every pass
 would be learnt by the drive update); the pass number also keeps a resumed run
@@ -15,69 +15,15 @@ would be learnt by the drive update); the pass number also keeps a resumed run
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-
 import numpy as np
 
 from ..artifacts import write_artifact
 from ..backends.interface import PlaybackInterrupted
-from ..defaults import BACKEND, CONTROLLER, FIT_STROKE, MULTIAXIS_PLANT, PGA_G, RECORD, SEED
 from ..errors import BackendError, InputError
-from .iterate import IterateConfig
-from .pretest import PretestConfig
 from .stopped import mark_stopped
 
 
-@dataclass
-class MimoEarthquakeTest:
-    """What to run: the record and components, the table, the chain's settings.
-
-    ``plant_overrides`` are dotted preset keys (e.g. ``{"specimen.enabled": True}``);
-    ``components`` and ``axes`` as :func:`shaketest.chain.components.select_components`.
-    """
-
-    record: str = RECORD
-    pga_g: float = PGA_G
-    plant: str = MULTIAXIS_PLANT
-    controller: str = CONTROLLER
-    seed: int = SEED
-    components: str | None = None
-    axes: str | None = None
-    fit_stroke: bool = FIT_STROKE
-    plant_overrides: dict = field(default_factory=dict)
-    config: IterateConfig = field(default_factory=lambda: IterateConfig(online_update=False))
-    pretest: PretestConfig = field(default_factory=PretestConfig)
-    baseline: bool | None = None  # None: only when some axis is undriven
-    inverse: str | None = None  # an earlier identification, instead of a pretest
-    #: the table, as :func:`~shaketest.backends.make_backend` takes it (``sim``: the preset
-    #: simulated; ``rig://HOST:PORT``: the multi-axis table a rig serves)
-    backend: str = BACKEND
-
-    def params(self):
-        from ..plant.multiaxis_preset import load_multiaxis
-
-        return load_multiaxis(self.plant, self.plant_overrides or None)
-
-    def new_backend(self, offset: int = 0):
-        """A session on the table (:func:`~shaketest.backends.dof_session.dof_session` of
-        :func:`~shaketest.backends.make_backend`); a simulator's noise seeded ``seed + offset``
-        (a rig's noise is its own)."""
-        from ..backends import make_backend
-        from ..backends.dof_session import dof_session
-
-        plant = self.params() if self.backend == BACKEND else self.plant
-        return dof_session(make_backend(self.backend, plant=plant, controller=self.controller,
-                                        seed=self.seed + offset))
-
-    def parameters(self) -> dict:
-        d = asdict(self)
-        d["config"], d["pretest"] = self.config.as_dict(), self.pretest.as_dict()
-        if self.backend == BACKEND:  # stored only when another: earlier runs still resume
-            del d["backend"]
-        return d
-
-
-def new_run(test: MimoEarthquakeTest) -> tuple:
+def new_run(test) -> tuple:
     """The run before its pretest: the components conditioned per axis, no impedance yet;
     and its ``source`` (the table's provenance)."""
     from .components import condition_components, select_components
@@ -93,7 +39,7 @@ def new_run(test: MimoEarthquakeTest) -> tuple:
     return run, {"backend": info.provenance, "backend_name": info.name}
 
 
-def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -> None:
+def identify_table(test, run, source: dict, on_frame=None) -> None:
     """Play the MIMO pretest on a fresh session and set ``run.impedance`` (H1, H⁺) and
     ``source["identification"]``."""
     from .identify import identify_mimo, require_enough_segments
@@ -114,11 +60,11 @@ def identify_table(test: MimoEarthquakeTest, run, source: dict, on_frame=None) -
     run.impedance = mimp
 
 
-class MimoTestRun:
+class DofTestRun:
     """One run of ``test`` written to ``output`` (None: kept in memory only): started afresh
     (:meth:`start`) or from the file (:meth:`resume`), then played pass by pass (:meth:`play`)."""
 
-    def __init__(self, test: MimoEarthquakeTest, output=None, on_pass=None, on_frame=None):
+    def __init__(self, test, output=None, on_pass=None, on_frame=None):
         self.test, self.output, self.on_pass, self.on_frame = test, output, on_pass, on_frame
         self.parameters = test.parameters()
         self.run = self.source = self.stream = None
@@ -142,7 +88,7 @@ class MimoTestRun:
 
     def start(self) -> None:
         """Condition the components, play the pretest and identify (or take the test's
-        ``inverse``, :func:`.earthquake.given_identification`); write the run."""
+        ``inverse``, :func:`.given_identification.given_identification`); write the run."""
         from .mimo_iterate_artifact import NOT_STARTED
 
         self.run, self.source = new_run(self.test)
@@ -161,7 +107,7 @@ class MimoTestRun:
         """The run's H and H⁺ from an earlier identification, checked against this table."""
         from pathlib import Path
 
-        from .earthquake import given_identification
+        from .given_identification import given_identification
 
         if self.output is not None and Path(path).resolve() == Path(self.output).resolve():
             raise InputError(f"{self.output}: the output is the --inverse input; choose "
@@ -211,8 +157,7 @@ class MimoTestRun:
             self.stream.discard()
 
 
-def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool = False,
-                             on_pass=None, on_frame=None):
+def run_dof_test(test, output=None, resume: bool = False, on_pass=None, on_frame=None):
     """Run (or, ``resume``, continue) the test; ``output`` (a path) is written as soon as the
     pretest is identified and every pass frame by frame as it is measured (after a ``kill -9``
     it holds the run before the pass, the pass's frames are in its temporary file:
@@ -231,7 +176,7 @@ def run_mimo_earthquake_test(test: MimoEarthquakeTest, output=None, resume: bool
     InputError
         ``resume`` with a file of another test, or of a run stopped before its identification.
     """
-    this = MimoTestRun(test, output, on_pass, on_frame)
+    this = DofTestRun(test, output, on_pass, on_frame)
     if resume:
         this.resume()
     else:
