@@ -235,8 +235,8 @@ def run(which: str = "report", cases: int | None = None, controller: str = CONTR
 def markdown(result: dict) -> str:
     """One row per case: every play's in-band error and the decomposition (module doc)."""
     head = ("| case | sensor floor | noisy | other seed | noise part (quiet / 2 seeds) | "
-            "quiet | staged quiet | drive noise part | oracle quiet / noisy | best factor | "
-            "online | bound on offline / online |")
+            "quiet | staged quiet | drive noise part | oracle quiet / noisy | "
+            "best factor + noise | online | most offline / online from played frames |")
     out = [head, "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def pct(r, k):
