@@ -74,3 +74,30 @@ def test_best_factor_leaves_the_noise():
     e, r_rms = F.inband_error(F.best_factor_fit(y, r, FS, BAND), r, FS, BAND)
     floor = noise_in_band(sigma, FS, *BAND) / r_rms
     assert abs(np.sqrt(np.mean(e * e)) / r_rms / floor - 1.0) < 0.1
+
+
+def test_the_bench_section_passes_its_cases_and_prints_the_table(monkeypatch):
+    """`shaketest bench --only yielding-floor --cases 2` asks for two report cases and prints
+    the rows' table (the plays themselves are the benchmark's, minutes a case)."""
+    from typer.testing import CliRunner
+
+    from shaketest.cli.main import app
+
+    asked = {}
+    row = {"case": "elcentro SDOF", "sensor_floor": 0.0048, "noisy": 0.0134,
+           "other_seed": 0.0136, "noise_part": 0.0049, "noise_part_two_seeds": 0.0048,
+           "quiet": 0.0126, "staged_quiet": 0.0086, "drive_noise_part": 0.0097,
+           "oracle_quiet": 0.0039, "oracle_noisy": 0.0062, "best_factor_noisy": 0.0118,
+           "online": 0.0134, "online_ratio_bound": 1.24}
+
+    def fake_run(which="report", cases=None, controller="backstepping", staged_quiet=True,
+                 on_case=None):
+        asked.update(which=which, cases=cases)
+        return {"set": which, "controller": controller, "rows": [row]}
+
+    monkeypatch.setattr(F, "run", fake_run)
+    out = CliRunner().invoke(app, ["bench", "--only", "yielding-floor", "--cases", "2"])
+    assert out.exit_code == 0, out.output
+    assert asked == {"which": "report", "cases": 2}
+    assert "| elcentro SDOF | 0.48 % | 1.34 % | 1.36 % | 0.49 % / 0.48 % | 1.26 % | 0.86 % | " \
+           "0.97 % | 0.39 % / 0.62 % | 1.18 % | 1.34 % | 1.24 |" in out.output
