@@ -225,8 +225,13 @@ def test_a_rig_serves_the_triaxial_table_within_32_channels(specimen, expected):
     assert {"z.acceleration", "pitch.displacement", "act.z1.force", "act.x1.displacement"} \
         <= set(names)
     assert not any(n.endswith((".voltage", ".reference")) for n in names)
-    # the planar tables keep every actuator channel
-    assert len(MultiAxisTable("3dof", "pid").describe().channels) == 26
+    # the planar tables keep every actuator channel (4 actuators x 4), and fill the rest of
+    # the 32 with the true platen motion a simulator serves for checking
+    planar = list(MultiAxisTable("3dof", "pid").describe().channels)
+    assert len(planar) <= 32
+    assert sum(n.startswith("act.") for n in planar) == 16
+    assert {f"act.{a}.{q}" for a in ("x1", "x2", "y1", "y2")
+            for q in ("displacement", "force", "voltage", "reference")} <= set(planar)
 
 
 def test_a_component_recorded_positive_down_is_played_up():
