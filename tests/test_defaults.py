@@ -575,4 +575,6 @@ def test_the_allow_list_names_what_exists():
     stale = [f"{where}: {name}" for modules in NOT_DEFAULTS.values()
              for where, names in modules.items() if names != "*"
              for name in names if name not in written.get(where, set())]
+    stale += [where for modules in NOT_DEFAULTS.values() for where in modules
+              if not (PACKAGE / where).exists()]
     assert not stale, "NOT_DEFAULTS names numbers no module writes:\n" + "\n".join(stale)
