@@ -65,7 +65,8 @@ def _rates(x, u, pp, dx, psi_v, storeys):
     """Time derivatives of the non-bristle states (z frozen); returns table acceleration.
 
     ``psi_v`` is ψ(x[X_V]) (:func:`_psi`), passed in because the caller often has it already.
-    ``storeys`` is ``pp`` on a plant with hysteretic storeys, else None (see :func:`run_frame`).
+    ``storeys`` is ``pp`` on a plant with hysteretic storeys, else None: it only selects the
+    compiled variant (:func:`_play_frame`); the storeys read their parameters from ``pp``.
     """
     kind = pp[P_VALVE]
     if kind == VALVE_IDEAL:
@@ -89,7 +90,7 @@ def _rates(x, u, pp, dx, psi_v, storeys):
         dx[X_XS] = x[X_VS]
         dx[X_VS] = -spring * pp[P_INV_MS]
     elif storeys is not None:
-        force += H.storey_rates(x, x[X_Y], v, storeys, dx)
+        force += H.storey_rates(x, x[X_Y], v, pp, dx)
         dx[X_XS] = 0.0
         dx[X_VS] = 0.0
     else:
