@@ -45,6 +45,8 @@ def test_a_one_axis_stage_gets_the_view_of_the_first_translation_and_a_single_ax
         make_backend("sim", plant="paper", one_axis=True, axis="y")
     with pytest.raises(InputError, match="--axis yaw: .* drives the translations x, y;"):
         make_backend("sim", plant="3dof", one_axis=True, axis="yaw")
+    with pytest.raises(InputError, match="--axis y: --backend rig://127.0.0.1:5020 is driven"):
+        make_backend("rig://127.0.0.1:5020", plant="biaxial", one_axis=True, axis="y")
 
 
 def test_a_sine_on_biaxial_x_is_the_single_axis_tables_sine_and_y_stays_at_rest():
@@ -230,3 +232,25 @@ def test_report_and_export_read_every_axis_of_a_one_axis_sine(tmp_path, capsys):
         drive = f["drive"][()]
     assert np.allclose(data[:, 2], drive, rtol=1e-8, atol=1e-15)
     assert np.all(data[:, 1] == 0.0) and np.all(data[:, 3] == 0.0)
+
+
+def test_a_sine_more_than_10_percent_over_its_command_is_stopped_with_every_axis_kept(
+        tmp_path, monkeypatch):
+    """The single-axis overshoot guard on a multi-axis table: a drive made 30 % too large
+    (the prediction's gain forced) is stopped once a cycle's fundamental passes 1.1 times the
+    command, the table ramped down, and the incomplete artifact keeps every axis measured."""
+    import shaketest.chain.sine as sine
+    from shaketest.artifacts import read_artifact
+    from shaketest.errors import BackendError
+
+    monkeypatch.setattr(sine, "sine_feedforward", lambda backend, spec: (1.3 + 0j, 1 / 1.3))
+    out = tmp_path / "sine.h5"
+    with make_backend("sim", plant="3dof-lab", one_axis=True, axis="x") as view, \
+            pytest.raises(BackendError, match=r"more than 10% over the 0.2 g command"):
+        sine.sine_stage(view, SineSpec(3.0, 0.2 * G), {"axis": "x"}, out)
+    art = read_artifact(out, "sine", allow_incomplete=True)
+    assert art.status == "incomplete"
+    n = art.array("response/acceleration").size
+    assert 0 < n < art.array("drive").size
+    for name in ("x.acceleration", "y.acceleration", "yaw.displacement", "act.x1.force"):
+        assert art.array(f"response/{name}").size == n

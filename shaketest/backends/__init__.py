@@ -60,6 +60,12 @@ def make_backend(spec: str = BACKEND, *, plant=PLANT, controller: str = CONTROLL
         from .sim import SimBackend
 
         return SimBackend(plant, controller, seed)
+    if axis is not None:
+        from ..errors import InputError
+
+        raise InputError(f"--axis {axis}: --backend {spec} is driven through the drive "
+                         "channels it declares; --axis chooses an axis of a simulated "
+                         "multi-axis table (--backend sim); drop --axis")
     if url.kind == "rig":
         from .rig import RigBackend
 
