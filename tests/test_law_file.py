@@ -111,6 +111,22 @@ def test_a_file_missing_part_of_the_interface_is_refused_in_one_line(tmp_path, c
     assert registry.names() == before  # nothing half-registered
 
 
+@pytest.mark.parametrize("returned, why", [("[[gains.kp]]", "not shape (1, 1)"),
+                                            ("[float('nan')]", "with a NaN or inf"),
+                                            ("['kp']", "must return an array of floats")])
+def test_a_parameter_vector_that_is_no_vector_of_floats_is_refused(tmp_path, returned, why,
+                                                                   clean_registry):
+    from shaketest.backends.sim import SimBackend
+
+    path = tmp_path / "law.py"
+    path.write_text(GOOD.replace("return np.array([gains.kp])", f"return {returned}"),
+                    encoding="utf-8")
+    with pytest.raises(InputError) as exc:
+        SimBackend("paper", str(path))
+    assert str(exc.value).startswith(f"{path}: parameter_vector must return")
+    assert why in str(exc.value)
+
+
 def test_the_cli_refuses_a_bad_file_before_anything_is_written(tmp_path, capsys,
                                                                clean_registry):
     path = tmp_path / "law.py"
@@ -269,7 +285,11 @@ def test_a_campaign_on_a_process_pool_runs_a_law_from_a_file(tmp_path, clean_reg
     plan = tmp_path / "plan.toml"
     plan.write_text(f'[defaults]\nkind = "sine"\namplitude_g = 0.1\nfreq_hz = 2.0\n\n'
                     f'[matrix]\ncontroller = ["{EXAMPLE}", "pid"]\n', encoding="utf-8")
+    other = tmp_path / "other.py"  # a file of the same NAME, loaded and unregistered before
+    other.write_text(GOOD, encoding="utf-8")
+    registry.unregister(law_file.load_file(other))
     campaign = load_campaign(plan)
+    assert law_file.loaded_files() == (str(EXAMPLE),)  # the workers load this one only
     result = run_campaign(campaign, tmp_path / "out", workers=2)  # the workers load the file
     assert [o.status for o in result.outcomes] == ["done", "done"], result.outcomes
     sources = {}
@@ -279,3 +299,23 @@ def test_a_campaign_on_a_process_pool_runs_a_law_from_a_file(tmp_path, clean_reg
     assert set(sources) == {"p-only", "pid"}
     assert sources["p-only"]["controller_file"] == str(EXAMPLE)
     assert "controller_file" not in sources["pid"]
+
+
+def test_a_run_is_not_resumed_with_an_edited_law(tmp_path, clean_registry):
+    from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
+    from shaketest.chain.iterate import IterateConfig
+    from shaketest.chain.pretest import PretestConfig
+
+    law = tmp_path / "p_only.py"
+    law.write_text(GOOD, encoding="utf-8")
+    test = EarthquakeTest(record="northridge-sylmar-090", pga_g=0.1, controller=str(law),
+                          config=IterateConfig(iterations=1, band=(0.5, 20.0)),
+                          pretest=PretestConfig(band=(0.5, 20.0), duration=20.0))
+    out = tmp_path / "run.h5"
+    run_earthquake_test(test, out)
+    run_earthquake_test(test, out, resume=True)  # the same file: it goes on
+    law.write_text(GOOD.replace("kp: float = 1000.0", "kp: float = 1500.0"), encoding="utf-8")
+    with pytest.raises(InputError, match="resume file was played by a controller file of "
+                                         "SHA-256 [0-9a-f]{64} but this command's is "
+                                         "[0-9a-f]{64}"):
+        run_earthquake_test(test, out, resume=True)
