@@ -40,6 +40,7 @@ LAYERS = {
     "shaketest.qualify": 9,  # the qualification sequence: runs stages, writes the report
     "shaketest.bench": 10,
     "shaketest.cli": 11,
+    "shaketest.__main__": 12,  # `python -m shaketest`: runs the command line
 }
 
 

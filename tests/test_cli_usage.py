@@ -56,6 +56,20 @@ def test_version():
     assert done.stdout.strip() == f"shaketest {__version__}"
 
 
+def test_python_dash_m_is_the_same_command_line():
+    """``python -m shaketest`` answers as the console script does: its version, and a bad
+    option with the same message (under its own name) and exit 2."""
+    version = subprocess.run([sys.executable, "-m", "shaketest", "--version"],
+                             capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                             timeout=120)
+    assert (version.returncode, version.stdout.strip()) == (0, f"shaketest {__version__}")
+    bad = subprocess.run([sys.executable, "-m", "shaketest", "sine", "--no-such-option"],
+                         capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=120)
+    script = run("sine", "--no-such-option")
+    assert bad.returncode == script.returncode == 2
+    assert bad.stderr.replace("python -m shaketest", "shaketest") == script.stderr
+
+
 @pytest.mark.parametrize("args", [[], ["campaign"]])
 def test_no_arguments_prints_help(args):
     done = run(*args)
