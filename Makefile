@@ -10,7 +10,7 @@ install: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet -c constraints.txt --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt --upgrade pip setuptools
 	$(BIN)/pip install --quiet -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
@@ -19,12 +19,13 @@ $(STAMP): pyproject.toml constraints.txt
 lock:
 	rm -rf .venv-lock
 	$(PYTHON) -m venv .venv-lock
-	.venv-lock/bin/pip install --quiet --upgrade pip
+	.venv-lock/bin/pip install --quiet --upgrade pip setuptools
 	.venv-lock/bin/pip install --quiet -e ".[test]"
 	.venv-lock/bin/python -m pytest -q
 	{ echo "# Versions the test suite passed with ($$(.venv-lock/bin/python -V), $$(date +%Y-%m-%d))."; \
 	  echo "# make install uses this file; refresh it with 'make lock'."; \
 	  echo "pip==$$(.venv-lock/bin/pip --version | cut -d' ' -f2)"; \
+	  echo "setuptools==$$(.venv-lock/bin/python -c 'import setuptools; print(setuptools.__version__)')"; \
 	  .venv-lock/bin/pip freeze --exclude-editable; } > constraints.txt
 	rm -rf .venv-lock
 
