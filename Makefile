@@ -16,10 +16,11 @@ $(STAMP): pyproject.toml constraints.txt
 
 # Refresh constraints.txt: the newest versions pyproject's bounds allow, kept only if the
 # whole test suite passes with them.
+# setuptools: >= 77 for the licence's SPDX form, < 81 for pkg_resources (pyrotd imports it).
 lock:
 	rm -rf .venv-lock
 	$(PYTHON) -m venv .venv-lock
-	.venv-lock/bin/pip install --quiet --upgrade pip setuptools
+	.venv-lock/bin/pip install --quiet --upgrade pip 'setuptools>=77,<81'
 	.venv-lock/bin/pip install --quiet -e ".[test]"
 	.venv-lock/bin/python -m pytest -q
 	{ echo "# Versions the test suite passed with ($$(.venv-lock/bin/python -V), $$(date +%Y-%m-%d))."; \
