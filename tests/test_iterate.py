@@ -1,49 +1,16 @@
 """The iteration stage: splicing, convergence targets, interruption and resume, bad input."""
 
-import dataclasses
 
 import numpy as np
 import pytest
+from failing_sim import Failing, FailingTest
 
 from shaketest.artifacts import read_artifact
-from shaketest.backends.sim import SimBackend
 from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
 from shaketest.chain.framing import frame_bounds, rest_taper, splice_window
 from shaketest.chain.iterate import IterateConfig
 from shaketest.chain.iterate_artifact import stored_metrics
 from shaketest.errors import BackendError, InputError, LimitError
-
-
-class Failing(SimBackend):
-    """The simulator, failing (or Ctrl-C'd) at a given frame of a given session."""
-
-    sessions = 0
-
-    def __init__(self, *args, fail_session, fail_frame, exc, **kw):
-        super().__init__(*args, **kw)
-        self.fail_session, self.fail_frame, self.exc = fail_session, fail_frame, exc
-
-    def open(self):
-        type(self).sessions += 1
-        self.frames = 0
-        return super().open()
-
-    def play(self, drive):
-        if type(self).sessions == self.fail_session and self.frames == self.fail_frame:
-            raise self.exc
-        self.frames += 1
-        return super().play(drive)
-
-
-@dataclasses.dataclass(frozen=True)
-class FailingTest(EarthquakeTest):
-    fail_session: int = 0
-    fail_frame: int = 0
-    exc: BaseException = RuntimeError("link lost")
-
-    def new_backend(self):
-        return Failing(self.plant, self.controller, seed=self.seed,
-                       fail_session=self.fail_session, fail_frame=self.fail_frame, exc=self.exc)
 
 
 def test_splice_window_is_a_c1_partition_of_unity():

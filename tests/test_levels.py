@@ -6,10 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from failing_sim import Failing, FailingTest
 
 from shaketest.artifacts import read_artifact
 from shaketest.backends.sim import SimBackend
-from shaketest.chain.earthquake import EarthquakeTest, run_earthquake_test
+from shaketest.chain.earthquake import run_earthquake_test
 from shaketest.chain.iterate import IterateConfig
 from shaketest.chain.levels import level_ratio, parse_levels
 from shaketest.chain.pretest import PretestConfig
@@ -123,37 +124,6 @@ def test_a_linear_table_predicts_no_change_between_levels():
     # where either level's coherence is low nothing is predicted
     noisy = F(0.9 * h, np.where(np.arange(50) < 25, 1.0, 0.5))
     assert np.allclose(level_ratio([one, noisy], (0.25, 0.5), 1.0)[30:], 1.0)
-
-
-class Failing(SimBackend):
-    """The simulator, failing at frame ``fail_frame`` of session ``fail_session``."""
-
-    sessions = 0
-
-    def __init__(self, *args, fail_session, fail_frame, **kw):
-        super().__init__(*args, **kw)
-        self.fail_session, self.fail_frame = fail_session, fail_frame
-
-    def open(self):
-        type(self).sessions += 1
-        self.frames = 0
-        return super().open()
-
-    def play(self, drive):
-        if type(self).sessions == self.fail_session and self.frames == self.fail_frame:
-            raise RuntimeError("link lost")
-        self.frames += 1
-        return super().play(drive)
-
-
-@dataclasses.dataclass(frozen=True)
-class FailingTest(EarthquakeTest):
-    fail_session: int = -1
-    fail_frame: int = 0
-
-    def new_backend(self):
-        return Failing(self.plant, self.controller, seed=self.seed,
-                       fail_session=self.fail_session, fail_frame=self.fail_frame)
 
 
 def _staged(**kw):
